@@ -1,0 +1,169 @@
+//! The abstract syntax tree of a `.ema` file. Every node keeps the byte span of
+//! the text it came from, so later passes can point at it.
+
+use crate::diag::Span;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ident {
+    pub name: String,
+    pub span: Span,
+}
+
+/// A dotted name such as `g1.phi_in`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    pub parts: Vec<Ident>,
+    pub span: Span,
+}
+
+impl Path {
+    pub fn dotted(&self) -> String {
+        self.parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
+    }
+}
+
+/// A unit expression: a product of named units raised to integer powers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitExpr {
+    /// `(name, exponent, span)`; the name `1` stands for the dimensionless unit.
+    pub factors: Vec<(String, i32, Span)>,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BinOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ExprKind {
+    Number { value: f64, unit: Option<UnitExpr> },
+    Name(Path),
+    Neg(Box<Expr>),
+    Binary(BinOp, Box<Expr>, Box<Expr>),
+    Call { func: Ident, args: Vec<Expr> },
+    Matrix(Vec<Vec<Expr>>),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Expr {
+    pub kind: ExprKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct NamedArg {
+    pub name: Ident,
+    pub value: Expr,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalKind {
+    State,
+    Var,
+    Input,
+    Output,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableRow {
+    pub name: Ident,
+    pub values: Vec<Expr>,
+    pub unit: Option<UnitExpr>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum TrimEntry {
+    /// `name = value;`: an input value (or a guess for an unknown).
+    Set(Path, Expr),
+    /// `fix state = value;`: a state held at a value.
+    Fix(Path, Expr),
+    /// `free input [= guess];`: an input solved for.
+    Free(Path, Option<Expr>),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum StmtKind {
+    Parameter { name: Ident, unit: Option<UnitExpr>, value: Expr, doc: Option<String> },
+    Signal {
+        kind: SignalKind,
+        names: Vec<Ident>,
+        unit: Option<UnitExpr>,
+        /// The role of an input (`control`, `disturbance`, ...).
+        role: Option<Ident>,
+        /// The defining expression of an output.
+        value: Option<Expr>,
+        doc: Option<String>,
+    },
+    Fault { name: Ident, unit: Option<UnitExpr>, kind: Ident, target: Path, doc: Option<String> },
+    Let { name: Ident, value: Expr },
+    Instance { name: Ident, model: Ident, overrides: Vec<NamedArg>, doc: Option<String> },
+    Table { name: Ident, rows: Vec<TableRow>, doc: Option<String> },
+    OperatingPoint { name: Ident, entries: Vec<TrimEntry>, doc: Option<String> },
+    Trim { name: Ident, entries: Vec<TrimEntry>, doc: Option<String> },
+    Equation { lhs: Expr, rhs: Expr },
+    /// Two words at the start of a statement, the first not a keyword.
+    Unknown { word: Ident },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stmt {
+    pub kind: StmtKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BlockKind {
+    /// Equations with parameters, signals, instances.
+    Model,
+    /// A linear block given by descriptor matrices.
+    Linear,
+    /// A transfer-function matrix in `s` or `z`.
+    Transfer,
+}
+
+impl BlockKind {
+    pub fn keyword(self) -> &'static str {
+        match self {
+            BlockKind::Model => "model",
+            BlockKind::Linear => "linear",
+            BlockKind::Transfer => "transfer",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Block {
+    pub kind: BlockKind,
+    pub name: Ident,
+    pub doc: Option<String>,
+    /// For transfer blocks: the variable (`s` or `z`) and named arguments (`Ts = ...`).
+    pub variable: Option<Ident>,
+    pub args: Vec<NamedArg>,
+    pub stmts: Vec<Stmt>,
+    pub span: Span,
+}
+
+/// A top-level block whose keyword is unknown (kept for the "did you mean").
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnknownItem {
+    pub word: Ident,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct File {
+    pub blocks: Vec<Block>,
+    pub unknown: Vec<UnknownItem>,
+}
+
+impl File {
+    pub fn block(&self, name: &str) -> Option<&Block> {
+        self.blocks.iter().find(|b| b.name.name == name)
+    }
+}

@@ -1,0 +1,9 @@
+//! The `.ema` language front end: the pest grammar (`ema.pest`), the AST with
+//! byte spans, and diagnostics as plain data.
+
+pub mod ast;
+pub mod diag;
+pub mod parser;
+
+pub use diag::{Code, Diagnostic, Severity, Span};
+pub use parser::parse;

@@ -1,0 +1,513 @@
+//! From text to [`ast::File`](crate::ast::File): the pest parse, then a walk
+//! over the pairs that builds the AST, resolving operator precedence.
+
+use crate::ast::*;
+use crate::diag::{did_you_mean, Code, Diagnostic, Span};
+use pest::iterators::Pair;
+use pest::Parser;
+
+#[derive(pest_derive::Parser)]
+#[grammar = "ema.pest"]
+struct EmaParser;
+
+/// The statement keywords, for "did you mean".
+pub const STATEMENT_KEYWORDS: &[&str] = &[
+    "parameter",
+    "state",
+    "var",
+    "input",
+    "output",
+    "fault",
+    "let",
+    "instance",
+    "table",
+    "operating_point",
+    "trim",
+];
+/// The block keywords, for "did you mean".
+pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer"];
+
+/// Parse a whole file. On a syntax error, returns one diagnostic at the
+/// furthest position the parser reached, listing what it expected there.
+pub fn parse(src: &str) -> Result<File, Diagnostic> {
+    let mut pairs = EmaParser::parse(Rule::file, src).map_err(|e| syntax_error(src, e))?;
+    let file = pairs.next().expect("grammar: file rule always yields one pair");
+    let mut out = File::default();
+    for p in file.into_inner() {
+        match p.as_rule() {
+            Rule::model_def | Rule::linear_def | Rule::transfer_def => out.blocks.push(block(p)),
+            Rule::unknown_item => {
+                let span = span(&p);
+                let word = ident(p.into_inner().next().expect("unknown_item has a word"));
+                out.unknown.push(UnknownItem { word, span });
+            }
+            Rule::EOI => {}
+            r => unreachable!("grammar: unexpected top-level rule {r:?}"),
+        }
+    }
+    Ok(out)
+}
+
+fn span(p: &Pair<Rule>) -> Span {
+    let s = p.as_span();
+    Span::new(s.start(), s.end())
+}
+
+fn describe(rule: &Rule) -> Option<&'static str> {
+    use Rule::*;
+    Some(match rule {
+        ident | path => "a name",
+        number | quantity => "a number",
+        expr | paren | call | matrix => "an expression",
+        unit => "a unit in brackets",
+        unit_expr | unit_factor | unit_name | unit_one | unit_none => "a unit",
+        add | sub | mul | div | pow => "an operator",
+        doc | doc_text => "a doc string",
+        body => "`{`",
+        kw_model | kw_linear | kw_transfer | model_def | linear_def | transfer_def => {
+            "a block (`model`, `linear` or `transfer`)"
+        }
+        param_decl | state_decl | var_decl | input_decl | output_decl | fault_decl | let_decl
+        | instance_decl | table_decl | oppoint_decl | trim_decl | equation | unknown_stmt
+        | kw_parameter | kw_state | kw_var | kw_input | kw_output | kw_fault | kw_let
+        | kw_instance | kw_table | kw_operating_point | kw_trim => "a statement",
+        assign | fix_stmt | free_stmt | kw_fix | kw_free => "an assignment",
+        named_arg => "`name = value`",
+        table_row => "a table row `x = [...]`",
+        EOI => "end of file",
+        unknown_item => "a block",
+        _ => return None,
+    })
+}
+
+fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
+    let pos = match e.location {
+        pest::error::InputLocation::Pos(p) => p,
+        pest::error::InputLocation::Span((s, _)) => s,
+    };
+    let end = next_token_end(src, pos);
+    let found = if pos >= src.len() { "end of file".to_string() } else { format!("`{}`", &src[pos..end]) };
+    let mut expected: Vec<&str> = match &e.variant {
+        pest::error::ErrorVariant::ParsingError { positives, .. } => {
+            positives.iter().filter_map(describe).collect()
+        }
+        pest::error::ErrorVariant::CustomError { .. } => vec![],
+    };
+    expected.sort_unstable();
+    expected.dedup();
+    let what = match expected.len() {
+        0 => "something else".to_string(),
+        1 => expected[0].to_string(),
+        _ => {
+            let (last, rest) = expected.split_last().expect("non-empty");
+            format!("{} or {}", rest.join(", "), last)
+        }
+    };
+    let mut d = Diagnostic::error(Code::Syntax, Span::new(pos, end.max(pos)), format!("syntax error: expected {what}, found {found}"))
+        .label(format!("expected {what} here"));
+    if let Some(h) = syntax_hint(src, pos, &expected) {
+        d = d.hint(h);
+    }
+    d
+}
+
+fn next_token_end(src: &str, pos: usize) -> usize {
+    if pos >= src.len() {
+        return src.len();
+    }
+    let rest = &src[pos..];
+    let mut it = rest.char_indices();
+    let Some((_, c0)) = it.next() else { return pos };
+    if c0.is_alphanumeric() || c0 == '_' {
+        let n = rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.')).unwrap_or(rest.len());
+        pos + n
+    } else {
+        pos + c0.len_utf8()
+    }
+}
+
+fn syntax_hint(src: &str, pos: usize, expected: &[&str]) -> Option<String> {
+    let before = src[..pos.min(src.len())].trim_end();
+    if expected.contains(&"an operator") && (before.ends_with(|c: char| c.is_alphanumeric() || c == ')')) {
+        let line_end = before.rfind('\n').map_or(0, |i| i + 1);
+        let line = &before[line_end..];
+        if !line.trim_end().ends_with(';') && !line.trim().is_empty() {
+            return Some("a statement ends with `;`; is one missing at the end of the previous line?".into());
+        }
+    }
+    if pos < src.len() {
+        let end = next_token_end(src, pos);
+        let word = &src[pos..end];
+        if let Some(k) = did_you_mean(word, STATEMENT_KEYWORDS.iter().chain(BLOCK_KEYWORDS).copied()) {
+            if k != word {
+                return Some(format!("did you mean `{k}`?"));
+            }
+        }
+    }
+    None
+}
+
+fn is_keyword(r: Rule) -> bool {
+    use Rule::*;
+    matches!(
+        r,
+        kw_model | kw_linear | kw_transfer | kw_parameter | kw_state | kw_var | kw_input | kw_output | kw_fault
+            | kw_let | kw_instance | kw_table | kw_operating_point | kw_trim | kw_fix | kw_free
+    )
+}
+
+fn ident(p: Pair<Rule>) -> Ident {
+    Ident { name: p.as_str().to_string(), span: span(&p) }
+}
+
+fn doc_of(p: Pair<Rule>) -> String {
+    p.into_inner().next().map(|t| t.as_str().to_string()).unwrap_or_default()
+}
+
+fn path(p: Pair<Rule>) -> Path {
+    let sp = span(&p);
+    Path { parts: p.into_inner().map(ident).collect(), span: sp }
+}
+
+fn block(p: Pair<Rule>) -> Block {
+    let kind = match p.as_rule() {
+        Rule::model_def => BlockKind::Model,
+        Rule::linear_def => BlockKind::Linear,
+        _ => BlockKind::Transfer,
+    };
+    let sp = span(&p);
+    let mut name = None;
+    let mut variable = None;
+    let mut args = Vec::new();
+    let mut doc = None;
+    let mut stmts = Vec::new();
+    for c in p.into_inner() {
+        match c.as_rule() {
+            Rule::ident if name.is_none() => name = Some(ident(c)),
+            Rule::ident => variable = Some(ident(c)),
+            Rule::named_arg => args.push(named_arg(c)),
+            Rule::doc => doc = Some(doc_of(c)),
+            Rule::body => stmts = c.into_inner().map(stmt).collect(),
+            _ => {}
+        }
+    }
+    Block { kind, name: name.expect("block has a name"), doc, variable, args, stmts, span: sp }
+}
+
+fn named_arg(p: Pair<Rule>) -> NamedArg {
+    let mut it = p.into_inner();
+    let name = ident(it.next().expect("named_arg name"));
+    let value = expr(it.next().expect("named_arg value"));
+    NamedArg { name, value }
+}
+
+fn stmt(p: Pair<Rule>) -> Stmt {
+    let sp = span(&p);
+    let rule = p.as_rule();
+    let mut inner: Vec<Pair<Rule>> = p.into_inner().collect();
+    // Drop keyword tokens; keep the rest in order.
+    inner.retain(|c| !is_keyword(c.as_rule()));
+    let mut unit = None;
+    let mut doc = None;
+    let mut rest = Vec::new();
+    for c in inner {
+        match c.as_rule() {
+            Rule::unit => unit = Some(unit_expr(c)),
+            Rule::doc => doc = Some(doc_of(c)),
+            _ => rest.push(c),
+        }
+    }
+    let mut it = rest.into_iter();
+    let kind = match rule {
+        Rule::param_decl => StmtKind::Parameter {
+            name: ident(it.next().expect("name")),
+            unit,
+            value: expr(it.next().expect("value")),
+            doc,
+        },
+        Rule::state_decl | Rule::var_decl | Rule::input_decl | Rule::output_decl => {
+            let names = it.next().expect("names").into_inner().map(ident).collect();
+            let mut role = None;
+            let mut value = None;
+            for c in it {
+                match c.as_rule() {
+                    Rule::ident => role = Some(ident(c)),
+                    Rule::expr => value = Some(expr(c)),
+                    _ => {}
+                }
+            }
+            let kind = match rule {
+                Rule::state_decl => SignalKind::State,
+                Rule::var_decl => SignalKind::Var,
+                Rule::input_decl => SignalKind::Input,
+                _ => SignalKind::Output,
+            };
+            StmtKind::Signal { kind, names, unit, role, value, doc }
+        }
+        Rule::fault_decl => StmtKind::Fault {
+            name: ident(it.next().expect("name")),
+            unit,
+            kind: ident(it.next().expect("kind")),
+            target: path(it.next().expect("target")),
+            doc,
+        },
+        Rule::let_decl => StmtKind::Let { name: ident(it.next().expect("name")), value: expr(it.next().expect("value")) },
+        Rule::instance_decl => StmtKind::Instance {
+            name: ident(it.next().expect("name")),
+            model: ident(it.next().expect("model")),
+            overrides: it.map(named_arg).collect(),
+            doc,
+        },
+        Rule::table_decl => {
+            let name = ident(it.next().expect("name"));
+            let rows = it.map(table_row).collect();
+            StmtKind::Table { name, rows, doc }
+        }
+        Rule::oppoint_decl | Rule::trim_decl => {
+            let name = ident(it.next().expect("name"));
+            let entries = it.filter_map(trim_entry).collect();
+            if rule == Rule::oppoint_decl {
+                StmtKind::OperatingPoint { name, entries, doc }
+            } else {
+                StmtKind::Trim { name, entries, doc }
+            }
+        }
+        Rule::equation => StmtKind::Equation { lhs: expr(it.next().expect("lhs")), rhs: expr(it.next().expect("rhs")) },
+        Rule::unknown_stmt => StmtKind::Unknown { word: ident(it.next().expect("word")) },
+        r => unreachable!("grammar: unexpected statement rule {r:?}"),
+    };
+    Stmt { kind, span: sp }
+}
+
+fn table_row(p: Pair<Rule>) -> TableRow {
+    let sp = span(&p);
+    let mut it = p.into_inner();
+    let name = ident(it.next().expect("row name"));
+    let mut values = Vec::new();
+    let mut unit = None;
+    for c in it {
+        match c.as_rule() {
+            Rule::expr => values.push(expr(c)),
+            Rule::unit => unit = Some(unit_expr(c)),
+            _ => {}
+        }
+    }
+    TableRow { name, values, unit, span: sp }
+}
+
+fn trim_entry(p: Pair<Rule>) -> Option<TrimEntry> {
+    let rule = p.as_rule();
+    let mut it = p.into_inner().filter(|c| !is_keyword(c.as_rule()));
+    match rule {
+        Rule::assign => Some(TrimEntry::Set(path(it.next()?), expr(it.next()?))),
+        Rule::fix_stmt => Some(TrimEntry::Fix(path(it.next()?), expr(it.next()?))),
+        Rule::free_stmt => {
+            let pth = path(it.next()?);
+            Some(TrimEntry::Free(pth, it.next().map(expr)))
+        }
+        // An unknown word inside an operating point: reported by the checker
+        // through a Set with a path it cannot resolve would be misleading, so
+        // it becomes a Set of the word itself, flagged there as unknown.
+        Rule::unknown_stmt => {
+            let w = ident(it.next()?);
+            let sp = w.span;
+            Some(TrimEntry::Set(
+                Path { parts: vec![w.clone()], span: sp },
+                Expr { kind: ExprKind::Name(Path { parts: vec![Ident { name: "\u{0}unknown".into(), span: sp }], span: sp }), span: sp },
+            ))
+        }
+        _ => None,
+    }
+}
+
+fn unit_expr(p: Pair<Rule>) -> UnitExpr {
+    let sp = span(&p);
+    let mut factors = Vec::new();
+    if let Some(inner) = p.into_inner().next() {
+        if inner.as_rule() == Rule::unit_expr {
+            collect_unit(inner, 1, &mut factors);
+        }
+    }
+    UnitExpr { factors, span: sp }
+}
+
+fn collect_unit(p: Pair<Rule>, sign: i32, out: &mut Vec<(String, i32, Span)>) {
+    let mut s = sign;
+    for c in p.into_inner() {
+        match c.as_rule() {
+            Rule::unit_mul => s = sign,
+            Rule::unit_div => s = -sign,
+            Rule::unit_factor => {
+                let mut it = c.into_inner();
+                let base = it.next().expect("unit base");
+                let exp: i32 = it.next().map_or(1, |e| e.as_str().parse().unwrap_or(1));
+                match base.as_rule() {
+                    Rule::unit_expr => collect_unit(base, s * exp, out),
+                    Rule::unit_one => {}
+                    _ => out.push((base.as_str().to_string(), s * exp, span(&base))),
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Operator precedence: (left binding power, right binding power).
+fn binding(op: BinOp) -> (u8, u8) {
+    match op {
+        BinOp::Add | BinOp::Sub => (1, 2),
+        BinOp::Mul | BinOp::Div => (3, 4),
+        BinOp::Pow => (8, 7), // right associative, tighter than unary minus
+    }
+}
+const PREFIX_BP: u8 = 5;
+
+enum Tok<'i> {
+    Prefix(bool, Span),
+    Primary(Pair<'i, Rule>),
+    Infix(BinOp),
+}
+
+fn expr(p: Pair<Rule>) -> Expr {
+    let toks: Vec<Tok> = p
+        .into_inner()
+        .map(|c| match c.as_rule() {
+            Rule::neg => Tok::Prefix(true, span(&c)),
+            Rule::pos => Tok::Prefix(false, span(&c)),
+            Rule::add => Tok::Infix(BinOp::Add),
+            Rule::sub => Tok::Infix(BinOp::Sub),
+            Rule::mul => Tok::Infix(BinOp::Mul),
+            Rule::div => Tok::Infix(BinOp::Div),
+            Rule::pow => Tok::Infix(BinOp::Pow),
+            _ => Tok::Primary(c),
+        })
+        .collect();
+    let mut it = toks.into_iter().peekable();
+    pratt(&mut it, 0)
+}
+
+fn pratt<'i, I: Iterator<Item = Tok<'i>>>(it: &mut std::iter::Peekable<I>, min_bp: u8) -> Expr {
+    let mut lhs = match it.next().expect("expression operand") {
+        Tok::Prefix(neg, sp) => {
+            let operand = pratt(it, PREFIX_BP);
+            let span = sp.join(operand.span);
+            if neg {
+                Expr { kind: ExprKind::Neg(Box::new(operand)), span }
+            } else {
+                Expr { span, ..operand }
+            }
+        }
+        Tok::Primary(p) => primary(p),
+        Tok::Infix(_) => unreachable!("grammar: infix operator at operand position"),
+    };
+    while let Some(Tok::Infix(op)) = it.peek() {
+        let op = *op;
+        let (lbp, rbp) = binding(op);
+        if lbp < min_bp {
+            break;
+        }
+        it.next();
+        let rhs = pratt(it, rbp);
+        let span = lhs.span.join(rhs.span);
+        lhs = Expr { kind: ExprKind::Binary(op, Box::new(lhs), Box::new(rhs)), span };
+    }
+    lhs
+}
+
+fn primary(p: Pair<Rule>) -> Expr {
+    let sp = span(&p);
+    let kind = match p.as_rule() {
+        Rule::quantity => {
+            let mut it = p.into_inner();
+            let num = it.next().expect("number");
+            let value: f64 = num.as_str().parse().unwrap_or(f64::NAN);
+            ExprKind::Number { value, unit: it.next().map(unit_expr) }
+        }
+        Rule::path => ExprKind::Name(path(p)),
+        Rule::paren => return expr(p.into_inner().next().expect("paren expr")).with_span(sp),
+        Rule::call => {
+            let mut it = p.into_inner();
+            let func = ident(it.next().expect("function name"));
+            ExprKind::Call { func, args: it.map(expr).collect() }
+        }
+        Rule::matrix => ExprKind::Matrix(p.into_inner().map(|row| row.into_inner().map(expr).collect()).collect()),
+        r => unreachable!("grammar: unexpected primary {r:?}"),
+    };
+    Expr { kind, span: sp }
+}
+
+impl Expr {
+    fn with_span(mut self, span: Span) -> Self {
+        self.span = span;
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_expr(s: &str) -> Expr {
+        let src = format!("model M {{ x = {s}; }}");
+        let f = parse(&src).unwrap();
+        match &f.blocks[0].stmts[0].kind {
+            StmtKind::Equation { rhs, .. } => rhs.clone(),
+            _ => panic!(),
+        }
+    }
+
+    fn show(e: &Expr) -> String {
+        match &e.kind {
+            ExprKind::Number { value, .. } => format!("{value}"),
+            ExprKind::Name(p) => p.dotted(),
+            ExprKind::Neg(a) => format!("(-{})", show(a)),
+            ExprKind::Binary(op, a, b) => {
+                let o = match op {
+                    BinOp::Add => "+",
+                    BinOp::Sub => "-",
+                    BinOp::Mul => "*",
+                    BinOp::Div => "/",
+                    BinOp::Pow => "^",
+                };
+                format!("({} {o} {})", show(a), show(b))
+            }
+            ExprKind::Call { func, args } => {
+                format!("{}({})", func.name, args.iter().map(show).collect::<Vec<_>>().join(", "))
+            }
+            ExprKind::Matrix(_) => "[..]".into(),
+        }
+    }
+
+    #[test]
+    fn precedence() {
+        assert_eq!(show(&parse_expr("a + b * c ^ 2 ^ 3")), "(a + (b * (c ^ (2 ^ 3))))");
+        assert_eq!(show(&parse_expr("-x^2 - y / z / w")), "((-(x ^ 2)) - ((y / z) / w))");
+        assert_eq!(show(&parse_expr("g1.phi * sin(2*t)")), "(g1.phi * sin((2 * t)))");
+    }
+
+    #[test]
+    fn units_parse() {
+        let e = parse_expr("2.5 [N*m*s/rad^2]");
+        match e.kind {
+            ExprKind::Number { value, unit: Some(u) } => {
+                assert_eq!(value, 2.5);
+                let f: Vec<(String, i32)> = u.factors.iter().map(|(n, e, _)| (n.clone(), *e)).collect();
+                assert_eq!(f, vec![("N".into(), 1), ("m".into(), 1), ("s".into(), 1), ("rad".into(), -2)]);
+            }
+            _ => panic!(),
+        }
+    }
+
+    #[test]
+    fn syntax_error_has_expectation() {
+        let e = parse("model M { parameter k = ; }").unwrap_err();
+        assert_eq!(e.code, Code::Syntax);
+        assert!(e.message.contains("expression"), "{}", e.message);
+    }
+
+    #[test]
+    fn unknown_keyword_statement() {
+        let f = parse("model M { paramter k = 1; }").unwrap();
+        assert!(matches!(f.blocks[0].stmts[0].kind, StmtKind::Unknown { .. }));
+    }
+}
