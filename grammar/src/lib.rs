@@ -5,5 +5,5 @@ pub mod ast;
 pub mod diag;
 pub mod parser;
 
-pub use diag::{Code, Diagnostic, Severity, Span};
+pub use diag::{did_you_mean, Code, Diagnostic, Severity, Span};
 pub use parser::parse;

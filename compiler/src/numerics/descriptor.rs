@@ -1,0 +1,145 @@
+//! `DescriptorSystem`: `E λx = A x + B v`, `y = C x + D v`, continuous
+//! (`λ = s`) or discrete (`λ = z`, sample time `Ts`), with named states,
+//! inputs and outputs and the inputs grouped in Varga's order (controls,
+//! disturbances, faults, noise, aux).
+
+use super::complex::{solve_complex, C64};
+use faer::Mat;
+use serde::Serialize;
+
+/// Column counts of the input groups, in this order: controls `u`,
+/// disturbances `d`, faults `f`, noise `w`, auxiliary `aux`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct InputGroups {
+    pub controls: usize,
+    pub disturbances: usize,
+    pub faults: usize,
+    pub noise: usize,
+    pub aux: usize,
+}
+
+impl InputGroups {
+    pub fn total(&self) -> usize {
+        self.controls + self.disturbances + self.faults + self.noise + self.aux
+    }
+    /// Column ranges of the groups, in order.
+    pub fn ranges(&self) -> [(&'static str, std::ops::Range<usize>); 5] {
+        let c = [self.controls, self.disturbances, self.faults, self.noise, self.aux];
+        let names = ["controls", "disturbances", "faults", "noise", "aux"];
+        let mut start = 0;
+        std::array::from_fn(|i| {
+            let r = start..start + c[i];
+            start += c[i];
+            (names[i], r)
+        })
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct DescriptorSystem {
+    /// `None` means `E = I`.
+    pub e: Option<Mat<f64>>,
+    pub a: Mat<f64>,
+    pub b: Mat<f64>,
+    pub c: Mat<f64>,
+    pub d: Mat<f64>,
+    /// `Some(Ts)` for a discrete-time system.
+    pub ts: Option<f64>,
+    pub state_names: Vec<String>,
+    pub input_names: Vec<String>,
+    pub output_names: Vec<String>,
+    pub groups: InputGroups,
+}
+
+impl DescriptorSystem {
+    /// A standard state-space system (`E = I`) with generated names and all inputs as controls.
+    pub fn standard(a: Mat<f64>, b: Mat<f64>, c: Mat<f64>, d: Mat<f64>) -> Self {
+        let (n, m, p) = (a.nrows(), b.ncols(), c.nrows());
+        DescriptorSystem {
+            e: None,
+            a,
+            b,
+            c,
+            d,
+            ts: None,
+            state_names: (1..=n).map(|i| format!("x{i}")).collect(),
+            input_names: (1..=m).map(|i| format!("u{i}")).collect(),
+            output_names: (1..=p).map(|i| format!("y{i}")).collect(),
+            groups: InputGroups { controls: m, ..Default::default() },
+        }
+    }
+    pub fn order(&self) -> usize {
+        self.a.nrows()
+    }
+    pub fn ninputs(&self) -> usize {
+        self.b.ncols()
+    }
+    pub fn noutputs(&self) -> usize {
+        self.c.nrows()
+    }
+    /// `E` as a matrix (identity when absent).
+    pub fn e_matrix(&self) -> Mat<f64> {
+        match &self.e {
+            Some(e) => e.clone(),
+            None => Mat::identity(self.order(), self.order()),
+        }
+    }
+
+    /// `G(λ) = C (λE − A)⁻¹ B + D` at a complex point, as rows of complex numbers.
+    /// Returns `None` if `λE − A` is singular (λ is a pole).
+    pub fn eval(&self, lambda: C64) -> Option<Vec<Vec<C64>>> {
+        let n = self.order();
+        let (m, p) = (self.ninputs(), self.noutputs());
+        let e = self.e_matrix();
+        let mut pencil = vec![vec![C64::ZERO; n]; n];
+        for i in 0..n {
+            for j in 0..n {
+                pencil[i][j] = lambda * e[(i, j)] - C64::real(self.a[(i, j)]);
+            }
+        }
+        let rhs: Vec<Vec<C64>> = (0..n).map(|i| (0..m).map(|j| C64::real(self.b[(i, j)])).collect()).collect();
+        let x = solve_complex(pencil, rhs)?;
+        let mut g = vec![vec![C64::ZERO; m]; p];
+        for i in 0..p {
+            for j in 0..m {
+                let mut acc = C64::real(self.d[(i, j)]);
+                for k in 0..n {
+                    acc = acc + x[k][j] * self.c[(i, k)];
+                }
+                g[i][j] = acc;
+            }
+        }
+        Some(g)
+    }
+
+    /// Rank of `E` by singular values with threshold `tol`.
+    pub fn rank_e(&self, tol: f64) -> usize {
+        match &self.e {
+            None => self.order(),
+            Some(e) => super::linalg::rank(e.as_ref(), tol),
+        }
+    }
+}
+
+fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+}
+
+impl Serialize for DescriptorSystem {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("DescriptorSystem", 11)?;
+        st.serialize_field("time", if self.ts.is_some() { "discrete" } else { "continuous" })?;
+        st.serialize_field("sample_time", &self.ts)?;
+        st.serialize_field("states", &self.state_names)?;
+        st.serialize_field("inputs", &self.input_names)?;
+        st.serialize_field("outputs", &self.output_names)?;
+        st.serialize_field("input_groups", &self.groups)?;
+        st.serialize_field("E", &rows(&self.e_matrix()))?;
+        st.serialize_field("A", &rows(&self.a))?;
+        st.serialize_field("B", &rows(&self.b))?;
+        st.serialize_field("C", &rows(&self.c))?;
+        st.serialize_field("D", &rows(&self.d))?;
+        st.end()
+    }
+}

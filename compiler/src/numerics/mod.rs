@@ -1,0 +1,11 @@
+//! Descriptor-system numerics. Nothing here knows of the `.ema` language.
+
+pub mod complex;
+pub mod descriptor;
+pub mod linalg;
+pub mod minreal;
+pub mod rational;
+pub mod tolerances;
+
+pub use descriptor::{DescriptorSystem, InputGroups};
+pub use tolerances::{RankMethod, Tolerances};

@@ -1,0 +1,213 @@
+//! Units and dimensions. A unit expression such as `N*m*s/rad` is resolved to an
+//! SI scale factor and a dimension vector over the base quantities
+//! (m, kg, s, A, K, mol, cd). Radians are dimensionless, as in SI.
+
+use fdic_grammar::ast::UnitExpr;
+use fdic_grammar::{did_you_mean, Code, Diagnostic};
+use std::fmt;
+
+/// Exponents of the SI base quantities `[m, kg, s, A, K, mol, cd]`, stored
+/// doubled so that `sqrt` of an area stays exact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct Dim(pub [i16; 7]);
+
+const BASE: [&str; 7] = ["m", "kg", "s", "A", "K", "mol", "cd"];
+
+impl Dim {
+    pub const NONE: Dim = Dim([0; 7]);
+    pub fn base(i: usize) -> Dim {
+        let mut d = [0; 7];
+        d[i] = 2;
+        Dim(d)
+    }
+    pub fn mul(self, o: Dim) -> Dim {
+        let mut d = self.0;
+        for (a, b) in d.iter_mut().zip(o.0) {
+            *a += b;
+        }
+        Dim(d)
+    }
+    pub fn div(self, o: Dim) -> Dim {
+        self.mul(o.powi(-1))
+    }
+    pub fn powi(self, e: i32) -> Dim {
+        Dim(self.0.map(|a| a * e as i16))
+    }
+    /// `self^(1/2)`, if every exponent stays an integer multiple of 1/2.
+    pub fn sqrt(self) -> Option<Dim> {
+        if self.0.iter().all(|a| a % 2 == 0) {
+            Some(Dim(self.0.map(|a| a / 2)))
+        } else {
+            None
+        }
+    }
+    /// `self^e` for a rational `e` given as f64, if the result is representable.
+    pub fn powf(self, e: f64) -> Option<Dim> {
+        let mut d = [0i16; 7];
+        for (o, a) in d.iter_mut().zip(self.0) {
+            let v = f64::from(a) * e;
+            if (v - v.round()).abs() > 1e-9 {
+                return None;
+            }
+            *o = v.round() as i16;
+        }
+        Some(Dim(d))
+    }
+    pub fn is_none(self) -> bool {
+        self == Dim::NONE
+    }
+}
+
+impl fmt::Display for Dim {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.is_none() {
+            return write!(f, "1");
+        }
+        let mut num = Vec::new();
+        let mut den = Vec::new();
+        for (i, &e) in self.0.iter().enumerate() {
+            let show = |e: i16| {
+                if e % 2 != 0 {
+                    format!("{}^{}/2", BASE[i], e.abs())
+                } else if e.abs() == 2 {
+                    BASE[i].to_string()
+                } else {
+                    format!("{}^{}", BASE[i], e.abs() / 2)
+                }
+            };
+            if e > 0 {
+                num.push(show(e));
+            } else if e < 0 {
+                den.push(show(e));
+            }
+        }
+        let n = if num.is_empty() { "1".to_string() } else { num.join("*") };
+        if den.is_empty() {
+            write!(f, "{n}")
+        } else {
+            write!(f, "{n}/{}", den.join("/"))
+        }
+    }
+}
+
+/// A resolved unit: `value_SI = value · scale`, with dimension `dim`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Unit {
+    pub scale: f64,
+    pub dim: Dim,
+}
+
+fn d(e: [i16; 7]) -> Dim {
+    Dim(e.map(|x| 2 * x))
+}
+
+/// Named units: (symbol, scale to SI, dimension [m, kg, s, A, K, mol, cd]).
+fn named_units() -> Vec<(&'static str, f64, Dim)> {
+    let pi = std::f64::consts::PI;
+    vec![
+        ("m", 1.0, d([1, 0, 0, 0, 0, 0, 0])),
+        ("g", 1e-3, d([0, 1, 0, 0, 0, 0, 0])),
+        ("s", 1.0, d([0, 0, 1, 0, 0, 0, 0])),
+        ("A", 1.0, d([0, 0, 0, 1, 0, 0, 0])),
+        ("K", 1.0, d([0, 0, 0, 0, 1, 0, 0])),
+        ("mol", 1.0, d([0, 0, 0, 0, 0, 1, 0])),
+        ("cd", 1.0, d([0, 0, 0, 0, 0, 0, 1])),
+        ("rad", 1.0, Dim::NONE),
+        ("deg", pi / 180.0, Dim::NONE),
+        ("rev", 2.0 * pi, Dim::NONE),
+        ("rpm", 2.0 * pi / 60.0, d([0, 0, -1, 0, 0, 0, 0])),
+        ("Hz", 1.0, d([0, 0, -1, 0, 0, 0, 0])),
+        ("min", 60.0, d([0, 0, 1, 0, 0, 0, 0])),
+        ("h", 3600.0, d([0, 0, 1, 0, 0, 0, 0])),
+        ("N", 1.0, d([1, 1, -2, 0, 0, 0, 0])),
+        ("J", 1.0, d([2, 1, -2, 0, 0, 0, 0])),
+        ("W", 1.0, d([2, 1, -3, 0, 0, 0, 0])),
+        ("Pa", 1.0, d([-1, 1, -2, 0, 0, 0, 0])),
+        ("bar", 1e5, d([-1, 1, -2, 0, 0, 0, 0])),
+        ("V", 1.0, d([2, 1, -3, -1, 0, 0, 0])),
+        ("Ohm", 1.0, d([2, 1, -3, -2, 0, 0, 0])),
+        ("Ω", 1.0, d([2, 1, -3, -2, 0, 0, 0])),
+        ("H", 1.0, d([2, 1, -2, -2, 0, 0, 0])),
+        ("F", 1.0, d([-2, -1, 4, 2, 0, 0, 0])),
+        ("C", 1.0, d([0, 0, 1, 1, 0, 0, 0])),
+        ("Wb", 1.0, d([2, 1, -2, -1, 0, 0, 0])),
+        ("T", 1.0, d([0, 1, -2, -1, 0, 0, 0])),
+        ("S", 1.0, d([-2, -1, 3, 2, 0, 0, 0])),
+        ("percent", 0.01, Dim::NONE),
+        ("%", 0.01, Dim::NONE),
+    ]
+}
+
+const PREFIXES: &[(&str, f64)] = &[
+    ("G", 1e9),
+    ("M", 1e6),
+    ("k", 1e3),
+    ("h", 1e2),
+    ("d", 1e-1),
+    ("c", 1e-2),
+    ("m", 1e-3),
+    ("u", 1e-6),
+    ("µ", 1e-6),
+    ("n", 1e-9),
+    ("p", 1e-12),
+];
+
+/// Resolve one unit symbol, with an optional SI prefix (`mm`, `kN`, `mH`, `uF`).
+pub fn lookup_symbol(sym: &str) -> Option<Unit> {
+    let table = named_units();
+    if let Some((_, s, dm)) = table.iter().find(|(n, _, _)| *n == sym) {
+        return Some(Unit { scale: *s, dim: *dm });
+    }
+    for (p, f) in PREFIXES {
+        if let Some(rest) = sym.strip_prefix(p) {
+            // Prefixes apply to SI-coherent units only (not deg, rpm, min, h, %).
+            if matches!(rest, "deg" | "rev" | "rpm" | "min" | "h" | "percent" | "%" | "bar") {
+                continue;
+            }
+            if let Some((_, s, dm)) = table.iter().find(|(n, _, _)| *n == rest) {
+                return Some(Unit { scale: s * f, dim: *dm });
+            }
+        }
+    }
+    None
+}
+
+/// Resolve a unit expression, or a diagnostic naming the unknown symbol.
+pub fn resolve(u: &UnitExpr) -> Result<Unit, Diagnostic> {
+    let mut unit = Unit { scale: 1.0, dim: Dim::NONE };
+    for (sym, e, span) in &u.factors {
+        let Some(f) = lookup_symbol(sym) else {
+            let names: Vec<&str> = named_units().iter().map(|(n, _, _)| *n).collect();
+            let mut d = Diagnostic::error(Code::UnknownUnit, *span, format!("unknown unit `{sym}`")).label("not a known unit");
+            if let Some(s) = did_you_mean(sym, names.iter().copied()) {
+                d = d.hint(format!("did you mean `{s}`?"));
+            } else {
+                d = d.hint("units are SI symbols with optional prefixes (mm, kN, mH), plus rad, deg, rev, rpm, Hz, min, h, %");
+            }
+            return Err(d);
+        };
+        unit.scale *= f.scale.powi(*e);
+        unit.dim = unit.dim.mul(f.dim.powi(*e));
+    }
+    Ok(unit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn symbols() {
+        let mm = lookup_symbol("mm").unwrap();
+        assert_eq!(mm.scale, 1e-3);
+        assert_eq!(mm.dim, d([1, 0, 0, 0, 0, 0, 0]));
+        let v = lookup_symbol("V").unwrap();
+        let a = lookup_symbol("A").unwrap();
+        let w = lookup_symbol("W").unwrap();
+        assert_eq!(v.dim.mul(a.dim), w.dim);
+        assert_eq!(lookup_symbol("mH").unwrap().scale, 1e-3);
+        assert!(lookup_symbol("furlong").is_none());
+        assert_eq!(format!("{}", lookup_symbol("N").unwrap().dim), "m*kg/s^2");
+        assert_eq!(d([2, 0, 0, 0, 0, 0, 0]).sqrt(), Some(d([1, 0, 0, 0, 0, 0, 0])));
+    }
+}
