@@ -2,6 +2,12 @@
 //! symbolic differentiation and linearization, and descriptor-system numerics.
 
 pub mod expr;
+pub mod linearize;
+pub mod lower;
 pub mod model;
 pub mod numerics;
+pub mod structure;
 pub mod units;
+
+pub use linearize::{linearize, solve_point, Linearization};
+pub use lower::lower;

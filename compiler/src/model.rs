@@ -133,6 +133,8 @@ pub struct FlatModel {
     pub trims: Vec<TrimDecl>,
     /// `Some(Ts)` for a discrete-time model (`der(x)` then means `x(k+1)`).
     pub sample_time: Option<f64>,
+    /// For a transfer block: the transfer matrix as written (rows = outputs).
+    pub transfer: Option<Vec<Vec<crate::numerics::rational::Rational>>>,
     pub warnings: Vec<fdic_grammar::Diagnostic>,
 }
 

@@ -1,0 +1,364 @@
+//! Operating points, trimming and linearization.
+//!
+//! The model is `F(ẋ, x, z, u) = 0`, `y = h(x, z, u)`. At a point, with the
+//! symbolic Jacobians of the synthesis form,
+//! `E = F_ẋ`, `A = −[F_x  F_z]`, `B = −F_u`, `C = [h_x  h_z]`, `D = h_u`,
+//! so the linear model is `E δẋ = A δx + B δu` on the descriptor vector
+//! `[x; z]` (algebraic variables are descriptor rows, not eliminated).
+//! Inputs are reordered into Varga's groups.
+//!
+//! A declared operating point fixes `x` and `u`; `ẋ` and `z` are solved by
+//! Newton's method on `F = 0`. A trim imposes `ẋ = 0` and solves for the
+//! states not fixed, the algebraic variables and the free inputs.
+
+use crate::expr::{Mode, NodeId, VarId};
+use crate::model::{FlatModel, Point, Role, VarKind};
+use crate::numerics::{DescriptorSystem, InputGroups};
+use faer::Mat;
+use fdic_grammar::{Code, Diagnostic, Span};
+use serde::Serialize;
+
+/// Residual and sparse Jacobian of the equations with respect to a set of variables.
+struct System {
+    tape: crate::expr::Tape,
+    neq: usize,
+    /// `(equation, column, node)` of the Jacobian.
+    jac: Vec<(usize, usize, NodeId)>,
+}
+
+impl System {
+    fn new(m: &mut FlatModel, mode: Mode, cols: &[VarId]) -> System {
+        let mut col_of = vec![usize::MAX; m.vars.len()];
+        for (c, &v) in cols.iter().enumerate() {
+            col_of[v as usize] = c;
+        }
+        let mut roots = Vec::new();
+        let mut jac = Vec::new();
+        let res: Vec<NodeId> = m.equations.iter().map(|e| e.residual).collect();
+        for (e, r) in res.into_iter().enumerate() {
+            let r = m.arena.view(r, mode);
+            roots.push(r);
+            for v in m.arena.vars_of(&[r]) {
+                let c = col_of[v as usize];
+                if c != usize::MAX {
+                    let d = m.arena.diff(r, v);
+                    jac.push((e, c, d));
+                }
+            }
+        }
+        let neq = roots.len();
+        roots.extend(jac.iter().map(|j| j.2));
+        System { tape: m.arena.tape(&roots), neq, jac }
+    }
+
+    fn eval(&self, m: &FlatModel, mode: Mode, p: &Point, ncols: usize) -> (Vec<f64>, Mat<f64>) {
+        let vars = m.var_values(p);
+        let (mut s, mut out) = (Vec::new(), Vec::new());
+        m.arena.eval_tape(&self.tape, mode, &vars, &mut s, &mut out);
+        let f = out[..self.neq].to_vec();
+        let mut j = Mat::zeros(self.neq, ncols);
+        for (k, &(e, c, _)) in self.jac.iter().enumerate() {
+            j[(e, c)] += out[self.neq + k];
+        }
+        (f, j)
+    }
+}
+
+fn set(p: &mut Point, k: VarKind, v: f64) {
+    match k {
+        VarKind::Der(i) => p.xdot[i] = v,
+        VarKind::State(i) => p.x[i] = v,
+        VarKind::Algebraic(i) => p.z[i] = v,
+        VarKind::Input(i) => p.u[i] = v,
+    }
+}
+fn get(p: &Point, k: VarKind) -> f64 {
+    match k {
+        VarKind::Der(i) => p.xdot[i],
+        VarKind::State(i) => p.x[i],
+        VarKind::Algebraic(i) => p.z[i],
+        VarKind::Input(i) => p.u[i],
+    }
+}
+
+/// The outcome of Newton's method.
+struct Newton {
+    converged: bool,
+    residual: f64,
+    /// Rank of the Jacobian at the last iterate, and its column count.
+    rank: usize,
+    ncols: usize,
+    /// Right singular vector of the smallest singular value (a direction left undetermined).
+    null_dir: Vec<f64>,
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+}
+
+/// Least-squares Newton: `δ = −J⁺ F` by SVD (rank threshold 1e-12 · σ_max),
+/// with backtracking on ‖F‖₂. Converged when ‖F‖∞ ≤ 1e-10 · (1 + ‖J‖∞ ‖w‖∞).
+fn newton(m: &mut FlatModel, mode: Mode, unknowns: &[VarId], p: &mut Point) -> Newton {
+    let sys = System::new(m, mode, unknowns);
+    let kinds: Vec<VarKind> = unknowns.iter().map(|&v| m.vars[v as usize]).collect();
+    let n = unknowns.len();
+    let mut last = Newton { converged: false, residual: f64::INFINITY, rank: n, ncols: n, null_dir: vec![] };
+    for _ in 0..60 {
+        let (f, j) = sys.eval(m, mode, p, n);
+        let fn2: f64 = f.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let w: Vec<f64> = kinds.iter().map(|&k| get(p, k)).collect();
+        let jn = (0..j.nrows()).map(|i| (0..n).map(|c| j[(i, c)].abs()).sum::<f64>()).fold(0.0, f64::max);
+        let tol = 1e-10 * (1.0 + jn * inf_norm(&w).max(1.0));
+        let (rank, null_dir, step) = lstsq(&j, &f);
+        last = Newton { converged: inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite()), residual: inf_norm(&f), rank, ncols: n, null_dir };
+        if last.converged || !fn2.is_finite() || n == 0 {
+            return last;
+        }
+        // Backtracking line search.
+        let mut t = 1.0;
+        let mut improved = false;
+        for _ in 0..30 {
+            let mut trial = p.clone();
+            for (k, (&kind, s)) in kinds.iter().zip(&step).enumerate() {
+                set(&mut trial, kind, w[k] - t * s);
+            }
+            let (ft, _) = sys.eval(m, mode, &trial, n);
+            let ftn: f64 = ft.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if ftn.is_finite() && ftn < fn2 * (1.0 - 1e-4 * t) {
+                *p = trial;
+                improved = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !improved {
+            return last;
+        }
+    }
+    last
+}
+
+/// Minimum-norm least-squares solution of `J s = F`; also the rank and a null direction.
+fn lstsq(j: &Mat<f64>, f: &[f64]) -> (usize, Vec<f64>, Vec<f64>) {
+    let (r, c) = (j.nrows(), j.ncols());
+    if c == 0 || r == 0 {
+        return (0, vec![], vec![0.0; c]);
+    }
+    let svd = j.svd().expect("SVD of a finite Jacobian");
+    let (u, v) = (svd.U(), svd.V());
+    let s = svd.S().column_vector();
+    let k = s.nrows();
+    let smax = if k > 0 { s[0] } else { 0.0 };
+    let thr = 1e-12 * smax.max(f64::MIN_POSITIVE);
+    let mut step = vec![0.0; c];
+    let mut rank = 0;
+    for i in 0..k {
+        if s[i] > thr {
+            rank += 1;
+            let coef: f64 = (0..r).map(|q| u[(q, i)] * f[q]).sum::<f64>() / s[i];
+            for (q, st) in step.iter_mut().enumerate() {
+                *st += coef * v[(q, i)];
+            }
+        }
+    }
+    let null_dir = if rank < c { (0..c).map(|q| v[(q, c - 1)]).collect() } else { vec![] };
+    (rank, null_dir, step)
+}
+
+/// A solved point with its provenance.
+#[derive(Clone, Debug, Serialize)]
+pub struct SolvedPoint {
+    pub name: String,
+    pub point: Point,
+    /// Output values at the point.
+    pub y: Vec<f64>,
+    /// Largest |ẋ| (0 at an equilibrium).
+    pub max_derivative: f64,
+}
+
+fn biggest(m: &FlatModel, unknowns: &[VarId], dir: &[f64]) -> String {
+    let mut idx: Vec<usize> = (0..dir.len()).collect();
+    idx.sort_by(|&a, &b| dir[b].abs().total_cmp(&dir[a].abs()));
+    idx.iter().take(3).filter(|&&i| dir[i].abs() > 1e-3).map(|&i| format!("`{}`", m.var_name(unknowns[i]))).collect::<Vec<_>>().join(", ")
+}
+
+/// Solve the operating point `name` (or the zero point if `None` and no point is declared;
+/// the first declared point or trim if `None` and some exist).
+pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+    let name = match name {
+        Some(n) => Some(n.to_string()),
+        None => m.operating_points.first().map(|o| o.name.clone()).or_else(|| m.trims.first().map(|t| t.name.clone())),
+    };
+    let mut p = m.zero_point();
+    let label = name.clone().unwrap_or_else(|| "zero".to_string());
+    if let Some(n) = &name {
+        if let Some(t) = m.trims.iter().find(|t| &t.name == n).cloned() {
+            return trim(m, &t, mode);
+        }
+        let Some(op) = m.operating_points.iter().find(|o| &o.name == n).cloned() else {
+            let names: Vec<&str> = m.operating_points.iter().map(|o| o.name.as_str()).chain(m.trims.iter().map(|t| t.name.as_str())).collect();
+            let mut d = Diagnostic::error(Code::BadOperatingPointEntry, m.span, format!("model `{}` has no operating point `{n}`", m.name)).label("in this model");
+            d = match fdic_grammar::did_you_mean(n, names.iter().copied()) {
+                Some(s) => d.hint(format!("did you mean `{s}`?")),
+                None if names.is_empty() => d.hint("the model declares no operating points; omit --at to use the zero point"),
+                None => d.hint(format!("declared: {}", names.join(", "))),
+            };
+            return Err(d);
+        };
+        for e in &op.values {
+            set(&mut p, e.var, e.value);
+        }
+    }
+    let unknowns: Vec<VarId> = m.der_var.iter().chain(&m.alg_var).copied().collect();
+    let res = newton(m, mode, &unknowns, &mut p);
+    if !res.converged {
+        let span = m.operating_points.iter().find(|o| Some(&o.name) == name.as_ref()).map_or(m.span, |o| o.span);
+        let d = if res.rank < res.ncols {
+            Diagnostic::error(Code::SingularJacobian, span, format!("singular Jacobian at operating point `{label}`: the derivatives and algebraic variables cannot be solved"))
+                .label(format!("rank {} of {}; residual {:.3e}", res.rank, res.ncols, res.residual))
+                .hint(format!("the equations do not determine {} at this point (an algebraic loop without solution, or a higher-index DAE)", biggest(m, &unknowns, &res.null_dir)))
+        } else {
+            Diagnostic::error(Code::TrimNoConvergence, span, format!("no consistent point found for `{label}`"))
+                .label(format!("Newton stopped at residual {:.3e}", res.residual))
+                .hint("give guesses for the algebraic variables in the operating point")
+        };
+        return Err(d);
+    }
+    finish(m, label, p, mode)
+}
+
+fn finish(m: &mut FlatModel, name: String, p: Point, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+    let (f, y) = m.evaluate(mode, &p);
+    if let Some(k) = f.iter().chain(&y).position(|v| !v.is_finite()) {
+        let (span, what) = if k < f.len() { (m.equations[k].span, "equation".to_string()) } else { (m.outputs[k - f.len()].signal.span, "output".to_string()) };
+        return Err(Diagnostic::error(Code::NonFinite, span, format!("non-finite value of this {what} at operating point `{name}`"))
+            .label("evaluates to NaN or infinity")
+            .hint("a division by zero, log or sqrt of a negative number, or an overflow at this point"));
+    }
+    let max_derivative = inf_norm(&p.xdot);
+    Ok(SolvedPoint { name, y, max_derivative, point: p })
+}
+
+fn trim(m: &mut FlatModel, t: &crate::model::TrimDecl, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+    let mut p = m.zero_point();
+    for e in t.values.iter().chain(&t.fixed) {
+        set(&mut p, e.var, e.value);
+    }
+    let fixed: Vec<usize> = t.fixed.iter().filter_map(|e| if let VarKind::State(i) = e.var { Some(i) } else { None }).collect();
+    let mut unknowns: Vec<VarId> = (0..m.nx()).filter(|i| !fixed.contains(i)).map(|i| m.state_var[i]).collect();
+    unknowns.extend(&m.alg_var);
+    unknowns.extend(t.free.iter().map(|(i, _)| m.input_var[*i]));
+    let res = newton(m, mode, &unknowns, &mut p);
+    if res.converged && res.rank == res.ncols {
+        return finish(m, t.name.clone(), p, mode);
+    }
+    let neq = m.equations.len();
+    if res.rank < res.ncols {
+        let extra = if neq < unknowns.len() {
+            format!("there are {} unknowns for {neq} equations: fix {} more state(s) or free fewer inputs", unknowns.len(), unknowns.len() - neq)
+        } else {
+            format!("the trim does not determine {}: fix one of them (e.g. a position that only integrates a velocity)", biggest(m, &unknowns, &res.null_dir))
+        };
+        return Err(Diagnostic::error(Code::SingularJacobian, t.span, format!("singular trim Jacobian for `{}`", t.name))
+            .label(format!("rank {} of {} unknowns", res.rank, res.ncols))
+            .hint(extra));
+    }
+    Err(Diagnostic::error(Code::TrimNoConvergence, t.span, format!("trim `{}` does not converge", t.name))
+        .label(format!("Newton stopped at residual {:.3e}", res.residual))
+        .hint(if neq > unknowns.len() {
+            format!("{neq} equations for {} unknowns: free an input (`free u;`) so that an equilibrium can exist", unknowns.len())
+        } else {
+            "give better guesses (`name = value;`) or check that an equilibrium exists for these inputs".to_string()
+        }))
+}
+
+/// The linear synthesis model at a solved point.
+#[derive(Clone, Debug, Serialize)]
+pub struct Linearization {
+    pub model: String,
+    pub operating_point: SolvedPoint,
+    pub system: DescriptorSystem,
+    /// `rank E`, i.e. the number of dynamic states.
+    pub rank_e: usize,
+}
+
+/// Linearize the synthesis form of `m` at the point `at` (see [`solve_point`]).
+pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, Diagnostic> {
+    let mode = Mode::Synthesis;
+    let sp = solve_point(m, at, mode)?;
+    let (nx, nz) = (m.nx(), m.nz());
+    let order: Vec<usize> = m.inputs_by_role().into_iter().flat_map(|(_, v)| v).collect();
+    let groups = {
+        let by = m.inputs_by_role();
+        let c = |r: Role| by.iter().find(|(x, _)| *x == r).map_or(0, |(_, v)| v.len());
+        InputGroups { controls: c(Role::Control), disturbances: c(Role::Disturbance), faults: c(Role::Fault), noise: c(Role::Noise), aux: c(Role::Aux) }
+    };
+    // Columns: der(x) | x | z | u(in group order).
+    let mut cols: Vec<VarId> = m.der_var.clone();
+    cols.extend(&m.state_var);
+    cols.extend(&m.alg_var);
+    cols.extend(order.iter().map(|&i| m.input_var[i]));
+    let sys = System::new(m, mode, &cols);
+    let (_, j) = sys.eval(m, mode, &sp.point, cols.len());
+    let neq = m.equations.len();
+    let n = nx + nz;
+    let nu = order.len();
+    let e = Mat::from_fn(neq, n, |i, c| if c < nx { j[(i, c)] } else { 0.0 });
+    let a = Mat::from_fn(neq, n, |i, c| -j[(i, nx + c)]);
+    let b = Mat::from_fn(neq, nu, |i, c| -j[(i, nx + n + c)]);
+    // Outputs.
+    let mut out_nodes = Vec::new();
+    let mut entries = Vec::new();
+    let mut col_of = vec![usize::MAX; m.vars.len()];
+    for (c, &v) in cols.iter().enumerate() {
+        col_of[v as usize] = c;
+    }
+    for (o, out) in m.outputs.clone().iter().enumerate() {
+        let r = m.arena.view(out.expr, mode);
+        for v in m.arena.vars_of(&[r]) {
+            if let VarKind::Der(_) = m.vars[v as usize] {
+                return Err(Diagnostic::error(Code::DerOfNonState, out.signal.span, format!("output `{}` depends on a derivative", out.signal.name))
+                    .label("outputs are functions of states, algebraic variables and inputs")
+                    .hint("introduce a `var` for the derivative and an equation that defines it"));
+            }
+            let d = m.arena.diff(r, v);
+            entries.push((o, col_of[v as usize], out_nodes.len()));
+            out_nodes.push(d);
+        }
+    }
+    let tape = m.arena.tape(&out_nodes);
+    let (mut s, mut vals) = (Vec::new(), Vec::new());
+    m.arena.eval_tape(&tape, mode, &m.var_values(&sp.point), &mut s, &mut vals);
+    let ny = m.ny();
+    let mut c = Mat::zeros(ny, n);
+    let mut d = Mat::zeros(ny, nu);
+    for (o, col, k) in entries {
+        if col >= nx && col < nx + n {
+            c[(o, col - nx)] += vals[k];
+        } else if col >= nx + n {
+            d[(o, col - nx - n)] += vals[k];
+        }
+    }
+    let mut state_names: Vec<String> = m.states.iter().map(|s| s.name.clone()).collect();
+    state_names.extend(m.algebraics.iter().map(|s| s.name.clone()));
+    let system = DescriptorSystem {
+        e: Some(e),
+        a,
+        b,
+        c,
+        d,
+        ts: m.sample_time,
+        state_names,
+        input_names: order.iter().map(|&i| m.inputs[i].signal.name.clone()).collect(),
+        output_names: m.outputs.iter().map(|o| o.signal.name.clone()).collect(),
+        groups,
+    };
+    let en = crate::numerics::linalg::norm1(system.e.as_ref().map(|e| e.as_ref()).expect("E set above"));
+    let rank_e = system.rank_e(crate::numerics::Tolerances::default().threshold_e(en, n));
+    Ok(Linearization { model: m.name.clone(), operating_point: sp, system, rank_e })
+}
+
+/// The span of the model, for diagnostics that concern it as a whole.
+pub fn model_span(m: &FlatModel) -> Span {
+    m.span
+}

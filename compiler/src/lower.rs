@@ -1,0 +1,1589 @@
+//! Lowering: from the AST of one top-level block to a [`FlatModel`].
+//!
+//! Instances are flattened recursively (the instance path becomes a name
+//! prefix, `dt.g1.phi`); an instance's inputs become algebraic variables that
+//! the parent must determine with connection equations; parameters are
+//! evaluated to numbers (with overrides); `let` definitions and outputs are
+//! lowered on first use, with cycle detection; units are converted to SI and
+//! dimensions checked wherever both sides of an operation carry one.
+
+use crate::expr::{Arena, NodeId, Table, F1, F2};
+use crate::model::*;
+use crate::numerics::rational::{realize_matrix, Rational};
+use crate::numerics::Tolerances;
+use crate::units::{self, Dim, Unit};
+use fdic_grammar::ast::*;
+use fdic_grammar::parser::STATEMENT_KEYWORDS;
+use fdic_grammar::{did_you_mean, Code, Diagnostic, Span};
+use std::collections::HashMap;
+
+/// What is known of an expression's dimension.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DimInfo {
+    /// A dimension given by units in the source.
+    Known(Dim),
+    /// A bare number: adapts to what it is combined with.
+    Free,
+    /// Depends on something declared without a unit: not checked.
+    Unknown,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Entry {
+    Param(usize),
+    State(usize),
+    Alg(usize),
+    Input(usize),
+    Lazy(usize),
+    Instance(usize),
+    Table(usize),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum EvalState<T> {
+    Todo,
+    Busy,
+    Done(T),
+}
+
+struct ParamItem<'a> {
+    name: String,
+    span: Span,
+    expr: &'a Expr,
+    unit: Option<Unit>,
+    scope: usize,
+    over: Option<(f64, DimInfo, Span)>,
+    state: EvalState<(f64, DimInfo)>,
+}
+
+struct LazyItem<'a> {
+    name: String,
+    span: Span,
+    expr: Option<&'a Expr>,
+    scope: usize,
+    /// A sensor fault added to an output.
+    extra: Option<(NodeId, DimInfo)>,
+    declared: Option<Unit>,
+    is_let: bool,
+    state: EvalState<(NodeId, DimInfo)>,
+}
+
+struct TableInfo {
+    id: u32,
+    xdim: DimInfo,
+    ydim: DimInfo,
+}
+
+struct Scope {
+    prefix: String,
+    names: HashMap<String, (Entry, Span)>,
+    order: Vec<String>,
+    top: bool,
+}
+
+struct InputInfo {
+    role: Option<Role>,
+    node: NodeId,
+    dim: DimInfo,
+    reported: bool,
+    used: bool,
+}
+
+/// Lowering state for one top-level block.
+pub struct Lowerer<'a> {
+    file: &'a File,
+    m: FlatModel,
+    diags: Vec<Diagnostic>,
+    scopes: Vec<Scope>,
+    params: Vec<ParamItem<'a>>,
+    lazies: Vec<LazyItem<'a>>,
+    tables: Vec<TableInfo>,
+    inputs: Vec<InputInfo>,
+    stack: Vec<String>,
+}
+
+/// Names of the models that some other block instances (components).
+pub fn instanced_models(file: &File) -> Vec<String> {
+    let mut out = Vec::new();
+    for b in &file.blocks {
+        for s in &b.stmts {
+            if let StmtKind::Instance { model, .. } = &s.kind {
+                if !out.contains(&model.name) {
+                    out.push(model.name.clone());
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Diagnostics that concern the file as a whole: duplicate block names and unknown block keywords.
+pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
+    let mut d = Vec::new();
+    let mut seen: HashMap<&str, Span> = HashMap::new();
+    for b in &file.blocks {
+        if let Some(first) = seen.get(b.name.name.as_str()) {
+            d.push(
+                Diagnostic::error(Code::Duplicate, b.name.span, format!("`{}` is defined twice", b.name.name))
+                    .label("second definition")
+                    .related(*first, "first defined here")
+                    .hint("rename one of the blocks"),
+            );
+        } else {
+            seen.insert(&b.name.name, b.name.span);
+        }
+    }
+    for u in &file.unknown {
+        let mut diag = Diagnostic::error(Code::UnknownKeyword, u.word.span, format!("unknown block keyword `{}`", u.word.name))
+            .label("not a block keyword");
+        if let Some(k) = did_you_mean(&u.word.name, fdic_grammar::parser::BLOCK_KEYWORDS.iter().copied()) {
+            diag = diag.hint(format!("did you mean `{k}`?"));
+        } else {
+            diag = diag.hint("blocks are `model`, `linear` and `transfer`");
+        }
+        d.push(diag);
+    }
+    d
+}
+
+/// Lower the block `name` of `file` as the top-level model.
+pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
+    let mut diags = file_diagnostics(file);
+    let Some(block) = file.block(name) else {
+        diags.push(Diagnostic::error(Code::UnknownModel, Span::default(), format!("no block named `{name}` in the file")));
+        return Err(diags);
+    };
+    let mut lw = Lowerer {
+        file,
+        m: FlatModel {
+            name: name.to_string(),
+            doc: block.doc.clone(),
+            span: block.name.span,
+            arena: Arena::new(),
+            states: vec![],
+            algebraics: vec![],
+            inputs: vec![],
+            outputs: vec![],
+            equations: vec![],
+            vars: vec![],
+            der_var: vec![],
+            state_var: vec![],
+            alg_var: vec![],
+            input_var: vec![],
+            operating_points: vec![],
+            trims: vec![],
+            sample_time: None,
+            transfer: None,
+            warnings: vec![],
+        },
+        diags,
+        scopes: vec![],
+        params: vec![],
+        lazies: vec![],
+        tables: vec![],
+        inputs: vec![],
+        stack: vec![],
+    };
+    lw.instantiate(block, String::new(), HashMap::new(), true);
+    lw.finish_inputs();
+    if !lw.diags.iter().any(|d| d.is_error()) {
+        crate::structure::check(&mut lw.m, &mut lw.diags);
+    }
+    let (errors, warnings): (Vec<_>, Vec<_>) = lw.diags.into_iter().partition(|d| d.is_error());
+    if errors.is_empty() {
+        lw.m.warnings = warnings;
+        Ok(lw.m)
+    } else {
+        Err(errors.into_iter().chain(warnings).collect())
+    }
+}
+
+fn unit_text(u: &UnitExpr) -> String {
+    u.factors
+        .iter()
+        .map(|(n, e, _)| if *e == 1 { n.clone() } else { format!("{n}^{e}") })
+        .collect::<Vec<_>>()
+        .join("*")
+}
+
+const FUNCTIONS: &[(&str, usize, usize)] = &[
+    ("sin", 1, 1),
+    ("cos", 1, 1),
+    ("tan", 1, 1),
+    ("tanh", 1, 1),
+    ("exp", 1, 1),
+    ("log", 1, 1),
+    ("sqrt", 1, 1),
+    ("abs", 1, 1),
+    ("sign", 1, 1),
+    ("atan2", 2, 2),
+    ("min", 2, 2),
+    ("max", 2, 2),
+    ("pow", 2, 2),
+    ("sat", 2, 3),
+    ("deadzone", 2, 2),
+    ("der", 1, 1),
+    ("unmodeled", 1, 1),
+    ("linear_as", 2, 2),
+];
+
+impl<'a> Lowerer<'a> {
+    fn err(&mut self, d: Diagnostic) {
+        self.diags.push(d);
+    }
+
+    fn resolve_unit(&mut self, u: &Option<UnitExpr>) -> Option<Unit> {
+        let u = u.as_ref()?;
+        match units::resolve(u) {
+            Ok(x) => Some(x),
+            Err(d) => {
+                self.err(d);
+                None
+            }
+        }
+    }
+
+    fn signal(&mut self, prefix: &str, name: &Ident, unit: &Option<UnitExpr>, doc: &Option<String>) -> Signal {
+        let resolved = self.resolve_unit(unit);
+        Signal {
+            name: format!("{prefix}{}", name.name),
+            unit: unit.as_ref().map(unit_text),
+            scale: resolved.map_or(1.0, |u| u.scale),
+            dim: resolved.map(|u| u.dim),
+            doc: doc.clone(),
+            span: name.span,
+        }
+    }
+
+    fn declare(&mut self, scope: usize, name: &Ident, e: Entry) {
+        let sc = &mut self.scopes[scope];
+        if let Some((_, first)) = sc.names.get(&name.name) {
+            let first = *first;
+            self.err(
+                Diagnostic::error(Code::Duplicate, name.span, format!("`{}` is declared twice", name.name))
+                    .label("second declaration")
+                    .related(first, "first declared here")
+                    .hint("each name in a block must be unique; rename one"),
+            );
+            return;
+        }
+        sc.names.insert(name.name.clone(), (e, name.span));
+        sc.order.push(name.name.clone());
+    }
+
+    fn new_state(&mut self, s: Signal) -> usize {
+        let i = self.m.states.len();
+        self.m.states.push(s);
+        let dv = self.m.vars.len() as u32;
+        self.m.vars.push(VarKind::Der(i));
+        let sv = self.m.vars.len() as u32;
+        self.m.vars.push(VarKind::State(i));
+        self.m.der_var.push(dv);
+        self.m.state_var.push(sv);
+        i
+    }
+
+    fn new_alg(&mut self, s: Signal) -> usize {
+        let i = self.m.algebraics.len();
+        self.m.algebraics.push(s);
+        let v = self.m.vars.len() as u32;
+        self.m.vars.push(VarKind::Algebraic(i));
+        self.m.alg_var.push(v);
+        i
+    }
+
+    fn new_input(&mut self, s: Signal, role: Option<Role>) -> usize {
+        let i = self.m.inputs.len();
+        let dim = s.dim.map_or(DimInfo::Unknown, DimInfo::Known);
+        self.m.inputs.push(Input { signal: s, role: role.unwrap_or(Role::Aux), acts_on: None, senses: None });
+        let v = self.m.vars.len() as u32;
+        self.m.vars.push(VarKind::Input(i));
+        self.m.input_var.push(v);
+        let node = self.m.arena.var(v);
+        self.inputs.push(InputInfo { role, node, dim, reported: false, used: false });
+        i
+    }
+
+    fn new_scope(&mut self, prefix: String, top: bool) -> usize {
+        self.scopes.push(Scope { prefix, names: HashMap::new(), order: vec![], top });
+        self.scopes.len() - 1
+    }
+
+    /// Instantiate a block under `prefix`; returns its scope.
+    fn instantiate(&mut self, block: &'a Block, prefix: String, overrides: HashMap<String, (f64, DimInfo, Span)>, top: bool) -> usize {
+        self.stack.push(block.name.name.clone());
+        let scope = self.new_scope(prefix.clone(), top);
+        match block.kind {
+            BlockKind::Model => self.instantiate_model(block, scope, overrides),
+            BlockKind::Linear | BlockKind::Transfer => self.instantiate_linear(block, scope, overrides),
+        }
+        self.stack.pop();
+        scope
+    }
+
+    fn declare_params(&mut self, block: &'a Block, scope: usize, mut overrides: HashMap<String, (f64, DimInfo, Span)>) {
+        for s in &block.stmts {
+            if let StmtKind::Parameter { name, unit, value, .. } = &s.kind {
+                let unit = self.resolve_unit(unit);
+                let over = overrides.remove(&name.name);
+                let i = self.params.len();
+                self.params.push(ParamItem { name: name.name.clone(), span: name.span, expr: value, unit, scope, over, state: EvalState::Todo });
+                self.declare(scope, name, Entry::Param(i));
+            }
+        }
+        let mut left: Vec<_> = overrides.into_iter().collect();
+        left.sort_by_key(|(_, (_, _, sp))| sp.start);
+        for (name, (_, _, sp)) in left {
+            let params: Vec<&str> = block
+                .stmts
+                .iter()
+                .filter_map(|s| match &s.kind {
+                    StmtKind::Parameter { name, .. } => Some(name.name.as_str()),
+                    _ => None,
+                })
+                .collect();
+            let mut d = Diagnostic::error(Code::UnknownOverride, sp, format!("`{}` has no parameter `{name}`", block.name.name))
+                .label("not a parameter of the instanced model");
+            d = match did_you_mean(&name, params.iter().copied()) {
+                Some(s) => d.hint(format!("did you mean `{s}`?")),
+                None => d.hint(format!("its parameters are: {}", params.join(", "))),
+            };
+            self.err(d);
+        }
+    }
+
+    fn instantiate_model(&mut self, block: &'a Block, scope: usize, overrides: HashMap<String, (f64, DimInfo, Span)>) {
+        let prefix = self.scopes[scope].prefix.clone();
+        let top = self.scopes[scope].top;
+        self.declare_params(block, scope, overrides);
+        let mut instances = Vec::new();
+        let mut equations = Vec::new();
+        let mut faults = Vec::new();
+        let mut points = Vec::new();
+        for s in &block.stmts {
+            match &s.kind {
+                StmtKind::Parameter { .. } => {}
+                StmtKind::Signal { kind, names, unit, role, value, doc } => {
+                    for n in names {
+                        let sig = self.signal(&prefix, n, unit, doc);
+                        let entry = match kind {
+                            SignalKind::State => Entry::State(self.new_state(sig)),
+                            SignalKind::Var => Entry::Alg(self.new_alg(sig)),
+                            SignalKind::Input if top => {
+                                let r = role.as_ref().and_then(|r| self.role(r));
+                                Entry::Input(self.new_input(sig, r))
+                            }
+                            SignalKind::Input => Entry::Alg(self.new_alg(sig)),
+                            SignalKind::Output => {
+                                if value.is_none() {
+                                    self.err(
+                                        Diagnostic::error(Code::Missing, n.span, format!("output `{}` has no defining expression", n.name))
+                                            .label("needs `= expression`")
+                                            .hint(format!("write `output {} = <expression>;`", n.name)),
+                                    );
+                                }
+                                let i = self.lazies.len();
+                                let declared = self.resolve_unit(unit);
+                                self.lazies.push(LazyItem {
+                                    name: n.name.clone(),
+                                    span: n.span,
+                                    expr: value.as_ref(),
+                                    scope,
+                                    extra: None,
+                                    declared,
+                                    is_let: false,
+                                    state: EvalState::Todo,
+                                });
+                                Entry::Lazy(i)
+                            }
+                        };
+                        if matches!(kind, SignalKind::Input) && !top && role.is_some() {
+                            // Roles of a component's inputs are documentation only.
+                        }
+                        self.declare(scope, n, entry);
+                    }
+                }
+                StmtKind::Fault { name, unit, kind, target, doc } => {
+                    if !top {
+                        self.err(
+                            Diagnostic::error(Code::NotAllowedHere, s.span, "faults are declared in the model being lowered, not in a component")
+                                .label("inside an instanced model")
+                                .hint("move the fault to the top-level model and target the instance's signal there"),
+                        );
+                        continue;
+                    }
+                    let sig = self.signal(&prefix, name, unit, doc);
+                    let i = self.new_input(sig, Some(Role::Fault));
+                    self.declare(scope, name, Entry::Input(i));
+                    faults.push((i, kind, target, s.span));
+                }
+                StmtKind::Let { name, value } => {
+                    let i = self.lazies.len();
+                    self.lazies.push(LazyItem {
+                        name: name.name.clone(),
+                        span: name.span,
+                        expr: Some(value),
+                        scope,
+                        extra: None,
+                        declared: None,
+                        is_let: true,
+                        state: EvalState::Todo,
+                    });
+                    self.declare(scope, name, Entry::Lazy(i));
+                }
+                StmtKind::Instance { name, model, overrides, .. } => {
+                    self.declare(scope, name, Entry::Instance(usize::MAX));
+                    instances.push((name, model, overrides));
+                }
+                StmtKind::Table { name, rows, .. } => {
+                    let t = self.table(scope, name, rows, s.span);
+                    self.declare(scope, name, Entry::Table(t));
+                }
+                StmtKind::OperatingPoint { .. } | StmtKind::Trim { .. } => points.push(s),
+                StmtKind::Equation { lhs, rhs } => equations.push((lhs, rhs, s.span)),
+                StmtKind::Unknown { word } => self.unknown_keyword(word),
+            }
+        }
+        for (name, model, overrides) in instances {
+            let child = self.instance(scope, name, model, overrides);
+            if let Some(c) = child {
+                self.scopes[scope].names.insert(name.name.clone(), (Entry::Instance(c), name.span));
+            }
+        }
+        for (i, kind, target, span) in faults {
+            self.fault(scope, i, kind, target, span);
+        }
+        for (lhs, rhs, span) in equations {
+            if matches!(lhs.kind, ExprKind::Matrix(_)) || matches!(rhs.kind, ExprKind::Matrix(_)) {
+                self.err(
+                    Diagnostic::error(Code::MatrixInScalarContext, span, "matrix literal in a model equation")
+                        .label("equations of a model are scalar")
+                        .hint("give matrices in a `linear` block and instance it"),
+                );
+                continue;
+            }
+            let (l, ld) = self.expr(scope, lhs);
+            let (r, rd) = self.expr(scope, rhs);
+            self.check_same(ld, rd, span, "the two sides of the equation");
+            let residual = self.m.arena.sub(l, r);
+            self.m.equations.push(Equation { residual, span, origin: prefix.trim_end_matches('.').to_string() });
+        }
+        // Lower every let and output of this scope, used or not, so errors surface.
+        let lazies: Vec<usize> = (0..self.lazies.len()).filter(|&i| self.lazies[i].scope == scope).collect();
+        for i in lazies {
+            let (node, dim) = self.force_lazy(i);
+            if top && !self.lazies[i].is_let {
+                let it = &self.lazies[i];
+                let declared = it.declared;
+                let span = it.span;
+                let name = it.name.clone();
+                if let (Some(u), DimInfo::Known(d)) = (declared, dim) {
+                    if u.dim != d {
+                        self.err(
+                            Diagnostic::error(Code::UnitMismatch, span, format!("output `{name}` is declared [{}] but its expression is [{d}]", u.dim))
+                                .label("declared unit differs from the expression's"),
+                        );
+                    }
+                }
+                let unit = block.stmts.iter().find_map(|s| match &s.kind {
+                    StmtKind::Signal { kind: SignalKind::Output, names, unit, .. } if names.iter().any(|n| n.name == name) => unit.as_ref().map(unit_text),
+                    _ => None,
+                });
+                let doc = block.stmts.iter().find_map(|s| match &s.kind {
+                    StmtKind::Signal { kind: SignalKind::Output, names, doc, .. } if names.iter().any(|n| n.name == name) => doc.clone(),
+                    _ => None,
+                });
+                self.m.outputs.push(Output {
+                    signal: Signal { name, unit, scale: declared.map_or(1.0, |u| u.scale), dim: declared.map(|u| u.dim), doc, span },
+                    expr: node,
+                });
+            }
+        }
+        if top {
+            for s in points {
+                self.point(scope, s);
+            }
+        }
+    }
+
+    fn role(&mut self, r: &Ident) -> Option<Role> {
+        let role = Role::parse(&r.name);
+        if role.is_none() {
+            let names = Role::ALL.map(|r| r.name());
+            let mut d = Diagnostic::error(Code::UnknownRole, r.span, format!("unknown input role `{}`", r.name)).label("not a role");
+            d = match did_you_mean(&r.name, names) {
+                Some(s) => d.hint(format!("did you mean `{s}`?")),
+                None => d.hint("roles are control, disturbance, fault, noise and aux"),
+            };
+            self.err(d);
+        }
+        role
+    }
+
+    fn unknown_keyword(&mut self, word: &Ident) {
+        let mut d = Diagnostic::error(Code::UnknownKeyword, word.span, format!("unknown keyword `{}`", word.name)).label("a statement cannot start with two names");
+        d = match did_you_mean(&word.name, STATEMENT_KEYWORDS.iter().copied().chain(["fix", "free"])) {
+            Some(s) => d.hint(format!("did you mean `{s}`?")),
+            None => d.hint(format!("statements start with one of: {}", STATEMENT_KEYWORDS.join(", "))),
+        };
+        self.err(d);
+    }
+
+    fn instance(&mut self, scope: usize, name: &Ident, model: &Ident, overrides: &'a [NamedArg]) -> Option<usize> {
+        let Some(block) = self.file.block(&model.name) else {
+            let names: Vec<&str> = self.file.blocks.iter().map(|b| b.name.name.as_str()).collect();
+            let mut d = Diagnostic::error(Code::UnknownModel, model.span, format!("no model named `{}`", model.name)).label("not defined in this file");
+            if let Some(s) = did_you_mean(&model.name, names.iter().copied()) {
+                d = d.hint(format!("did you mean `{s}`?"));
+            }
+            self.err(d);
+            return None;
+        };
+        if self.stack.contains(&model.name) {
+            self.err(
+                Diagnostic::error(Code::RecursiveInstance, model.span, format!("`{}` instances itself", model.name))
+                    .label(format!("instance chain: {} -> {}", self.stack.join(" -> "), model.name))
+                    .hint("a model cannot contain an instance of itself, directly or through other models"),
+            );
+            return None;
+        }
+        let mut ov = HashMap::new();
+        for a in overrides {
+            let (n, d) = self.expr(scope, &a.value);
+            match self.m.arena.constant(n) {
+                Some(v) => {
+                    if ov.insert(a.name.name.clone(), (v, d, a.name.span)).is_some() {
+                        self.err(Diagnostic::error(Code::DuplicateAssignment, a.name.span, format!("parameter `{}` overridden twice", a.name.name)).label("second override"));
+                    }
+                }
+                None => self.err(
+                    Diagnostic::error(Code::NonConstantParameter, a.value.span, format!("override of `{}` is not a constant", a.name.name))
+                        .label("depends on signals")
+                        .hint("parameter overrides may use numbers and parameters only"),
+                ),
+            }
+        }
+        let prefix = format!("{}{}.", self.scopes[scope].prefix, name.name);
+        if block.kind != BlockKind::Model && block.args.iter().any(|a| a.name.name == "Ts") {
+            self.err(
+                Diagnostic::error(Code::BadSampleTime, name.span, format!("`{}` is discrete-time and cannot be instanced in a model", model.name))
+                    .label("discrete block inside a continuous model")
+                    .hint("lower the discrete block on its own, or give it in `s`"),
+            );
+            return None;
+        }
+        Some(self.instantiate(block, prefix, ov, false))
+    }
+
+    fn fault(&mut self, scope: usize, i: usize, kind: &Ident, target: &Path, span: Span) {
+        let entry = self.lookup(scope, target);
+        let fnode = self.inputs[i].node;
+        let fdim = self.inputs[i].dim;
+        match (kind.name.as_str(), entry) {
+            ("sensor", Some((Entry::Lazy(l), _))) if !self.lazies[l].is_let => {
+                if let (Some(u), DimInfo::Known(fd)) = (self.lazies[l].declared, fdim) {
+                    if u.dim != fd {
+                        self.err(
+                            Diagnostic::error(Code::UnitMismatch, span, format!("fault is [{fd}] but output `{}` is [{}]", target.dotted(), u.dim))
+                                .label("sensor fault with the wrong unit"),
+                        );
+                    }
+                }
+                self.lazies[l].extra = Some((fnode, fdim));
+                self.m.inputs[i].senses = Some(target.dotted());
+            }
+            ("actuator", Some((Entry::Input(k), _))) => {
+                let u = self.inputs[k].node;
+                self.inputs[k].node = self.m.arena.add(u, fnode);
+                self.m.inputs[i].acts_on = Some(target.dotted());
+            }
+            ("sensor", _) | ("actuator", _) => {
+                let want = if kind.name == "sensor" { "an output" } else { "an input" };
+                self.err(
+                    Diagnostic::error(Code::BadFaultTarget, target.span, format!("`{}` is not {want} of this model", target.dotted()))
+                        .label(format!("a {} fault acts on {want}", kind.name))
+                        .hint("sensor faults add to outputs (y = Cx + f); actuator faults add to inputs (u + f)"),
+                );
+            }
+            _ => {
+                let mut d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault kind `{}`", kind.name)).label("not a fault kind");
+                d = match did_you_mean(&kind.name, ["sensor", "actuator"]) {
+                    Some(s) => d.hint(format!("did you mean `{s}`?")),
+                    None => d.hint("fault kinds are `sensor(output)` and `actuator(input)`"),
+                };
+                self.err(d);
+            }
+        }
+    }
+
+    fn table(&mut self, scope: usize, name: &Ident, rows: &'a [TableRow], span: Span) -> usize {
+        let mut xs = None;
+        let mut ys = None;
+        for r in rows {
+            let unit = self.resolve_unit(&r.unit);
+            let mut vals = Vec::new();
+            for e in &r.values {
+                let (n, _) = self.expr(scope, e);
+                match self.m.arena.constant(n) {
+                    Some(v) => vals.push(v * unit.map_or(1.0, |u| u.scale)),
+                    None => self.err(Diagnostic::error(Code::BadTable, e.span, "table entries must be constants").label("not a constant")),
+                }
+            }
+            let dim = unit.map_or(DimInfo::Unknown, |u| DimInfo::Known(u.dim));
+            match r.name.name.as_str() {
+                "x" => xs = Some((vals, dim)),
+                "y" => ys = Some((vals, dim)),
+                other => self.err(
+                    Diagnostic::error(Code::BadTable, r.name.span, format!("unknown table row `{other}`")).label("rows are `x` and `y`").hint("write `x = [...];` then `y = [...];`"),
+                ),
+            }
+        }
+        let (Some((x, xdim)), Some((y, ydim))) = (xs, ys) else {
+            self.err(Diagnostic::error(Code::BadTable, span, format!("table `{}` needs rows `x` and `y`", name.name)).label("incomplete table"));
+            return self.push_table(name, vec![0.0, 1.0], vec![0.0, 0.0], DimInfo::Unknown, DimInfo::Unknown);
+        };
+        if x.len() != y.len() || x.len() < 2 {
+            self.err(
+                Diagnostic::error(Code::BadTable, span, format!("table `{}` has {} x values and {} y values", name.name, x.len(), y.len()))
+                    .label("rows must have the same length, at least 2"),
+            );
+            return self.push_table(name, vec![0.0, 1.0], vec![0.0, 0.0], xdim, ydim);
+        }
+        if x.windows(2).any(|w| w[1] <= w[0]) {
+            self.err(Diagnostic::error(Code::BadTable, span, format!("the x values of table `{}` are not strictly increasing", name.name)).label("sort the breakpoints"));
+        }
+        self.push_table(name, x, y, xdim, ydim)
+    }
+
+    fn push_table(&mut self, name: &Ident, x: Vec<f64>, y: Vec<f64>, xdim: DimInfo, ydim: DimInfo) -> usize {
+        let id = self.m.arena.tables.len() as u32;
+        self.m.arena.tables.push(Table { name: name.name.clone(), x, y });
+        self.tables.push(TableInfo { id, xdim, ydim });
+        self.tables.len() - 1
+    }
+
+    // ---------------------------------------------------------------- names
+
+    fn lookup(&self, scope: usize, p: &Path) -> Option<(Entry, usize)> {
+        let mut sc = scope;
+        for (k, part) in p.parts.iter().enumerate() {
+            let (e, _) = *self.scopes[sc].names.get(&part.name)?;
+            if k + 1 == p.parts.len() {
+                return Some((e, sc));
+            }
+            match e {
+                Entry::Instance(c) if c != usize::MAX => sc = c,
+                _ => return None,
+            }
+        }
+        None
+    }
+
+    fn unknown_name(&mut self, scope: usize, p: &Path) {
+        // Find the deepest scope reached, to suggest from its names.
+        let mut sc = scope;
+        let mut bad = &p.parts[0];
+        for (k, part) in p.parts.iter().enumerate() {
+            bad = part;
+            match self.scopes[sc].names.get(&part.name) {
+                Some((Entry::Instance(c), _)) if *c != usize::MAX && k + 1 < p.parts.len() => sc = *c,
+                _ => break,
+            }
+        }
+        let cands: Vec<&str> = self.scopes[sc].order.iter().map(String::as_str).chain(["pi"]).collect();
+        let mut d = Diagnostic::error(Code::UnknownName, bad.span, format!("unknown name `{}`", bad.name)).label("not declared here");
+        if let Some(s) = did_you_mean(&bad.name, cands.iter().copied()) {
+            d = d.hint(format!("did you mean `{s}`?"));
+        } else if self.scopes[sc].names.get(&bad.name).is_some() {
+            d = d.hint(format!("`{}` is not an instance, so it has no members", bad.name));
+        }
+        self.err(d);
+    }
+
+    fn force_param(&mut self, i: usize) -> (f64, DimInfo) {
+        match self.params[i].state {
+            EvalState::Done(v) => return v,
+            EvalState::Busy => {
+                let it = &self.params[i];
+                let d = Diagnostic::error(Code::CyclicParameter, it.span, format!("parameter `{}` depends on itself", it.name))
+                    .label("cyclic definition")
+                    .hint("break the cycle by giving one of the parameters a value");
+                self.err(d);
+                self.params[i].state = EvalState::Done((0.0, DimInfo::Unknown));
+                return (0.0, DimInfo::Unknown);
+            }
+            EvalState::Todo => {}
+        }
+        self.params[i].state = EvalState::Busy;
+        let (value, dim, span) = match self.params[i].over {
+            Some((v, d, sp)) => (v, d, sp),
+            None => {
+                let (expr, scope) = (self.params[i].expr, self.params[i].scope);
+                let (n, d) = self.expr(scope, expr);
+                match self.m.arena.constant(n) {
+                    Some(v) => (v, d, expr.span),
+                    None => {
+                        let name = self.params[i].name.clone();
+                        self.err(
+                            Diagnostic::error(Code::NonConstantParameter, expr.span, format!("parameter `{name}` depends on a signal"))
+                                .label("not a constant")
+                                .hint("parameters may use numbers and other parameters; use `let` for expressions of signals"),
+                        );
+                        (0.0, DimInfo::Unknown, expr.span)
+                    }
+                }
+            }
+        };
+        if matches!(self.params[i].state, EvalState::Done(_)) {
+            // A cycle was reported while evaluating; keep that result.
+            return (0.0, DimInfo::Unknown);
+        }
+        let result = match (self.params[i].unit, dim) {
+            (Some(u), DimInfo::Known(d)) => {
+                if u.dim != d {
+                    let name = self.params[i].name.clone();
+                    self.err(
+                        Diagnostic::error(Code::UnitMismatch, span, format!("parameter `{name}` is declared [{}] but its value is [{d}]", u.dim))
+                            .label(format!("this is [{d}]"))
+                            .hint("convert the value, or fix the declared unit"),
+                    );
+                }
+                (value, DimInfo::Known(u.dim))
+            }
+            (Some(u), _) => (value * u.scale, DimInfo::Known(u.dim)),
+            (None, DimInfo::Free) => (value, DimInfo::Unknown),
+            (None, d) => (value, d),
+        };
+        if !result.0.is_finite() {
+            let name = self.params[i].name.clone();
+            self.err(Diagnostic::error(Code::NonFinite, span, format!("parameter `{name}` is not finite ({})", result.0)).label("division by zero or overflow here"));
+        }
+        self.params[i].state = EvalState::Done(result);
+        result
+    }
+
+    fn force_lazy(&mut self, i: usize) -> (NodeId, DimInfo) {
+        match self.lazies[i].state {
+            EvalState::Done(v) => return v,
+            EvalState::Busy => {
+                let it = &self.lazies[i];
+                let what = if it.is_let { "let definition" } else { "output" };
+                let d = Diagnostic::error(Code::CyclicLet, it.span, format!("{what} `{}` depends on itself", it.name))
+                    .label("cyclic definition")
+                    .hint("a `let` cannot refer to itself, directly or through other lets; use a `var` and an equation for an algebraic loop");
+                self.err(d);
+                let z = self.m.arena.zero();
+                self.lazies[i].state = EvalState::Done((z, DimInfo::Unknown));
+                return (z, DimInfo::Unknown);
+            }
+            EvalState::Todo => {}
+        }
+        self.lazies[i].state = EvalState::Busy;
+        let (mut n, mut d) = match self.lazies[i].expr {
+            Some(e) => {
+                let scope = self.lazies[i].scope;
+                self.expr(scope, e)
+            }
+            None => (self.m.arena.zero(), DimInfo::Unknown),
+        };
+        if let EvalState::Done(v) = self.lazies[i].state {
+            return v;
+        }
+        if let Some((f, fd)) = self.lazies[i].extra {
+            n = self.m.arena.add(n, f);
+            d = self.add_dims(d, fd, self.lazies[i].span, "output and its sensor fault");
+        }
+        if let (Some(u), DimInfo::Unknown | DimInfo::Free) = (self.lazies[i].declared, d) {
+            d = DimInfo::Known(u.dim);
+        }
+        self.lazies[i].state = EvalState::Done((n, d));
+        (n, d)
+    }
+
+    fn value(&mut self, scope: usize, p: &Path) -> (NodeId, DimInfo) {
+        let zero = self.m.arena.zero();
+        if p.parts.len() == 1 && p.parts[0].name == "pi" && self.lookup(scope, p).is_none() {
+            return (self.m.arena.num(std::f64::consts::PI), DimInfo::Free);
+        }
+        let Some((e, _)) = self.lookup(scope, p) else {
+            self.unknown_name(scope, p);
+            return (zero, DimInfo::Unknown);
+        };
+        let sdim = |s: &Signal| s.dim.map_or(DimInfo::Unknown, DimInfo::Known);
+        match e {
+            Entry::Param(i) => {
+                let (v, d) = self.force_param(i);
+                (self.m.arena.num(v), d)
+            }
+            Entry::State(i) => {
+                let d = sdim(&self.m.states[i]);
+                (self.m.arena.var(self.m.state_var[i]), d)
+            }
+            Entry::Alg(i) => {
+                let d = sdim(&self.m.algebraics[i]);
+                (self.m.arena.var(self.m.alg_var[i]), d)
+            }
+            Entry::Input(i) => {
+                self.inputs[i].used = true;
+                if self.inputs[i].role.is_none() && !self.inputs[i].reported {
+                    self.inputs[i].reported = true;
+                    let name = self.m.inputs[i].signal.name.clone();
+                    let decl = self.m.inputs[i].signal.span;
+                    self.err(
+                        Diagnostic::error(Code::InputWithoutRole, p.span, format!("input `{name}` is used but has no role"))
+                            .label("used here")
+                            .related(decl, "declared here without a role")
+                            .hint(format!("give it a role: `input {name} : control;` (or disturbance, fault, noise, aux)")),
+                    );
+                }
+                (self.inputs[i].node, self.inputs[i].dim)
+            }
+            Entry::Lazy(i) => self.force_lazy(i),
+            Entry::Instance(_) => {
+                self.err(
+                    Diagnostic::error(Code::UnknownName, p.span, format!("`{}` is an instance, not a value", p.dotted()))
+                        .label("an instance")
+                        .hint(format!("refer to one of its signals, e.g. `{}.<name>`", p.dotted())),
+                );
+                (zero, DimInfo::Unknown)
+            }
+            Entry::Table(_) => {
+                self.err(
+                    Diagnostic::error(Code::Arity, p.span, format!("table `{}` is used without an argument", p.dotted()))
+                        .label("a table is a function")
+                        .hint(format!("write `{}(x)`", p.dotted())),
+                );
+                (zero, DimInfo::Unknown)
+            }
+        }
+    }
+
+    // ----------------------------------------------------------- dimensions
+
+    fn check_same(&mut self, a: DimInfo, b: DimInfo, span: Span, what: &str) {
+        if let (DimInfo::Known(x), DimInfo::Known(y)) = (a, b) {
+            if x != y {
+                self.err(
+                    Diagnostic::error(Code::UnitMismatch, span, format!("unit mismatch between {what}: [{x}] and [{y}]"))
+                        .label(format!("[{x}] versus [{y}]"))
+                        .hint("check the units of the parameters and signals involved"),
+                );
+            }
+        }
+    }
+
+    fn add_dims(&mut self, a: DimInfo, b: DimInfo, span: Span, what: &str) -> DimInfo {
+        self.check_same(a, b, span, what);
+        match (a, b) {
+            (DimInfo::Known(x), _) | (_, DimInfo::Known(x)) => DimInfo::Known(x),
+            (DimInfo::Free, DimInfo::Free) => DimInfo::Free,
+            _ => DimInfo::Unknown,
+        }
+    }
+
+    fn mul_dims(a: DimInfo, b: DimInfo, div: bool) -> DimInfo {
+        match (a, b) {
+            (DimInfo::Known(x), DimInfo::Known(y)) => DimInfo::Known(if div { x.div(y) } else { x.mul(y) }),
+            (DimInfo::Known(x), DimInfo::Free) => DimInfo::Known(x),
+            (DimInfo::Free, DimInfo::Known(y)) => DimInfo::Known(if div { y.powi(-1) } else { y }),
+            (DimInfo::Free, DimInfo::Free) => DimInfo::Free,
+            _ => DimInfo::Unknown,
+        }
+    }
+
+    fn dimensionless_arg(&mut self, d: DimInfo, span: Span, func: &str) {
+        if let DimInfo::Known(x) = d {
+            if !x.is_none() {
+                self.err(
+                    Diagnostic::error(Code::DimensionedArgument, span, format!("the argument of `{func}` must be dimensionless, not [{x}]"))
+                        .label(format!("this is [{x}]"))
+                        .hint("divide by a reference quantity of the same unit"),
+                );
+            }
+        }
+    }
+
+    // ---------------------------------------------------------- expressions
+
+    /// Lower an expression in a scope: its node and what is known of its dimension.
+    fn expr(&mut self, scope: usize, e: &'a Expr) -> (NodeId, DimInfo) {
+        match &e.kind {
+            ExprKind::Number { value, unit } => match unit {
+                None => (self.m.arena.num(*value), DimInfo::Free),
+                Some(u) => match units::resolve(u) {
+                    Ok(u) => (self.m.arena.num(value * u.scale), DimInfo::Known(u.dim)),
+                    Err(d) => {
+                        self.err(d);
+                        (self.m.arena.num(*value), DimInfo::Unknown)
+                    }
+                },
+            },
+            ExprKind::Name(p) => self.value(scope, p),
+            ExprKind::Neg(a) => {
+                let (n, d) = self.expr(scope, a);
+                (self.m.arena.neg(n), d)
+            }
+            ExprKind::Binary(op, a, b) => {
+                let (x, dx) = self.expr(scope, a);
+                let (y, dy) = self.expr(scope, b);
+                match op {
+                    BinOp::Add => (self.m.arena.add(x, y), self.add_dims(dx, dy, e.span, "the terms of a sum")),
+                    BinOp::Sub => (self.m.arena.sub(x, y), self.add_dims(dx, dy, e.span, "the terms of a difference")),
+                    BinOp::Mul => (self.m.arena.mul(x, y), Self::mul_dims(dx, dy, false)),
+                    BinOp::Div => (self.m.arena.div(x, y), Self::mul_dims(dx, dy, true)),
+                    BinOp::Pow => {
+                        let d = self.pow_dim(dx, dy, y, b.span);
+                        (self.m.arena.pow(x, y), d)
+                    }
+                }
+            }
+            ExprKind::Call { func, args } => self.call(scope, func, args, e.span),
+            ExprKind::Matrix(_) => {
+                self.err(
+                    Diagnostic::error(Code::MatrixInScalarContext, e.span, "matrix literal where a scalar is expected").label("a matrix").hint("matrices belong in `linear` and `transfer` blocks"),
+                );
+                (self.m.arena.zero(), DimInfo::Unknown)
+            }
+        }
+    }
+
+    fn pow_dim(&mut self, base: DimInfo, exp: DimInfo, exp_node: NodeId, span: Span) -> DimInfo {
+        self.dimensionless_arg(exp, span, "^ (the exponent)");
+        match base {
+            DimInfo::Known(d) if !d.is_none() => match self.m.arena.constant(exp_node).and_then(|e| d.powf(e)) {
+                Some(r) => DimInfo::Known(r),
+                None => {
+                    self.err(
+                        Diagnostic::error(Code::BadExponent, span, format!("a quantity of unit [{d}] can only be raised to a constant exponent"))
+                            .label("not a constant (or gives a fractional unit)")
+                            .hint("make the base dimensionless first, e.g. (x/x_ref)^p"),
+                    );
+                    DimInfo::Unknown
+                }
+            },
+            other => other,
+        }
+    }
+
+    fn call(&mut self, scope: usize, func: &Ident, args: &'a [Expr], span: Span) -> (NodeId, DimInfo) {
+        let zero = self.m.arena.zero();
+        // Tables first: a table name shadows nothing in the library (names are distinct).
+        if let Some((Entry::Table(t), _)) = self.lookup(scope, &Path { parts: vec![func.clone()], span: func.span }) {
+            if args.len() != 1 {
+                self.arity_error(func, args.len(), 1, 1, span);
+                return (zero, DimInfo::Unknown);
+            }
+            let (x, dx) = self.expr(scope, &args[0]);
+            let (id, xdim, ydim) = (self.tables[t].id, self.tables[t].xdim, self.tables[t].ydim);
+            self.check_same(dx, xdim, args[0].span, "the table argument and the table's x values");
+            return (self.m.arena.table(id, x), ydim);
+        }
+        let Some(&(_, lo, hi)) = FUNCTIONS.iter().find(|(n, _, _)| *n == func.name) else {
+            let mut d = Diagnostic::error(Code::UnknownFunction, func.span, format!("unknown function `{}`", func.name)).label("not in the function library");
+            let tables: Vec<String> = self.scopes[scope]
+                .order
+                .iter()
+                .filter(|n| matches!(self.scopes[scope].names.get(*n), Some((Entry::Table(_), _))))
+                .cloned()
+                .collect();
+            let cands: Vec<&str> = FUNCTIONS.iter().map(|f| f.0).chain(tables.iter().map(String::as_str)).collect();
+            d = match did_you_mean(&func.name, cands.iter().copied()) {
+                Some(s) => d.hint(format!("did you mean `{s}`?")),
+                None => d.hint(format!("functions: {}", FUNCTIONS.iter().map(|f| f.0).collect::<Vec<_>>().join(", "))),
+            };
+            self.err(d);
+            return (zero, DimInfo::Unknown);
+        };
+        if args.len() < lo || args.len() > hi {
+            self.arity_error(func, args.len(), lo, hi, span);
+            return (zero, DimInfo::Unknown);
+        }
+        if func.name == "der" {
+            return self.der(scope, &args[0]);
+        }
+        let lowered: Vec<(NodeId, DimInfo)> = args.iter().map(|a| self.expr(scope, a)).collect();
+        let (x, dx) = lowered[0];
+        let ar = &mut self.m.arena;
+        match func.name.as_str() {
+            "sin" | "cos" | "tan" | "tanh" | "exp" | "log" => {
+                let f = match func.name.as_str() {
+                    "sin" => F1::Sin,
+                    "cos" => F1::Cos,
+                    "tan" => F1::Tan,
+                    "tanh" => F1::Tanh,
+                    "exp" => F1::Exp,
+                    _ => F1::Log,
+                };
+                let n = ar.f1(f, x);
+                self.dimensionless_arg(dx, args[0].span, &func.name);
+                (n, DimInfo::Known(Dim::NONE))
+            }
+            "sqrt" => {
+                let n = ar.f1(F1::Sqrt, x);
+                let d = match dx {
+                    DimInfo::Known(d) => match d.sqrt() {
+                        Some(r) => DimInfo::Known(r),
+                        None => {
+                            self.err(Diagnostic::error(Code::BadExponent, args[0].span, format!("sqrt of [{d}] has no representable unit")).label("odd powers"));
+                            DimInfo::Unknown
+                        }
+                    },
+                    o => o,
+                };
+                (n, d)
+            }
+            "abs" => (ar.f1(F1::Abs, x), dx),
+            "sign" => (ar.f1(F1::Sign, x), DimInfo::Known(Dim::NONE)),
+            "atan2" | "min" | "max" | "deadzone" => {
+                let (y, dy) = lowered[1];
+                let f = match func.name.as_str() {
+                    "atan2" => F2::Atan2,
+                    "min" => F2::Min,
+                    "max" => F2::Max,
+                    _ => F2::Deadzone,
+                };
+                let n = ar.f2(f, x, y);
+                let d = self.add_dims(dx, dy, span, &format!("the arguments of `{}`", func.name));
+                (n, if f == F2::Atan2 { DimInfo::Known(Dim::NONE) } else { d })
+            }
+            "pow" => {
+                let (y, dy) = lowered[1];
+                let n = ar.pow(x, y);
+                let d = self.pow_dim(dx, dy, y, args[1].span);
+                (n, d)
+            }
+            "sat" => {
+                let (lo, hi, dl, dh) = if lowered.len() == 2 {
+                    let (l, dl) = lowered[1];
+                    (ar.neg(l), l, dl, dl)
+                } else {
+                    (lowered[1].0, lowered[2].0, lowered[1].1, lowered[2].1)
+                };
+                let n = self.m.arena.sat(x, lo, hi);
+                let d = self.add_dims(dx, dl, span, "the arguments of `sat`");
+                let d = self.add_dims(d, dh, span, "the arguments of `sat`");
+                (n, d)
+            }
+            "unmodeled" => (ar.unmodeled(x), dx),
+            "linear_as" => {
+                let (l, dl) = lowered[1];
+                let n = ar.linear_as(x, l);
+                (n, self.add_dims(dx, dl, span, "an expression and its linear replacement"))
+            }
+            other => unreachable!("function table and match out of sync: {other}"),
+        }
+    }
+
+    fn arity_error(&mut self, func: &Ident, got: usize, lo: usize, hi: usize, span: Span) {
+        let want = if lo == hi { format!("{lo}") } else { format!("{lo} or {hi}") };
+        let s = if want == "1" { "" } else { "s" };
+        self.err(
+            Diagnostic::error(Code::Arity, span, format!("`{}` takes {want} argument{s}, but {got} were given", func.name))
+                .label(format!("{got} argument(s)"))
+                .hint(match func.name.as_str() {
+                    "sat" => "sat(x, limit) or sat(x, lo, hi)".to_string(),
+                    "deadzone" => "deadzone(x, width)".to_string(),
+                    "linear_as" => "linear_as(nonlinear, linear_replacement)".to_string(),
+                    n => format!("call it as {n}({})", vec!["x"; lo].join(", ")),
+                }),
+        );
+    }
+
+    fn der(&mut self, scope: usize, arg: &'a Expr) -> (NodeId, DimInfo) {
+        let zero = self.m.arena.zero();
+        if let ExprKind::Name(p) = &arg.kind {
+            if let Some((Entry::State(i), _)) = self.lookup(scope, p) {
+                let d = self.m.states[i].dim;
+                let dim = match (d, self.m.sample_time) {
+                    (Some(d), None) => DimInfo::Known(d.div(Dim::base(2))),
+                    (Some(d), Some(_)) => DimInfo::Known(d),
+                    (None, _) => DimInfo::Unknown,
+                };
+                return (self.m.arena.var(self.m.der_var[i]), dim);
+            }
+            if self.lookup(scope, p).is_none() {
+                self.unknown_name(scope, p);
+                return (zero, DimInfo::Unknown);
+            }
+        }
+        let what = match &arg.kind {
+            ExprKind::Name(p) => match self.lookup(scope, p) {
+                Some((Entry::Param(_), _)) => "a parameter",
+                Some((Entry::Alg(_), _)) => "an algebraic variable (or a component input)",
+                Some((Entry::Input(_), _)) => "an input",
+                Some((Entry::Lazy(_), _)) => "a `let` or an output",
+                _ => "not a state",
+            },
+            _ => "an expression",
+        };
+        self.err(
+            Diagnostic::error(Code::DerOfNonState, arg.span, format!("`der()` of {what}"))
+                .label("not a state")
+                .hint("`der()` applies to a declared `state`; declare it with `state`, or differentiate the states it is built from"),
+        );
+        (zero, DimInfo::Unknown)
+    }
+
+    // ------------------------------------------------------ operating points
+
+    fn point(&mut self, scope: usize, s: &'a Stmt) {
+        let (name, entries, is_trim) = match &s.kind {
+            StmtKind::OperatingPoint { name, entries, .. } => (name, entries, false),
+            StmtKind::Trim { name, entries, .. } => (name, entries, true),
+            _ => return,
+        };
+        if self.m.operating_points.iter().any(|o| o.name == name.name) || self.m.trims.iter().any(|o| o.name == name.name) {
+            self.err(Diagnostic::error(Code::Duplicate, name.span, format!("operating point `{}` is declared twice", name.name)).label("second declaration"));
+            return;
+        }
+        let mut values = Vec::new();
+        let mut fixed = Vec::new();
+        let mut free = Vec::new();
+        let mut seen: HashMap<String, Span> = HashMap::new();
+        for en in entries {
+            let (path, value, kind) = match en {
+                TrimEntry::Set(p, v) => (p, Some(v), 0),
+                TrimEntry::Fix(p, v) => (p, Some(v), 1),
+                TrimEntry::Free(p, v) => (p, v.as_ref(), 2),
+            };
+            if let Some(Expr { kind: ExprKind::Name(np), .. }) = value {
+                if np.parts[0].name == "\u{0}unknown" {
+                    self.unknown_keyword(&path.parts[0]);
+                    continue;
+                }
+            }
+            let key = path.dotted();
+            if let Some(first) = seen.insert(key.clone(), path.span) {
+                self.err(
+                    Diagnostic::error(Code::DuplicateAssignment, path.span, format!("`{key}` is set twice in `{}`", name.name)).label("second assignment").related(first, "first set here"),
+                );
+                continue;
+            }
+            let Some((entry, _)) = self.lookup(scope, path) else {
+                self.unknown_name(scope, path);
+                continue;
+            };
+            let (var, sig) = match entry {
+                Entry::State(i) => (VarKind::State(i), self.m.states[i].clone()),
+                Entry::Alg(i) => (VarKind::Algebraic(i), self.m.algebraics[i].clone()),
+                Entry::Input(i) => (VarKind::Input(i), self.m.inputs[i].signal.clone()),
+                _ => {
+                    self.err(
+                        Diagnostic::error(Code::BadOperatingPointEntry, path.span, format!("`{key}` cannot be set in an operating point"))
+                            .label("not a state, algebraic variable or input")
+                            .hint("operating points give values of states and inputs (and guesses for algebraic variables)"),
+                    );
+                    continue;
+                }
+            };
+            let ok = match (kind, var) {
+                (1, VarKind::State(_)) | (2, VarKind::Input(_)) | (0, _) => true,
+                (1, _) => {
+                    self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, format!("`fix` applies to states; `{key}` is not one")).label("not a state"));
+                    false
+                }
+                _ => {
+                    self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, format!("`free` applies to inputs; `{key}` is not one")).label("not an input"));
+                    false
+                }
+            };
+            if !ok {
+                continue;
+            }
+            if kind != 0 && !is_trim {
+                self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, "`fix` and `free` belong in a `trim`").label("in an operating_point").hint("write `trim NAME { ... }`"));
+                continue;
+            }
+            let v = match value {
+                Some(v) => {
+                    let (n, d) = self.expr(scope, v);
+                    let Some(x) = self.m.arena.constant(n) else {
+                        self.err(Diagnostic::error(Code::NonConstantParameter, v.span, "operating-point values must be constants").label("depends on signals"));
+                        continue;
+                    };
+                    match d {
+                        DimInfo::Known(dd) => {
+                            if let Some(sd) = sig.dim {
+                                if sd != dd {
+                                    self.err(
+                                        Diagnostic::error(Code::UnitMismatch, v.span, format!("`{key}` is [{sd}] but the value is [{dd}]")).label("wrong unit"),
+                                    );
+                                }
+                            }
+                            x
+                        }
+                        _ => x * sig.scale,
+                    }
+                }
+                None => 0.0,
+            };
+            let pe = PointEntry { var, value: v, span: path.span };
+            match (kind, var) {
+                (1, _) => fixed.push(pe),
+                (2, VarKind::Input(i)) => {
+                    free.push((i, path.span));
+                    values.push(pe);
+                }
+                _ => values.push(pe),
+            }
+        }
+        if is_trim {
+            self.m.trims.push(TrimDecl { name: name.name.clone(), span: name.span, values, fixed, free });
+        } else {
+            self.m.operating_points.push(OperatingPointDecl { name: name.name.clone(), span: name.span, values });
+        }
+    }
+
+    fn finish_inputs(&mut self) {
+        for (i, info) in self.inputs.iter().enumerate() {
+            if info.role.is_none() && !info.used {
+                let s = &self.m.inputs[i].signal;
+                self.diags.push(
+                    Diagnostic::warning(Code::InputWithoutRole, s.span, format!("input `{}` has no role and is not used", s.name))
+                        .label("unused")
+                        .hint("give it a role, or remove it"),
+                );
+            }
+        }
+    }
+
+    // ---------------------------------------------------- linear and transfer
+
+    fn const_matrix(&mut self, scope: usize, e: &'a Expr) -> Option<Vec<Vec<f64>>> {
+        let ExprKind::Matrix(rows) = &e.kind else {
+            let (n, _) = self.expr(scope, e);
+            return match self.m.arena.constant(n) {
+                Some(v) => Some(vec![vec![v]]),
+                None => {
+                    self.err(Diagnostic::error(Code::NonConstantParameter, e.span, "matrix entries must be constants").label("not a constant"));
+                    None
+                }
+            };
+        };
+        let width = rows[0].len();
+        if rows.iter().any(|r| r.len() != width) {
+            self.err(Diagnostic::error(Code::MatrixDimension, e.span, "rows of the matrix have different lengths").label("ragged matrix"));
+            return None;
+        }
+        let mut out = Vec::new();
+        for r in rows {
+            let mut row = Vec::new();
+            for x in r {
+                let (n, _) = self.expr(scope, x);
+                match self.m.arena.constant(n) {
+                    Some(v) => row.push(v),
+                    None => {
+                        self.err(Diagnostic::error(Code::NonConstantParameter, x.span, "matrix entries must be constants").label("not a constant"));
+                        return None;
+                    }
+                }
+            }
+            out.push(row);
+        }
+        Some(out)
+    }
+
+    fn rational(&mut self, scope: usize, e: &'a Expr, var: &str) -> Option<Rational> {
+        match &e.kind {
+            ExprKind::Number { .. } => {
+                let (n, _) = self.expr(scope, e);
+                Some(Rational::constant(self.m.arena.constant(n).unwrap_or(0.0)))
+            }
+            ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == var => Some(Rational::var()),
+            ExprKind::Name(_) => {
+                let (n, _) = self.expr(scope, e);
+                match self.m.arena.constant(n) {
+                    Some(v) => Some(Rational::constant(v)),
+                    None => {
+                        self.err(Diagnostic::error(Code::BadTransferFunction, e.span, "transfer functions may use numbers, parameters and the variable only").label("not a constant"));
+                        None
+                    }
+                }
+            }
+            ExprKind::Neg(a) => Some(self.rational(scope, a, var)?.neg()),
+            ExprKind::Binary(op, a, b) => {
+                let x = self.rational(scope, a, var)?;
+                if *op == BinOp::Pow {
+                    let (n, _) = self.expr(scope, b);
+                    let k = self.m.arena.constant(n).filter(|k| k.fract() == 0.0 && k.abs() < 64.0);
+                    let Some(k) = k else {
+                        self.err(Diagnostic::error(Code::BadTransferFunction, b.span, "exponents in a transfer function must be integer constants").label("not an integer"));
+                        return None;
+                    };
+                    return x.powi(k as i32).or_else(|| {
+                        self.err(Diagnostic::error(Code::BadTransferFunction, e.span, "negative power of zero").label("division by zero"));
+                        None
+                    });
+                }
+                let y = self.rational(scope, b, var)?;
+                match op {
+                    BinOp::Add => Some(x.add(&y)),
+                    BinOp::Sub => Some(x.add(&y.neg())),
+                    BinOp::Mul => Some(x.mul(&y)),
+                    _ => x.div(&y).or_else(|| {
+                        self.err(Diagnostic::error(Code::BadTransferFunction, b.span, "division by zero in a transfer function").label("this is zero"));
+                        None
+                    }),
+                }
+            }
+            _ => {
+                self.err(
+                    Diagnostic::error(Code::BadTransferFunction, e.span, format!("not a rational function of `{var}`")).label("functions and matrices are not allowed here"),
+                );
+                None
+            }
+        }
+    }
+
+    fn instantiate_linear(&mut self, block: &'a Block, scope: usize, overrides: HashMap<String, (f64, DimInfo, Span)>) {
+        let prefix = self.scopes[scope].prefix.clone();
+        let top = self.scopes[scope].top;
+        self.declare_params(block, scope, overrides);
+        let transfer = block.kind == BlockKind::Transfer;
+        let var = block.variable.as_ref().map_or("s".to_string(), |v| v.name.clone());
+        if transfer && var != "s" && var != "z" {
+            let sp = block.variable.as_ref().map_or(block.name.span, |v| v.span);
+            self.err(Diagnostic::error(Code::BadTransferFunction, sp, format!("the variable of a transfer block is `s` or `z`, not `{var}`")).label("unknown variable"));
+            return;
+        }
+        let mut ts: Option<(f64, Span)> = None;
+        for a in &block.args {
+            if a.name.name == "Ts" {
+                let (n, _) = self.expr(scope, &a.value);
+                ts = self.m.arena.constant(n).map(|v| (v, a.value.span));
+            } else {
+                self.err(Diagnostic::error(Code::UnknownOverride, a.name.span, format!("unknown transfer-block argument `{}`", a.name.name)).label("only `Ts` is accepted"));
+            }
+        }
+        let mut states: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
+        let mut inputs: Vec<(Ident, Option<UnitExpr>, Option<Ident>, Option<String>)> = vec![];
+        let mut outputs: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
+        let mut mats: HashMap<String, (Vec<Vec<f64>>, Span)> = HashMap::new();
+        let mut gmat: Option<&'a Expr> = None;
+        let allowed = if transfer { "G, Ts" } else { "A, B, C, D, E, Ts" };
+        for s in &block.stmts {
+            match &s.kind {
+                StmtKind::Parameter { .. } => {}
+                StmtKind::Signal { kind: SignalKind::State, names, unit, doc, .. } if !transfer => {
+                    states.extend(names.iter().map(|n| (n.clone(), unit.clone(), doc.clone())));
+                }
+                StmtKind::Signal { kind: SignalKind::Input, names, unit, role, doc, .. } => {
+                    inputs.extend(names.iter().map(|n| (n.clone(), unit.clone(), role.clone(), doc.clone())));
+                }
+                StmtKind::Signal { kind: SignalKind::Output, names, unit, value, doc, .. } => {
+                    if let Some(v) = value {
+                        self.err(Diagnostic::error(Code::NotAllowedHere, v.span, "outputs of a linear block are defined by C and D").label("remove `= ...`"));
+                    }
+                    outputs.extend(names.iter().map(|n| (n.clone(), unit.clone(), doc.clone())));
+                }
+                StmtKind::Equation { lhs: Expr { kind: ExprKind::Name(p), .. }, rhs } if p.parts.len() == 1 => {
+                    let key = p.parts[0].name.as_str();
+                    match key {
+                        "G" if transfer => gmat = Some(rhs),
+                        "Ts" => {
+                            let (n, _) = self.expr(scope, rhs);
+                            ts = self.m.arena.constant(n).map(|v| (v, rhs.span));
+                        }
+                        "A" | "B" | "C" | "D" | "E" if !transfer => {
+                            if let Some(mm) = self.const_matrix(scope, rhs) {
+                                mats.insert(key.to_string(), (mm, rhs.span));
+                            }
+                        }
+                        _ => self.err(
+                            Diagnostic::error(Code::NotAllowedHere, p.span, format!("`{key}` is not a matrix of a {} block", block.kind.keyword()))
+                                .label("unknown matrix name")
+                                .hint(format!("a {} block takes {allowed}", block.kind.keyword())),
+                        ),
+                    }
+                }
+                StmtKind::Unknown { word } => self.unknown_keyword(word),
+                _ => self.err(
+                    Diagnostic::error(Code::NotAllowedHere, s.span, format!("this statement is not allowed in a {} block", block.kind.keyword()))
+                        .label("not allowed here")
+                        .hint(format!("a {} block has parameters, inputs, outputs{} and the matrices {allowed}", block.kind.keyword(), if transfer { "" } else { ", states" })),
+                ),
+            }
+        }
+        if let Some((t, sp)) = ts {
+            if !(t > 0.0 && t.is_finite()) {
+                self.err(Diagnostic::error(Code::BadSampleTime, sp, format!("sample time must be positive, got {t}")).label("not a positive number"));
+            }
+        }
+        if transfer && var == "z" && ts.is_none() {
+            self.err(Diagnostic::error(Code::BadSampleTime, block.name.span, "a transfer function in `z` needs a sample time").label("no `Ts`").hint("write `transfer NAME (z, Ts = 0.01) { ... }`"));
+        }
+        if transfer && var == "s" && ts.is_some() {
+            self.err(Diagnostic::error(Code::BadSampleTime, block.name.span, "a sample time is given for a transfer function in `s`").label("continuous block").hint("use `z` for discrete time"));
+        }
+        if top {
+            self.m.sample_time = ts.map(|t| t.0);
+        }
+        let (p, m) = (outputs.len(), inputs.len());
+        let (a, b, c, d, e) = if transfer {
+            let Some(g) = gmat else {
+                self.err(Diagnostic::error(Code::Missing, block.name.span, "transfer block without `G = [...]`").label("no transfer matrix"));
+                return;
+            };
+            let rows: Vec<&'a [Expr]> = match &g.kind {
+                ExprKind::Matrix(rows) => rows.iter().map(Vec::as_slice).collect(),
+                _ => vec![std::slice::from_ref(g)],
+            };
+            if rows.len() != p || rows.iter().any(|r| r.len() != m) {
+                self.err(
+                    Diagnostic::error(Code::MatrixDimension, g.span, format!("G is {}x{} but the block has {p} outputs and {m} inputs", rows.len(), rows[0].len()))
+                        .label("wrong size")
+                        .hint("G has one row per output and one column per input, in declaration order"),
+                );
+                return;
+            }
+            let mut gr = Vec::new();
+            for r in rows {
+                let mut row = Vec::new();
+                for x in r {
+                    let Some(q) = self.rational(scope, x, &var) else { return };
+                    if q.den.is_zero() {
+                        self.err(Diagnostic::error(Code::BadTransferFunction, x.span, "zero denominator").label("division by zero"));
+                        return;
+                    }
+                    if !q.is_proper() {
+                        self.err(
+                            Diagnostic::error(Code::ImproperTransferFunction, x.span, "improper transfer function (more zeros than poles)")
+                                .label("improper entry")
+                                .hint("give improper systems as a `linear` block with a singular E matrix"),
+                        );
+                        return;
+                    }
+                    row.push(q);
+                }
+                gr.push(row);
+            }
+            let (a, b, c, d) = realize_matrix(&gr, &Tolerances::default());
+            if top {
+                self.m.transfer = Some(gr);
+            }
+            let to = |mm: &faer::Mat<f64>| (0..mm.nrows()).map(|i| (0..mm.ncols()).map(|j| mm[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>();
+            (to(&a), to(&b), to(&c), to(&d), None)
+        } else {
+            let Some((a, asp)) = mats.remove("A") else {
+                self.err(Diagnostic::error(Code::Missing, block.name.span, "linear block without `A = [...]`").label("no A matrix"));
+                return;
+            };
+            let n = a.len();
+            if a.iter().any(|r| r.len() != n) {
+                self.err(Diagnostic::error(Code::MatrixDimension, asp, format!("A must be square, it is {}x{}", n, a[0].len())).label("not square"));
+                return;
+            }
+            let has_e = mats.contains_key("E");
+            let mut get = |name: &str, r: usize, c: usize| -> Option<Vec<Vec<f64>>> {
+                match mats.remove(name) {
+                    None => Some(vec![vec![0.0; c]; r]),
+                    Some((mm, sp)) => {
+                        // Empty-dimension conventions: a 1x1 zero stands for an empty block.
+                        if (r == 0 || c == 0) && mm.len() == 1 && mm[0].len() == 1 && mm[0][0] == 0.0 {
+                            return Some(vec![vec![0.0; c]; r]);
+                        }
+                        if mm.len() != r || mm[0].len() != c {
+                            self.err(
+                                Diagnostic::error(Code::MatrixDimension, sp, format!("{name} is {}x{} but must be {r}x{c}", mm.len(), mm[0].len()))
+                                    .label("wrong size")
+                                    .hint(format!("the block has {n} states, {m} inputs and {p} outputs")),
+                            );
+                            None
+                        } else {
+                            Some(mm)
+                        }
+                    }
+                }
+            };
+            let b = get("B", n, m);
+            let c = get("C", p, n);
+            let d = get("D", p, m);
+            let e = if has_e { get("E", n, n) } else { Some((0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect()) };
+            let (Some(b), Some(c), Some(d), Some(e)) = (b, c, d, e) else { return };
+            (a, b, c, d, Some(e))
+        };
+        let n = a.len();
+        if !states.is_empty() && states.len() != n {
+            self.err(
+                Diagnostic::error(Code::MatrixDimension, states[0].0.span, format!("{} states are declared but A is {n}x{n}", states.len())).label("state count differs from A"),
+            );
+            return;
+        }
+        // States.
+        let mut sidx = Vec::new();
+        for k in 0..n {
+            let sig = match states.get(k) {
+                Some((nm, u, doc)) => self.signal(&prefix, nm, u, doc),
+                None => Signal { name: format!("{prefix}x{}", k + 1), unit: None, scale: 1.0, dim: None, doc: None, span: block.name.span },
+            };
+            let i = self.new_state(sig);
+            if let Some((nm, _, _)) = states.get(k) {
+                self.declare(scope, nm, Entry::State(i));
+            }
+            sidx.push(i);
+        }
+        // Inputs: role-carrying at top level, ports when instanced.
+        let mut unodes = Vec::new();
+        for (nm, u, role, doc) in &inputs {
+            let sig = self.signal(&prefix, nm, u, doc);
+            if top {
+                let r = role.as_ref().and_then(|r| self.role(r));
+                let i = self.new_input(sig, r);
+                self.declare(scope, nm, Entry::Input(i));
+                // Linear blocks use all their inputs; a missing role is an error.
+                if r.is_none() && role.is_none() {
+                    self.inputs[i].used = true;
+                    self.inputs[i].reported = true;
+                    self.err(
+                        Diagnostic::error(Code::InputWithoutRole, nm.span, format!("input `{}` of a linear block has no role", nm.name))
+                            .label("no role")
+                            .hint(format!("give it a role: `input {} : control;` (or disturbance, fault, noise, aux)", nm.name)),
+                    );
+                }
+                unodes.push(self.inputs[i].node);
+            } else {
+                let i = self.new_alg(sig);
+                self.declare(scope, nm, Entry::Alg(i));
+                unodes.push(self.m.arena.var(self.m.alg_var[i]));
+            }
+        }
+        let xnodes: Vec<NodeId> = sidx.iter().map(|&i| self.m.arena.var(self.m.state_var[i])).collect();
+        let dnodes: Vec<NodeId> = sidx.iter().map(|&i| self.m.arena.var(self.m.der_var[i])).collect();
+        let e = e.unwrap_or_else(|| (0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect());
+        let lin = |ar: &mut Arena, coef: &[f64], nodes: &[NodeId]| -> NodeId {
+            let mut acc = ar.zero();
+            for (&c, &x) in coef.iter().zip(nodes) {
+                if c != 0.0 {
+                    let k = ar.num(c);
+                    let t = ar.mul(k, x);
+                    acc = ar.add(acc, t);
+                }
+            }
+            acc
+        };
+        for i in 0..n {
+            let ar = &mut self.m.arena;
+            let lhs = lin(ar, &e[i], &dnodes);
+            let ax = lin(ar, &a[i], &xnodes);
+            let bu = lin(ar, &b[i], &unodes);
+            let rhs = ar.add(ax, bu);
+            let residual = ar.sub(lhs, rhs);
+            self.m.equations.push(Equation { residual, span: block.name.span, origin: prefix.trim_end_matches('.').to_string() });
+        }
+        for (k, (nm, u, doc)) in outputs.iter().enumerate() {
+            let ar = &mut self.m.arena;
+            let cx = lin(ar, &c[k], &xnodes);
+            let du = lin(ar, &d[k], &unodes);
+            let y = ar.add(cx, du);
+            let declared = self.resolve_unit(u);
+            let dim = declared.map_or(DimInfo::Unknown, |u| DimInfo::Known(u.dim));
+            let i = self.lazies.len();
+            self.lazies.push(LazyItem { name: nm.name.clone(), span: nm.span, expr: None, scope, extra: None, declared, is_let: false, state: EvalState::Done((y, dim)) });
+            self.declare(scope, nm, Entry::Lazy(i));
+            if top {
+                let sig = self.signal("", nm, u, doc);
+                self.m.outputs.push(Output { signal: sig, expr: y });
+            }
+        }
+    }
+}
