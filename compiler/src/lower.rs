@@ -186,7 +186,9 @@ pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
     };
     lw.instantiate(block, String::new(), HashMap::new(), true);
     lw.finish_inputs();
-    if !lw.diags.iter().any(|d| d.is_error()) {
+    // Linear blocks are general descriptor systems (higher index allowed); the
+    // index-1 structural check applies to equation models.
+    if block.kind == BlockKind::Model && !lw.diags.iter().any(|d| d.is_error()) {
         crate::structure::check(&mut lw.m, &mut lw.diags);
     }
     let (errors, warnings): (Vec<_>, Vec<_>) = lw.diags.into_iter().partition(|d| d.is_error());

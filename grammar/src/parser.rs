@@ -231,7 +231,7 @@ fn stmt(p: Pair<Rule>) -> Stmt {
             let mut value = None;
             for c in it {
                 match c.as_rule() {
-                    Rule::ident => role = Some(ident(c)),
+                    Rule::ident | Rule::role_name => role = Some(ident(c)),
                     Rule::expr => value = Some(expr(c)),
                     _ => {}
                 }
