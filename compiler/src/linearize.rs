@@ -210,6 +210,7 @@ pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<
         }
     }
     let unknowns: Vec<VarId> = m.der_var.iter().chain(&m.alg_var).copied().collect();
+    finite_at(m, &label, &p, mode)?;
     let res = newton(m, mode, &unknowns, &mut p);
     if !res.converged {
         let span = m.operating_points.iter().find(|o| Some(&o.name) == name.as_ref()).map_or(m.span, |o| o.span);
@@ -227,14 +228,19 @@ pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<
     finish(m, label, p, mode)
 }
 
-fn finish(m: &mut FlatModel, name: String, p: Point, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
-    let (f, y) = m.evaluate(mode, &p);
+fn finite_at(m: &mut FlatModel, name: &str, p: &Point, mode: Mode) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
+    let (f, y) = m.evaluate(mode, p);
     if let Some(k) = f.iter().chain(&y).position(|v| !v.is_finite()) {
         let (span, what) = if k < f.len() { (m.equations[k].span, "equation".to_string()) } else { (m.outputs[k - f.len()].signal.span, "output".to_string()) };
         return Err(Diagnostic::error(Code::NonFinite, span, format!("non-finite value of this {what} at operating point `{name}`"))
             .label("evaluates to NaN or infinity")
             .hint("a division by zero, log or sqrt of a negative number, or an overflow at this point"));
     }
+    Ok((f, y))
+}
+
+fn finish(m: &mut FlatModel, name: String, p: Point, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+    let (_, y) = finite_at(m, &name, &p, mode)?;
     let max_derivative = inf_norm(&p.xdot);
     Ok(SolvedPoint { name, y, max_derivative, point: p })
 }
@@ -248,6 +254,7 @@ fn trim(m: &mut FlatModel, t: &crate::model::TrimDecl, mode: Mode) -> Result<Sol
     let mut unknowns: Vec<VarId> = (0..m.nx()).filter(|i| !fixed.contains(i)).map(|i| m.state_var[i]).collect();
     unknowns.extend(&m.alg_var);
     unknowns.extend(t.free.iter().map(|(i, _)| m.input_var[*i]));
+    finite_at(m, &t.name, &p, mode)?;
     let res = newton(m, mode, &unknowns, &mut p);
     if res.converged && res.rank == res.ncols {
         return finish(m, t.name.clone(), p, mode);

@@ -133,6 +133,54 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
             seen.insert(&b.name.name, b.name.span);
         }
     }
+    // Instance cycles among blocks (a component cycle has no root to lower).
+    let edges: Vec<Vec<(usize, Span)>> = file
+        .blocks
+        .iter()
+        .map(|b| {
+            b.stmts
+                .iter()
+                .filter_map(|s| match &s.kind {
+                    StmtKind::Instance { model, .. } => file.blocks.iter().position(|t| t.name.name == model.name).map(|t| (t, model.span)),
+                    _ => None,
+                })
+                .collect()
+        })
+        .collect();
+    fn dfs(v: usize, edges: &[Vec<(usize, Span)>], color: &mut [u8], path: &mut Vec<usize>, found: &mut Option<(Vec<usize>, Span)>) {
+        color[v] = 1;
+        path.push(v);
+        for &(w, sp) in &edges[v] {
+            if found.is_some() {
+                break;
+            }
+            if color[w] == 1 {
+                let start = path.iter().position(|&x| x == w).unwrap_or(0);
+                let mut cyc = path[start..].to_vec();
+                cyc.push(w);
+                *found = Some((cyc, sp));
+            } else if color[w] == 0 {
+                dfs(w, edges, color, path, found);
+            }
+        }
+        path.pop();
+        color[v] = 2;
+    }
+    let mut color = vec![0u8; file.blocks.len()];
+    let mut found = None;
+    for v in 0..file.blocks.len() {
+        if color[v] == 0 && found.is_none() {
+            dfs(v, &edges, &mut color, &mut Vec::new(), &mut found);
+        }
+    }
+    if let Some((cyc, sp)) = found {
+        let names: Vec<&str> = cyc.iter().map(|&i| file.blocks[i].name.name.as_str()).collect();
+        d.push(
+            Diagnostic::error(Code::RecursiveInstance, sp, format!("`{}` instances itself", names[0]))
+                .label(format!("instance chain: {}", names.join(" -> ")))
+                .hint("a model cannot contain an instance of itself, directly or through other models"),
+        );
+    }
     for u in &file.unknown {
         let mut diag = Diagnostic::error(Code::UnknownKeyword, u.word.span, format!("unknown block keyword `{}`", u.word.name))
             .label("not a block keyword");
@@ -542,6 +590,9 @@ impl<'a> Lowerer<'a> {
             return None;
         };
         if self.stack.contains(&model.name) {
+            if self.diags.iter().any(|d| d.code == Code::RecursiveInstance) {
+                return None;
+            }
             self.err(
                 Diagnostic::error(Code::RecursiveInstance, model.span, format!("`{}` instances itself", model.name))
                     .label(format!("instance chain: {} -> {}", self.stack.join(" -> "), model.name))

@@ -128,6 +128,12 @@ fn next_token_end(src: &str, pos: usize) -> usize {
 
 fn syntax_hint(src: &str, pos: usize, expected: &[&str]) -> Option<String> {
     let before = src[..pos.min(src.len())].trim_end();
+    // At the first token of a line, after a line that does not end a statement.
+    let line_start = src[..pos.min(src.len())].rfind('\n').map_or(0, |i| i + 1);
+    if src[line_start..pos.min(src.len())].trim().is_empty() && !before.is_empty() && !before.ends_with([';', '{', '}', ',', '(', '[']) {
+        let line = before.matches('\n').count() + 1;
+        return Some(format!("is a `;` missing at the end of line {line}?"));
+    }
     if expected.contains(&"an operator") && (before.ends_with(|c: char| c.is_alphanumeric() || c == ')')) {
         let line_end = before.rfind('\n').map_or(0, |i| i + 1);
         let line = &before[line_end..];
