@@ -2,6 +2,7 @@
 //! exit codes (0 success, 1 model error, 2 bad usage). This is the only crate
 //! that reads files or writes outputs.
 
+pub mod fleet;
 pub mod render;
 
 use clap::{Parser, Subcommand, ValueEnum};

@@ -52,7 +52,16 @@ pub fn incidence(m: &mut FlatModel) -> (Vec<Unknown>, Vec<Vec<usize>>) {
         index[v] = unknowns.len();
         unknowns.push(u);
     }
-    let inc = deps.iter().map(|d| d.iter().map(|&v| index[v as usize]).filter(|&u| u != usize::MAX).collect()).collect();
+    // Derivatives first, so that `der(x) = ...` is assigned to `der(x)` and the
+    // unknown left over (if any) is the one the user forgot to determine.
+    let inc = deps
+        .iter()
+        .map(|d| {
+            let mut v: Vec<usize> = d.iter().map(|&v| index[v as usize]).filter(|&u| u != usize::MAX).collect();
+            v.sort_by_key(|&u| (!matches!(unknowns[u], Unknown::Derivative(_)), u));
+            v
+        })
+        .collect();
     (unknowns, inc)
 }
 
