@@ -12,12 +12,17 @@ fn pipeline(src: &str, model: &str) -> usize {
 }
 
 fn bench(c: &mut Criterion) {
-    let ema = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
-    c.bench_function("ema: parse+lower+linearize EmaSynthesis", |b| b.iter(|| pipeline(black_box(&ema), "EmaSynthesis")));
+    let ema =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+    c.bench_function("ema: parse+lower+linearize EmaSynthesis", |b| {
+        b.iter(|| pipeline(black_box(&ema), "EmaSynthesis"))
+    });
     let fleet = fdic::fleet::ema_fleet(&ema, 20);
     let mut g = c.benchmark_group("fleet");
     g.sample_size(20);
-    g.bench_function("20 EMAs: parse+lower+linearize", |b| b.iter(|| pipeline(black_box(&fleet), "Fleet")));
+    g.bench_function("20 EMAs: parse+lower+linearize", |b| {
+        b.iter(|| pipeline(black_box(&fleet), "Fleet"))
+    });
     g.finish();
 }
 

@@ -24,7 +24,8 @@ pub fn ema_fleet(ema_source: &str, k: usize) -> String {
 mod tests {
     #[test]
     fn fleet_of_twenty_has_180_dynamic_states() {
-        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema"))
+            .unwrap();
         let text = super::ema_fleet(&src, 20);
         let file = fdic_grammar::parse(&text).unwrap();
         let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();

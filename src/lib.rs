@@ -14,7 +14,11 @@ use serde_json::json;
 use std::io::Write;
 
 #[derive(Parser, Debug)]
-#[command(name = "fdic", version, about = "Compiler for fault detection and isolation filters")]
+#[command(
+    name = "fdic",
+    version,
+    about = "Compiler for fault detection and isolation filters"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -59,13 +63,22 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { USAGE } else { OK };
-            let _ = if e.use_stderr() { write!(err, "{e}") } else { write!(out, "{e}") };
+            let _ = if e.use_stderr() {
+                write!(err, "{e}")
+            } else {
+                write!(out, "{e}")
+            };
             return code;
         }
     };
     match cli.command {
         Command::Check { file, format } => check(&file, format, out, err),
-        Command::Linearize { file, model, at, format } => linearize(&file, &model, at.as_deref(), format, out, err),
+        Command::Linearize {
+            file,
+            model,
+            at,
+            format,
+        } => linearize(&file, &model, at.as_deref(), format, out, err),
     }
 }
 
@@ -90,7 +103,15 @@ pub fn summary(m: &FlatModel) -> serde_json::Value {
     let by_role: serde_json::Map<String, serde_json::Value> = m
         .inputs_by_role()
         .into_iter()
-        .map(|(r, idx)| (r.name().to_string(), json!(idx.iter().map(|&i| m.inputs[i].signal.name.clone()).collect::<Vec<_>>())))
+        .map(|(r, idx)| {
+            (
+                r.name().to_string(),
+                json!(idx
+                    .iter()
+                    .map(|&i| m.inputs[i].signal.name.clone())
+                    .collect::<Vec<_>>()),
+            )
+        })
         .collect();
     json!({
         "states": m.states.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
@@ -105,13 +126,22 @@ pub fn summary(m: &FlatModel) -> serde_json::Value {
 }
 
 fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let Some(src) = read(path, err) else { return USAGE };
+    let Some(src) = read(path, err) else {
+        return USAGE;
+    };
     let file = match fdic_grammar::parse(&src) {
         Ok(f) => f,
         Err(d) => {
-            report(path, &src, &[d.clone()], err);
+            report(path, &src, std::slice::from_ref(&d), err);
             if format == Format::Json {
-                let _ = writeln!(out, "{}", serde_json::to_string_pretty(&json!({"file": path, "ok": false, "diagnostics": [d]})).unwrap_or_default());
+                let _ = writeln!(
+                    out,
+                    "{}",
+                    serde_json::to_string_pretty(
+                        &json!({"file": path, "ok": false, "diagnostics": [d]})
+                    )
+                    .unwrap_or_default()
+                );
             }
             return MODEL_ERROR;
         }
@@ -171,7 +201,11 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 "scenarios": [],
                 "diagnostics": diags,
             });
-            let _ = writeln!(out, "{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+            let _ = writeln!(
+                out,
+                "{}",
+                serde_json::to_string_pretty(&v).unwrap_or_default()
+            );
         }
         Format::Text => {
             let _ = writeln!(out, "{path}: {} block(s)", file.blocks.len());
@@ -179,8 +213,15 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 let name = m["name"].as_str().unwrap_or("");
                 let kind = m["kind"].as_str().unwrap_or("");
                 if m["component"].as_bool() == Some(true) {
-                    let users: Vec<&str> = m["instanced_by"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect()).unwrap_or_default();
-                    let _ = writeln!(out, "  {kind} {name}: component, instanced by {}", users.join(", "));
+                    let users: Vec<&str> = m["instanced_by"]
+                        .as_array()
+                        .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                        .unwrap_or_default();
+                    let _ = writeln!(
+                        out,
+                        "  {kind} {name}: component, instanced by {}",
+                        users.join(", ")
+                    );
                     continue;
                 }
                 let Some(s) = m.get("summary") else {
@@ -198,21 +239,47 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                     len("outputs")
                 );
                 for r in Role::ALL {
-                    let names: Vec<&str> = s["inputs"][r.name()].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect()).unwrap_or_default();
+                    let names: Vec<&str> = s["inputs"][r.name()]
+                        .as_array()
+                        .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                        .unwrap_or_default();
                     if !names.is_empty() {
-                        let _ = writeln!(out, "    {:<12} {}", format!("{}:", r.name()), names.join(", "));
+                        let _ = writeln!(
+                            out,
+                            "    {:<12} {}",
+                            format!("{}:", r.name()),
+                            names.join(", ")
+                        );
                     }
                 }
-                let outs: Vec<&str> = s["outputs"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect()).unwrap_or_default();
-                let _ = writeln!(out, "    {:<12} {}", "outputs:", if outs.is_empty() { "(none)".into() } else { outs.join(", ") });
-                let ops: Vec<&str> = s["operating_points"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect()).unwrap_or_default();
+                let outs: Vec<&str> = s["outputs"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                    .unwrap_or_default();
+                let _ = writeln!(
+                    out,
+                    "    {:<12} {}",
+                    "outputs:",
+                    if outs.is_empty() {
+                        "(none)".into()
+                    } else {
+                        outs.join(", ")
+                    }
+                );
+                let ops: Vec<&str> = s["operating_points"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                    .unwrap_or_default();
                 if !ops.is_empty() {
                     let _ = writeln!(out, "    {:<12} {}", "points:", ops.join(", "));
                 }
             }
             let _ = writeln!(out, "fdi specifications: (none)");
             let _ = writeln!(out, "scenarios: (none)");
-            let (ne, nw) = (diags.iter().filter(|d| d.is_error()).count(), diags.iter().filter(|d| !d.is_error()).count());
+            let (ne, nw) = (
+                diags.iter().filter(|d| d.is_error()).count(),
+                diags.iter().filter(|d| !d.is_error()).count(),
+            );
             let _ = writeln!(out, "{ne} error(s), {nw} warning(s)");
         }
     }
@@ -223,8 +290,17 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
     }
 }
 
-fn linearize(path: &str, model: &str, at: Option<&str>, format: Format, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let Some(src) = read(path, err) else { return USAGE };
+fn linearize(
+    path: &str,
+    model: &str,
+    at: Option<&str>,
+    format: Format,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let Some(src) = read(path, err) else {
+        return USAGE;
+    };
     let file = match fdic_grammar::parse(&src) {
         Ok(f) => f,
         Err(d) => {
@@ -271,7 +347,11 @@ fn linearize(path: &str, model: &str, at: Option<&str>, format: Format, out: &mu
                 "algebraic_variables": m.nz(),
                 "system": lin.system,
             });
-            let _ = writeln!(out, "{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+            let _ = writeln!(
+                out,
+                "{}",
+                serde_json::to_string_pretty(&v).unwrap_or_default()
+            );
         }
         Format::Text => {
             let _ = write!(out, "{}", render_linearization(&lin, &m));
@@ -297,9 +377,20 @@ fn matrix_text(name: &str, m: &faer::Mat<f64>, rows: &[String], cols: &[String])
         s.push_str("  (empty)\n");
         return s;
     }
-    let cells: Vec<Vec<String>> = (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| fmt_num(m[(i, j)])).collect()).collect();
+    let cells: Vec<Vec<String>> = (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| fmt_num(m[(i, j)])).collect())
+        .collect();
     let rw = rows.iter().map(String::len).max().unwrap_or(0);
-    let widths: Vec<usize> = (0..m.ncols()).map(|j| cells.iter().map(|r| r[j].len()).max().unwrap_or(1).max(cols[j].len())).collect();
+    let widths: Vec<usize> = (0..m.ncols())
+        .map(|j| {
+            cells
+                .iter()
+                .map(|r| r[j].len())
+                .max()
+                .unwrap_or(1)
+                .max(cols[j].len())
+        })
+        .collect();
     s.push_str(&format!("  {:rw$}", ""));
     for (j, c) in cols.iter().enumerate() {
         s.push_str(&format!("  {:>w$}", c, w = widths[j]));
@@ -323,22 +414,48 @@ pub fn render_linearization(lin: &fdic_compiler::Linearization, m: &FlatModel) -
         None => "continuous".into(),
     };
     let op = &lin.operating_point;
-    let eq = if op.max_derivative == 0.0 { "equilibrium".to_string() } else { format!("not an equilibrium: max |der| = {:.3e}", op.max_derivative) };
-    let mut s = format!("model {} ({time}), linearized at `{}` ({eq})\n", lin.model, op.name);
-    s.push_str(&format!("descriptor states: {} ({} dynamic = rank E, {} algebraic)\n", sys.order(), lin.rank_e, m.nz()));
+    let eq = if op.max_derivative == 0.0 {
+        "equilibrium".to_string()
+    } else {
+        format!("not an equilibrium: max |der| = {:.3e}", op.max_derivative)
+    };
+    let mut s = format!(
+        "model {} ({time}), linearized at `{}` ({eq})\n",
+        lin.model, op.name
+    );
+    s.push_str(&format!(
+        "descriptor states: {} ({} dynamic = rank E, {} algebraic)\n",
+        sys.order(),
+        lin.rank_e,
+        m.nz()
+    ));
     for (g, r) in sys.groups.ranges() {
         if !r.is_empty() {
             s.push_str(&format!("  {g:<13} {}\n", sys.input_names[r].join(", ")));
         }
     }
-    s.push_str(&format!("  {:<13} {}\n", "outputs", sys.output_names.join(", ")));
+    s.push_str(&format!(
+        "  {:<13} {}\n",
+        "outputs",
+        sys.output_names.join(", ")
+    ));
     s.push_str("E x' = A x + B u,  y = C x + D u\n");
     let eqs: Vec<String> = (1..=sys.a.nrows()).map(|i| format!("eq{i}")).collect();
     let e = sys.e_matrix();
     s.push_str(&matrix_text("E", &e, &eqs, &sys.state_names));
     s.push_str(&matrix_text("A", &sys.a, &eqs, &sys.state_names));
     s.push_str(&matrix_text("B", &sys.b, &eqs, &sys.input_names));
-    s.push_str(&matrix_text("C", &sys.c, &sys.output_names, &sys.state_names));
-    s.push_str(&matrix_text("D", &sys.d, &sys.output_names, &sys.input_names));
+    s.push_str(&matrix_text(
+        "C",
+        &sys.c,
+        &sys.output_names,
+        &sys.state_names,
+    ));
+    s.push_str(&matrix_text(
+        "D",
+        &sys.d,
+        &sys.output_names,
+        &sys.input_names,
+    ));
     s
 }

@@ -23,12 +23,24 @@ pub fn render(path: &str, src: &str, d: &Diagnostic) -> String {
     };
     let (line, col) = line_col(src, start);
     let mut b = Report::build(kind, (path, start..end))
-        .with_config(Config::default().with_color(false).with_index_type(IndexType::Byte))
+        .with_config(
+            Config::default()
+                .with_color(false)
+                .with_index_type(IndexType::Byte),
+        )
         .with_code(d.code.as_str())
         .with_message(format!("{} ({path}:{line}:{col})", d.message))
-        .with_label(Label::new((path, start..end)).with_message(if d.label.is_empty() { d.message.clone() } else { d.label.clone() }));
+        .with_label(
+            Label::new((path, start..end)).with_message(if d.label.is_empty() {
+                d.message.clone()
+            } else {
+                d.label.clone()
+            }),
+        );
     for (sp, text) in &d.related {
-        b = b.with_label(Label::new((path, clamp(sp.start)..clamp(sp.end.max(sp.start)))).with_message(text));
+        b = b.with_label(
+            Label::new((path, clamp(sp.start)..clamp(sp.end.max(sp.start)))).with_message(text),
+        );
     }
     if let Some(h) = &d.hint {
         b = b.with_help(h);

@@ -10,10 +10,26 @@ struct Case {
 }
 
 const fn check(name: &'static str, code: &'static str, src: &'static str) -> Case {
-    Case { name, code, src, linearize: None }
+    Case {
+        name,
+        code,
+        src,
+        linearize: None,
+    }
 }
-const fn lin(name: &'static str, code: &'static str, src: &'static str, model: &'static str, at: Option<&'static str>) -> Case {
-    Case { name, code, src, linearize: Some((model, at)) }
+const fn lin(
+    name: &'static str,
+    code: &'static str,
+    src: &'static str,
+    model: &'static str,
+    at: Option<&'static str>,
+) -> Case {
+    Case {
+        name,
+        code,
+        src,
+        linearize: Some((model, at)),
+    }
 }
 
 const CASES: &[Case] = &[
@@ -76,7 +92,9 @@ fn run(case: &Case) -> (i32, String) {
     }
     let (mut out, mut err) = (Vec::new(), Vec::new());
     let code = fdic::run(&args, &mut out, &mut err);
-    let text = String::from_utf8(err).unwrap().replace(&p, &format!("{}.ema", case.name));
+    let text = String::from_utf8(err)
+        .unwrap()
+        .replace(&p, &format!("{}.ema", case.name));
     let _ = std::fs::remove_dir_all(&dir);
     (code, text)
 }
@@ -98,7 +116,12 @@ fn diagnostics_snapshots() {
     for case in CASES {
         let (code, text) = run(case);
         assert_eq!(code, 1, "{}: exit code {code}\n{text}", case.name);
-        assert!(text.contains(&format!("[{}]", case.code)), "{}: expected {} in\n{text}", case.name, case.code);
+        assert!(
+            text.contains(&format!("[{}]", case.code)),
+            "{}: expected {} in\n{text}",
+            case.name,
+            case.code
+        );
         insta::assert_snapshot!(case.name, format!("{}---\n{}", case.src, text));
     }
 }

@@ -6,7 +6,8 @@ use fdic_compiler::expr::Mode;
 use fdic_compiler::model::{FlatModel, Point};
 
 fn model(name: &str) -> FlatModel {
-    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+    let src =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
     let file = fdic_grammar::parse(&src).unwrap();
     fdic_compiler::lower(&file, name).unwrap()
 }
@@ -23,7 +24,10 @@ fn standard(l: &fdic_compiler::Linearization, nx: usize) -> (Mat<f64>, Mat<f64>)
     use faer::linalg::solvers::Solve;
     let xa = lu.solve(&rhs_a);
     let xb = lu.solve(&s.b);
-    (Mat::from_fn(nx, nx, |i, j| xa[(i, j)]), Mat::from_fn(nx, s.ninputs(), |i, j| xb[(i, j)]))
+    (
+        Mat::from_fn(nx, nx, |i, j| xa[(i, j)]),
+        Mat::from_fn(nx, s.ninputs(), |i, j| xb[(i, j)]),
+    )
 }
 
 fn close(a: f64, b: f64, rel: f64) -> bool {
@@ -37,7 +41,10 @@ fn synthesis_model_has_nine_dynamic_states_and_varga_groups() {
     assert_eq!(l.rank_e, 9);
     assert_eq!(m.nx(), 9);
     let g = l.system.groups;
-    assert_eq!((g.controls, g.disturbances, g.faults, g.noise, g.aux), (1, 1, 3, 0, 0));
+    assert_eq!(
+        (g.controls, g.disturbances, g.faults, g.noise, g.aux),
+        (1, 1, 3, 0, 0)
+    );
     assert_eq!(l.system.input_names, ["U", "M_L3", "f_w", "f_I", "f_x"]);
     assert_eq!(l.system.output_names, ["y_phi", "y_w", "y_I", "y_x"]);
     // sensor faults enter the outputs directly: D[:, faults] = [0; I3]
@@ -58,7 +65,12 @@ fn motor_block_matches_paper_eq4() {
     let l = fdic_compiler::linearize(&mut m, Some("rest")).unwrap();
     let (a, b) = standard(&l, 9);
     let idx = |n: &str| l.system.state_names.iter().position(|s| s == n).unwrap();
-    let (p, w, i, p1) = (idx("dt.phi_M"), idx("dt.w_M"), idx("dt.I_M"), idx("dt.g1.phi"));
+    let (p, w, i, p1) = (
+        idx("dt.phi_M"),
+        idx("dt.w_M"),
+        idx("dt.I_M"),
+        idx("dt.g1.phi"),
+    );
     let rel = 1e-12;
     // eq. (4), row 1: der(phi) = w
     assert!(close(a[(p, w)], 1.0, rel));
@@ -68,7 +80,10 @@ fn motor_block_matches_paper_eq4() {
     assert!(close(a[(w, i)], kv * ku0 / jm, rel));
     assert!(close(a[(w, w)], -(klm + d1) / jm, rel));
     assert!(close(a[(w, p)], -c1 / jm, rel));
-    assert!(close(a[(w, p1)], c1 / jm, rel), "B_M(2,2) = -1/J_M times dM_e/dphi_1 = -c1");
+    assert!(
+        close(a[(w, p1)], c1 / jm, rel),
+        "B_M(2,2) = -1/J_M times dM_e/dphi_1 = -c1"
+    );
     // row 3: -k_u/k1, -k2/k1, and B_M(3,1) = 1/k1
     assert!(close(a[(i, w)], -ku0 / k1, rel));
     assert!(close(a[(i, i)], -k2 / k1, rel));
@@ -98,7 +113,11 @@ fn check_finite_differences(name: &str, at: &str) {
     let l = fdic_compiler::linearize(&mut m, Some(at)).unwrap();
     let p0 = l.operating_point.point.clone();
     let (nx, nz) = (m.nx(), m.nz());
-    let order: Vec<usize> = m.inputs_by_role().into_iter().flat_map(|(_, v)| v).collect();
+    let order: Vec<usize> = m
+        .inputs_by_role()
+        .into_iter()
+        .flat_map(|(_, v)| v)
+        .collect();
     let ev = fdic_compiler::model::Evaluator::new(&mut m, Mode::Synthesis);
     let neq = m.equations.len();
     // columns: ẋ (nx), x (nx), z (nz), u (role order)
@@ -150,7 +169,12 @@ fn check_finite_differences(name: &str, at: &str) {
         let scale = (0..ncol).map(|c| sym(r, c).abs()).fold(0.0, f64::max);
         for c in 0..ncol {
             let err = (fd[(r, c)] - sym(r, c)).abs();
-            assert!(err <= 1e-6 * scale, "{name}@{at}: row {r} col {c}: fd {} vs {}", fd[(r, c)], sym(r, c));
+            assert!(
+                err <= 1e-6 * scale,
+                "{name}@{at}: row {r} col {c}: fd {} vs {}",
+                fd[(r, c)],
+                sym(r, c)
+            );
         }
     }
 }
@@ -179,7 +203,13 @@ fn simulation_form_keeps_the_unmodeled_terms() {
     p.x[i] = 0.01;
     let (fs, _) = m.evaluate(Mode::Simulation, &p);
     let (fy, _) = m.evaluate(Mode::Synthesis, &p);
-    let diff: Vec<usize> = (0..fs.len()).filter(|&k| (fs[k] - fy[k]).abs() > 1e-12).collect();
+    let diff: Vec<usize> = (0..fs.len())
+        .filter(|&k| (fs[k] - fy[k]).abs() > 1e-12)
+        .collect();
     assert_eq!(diff.len(), 1, "only the motor torque balance differs");
-    assert!(close((fs[diff[0]] - fy[diff[0]]).abs(), 0.05 * (24.0f64 * 0.01).sin(), 1e-9));
+    assert!(close(
+        (fs[diff[0]] - fy[diff[0]]).abs(),
+        0.05 * (24.0f64 * 0.01).sin(),
+        1e-9
+    ));
 }

@@ -12,11 +12,17 @@ fn load(path: &str) -> (String, fdic_grammar::ast::File) {
 }
 
 fn examples() -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/models/examples"))
-        .unwrap()
-        .map(|e| format!("models/examples/{}", e.unwrap().file_name().to_string_lossy()))
-        .filter(|p| p.ends_with(".ema"))
-        .collect();
+    let mut v: Vec<String> =
+        std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/models/examples"))
+            .unwrap()
+            .map(|e| {
+                format!(
+                    "models/examples/{}",
+                    e.unwrap().file_name().to_string_lossy()
+                )
+            })
+            .filter(|p| p.ends_with(".ema"))
+            .collect();
     v.sort();
     v
 }
@@ -29,9 +35,15 @@ fn every_model_linearizes() {
     for p in files {
         let (_, f) = load(&p);
         let components = fdic_compiler::lower::instanced_models(&f);
-        for b in f.blocks.iter().filter(|b| !components.contains(&b.name.name)) {
-            let mut m = fdic_compiler::lower(&f, &b.name.name).unwrap_or_else(|d| panic!("{p}: {}: {:?}", b.name.name, d[0].message));
-            let l = fdic_compiler::linearize(&mut m, None).unwrap_or_else(|d| panic!("{p}: {}", d.message));
+        for b in f
+            .blocks
+            .iter()
+            .filter(|b| !components.contains(&b.name.name))
+        {
+            let mut m = fdic_compiler::lower(&f, &b.name.name)
+                .unwrap_or_else(|d| panic!("{p}: {}: {:?}", b.name.name, d[0].message));
+            let l = fdic_compiler::linearize(&mut m, None)
+                .unwrap_or_else(|d| panic!("{p}: {}", d.message));
             assert_eq!(l.system.ninputs(), m.nu());
             assert_eq!(l.system.noutputs(), m.ny());
         }
@@ -54,7 +66,10 @@ fn transfer_functions_are_reproduced_by_minimal_realizations() {
     for &(path, name, degree) in DEGREES {
         let (_, f) = load(path);
         let mut m = fdic_compiler::lower(&f, name).unwrap();
-        let g = m.transfer.clone().expect("a transfer block keeps its matrix");
+        let g = m
+            .transfer
+            .clone()
+            .expect("a transfer block keeps its matrix");
         let l = fdic_compiler::linearize(&mut m, None).unwrap();
         let s = &l.system;
         assert_eq!(s.order(), degree, "{name}: order");
@@ -63,7 +78,13 @@ fn transfer_functions_are_reproduced_by_minimal_realizations() {
         assert_eq!(ar.nrows(), degree, "{name}: not minimal");
         // Columns of the realization follow the role order; in these files the
         // declaration order is already the role order.
-        assert_eq!(s.input_names, m.inputs.iter().map(|i| i.signal.name.clone()).collect::<Vec<_>>());
+        assert_eq!(
+            s.input_names,
+            m.inputs
+                .iter()
+                .map(|i| i.signal.name.clone())
+                .collect::<Vec<_>>()
+        );
         for k in 0..10 {
             let w = 0.05 * 3f64.powi(k);
             let lambda = match s.ts {
@@ -75,7 +96,10 @@ fn transfer_functions_are_reproduced_by_minimal_realizations() {
                 for (j, q) in row.iter().enumerate() {
                     let want = q.eval(lambda);
                     let err = (gs[i][j] - want).abs();
-                    assert!(err <= 1e-10 * want.abs().max(1e-300) || (want.abs() == 0.0 && err < 1e-12), "{name} G[{i}][{j}] at w = {w}: {err:e}");
+                    assert!(
+                        err <= 1e-10 * want.abs().max(1e-300) || (want.abs() == 0.0 && err < 1e-12),
+                        "{name} G[{i}][{j}] at w = {w}: {err:e}"
+                    );
                 }
             }
         }

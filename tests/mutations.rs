@@ -65,10 +65,18 @@ fn apply(src: &str, toks: &[(usize, usize)], muts: &[Mutation]) -> String {
 
 fn check_front_end(text: &str) {
     match fdic_grammar::parse(text) {
-        Err(d) => assert!(d.span.start <= d.span.end && d.span.end <= text.len(), "bad span {:?}", d.span),
+        Err(d) => assert!(
+            d.span.start <= d.span.end && d.span.end <= text.len(),
+            "bad span {:?}",
+            d.span
+        ),
         Ok(file) => {
             let components = fdic_compiler::lower::instanced_models(&file);
-            for b in file.blocks.iter().filter(|b| !components.contains(&b.name.name)) {
+            for b in file
+                .blocks
+                .iter()
+                .filter(|b| !components.contains(&b.name.name))
+            {
                 match fdic_compiler::lower(&file, &b.name.name) {
                     Ok(mut m) => {
                         // Linearization must also end in a result or a diagnostic.
@@ -79,7 +87,12 @@ fn check_front_end(text: &str) {
                     Err(ds) => {
                         assert!(!ds.is_empty());
                         for d in ds {
-                            assert!(d.span.start <= d.span.end && d.span.end <= text.len(), "{}: bad span {:?}", d.message, d.span);
+                            assert!(
+                                d.span.start <= d.span.end && d.span.end <= text.len(),
+                                "{}: bad span {:?}",
+                                d.message,
+                                d.span
+                            );
                         }
                     }
                 }

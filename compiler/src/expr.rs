@@ -230,13 +230,17 @@ impl Arena {
         self.intern(Op::F2(f, a, b))
     }
     pub fn sat(&mut self, x: NodeId, lo: NodeId, hi: NodeId) -> NodeId {
-        if let (Some(a), Some(l), Some(h)) = (self.constant(x), self.constant(lo), self.constant(hi)) {
+        if let (Some(a), Some(l), Some(h)) =
+            (self.constant(x), self.constant(lo), self.constant(hi))
+        {
             return self.num(a.max(l).min(h));
         }
         self.intern(Op::Sat(x, lo, hi))
     }
     fn in_range(&mut self, x: NodeId, lo: NodeId, hi: NodeId) -> NodeId {
-        if let (Some(a), Some(l), Some(h)) = (self.constant(x), self.constant(lo), self.constant(hi)) {
+        if let (Some(a), Some(l), Some(h)) =
+            (self.constant(x), self.constant(lo), self.constant(hi))
+        {
             return self.num(f64::from(u8::from(l <= a && a <= h)));
         }
         self.intern(Op::InRange(x, lo, hi))
@@ -438,7 +442,11 @@ impl Arena {
                     }
                     F2::Min | F2::Max => {
                         // select a where (b − a > 0) for min, (a − b > 0) for max
-                        let diff = if f == F2::Min { self.sub(b, a) } else { self.sub(a, b) };
+                        let diff = if f == F2::Min {
+                            self.sub(b, a)
+                        } else {
+                            self.sub(a, b)
+                        };
                         let s = self.f1(F1::Step, diff);
                         let one = self.one();
                         let ns = self.sub(one, s);
@@ -503,13 +511,25 @@ impl Arena {
             }
             children(self.op(id), &mut stack);
         }
-        let order = (0..self.nodes.len() as NodeId).filter(|&i| need[i as usize]).collect();
-        Tape { order, roots: roots.to_vec() }
+        let order = (0..self.nodes.len() as NodeId)
+            .filter(|&i| need[i as usize])
+            .collect();
+        Tape {
+            order,
+            roots: roots.to_vec(),
+        }
     }
 
     /// Evaluate the tape with variable values `vars` (indexed by `VarId`),
     /// writing node values into `scratch` (resized as needed) and the roots' values into `out`.
-    pub fn eval_tape(&self, tape: &Tape, mode: Mode, vars: &[f64], scratch: &mut Vec<f64>, out: &mut Vec<f64>) {
+    pub fn eval_tape(
+        &self,
+        tape: &Tape,
+        mode: Mode,
+        vars: &[f64],
+        scratch: &mut Vec<f64>,
+        out: &mut Vec<f64>,
+    ) {
         scratch.resize(self.nodes.len(), 0.0);
         for &id in &tape.order {
             let val = |n: NodeId| scratch[n as usize];
@@ -562,8 +582,15 @@ impl Tape {
 fn children(op: Op, out: &mut Vec<NodeId>) {
     match op {
         Op::Const(_) | Op::Var(_) => {}
-        Op::Neg(a) | Op::F1(_, a) | Op::Table(_, a) | Op::TableSlope(_, a) | Op::Unmodeled(a) => out.push(a),
-        Op::Add(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Pow(a, b) | Op::F2(_, a, b) | Op::LinearAs(a, b) => {
+        Op::Neg(a) | Op::F1(_, a) | Op::Table(_, a) | Op::TableSlope(_, a) | Op::Unmodeled(a) => {
+            out.push(a)
+        }
+        Op::Add(a, b)
+        | Op::Mul(a, b)
+        | Op::Div(a, b)
+        | Op::Pow(a, b)
+        | Op::F2(_, a, b)
+        | Op::LinearAs(a, b) => {
             out.push(a);
             out.push(b);
         }
@@ -637,11 +664,24 @@ mod tests {
     #[test]
     fn derivatives_match_finite_differences() {
         let mut ar = Arena::new();
-        ar.tables.push(Table { name: "t".into(), x: vec![-1.0, 0.0, 2.0], y: vec![3.0, 1.0, 2.0] });
+        ar.tables.push(Table {
+            name: "t".into(),
+            x: vec![-1.0, 0.0, 2.0],
+            y: vec![3.0, 1.0, 2.0],
+        });
         let x = ar.var(0);
         let y = ar.var(1);
         let mut cases = Vec::new();
-        for f in [F1::Sin, F1::Cos, F1::Tan, F1::Tanh, F1::Exp, F1::Log, F1::Sqrt, F1::Abs] {
+        for f in [
+            F1::Sin,
+            F1::Cos,
+            F1::Tan,
+            F1::Tanh,
+            F1::Exp,
+            F1::Log,
+            F1::Sqrt,
+            F1::Abs,
+        ] {
             cases.push(ar.f1(f, x));
         }
         for f in [F2::Atan2, F2::Min, F2::Max, F2::Deadzone] {
@@ -666,7 +706,10 @@ mod tests {
                 p0[v as usize] -= h;
                 let fd = (eval(&ar, c, &p1) - eval(&ar, c, &p0)) / (2.0 * h);
                 let sym = eval(&ar, d, &pt);
-                assert!((fd - sym).abs() < 1e-6 * (1.0 + sym.abs()), "case {k} var {v}: fd {fd} sym {sym}");
+                assert!(
+                    (fd - sym).abs() < 1e-6 * (1.0 + sym.abs()),
+                    "case {k} var {v}: fd {fd} sym {sym}"
+                );
             }
         }
     }

@@ -1,6 +1,15 @@
 //! The fdic compiler core: lowering of `.ema` models to a flat symbolic model,
 //! symbolic differentiation and linearization, and descriptor-system numerics.
 
+// Numerical kernels index matrices explicitly (the math reads that way);
+// constant folding compares against exact literals in guards on purpose.
+#![allow(
+    clippy::needless_range_loop,
+    clippy::redundant_guards,
+    clippy::type_complexity,
+    clippy::should_implement_trait
+)]
+
 pub mod expr;
 pub mod linearize;
 pub mod lower;

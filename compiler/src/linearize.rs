@@ -48,7 +48,11 @@ impl System {
         }
         let neq = roots.len();
         roots.extend(jac.iter().map(|j| j.2));
-        System { tape: m.arena.tape(&roots), neq, jac }
+        System {
+            tape: m.arena.tape(&roots),
+            neq,
+            jac,
+        }
     }
 
     fn eval(&self, m: &FlatModel, mode: Mode, p: &Point, ncols: usize) -> (Vec<f64>, Mat<f64>) {
@@ -102,15 +106,29 @@ fn newton(m: &mut FlatModel, mode: Mode, unknowns: &[VarId], p: &mut Point) -> N
     let sys = System::new(m, mode, unknowns);
     let kinds: Vec<VarKind> = unknowns.iter().map(|&v| m.vars[v as usize]).collect();
     let n = unknowns.len();
-    let mut last = Newton { converged: false, residual: f64::INFINITY, rank: n, ncols: n, null_dir: vec![] };
+    let mut last = Newton {
+        converged: false,
+        residual: f64::INFINITY,
+        rank: n,
+        ncols: n,
+        null_dir: vec![],
+    };
     for _ in 0..60 {
         let (f, j) = sys.eval(m, mode, p, n);
         let fn2: f64 = f.iter().map(|x| x * x).sum::<f64>().sqrt();
         let w: Vec<f64> = kinds.iter().map(|&k| get(p, k)).collect();
-        let jn = (0..j.nrows()).map(|i| (0..n).map(|c| j[(i, c)].abs()).sum::<f64>()).fold(0.0, f64::max);
+        let jn = (0..j.nrows())
+            .map(|i| (0..n).map(|c| j[(i, c)].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
         let tol = 1e-10 * (1.0 + jn * inf_norm(&w).max(1.0));
         let (rank, null_dir, step) = lstsq(&j, &f);
-        last = Newton { converged: inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite()), residual: inf_norm(&f), rank, ncols: n, null_dir };
+        last = Newton {
+            converged: inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite()),
+            residual: inf_norm(&f),
+            rank,
+            ncols: n,
+            null_dir,
+        };
         if last.converged || !fn2.is_finite() || n == 0 {
             return last;
         }
@@ -161,7 +179,11 @@ fn lstsq(j: &Mat<f64>, f: &[f64]) -> (usize, Vec<f64>, Vec<f64>) {
             }
         }
     }
-    let null_dir = if rank < c { (0..c).map(|q| v[(q, c - 1)]).collect() } else { vec![] };
+    let null_dir = if rank < c {
+        (0..c).map(|q| v[(q, c - 1)]).collect()
+    } else {
+        vec![]
+    };
     (rank, null_dir, step)
 }
 
@@ -179,15 +201,28 @@ pub struct SolvedPoint {
 fn biggest(m: &FlatModel, unknowns: &[VarId], dir: &[f64]) -> String {
     let mut idx: Vec<usize> = (0..dir.len()).collect();
     idx.sort_by(|&a, &b| dir[b].abs().total_cmp(&dir[a].abs()));
-    idx.iter().take(3).filter(|&&i| dir[i].abs() > 1e-3).map(|&i| format!("`{}`", m.var_name(unknowns[i]))).collect::<Vec<_>>().join(", ")
+    idx.iter()
+        .take(3)
+        .filter(|&&i| dir[i].abs() > 1e-3)
+        .map(|&i| format!("`{}`", m.var_name(unknowns[i])))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Solve the operating point `name` (or the zero point if `None` and no point is declared;
 /// the first declared point or trim if `None` and some exist).
-pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+pub fn solve_point(
+    m: &mut FlatModel,
+    name: Option<&str>,
+    mode: Mode,
+) -> Result<SolvedPoint, Diagnostic> {
     let name = match name {
         Some(n) => Some(n.to_string()),
-        None => m.operating_points.first().map(|o| o.name.clone()).or_else(|| m.trims.first().map(|t| t.name.clone())),
+        None => m
+            .operating_points
+            .first()
+            .map(|o| o.name.clone())
+            .or_else(|| m.trims.first().map(|t| t.name.clone())),
     };
     let mut p = m.zero_point();
     let label = name.clone().unwrap_or_else(|| "zero".to_string());
@@ -196,11 +231,23 @@ pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<
             return trim(m, &t, mode);
         }
         let Some(op) = m.operating_points.iter().find(|o| &o.name == n).cloned() else {
-            let names: Vec<&str> = m.operating_points.iter().map(|o| o.name.as_str()).chain(m.trims.iter().map(|t| t.name.as_str())).collect();
-            let mut d = Diagnostic::error(Code::BadOperatingPointEntry, m.span, format!("model `{}` has no operating point `{n}`", m.name)).label("in this model");
+            let names: Vec<&str> = m
+                .operating_points
+                .iter()
+                .map(|o| o.name.as_str())
+                .chain(m.trims.iter().map(|t| t.name.as_str()))
+                .collect();
+            let mut d = Diagnostic::error(
+                Code::BadOperatingPointEntry,
+                m.span,
+                format!("model `{}` has no operating point `{n}`", m.name),
+            )
+            .label("in this model");
             d = match fdic_grammar::did_you_mean(n, names.iter().copied()) {
                 Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None if names.is_empty() => d.hint("the model declares no operating points; omit --at to use the zero point"),
+                None if names.is_empty() => d.hint(
+                    "the model declares no operating points; omit --at to use the zero point",
+                ),
                 None => d.hint(format!("declared: {}", names.join(", "))),
             };
             return Err(d);
@@ -213,45 +260,95 @@ pub fn solve_point(m: &mut FlatModel, name: Option<&str>, mode: Mode) -> Result<
     finite_at(m, &label, &p, mode)?;
     let res = newton(m, mode, &unknowns, &mut p);
     if !res.converged {
-        let span = m.operating_points.iter().find(|o| Some(&o.name) == name.as_ref()).map_or(m.span, |o| o.span);
+        let span = m
+            .operating_points
+            .iter()
+            .find(|o| Some(&o.name) == name.as_ref())
+            .map_or(m.span, |o| o.span);
         let d = if res.rank < res.ncols {
             Diagnostic::error(Code::SingularJacobian, span, format!("singular Jacobian at operating point `{label}`: the derivatives and algebraic variables cannot be solved"))
                 .label(format!("rank {} of {}; residual {:.3e}", res.rank, res.ncols, res.residual))
                 .hint(format!("the equations do not determine {} at this point (an algebraic loop without solution, or a higher-index DAE)", biggest(m, &unknowns, &res.null_dir)))
         } else {
-            Diagnostic::error(Code::TrimNoConvergence, span, format!("no consistent point found for `{label}`"))
-                .label(format!("Newton stopped at residual {:.3e}", res.residual))
-                .hint("give guesses for the algebraic variables in the operating point")
+            Diagnostic::error(
+                Code::TrimNoConvergence,
+                span,
+                format!("no consistent point found for `{label}`"),
+            )
+            .label(format!("Newton stopped at residual {:.3e}", res.residual))
+            .hint("give guesses for the algebraic variables in the operating point")
         };
         return Err(d);
     }
     finish(m, label, p, mode)
 }
 
-fn finite_at(m: &mut FlatModel, name: &str, p: &Point, mode: Mode) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
+fn finite_at(
+    m: &mut FlatModel,
+    name: &str,
+    p: &Point,
+    mode: Mode,
+) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
     let (f, y) = m.evaluate(mode, p);
     if let Some(k) = f.iter().chain(&y).position(|v| !v.is_finite()) {
-        let (span, what) = if k < f.len() { (m.equations[k].span, "equation".to_string()) } else { (m.outputs[k - f.len()].signal.span, "output".to_string()) };
-        return Err(Diagnostic::error(Code::NonFinite, span, format!("non-finite value of this {what} at operating point `{name}`"))
-            .label("evaluates to NaN or infinity")
-            .hint("a division by zero, log or sqrt of a negative number, or an overflow at this point"));
+        let (span, what) = if k < f.len() {
+            (m.equations[k].span, "equation".to_string())
+        } else {
+            (m.outputs[k - f.len()].signal.span, "output".to_string())
+        };
+        return Err(Diagnostic::error(
+            Code::NonFinite,
+            span,
+            format!("non-finite value of this {what} at operating point `{name}`"),
+        )
+        .label("evaluates to NaN or infinity")
+        .hint(
+            "a division by zero, log or sqrt of a negative number, or an overflow at this point",
+        ));
     }
     Ok((f, y))
 }
 
-fn finish(m: &mut FlatModel, name: String, p: Point, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+fn finish(
+    m: &mut FlatModel,
+    name: String,
+    p: Point,
+    mode: Mode,
+) -> Result<SolvedPoint, Diagnostic> {
     let (_, y) = finite_at(m, &name, &p, mode)?;
     let max_derivative = inf_norm(&p.xdot);
-    Ok(SolvedPoint { name, y, max_derivative, point: p })
+    Ok(SolvedPoint {
+        name,
+        y,
+        max_derivative,
+        point: p,
+    })
 }
 
-fn trim(m: &mut FlatModel, t: &crate::model::TrimDecl, mode: Mode) -> Result<SolvedPoint, Diagnostic> {
+fn trim(
+    m: &mut FlatModel,
+    t: &crate::model::TrimDecl,
+    mode: Mode,
+) -> Result<SolvedPoint, Diagnostic> {
     let mut p = m.zero_point();
     for e in t.values.iter().chain(&t.fixed) {
         set(&mut p, e.var, e.value);
     }
-    let fixed: Vec<usize> = t.fixed.iter().filter_map(|e| if let VarKind::State(i) = e.var { Some(i) } else { None }).collect();
-    let mut unknowns: Vec<VarId> = (0..m.nx()).filter(|i| !fixed.contains(i)).map(|i| m.state_var[i]).collect();
+    let fixed: Vec<usize> = t
+        .fixed
+        .iter()
+        .filter_map(|e| {
+            if let VarKind::State(i) = e.var {
+                Some(i)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let mut unknowns: Vec<VarId> = (0..m.nx())
+        .filter(|i| !fixed.contains(i))
+        .map(|i| m.state_var[i])
+        .collect();
     unknowns.extend(&m.alg_var);
     unknowns.extend(t.free.iter().map(|(i, _)| m.input_var[*i]));
     finite_at(m, &t.name, &p, mode)?;
@@ -266,9 +363,13 @@ fn trim(m: &mut FlatModel, t: &crate::model::TrimDecl, mode: Mode) -> Result<Sol
         } else {
             format!("the trim does not determine {}: fix one of them (e.g. a position that only integrates a velocity)", biggest(m, &unknowns, &res.null_dir))
         };
-        return Err(Diagnostic::error(Code::SingularJacobian, t.span, format!("singular trim Jacobian for `{}`", t.name))
-            .label(format!("rank {} of {} unknowns", res.rank, res.ncols))
-            .hint(extra));
+        return Err(Diagnostic::error(
+            Code::SingularJacobian,
+            t.span,
+            format!("singular trim Jacobian for `{}`", t.name),
+        )
+        .label(format!("rank {} of {} unknowns", res.rank, res.ncols))
+        .hint(extra));
     }
     Err(Diagnostic::error(Code::TrimNoConvergence, t.span, format!("trim `{}` does not converge", t.name))
         .label(format!("Newton stopped at residual {:.3e}", res.residual))
@@ -294,11 +395,21 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
     let mode = Mode::Synthesis;
     let sp = solve_point(m, at, mode)?;
     let (nx, nz) = (m.nx(), m.nz());
-    let order: Vec<usize> = m.inputs_by_role().into_iter().flat_map(|(_, v)| v).collect();
+    let order: Vec<usize> = m
+        .inputs_by_role()
+        .into_iter()
+        .flat_map(|(_, v)| v)
+        .collect();
     let groups = {
         let by = m.inputs_by_role();
         let c = |r: Role| by.iter().find(|(x, _)| *x == r).map_or(0, |(_, v)| v.len());
-        InputGroups { controls: c(Role::Control), disturbances: c(Role::Disturbance), faults: c(Role::Fault), noise: c(Role::Noise), aux: c(Role::Aux) }
+        InputGroups {
+            controls: c(Role::Control),
+            disturbances: c(Role::Disturbance),
+            faults: c(Role::Fault),
+            noise: c(Role::Noise),
+            aux: c(Role::Aux),
+        }
     };
     // Columns: der(x) | x | z | u(in group order).
     let mut cols: Vec<VarId> = m.der_var.clone();
@@ -324,9 +435,13 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
         let r = m.arena.view(out.expr, mode);
         for v in m.arena.vars_of(&[r]) {
             if let VarKind::Der(_) = m.vars[v as usize] {
-                return Err(Diagnostic::error(Code::DerOfNonState, out.signal.span, format!("output `{}` depends on a derivative", out.signal.name))
-                    .label("outputs are functions of states, algebraic variables and inputs")
-                    .hint("introduce a `var` for the derivative and an equation that defines it"));
+                return Err(Diagnostic::error(
+                    Code::DerOfNonState,
+                    out.signal.span,
+                    format!("output `{}` depends on a derivative", out.signal.name),
+                )
+                .label("outputs are functions of states, algebraic variables and inputs")
+                .hint("introduce a `var` for the derivative and an equation that defines it"));
             }
             let d = m.arena.diff(r, v);
             entries.push((o, col_of[v as usize], out_nodes.len()));
@@ -335,7 +450,8 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
     }
     let tape = m.arena.tape(&out_nodes);
     let (mut s, mut vals) = (Vec::new(), Vec::new());
-    m.arena.eval_tape(&tape, mode, &m.var_values(&sp.point), &mut s, &mut vals);
+    m.arena
+        .eval_tape(&tape, mode, &m.var_values(&sp.point), &mut s, &mut vals);
     let ny = m.ny();
     let mut c = Mat::zeros(ny, n);
     let mut d = Mat::zeros(ny, nu);
@@ -356,13 +472,22 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
         d,
         ts: m.sample_time,
         state_names,
-        input_names: order.iter().map(|&i| m.inputs[i].signal.name.clone()).collect(),
+        input_names: order
+            .iter()
+            .map(|&i| m.inputs[i].signal.name.clone())
+            .collect(),
         output_names: m.outputs.iter().map(|o| o.signal.name.clone()).collect(),
         groups,
     };
-    let en = crate::numerics::linalg::norm1(system.e.as_ref().map(|e| e.as_ref()).expect("E set above"));
+    let en =
+        crate::numerics::linalg::norm1(system.e.as_ref().map(|e| e.as_ref()).expect("E set above"));
     let rank_e = system.rank_e(crate::numerics::Tolerances::default().threshold_e(en, n));
-    Ok(Linearization { model: m.name.clone(), operating_point: sp, system, rank_e })
+    Ok(Linearization {
+        model: m.name.clone(),
+        operating_point: sp,
+        system,
+        rank_e,
+    })
 }
 
 /// The span of the model, for diagnostics that concern it as a whole.

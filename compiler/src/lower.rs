@@ -124,10 +124,14 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
     for b in &file.blocks {
         if let Some(first) = seen.get(b.name.name.as_str()) {
             d.push(
-                Diagnostic::error(Code::Duplicate, b.name.span, format!("`{}` is defined twice", b.name.name))
-                    .label("second definition")
-                    .related(*first, "first defined here")
-                    .hint("rename one of the blocks"),
+                Diagnostic::error(
+                    Code::Duplicate,
+                    b.name.span,
+                    format!("`{}` is defined twice", b.name.name),
+                )
+                .label("second definition")
+                .related(*first, "first defined here")
+                .hint("rename one of the blocks"),
             );
         } else {
             seen.insert(&b.name.name, b.name.span);
@@ -141,13 +145,23 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
             b.stmts
                 .iter()
                 .filter_map(|s| match &s.kind {
-                    StmtKind::Instance { model, .. } => file.blocks.iter().position(|t| t.name.name == model.name).map(|t| (t, model.span)),
+                    StmtKind::Instance { model, .. } => file
+                        .blocks
+                        .iter()
+                        .position(|t| t.name.name == model.name)
+                        .map(|t| (t, model.span)),
                     _ => None,
                 })
                 .collect()
         })
         .collect();
-    fn dfs(v: usize, edges: &[Vec<(usize, Span)>], color: &mut [u8], path: &mut Vec<usize>, found: &mut Option<(Vec<usize>, Span)>) {
+    fn dfs(
+        v: usize,
+        edges: &[Vec<(usize, Span)>],
+        color: &mut [u8],
+        path: &mut Vec<usize>,
+        found: &mut Option<(Vec<usize>, Span)>,
+    ) {
         color[v] = 1;
         path.push(v);
         for &(w, sp) in &edges[v] {
@@ -174,17 +188,31 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
         }
     }
     if let Some((cyc, sp)) = found {
-        let names: Vec<&str> = cyc.iter().map(|&i| file.blocks[i].name.name.as_str()).collect();
+        let names: Vec<&str> = cyc
+            .iter()
+            .map(|&i| file.blocks[i].name.name.as_str())
+            .collect();
         d.push(
-            Diagnostic::error(Code::RecursiveInstance, sp, format!("`{}` instances itself", names[0]))
-                .label(format!("instance chain: {}", names.join(" -> ")))
-                .hint("a model cannot contain an instance of itself, directly or through other models"),
+            Diagnostic::error(
+                Code::RecursiveInstance,
+                sp,
+                format!("`{}` instances itself", names[0]),
+            )
+            .label(format!("instance chain: {}", names.join(" -> ")))
+            .hint("a model cannot contain an instance of itself, directly or through other models"),
         );
     }
     for u in &file.unknown {
-        let mut diag = Diagnostic::error(Code::UnknownKeyword, u.word.span, format!("unknown block keyword `{}`", u.word.name))
-            .label("not a block keyword");
-        if let Some(k) = did_you_mean(&u.word.name, fdic_grammar::parser::BLOCK_KEYWORDS.iter().copied()) {
+        let mut diag = Diagnostic::error(
+            Code::UnknownKeyword,
+            u.word.span,
+            format!("unknown block keyword `{}`", u.word.name),
+        )
+        .label("not a block keyword");
+        if let Some(k) = did_you_mean(
+            &u.word.name,
+            fdic_grammar::parser::BLOCK_KEYWORDS.iter().copied(),
+        ) {
             diag = diag.hint(format!("did you mean `{k}`?"));
         } else {
             diag = diag.hint("blocks are `model`, `linear` and `transfer`");
@@ -198,7 +226,11 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
 pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
     let mut diags = file_diagnostics(file);
     let Some(block) = file.block(name) else {
-        diags.push(Diagnostic::error(Code::UnknownModel, Span::default(), format!("no block named `{name}` in the file")));
+        diags.push(Diagnostic::error(
+            Code::UnknownModel,
+            Span::default(),
+            format!("no block named `{name}` in the file"),
+        ));
         return Err(diags);
     };
     let mut lw = Lowerer {
@@ -251,7 +283,13 @@ pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
 fn unit_text(u: &UnitExpr) -> String {
     u.factors
         .iter()
-        .map(|(n, e, _)| if *e == 1 { n.clone() } else { format!("{n}^{e}") })
+        .map(|(n, e, _)| {
+            if *e == 1 {
+                n.clone()
+            } else {
+                format!("{n}^{e}")
+            }
+        })
         .collect::<Vec<_>>()
         .join("*")
 }
@@ -293,7 +331,13 @@ impl<'a> Lowerer<'a> {
         }
     }
 
-    fn signal(&mut self, prefix: &str, name: &Ident, unit: &Option<UnitExpr>, doc: &Option<String>) -> Signal {
+    fn signal(
+        &mut self,
+        prefix: &str,
+        name: &Ident,
+        unit: &Option<UnitExpr>,
+        doc: &Option<String>,
+    ) -> Signal {
         let resolved = self.resolve_unit(unit);
         Signal {
             name: format!("{prefix}{}", name.name),
@@ -310,10 +354,14 @@ impl<'a> Lowerer<'a> {
         if let Some((_, first)) = sc.names.get(&name.name) {
             let first = *first;
             self.err(
-                Diagnostic::error(Code::Duplicate, name.span, format!("`{}` is declared twice", name.name))
-                    .label("second declaration")
-                    .related(first, "first declared here")
-                    .hint("each name in a block must be unique; rename one"),
+                Diagnostic::error(
+                    Code::Duplicate,
+                    name.span,
+                    format!("`{}` is declared twice", name.name),
+                )
+                .label("second declaration")
+                .related(first, "first declared here")
+                .hint("each name in a block must be unique; rename one"),
             );
             return;
         }
@@ -345,39 +393,79 @@ impl<'a> Lowerer<'a> {
     fn new_input(&mut self, s: Signal, role: Option<Role>) -> usize {
         let i = self.m.inputs.len();
         let dim = s.dim.map_or(DimInfo::Unknown, DimInfo::Known);
-        self.m.inputs.push(Input { signal: s, role: role.unwrap_or(Role::Aux), acts_on: None, senses: None });
+        self.m.inputs.push(Input {
+            signal: s,
+            role: role.unwrap_or(Role::Aux),
+            acts_on: None,
+            senses: None,
+        });
         let v = self.m.vars.len() as u32;
         self.m.vars.push(VarKind::Input(i));
         self.m.input_var.push(v);
         let node = self.m.arena.var(v);
-        self.inputs.push(InputInfo { role, node, dim, reported: false, used: false });
+        self.inputs.push(InputInfo {
+            role,
+            node,
+            dim,
+            reported: false,
+            used: false,
+        });
         i
     }
 
     fn new_scope(&mut self, prefix: String, top: bool) -> usize {
-        self.scopes.push(Scope { prefix, names: HashMap::new(), order: vec![], top });
+        self.scopes.push(Scope {
+            prefix,
+            names: HashMap::new(),
+            order: vec![],
+            top,
+        });
         self.scopes.len() - 1
     }
 
     /// Instantiate a block under `prefix`; returns its scope.
-    fn instantiate(&mut self, block: &'a Block, prefix: String, overrides: HashMap<String, (f64, DimInfo, Span)>, top: bool) -> usize {
+    fn instantiate(
+        &mut self,
+        block: &'a Block,
+        prefix: String,
+        overrides: HashMap<String, (f64, DimInfo, Span)>,
+        top: bool,
+    ) -> usize {
         self.stack.push(block.name.name.clone());
         let scope = self.new_scope(prefix.clone(), top);
         match block.kind {
             BlockKind::Model => self.instantiate_model(block, scope, overrides),
-            BlockKind::Linear | BlockKind::Transfer => self.instantiate_linear(block, scope, overrides),
+            BlockKind::Linear | BlockKind::Transfer => {
+                self.instantiate_linear(block, scope, overrides)
+            }
         }
         self.stack.pop();
         scope
     }
 
-    fn declare_params(&mut self, block: &'a Block, scope: usize, mut overrides: HashMap<String, (f64, DimInfo, Span)>) {
+    fn declare_params(
+        &mut self,
+        block: &'a Block,
+        scope: usize,
+        mut overrides: HashMap<String, (f64, DimInfo, Span)>,
+    ) {
         for s in &block.stmts {
-            if let StmtKind::Parameter { name, unit, value, .. } = &s.kind {
+            if let StmtKind::Parameter {
+                name, unit, value, ..
+            } = &s.kind
+            {
                 let unit = self.resolve_unit(unit);
                 let over = overrides.remove(&name.name);
                 let i = self.params.len();
-                self.params.push(ParamItem { name: name.name.clone(), span: name.span, expr: value, unit, scope, over, state: EvalState::Todo });
+                self.params.push(ParamItem {
+                    name: name.name.clone(),
+                    span: name.span,
+                    expr: value,
+                    unit,
+                    scope,
+                    over,
+                    state: EvalState::Todo,
+                });
                 self.declare(scope, name, Entry::Param(i));
             }
         }
@@ -392,8 +480,12 @@ impl<'a> Lowerer<'a> {
                     _ => None,
                 })
                 .collect();
-            let mut d = Diagnostic::error(Code::UnknownOverride, sp, format!("`{}` has no parameter `{name}`", block.name.name))
-                .label("not a parameter of the instanced model");
+            let mut d = Diagnostic::error(
+                Code::UnknownOverride,
+                sp,
+                format!("`{}` has no parameter `{name}`", block.name.name),
+            )
+            .label("not a parameter of the instanced model");
             d = match did_you_mean(&name, params.iter().copied()) {
                 Some(s) => d.hint(format!("did you mean `{s}`?")),
                 None => d.hint(format!("its parameters are: {}", params.join(", "))),
@@ -402,7 +494,12 @@ impl<'a> Lowerer<'a> {
         }
     }
 
-    fn instantiate_model(&mut self, block: &'a Block, scope: usize, overrides: HashMap<String, (f64, DimInfo, Span)>) {
+    fn instantiate_model(
+        &mut self,
+        block: &'a Block,
+        scope: usize,
+        overrides: HashMap<String, (f64, DimInfo, Span)>,
+    ) {
         let prefix = self.scopes[scope].prefix.clone();
         let top = self.scopes[scope].top;
         self.declare_params(block, scope, overrides);
@@ -413,7 +510,14 @@ impl<'a> Lowerer<'a> {
         for s in &block.stmts {
             match &s.kind {
                 StmtKind::Parameter { .. } => {}
-                StmtKind::Signal { kind, names, unit, role, value, doc } => {
+                StmtKind::Signal {
+                    kind,
+                    names,
+                    unit,
+                    role,
+                    value,
+                    doc,
+                } => {
                     for n in names {
                         let sig = self.signal(&prefix, n, unit, doc);
                         let entry = match kind {
@@ -427,9 +531,16 @@ impl<'a> Lowerer<'a> {
                             SignalKind::Output => {
                                 if value.is_none() {
                                     self.err(
-                                        Diagnostic::error(Code::Missing, n.span, format!("output `{}` has no defining expression", n.name))
-                                            .label("needs `= expression`")
-                                            .hint(format!("write `output {} = <expression>;`", n.name)),
+                                        Diagnostic::error(
+                                            Code::Missing,
+                                            n.span,
+                                            format!(
+                                                "output `{}` has no defining expression",
+                                                n.name
+                                            ),
+                                        )
+                                        .label("needs `= expression`")
+                                        .hint(format!("write `output {} = <expression>;`", n.name)),
                                     );
                                 }
                                 let i = self.lazies.len();
@@ -453,7 +564,13 @@ impl<'a> Lowerer<'a> {
                         self.declare(scope, n, entry);
                     }
                 }
-                StmtKind::Fault { name, unit, kind, target, doc } => {
+                StmtKind::Fault {
+                    name,
+                    unit,
+                    kind,
+                    target,
+                    doc,
+                } => {
                     if !top {
                         self.err(
                             Diagnostic::error(Code::NotAllowedHere, s.span, "faults are declared in the model being lowered, not in a component")
@@ -481,7 +598,12 @@ impl<'a> Lowerer<'a> {
                     });
                     self.declare(scope, name, Entry::Lazy(i));
                 }
-                StmtKind::Instance { name, model, overrides, .. } => {
+                StmtKind::Instance {
+                    name,
+                    model,
+                    overrides,
+                    ..
+                } => {
                     self.declare(scope, name, Entry::Instance(usize::MAX));
                     instances.push((name, model, overrides));
                 }
@@ -497,7 +619,9 @@ impl<'a> Lowerer<'a> {
         for (name, model, overrides) in instances {
             let child = self.instance(scope, name, model, overrides);
             if let Some(c) = child {
-                self.scopes[scope].names.insert(name.name.clone(), (Entry::Instance(c), name.span));
+                self.scopes[scope]
+                    .names
+                    .insert(name.name.clone(), (Entry::Instance(c), name.span));
             }
         }
         for (i, kind, target, span) in faults {
@@ -506,9 +630,13 @@ impl<'a> Lowerer<'a> {
         for (lhs, rhs, span) in equations {
             if matches!(lhs.kind, ExprKind::Matrix(_)) || matches!(rhs.kind, ExprKind::Matrix(_)) {
                 self.err(
-                    Diagnostic::error(Code::MatrixInScalarContext, span, "matrix literal in a model equation")
-                        .label("equations of a model are scalar")
-                        .hint("give matrices in a `linear` block and instance it"),
+                    Diagnostic::error(
+                        Code::MatrixInScalarContext,
+                        span,
+                        "matrix literal in a model equation",
+                    )
+                    .label("equations of a model are scalar")
+                    .hint("give matrices in a `linear` block and instance it"),
                 );
                 continue;
             }
@@ -516,10 +644,16 @@ impl<'a> Lowerer<'a> {
             let (r, rd) = self.expr(scope, rhs);
             self.check_same(ld, rd, span, "the two sides of the equation");
             let residual = self.m.arena.sub(l, r);
-            self.m.equations.push(Equation { residual, span, origin: prefix.trim_end_matches('.').to_string() });
+            self.m.equations.push(Equation {
+                residual,
+                span,
+                origin: prefix.trim_end_matches('.').to_string(),
+            });
         }
         // Lower every let and output of this scope, used or not, so errors surface.
-        let lazies: Vec<usize> = (0..self.lazies.len()).filter(|&i| self.lazies[i].scope == scope).collect();
+        let lazies: Vec<usize> = (0..self.lazies.len())
+            .filter(|&i| self.lazies[i].scope == scope)
+            .collect();
         for i in lazies {
             let (node, dim) = self.force_lazy(i);
             if top && !self.lazies[i].is_let {
@@ -530,21 +664,45 @@ impl<'a> Lowerer<'a> {
                 if let (Some(u), DimInfo::Known(d)) = (declared, dim) {
                     if u.dim != d {
                         self.err(
-                            Diagnostic::error(Code::UnitMismatch, span, format!("output `{name}` is declared [{}] but its expression is [{d}]", u.dim))
-                                .label("declared unit differs from the expression's"),
+                            Diagnostic::error(
+                                Code::UnitMismatch,
+                                span,
+                                format!(
+                                    "output `{name}` is declared [{}] but its expression is [{d}]",
+                                    u.dim
+                                ),
+                            )
+                            .label("declared unit differs from the expression's"),
                         );
                     }
                 }
                 let unit = block.stmts.iter().find_map(|s| match &s.kind {
-                    StmtKind::Signal { kind: SignalKind::Output, names, unit, .. } if names.iter().any(|n| n.name == name) => unit.as_ref().map(unit_text),
+                    StmtKind::Signal {
+                        kind: SignalKind::Output,
+                        names,
+                        unit,
+                        ..
+                    } if names.iter().any(|n| n.name == name) => unit.as_ref().map(unit_text),
                     _ => None,
                 });
                 let doc = block.stmts.iter().find_map(|s| match &s.kind {
-                    StmtKind::Signal { kind: SignalKind::Output, names, doc, .. } if names.iter().any(|n| n.name == name) => doc.clone(),
+                    StmtKind::Signal {
+                        kind: SignalKind::Output,
+                        names,
+                        doc,
+                        ..
+                    } if names.iter().any(|n| n.name == name) => doc.clone(),
                     _ => None,
                 });
                 self.m.outputs.push(Output {
-                    signal: Signal { name, unit, scale: declared.map_or(1.0, |u| u.scale), dim: declared.map(|u| u.dim), doc, span },
+                    signal: Signal {
+                        name,
+                        unit,
+                        scale: declared.map_or(1.0, |u| u.scale),
+                        dim: declared.map(|u| u.dim),
+                        doc,
+                        span,
+                    },
                     expr: node,
                 });
             }
@@ -560,7 +718,12 @@ impl<'a> Lowerer<'a> {
         let role = Role::parse(&r.name);
         if role.is_none() {
             let names = Role::ALL.map(|r| r.name());
-            let mut d = Diagnostic::error(Code::UnknownRole, r.span, format!("unknown input role `{}`", r.name)).label("not a role");
+            let mut d = Diagnostic::error(
+                Code::UnknownRole,
+                r.span,
+                format!("unknown input role `{}`", r.name),
+            )
+            .label("not a role");
             d = match did_you_mean(&r.name, names) {
                 Some(s) => d.hint(format!("did you mean `{s}`?")),
                 None => d.hint("roles are control, disturbance, fault, noise and aux"),
@@ -571,18 +734,45 @@ impl<'a> Lowerer<'a> {
     }
 
     fn unknown_keyword(&mut self, word: &Ident) {
-        let mut d = Diagnostic::error(Code::UnknownKeyword, word.span, format!("unknown keyword `{}`", word.name)).label("a statement cannot start with two names");
-        d = match did_you_mean(&word.name, STATEMENT_KEYWORDS.iter().copied().chain(["fix", "free"])) {
+        let mut d = Diagnostic::error(
+            Code::UnknownKeyword,
+            word.span,
+            format!("unknown keyword `{}`", word.name),
+        )
+        .label("a statement cannot start with two names");
+        d = match did_you_mean(
+            &word.name,
+            STATEMENT_KEYWORDS.iter().copied().chain(["fix", "free"]),
+        ) {
             Some(s) => d.hint(format!("did you mean `{s}`?")),
-            None => d.hint(format!("statements start with one of: {}", STATEMENT_KEYWORDS.join(", "))),
+            None => d.hint(format!(
+                "statements start with one of: {}",
+                STATEMENT_KEYWORDS.join(", ")
+            )),
         };
         self.err(d);
     }
 
-    fn instance(&mut self, scope: usize, name: &Ident, model: &Ident, overrides: &'a [NamedArg]) -> Option<usize> {
+    fn instance(
+        &mut self,
+        scope: usize,
+        name: &Ident,
+        model: &Ident,
+        overrides: &'a [NamedArg],
+    ) -> Option<usize> {
         let Some(block) = self.file.block(&model.name) else {
-            let names: Vec<&str> = self.file.blocks.iter().map(|b| b.name.name.as_str()).collect();
-            let mut d = Diagnostic::error(Code::UnknownModel, model.span, format!("no model named `{}`", model.name)).label("not defined in this file");
+            let names: Vec<&str> = self
+                .file
+                .blocks
+                .iter()
+                .map(|b| b.name.name.as_str())
+                .collect();
+            let mut d = Diagnostic::error(
+                Code::UnknownModel,
+                model.span,
+                format!("no model named `{}`", model.name),
+            )
+            .label("not defined in this file");
             if let Some(s) = did_you_mean(&model.name, names.iter().copied()) {
                 d = d.hint(format!("did you mean `{s}`?"));
             }
@@ -605,23 +795,44 @@ impl<'a> Lowerer<'a> {
             let (n, d) = self.expr(scope, &a.value);
             match self.m.arena.constant(n) {
                 Some(v) => {
-                    if ov.insert(a.name.name.clone(), (v, d, a.name.span)).is_some() {
-                        self.err(Diagnostic::error(Code::DuplicateAssignment, a.name.span, format!("parameter `{}` overridden twice", a.name.name)).label("second override"));
+                    if ov
+                        .insert(a.name.name.clone(), (v, d, a.name.span))
+                        .is_some()
+                    {
+                        self.err(
+                            Diagnostic::error(
+                                Code::DuplicateAssignment,
+                                a.name.span,
+                                format!("parameter `{}` overridden twice", a.name.name),
+                            )
+                            .label("second override"),
+                        );
                     }
                 }
                 None => self.err(
-                    Diagnostic::error(Code::NonConstantParameter, a.value.span, format!("override of `{}` is not a constant", a.name.name))
-                        .label("depends on signals")
-                        .hint("parameter overrides may use numbers and parameters only"),
+                    Diagnostic::error(
+                        Code::NonConstantParameter,
+                        a.value.span,
+                        format!("override of `{}` is not a constant", a.name.name),
+                    )
+                    .label("depends on signals")
+                    .hint("parameter overrides may use numbers and parameters only"),
                 ),
             }
         }
         let prefix = format!("{}{}.", self.scopes[scope].prefix, name.name);
         if block.kind != BlockKind::Model && block.args.iter().any(|a| a.name.name == "Ts") {
             self.err(
-                Diagnostic::error(Code::BadSampleTime, name.span, format!("`{}` is discrete-time and cannot be instanced in a model", model.name))
-                    .label("discrete block inside a continuous model")
-                    .hint("lower the discrete block on its own, or give it in `s`"),
+                Diagnostic::error(
+                    Code::BadSampleTime,
+                    name.span,
+                    format!(
+                        "`{}` is discrete-time and cannot be instanced in a model",
+                        model.name
+                    ),
+                )
+                .label("discrete block inside a continuous model")
+                .hint("lower the discrete block on its own, or give it in `s`"),
             );
             return None;
         }
@@ -637,8 +848,16 @@ impl<'a> Lowerer<'a> {
                 if let (Some(u), DimInfo::Known(fd)) = (self.lazies[l].declared, fdim) {
                     if u.dim != fd {
                         self.err(
-                            Diagnostic::error(Code::UnitMismatch, span, format!("fault is [{fd}] but output `{}` is [{}]", target.dotted(), u.dim))
-                                .label("sensor fault with the wrong unit"),
+                            Diagnostic::error(
+                                Code::UnitMismatch,
+                                span,
+                                format!(
+                                    "fault is [{fd}] but output `{}` is [{}]",
+                                    target.dotted(),
+                                    u.dim
+                                ),
+                            )
+                            .label("sensor fault with the wrong unit"),
                         );
                     }
                 }
@@ -651,7 +870,11 @@ impl<'a> Lowerer<'a> {
                 self.m.inputs[i].acts_on = Some(target.dotted());
             }
             ("sensor", _) | ("actuator", _) => {
-                let want = if kind.name == "sensor" { "an output" } else { "an input" };
+                let want = if kind.name == "sensor" {
+                    "an output"
+                } else {
+                    "an input"
+                };
                 self.err(
                     Diagnostic::error(Code::BadFaultTarget, target.span, format!("`{}` is not {want} of this model", target.dotted()))
                         .label(format!("a {} fault acts on {want}", kind.name))
@@ -659,7 +882,12 @@ impl<'a> Lowerer<'a> {
                 );
             }
             _ => {
-                let mut d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault kind `{}`", kind.name)).label("not a fault kind");
+                let mut d = Diagnostic::error(
+                    Code::UnknownFaultKind,
+                    kind.span,
+                    format!("unknown fault kind `{}`", kind.name),
+                )
+                .label("not a fault kind");
                 d = match did_you_mean(&kind.name, ["sensor", "actuator"]) {
                     Some(s) => d.hint(format!("did you mean `{s}`?")),
                     None => d.hint("fault kinds are `sensor(output)` and `actuator(input)`"),
@@ -679,7 +907,14 @@ impl<'a> Lowerer<'a> {
                 let (n, _) = self.expr(scope, e);
                 match self.m.arena.constant(n) {
                     Some(v) => vals.push(v * unit.map_or(1.0, |u| u.scale)),
-                    None => self.err(Diagnostic::error(Code::BadTable, e.span, "table entries must be constants").label("not a constant")),
+                    None => self.err(
+                        Diagnostic::error(
+                            Code::BadTable,
+                            e.span,
+                            "table entries must be constants",
+                        )
+                        .label("not a constant"),
+                    ),
                 }
             }
             let dim = unit.map_or(DimInfo::Unknown, |u| DimInfo::Known(u.dim));
@@ -687,30 +922,79 @@ impl<'a> Lowerer<'a> {
                 "x" => xs = Some((vals, dim)),
                 "y" => ys = Some((vals, dim)),
                 other => self.err(
-                    Diagnostic::error(Code::BadTable, r.name.span, format!("unknown table row `{other}`")).label("rows are `x` and `y`").hint("write `x = [...];` then `y = [...];`"),
+                    Diagnostic::error(
+                        Code::BadTable,
+                        r.name.span,
+                        format!("unknown table row `{other}`"),
+                    )
+                    .label("rows are `x` and `y`")
+                    .hint("write `x = [...];` then `y = [...];`"),
                 ),
             }
         }
         let (Some((x, xdim)), Some((y, ydim))) = (xs, ys) else {
-            self.err(Diagnostic::error(Code::BadTable, span, format!("table `{}` needs rows `x` and `y`", name.name)).label("incomplete table"));
-            return self.push_table(name, vec![0.0, 1.0], vec![0.0, 0.0], DimInfo::Unknown, DimInfo::Unknown);
+            self.err(
+                Diagnostic::error(
+                    Code::BadTable,
+                    span,
+                    format!("table `{}` needs rows `x` and `y`", name.name),
+                )
+                .label("incomplete table"),
+            );
+            return self.push_table(
+                name,
+                vec![0.0, 1.0],
+                vec![0.0, 0.0],
+                DimInfo::Unknown,
+                DimInfo::Unknown,
+            );
         };
         if x.len() != y.len() || x.len() < 2 {
             self.err(
-                Diagnostic::error(Code::BadTable, span, format!("table `{}` has {} x values and {} y values", name.name, x.len(), y.len()))
-                    .label("rows must have the same length, at least 2"),
+                Diagnostic::error(
+                    Code::BadTable,
+                    span,
+                    format!(
+                        "table `{}` has {} x values and {} y values",
+                        name.name,
+                        x.len(),
+                        y.len()
+                    ),
+                )
+                .label("rows must have the same length, at least 2"),
             );
             return self.push_table(name, vec![0.0, 1.0], vec![0.0, 0.0], xdim, ydim);
         }
         if x.windows(2).any(|w| w[1] <= w[0]) {
-            self.err(Diagnostic::error(Code::BadTable, span, format!("the x values of table `{}` are not strictly increasing", name.name)).label("sort the breakpoints"));
+            self.err(
+                Diagnostic::error(
+                    Code::BadTable,
+                    span,
+                    format!(
+                        "the x values of table `{}` are not strictly increasing",
+                        name.name
+                    ),
+                )
+                .label("sort the breakpoints"),
+            );
         }
         self.push_table(name, x, y, xdim, ydim)
     }
 
-    fn push_table(&mut self, name: &Ident, x: Vec<f64>, y: Vec<f64>, xdim: DimInfo, ydim: DimInfo) -> usize {
+    fn push_table(
+        &mut self,
+        name: &Ident,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        xdim: DimInfo,
+        ydim: DimInfo,
+    ) -> usize {
         let id = self.m.arena.tables.len() as u32;
-        self.m.arena.tables.push(Table { name: name.name.clone(), x, y });
+        self.m.arena.tables.push(Table {
+            name: name.name.clone(),
+            x,
+            y,
+        });
         self.tables.push(TableInfo { id, xdim, ydim });
         self.tables.len() - 1
     }
@@ -739,16 +1023,31 @@ impl<'a> Lowerer<'a> {
         for (k, part) in p.parts.iter().enumerate() {
             bad = part;
             match self.scopes[sc].names.get(&part.name) {
-                Some((Entry::Instance(c), _)) if *c != usize::MAX && k + 1 < p.parts.len() => sc = *c,
+                Some((Entry::Instance(c), _)) if *c != usize::MAX && k + 1 < p.parts.len() => {
+                    sc = *c
+                }
                 _ => break,
             }
         }
-        let cands: Vec<&str> = self.scopes[sc].order.iter().map(String::as_str).chain(["pi"]).collect();
-        let mut d = Diagnostic::error(Code::UnknownName, bad.span, format!("unknown name `{}`", bad.name)).label("not declared here");
+        let cands: Vec<&str> = self.scopes[sc]
+            .order
+            .iter()
+            .map(String::as_str)
+            .chain(["pi"])
+            .collect();
+        let mut d = Diagnostic::error(
+            Code::UnknownName,
+            bad.span,
+            format!("unknown name `{}`", bad.name),
+        )
+        .label("not declared here");
         if let Some(s) = did_you_mean(&bad.name, cands.iter().copied()) {
             d = d.hint(format!("did you mean `{s}`?"));
-        } else if self.scopes[sc].names.get(&bad.name).is_some() {
-            d = d.hint(format!("`{}` is not an instance, so it has no members", bad.name));
+        } else if self.scopes[sc].names.contains_key(&bad.name) {
+            d = d.hint(format!(
+                "`{}` is not an instance, so it has no members",
+                bad.name
+            ));
         }
         self.err(d);
     }
@@ -758,9 +1057,13 @@ impl<'a> Lowerer<'a> {
             EvalState::Done(v) => return v,
             EvalState::Busy => {
                 let it = &self.params[i];
-                let d = Diagnostic::error(Code::CyclicParameter, it.span, format!("parameter `{}` depends on itself", it.name))
-                    .label("cyclic definition")
-                    .hint("break the cycle by giving one of the parameters a value");
+                let d = Diagnostic::error(
+                    Code::CyclicParameter,
+                    it.span,
+                    format!("parameter `{}` depends on itself", it.name),
+                )
+                .label("cyclic definition")
+                .hint("break the cycle by giving one of the parameters a value");
                 self.err(d);
                 self.params[i].state = EvalState::Done((0.0, DimInfo::Unknown));
                 return (0.0, DimInfo::Unknown);
@@ -796,9 +1099,16 @@ impl<'a> Lowerer<'a> {
                 if u.dim != d {
                     let name = self.params[i].name.clone();
                     self.err(
-                        Diagnostic::error(Code::UnitMismatch, span, format!("parameter `{name}` is declared [{}] but its value is [{d}]", u.dim))
-                            .label(format!("this is [{d}]"))
-                            .hint("convert the value, or fix the declared unit"),
+                        Diagnostic::error(
+                            Code::UnitMismatch,
+                            span,
+                            format!(
+                                "parameter `{name}` is declared [{}] but its value is [{d}]",
+                                u.dim
+                            ),
+                        )
+                        .label(format!("this is [{d}]"))
+                        .hint("convert the value, or fix the declared unit"),
                     );
                 }
                 (value, DimInfo::Known(u.dim))
@@ -809,7 +1119,14 @@ impl<'a> Lowerer<'a> {
         };
         if !result.0.is_finite() {
             let name = self.params[i].name.clone();
-            self.err(Diagnostic::error(Code::NonFinite, span, format!("parameter `{name}` is not finite ({})", result.0)).label("division by zero or overflow here"));
+            self.err(
+                Diagnostic::error(
+                    Code::NonFinite,
+                    span,
+                    format!("parameter `{name}` is not finite ({})", result.0),
+                )
+                .label("division by zero or overflow here"),
+            );
         }
         self.params[i].state = EvalState::Done(result);
         result
@@ -820,7 +1137,11 @@ impl<'a> Lowerer<'a> {
             EvalState::Done(v) => return v,
             EvalState::Busy => {
                 let it = &self.lazies[i];
-                let what = if it.is_let { "let definition" } else { "output" };
+                let what = if it.is_let {
+                    "let definition"
+                } else {
+                    "output"
+                };
                 let d = Diagnostic::error(Code::CyclicLet, it.span, format!("{what} `{}` depends on itself", it.name))
                     .label("cyclic definition")
                     .hint("a `let` cannot refer to itself, directly or through other lets; use a `var` and an equation for an algebraic loop");
@@ -894,17 +1215,28 @@ impl<'a> Lowerer<'a> {
             Entry::Lazy(i) => self.force_lazy(i),
             Entry::Instance(_) => {
                 self.err(
-                    Diagnostic::error(Code::UnknownName, p.span, format!("`{}` is an instance, not a value", p.dotted()))
-                        .label("an instance")
-                        .hint(format!("refer to one of its signals, e.g. `{}.<name>`", p.dotted())),
+                    Diagnostic::error(
+                        Code::UnknownName,
+                        p.span,
+                        format!("`{}` is an instance, not a value", p.dotted()),
+                    )
+                    .label("an instance")
+                    .hint(format!(
+                        "refer to one of its signals, e.g. `{}.<name>`",
+                        p.dotted()
+                    )),
                 );
                 (zero, DimInfo::Unknown)
             }
             Entry::Table(_) => {
                 self.err(
-                    Diagnostic::error(Code::Arity, p.span, format!("table `{}` is used without an argument", p.dotted()))
-                        .label("a table is a function")
-                        .hint(format!("write `{}(x)`", p.dotted())),
+                    Diagnostic::error(
+                        Code::Arity,
+                        p.span,
+                        format!("table `{}` is used without an argument", p.dotted()),
+                    )
+                    .label("a table is a function")
+                    .hint(format!("write `{}(x)`", p.dotted())),
                 );
                 (zero, DimInfo::Unknown)
             }
@@ -917,9 +1249,13 @@ impl<'a> Lowerer<'a> {
         if let (DimInfo::Known(x), DimInfo::Known(y)) = (a, b) {
             if x != y {
                 self.err(
-                    Diagnostic::error(Code::UnitMismatch, span, format!("unit mismatch between {what}: [{x}] and [{y}]"))
-                        .label(format!("[{x}] versus [{y}]"))
-                        .hint("check the units of the parameters and signals involved"),
+                    Diagnostic::error(
+                        Code::UnitMismatch,
+                        span,
+                        format!("unit mismatch between {what}: [{x}] and [{y}]"),
+                    )
+                    .label(format!("[{x}] versus [{y}]"))
+                    .hint("check the units of the parameters and signals involved"),
                 );
             }
         }
@@ -936,7 +1272,9 @@ impl<'a> Lowerer<'a> {
 
     fn mul_dims(a: DimInfo, b: DimInfo, div: bool) -> DimInfo {
         match (a, b) {
-            (DimInfo::Known(x), DimInfo::Known(y)) => DimInfo::Known(if div { x.div(y) } else { x.mul(y) }),
+            (DimInfo::Known(x), DimInfo::Known(y)) => {
+                DimInfo::Known(if div { x.div(y) } else { x.mul(y) })
+            }
             (DimInfo::Known(x), DimInfo::Free) => DimInfo::Known(x),
             (DimInfo::Free, DimInfo::Known(y)) => DimInfo::Known(if div { y.powi(-1) } else { y }),
             (DimInfo::Free, DimInfo::Free) => DimInfo::Free,
@@ -948,9 +1286,13 @@ impl<'a> Lowerer<'a> {
         if let DimInfo::Known(x) = d {
             if !x.is_none() {
                 self.err(
-                    Diagnostic::error(Code::DimensionedArgument, span, format!("the argument of `{func}` must be dimensionless, not [{x}]"))
-                        .label(format!("this is [{x}]"))
-                        .hint("divide by a reference quantity of the same unit"),
+                    Diagnostic::error(
+                        Code::DimensionedArgument,
+                        span,
+                        format!("the argument of `{func}` must be dimensionless, not [{x}]"),
+                    )
+                    .label(format!("this is [{x}]"))
+                    .hint("divide by a reference quantity of the same unit"),
                 );
             }
         }
@@ -980,8 +1322,14 @@ impl<'a> Lowerer<'a> {
                 let (x, dx) = self.expr(scope, a);
                 let (y, dy) = self.expr(scope, b);
                 match op {
-                    BinOp::Add => (self.m.arena.add(x, y), self.add_dims(dx, dy, e.span, "the terms of a sum")),
-                    BinOp::Sub => (self.m.arena.sub(x, y), self.add_dims(dx, dy, e.span, "the terms of a difference")),
+                    BinOp::Add => (
+                        self.m.arena.add(x, y),
+                        self.add_dims(dx, dy, e.span, "the terms of a sum"),
+                    ),
+                    BinOp::Sub => (
+                        self.m.arena.sub(x, y),
+                        self.add_dims(dx, dy, e.span, "the terms of a difference"),
+                    ),
                     BinOp::Mul => (self.m.arena.mul(x, y), Self::mul_dims(dx, dy, false)),
                     BinOp::Div => (self.m.arena.div(x, y), Self::mul_dims(dx, dy, true)),
                     BinOp::Pow => {
@@ -993,7 +1341,13 @@ impl<'a> Lowerer<'a> {
             ExprKind::Call { func, args } => self.call(scope, func, args, e.span),
             ExprKind::Matrix(_) => {
                 self.err(
-                    Diagnostic::error(Code::MatrixInScalarContext, e.span, "matrix literal where a scalar is expected").label("a matrix").hint("matrices belong in `linear` and `transfer` blocks"),
+                    Diagnostic::error(
+                        Code::MatrixInScalarContext,
+                        e.span,
+                        "matrix literal where a scalar is expected",
+                    )
+                    .label("a matrix")
+                    .hint("matrices belong in `linear` and `transfer` blocks"),
                 );
                 (self.m.arena.zero(), DimInfo::Unknown)
             }
@@ -1003,46 +1357,77 @@ impl<'a> Lowerer<'a> {
     fn pow_dim(&mut self, base: DimInfo, exp: DimInfo, exp_node: NodeId, span: Span) -> DimInfo {
         self.dimensionless_arg(exp, span, "^ (the exponent)");
         match base {
-            DimInfo::Known(d) if !d.is_none() => match self.m.arena.constant(exp_node).and_then(|e| d.powf(e)) {
-                Some(r) => DimInfo::Known(r),
-                None => {
-                    self.err(
+            DimInfo::Known(d) if !d.is_none() => {
+                match self.m.arena.constant(exp_node).and_then(|e| d.powf(e)) {
+                    Some(r) => DimInfo::Known(r),
+                    None => {
+                        self.err(
                         Diagnostic::error(Code::BadExponent, span, format!("a quantity of unit [{d}] can only be raised to a constant exponent"))
                             .label("not a constant (or gives a fractional unit)")
                             .hint("make the base dimensionless first, e.g. (x/x_ref)^p"),
                     );
-                    DimInfo::Unknown
+                        DimInfo::Unknown
+                    }
                 }
-            },
+            }
             other => other,
         }
     }
 
-    fn call(&mut self, scope: usize, func: &Ident, args: &'a [Expr], span: Span) -> (NodeId, DimInfo) {
+    fn call(
+        &mut self,
+        scope: usize,
+        func: &Ident,
+        args: &'a [Expr],
+        span: Span,
+    ) -> (NodeId, DimInfo) {
         let zero = self.m.arena.zero();
         // Tables first: a table name shadows nothing in the library (names are distinct).
-        if let Some((Entry::Table(t), _)) = self.lookup(scope, &Path { parts: vec![func.clone()], span: func.span }) {
+        if let Some((Entry::Table(t), _)) = self.lookup(
+            scope,
+            &Path {
+                parts: vec![func.clone()],
+                span: func.span,
+            },
+        ) {
             if args.len() != 1 {
                 self.arity_error(func, args.len(), 1, 1, span);
                 return (zero, DimInfo::Unknown);
             }
             let (x, dx) = self.expr(scope, &args[0]);
             let (id, xdim, ydim) = (self.tables[t].id, self.tables[t].xdim, self.tables[t].ydim);
-            self.check_same(dx, xdim, args[0].span, "the table argument and the table's x values");
+            self.check_same(
+                dx,
+                xdim,
+                args[0].span,
+                "the table argument and the table's x values",
+            );
             return (self.m.arena.table(id, x), ydim);
         }
         let Some(&(_, lo, hi)) = FUNCTIONS.iter().find(|(n, _, _)| *n == func.name) else {
-            let mut d = Diagnostic::error(Code::UnknownFunction, func.span, format!("unknown function `{}`", func.name)).label("not in the function library");
+            let mut d = Diagnostic::error(
+                Code::UnknownFunction,
+                func.span,
+                format!("unknown function `{}`", func.name),
+            )
+            .label("not in the function library");
             let tables: Vec<String> = self.scopes[scope]
                 .order
                 .iter()
                 .filter(|n| matches!(self.scopes[scope].names.get(*n), Some((Entry::Table(_), _))))
                 .cloned()
                 .collect();
-            let cands: Vec<&str> = FUNCTIONS.iter().map(|f| f.0).chain(tables.iter().map(String::as_str)).collect();
+            let cands: Vec<&str> = FUNCTIONS
+                .iter()
+                .map(|f| f.0)
+                .chain(tables.iter().map(String::as_str))
+                .collect();
             d = match did_you_mean(&func.name, cands.iter().copied()) {
                 Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint(format!("functions: {}", FUNCTIONS.iter().map(|f| f.0).collect::<Vec<_>>().join(", "))),
+                None => d.hint(format!(
+                    "functions: {}",
+                    FUNCTIONS.iter().map(|f| f.0).collect::<Vec<_>>().join(", ")
+                )),
             };
             self.err(d);
             return (zero, DimInfo::Unknown);
@@ -1077,7 +1462,14 @@ impl<'a> Lowerer<'a> {
                     DimInfo::Known(d) => match d.sqrt() {
                         Some(r) => DimInfo::Known(r),
                         None => {
-                            self.err(Diagnostic::error(Code::BadExponent, args[0].span, format!("sqrt of [{d}] has no representable unit")).label("odd powers"));
+                            self.err(
+                                Diagnostic::error(
+                                    Code::BadExponent,
+                                    args[0].span,
+                                    format!("sqrt of [{d}] has no representable unit"),
+                                )
+                                .label("odd powers"),
+                            );
                             DimInfo::Unknown
                         }
                     },
@@ -1097,7 +1489,14 @@ impl<'a> Lowerer<'a> {
                 };
                 let n = ar.f2(f, x, y);
                 let d = self.add_dims(dx, dy, span, &format!("the arguments of `{}`", func.name));
-                (n, if f == F2::Atan2 { DimInfo::Known(Dim::NONE) } else { d })
+                (
+                    n,
+                    if f == F2::Atan2 {
+                        DimInfo::Known(Dim::NONE)
+                    } else {
+                        d
+                    },
+                )
             }
             "pow" => {
                 let (y, dy) = lowered[1];
@@ -1121,24 +1520,38 @@ impl<'a> Lowerer<'a> {
             "linear_as" => {
                 let (l, dl) = lowered[1];
                 let n = ar.linear_as(x, l);
-                (n, self.add_dims(dx, dl, span, "an expression and its linear replacement"))
+                (
+                    n,
+                    self.add_dims(dx, dl, span, "an expression and its linear replacement"),
+                )
             }
             other => unreachable!("function table and match out of sync: {other}"),
         }
     }
 
     fn arity_error(&mut self, func: &Ident, got: usize, lo: usize, hi: usize, span: Span) {
-        let want = if lo == hi { format!("{lo}") } else { format!("{lo} or {hi}") };
+        let want = if lo == hi {
+            format!("{lo}")
+        } else {
+            format!("{lo} or {hi}")
+        };
         let s = if want == "1" { "" } else { "s" };
         self.err(
-            Diagnostic::error(Code::Arity, span, format!("`{}` takes {want} argument{s}, but {got} were given", func.name))
-                .label(format!("{got} argument(s)"))
-                .hint(match func.name.as_str() {
-                    "sat" => "sat(x, limit) or sat(x, lo, hi)".to_string(),
-                    "deadzone" => "deadzone(x, width)".to_string(),
-                    "linear_as" => "linear_as(nonlinear, linear_replacement)".to_string(),
-                    n => format!("call it as {n}({})", vec!["x"; lo].join(", ")),
-                }),
+            Diagnostic::error(
+                Code::Arity,
+                span,
+                format!(
+                    "`{}` takes {want} argument{s}, but {got} were given",
+                    func.name
+                ),
+            )
+            .label(format!("{got} argument(s)"))
+            .hint(match func.name.as_str() {
+                "sat" => "sat(x, limit) or sat(x, lo, hi)".to_string(),
+                "deadzone" => "deadzone(x, width)".to_string(),
+                "linear_as" => "linear_as(nonlinear, linear_replacement)".to_string(),
+                n => format!("call it as {n}({})", vec!["x"; lo].join(", ")),
+            }),
         );
     }
 
@@ -1185,8 +1598,17 @@ impl<'a> Lowerer<'a> {
             StmtKind::Trim { name, entries, .. } => (name, entries, true),
             _ => return,
         };
-        if self.m.operating_points.iter().any(|o| o.name == name.name) || self.m.trims.iter().any(|o| o.name == name.name) {
-            self.err(Diagnostic::error(Code::Duplicate, name.span, format!("operating point `{}` is declared twice", name.name)).label("second declaration"));
+        if self.m.operating_points.iter().any(|o| o.name == name.name)
+            || self.m.trims.iter().any(|o| o.name == name.name)
+        {
+            self.err(
+                Diagnostic::error(
+                    Code::Duplicate,
+                    name.span,
+                    format!("operating point `{}` is declared twice", name.name),
+                )
+                .label("second declaration"),
+            );
             return;
         }
         let mut values = Vec::new();
@@ -1199,7 +1621,11 @@ impl<'a> Lowerer<'a> {
                 TrimEntry::Fix(p, v) => (p, Some(v), 1),
                 TrimEntry::Free(p, v) => (p, v.as_ref(), 2),
             };
-            if let Some(Expr { kind: ExprKind::Name(np), .. }) = value {
+            if let Some(Expr {
+                kind: ExprKind::Name(np),
+                ..
+            }) = value
+            {
                 if np.parts[0].name == "\u{0}unknown" {
                     self.unknown_keyword(&path.parts[0]);
                     continue;
@@ -1208,7 +1634,13 @@ impl<'a> Lowerer<'a> {
             let key = path.dotted();
             if let Some(first) = seen.insert(key.clone(), path.span) {
                 self.err(
-                    Diagnostic::error(Code::DuplicateAssignment, path.span, format!("`{key}` is set twice in `{}`", name.name)).label("second assignment").related(first, "first set here"),
+                    Diagnostic::error(
+                        Code::DuplicateAssignment,
+                        path.span,
+                        format!("`{key}` is set twice in `{}`", name.name),
+                    )
+                    .label("second assignment")
+                    .related(first, "first set here"),
                 );
                 continue;
             }
@@ -1232,11 +1664,25 @@ impl<'a> Lowerer<'a> {
             let ok = match (kind, var) {
                 (1, VarKind::State(_)) | (2, VarKind::Input(_)) | (0, _) => true,
                 (1, _) => {
-                    self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, format!("`fix` applies to states; `{key}` is not one")).label("not a state"));
+                    self.err(
+                        Diagnostic::error(
+                            Code::BadOperatingPointEntry,
+                            path.span,
+                            format!("`fix` applies to states; `{key}` is not one"),
+                        )
+                        .label("not a state"),
+                    );
                     false
                 }
                 _ => {
-                    self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, format!("`free` applies to inputs; `{key}` is not one")).label("not an input"));
+                    self.err(
+                        Diagnostic::error(
+                            Code::BadOperatingPointEntry,
+                            path.span,
+                            format!("`free` applies to inputs; `{key}` is not one"),
+                        )
+                        .label("not an input"),
+                    );
                     false
                 }
             };
@@ -1244,14 +1690,29 @@ impl<'a> Lowerer<'a> {
                 continue;
             }
             if kind != 0 && !is_trim {
-                self.err(Diagnostic::error(Code::BadOperatingPointEntry, path.span, "`fix` and `free` belong in a `trim`").label("in an operating_point").hint("write `trim NAME { ... }`"));
+                self.err(
+                    Diagnostic::error(
+                        Code::BadOperatingPointEntry,
+                        path.span,
+                        "`fix` and `free` belong in a `trim`",
+                    )
+                    .label("in an operating_point")
+                    .hint("write `trim NAME { ... }`"),
+                );
                 continue;
             }
             let v = match value {
                 Some(v) => {
                     let (n, d) = self.expr(scope, v);
                     let Some(x) = self.m.arena.constant(n) else {
-                        self.err(Diagnostic::error(Code::NonConstantParameter, v.span, "operating-point values must be constants").label("depends on signals"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::NonConstantParameter,
+                                v.span,
+                                "operating-point values must be constants",
+                            )
+                            .label("depends on signals"),
+                        );
                         continue;
                     };
                     match d {
@@ -1259,7 +1720,12 @@ impl<'a> Lowerer<'a> {
                             if let Some(sd) = sig.dim {
                                 if sd != dd {
                                     self.err(
-                                        Diagnostic::error(Code::UnitMismatch, v.span, format!("`{key}` is [{sd}] but the value is [{dd}]")).label("wrong unit"),
+                                        Diagnostic::error(
+                                            Code::UnitMismatch,
+                                            v.span,
+                                            format!("`{key}` is [{sd}] but the value is [{dd}]"),
+                                        )
+                                        .label("wrong unit"),
                                     );
                                 }
                             }
@@ -1270,7 +1736,11 @@ impl<'a> Lowerer<'a> {
                 }
                 None => 0.0,
             };
-            let pe = PointEntry { var, value: v, span: path.span };
+            let pe = PointEntry {
+                var,
+                value: v,
+                span: path.span,
+            };
             match (kind, var) {
                 (1, _) => fixed.push(pe),
                 (2, VarKind::Input(i)) => {
@@ -1281,9 +1751,19 @@ impl<'a> Lowerer<'a> {
             }
         }
         if is_trim {
-            self.m.trims.push(TrimDecl { name: name.name.clone(), span: name.span, values, fixed, free });
+            self.m.trims.push(TrimDecl {
+                name: name.name.clone(),
+                span: name.span,
+                values,
+                fixed,
+                free,
+            });
         } else {
-            self.m.operating_points.push(OperatingPointDecl { name: name.name.clone(), span: name.span, values });
+            self.m.operating_points.push(OperatingPointDecl {
+                name: name.name.clone(),
+                span: name.span,
+                values,
+            });
         }
     }
 
@@ -1292,9 +1772,13 @@ impl<'a> Lowerer<'a> {
             if info.role.is_none() && !info.used {
                 let s = &self.m.inputs[i].signal;
                 self.diags.push(
-                    Diagnostic::warning(Code::InputWithoutRole, s.span, format!("input `{}` has no role and is not used", s.name))
-                        .label("unused")
-                        .hint("give it a role, or remove it"),
+                    Diagnostic::warning(
+                        Code::InputWithoutRole,
+                        s.span,
+                        format!("input `{}` has no role and is not used", s.name),
+                    )
+                    .label("unused")
+                    .hint("give it a role, or remove it"),
                 );
             }
         }
@@ -1308,14 +1792,28 @@ impl<'a> Lowerer<'a> {
             return match self.m.arena.constant(n) {
                 Some(v) => Some(vec![vec![v]]),
                 None => {
-                    self.err(Diagnostic::error(Code::NonConstantParameter, e.span, "matrix entries must be constants").label("not a constant"));
+                    self.err(
+                        Diagnostic::error(
+                            Code::NonConstantParameter,
+                            e.span,
+                            "matrix entries must be constants",
+                        )
+                        .label("not a constant"),
+                    );
                     None
                 }
             };
         };
         let width = rows[0].len();
         if rows.iter().any(|r| r.len() != width) {
-            self.err(Diagnostic::error(Code::MatrixDimension, e.span, "rows of the matrix have different lengths").label("ragged matrix"));
+            self.err(
+                Diagnostic::error(
+                    Code::MatrixDimension,
+                    e.span,
+                    "rows of the matrix have different lengths",
+                )
+                .label("ragged matrix"),
+            );
             return None;
         }
         let mut out = Vec::new();
@@ -1326,7 +1824,14 @@ impl<'a> Lowerer<'a> {
                 match self.m.arena.constant(n) {
                     Some(v) => row.push(v),
                     None => {
-                        self.err(Diagnostic::error(Code::NonConstantParameter, x.span, "matrix entries must be constants").label("not a constant"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::NonConstantParameter,
+                                x.span,
+                                "matrix entries must be constants",
+                            )
+                            .label("not a constant"),
+                        );
                         return None;
                     }
                 }
@@ -1342,7 +1847,9 @@ impl<'a> Lowerer<'a> {
                 let (n, _) = self.expr(scope, e);
                 Some(Rational::constant(self.m.arena.constant(n).unwrap_or(0.0)))
             }
-            ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == var => Some(Rational::var()),
+            ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == var => {
+                Some(Rational::var())
+            }
             ExprKind::Name(_) => {
                 let (n, _) = self.expr(scope, e);
                 match self.m.arena.constant(n) {
@@ -1358,13 +1865,31 @@ impl<'a> Lowerer<'a> {
                 let x = self.rational(scope, a, var)?;
                 if *op == BinOp::Pow {
                     let (n, _) = self.expr(scope, b);
-                    let k = self.m.arena.constant(n).filter(|k| k.fract() == 0.0 && k.abs() < 64.0);
+                    let k = self
+                        .m
+                        .arena
+                        .constant(n)
+                        .filter(|k| k.fract() == 0.0 && k.abs() < 64.0);
                     let Some(k) = k else {
-                        self.err(Diagnostic::error(Code::BadTransferFunction, b.span, "exponents in a transfer function must be integer constants").label("not an integer"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::BadTransferFunction,
+                                b.span,
+                                "exponents in a transfer function must be integer constants",
+                            )
+                            .label("not an integer"),
+                        );
                         return None;
                     };
                     return x.powi(k as i32).or_else(|| {
-                        self.err(Diagnostic::error(Code::BadTransferFunction, e.span, "negative power of zero").label("division by zero"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::BadTransferFunction,
+                                e.span,
+                                "negative power of zero",
+                            )
+                            .label("division by zero"),
+                        );
                         None
                     });
                 }
@@ -1374,29 +1899,56 @@ impl<'a> Lowerer<'a> {
                     BinOp::Sub => Some(x.add(&y.neg())),
                     BinOp::Mul => Some(x.mul(&y)),
                     _ => x.div(&y).or_else(|| {
-                        self.err(Diagnostic::error(Code::BadTransferFunction, b.span, "division by zero in a transfer function").label("this is zero"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::BadTransferFunction,
+                                b.span,
+                                "division by zero in a transfer function",
+                            )
+                            .label("this is zero"),
+                        );
                         None
                     }),
                 }
             }
             _ => {
                 self.err(
-                    Diagnostic::error(Code::BadTransferFunction, e.span, format!("not a rational function of `{var}`")).label("functions and matrices are not allowed here"),
+                    Diagnostic::error(
+                        Code::BadTransferFunction,
+                        e.span,
+                        format!("not a rational function of `{var}`"),
+                    )
+                    .label("functions and matrices are not allowed here"),
                 );
                 None
             }
         }
     }
 
-    fn instantiate_linear(&mut self, block: &'a Block, scope: usize, overrides: HashMap<String, (f64, DimInfo, Span)>) {
+    fn instantiate_linear(
+        &mut self,
+        block: &'a Block,
+        scope: usize,
+        overrides: HashMap<String, (f64, DimInfo, Span)>,
+    ) {
         let prefix = self.scopes[scope].prefix.clone();
         let top = self.scopes[scope].top;
         self.declare_params(block, scope, overrides);
         let transfer = block.kind == BlockKind::Transfer;
-        let var = block.variable.as_ref().map_or("s".to_string(), |v| v.name.clone());
+        let var = block
+            .variable
+            .as_ref()
+            .map_or("s".to_string(), |v| v.name.clone());
         if transfer && var != "s" && var != "z" {
             let sp = block.variable.as_ref().map_or(block.name.span, |v| v.span);
-            self.err(Diagnostic::error(Code::BadTransferFunction, sp, format!("the variable of a transfer block is `s` or `z`, not `{var}`")).label("unknown variable"));
+            self.err(
+                Diagnostic::error(
+                    Code::BadTransferFunction,
+                    sp,
+                    format!("the variable of a transfer block is `s` or `z`, not `{var}`"),
+                )
+                .label("unknown variable"),
+            );
             return;
         }
         let mut ts: Option<(f64, Span)> = None;
@@ -1405,7 +1957,14 @@ impl<'a> Lowerer<'a> {
                 let (n, _) = self.expr(scope, &a.value);
                 ts = self.m.arena.constant(n).map(|v| (v, a.value.span));
             } else {
-                self.err(Diagnostic::error(Code::UnknownOverride, a.name.span, format!("unknown transfer-block argument `{}`", a.name.name)).label("only `Ts` is accepted"));
+                self.err(
+                    Diagnostic::error(
+                        Code::UnknownOverride,
+                        a.name.span,
+                        format!("unknown transfer-block argument `{}`", a.name.name),
+                    )
+                    .label("only `Ts` is accepted"),
+                );
             }
         }
         let mut states: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
@@ -1413,23 +1972,65 @@ impl<'a> Lowerer<'a> {
         let mut outputs: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
         let mut mats: HashMap<String, (Vec<Vec<f64>>, Span)> = HashMap::new();
         let mut gmat: Option<&'a Expr> = None;
-        let allowed = if transfer { "G, Ts" } else { "A, B, C, D, E, Ts" };
+        let allowed = if transfer {
+            "G, Ts"
+        } else {
+            "A, B, C, D, E, Ts"
+        };
         for s in &block.stmts {
             match &s.kind {
                 StmtKind::Parameter { .. } => {}
-                StmtKind::Signal { kind: SignalKind::State, names, unit, doc, .. } if !transfer => {
+                StmtKind::Signal {
+                    kind: SignalKind::State,
+                    names,
+                    unit,
+                    doc,
+                    ..
+                } if !transfer => {
                     states.extend(names.iter().map(|n| (n.clone(), unit.clone(), doc.clone())));
                 }
-                StmtKind::Signal { kind: SignalKind::Input, names, unit, role, doc, .. } => {
-                    inputs.extend(names.iter().map(|n| (n.clone(), unit.clone(), role.clone(), doc.clone())));
+                StmtKind::Signal {
+                    kind: SignalKind::Input,
+                    names,
+                    unit,
+                    role,
+                    doc,
+                    ..
+                } => {
+                    inputs.extend(
+                        names
+                            .iter()
+                            .map(|n| (n.clone(), unit.clone(), role.clone(), doc.clone())),
+                    );
                 }
-                StmtKind::Signal { kind: SignalKind::Output, names, unit, value, doc, .. } => {
+                StmtKind::Signal {
+                    kind: SignalKind::Output,
+                    names,
+                    unit,
+                    value,
+                    doc,
+                    ..
+                } => {
                     if let Some(v) = value {
-                        self.err(Diagnostic::error(Code::NotAllowedHere, v.span, "outputs of a linear block are defined by C and D").label("remove `= ...`"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::NotAllowedHere,
+                                v.span,
+                                "outputs of a linear block are defined by C and D",
+                            )
+                            .label("remove `= ...`"),
+                        );
                     }
                     outputs.extend(names.iter().map(|n| (n.clone(), unit.clone(), doc.clone())));
                 }
-                StmtKind::Equation { lhs: Expr { kind: ExprKind::Name(p), .. }, rhs } if p.parts.len() == 1 => {
+                StmtKind::Equation {
+                    lhs:
+                        Expr {
+                            kind: ExprKind::Name(p),
+                            ..
+                        },
+                    rhs,
+                } if p.parts.len() == 1 => {
                     let key = p.parts[0].name.as_str();
                     match key {
                         "G" if transfer => gmat = Some(rhs),
@@ -1443,30 +2044,71 @@ impl<'a> Lowerer<'a> {
                             }
                         }
                         _ => self.err(
-                            Diagnostic::error(Code::NotAllowedHere, p.span, format!("`{key}` is not a matrix of a {} block", block.kind.keyword()))
-                                .label("unknown matrix name")
-                                .hint(format!("a {} block takes {allowed}", block.kind.keyword())),
+                            Diagnostic::error(
+                                Code::NotAllowedHere,
+                                p.span,
+                                format!(
+                                    "`{key}` is not a matrix of a {} block",
+                                    block.kind.keyword()
+                                ),
+                            )
+                            .label("unknown matrix name")
+                            .hint(format!("a {} block takes {allowed}", block.kind.keyword())),
                         ),
                     }
                 }
                 StmtKind::Unknown { word } => self.unknown_keyword(word),
                 _ => self.err(
-                    Diagnostic::error(Code::NotAllowedHere, s.span, format!("this statement is not allowed in a {} block", block.kind.keyword()))
-                        .label("not allowed here")
-                        .hint(format!("a {} block has parameters, inputs, outputs{} and the matrices {allowed}", block.kind.keyword(), if transfer { "" } else { ", states" })),
+                    Diagnostic::error(
+                        Code::NotAllowedHere,
+                        s.span,
+                        format!(
+                            "this statement is not allowed in a {} block",
+                            block.kind.keyword()
+                        ),
+                    )
+                    .label("not allowed here")
+                    .hint(format!(
+                        "a {} block has parameters, inputs, outputs{} and the matrices {allowed}",
+                        block.kind.keyword(),
+                        if transfer { "" } else { ", states" }
+                    )),
                 ),
             }
         }
         if let Some((t, sp)) = ts {
             if !(t > 0.0 && t.is_finite()) {
-                self.err(Diagnostic::error(Code::BadSampleTime, sp, format!("sample time must be positive, got {t}")).label("not a positive number"));
+                self.err(
+                    Diagnostic::error(
+                        Code::BadSampleTime,
+                        sp,
+                        format!("sample time must be positive, got {t}"),
+                    )
+                    .label("not a positive number"),
+                );
             }
         }
         if transfer && var == "z" && ts.is_none() {
-            self.err(Diagnostic::error(Code::BadSampleTime, block.name.span, "a transfer function in `z` needs a sample time").label("no `Ts`").hint("write `transfer NAME (z, Ts = 0.01) { ... }`"));
+            self.err(
+                Diagnostic::error(
+                    Code::BadSampleTime,
+                    block.name.span,
+                    "a transfer function in `z` needs a sample time",
+                )
+                .label("no `Ts`")
+                .hint("write `transfer NAME (z, Ts = 0.01) { ... }`"),
+            );
         }
         if transfer && var == "s" && ts.is_some() {
-            self.err(Diagnostic::error(Code::BadSampleTime, block.name.span, "a sample time is given for a transfer function in `s`").label("continuous block").hint("use `z` for discrete time"));
+            self.err(
+                Diagnostic::error(
+                    Code::BadSampleTime,
+                    block.name.span,
+                    "a sample time is given for a transfer function in `s`",
+                )
+                .label("continuous block")
+                .hint("use `z` for discrete time"),
+            );
         }
         if top {
             self.m.sample_time = ts.map(|t| t.0);
@@ -1474,7 +2116,14 @@ impl<'a> Lowerer<'a> {
         let (p, m) = (outputs.len(), inputs.len());
         let (a, b, c, d, e) = if transfer {
             let Some(g) = gmat else {
-                self.err(Diagnostic::error(Code::Missing, block.name.span, "transfer block without `G = [...]`").label("no transfer matrix"));
+                self.err(
+                    Diagnostic::error(
+                        Code::Missing,
+                        block.name.span,
+                        "transfer block without `G = [...]`",
+                    )
+                    .label("no transfer matrix"),
+                );
                 return;
             };
             let rows: Vec<&'a [Expr]> = match &g.kind {
@@ -1483,9 +2132,19 @@ impl<'a> Lowerer<'a> {
             };
             if rows.len() != p || rows.iter().any(|r| r.len() != m) {
                 self.err(
-                    Diagnostic::error(Code::MatrixDimension, g.span, format!("G is {}x{} but the block has {p} outputs and {m} inputs", rows.len(), rows[0].len()))
-                        .label("wrong size")
-                        .hint("G has one row per output and one column per input, in declaration order"),
+                    Diagnostic::error(
+                        Code::MatrixDimension,
+                        g.span,
+                        format!(
+                            "G is {}x{} but the block has {p} outputs and {m} inputs",
+                            rows.len(),
+                            rows[0].len()
+                        ),
+                    )
+                    .label("wrong size")
+                    .hint(
+                        "G has one row per output and one column per input, in declaration order",
+                    ),
                 );
                 return;
             }
@@ -1493,9 +2152,18 @@ impl<'a> Lowerer<'a> {
             for r in rows {
                 let mut row = Vec::new();
                 for x in r {
-                    let Some(q) = self.rational(scope, x, &var) else { return };
+                    let Some(q) = self.rational(scope, x, &var) else {
+                        return;
+                    };
                     if q.den.is_zero() {
-                        self.err(Diagnostic::error(Code::BadTransferFunction, x.span, "zero denominator").label("division by zero"));
+                        self.err(
+                            Diagnostic::error(
+                                Code::BadTransferFunction,
+                                x.span,
+                                "zero denominator",
+                            )
+                            .label("division by zero"),
+                        );
                         return;
                     }
                     if !q.is_proper() {
@@ -1514,16 +2182,34 @@ impl<'a> Lowerer<'a> {
             if top {
                 self.m.transfer = Some(gr);
             }
-            let to = |mm: &faer::Mat<f64>| (0..mm.nrows()).map(|i| (0..mm.ncols()).map(|j| mm[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>();
+            let to = |mm: &faer::Mat<f64>| {
+                (0..mm.nrows())
+                    .map(|i| (0..mm.ncols()).map(|j| mm[(i, j)]).collect::<Vec<f64>>())
+                    .collect::<Vec<_>>()
+            };
             (to(&a), to(&b), to(&c), to(&d), None)
         } else {
             let Some((a, asp)) = mats.remove("A") else {
-                self.err(Diagnostic::error(Code::Missing, block.name.span, "linear block without `A = [...]`").label("no A matrix"));
+                self.err(
+                    Diagnostic::error(
+                        Code::Missing,
+                        block.name.span,
+                        "linear block without `A = [...]`",
+                    )
+                    .label("no A matrix"),
+                );
                 return;
             };
             let n = a.len();
             if a.iter().any(|r| r.len() != n) {
-                self.err(Diagnostic::error(Code::MatrixDimension, asp, format!("A must be square, it is {}x{}", n, a[0].len())).label("not square"));
+                self.err(
+                    Diagnostic::error(
+                        Code::MatrixDimension,
+                        asp,
+                        format!("A must be square, it is {}x{}", n, a[0].len()),
+                    )
+                    .label("not square"),
+                );
                 return;
             }
             let has_e = mats.contains_key("E");
@@ -1532,14 +2218,28 @@ impl<'a> Lowerer<'a> {
                     None => Some(vec![vec![0.0; c]; r]),
                     Some((mm, sp)) => {
                         // Empty-dimension conventions: a 1x1 zero stands for an empty block.
-                        if (r == 0 || c == 0) && mm.len() == 1 && mm[0].len() == 1 && mm[0][0] == 0.0 {
+                        if (r == 0 || c == 0)
+                            && mm.len() == 1
+                            && mm[0].len() == 1
+                            && mm[0][0] == 0.0
+                        {
                             return Some(vec![vec![0.0; c]; r]);
                         }
                         if mm.len() != r || mm[0].len() != c {
                             self.err(
-                                Diagnostic::error(Code::MatrixDimension, sp, format!("{name} is {}x{} but must be {r}x{c}", mm.len(), mm[0].len()))
-                                    .label("wrong size")
-                                    .hint(format!("the block has {n} states, {m} inputs and {p} outputs")),
+                                Diagnostic::error(
+                                    Code::MatrixDimension,
+                                    sp,
+                                    format!(
+                                        "{name} is {}x{} but must be {r}x{c}",
+                                        mm.len(),
+                                        mm[0].len()
+                                    ),
+                                )
+                                .label("wrong size")
+                                .hint(format!(
+                                    "the block has {n} states, {m} inputs and {p} outputs"
+                                )),
                             );
                             None
                         } else {
@@ -1551,14 +2251,29 @@ impl<'a> Lowerer<'a> {
             let b = get("B", n, m);
             let c = get("C", p, n);
             let d = get("D", p, m);
-            let e = if has_e { get("E", n, n) } else { Some((0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect()) };
-            let (Some(b), Some(c), Some(d), Some(e)) = (b, c, d, e) else { return };
+            let e = if has_e {
+                get("E", n, n)
+            } else {
+                Some(
+                    (0..n)
+                        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+                        .collect(),
+                )
+            };
+            let (Some(b), Some(c), Some(d), Some(e)) = (b, c, d, e) else {
+                return;
+            };
             (a, b, c, d, Some(e))
         };
         let n = a.len();
         if !states.is_empty() && states.len() != n {
             self.err(
-                Diagnostic::error(Code::MatrixDimension, states[0].0.span, format!("{} states are declared but A is {n}x{n}", states.len())).label("state count differs from A"),
+                Diagnostic::error(
+                    Code::MatrixDimension,
+                    states[0].0.span,
+                    format!("{} states are declared but A is {n}x{n}", states.len()),
+                )
+                .label("state count differs from A"),
             );
             return;
         }
@@ -1567,7 +2282,14 @@ impl<'a> Lowerer<'a> {
         for k in 0..n {
             let sig = match states.get(k) {
                 Some((nm, u, doc)) => self.signal(&prefix, nm, u, doc),
-                None => Signal { name: format!("{prefix}x{}", k + 1), unit: None, scale: 1.0, dim: None, doc: None, span: block.name.span },
+                None => Signal {
+                    name: format!("{prefix}x{}", k + 1),
+                    unit: None,
+                    scale: 1.0,
+                    dim: None,
+                    doc: None,
+                    span: block.name.span,
+                },
             };
             let i = self.new_state(sig);
             if let Some((nm, _, _)) = states.get(k) {
@@ -1600,9 +2322,19 @@ impl<'a> Lowerer<'a> {
                 unodes.push(self.m.arena.var(self.m.alg_var[i]));
             }
         }
-        let xnodes: Vec<NodeId> = sidx.iter().map(|&i| self.m.arena.var(self.m.state_var[i])).collect();
-        let dnodes: Vec<NodeId> = sidx.iter().map(|&i| self.m.arena.var(self.m.der_var[i])).collect();
-        let e = e.unwrap_or_else(|| (0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect());
+        let xnodes: Vec<NodeId> = sidx
+            .iter()
+            .map(|&i| self.m.arena.var(self.m.state_var[i]))
+            .collect();
+        let dnodes: Vec<NodeId> = sidx
+            .iter()
+            .map(|&i| self.m.arena.var(self.m.der_var[i]))
+            .collect();
+        let e = e.unwrap_or_else(|| {
+            (0..n)
+                .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+                .collect()
+        });
         let lin = |ar: &mut Arena, coef: &[f64], nodes: &[NodeId]| -> NodeId {
             let mut acc = ar.zero();
             for (&c, &x) in coef.iter().zip(nodes) {
@@ -1621,7 +2353,11 @@ impl<'a> Lowerer<'a> {
             let bu = lin(ar, &b[i], &unodes);
             let rhs = ar.add(ax, bu);
             let residual = ar.sub(lhs, rhs);
-            self.m.equations.push(Equation { residual, span: block.name.span, origin: prefix.trim_end_matches('.').to_string() });
+            self.m.equations.push(Equation {
+                residual,
+                span: block.name.span,
+                origin: prefix.trim_end_matches('.').to_string(),
+            });
         }
         for (k, (nm, u, doc)) in outputs.iter().enumerate() {
             let ar = &mut self.m.arena;
@@ -1631,11 +2367,23 @@ impl<'a> Lowerer<'a> {
             let declared = self.resolve_unit(u);
             let dim = declared.map_or(DimInfo::Unknown, |u| DimInfo::Known(u.dim));
             let i = self.lazies.len();
-            self.lazies.push(LazyItem { name: nm.name.clone(), span: nm.span, expr: None, scope, extra: None, declared, is_let: false, state: EvalState::Done((y, dim)) });
+            self.lazies.push(LazyItem {
+                name: nm.name.clone(),
+                span: nm.span,
+                expr: None,
+                scope,
+                extra: None,
+                declared,
+                is_let: false,
+                state: EvalState::Done((y, dim)),
+            });
             self.declare(scope, nm, Entry::Lazy(i));
             if top {
                 let sig = self.signal("", nm, u, doc);
-                self.m.outputs.push(Output { signal: sig, expr: y });
+                self.m.outputs.push(Output {
+                    signal: sig,
+                    expr: y,
+                });
             }
         }
     }

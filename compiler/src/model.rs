@@ -20,7 +20,13 @@ pub enum Role {
 }
 
 impl Role {
-    pub const ALL: [Role; 5] = [Role::Control, Role::Disturbance, Role::Fault, Role::Noise, Role::Aux];
+    pub const ALL: [Role; 5] = [
+        Role::Control,
+        Role::Disturbance,
+        Role::Fault,
+        Role::Noise,
+        Role::Aux,
+    ];
     pub fn name(self) -> &'static str {
         match self {
             Role::Control => "control",
@@ -162,7 +168,12 @@ impl FlatModel {
     }
 
     pub fn zero_point(&self) -> Point {
-        Point { xdot: vec![0.0; self.nx()], x: vec![0.0; self.nx()], z: vec![0.0; self.nz()], u: vec![0.0; self.nu()] }
+        Point {
+            xdot: vec![0.0; self.nx()],
+            x: vec![0.0; self.nx()],
+            z: vec![0.0; self.nz()],
+            u: vec![0.0; self.nu()],
+        }
     }
 
     /// The value vector indexed by `VarId` for a point.
@@ -197,7 +208,14 @@ impl FlatModel {
     pub fn inputs_by_role(&self) -> Vec<(Role, Vec<usize>)> {
         Role::ALL
             .iter()
-            .map(|&r| (r, (0..self.nu()).filter(|&i| self.inputs[i].role == r).collect()))
+            .map(|&r| {
+                (
+                    r,
+                    (0..self.nu())
+                        .filter(|&i| self.inputs[i].role == r)
+                        .collect(),
+                )
+            })
             .collect()
     }
 }
@@ -218,14 +236,19 @@ impl Evaluator {
         for o in &m.outputs {
             roots.push(m.arena.view(o.expr, mode));
         }
-        Evaluator { tape: m.arena.tape(&roots), mode, neq: m.equations.len() }
+        Evaluator {
+            tape: m.arena.tape(&roots),
+            mode,
+            neq: m.equations.len(),
+        }
     }
     /// `(F, y)` at the point.
     pub fn eval(&self, m: &FlatModel, p: &Point) -> (Vec<f64>, Vec<f64>) {
         let vars = m.var_values(p);
         let mut scratch = Vec::new();
         let mut out = Vec::new();
-        m.arena.eval_tape(&self.tape, self.mode, &vars, &mut scratch, &mut out);
+        m.arena
+            .eval_tape(&self.tape, self.mode, &vars, &mut scratch, &mut out);
         let y = out.split_off(self.neq);
         (out, y)
     }

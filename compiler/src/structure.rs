@@ -57,7 +57,11 @@ pub fn incidence(m: &mut FlatModel) -> (Vec<Unknown>, Vec<Vec<usize>>) {
     let inc = deps
         .iter()
         .map(|d| {
-            let mut v: Vec<usize> = d.iter().map(|&v| index[v as usize]).filter(|&u| u != usize::MAX).collect();
+            let mut v: Vec<usize> = d
+                .iter()
+                .map(|&v| index[v as usize])
+                .filter(|&u| u != usize::MAX)
+                .collect();
             v.sort_by_key(|&u| (!matches!(unknowns[u], Unknown::Derivative(_)), u));
             v
         })
@@ -68,7 +72,12 @@ pub fn incidence(m: &mut FlatModel) -> (Vec<Unknown>, Vec<Vec<usize>>) {
 /// Maximum matching; returns `match_of_unknown[u] = Some(equation)`.
 pub fn matching(nu: usize, inc: &[Vec<usize>]) -> Vec<Option<usize>> {
     let mut owner: Vec<Option<usize>> = vec![None; nu];
-    fn augment(e: usize, inc: &[Vec<usize>], seen: &mut [bool], owner: &mut [Option<usize>]) -> bool {
+    fn augment(
+        e: usize,
+        inc: &[Vec<usize>],
+        seen: &mut [bool],
+        owner: &mut [Option<usize>],
+    ) -> bool {
         for &u in &inc[e] {
             if seen[u] {
                 continue;
@@ -99,7 +108,12 @@ fn name(m: &FlatModel, u: Unknown) -> String {
 
 fn list(names: &[String]) -> String {
     const MAX: usize = 8;
-    let mut s = names.iter().take(MAX).map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+    let mut s = names
+        .iter()
+        .take(MAX)
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ");
     if names.len() > MAX {
         s.push_str(&format!(" and {} more", names.len() - MAX));
     }
@@ -112,7 +126,10 @@ pub fn check(m: &mut FlatModel, diags: &mut Vec<Diagnostic>) {
     let owner = matching(unknowns.len(), &inc);
     let neq = m.equations.len();
     let nun = unknowns.len();
-    let unmatched_u: Vec<String> = (0..nun).filter(|&u| owner[u].is_none()).map(|u| name(m, unknowns[u])).collect();
+    let unmatched_u: Vec<String> = (0..nun)
+        .filter(|&u| owner[u].is_none())
+        .map(|u| name(m, unknowns[u]))
+        .collect();
     let mut eq_matched = vec![false; neq];
     for e in owner.iter().flatten() {
         eq_matched[*e] = true;
@@ -126,11 +143,18 @@ pub fn check(m: &mut FlatModel, diags: &mut Vec<Diagnostic>) {
                 .hint("add an equation for each of these; an instance's inputs need a connection equation such as `g1.phi_in = phi;`"),
         );
     } else if neq > nun {
-        let mut d = Diagnostic::error(Code::OverDetermined, span, format!("over-determined model: {neq} equations for {nun} unknowns"))
-            .label(format!("{} equation(s) too many", neq - nun))
-            .hint("remove the redundant equations, or declare the variable they should determine");
+        let mut d = Diagnostic::error(
+            Code::OverDetermined,
+            span,
+            format!("over-determined model: {neq} equations for {nun} unknowns"),
+        )
+        .label(format!("{} equation(s) too many", neq - nun))
+        .hint("remove the redundant equations, or declare the variable they should determine");
         for &e in unmatched_e.iter().take(8) {
-            d = d.related(m.equations[e].span, "this equation determines no unknown of its own");
+            d = d.related(
+                m.equations[e].span,
+                "this equation determines no unknown of its own",
+            );
         }
         diags.push(d);
     } else if !unmatched_u.is_empty() {

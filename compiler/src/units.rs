@@ -81,7 +81,11 @@ impl fmt::Display for Dim {
                 den.push(show(e));
             }
         }
-        let n = if num.is_empty() { "1".to_string() } else { num.join("*") };
+        let n = if num.is_empty() {
+            "1".to_string()
+        } else {
+            num.join("*")
+        };
         if den.is_empty() {
             write!(f, "{n}")
         } else {
@@ -156,16 +160,25 @@ const PREFIXES: &[(&str, f64)] = &[
 pub fn lookup_symbol(sym: &str) -> Option<Unit> {
     let table = named_units();
     if let Some((_, s, dm)) = table.iter().find(|(n, _, _)| *n == sym) {
-        return Some(Unit { scale: *s, dim: *dm });
+        return Some(Unit {
+            scale: *s,
+            dim: *dm,
+        });
     }
     for (p, f) in PREFIXES {
         if let Some(rest) = sym.strip_prefix(p) {
             // Prefixes apply to SI-coherent units only (not deg, rpm, min, h, %).
-            if matches!(rest, "deg" | "rev" | "rpm" | "min" | "h" | "percent" | "%" | "bar") {
+            if matches!(
+                rest,
+                "deg" | "rev" | "rpm" | "min" | "h" | "percent" | "%" | "bar"
+            ) {
                 continue;
             }
             if let Some((_, s, dm)) = table.iter().find(|(n, _, _)| *n == rest) {
-                return Some(Unit { scale: s * f, dim: *dm });
+                return Some(Unit {
+                    scale: s * f,
+                    dim: *dm,
+                });
             }
         }
     }
@@ -174,11 +187,16 @@ pub fn lookup_symbol(sym: &str) -> Option<Unit> {
 
 /// Resolve a unit expression, or a diagnostic naming the unknown symbol.
 pub fn resolve(u: &UnitExpr) -> Result<Unit, Diagnostic> {
-    let mut unit = Unit { scale: 1.0, dim: Dim::NONE };
+    let mut unit = Unit {
+        scale: 1.0,
+        dim: Dim::NONE,
+    };
     for (sym, e, span) in &u.factors {
         let Some(f) = lookup_symbol(sym) else {
             let names: Vec<&str> = named_units().iter().map(|(n, _, _)| *n).collect();
-            let mut d = Diagnostic::error(Code::UnknownUnit, *span, format!("unknown unit `{sym}`")).label("not a known unit");
+            let mut d =
+                Diagnostic::error(Code::UnknownUnit, *span, format!("unknown unit `{sym}`"))
+                    .label("not a known unit");
             if let Some(s) = did_you_mean(sym, names.iter().copied()) {
                 d = d.hint(format!("did you mean `{s}`?"));
             } else {
@@ -208,6 +226,9 @@ mod tests {
         assert_eq!(lookup_symbol("mH").unwrap().scale, 1e-3);
         assert!(lookup_symbol("furlong").is_none());
         assert_eq!(format!("{}", lookup_symbol("N").unwrap().dim), "m*kg/s^2");
-        assert_eq!(d([2, 0, 0, 0, 0, 0, 0]).sqrt(), Some(d([1, 0, 0, 0, 0, 0, 0])));
+        assert_eq!(
+            d([2, 0, 0, 0, 0, 0, 0]).sqrt(),
+            Some(d([1, 0, 0, 0, 0, 0, 0]))
+        );
     }
 }

@@ -18,7 +18,11 @@ pub struct Path {
 
 impl Path {
     pub fn dotted(&self) -> String {
-        self.parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
+        self.parts
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect::<Vec<_>>()
+            .join(".")
     }
 }
 
@@ -89,7 +93,12 @@ pub enum TrimEntry {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum StmtKind {
-    Parameter { name: Ident, unit: Option<UnitExpr>, value: Expr, doc: Option<String> },
+    Parameter {
+        name: Ident,
+        unit: Option<UnitExpr>,
+        value: Expr,
+        doc: Option<String>,
+    },
     Signal {
         kind: SignalKind,
         names: Vec<Ident>,
@@ -100,15 +109,46 @@ pub enum StmtKind {
         value: Option<Expr>,
         doc: Option<String>,
     },
-    Fault { name: Ident, unit: Option<UnitExpr>, kind: Ident, target: Path, doc: Option<String> },
-    Let { name: Ident, value: Expr },
-    Instance { name: Ident, model: Ident, overrides: Vec<NamedArg>, doc: Option<String> },
-    Table { name: Ident, rows: Vec<TableRow>, doc: Option<String> },
-    OperatingPoint { name: Ident, entries: Vec<TrimEntry>, doc: Option<String> },
-    Trim { name: Ident, entries: Vec<TrimEntry>, doc: Option<String> },
-    Equation { lhs: Expr, rhs: Expr },
+    Fault {
+        name: Ident,
+        unit: Option<UnitExpr>,
+        kind: Ident,
+        target: Path,
+        doc: Option<String>,
+    },
+    Let {
+        name: Ident,
+        value: Expr,
+    },
+    Instance {
+        name: Ident,
+        model: Ident,
+        overrides: Vec<NamedArg>,
+        doc: Option<String>,
+    },
+    Table {
+        name: Ident,
+        rows: Vec<TableRow>,
+        doc: Option<String>,
+    },
+    OperatingPoint {
+        name: Ident,
+        entries: Vec<TrimEntry>,
+        doc: Option<String>,
+    },
+    Trim {
+        name: Ident,
+        entries: Vec<TrimEntry>,
+        doc: Option<String>,
+    },
+    Equation {
+        lhs: Expr,
+        rhs: Expr,
+    },
     /// Two words at the start of a statement, the first not a keyword.
-    Unknown { word: Ident },
+    Unknown {
+        word: Ident,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -17,7 +17,10 @@ impl Span {
     }
     /// The smallest span covering both.
     pub fn join(self, other: Span) -> Span {
-        Span { start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 }
 
@@ -200,7 +203,10 @@ impl Diagnostic {
         }
     }
     pub fn warning(code: Code, span: Span, message: impl Into<String>) -> Self {
-        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, span, message) }
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, span, message)
+        }
     }
     pub fn label(mut self, label: impl Into<String>) -> Self {
         self.label = label.into();
@@ -260,7 +266,10 @@ mod tests {
     #[test]
     fn suggestions() {
         assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(did_you_mean("paramter", ["parameter", "state"]).as_deref(), Some("parameter"));
+        assert_eq!(
+            did_you_mean("paramter", ["parameter", "state"]).as_deref(),
+            Some("parameter")
+        );
         assert_eq!(did_you_mean("xyz", ["parameter", "state"]), None);
     }
 }

@@ -31,7 +31,9 @@ pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer"];
 /// furthest position the parser reached, listing what it expected there.
 pub fn parse(src: &str) -> Result<File, Diagnostic> {
     let mut pairs = EmaParser::parse(Rule::file, src).map_err(|e| syntax_error(src, e))?;
-    let file = pairs.next().expect("grammar: file rule always yields one pair");
+    let file = pairs
+        .next()
+        .expect("grammar: file rule always yields one pair");
     let mut out = File::default();
     for p in file.into_inner() {
         match p.as_rule() {
@@ -86,7 +88,11 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         pest::error::InputLocation::Span((s, _)) => s,
     };
     let end = next_token_end(src, pos);
-    let found = if pos >= src.len() { "end of file".to_string() } else { format!("`{}`", &src[pos..end]) };
+    let found = if pos >= src.len() {
+        "end of file".to_string()
+    } else {
+        format!("`{}`", &src[pos..end])
+    };
     let mut expected: Vec<&str> = match &e.variant {
         pest::error::ErrorVariant::ParsingError { positives, .. } => {
             positives.iter().filter_map(describe).collect()
@@ -103,8 +109,12 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
             format!("{} or {}", rest.join(", "), last)
         }
     };
-    let mut d = Diagnostic::error(Code::Syntax, Span::new(pos, end.max(pos)), format!("syntax error: expected {what}, found {found}"))
-        .label(format!("expected {what} here"));
+    let mut d = Diagnostic::error(
+        Code::Syntax,
+        Span::new(pos, end.max(pos)),
+        format!("syntax error: expected {what}, found {found}"),
+    )
+    .label(format!("expected {what} here"));
     if let Some(h) = syntax_hint(src, pos, &expected) {
         d = d.hint(h);
     }
@@ -119,7 +129,9 @@ fn next_token_end(src: &str, pos: usize) -> usize {
     let mut it = rest.char_indices();
     let Some((_, c0)) = it.next() else { return pos };
     if c0.is_alphanumeric() || c0 == '_' {
-        let n = rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.')).unwrap_or(rest.len());
+        let n = rest
+            .find(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.'))
+            .unwrap_or(rest.len());
         pos + n
     } else {
         pos + c0.len_utf8()
@@ -130,21 +142,31 @@ fn syntax_hint(src: &str, pos: usize, expected: &[&str]) -> Option<String> {
     let before = src[..pos.min(src.len())].trim_end();
     // At the first token of a line, after a line that does not end a statement.
     let line_start = src[..pos.min(src.len())].rfind('\n').map_or(0, |i| i + 1);
-    if src[line_start..pos.min(src.len())].trim().is_empty() && !before.is_empty() && !before.ends_with([';', '{', '}', ',', '(', '[']) {
+    if src[line_start..pos.min(src.len())].trim().is_empty()
+        && !before.is_empty()
+        && !before.ends_with([';', '{', '}', ',', '(', '['])
+    {
         let line = before.matches('\n').count() + 1;
         return Some(format!("is a `;` missing at the end of line {line}?"));
     }
-    if expected.contains(&"an operator") && (before.ends_with(|c: char| c.is_alphanumeric() || c == ')')) {
+    if expected.contains(&"an operator")
+        && (before.ends_with(|c: char| c.is_alphanumeric() || c == ')'))
+    {
         let line_end = before.rfind('\n').map_or(0, |i| i + 1);
         let line = &before[line_end..];
         if !line.trim_end().ends_with(';') && !line.trim().is_empty() {
-            return Some("a statement ends with `;`; is one missing at the end of the previous line?".into());
+            return Some(
+                "a statement ends with `;`; is one missing at the end of the previous line?".into(),
+            );
         }
     }
     if pos < src.len() {
         let end = next_token_end(src, pos);
         let word = &src[pos..end];
-        if let Some(k) = did_you_mean(word, STATEMENT_KEYWORDS.iter().chain(BLOCK_KEYWORDS).copied()) {
+        if let Some(k) = did_you_mean(
+            word,
+            STATEMENT_KEYWORDS.iter().chain(BLOCK_KEYWORDS).copied(),
+        ) {
             if k != word {
                 return Some(format!("did you mean `{k}`?"));
             }
@@ -157,22 +179,45 @@ fn is_keyword(r: Rule) -> bool {
     use Rule::*;
     matches!(
         r,
-        kw_model | kw_linear | kw_transfer | kw_parameter | kw_state | kw_var | kw_input | kw_output | kw_fault
-            | kw_let | kw_instance | kw_table | kw_operating_point | kw_trim | kw_fix | kw_free
+        kw_model
+            | kw_linear
+            | kw_transfer
+            | kw_parameter
+            | kw_state
+            | kw_var
+            | kw_input
+            | kw_output
+            | kw_fault
+            | kw_let
+            | kw_instance
+            | kw_table
+            | kw_operating_point
+            | kw_trim
+            | kw_fix
+            | kw_free
     )
 }
 
 fn ident(p: Pair<Rule>) -> Ident {
-    Ident { name: p.as_str().to_string(), span: span(&p) }
+    Ident {
+        name: p.as_str().to_string(),
+        span: span(&p),
+    }
 }
 
 fn doc_of(p: Pair<Rule>) -> String {
-    p.into_inner().next().map(|t| t.as_str().to_string()).unwrap_or_default()
+    p.into_inner()
+        .next()
+        .map(|t| t.as_str().to_string())
+        .unwrap_or_default()
 }
 
 fn path(p: Pair<Rule>) -> Path {
     let sp = span(&p);
-    Path { parts: p.into_inner().map(ident).collect(), span: sp }
+    Path {
+        parts: p.into_inner().map(ident).collect(),
+        span: sp,
+    }
 }
 
 fn block(p: Pair<Rule>) -> Block {
@@ -197,7 +242,15 @@ fn block(p: Pair<Rule>) -> Block {
             _ => {}
         }
     }
-    Block { kind, name: name.expect("block has a name"), doc, variable, args, stmts, span: sp }
+    Block {
+        kind,
+        name: name.expect("block has a name"),
+        doc,
+        variable,
+        args,
+        stmts,
+        span: sp,
+    }
 }
 
 fn named_arg(p: Pair<Rule>) -> NamedArg {
@@ -248,7 +301,14 @@ fn stmt(p: Pair<Rule>) -> Stmt {
                 Rule::input_decl => SignalKind::Input,
                 _ => SignalKind::Output,
             };
-            StmtKind::Signal { kind, names, unit, role, value, doc }
+            StmtKind::Signal {
+                kind,
+                names,
+                unit,
+                role,
+                value,
+                doc,
+            }
         }
         Rule::fault_decl => StmtKind::Fault {
             name: ident(it.next().expect("name")),
@@ -257,7 +317,10 @@ fn stmt(p: Pair<Rule>) -> Stmt {
             target: path(it.next().expect("target")),
             doc,
         },
-        Rule::let_decl => StmtKind::Let { name: ident(it.next().expect("name")), value: expr(it.next().expect("value")) },
+        Rule::let_decl => StmtKind::Let {
+            name: ident(it.next().expect("name")),
+            value: expr(it.next().expect("value")),
+        },
         Rule::instance_decl => StmtKind::Instance {
             name: ident(it.next().expect("name")),
             model: ident(it.next().expect("model")),
@@ -278,8 +341,13 @@ fn stmt(p: Pair<Rule>) -> Stmt {
                 StmtKind::Trim { name, entries, doc }
             }
         }
-        Rule::equation => StmtKind::Equation { lhs: expr(it.next().expect("lhs")), rhs: expr(it.next().expect("rhs")) },
-        Rule::unknown_stmt => StmtKind::Unknown { word: ident(it.next().expect("word")) },
+        Rule::equation => StmtKind::Equation {
+            lhs: expr(it.next().expect("lhs")),
+            rhs: expr(it.next().expect("rhs")),
+        },
+        Rule::unknown_stmt => StmtKind::Unknown {
+            word: ident(it.next().expect("word")),
+        },
         r => unreachable!("grammar: unexpected statement rule {r:?}"),
     };
     Stmt { kind, span: sp }
@@ -298,7 +366,12 @@ fn table_row(p: Pair<Rule>) -> TableRow {
             _ => {}
         }
     }
-    TableRow { name, values, unit, span: sp }
+    TableRow {
+        name,
+        values,
+        unit,
+        span: sp,
+    }
 }
 
 fn trim_entry(p: Pair<Rule>) -> Option<TrimEntry> {
@@ -318,8 +391,20 @@ fn trim_entry(p: Pair<Rule>) -> Option<TrimEntry> {
             let w = ident(it.next()?);
             let sp = w.span;
             Some(TrimEntry::Set(
-                Path { parts: vec![w.clone()], span: sp },
-                Expr { kind: ExprKind::Name(Path { parts: vec![Ident { name: "\u{0}unknown".into(), span: sp }], span: sp }), span: sp },
+                Path {
+                    parts: vec![w.clone()],
+                    span: sp,
+                },
+                Expr {
+                    kind: ExprKind::Name(Path {
+                        parts: vec![Ident {
+                            name: "\u{0}unknown".into(),
+                            span: sp,
+                        }],
+                        span: sp,
+                    }),
+                    span: sp,
+                },
             ))
         }
         _ => None,
@@ -398,7 +483,10 @@ fn pratt<'i, I: Iterator<Item = Tok<'i>>>(it: &mut std::iter::Peekable<I>, min_b
             let operand = pratt(it, PREFIX_BP);
             let span = sp.join(operand.span);
             if neg {
-                Expr { kind: ExprKind::Neg(Box::new(operand)), span }
+                Expr {
+                    kind: ExprKind::Neg(Box::new(operand)),
+                    span,
+                }
             } else {
                 Expr { span, ..operand }
             }
@@ -415,7 +503,10 @@ fn pratt<'i, I: Iterator<Item = Tok<'i>>>(it: &mut std::iter::Peekable<I>, min_b
         it.next();
         let rhs = pratt(it, rbp);
         let span = lhs.span.join(rhs.span);
-        lhs = Expr { kind: ExprKind::Binary(op, Box::new(lhs), Box::new(rhs)), span };
+        lhs = Expr {
+            kind: ExprKind::Binary(op, Box::new(lhs), Box::new(rhs)),
+            span,
+        };
     }
     lhs
 }
@@ -427,16 +518,26 @@ fn primary(p: Pair<Rule>) -> Expr {
             let mut it = p.into_inner();
             let num = it.next().expect("number");
             let value: f64 = num.as_str().parse().unwrap_or(f64::NAN);
-            ExprKind::Number { value, unit: it.next().map(unit_expr) }
+            ExprKind::Number {
+                value,
+                unit: it.next().map(unit_expr),
+            }
         }
         Rule::path => ExprKind::Name(path(p)),
         Rule::paren => return expr(p.into_inner().next().expect("paren expr")).with_span(sp),
         Rule::call => {
             let mut it = p.into_inner();
             let func = ident(it.next().expect("function name"));
-            ExprKind::Call { func, args: it.map(expr).collect() }
+            ExprKind::Call {
+                func,
+                args: it.map(expr).collect(),
+            }
         }
-        Rule::matrix => ExprKind::Matrix(p.into_inner().map(|row| row.into_inner().map(expr).collect()).collect()),
+        Rule::matrix => ExprKind::Matrix(
+            p.into_inner()
+                .map(|row| row.into_inner().map(expr).collect())
+                .collect(),
+        ),
         r => unreachable!("grammar: unexpected primary {r:?}"),
     };
     Expr { kind, span: sp }
@@ -478,7 +579,11 @@ mod tests {
                 format!("({} {o} {})", show(a), show(b))
             }
             ExprKind::Call { func, args } => {
-                format!("{}({})", func.name, args.iter().map(show).collect::<Vec<_>>().join(", "))
+                format!(
+                    "{}({})",
+                    func.name,
+                    args.iter().map(show).collect::<Vec<_>>().join(", ")
+                )
             }
             ExprKind::Matrix(_) => "[..]".into(),
         }
@@ -486,19 +591,40 @@ mod tests {
 
     #[test]
     fn precedence() {
-        assert_eq!(show(&parse_expr("a + b * c ^ 2 ^ 3")), "(a + (b * (c ^ (2 ^ 3))))");
-        assert_eq!(show(&parse_expr("-x^2 - y / z / w")), "((-(x ^ 2)) - ((y / z) / w))");
-        assert_eq!(show(&parse_expr("g1.phi * sin(2*t)")), "(g1.phi * sin((2 * t)))");
+        assert_eq!(
+            show(&parse_expr("a + b * c ^ 2 ^ 3")),
+            "(a + (b * (c ^ (2 ^ 3))))"
+        );
+        assert_eq!(
+            show(&parse_expr("-x^2 - y / z / w")),
+            "((-(x ^ 2)) - ((y / z) / w))"
+        );
+        assert_eq!(
+            show(&parse_expr("g1.phi * sin(2*t)")),
+            "(g1.phi * sin((2 * t)))"
+        );
     }
 
     #[test]
     fn units_parse() {
         let e = parse_expr("2.5 [N*m*s/rad^2]");
         match e.kind {
-            ExprKind::Number { value, unit: Some(u) } => {
+            ExprKind::Number {
+                value,
+                unit: Some(u),
+            } => {
                 assert_eq!(value, 2.5);
-                let f: Vec<(String, i32)> = u.factors.iter().map(|(n, e, _)| (n.clone(), *e)).collect();
-                assert_eq!(f, vec![("N".into(), 1), ("m".into(), 1), ("s".into(), 1), ("rad".into(), -2)]);
+                let f: Vec<(String, i32)> =
+                    u.factors.iter().map(|(n, e, _)| (n.clone(), *e)).collect();
+                assert_eq!(
+                    f,
+                    vec![
+                        ("N".into(), 1),
+                        ("m".into(), 1),
+                        ("s".into(), 1),
+                        ("rad".into(), -2)
+                    ]
+                );
             }
             _ => panic!(),
         }
@@ -514,6 +640,9 @@ mod tests {
     #[test]
     fn unknown_keyword_statement() {
         let f = parse("model M { paramter k = 1; }").unwrap();
-        assert!(matches!(f.blocks[0].stmts[0].kind, StmtKind::Unknown { .. }));
+        assert!(matches!(
+            f.blocks[0].stmts[0].kind,
+            StmtKind::Unknown { .. }
+        ));
     }
 }

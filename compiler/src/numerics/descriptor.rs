@@ -24,7 +24,13 @@ impl InputGroups {
     }
     /// Column ranges of the groups, in order.
     pub fn ranges(&self) -> [(&'static str, std::ops::Range<usize>); 5] {
-        let c = [self.controls, self.disturbances, self.faults, self.noise, self.aux];
+        let c = [
+            self.controls,
+            self.disturbances,
+            self.faults,
+            self.noise,
+            self.aux,
+        ];
         let names = ["controls", "disturbances", "faults", "noise", "aux"];
         let mut start = 0;
         std::array::from_fn(|i| {
@@ -65,7 +71,10 @@ impl DescriptorSystem {
             state_names: (1..=n).map(|i| format!("x{i}")).collect(),
             input_names: (1..=m).map(|i| format!("u{i}")).collect(),
             output_names: (1..=p).map(|i| format!("y{i}")).collect(),
-            groups: InputGroups { controls: m, ..Default::default() },
+            groups: InputGroups {
+                controls: m,
+                ..Default::default()
+            },
         }
     }
     pub fn order(&self) -> usize {
@@ -97,7 +106,9 @@ impl DescriptorSystem {
                 pencil[i][j] = lambda * e[(i, j)] - C64::real(self.a[(i, j)]);
             }
         }
-        let rhs: Vec<Vec<C64>> = (0..n).map(|i| (0..m).map(|j| C64::real(self.b[(i, j)])).collect()).collect();
+        let rhs: Vec<Vec<C64>> = (0..n)
+            .map(|i| (0..m).map(|j| C64::real(self.b[(i, j)])).collect())
+            .collect();
         let x = solve_complex(pencil, rhs)?;
         let mut g = vec![vec![C64::ZERO; m]; p];
         for i in 0..p {
@@ -122,14 +133,23 @@ impl DescriptorSystem {
 }
 
 fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 impl Serialize for DescriptorSystem {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
         let mut st = s.serialize_struct("DescriptorSystem", 11)?;
-        st.serialize_field("time", if self.ts.is_some() { "discrete" } else { "continuous" })?;
+        st.serialize_field(
+            "time",
+            if self.ts.is_some() {
+                "discrete"
+            } else {
+                "continuous"
+            },
+        )?;
         st.serialize_field("sample_time", &self.ts)?;
         st.serialize_field("states", &self.state_names)?;
         st.serialize_field("inputs", &self.input_names)?;

@@ -4,7 +4,9 @@ use faer::{Mat, MatRef};
 
 /// The 1-norm (largest absolute column sum).
 pub fn norm1(m: MatRef<'_, f64>) -> f64 {
-    (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
+    (0..m.ncols())
+        .map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// Frobenius norm.

@@ -22,7 +22,12 @@ use super::tolerances::Tolerances;
 use faer::Mat;
 
 /// `(A, B, C)` of the controllable part and its order.
-fn controllable_part(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+fn controllable_part(
+    a: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    tol: &Tolerances,
+) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
     let n = a.nrows();
     let m = b.ncols();
     let mut a = a.clone();
@@ -31,12 +36,16 @@ fn controllable_part(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances)
     let scale = norm1(a.as_ref()).max(norm1(b.as_ref()));
     let thr = tol.threshold(scale, n.max(1));
     let mut k = 0; // states found controllable so far
-    // The current "input" block: rows k..n of (B for the first step, then A[:, prev block]).
+                   // The current "input" block: rows k..n of (B for the first step, then A[:, prev block]).
     let mut col0 = 0usize;
     let mut ncols = m;
     let mut first = true;
     while k < n {
-        let blk = if first { b.submatrix(k, 0, n - k, m).to_owned() } else { a.submatrix(k, col0, n - k, ncols).to_owned() };
+        let blk = if first {
+            b.submatrix(k, 0, n - k, m).to_owned()
+        } else {
+            a.submatrix(k, col0, n - k, ncols).to_owned()
+        };
         let (u, s) = left_svd(blk.as_ref());
         let r = s.iter().filter(|&&x| x > thr).count();
         if r == 0 {
@@ -61,15 +70,33 @@ fn controllable_part(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances)
         k += r;
         first = false;
     }
-    (a.submatrix(0, 0, k, k).to_owned(), b.submatrix(0, 0, k, m).to_owned(), c.submatrix(0, 0, c.nrows(), k).to_owned())
+    (
+        a.submatrix(0, 0, k, k).to_owned(),
+        b.submatrix(0, 0, k, m).to_owned(),
+        c.submatrix(0, 0, c.nrows(), k).to_owned(),
+    )
 }
 
 /// A minimal realization `(Ar, Br, Cr)` of `(A, B, C)` (D is unchanged).
-pub fn minreal(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+pub fn minreal(
+    a: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    tol: &Tolerances,
+) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
     let (a1, b1, c1) = controllable_part(a, b, c, tol);
     // Dual: observability of (A1, C1) is controllability of (A1ᵀ, C1ᵀ).
-    let (a2t, c2t, b2t) = controllable_part(&a1.transpose().to_owned(), &c1.transpose().to_owned(), &b1.transpose().to_owned(), tol);
-    (a2t.transpose().to_owned(), b2t.transpose().to_owned(), c2t.transpose().to_owned())
+    let (a2t, c2t, b2t) = controllable_part(
+        &a1.transpose().to_owned(),
+        &c1.transpose().to_owned(),
+        &b1.transpose().to_owned(),
+        tol,
+    );
+    (
+        a2t.transpose().to_owned(),
+        b2t.transpose().to_owned(),
+        c2t.transpose().to_owned(),
+    )
 }
 
 #[cfg(test)]
@@ -99,7 +126,12 @@ mod tests {
         let c = m(1, 2, &[1., 0.]);
         assert_eq!(minreal(&a, &b, &c, &Tolerances::default()).0.nrows(), 2);
         let e = Mat::<f64>::zeros(0, 0);
-        let (a0, _, _) = minreal(&e, &Mat::zeros(0, 2), &Mat::zeros(3, 0), &Tolerances::default());
+        let (a0, _, _) = minreal(
+            &e,
+            &Mat::zeros(0, 2),
+            &Mat::zeros(3, 0),
+            &Tolerances::default(),
+        );
         assert_eq!(a0.nrows(), 0);
     }
 }

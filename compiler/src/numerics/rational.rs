@@ -33,7 +33,12 @@ impl Poly {
     }
     pub fn add(&self, o: &Poly) -> Poly {
         let n = self.0.len().max(o.0.len());
-        Poly((0..n).map(|i| self.0.get(i).unwrap_or(&0.0) + o.0.get(i).unwrap_or(&0.0)).collect()).trimmed()
+        Poly(
+            (0..n)
+                .map(|i| self.0.get(i).unwrap_or(&0.0) + o.0.get(i).unwrap_or(&0.0))
+                .collect(),
+        )
+        .trimmed()
     }
     pub fn scale(&self, k: f64) -> Poly {
         Poly(self.0.iter().map(|c| c * k).collect()).trimmed()
@@ -51,7 +56,10 @@ impl Poly {
         Poly(r).trimmed()
     }
     pub fn eval(&self, x: C64) -> C64 {
-        self.0.iter().rev().fold(C64::ZERO, |acc, &c| acc * x + C64::real(c))
+        self.0
+            .iter()
+            .rev()
+            .fold(C64::ZERO, |acc, &c| acc * x + C64::real(c))
     }
 }
 
@@ -64,32 +72,57 @@ pub struct Rational {
 
 impl Rational {
     pub fn constant(c: f64) -> Self {
-        Rational { num: Poly::constant(c), den: Poly::constant(1.0) }
+        Rational {
+            num: Poly::constant(c),
+            den: Poly::constant(1.0),
+        }
     }
     pub fn var() -> Self {
-        Rational { num: Poly::var(), den: Poly::constant(1.0) }
+        Rational {
+            num: Poly::var(),
+            den: Poly::constant(1.0),
+        }
     }
     pub fn add(&self, o: &Rational) -> Rational {
         if self.den == o.den {
-            return Rational { num: self.num.add(&o.num), den: self.den.clone() };
+            return Rational {
+                num: self.num.add(&o.num),
+                den: self.den.clone(),
+            };
         }
-        Rational { num: self.num.mul(&o.den).add(&o.num.mul(&self.den)), den: self.den.mul(&o.den) }
+        Rational {
+            num: self.num.mul(&o.den).add(&o.num.mul(&self.den)),
+            den: self.den.mul(&o.den),
+        }
     }
     pub fn neg(&self) -> Rational {
-        Rational { num: self.num.scale(-1.0), den: self.den.clone() }
+        Rational {
+            num: self.num.scale(-1.0),
+            den: self.den.clone(),
+        }
     }
     pub fn mul(&self, o: &Rational) -> Rational {
-        Rational { num: self.num.mul(&o.num), den: self.den.mul(&o.den) }
+        Rational {
+            num: self.num.mul(&o.num),
+            den: self.den.mul(&o.den),
+        }
     }
     /// `None` if `o` is zero.
     pub fn div(&self, o: &Rational) -> Option<Rational> {
         if o.num.is_zero() {
             return None;
         }
-        Some(Rational { num: self.num.mul(&o.den), den: self.den.mul(&o.num) })
+        Some(Rational {
+            num: self.num.mul(&o.den),
+            den: self.den.mul(&o.num),
+        })
     }
     pub fn powi(&self, k: i32) -> Option<Rational> {
-        let base = if k < 0 { Rational::constant(1.0).div(self)? } else { self.clone() };
+        let base = if k < 0 {
+            Rational::constant(1.0).div(self)?
+        } else {
+            self.clone()
+        };
         Some((0..k.unsigned_abs()).fold(Rational::constant(1.0), |acc, _| acc.mul(&base)))
     }
     pub fn is_proper(&self) -> bool {
@@ -108,7 +141,13 @@ impl Rational {
         let d = num[k];
         // strictly proper remainder: num − d·den
         let rem: Vec<f64> = (0..k).map(|i| num[i] - d * den[i]).collect();
-        let a = Mat::from_fn(k, k, |i, j| if i + 1 < k { f64::from(u8::from(j == i + 1)) } else { -den[j] });
+        let a = Mat::from_fn(k, k, |i, j| {
+            if i + 1 < k {
+                f64::from(u8::from(j == i + 1))
+            } else {
+                -den[j]
+            }
+        });
         let b = Mat::from_fn(k, 1, |i, _| f64::from(u8::from(i + 1 == k)));
         let c = Mat::from_fn(1, k, |_, j| rem[j]);
         (a, b, c, d)
@@ -118,11 +157,16 @@ impl Rational {
 /// A minimal realization `(A, B, C, D)` of a proper `p × m` transfer matrix.
 /// Each entry is realized in controllable canonical form, the entries are
 /// assembled block-diagonally, and the result is reduced by [`minreal`].
-pub fn realize_matrix(g: &[Vec<Rational>], tol: &Tolerances) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
+pub fn realize_matrix(
+    g: &[Vec<Rational>],
+    tol: &Tolerances,
+) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
     let p = g.len();
     let m = g.first().map_or(0, |r| r.len());
-    let parts: Vec<(usize, usize, (Mat<f64>, Mat<f64>, Mat<f64>, f64))> =
-        (0..p).flat_map(|i| (0..m).map(move |j| (i, j))).map(|(i, j)| (i, j, g[i][j].realize())).collect();
+    let parts: Vec<(usize, usize, (Mat<f64>, Mat<f64>, Mat<f64>, f64))> = (0..p)
+        .flat_map(|i| (0..m).map(move |j| (i, j)))
+        .map(|(i, j)| (i, j, g[i][j].realize()))
+        .collect();
     let n: usize = parts.iter().map(|(_, _, r)| r.0.nrows()).sum();
     let mut a = Mat::zeros(n, n);
     let mut b = Mat::zeros(n, m);

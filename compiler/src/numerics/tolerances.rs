@@ -34,7 +34,12 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Tolerances { atol_abcd: 0.0, atol_e: 0.0, rtol: None, rank: RankMethod::Svd }
+        Tolerances {
+            atol_abcd: 0.0,
+            atol_e: 0.0,
+            rtol: None,
+            rank: RankMethod::Svd,
+        }
     }
 }
 
@@ -53,9 +58,15 @@ impl Tolerances {
     }
     /// Reject negative or non-finite values.
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("atol_abcd", self.atol_abcd), ("atol_e", self.atol_e), ("rtol", self.rtol.unwrap_or(0.0))] {
+        for (name, v) in [
+            ("atol_abcd", self.atol_abcd),
+            ("atol_e", self.atol_e),
+            ("rtol", self.rtol.unwrap_or(0.0)),
+        ] {
             if !v.is_finite() || v < 0.0 {
-                return Err(format!("tolerance `{name}` must be finite and non-negative, got {v}"));
+                return Err(format!(
+                    "tolerance `{name}` must be finite and non-negative, got {v}"
+                ));
             }
         }
         Ok(())
@@ -69,6 +80,10 @@ impl std::fmt::Display for Tolerances {
             RankMethod::Svd => "svd",
             RankMethod::ColumnPivotedQr => "column-pivoted qr",
         };
-        write!(f, "atol(A,B,C,D) = {:e}, atol(E) = {:e}, rtol = {rtol}, rank decisions by {m}", self.atol_abcd, self.atol_e)
+        write!(
+            f,
+            "atol(A,B,C,D) = {:e}, atol(E) = {:e}, rtol = {rtol}, rank decisions by {m}",
+            self.atol_abcd, self.atol_e
+        )
     }
 }
