@@ -243,13 +243,13 @@ pub fn solve_point(
                 format!("model `{}` has no operating point `{n}`", m.name),
             )
             .label("in this model");
-            d = match fdic_grammar::did_you_mean(n, names.iter().copied()) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None if names.is_empty() => d.hint(
-                    "the model declares no operating points; omit --at to use the zero point",
-                ),
-                None => d.hint(format!("declared: {}", names.join(", "))),
+            let otherwise = if names.is_empty() {
+                "the model declares no operating points; omit --at to use the zero point"
+                    .to_string()
+            } else {
+                format!("declared: {}", names.join(", "))
             };
+            d = d.suggest(n, names.iter().copied(), Some(otherwise));
             return Err(d);
         };
         for e in &op.values {

@@ -14,7 +14,7 @@ use crate::numerics::Tolerances;
 use crate::units::{self, Dim, Unit};
 use fdic_grammar::ast::*;
 use fdic_grammar::parser::STATEMENT_KEYWORDS;
-use fdic_grammar::{did_you_mean, Code, Diagnostic, Span};
+use fdic_grammar::{Code, Diagnostic, Span};
 use std::collections::HashMap;
 
 /// What is known of an expression's dimension.
@@ -63,8 +63,8 @@ struct LazyItem<'a> {
     scope: usize,
     /// A sensor fault added to an output.
     extra: Option<(NodeId, DimInfo)>,
-    declared: Option<Unit>,
-    is_let: bool,
+    /// The declared signal of an output; `None` for a `let`.
+    output: Option<Signal>,
     state: EvalState<(NodeId, DimInfo)>,
 }
 
@@ -78,7 +78,6 @@ struct Scope {
     prefix: String,
     names: HashMap<String, (Entry, Span)>,
     order: Vec<String>,
-    top: bool,
 }
 
 struct InputInfo {
@@ -155,39 +154,37 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
                 .collect()
         })
         .collect();
+    // Depth-first search; every back edge closes a cycle and is reported.
     fn dfs(
         v: usize,
         edges: &[Vec<(usize, Span)>],
         color: &mut [u8],
         path: &mut Vec<usize>,
-        found: &mut Option<(Vec<usize>, Span)>,
+        cycles: &mut Vec<(Vec<usize>, Span)>,
     ) {
         color[v] = 1;
         path.push(v);
         for &(w, sp) in &edges[v] {
-            if found.is_some() {
-                break;
-            }
             if color[w] == 1 {
                 let start = path.iter().position(|&x| x == w).unwrap_or(0);
                 let mut cyc = path[start..].to_vec();
                 cyc.push(w);
-                *found = Some((cyc, sp));
+                cycles.push((cyc, sp));
             } else if color[w] == 0 {
-                dfs(w, edges, color, path, found);
+                dfs(w, edges, color, path, cycles);
             }
         }
         path.pop();
         color[v] = 2;
     }
     let mut color = vec![0u8; file.blocks.len()];
-    let mut found = None;
+    let mut cycles = Vec::new();
     for v in 0..file.blocks.len() {
-        if color[v] == 0 && found.is_none() {
-            dfs(v, &edges, &mut color, &mut Vec::new(), &mut found);
+        if color[v] == 0 {
+            dfs(v, &edges, &mut color, &mut Vec::new(), &mut cycles);
         }
     }
-    if let Some((cyc, sp)) = found {
+    for (cyc, sp) in cycles {
         let names: Vec<&str> = cyc
             .iter()
             .map(|&i| file.blocks[i].name.name.as_str())
@@ -203,20 +200,17 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
         );
     }
     for u in &file.unknown {
-        let mut diag = Diagnostic::error(
+        let diag = Diagnostic::error(
             Code::UnknownKeyword,
             u.word.span,
             format!("unknown block keyword `{}`", u.word.name),
         )
-        .label("not a block keyword");
-        if let Some(k) = did_you_mean(
+        .label("not a block keyword")
+        .suggest(
             &u.word.name,
             fdic_grammar::parser::BLOCK_KEYWORDS.iter().copied(),
-        ) {
-            diag = diag.hint(format!("did you mean `{k}`?"));
-        } else {
-            diag = diag.hint("blocks are `model`, `linear` and `transfer`");
-        }
+            Some("blocks are `model`, `linear` and `transfer`".into()),
+        );
         d.push(diag);
     }
     d
@@ -292,6 +286,14 @@ fn unit_text(u: &UnitExpr) -> String {
         })
         .collect::<Vec<_>>()
         .join("*")
+}
+
+/// The three kinds of operating-point entries.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Slot {
+    Set,
+    Fix,
+    Free,
 }
 
 const FUNCTIONS: &[(&str, usize, usize)] = &[
@@ -413,12 +415,11 @@ impl<'a> Lowerer<'a> {
         i
     }
 
-    fn new_scope(&mut self, prefix: String, top: bool) -> usize {
+    fn new_scope(&mut self, prefix: String) -> usize {
         self.scopes.push(Scope {
             prefix,
             names: HashMap::new(),
             order: vec![],
-            top,
         });
         self.scopes.len() - 1
     }
@@ -432,11 +433,12 @@ impl<'a> Lowerer<'a> {
         top: bool,
     ) -> usize {
         self.stack.push(block.name.name.clone());
-        let scope = self.new_scope(prefix.clone(), top);
+        let scope = self.new_scope(prefix.clone());
+        self.declare_params(block, scope, overrides);
         match block.kind {
-            BlockKind::Model => self.instantiate_model(block, scope, overrides),
+            BlockKind::Model => self.instantiate_model(block, scope, prefix, top),
             BlockKind::Linear | BlockKind::Transfer => {
-                self.instantiate_linear(block, scope, overrides)
+                self.instantiate_linear(block, scope, prefix, top)
             }
         }
         self.stack.pop();
@@ -486,23 +488,17 @@ impl<'a> Lowerer<'a> {
                 format!("`{}` has no parameter `{name}`", block.name.name),
             )
             .label("not a parameter of the instanced model");
-            d = match did_you_mean(&name, params.iter().copied()) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint(format!("its parameters are: {}", params.join(", "))),
-            };
+            d = d.suggest(
+                &name,
+                params.iter().copied(),
+                Some(format!("its parameters are: {}", params.join(", "))),
+            );
             self.err(d);
         }
     }
 
-    fn instantiate_model(
-        &mut self,
-        block: &'a Block,
-        scope: usize,
-        overrides: HashMap<String, (f64, DimInfo, Span)>,
-    ) {
-        let prefix = self.scopes[scope].prefix.clone();
-        let top = self.scopes[scope].top;
-        self.declare_params(block, scope, overrides);
+    /// The body of a block whose scope and parameters are set up by [`Self::instantiate`].
+    fn instantiate_model(&mut self, block: &'a Block, scope: usize, prefix: String, top: bool) {
         let mut instances = Vec::new();
         let mut equations = Vec::new();
         let mut faults = Vec::new();
@@ -544,23 +540,19 @@ impl<'a> Lowerer<'a> {
                                     );
                                 }
                                 let i = self.lazies.len();
-                                let declared = self.resolve_unit(unit);
+                                let output = Some(self.signal("", n, unit, doc));
                                 self.lazies.push(LazyItem {
                                     name: n.name.clone(),
                                     span: n.span,
                                     expr: value.as_ref(),
                                     scope,
                                     extra: None,
-                                    declared,
-                                    is_let: false,
+                                    output,
                                     state: EvalState::Todo,
                                 });
                                 Entry::Lazy(i)
                             }
                         };
-                        if matches!(kind, SignalKind::Input) && !top && role.is_some() {
-                            // Roles of a component's inputs are documentation only.
-                        }
                         self.declare(scope, n, entry);
                     }
                 }
@@ -592,8 +584,7 @@ impl<'a> Lowerer<'a> {
                         expr: Some(value),
                         scope,
                         extra: None,
-                        declared: None,
-                        is_let: true,
+                        output: None,
                         state: EvalState::Todo,
                     });
                     self.declare(scope, name, Entry::Lazy(i));
@@ -656,56 +647,28 @@ impl<'a> Lowerer<'a> {
             .collect();
         for i in lazies {
             let (node, dim) = self.force_lazy(i);
-            if top && !self.lazies[i].is_let {
-                let it = &self.lazies[i];
-                let declared = it.declared;
-                let span = it.span;
-                let name = it.name.clone();
-                if let (Some(u), DimInfo::Known(d)) = (declared, dim) {
-                    if u.dim != d {
-                        self.err(
-                            Diagnostic::error(
-                                Code::UnitMismatch,
-                                span,
-                                format!(
-                                    "output `{name}` is declared [{}] but its expression is [{d}]",
-                                    u.dim
-                                ),
-                            )
-                            .label("declared unit differs from the expression's"),
-                        );
-                    }
+            let Some(sig) = self.lazies[i].output.clone().filter(|_| top) else {
+                continue;
+            };
+            if let (Some(u), DimInfo::Known(d)) = (sig.dim, dim) {
+                if u != d {
+                    self.err(
+                        Diagnostic::error(
+                            Code::UnitMismatch,
+                            sig.span,
+                            format!(
+                                "output `{}` is declared [{u}] but its expression is [{d}]",
+                                sig.name
+                            ),
+                        )
+                        .label("declared unit differs from the expression's"),
+                    );
                 }
-                let unit = block.stmts.iter().find_map(|s| match &s.kind {
-                    StmtKind::Signal {
-                        kind: SignalKind::Output,
-                        names,
-                        unit,
-                        ..
-                    } if names.iter().any(|n| n.name == name) => unit.as_ref().map(unit_text),
-                    _ => None,
-                });
-                let doc = block.stmts.iter().find_map(|s| match &s.kind {
-                    StmtKind::Signal {
-                        kind: SignalKind::Output,
-                        names,
-                        doc,
-                        ..
-                    } if names.iter().any(|n| n.name == name) => doc.clone(),
-                    _ => None,
-                });
-                self.m.outputs.push(Output {
-                    signal: Signal {
-                        name,
-                        unit,
-                        scale: declared.map_or(1.0, |u| u.scale),
-                        dim: declared.map(|u| u.dim),
-                        doc,
-                        span,
-                    },
-                    expr: node,
-                });
             }
+            self.m.outputs.push(Output {
+                signal: sig,
+                expr: node,
+            });
         }
         if top {
             for s in points {
@@ -724,10 +687,11 @@ impl<'a> Lowerer<'a> {
                 format!("unknown input role `{}`", r.name),
             )
             .label("not a role");
-            d = match did_you_mean(&r.name, names) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint("roles are control, disturbance, fault, noise and aux"),
-            };
+            d = d.suggest(
+                &r.name,
+                names,
+                Some("roles are control, disturbance, fault, noise and aux".into()),
+            );
             self.err(d);
         }
         role
@@ -740,16 +704,14 @@ impl<'a> Lowerer<'a> {
             format!("unknown keyword `{}`", word.name),
         )
         .label("a statement cannot start with two names");
-        d = match did_you_mean(
+        d = d.suggest(
             &word.name,
             STATEMENT_KEYWORDS.iter().copied().chain(["fix", "free"]),
-        ) {
-            Some(s) => d.hint(format!("did you mean `{s}`?")),
-            None => d.hint(format!(
+            Some(format!(
                 "statements start with one of: {}",
                 STATEMENT_KEYWORDS.join(", ")
             )),
-        };
+        );
         self.err(d);
     }
 
@@ -773,21 +735,13 @@ impl<'a> Lowerer<'a> {
                 format!("no model named `{}`", model.name),
             )
             .label("not defined in this file");
-            if let Some(s) = did_you_mean(&model.name, names.iter().copied()) {
-                d = d.hint(format!("did you mean `{s}`?"));
-            }
+            d = d.suggest(&model.name, names.iter().copied(), None);
             self.err(d);
             return None;
         };
         if self.stack.contains(&model.name) {
-            if self.diags.iter().any(|d| d.code == Code::RecursiveInstance) {
-                return None;
-            }
-            self.err(
-                Diagnostic::error(Code::RecursiveInstance, model.span, format!("`{}` instances itself", model.name))
-                    .label(format!("instance chain: {} -> {}", self.stack.join(" -> "), model.name))
-                    .hint("a model cannot contain an instance of itself, directly or through other models"),
-            );
+            // Every instance cycle is reported by `file_diagnostics`, which
+            // `lower` always runs; here the recursion only has to stop.
             return None;
         }
         let mut ov = HashMap::new();
@@ -844,9 +798,10 @@ impl<'a> Lowerer<'a> {
         let fnode = self.inputs[i].node;
         let fdim = self.inputs[i].dim;
         match (kind.name.as_str(), entry) {
-            ("sensor", Some((Entry::Lazy(l), _))) if !self.lazies[l].is_let => {
-                if let (Some(u), DimInfo::Known(fd)) = (self.lazies[l].declared, fdim) {
-                    if u.dim != fd {
+            ("sensor", Some((Entry::Lazy(l), _))) if self.lazies[l].output.is_some() => {
+                let odim = self.lazies[l].output.as_ref().and_then(|s| s.dim);
+                if let (Some(od), DimInfo::Known(fd)) = (odim, fdim) {
+                    if od != fd {
                         self.err(
                             Diagnostic::error(
                                 Code::UnitMismatch,
@@ -854,7 +809,7 @@ impl<'a> Lowerer<'a> {
                                 format!(
                                     "fault is [{fd}] but output `{}` is [{}]",
                                     target.dotted(),
-                                    u.dim
+                                    od
                                 ),
                             )
                             .label("sensor fault with the wrong unit"),
@@ -888,10 +843,11 @@ impl<'a> Lowerer<'a> {
                     format!("unknown fault kind `{}`", kind.name),
                 )
                 .label("not a fault kind");
-                d = match did_you_mean(&kind.name, ["sensor", "actuator"]) {
-                    Some(s) => d.hint(format!("did you mean `{s}`?")),
-                    None => d.hint("fault kinds are `sensor(output)` and `actuator(input)`"),
-                };
+                d = d.suggest(
+                    &kind.name,
+                    ["sensor", "actuator"],
+                    Some("fault kinds are `sensor(output)` and `actuator(input)`".into()),
+                );
                 self.err(d);
             }
         }
@@ -1041,14 +997,11 @@ impl<'a> Lowerer<'a> {
             format!("unknown name `{}`", bad.name),
         )
         .label("not declared here");
-        if let Some(s) = did_you_mean(&bad.name, cands.iter().copied()) {
-            d = d.hint(format!("did you mean `{s}`?"));
-        } else if self.scopes[sc].names.contains_key(&bad.name) {
-            d = d.hint(format!(
-                "`{}` is not an instance, so it has no members",
-                bad.name
-            ));
-        }
+        let no_members = self.scopes[sc]
+            .names
+            .contains_key(&bad.name)
+            .then(|| format!("`{}` is not an instance, so it has no members", bad.name));
+        d = d.suggest(&bad.name, cands.iter().copied(), no_members);
         self.err(d);
     }
 
@@ -1137,7 +1090,7 @@ impl<'a> Lowerer<'a> {
             EvalState::Done(v) => return v,
             EvalState::Busy => {
                 let it = &self.lazies[i];
-                let what = if it.is_let {
+                let what = if it.output.is_none() {
                     "let definition"
                 } else {
                     "output"
@@ -1167,8 +1120,9 @@ impl<'a> Lowerer<'a> {
             n = self.m.arena.add(n, f);
             d = self.add_dims(d, fd, self.lazies[i].span, "output and its sensor fault");
         }
-        if let (Some(u), DimInfo::Unknown | DimInfo::Free) = (self.lazies[i].declared, d) {
-            d = DimInfo::Known(u.dim);
+        let declared = self.lazies[i].output.as_ref().and_then(|s| s.dim);
+        if let (Some(u), DimInfo::Unknown | DimInfo::Free) = (declared, d) {
+            d = DimInfo::Known(u);
         }
         self.lazies[i].state = EvalState::Done((n, d));
         (n, d)
@@ -1422,13 +1376,12 @@ impl<'a> Lowerer<'a> {
                 .map(|f| f.0)
                 .chain(tables.iter().map(String::as_str))
                 .collect();
-            d = match did_you_mean(&func.name, cands.iter().copied()) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint(format!(
-                    "functions: {}",
-                    FUNCTIONS.iter().map(|f| f.0).collect::<Vec<_>>().join(", ")
-                )),
-            };
+            let all = FUNCTIONS.iter().map(|f| f.0).collect::<Vec<_>>().join(", ");
+            d = d.suggest(
+                &func.name,
+                cands.iter().copied(),
+                Some(format!("functions: {all}")),
+            );
             self.err(d);
             return (zero, DimInfo::Unknown);
         };
@@ -1617,20 +1570,14 @@ impl<'a> Lowerer<'a> {
         let mut seen: HashMap<String, Span> = HashMap::new();
         for en in entries {
             let (path, value, kind) = match en {
-                TrimEntry::Set(p, v) => (p, Some(v), 0),
-                TrimEntry::Fix(p, v) => (p, Some(v), 1),
-                TrimEntry::Free(p, v) => (p, v.as_ref(), 2),
-            };
-            if let Some(Expr {
-                kind: ExprKind::Name(np),
-                ..
-            }) = value
-            {
-                if np.parts[0].name == "\u{0}unknown" {
-                    self.unknown_keyword(&path.parts[0]);
+                TrimEntry::Set(p, v) => (p, Some(v), Slot::Set),
+                TrimEntry::Fix(p, v) => (p, Some(v), Slot::Fix),
+                TrimEntry::Free(p, v) => (p, v.as_ref(), Slot::Free),
+                TrimEntry::Unknown(word) => {
+                    self.unknown_keyword(word);
                     continue;
                 }
-            }
+            };
             let key = path.dotted();
             if let Some(first) = seen.insert(key.clone(), path.span) {
                 self.err(
@@ -1662,8 +1609,10 @@ impl<'a> Lowerer<'a> {
                 }
             };
             let ok = match (kind, var) {
-                (1, VarKind::State(_)) | (2, VarKind::Input(_)) | (0, _) => true,
-                (1, _) => {
+                (Slot::Fix, VarKind::State(_))
+                | (Slot::Free, VarKind::Input(_))
+                | (Slot::Set, _) => true,
+                (Slot::Fix, _) => {
                     self.err(
                         Diagnostic::error(
                             Code::BadOperatingPointEntry,
@@ -1689,7 +1638,7 @@ impl<'a> Lowerer<'a> {
             if !ok {
                 continue;
             }
-            if kind != 0 && !is_trim {
+            if kind != Slot::Set && !is_trim {
                 self.err(
                     Diagnostic::error(
                         Code::BadOperatingPointEntry,
@@ -1742,8 +1691,8 @@ impl<'a> Lowerer<'a> {
                 span: path.span,
             };
             match (kind, var) {
-                (1, _) => fixed.push(pe),
-                (2, VarKind::Input(i)) => {
+                (Slot::Fix, _) => fixed.push(pe),
+                (Slot::Free, VarKind::Input(i)) => {
                     free.push((i, path.span));
                     values.push(pe);
                 }
@@ -1925,15 +1874,8 @@ impl<'a> Lowerer<'a> {
         }
     }
 
-    fn instantiate_linear(
-        &mut self,
-        block: &'a Block,
-        scope: usize,
-        overrides: HashMap<String, (f64, DimInfo, Span)>,
-    ) {
-        let prefix = self.scopes[scope].prefix.clone();
-        let top = self.scopes[scope].top;
-        self.declare_params(block, scope, overrides);
+    /// The body of a block whose scope and parameters are set up by [`Self::instantiate`].
+    fn instantiate_linear(&mut self, block: &'a Block, scope: usize, prefix: String, top: bool) {
         let transfer = block.kind == BlockKind::Transfer;
         let var = block
             .variable
@@ -2364,8 +2306,9 @@ impl<'a> Lowerer<'a> {
             let cx = lin(ar, &c[k], &xnodes);
             let du = lin(ar, &d[k], &unodes);
             let y = ar.add(cx, du);
-            let declared = self.resolve_unit(u);
-            let dim = declared.map_or(DimInfo::Unknown, |u| DimInfo::Known(u.dim));
+            // The unit is resolved once; the signal carries it.
+            let sig = self.signal("", nm, u, doc);
+            let dim = sig.dim.map_or(DimInfo::Unknown, DimInfo::Known);
             let i = self.lazies.len();
             self.lazies.push(LazyItem {
                 name: nm.name.clone(),
@@ -2373,13 +2316,11 @@ impl<'a> Lowerer<'a> {
                 expr: None,
                 scope,
                 extra: None,
-                declared,
-                is_let: false,
+                output: Some(sig.clone()),
                 state: EvalState::Done((y, dim)),
             });
             self.declare(scope, nm, Entry::Lazy(i));
             if top {
-                let sig = self.signal("", nm, u, doc);
                 self.m.outputs.push(Output {
                     signal: sig,
                     expr: y,

@@ -3,7 +3,7 @@
 //! (m, kg, s, A, K, mol, cd). Radians are dimensionless, as in SI.
 
 use fdic_grammar::ast::UnitExpr;
-use fdic_grammar::{did_you_mean, Code, Diagnostic};
+use fdic_grammar::{Code, Diagnostic};
 use std::fmt;
 
 /// Exponents of the SI base quantities `[m, kg, s, A, K, mol, cd]`, stored
@@ -197,11 +197,11 @@ pub fn resolve(u: &UnitExpr) -> Result<Unit, Diagnostic> {
             let mut d =
                 Diagnostic::error(Code::UnknownUnit, *span, format!("unknown unit `{sym}`"))
                     .label("not a known unit");
-            if let Some(s) = did_you_mean(sym, names.iter().copied()) {
-                d = d.hint(format!("did you mean `{s}`?"));
-            } else {
-                d = d.hint("units are SI symbols with optional prefixes (mm, kN, mH), plus rad, deg, rev, rpm, Hz, min, h, %");
-            }
+            d = d.suggest(
+                sym,
+                names.iter().copied(),
+                Some("units are SI symbols with optional prefixes (mm, kN, mH), plus rad, deg, rev, rpm, Hz, min, h, %".into()),
+            );
             return Err(d);
         };
         unit.scale *= f.scale.powi(*e);

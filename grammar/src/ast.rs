@@ -89,6 +89,8 @@ pub enum TrimEntry {
     Fix(Path, Expr),
     /// `free input [= guess];`: an input solved for.
     Free(Path, Option<Expr>),
+    /// Two words at the start of an entry, the first not a keyword.
+    Unknown(Ident),
 }
 
 #[derive(Clone, Debug, PartialEq)]

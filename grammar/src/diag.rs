@@ -220,6 +220,18 @@ impl Diagnostic {
         self.related.push((span, text.into()));
         self
     }
+    /// Hint "did you mean `c`?" with the closest candidate to `word` (see
+    /// [`did_you_mean`]), or the `otherwise` hint when none is close.
+    pub fn suggest<'a, I>(self, word: &str, candidates: I, otherwise: Option<String>) -> Self
+    where
+        I: IntoIterator<Item = &'a str>,
+    {
+        match (did_you_mean(word, candidates), otherwise) {
+            (Some(c), _) => self.hint(format!("did you mean `{c}`?")),
+            (None, Some(h)) => self.hint(h),
+            (None, None) => self,
+        }
+    }
     pub fn is_error(&self) -> bool {
         self.severity == Severity::Error
     }

@@ -384,29 +384,7 @@ fn trim_entry(p: Pair<Rule>) -> Option<TrimEntry> {
             let pth = path(it.next()?);
             Some(TrimEntry::Free(pth, it.next().map(expr)))
         }
-        // An unknown word inside an operating point: reported by the checker
-        // through a Set with a path it cannot resolve would be misleading, so
-        // it becomes a Set of the word itself, flagged there as unknown.
-        Rule::unknown_stmt => {
-            let w = ident(it.next()?);
-            let sp = w.span;
-            Some(TrimEntry::Set(
-                Path {
-                    parts: vec![w.clone()],
-                    span: sp,
-                },
-                Expr {
-                    kind: ExprKind::Name(Path {
-                        parts: vec![Ident {
-                            name: "\u{0}unknown".into(),
-                            span: sp,
-                        }],
-                        span: sp,
-                    }),
-                    span: sp,
-                },
-            ))
-        }
+        Rule::unknown_stmt => Some(TrimEntry::Unknown(ident(it.next()?))),
         _ => None,
     }
 }
