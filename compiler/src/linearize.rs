@@ -15,54 +15,67 @@ use crate::expr::{Mode, NodeId, VarId};
 use crate::model::{FlatModel, Point, Role, VarKind};
 use crate::numerics::{DescriptorSystem, InputGroups};
 use faer::Mat;
-use fdic_grammar::{Code, Diagnostic, Span};
+use fdic_grammar::{Code, Diagnostic};
 use serde::Serialize;
 
-/// Residual and sparse Jacobian of the equations with respect to a set of variables.
+/// Values and sparse Jacobian of a list of expressions (equation residuals or
+/// outputs) with respect to a chosen list of variables (the columns).
 struct System {
     tape: crate::expr::Tape,
-    neq: usize,
-    /// `(equation, column, node)` of the Jacobian.
+    nrows: usize,
+    /// `(row, column, node)` of the Jacobian.
     jac: Vec<(usize, usize, NodeId)>,
 }
 
 impl System {
-    fn new(m: &mut FlatModel, mode: Mode, cols: &[VarId]) -> System {
+    fn new(m: &mut FlatModel, mode: Mode, exprs: &[NodeId], cols: &[VarId]) -> System {
         let mut col_of = vec![usize::MAX; m.vars.len()];
         for (c, &v) in cols.iter().enumerate() {
             col_of[v as usize] = c;
         }
-        let mut roots = Vec::new();
+        let mut roots = Vec::with_capacity(exprs.len());
         let mut jac = Vec::new();
-        let res: Vec<NodeId> = m.equations.iter().map(|e| e.residual).collect();
-        for (e, r) in res.into_iter().enumerate() {
-            let r = m.arena.view(r, mode);
+        for (row, &e) in exprs.iter().enumerate() {
+            let r = m.arena.view(e, mode);
             roots.push(r);
             for v in m.arena.vars_of(&[r]) {
                 let c = col_of[v as usize];
                 if c != usize::MAX {
-                    let d = m.arena.diff(r, v);
-                    jac.push((e, c, d));
+                    jac.push((row, c, m.arena.diff(r, v)));
                 }
             }
         }
-        let neq = roots.len();
+        let nrows = roots.len();
         roots.extend(jac.iter().map(|j| j.2));
         System {
             tape: m.arena.tape(&roots),
-            neq,
+            nrows,
             jac,
         }
+    }
+
+    /// The equation residuals `F`.
+    fn equations(m: &mut FlatModel, mode: Mode, cols: &[VarId]) -> System {
+        let res: Vec<NodeId> = m.equations.iter().map(|e| e.residual).collect();
+        System::new(m, mode, &res, cols)
+    }
+
+    /// The first row that depends structurally on a column in `cols`.
+    fn first_row_using(&self, cols: std::ops::Range<usize>) -> Option<usize> {
+        self.jac
+            .iter()
+            .find(|(_, c, _)| cols.contains(c))
+            .map(|j| j.0)
     }
 
     fn eval(&self, m: &FlatModel, mode: Mode, p: &Point, ncols: usize) -> (Vec<f64>, Mat<f64>) {
         let vars = m.var_values(p);
         let (mut s, mut out) = (Vec::new(), Vec::new());
         m.arena.eval_tape(&self.tape, mode, &vars, &mut s, &mut out);
-        let f = out[..self.neq].to_vec();
-        let mut j = Mat::zeros(self.neq, ncols);
+        let f = out[..self.nrows].to_vec();
+        let mut j = Mat::zeros(self.nrows, ncols);
         for (k, &(e, c, _)) in self.jac.iter().enumerate() {
-            j[(e, c)] += out[self.neq + k];
+            j[(e, c)] += out[self.nrows + k];
         }
         (f, j)
     }
@@ -103,7 +116,7 @@ fn inf_norm(v: &[f64]) -> f64 {
 /// Least-squares Newton: `δ = −J⁺ F` by SVD (rank threshold 1e-12 · σ_max),
 /// with backtracking on ‖F‖₂. Converged when ‖F‖∞ ≤ 1e-10 · (1 + ‖J‖∞ ‖w‖∞).
 fn newton(m: &mut FlatModel, mode: Mode, unknowns: &[VarId], p: &mut Point) -> Newton {
-    let sys = System::new(m, mode, unknowns);
+    let sys = System::equations(m, mode, unknowns);
     let kinds: Vec<VarKind> = unknowns.iter().map(|&v| m.vars[v as usize]).collect();
     let n = unknowns.len();
     let mut last = Newton {
@@ -395,73 +408,48 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
     let mode = Mode::Synthesis;
     let sp = solve_point(m, at, mode)?;
     let (nx, nz) = (m.nx(), m.nz());
-    let order: Vec<usize> = m
-        .inputs_by_role()
-        .into_iter()
-        .flat_map(|(_, v)| v)
-        .collect();
-    let groups = {
-        let by = m.inputs_by_role();
-        let c = |r: Role| by.iter().find(|(x, _)| *x == r).map_or(0, |(_, v)| v.len());
-        InputGroups {
-            controls: c(Role::Control),
-            disturbances: c(Role::Disturbance),
-            faults: c(Role::Fault),
-            noise: c(Role::Noise),
-            aux: c(Role::Aux),
-        }
+    let by_role = m.inputs_by_role();
+    let count = |r: Role| {
+        by_role
+            .iter()
+            .find(|(x, _)| *x == r)
+            .map_or(0, |(_, v)| v.len())
     };
-    // Columns: der(x) | x | z | u(in group order).
+    let groups = InputGroups {
+        controls: count(Role::Control),
+        disturbances: count(Role::Disturbance),
+        faults: count(Role::Fault),
+        noise: count(Role::Noise),
+        aux: count(Role::Aux),
+    };
+    let order: Vec<usize> = by_role.into_iter().flat_map(|(_, v)| v).collect();
+    // Columns: der(x) | x | z | u (in group order).
     let mut cols: Vec<VarId> = m.der_var.clone();
     cols.extend(&m.state_var);
     cols.extend(&m.alg_var);
     cols.extend(order.iter().map(|&i| m.input_var[i]));
-    let sys = System::new(m, mode, &cols);
-    let (_, j) = sys.eval(m, mode, &sp.point, cols.len());
+    let (n, nu) = (nx + nz, order.len());
+    let (_, jf) = System::equations(m, mode, &cols).eval(m, mode, &sp.point, cols.len());
     let neq = m.equations.len();
-    let n = nx + nz;
-    let nu = order.len();
-    let e = Mat::from_fn(neq, n, |i, c| if c < nx { j[(i, c)] } else { 0.0 });
-    let a = Mat::from_fn(neq, n, |i, c| -j[(i, nx + c)]);
-    let b = Mat::from_fn(neq, nu, |i, c| -j[(i, nx + n + c)]);
-    // Outputs.
-    let mut out_nodes = Vec::new();
-    let mut entries = Vec::new();
-    let mut col_of = vec![usize::MAX; m.vars.len()];
-    for (c, &v) in cols.iter().enumerate() {
-        col_of[v as usize] = c;
+    let e = Mat::from_fn(neq, n, |i, c| if c < nx { jf[(i, c)] } else { 0.0 });
+    let a = Mat::from_fn(neq, n, |i, c| -jf[(i, nx + c)]);
+    let b = Mat::from_fn(neq, nu, |i, c| -jf[(i, nx + n + c)]);
+    let outs: Vec<NodeId> = m.outputs.iter().map(|o| o.expr).collect();
+    let ysys = System::new(m, mode, &outs, &cols);
+    if let Some(o) = ysys.first_row_using(0..nx) {
+        let sig = &m.outputs[o].signal;
+        return Err(Diagnostic::error(
+            Code::DerOfNonState,
+            sig.span,
+            format!("output `{}` depends on a derivative", sig.name),
+        )
+        .label("outputs are functions of states, algebraic variables and inputs")
+        .hint("introduce a `var` for the derivative and an equation that defines it"));
     }
-    for (o, out) in m.outputs.clone().iter().enumerate() {
-        let r = m.arena.view(out.expr, mode);
-        for v in m.arena.vars_of(&[r]) {
-            if let VarKind::Der(_) = m.vars[v as usize] {
-                return Err(Diagnostic::error(
-                    Code::DerOfNonState,
-                    out.signal.span,
-                    format!("output `{}` depends on a derivative", out.signal.name),
-                )
-                .label("outputs are functions of states, algebraic variables and inputs")
-                .hint("introduce a `var` for the derivative and an equation that defines it"));
-            }
-            let d = m.arena.diff(r, v);
-            entries.push((o, col_of[v as usize], out_nodes.len()));
-            out_nodes.push(d);
-        }
-    }
-    let tape = m.arena.tape(&out_nodes);
-    let (mut s, mut vals) = (Vec::new(), Vec::new());
-    m.arena
-        .eval_tape(&tape, mode, &m.var_values(&sp.point), &mut s, &mut vals);
+    let (_, jy) = ysys.eval(m, mode, &sp.point, cols.len());
     let ny = m.ny();
-    let mut c = Mat::zeros(ny, n);
-    let mut d = Mat::zeros(ny, nu);
-    for (o, col, k) in entries {
-        if col >= nx && col < nx + n {
-            c[(o, col - nx)] += vals[k];
-        } else if col >= nx + n {
-            d[(o, col - nx - n)] += vals[k];
-        }
-    }
+    let c = Mat::from_fn(ny, n, |i, k| jy[(i, nx + k)]);
+    let d = Mat::from_fn(ny, nu, |i, k| jy[(i, nx + n + k)]);
     let mut state_names: Vec<String> = m.states.iter().map(|s| s.name.clone()).collect();
     state_names.extend(m.algebraics.iter().map(|s| s.name.clone()));
     let system = DescriptorSystem {
@@ -488,9 +476,4 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
         system,
         rank_e,
     })
-}
-
-/// The span of the model, for diagnostics that concern it as a whole.
-pub fn model_span(m: &FlatModel) -> Span {
-    m.span
 }

@@ -9,17 +9,6 @@ pub fn norm1(m: MatRef<'_, f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Frobenius norm.
-pub fn norm_fro(m: MatRef<'_, f64>) -> f64 {
-    let mut s = 0.0;
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            s += m[(i, j)] * m[(i, j)];
-        }
-    }
-    s.sqrt()
-}
-
 /// Singular values in decreasing order (empty for an empty matrix).
 pub fn singular_values(m: MatRef<'_, f64>) -> Vec<f64> {
     if m.nrows() == 0 || m.ncols() == 0 {
@@ -51,13 +40,4 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
     let sv: Vec<f64> = (0..s.nrows()).map(|i| s[i]).collect();
     // faer returns them sorted decreasingly; keep the pairing with U's columns.
     (u, sv)
-}
-
-pub fn matmul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-    a * b
-}
-
-/// A submatrix copy.
-pub fn block(m: MatRef<'_, f64>, r0: usize, nr: usize, c0: usize, nc: usize) -> Mat<f64> {
-    m.submatrix(r0, c0, nr, nc).to_owned()
 }
