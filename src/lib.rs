@@ -6,10 +6,11 @@ pub mod fleet;
 pub mod render;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use fdic_compiler::lower::{file_diagnostics, instanced_models};
+use fdic_compiler::lower::{file_diagnostics, instance_users};
 use fdic_compiler::model::{FlatModel, Role};
 use fdic_compiler::numerics::DescriptorSystem;
-use fdic_grammar::{ast, Diagnostic};
+use fdic_grammar::Diagnostic;
+use serde::Serialize;
 use serde_json::json;
 use std::io::Write;
 
@@ -98,31 +99,107 @@ fn report(path: &str, src: &str, diags: &[Diagnostic], err: &mut dyn Write) {
     }
 }
 
-/// One model's signal summary.
-pub fn summary(m: &FlatModel) -> serde_json::Value {
-    let by_role: serde_json::Map<String, serde_json::Value> = m
-        .inputs_by_role()
-        .into_iter()
-        .map(|(r, idx)| {
-            (
-                r.name().to_string(),
-                json!(idx
-                    .iter()
-                    .map(|&i| m.inputs[i].signal.name.clone())
-                    .collect::<Vec<_>>()),
-            )
-        })
-        .collect();
-    json!({
-        "states": m.states.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "algebraic": m.algebraics.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "inputs": by_role,
-        "outputs": m.outputs.iter().map(|o| o.signal.name.clone()).collect::<Vec<_>>(),
-        "equations": m.equations.len(),
-        "time": if m.sample_time.is_some() { "discrete" } else { "continuous" },
-        "sample_time": m.sample_time,
-        "operating_points": m.operating_points.iter().map(|o| o.name.clone()).chain(m.trims.iter().map(|t| t.name.clone())).collect::<Vec<_>>(),
-    })
+/// Input names by role, in Varga's order.
+#[derive(Serialize, Default)]
+pub struct InputsByRole {
+    pub control: Vec<String>,
+    pub disturbance: Vec<String>,
+    pub fault: Vec<String>,
+    pub noise: Vec<String>,
+    pub aux: Vec<String>,
+}
+
+/// One lowered model's signals and sizes (`fdic check`).
+#[derive(Serialize)]
+pub struct ModelSummary {
+    pub states: Vec<String>,
+    pub algebraic: Vec<String>,
+    pub inputs: InputsByRole,
+    pub outputs: Vec<String>,
+    pub equations: usize,
+    pub time: &'static str,
+    pub sample_time: Option<f64>,
+    pub operating_points: Vec<String>,
+}
+
+impl ModelSummary {
+    pub fn of(m: &FlatModel) -> Self {
+        let mut inputs = InputsByRole::default();
+        for (r, idx) in m.inputs_by_role() {
+            let names = idx
+                .iter()
+                .map(|&i| m.inputs[i].signal.name.clone())
+                .collect();
+            match r {
+                Role::Control => inputs.control = names,
+                Role::Disturbance => inputs.disturbance = names,
+                Role::Fault => inputs.fault = names,
+                Role::Noise => inputs.noise = names,
+                Role::Aux => inputs.aux = names,
+            }
+        }
+        ModelSummary {
+            states: m.states.iter().map(|s| s.name.clone()).collect(),
+            algebraic: m.algebraics.iter().map(|s| s.name.clone()).collect(),
+            inputs,
+            outputs: m.outputs.iter().map(|o| o.signal.name.clone()).collect(),
+            equations: m.equations.len(),
+            time: if m.sample_time.is_some() {
+                "discrete"
+            } else {
+                "continuous"
+            },
+            sample_time: m.sample_time,
+            operating_points: m
+                .operating_points
+                .iter()
+                .map(|o| o.name.clone())
+                .chain(m.trims.iter().map(|t| t.name.clone()))
+                .collect(),
+        }
+    }
+
+    fn write_text(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        let i = &self.inputs;
+        let rows = [
+            ("control:", &i.control),
+            ("disturbance:", &i.disturbance),
+            ("fault:", &i.fault),
+            ("noise:", &i.noise),
+            ("aux:", &i.aux),
+        ];
+        for (label, names) in rows.into_iter().filter(|(_, n)| !n.is_empty()) {
+            writeln!(out, "    {label:<12} {}", names.join(", "))?;
+        }
+        let outs = if self.outputs.is_empty() {
+            "(none)".to_string()
+        } else {
+            self.outputs.join(", ")
+        };
+        writeln!(out, "    {:<12} {outs}", "outputs:")?;
+        if !self.operating_points.is_empty() {
+            writeln!(
+                out,
+                "    {:<12} {}",
+                "points:",
+                self.operating_points.join(", ")
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// One block of the file (`fdic check`).
+#[derive(Serialize)]
+pub struct BlockSummary {
+    pub name: String,
+    pub kind: &'static str,
+    pub doc: Option<String>,
+    /// Instanced by another block: checked through its instances, not lowered alone.
+    pub component: bool,
+    pub instanced_by: Vec<String>,
+    /// The lowered model's summary; `None` for components and for blocks with errors.
+    pub summary: Option<ModelSummary>,
 }
 
 fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
@@ -134,61 +211,57 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
         Err(d) => {
             report(path, &src, std::slice::from_ref(&d), err);
             if format == Format::Json {
+                let v = json!({"file": path, "ok": false, "diagnostics": [d]});
                 let _ = writeln!(
                     out,
                     "{}",
-                    serde_json::to_string_pretty(
-                        &json!({"file": path, "ok": false, "diagnostics": [d]})
-                    )
-                    .unwrap_or_default()
+                    serde_json::to_string_pretty(&v).unwrap_or_default()
                 );
             }
             return MODEL_ERROR;
         }
     };
-    let components = instanced_models(&file);
+    let users = instance_users(&file);
+    // `lower` repeats the file-level diagnostics for every block, and an error in
+    // a component shows in every model that instances it: keep each once.
     let mut diags = file_diagnostics(&file);
-    let mut models = Vec::new();
+    let mut blocks = Vec::new();
     for b in &file.blocks {
-        let users: Vec<String> = file
-            .blocks
+        let instanced_by = users
             .iter()
-            .filter(|u| u.stmts.iter().any(|s| matches!(&s.kind, ast::StmtKind::Instance { model, .. } if model.name == b.name.name)))
-            .map(|u| u.name.name.clone())
-            .collect();
-        let is_component = components.contains(&b.name.name);
-        let mut entry = json!({
-            "name": b.name.name,
-            "kind": b.kind.keyword(),
-            "doc": b.doc,
-            "component": is_component,
-            "instanced_by": users,
-        });
-        if !is_component {
+            .find(|(m, _)| *m == b.name.name)
+            .map(|(_, u)| u.clone())
+            .unwrap_or_default();
+        let component = !instanced_by.is_empty();
+        let mut summary = None;
+        if !component {
             match fdic_compiler::lower(&file, &b.name.name) {
                 Ok(m) => {
-                    entry["summary"] = summary(&m);
-                    diags.extend(m.warnings.iter().cloned());
+                    summary = Some(ModelSummary::of(&m));
+                    for w in &m.warnings {
+                        if !diags.contains(w) {
+                            diags.push(w.clone());
+                        }
+                    }
                 }
                 Err(ds) => {
-                    // File-level diagnostics are already in the list once.
-                    let file_level = file_diagnostics(&file);
-                    diags.extend(ds.into_iter().filter(|d| !file_level.contains(d)));
+                    for d in ds {
+                        if !diags.contains(&d) {
+                            diags.push(d);
+                        }
+                    }
                 }
             }
         }
-        models.push(entry);
+        blocks.push(BlockSummary {
+            name: b.name.name.clone(),
+            kind: b.kind.keyword(),
+            doc: b.doc.clone(),
+            component,
+            instanced_by,
+            summary,
+        });
     }
-    let mut seen = Vec::new();
-    diags.retain(|d| {
-        let key = (d.code, d.span, d.message.clone());
-        if seen.contains(&key) {
-            false
-        } else {
-            seen.push(key);
-            true
-        }
-    });
     let ok = !diags.iter().any(Diagnostic::is_error);
     report(path, &src, &diags, err);
     match format {
@@ -196,7 +269,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             let v = json!({
                 "file": path,
                 "ok": ok,
-                "models": models,
+                "models": blocks,
                 "fdi_specifications": [],
                 "scenarios": [],
                 "diagnostics": diags,
@@ -208,79 +281,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             );
         }
         Format::Text => {
-            let _ = writeln!(out, "{path}: {} block(s)", file.blocks.len());
-            for m in &models {
-                let name = m["name"].as_str().unwrap_or("");
-                let kind = m["kind"].as_str().unwrap_or("");
-                if m["component"].as_bool() == Some(true) {
-                    let users: Vec<&str> = m["instanced_by"]
-                        .as_array()
-                        .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
-                        .unwrap_or_default();
-                    let _ = writeln!(
-                        out,
-                        "  {kind} {name}: component, instanced by {}",
-                        users.join(", ")
-                    );
-                    continue;
-                }
-                let Some(s) = m.get("summary") else {
-                    let _ = writeln!(out, "  {kind} {name}: has errors");
-                    continue;
-                };
-                let len = |k: &str| s[k].as_array().map_or(0, Vec::len);
-                let _ = writeln!(
-                    out,
-                    "  {kind} {name}: {}, {} states, {} algebraic variables, {} equations, {} outputs",
-                    s["time"].as_str().unwrap_or(""),
-                    len("states"),
-                    len("algebraic"),
-                    s["equations"],
-                    len("outputs")
-                );
-                for r in Role::ALL {
-                    let names: Vec<&str> = s["inputs"][r.name()]
-                        .as_array()
-                        .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
-                        .unwrap_or_default();
-                    if !names.is_empty() {
-                        let _ = writeln!(
-                            out,
-                            "    {:<12} {}",
-                            format!("{}:", r.name()),
-                            names.join(", ")
-                        );
-                    }
-                }
-                let outs: Vec<&str> = s["outputs"]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
-                    .unwrap_or_default();
-                let _ = writeln!(
-                    out,
-                    "    {:<12} {}",
-                    "outputs:",
-                    if outs.is_empty() {
-                        "(none)".into()
-                    } else {
-                        outs.join(", ")
-                    }
-                );
-                let ops: Vec<&str> = s["operating_points"]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
-                    .unwrap_or_default();
-                if !ops.is_empty() {
-                    let _ = writeln!(out, "    {:<12} {}", "points:", ops.join(", "));
-                }
-            }
-            let _ = writeln!(out, "fdi specifications: (none)");
-            let _ = writeln!(out, "scenarios: (none)");
-            let (ne, nw) = (
-                diags.iter().filter(|d| d.is_error()).count(),
-                diags.iter().filter(|d| !d.is_error()).count(),
-            );
-            let _ = writeln!(out, "{ne} error(s), {nw} warning(s)");
+            let _ = write_check_text(out, path, &blocks, &diags);
         }
     }
     if ok {
@@ -288,6 +289,44 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
     } else {
         MODEL_ERROR
     }
+}
+
+fn write_check_text(
+    out: &mut dyn Write,
+    path: &str,
+    blocks: &[BlockSummary],
+    diags: &[Diagnostic],
+) -> std::io::Result<()> {
+    writeln!(out, "{path}: {} block(s)", blocks.len())?;
+    for b in blocks {
+        let (kind, name) = (b.kind, &b.name);
+        if b.component {
+            writeln!(
+                out,
+                "  {kind} {name}: component, instanced by {}",
+                b.instanced_by.join(", ")
+            )?;
+            continue;
+        }
+        let Some(s) = &b.summary else {
+            writeln!(out, "  {kind} {name}: has errors")?;
+            continue;
+        };
+        writeln!(
+            out,
+            "  {kind} {name}: {}, {} states, {} algebraic variables, {} equations, {} outputs",
+            s.time,
+            s.states.len(),
+            s.algebraic.len(),
+            s.equations,
+            s.outputs.len()
+        )?;
+        s.write_text(out)?;
+    }
+    writeln!(out, "fdi specifications: (none)")?;
+    writeln!(out, "scenarios: (none)")?;
+    let ne = diags.iter().filter(|d| d.is_error()).count();
+    writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)
 }
 
 fn linearize(

@@ -103,12 +103,25 @@ pub struct Lowerer<'a> {
 
 /// Names of the models that some other block instances (components).
 pub fn instanced_models(file: &File) -> Vec<String> {
-    let mut out = Vec::new();
+    instance_users(file).into_iter().map(|(m, _)| m).collect()
+}
+
+/// For each instanced model, the blocks that instance it (both in file order).
+pub fn instance_users(file: &File) -> Vec<(String, Vec<String>)> {
+    let mut out: Vec<(String, Vec<String>)> = Vec::new();
     for b in &file.blocks {
         for s in &b.stmts {
             if let StmtKind::Instance { model, .. } = &s.kind {
-                if !out.contains(&model.name) {
-                    out.push(model.name.clone());
+                let pos = out.iter().position(|(m, _)| *m == model.name);
+                let users = match pos {
+                    Some(i) => &mut out[i].1,
+                    None => {
+                        out.push((model.name.clone(), Vec::new()));
+                        &mut out.last_mut().expect("just pushed").1
+                    }
+                };
+                if !users.contains(&b.name.name) {
+                    users.push(b.name.name.clone());
                 }
             }
         }
