@@ -71,6 +71,7 @@ const CASES: &[Case] = &[
     check("bad_transfer_function", "E0502", "transfer G (s) {\n    input u : control;\n    output y;\n    G = [1/(s-s)];\n}\n"),
     check("improper_transfer_function", "E0503", "transfer G (s) {\n    input u : control;\n    output y;\n    G = [(s^2+1)/(s+1)];\n}\n"),
     check("bad_sample_time", "E0504", "transfer G (z) {\n    input u : control;\n    output y;\n    G = [1/(z-0.5)];\n}\n"),
+    check("discrete_block_in_model", "E0504", "linear D {\n    input u;\n    output y;\n    A = [0.5];\n    B = [1];\n    C = [1];\n    Ts = 0.1;\n}\nmodel M {\n    input v : control;\n    instance d = D();\n    d.u = v;\n}\n"),
     check("missing", "E0505", "linear L {\n    input u : control;\n    output y;\n    B = [1];\n}\n"),
 ];
 

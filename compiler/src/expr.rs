@@ -570,15 +570,6 @@ pub struct Tape {
     roots: Vec<NodeId>,
 }
 
-impl Tape {
-    pub fn len(&self) -> usize {
-        self.order.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.order.is_empty()
-    }
-}
-
 fn children(op: Op, out: &mut Vec<NodeId>) {
     match op {
         Op::Const(_) | Op::Var(_) => {}

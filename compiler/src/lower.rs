@@ -788,7 +788,7 @@ impl<'a> Lowerer<'a> {
             }
         }
         let prefix = format!("{}{}.", self.scopes[scope].prefix, name.name);
-        if block.kind != BlockKind::Model && block.args.iter().any(|a| a.name.name == "Ts") {
+        if block.is_discrete() {
             self.err(
                 Diagnostic::error(
                     Code::BadSampleTime,
@@ -992,9 +992,10 @@ impl<'a> Lowerer<'a> {
         for (k, part) in p.parts.iter().enumerate() {
             bad = part;
             match self.scopes[sc].names.get(&part.name) {
-                Some((Entry::Instance(c), _)) if *c != usize::MAX && k + 1 < p.parts.len() => {
-                    sc = *c
-                }
+                // An instance that failed to lower has its own diagnostic; names
+                // through it would only repeat that error.
+                Some((Entry::Instance(usize::MAX), _)) => return,
+                Some((Entry::Instance(c), _)) if k + 1 < p.parts.len() => sc = *c,
                 _ => break,
             }
         }
@@ -1003,6 +1004,7 @@ impl<'a> Lowerer<'a> {
             .iter()
             .map(String::as_str)
             .chain(["pi"])
+            .filter(|c| *c != bad.name)
             .collect();
         let mut d = Diagnostic::error(
             Code::UnknownName,

@@ -191,6 +191,23 @@ pub struct Block {
     pub span: Span,
 }
 
+impl Block {
+    /// A discrete-time block: a transfer block in `z` or with `Ts = ...`, or a
+    /// linear block with a `Ts = ...;` statement.
+    pub fn is_discrete(&self) -> bool {
+        if self.kind == BlockKind::Model {
+            return false;
+        }
+        let ts_stmt = self.stmts.iter().any(|s| {
+            matches!(&s.kind, StmtKind::Equation { lhs: Expr { kind: ExprKind::Name(p), .. }, .. }
+                if p.parts.len() == 1 && p.parts[0].name == "Ts")
+        });
+        ts_stmt
+            || self.args.iter().any(|a| a.name.name == "Ts")
+            || self.variable.as_ref().is_some_and(|v| v.name == "z")
+    }
+}
+
 /// A top-level block whose keyword is unknown (kept for the "did you mean").
 #[derive(Clone, Debug, PartialEq)]
 pub struct UnknownItem {
