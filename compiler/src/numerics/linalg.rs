@@ -41,3 +41,136 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
     // faer returns them sorted decreasingly; keep the pairing with U's columns.
     (u, sv)
 }
+
+/// Frobenius norm.
+pub fn norm_fro(m: MatRef<'_, f64>) -> f64 {
+    let mut s = 0.0;
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            s += m[(i, j)] * m[(i, j)];
+        }
+    }
+    s.sqrt()
+}
+
+/// Row compression `Uᵀ M = [M₁; 0]` with `M₁` of full row rank `r`.
+///
+/// Returns the orthogonal `U` (`nrows × nrows`) and the rank `r`: the number
+/// of singular values (SVD) or of diagonal entries of `R` in `M P = Q R`
+/// (column-pivoted QR) above `tol`. Rows `r..` of `Uᵀ M` are below `tol` in
+/// norm and are meant to be set to zero by the caller.
+/// Cost: O(m² n) (QR) or O(m² n + m n²) (SVD).
+/// Reference: SLICOT MB03OY (rank-revealing QR), Varga, MatrixPencils.jl `_preduce*`.
+pub fn row_compress(m: MatRef<'_, f64>, tol: f64, method: super::RankMethod) -> (Mat<f64>, usize) {
+    let (r, c) = (m.nrows(), m.ncols());
+    if r == 0 || c == 0 {
+        return (Mat::identity(r, r), 0);
+    }
+    match method {
+        super::RankMethod::Svd => {
+            let (u, s) = left_svd(m);
+            (u, s.iter().filter(|&&x| x > tol).count())
+        }
+        super::RankMethod::ColumnPivotedQr => {
+            let qr = m.col_piv_qr();
+            let rr = qr.R();
+            let k = r.min(c);
+            let rank = (0..k).take_while(|&i| rr[(i, i)].abs() > tol).count();
+            (qr.compute_Q(), rank)
+        }
+    }
+}
+
+/// Column compression `M V = [M₁ 0]` with `M₁` of full column rank `r`
+/// (the dual of [`row_compress`]): `V` (`ncols × ncols`) orthogonal, its
+/// trailing `ncols − r` columns an orthonormal basis of the numerical right
+/// nullspace of `M`.
+pub fn col_compress(m: MatRef<'_, f64>, tol: f64, method: super::RankMethod) -> (Mat<f64>, usize) {
+    row_compress(m.transpose(), tol, method)
+}
+
+/// RQ factorization `M = R Q` of an `m × n` matrix with `m ≤ n`: `Q` (`n × n`)
+/// orthogonal, `R = [0 R₂]` with `R₂` (`m × m`) upper triangular in the
+/// trailing columns (LAPACK `dgerqf` convention).
+///
+/// Method: with the row and column reversal `J`, the QR factorization
+/// `(J M)ᵀ = Q̃ R̃` gives `M = J R̃ᵀ Q̃ᵀ`; reversing the order of the columns of
+/// `Q̃` and of `R̃ᵀ J`'s rows turns the lower triangle into an upper one.
+/// Cost: O(m n²) with `Q` formed.
+pub fn rq(m: MatRef<'_, f64>) -> (Mat<f64>, Mat<f64>) {
+    let (r, c) = (m.nrows(), m.ncols());
+    if r == 0 || c == 0 {
+        return (Mat::zeros(r, c), Mat::identity(c, c));
+    }
+    // M̃ = J_r M J_c; M̃ᵀ = Q̃ R̃  ⇒  M = J_r R̃ᵀ Q̃ᵀ J_c = (J_r R̃ᵀ J_c)(J_c Q̃ᵀ J_c).
+    let mt = Mat::from_fn(c, r, |i, j| m[(r - 1 - j, c - 1 - i)]);
+    let qr = mt.qr();
+    let qt = qr.compute_Q();
+    let rt = qr.R().to_owned(); // c × r upper triangular (first min rows)
+    let rr = Mat::from_fn(r, c, |i, j| rt[(c - 1 - j, r - 1 - i)]);
+    let q = Mat::from_fn(c, c, |i, j| qt[(c - 1 - j, c - 1 - i)]);
+    (rr, q)
+}
+
+/// Solve the small dense system `M x = b` (`M` given by rows, `k × k`) by
+/// Gaussian elimination with complete pivoting; `None` when `M` is singular
+/// to working precision. Used by the block solvers (k ≤ 8).
+pub fn solve_small(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let k = b.len();
+    let mut perm: Vec<usize> = (0..k).collect();
+    let scale = m
+        .iter()
+        .flat_map(|r| r.iter())
+        .fold(0.0f64, |a, &x| a.max(x.abs()));
+    if scale == 0.0 {
+        return if k == 0 { Some(b) } else { None };
+    }
+    for p in 0..k {
+        let (mut bi, mut bj, mut bv) = (p, p, -1.0);
+        for (i, row) in m.iter().enumerate().skip(p) {
+            for (j, &x) in row.iter().enumerate().skip(p) {
+                if x.abs() > bv {
+                    (bi, bj, bv) = (i, j, x.abs());
+                }
+            }
+        }
+        if bv <= f64::EPSILON * scale * 1e-3 {
+            return None;
+        }
+        m.swap(p, bi);
+        b.swap(p, bi);
+        for row in m.iter_mut() {
+            row.swap(p, bj);
+        }
+        perm.swap(p, bj);
+        for i in p + 1..k {
+            let f = m[i][p] / m[p][p];
+            if f != 0.0 {
+                for j in p..k {
+                    m[i][j] -= f * m[p][j];
+                }
+                b[i] -= f * b[p];
+            }
+        }
+    }
+    let mut y = vec![0.0; k];
+    for i in (0..k).rev() {
+        let mut acc = b[i];
+        for j in i + 1..k {
+            acc -= m[i][j] * y[j];
+        }
+        y[i] = acc / m[i][i];
+    }
+    let mut x = vec![0.0; k];
+    for (pos, &var) in perm.iter().enumerate() {
+        x[var] = y[pos];
+    }
+    Some(x)
+}
+
+/// `M` with `f(i, j)` written over it, as a faer matrix built by rows.
+pub fn from_rows(rows: &[&[f64]]) -> Mat<f64> {
+    let r = rows.len();
+    let c = rows.first().map_or(0, |x| x.len());
+    Mat::from_fn(r, c, |i, j| rows[i][j])
+}

@@ -2,10 +2,14 @@
 
 pub mod complex;
 pub mod descriptor;
+pub mod equations;
+pub mod error;
 pub mod linalg;
 pub mod minreal;
 pub mod rational;
+pub mod schur;
 pub mod tolerances;
 
 pub use descriptor::{DescriptorSystem, InputGroups};
+pub use error::NumError;
 pub use tolerances::{RankMethod, Tolerances};
