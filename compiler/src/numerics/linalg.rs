@@ -63,7 +63,12 @@ pub fn norm_fro(m: MatRef<'_, f64>) -> f64 {
 /// Reference: SLICOT MB03OY (rank-revealing QR), Varga, MatrixPencils.jl `_preduce*`.
 pub fn row_compress(m: MatRef<'_, f64>, tol: f64, method: super::RankMethod) -> (Mat<f64>, usize) {
     let (r, c) = (m.nrows(), m.ncols());
-    if r == 0 || c == 0 {
+    // A block below the tolerance everywhere has rank 0 and needs no
+    // transformation (faer's Householder QR of a zero block is not orthogonal).
+    let maxabs = (0..c)
+        .flat_map(|j| (0..r).map(move |i| (i, j)))
+        .fold(0.0f64, |acc, (i, j)| acc.max(m[(i, j)].abs()));
+    if r == 0 || c == 0 || maxabs <= tol / ((r * c) as f64).sqrt() || maxabs == 0.0 {
         return (Mat::identity(r, r), 0);
     }
     match method {

@@ -6,6 +6,7 @@ pub mod equations;
 pub mod error;
 pub mod linalg;
 pub mod minreal;
+pub mod pencil;
 pub mod rational;
 pub mod schur;
 pub mod tolerances;

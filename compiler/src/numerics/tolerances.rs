@@ -21,8 +21,11 @@ pub enum RankMethod {
 /// from `E`, above `max(atol_e, rtol · ‖E‖₁)`.
 ///
 /// Defaults: `atol_abcd = 0`, `atol_e = 0`, `rtol = None` meaning `n · ε`
-/// where `n` is the order of the problem at hand (Varga's `(n+1)ε` when the
-/// absolute tolerances are zero), and `RankMethod::Svd`.
+/// where `n` is the size of the problem at hand, and `RankMethod::Svd`.
+/// The size is the order for the state-space staircases (minimal realization,
+/// Varga's `(n+1)ε`), and `rows · cols` for rank decisions inside pencil
+/// reductions (SLICOT AG08BD's `TOLDEF`; see `pencil` for the measurements
+/// that rule out `rows + cols`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Tolerances {
     pub atol_abcd: f64,
