@@ -7,7 +7,8 @@
 //! from faer's public pieces (QR of `B`, Hessenberg–triangular reduction,
 //! `hessenberg_to_qz`), and the real Schur form comes from nalgebra.
 //!
-//! faer defect handled here: for a complex pair in the QZ form, faer's
+//! faer defects handled here: its blocked QZ is pathologically slow for
+//! orders 75..=91 (see [`gen_schur`]); and for a complex pair in the QZ form, faer's
 //! `beta[j+1]` does not belong to `alpha[j+1]` (LAPACK `dgges` gives a
 //! different value for the same pair). The eigenvalues are therefore never
 //! taken from faer's `alpha/beta`; [`quasi_triangular_eigenvalues`] computes
@@ -81,7 +82,18 @@ fn gen_schur_with_faer_eigenvalues(
     let mut z = Mat::<f64>::identity(n, n);
     let par = Par::Seq;
     let hparams = <gen_hessenberg::GeneralizedHessenbergParams as Auto<f64>>::auto();
-    let qparams = <GeneralizedSchurParams as Auto<f64>>::auto();
+    let mut qparams = <GeneralizedSchurParams as Auto<f64>>::auto();
+    // faer's blocked multishift QZ (a port of LAPACK DLAQZ0) crawls when the
+    // order is just above its blocking threshold: 2.0–3.5 s instead of 5 ms
+    // for 75 ≤ n ≤ 91 with the default threshold 75, and 6–9 s for
+    // 101 ≤ n ≤ 110 with threshold 100 (random pencils, 2026-12-14). While the
+    // active block is below the threshold, only aggressive early deflation
+    // runs, with a window capped at (n − 3)/3. With n ≥ 3·threshold + 3 the cap
+    // never binds; below that the unblocked double-shift QZ is used.
+    let nmin = qparams.blocking_threshold.max(15);
+    if n < 3 * nmin + 3 {
+        qparams.blocking_threshold = n + 1;
+    }
     let req = StackReq::any_of(&[
         gen_hessenberg::generalized_hessenberg_scratch::<f64>(n, hparams),
         qz_real::hessenberg_to_qz_scratch::<f64>(n, par, qparams),
