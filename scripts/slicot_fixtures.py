@@ -168,6 +168,22 @@ def cases():
     B = np.array([[1.0], [0.0], [0.0], [1.0], [0.0]]); C = np.array([[1.0, 1.0, 1.0, 0.0, 1.0]])
     A, E, B, C = hide(A, E, B, C)
     out.append(("descriptor_uncontrollable_parts", A, E, B, C, np.zeros((1, 1))))
+    # Descriptor systems whose infinite parts are partly uncontrollable or
+    # unobservable (B or C blind to some non-dynamic or impulsive states).
+    for k, (nf, nnd, nimp, blind_b, blind_c) in enumerate([(2, 1, 2, [2], []), (2, 2, 2, [], [3]),
+                                                          (3, 1, 3, [4], [5]), (1, 2, 0, [1], [2]),
+                                                          (2, 0, 3, [3], [])]):
+        n = nf + nnd + nimp
+        A = np.zeros((n, n)); E = np.zeros((n, n))
+        A[:nf, :nf] = np.diag(-1.0 - np.arange(nf)); E[:nf, :nf] = np.eye(nf)
+        A[nf:, nf:] = np.eye(nnd + nimp)
+        if nimp:
+            i0 = nf + nnd
+            E[i0:, i0:] = np.diag(np.ones(nimp - 1), 1)
+        B = rng.standard_normal((n, 1)); C = rng.standard_normal((1, n))
+        B[blind_b, :] = 0.0; C[:, blind_c] = 0.0
+        A, E, B, C = hide(A, E, B, C)
+        out.append((f"descriptor_blind_infinite_{k}", A, E, B, C, np.zeros((1, 1))))
     # Pure gains and trivial shapes.
     out.append(("gain_only_n1", np.array([[-1.0]]), np.eye(1), np.zeros((1, 2)), np.zeros((2, 1)), rng.standard_normal((2, 2))))
     out.append(("scalar_integrator", np.zeros((1, 1)), np.eye(1), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))))

@@ -11,7 +11,8 @@
 //!    `k = r₁ + r₂ + …` states are the controllable part.
 //! 2. Observability: the same on `(Aᵀ, Cᵀ, Bᵀ)` of the controllable part.
 //!
-//! Rank decisions: singular values above `Tolerances::threshold(‖[A B]‖₁, n)`.
+//! Rank decisions: singular values above `Tolerances::threshold(‖[A B]‖₁, n²)`
+//! (with the default relative tolerance: `n² ε ‖[A B]‖₁`, SLICOT TB01PD's `TOLDEF`).
 //! Cost: O(n³) per step, O(n⁴) worst case (one step per state), O(n³) typical.
 //! Reference: Varga, "Minimal realization procedures based on balancing and
 //! related techniques" (1991); SLICOT TB01PD. Every transformation is orthogonal,
@@ -27,14 +28,19 @@ fn controllable_part(
     b: &Mat<f64>,
     c: &Mat<f64>,
     tol: &Tolerances,
+    context: Option<Context>,
 ) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
     let n = a.nrows();
     let m = b.ncols();
     let mut a = a.clone();
     let mut b = b.clone();
     let mut c = c.clone();
-    let scale = norm1(a.as_ref()).max(norm1(b.as_ref()));
-    let thr = tol.threshold(scale, n.max(1));
+    // SLICOT TB01PD's default TOLDEF = N·N·ε (relative).
+    let (scale, size) = match context {
+        Some(ctx) => (ctx.scale, ctx.size),
+        None => (norm1(a.as_ref()).max(norm1(b.as_ref())), n * n),
+    };
+    let thr = tol.threshold(scale, size.max(1));
     let mut k = 0; // states found controllable so far
                    // The current "input" block: rows k..n of (B for the first step, then A[:, prev block]).
     let mut col0 = 0usize;
@@ -77,6 +83,15 @@ fn controllable_part(
     )
 }
 
+/// The scale and problem size of the rank decisions when the system at hand
+/// is a part of a larger one (the rounding residue lives at the scale of the
+/// whole): thresholds are `Tolerances::threshold(scale, size)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Context {
+    pub scale: f64,
+    pub size: usize,
+}
+
 /// A minimal realization `(Ar, Br, Cr)` of `(A, B, C)` (D is unchanged).
 pub fn minreal(
     a: &Mat<f64>,
@@ -84,13 +99,25 @@ pub fn minreal(
     c: &Mat<f64>,
     tol: &Tolerances,
 ) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
-    let (a1, b1, c1) = controllable_part(a, b, c, tol);
+    minreal_in(a, b, c, tol, None)
+}
+
+/// [`minreal`] with the rank decisions taken at the scale of an enclosing system.
+pub fn minreal_in(
+    a: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    tol: &Tolerances,
+    context: Option<Context>,
+) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+    let (a1, b1, c1) = controllable_part(a, b, c, tol, context);
     // Dual: observability of (A1, C1) is controllability of (A1ᵀ, C1ᵀ).
     let (a2t, c2t, b2t) = controllable_part(
         &a1.transpose().to_owned(),
         &c1.transpose().to_owned(),
         &b1.transpose().to_owned(),
         tol,
+        context,
     );
     (
         a2t.transpose().to_owned(),

@@ -14,3 +14,7 @@ pub mod tolerances;
 pub use descriptor::{DescriptorSystem, InputGroups};
 pub use error::NumError;
 pub use tolerances::{RankMethod, Tolerances};
+pub mod ops;
+pub mod realization;
+
+pub use realization::{gir, gminreal, gss2ss};

@@ -37,7 +37,7 @@
 use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::linalg::{col_compress, norm_fro, row_compress};
-use super::schur::{gen_schur, quasi_triangular_eigenvalues, Eig};
+use super::schur::{gen_eigenvalues, Eig};
 use super::tolerances::{RankMethod, Tolerances};
 use faer::{Mat, MatRef};
 use serde::Serialize;
@@ -267,8 +267,7 @@ fn reduce(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances, full: bool) 
     let k = (nr - rt0).min(mr - ct0);
     let af = w.a.submatrix(r0, c0, k, k).to_owned();
     let ef = w.e.submatrix(r0, c0, k, k).to_owned();
-    let f = gen_schur(af.as_ref(), ef.as_ref());
-    let finite: Vec<C64> = quasi_triangular_eigenvalues(f.s.as_ref(), Some(f.t.as_ref()), 0.0)
+    let finite: Vec<C64> = gen_eigenvalues(af.as_ref(), ef.as_ref(), 0.0)
         .into_iter()
         .filter_map(|x| match x {
             Eig::Finite(z) => Some(z),

@@ -49,15 +49,61 @@ pub enum Eig {
 /// `hessenberg_to_qz`). Cost: about 66 n³ flops with `Q` and `Z`.
 /// Reference: Moler & Stewart (1973); Kågström & Kressner (2006).
 pub fn gen_schur(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> GenSchur {
-    gen_schur_with_faer_eigenvalues(a, b).0
+    qz_run(a, b, true).0.expect("vectors requested")
+}
+
+/// Generalized eigenvalues of the square pair `(A, B)` without the Schur
+/// vectors (about half the flops of [`gen_schur`]).
+///
+/// faer leaves `S, T` unspecified in this mode, so the eigenvalues come from
+/// its `(alphar, alphai, beta)`, with the complex-pair defect worked around:
+/// each pair is taken from its first member and conjugated. `|β| ≤ tol_inf·‖B‖`
+/// gives an infinite eigenvalue.
+pub fn gen_eigenvalues(a: MatRef<'_, f64>, b: MatRef<'_, f64>, tol_inf: f64) -> Vec<Eig> {
+    let n = a.nrows();
+    if n == 0 {
+        return Vec::new();
+    }
+    let (_, e) = qz_run(a, b, false);
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    while j < n {
+        let (ar, ai, be) = e[j];
+        if ai != 0.0 && j + 1 < n {
+            // First member of a pair: (ar ± i·ai)/β.
+            let z = C64::new(ar / be, ai.abs() / be);
+            out.push(Eig::Finite(z));
+            out.push(Eig::Finite(C64::new(z.re, -z.im)));
+            j += 2;
+        } else {
+            if be.abs() <= tol_inf {
+                out.push(Eig::Infinite);
+            } else {
+                out.push(Eig::Finite(C64::real(ar / be)));
+            }
+            j += 1;
+        }
+    }
+    out
 }
 
 /// [`gen_schur`] and faer's own `(alphar, alphai, beta)` (kept for the
 /// regression test of faer's defect; not to be used for eigenvalues).
+#[cfg(test)]
 fn gen_schur_with_faer_eigenvalues(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
 ) -> (GenSchur, Vec<(f64, f64, f64)>) {
+    let (f, e) = qz_run(a, b, true);
+    (f.expect("vectors requested"), e)
+}
+
+/// The QZ steps shared by [`gen_schur`] and [`gen_eigenvalues`].
+fn qz_run(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    vectors: bool,
+) -> (Option<GenSchur>, Vec<(f64, f64, f64)>) {
     let n = a.nrows();
     assert!(a.ncols() == n && b.nrows() == n && b.ncols() == n);
     if n == 0 {
@@ -68,7 +114,7 @@ fn gen_schur_with_faer_eigenvalues(
             z: Mat::zeros(0, 0),
             standard: false,
         };
-        return (empty, Vec::new());
+        return (Some(empty), Vec::new());
     }
     let qr = b.qr();
     let mut q = qr.compute_Q();
@@ -103,8 +149,8 @@ fn gen_schur_with_faer_eigenvalues(
     gen_hessenberg::generalized_hessenberg(
         s.as_mut(),
         t.as_mut(),
-        Some(q.as_mut()),
-        Some(z.as_mut()),
+        vectors.then(|| q.as_mut()),
+        vectors.then(|| z.as_mut()),
         par,
         stack,
         hparams,
@@ -115,20 +161,27 @@ fn gen_schur_with_faer_eigenvalues(
     qz_real::hessenberg_to_qz(
         s.as_mut(),
         t.as_mut(),
-        Some(q.as_mut()),
-        Some(z.as_mut()),
+        vectors.then(|| q.as_mut()),
+        vectors.then(|| z.as_mut()),
         ar.col_mut(0),
         ai.col_mut(0),
         be.col_mut(0),
-        ComputeEigenvectors::Yes,
+        if vectors {
+            ComputeEigenvectors::Yes
+        } else {
+            ComputeEigenvectors::No
+        },
         par,
         qparams,
         stack,
     );
-    clean_quasi_triangular(&mut s, &mut t);
     let faer_eigs = (0..n)
         .map(|i| (ar[(i, 0)], ai[(i, 0)], be[(i, 0)]))
         .collect();
+    if !vectors {
+        return (None, faer_eigs);
+    }
+    clean_quasi_triangular(&mut s, &mut t);
     let f = GenSchur {
         s,
         t,
@@ -136,7 +189,7 @@ fn gen_schur_with_faer_eigenvalues(
         z,
         standard: false,
     };
-    (f, faer_eigs)
+    (Some(f), faer_eigs)
 }
 
 /// Zero the parts of `S` below the quasi-triangular pattern and of `T`
@@ -645,6 +698,12 @@ mod tests {
                 let l1 = C64::new(ar1 / b1, ai1 / b1);
                 worst = worst.max((l1 - C64::new(l0.re, -l0.im)).abs() / l0.abs());
             }
+        }
+        // The eigenvalue-only path agrees with the block-wise eigenvalues.
+        let fast = finite(&gen_eigenvalues(a.as_ref(), b.as_ref(), 0.0));
+        let (fs, es) = (sorted(fast), sorted(e.clone()));
+        for (x, y) in fs.iter().zip(es.iter()) {
+            assert!((*x - *y).abs() < 1e-12 * y.abs().max(1.0), "{x:?} vs {y:?}");
         }
         // If this fails after a faer upgrade, the defect is fixed upstream and
         // the block-wise eigenvalue extraction is merely a safe habit.

@@ -22,10 +22,10 @@ pub enum RankMethod {
 ///
 /// Defaults: `atol_abcd = 0`, `atol_e = 0`, `rtol = None` meaning `n · ε`
 /// where `n` is the size of the problem at hand, and `RankMethod::Svd`.
-/// The size is the order for the state-space staircases (minimal realization,
-/// Varga's `(n+1)ε`), and `rows · cols` for rank decisions inside pencil
-/// reductions (SLICOT AG08BD's `TOLDEF`; see `pencil` for the measurements
-/// that rule out `rows + cols`).
+/// The size is `n²` for the state-space staircases of an order-`n` system
+/// (SLICOT TB01PD's `TOLDEF = N·N·ε`), and `rows · cols` for rank decisions
+/// inside pencil reductions (SLICOT AG08BD's `TOLDEF`); see `pencil` for the
+/// measurements that rule out a size linear in the dimensions.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Tolerances {
     pub atol_abcd: f64,

@@ -1,0 +1,366 @@
+//! Interconnections and evaluations of descriptor systems: series, parallel,
+//! feedback, horizontal and vertical concatenation, inversion, frequency
+//! response at finite points and at infinity, DC gain.
+//!
+//! All interconnections are exact (block formulas on the realizations, no
+//! cancellation); apply [`super::gir`] afterwards for a minimal realization.
+//! Reference: Varga, DescriptorSystems.jl `connections.jl` and `operations.jl`;
+//! MATLAB `series`, `parallel`, `feedback`, `inv`.
+
+use super::complex::C64;
+use super::descriptor::{DescriptorSystem, InputGroups};
+use super::error::NumError;
+use super::linalg::{norm1, singular_values};
+use super::tolerances::Tolerances;
+use faer::linalg::solvers::DenseSolveCore;
+use faer::Mat;
+
+fn block_diag(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    let mut m = Mat::zeros(a.nrows() + b.nrows(), a.ncols() + b.ncols());
+    m.submatrix_mut(0, 0, a.nrows(), a.ncols()).copy_from(a);
+    m.submatrix_mut(a.nrows(), a.ncols(), b.nrows(), b.ncols())
+        .copy_from(b);
+    m
+}
+
+fn vstack(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    assert_eq!(a.ncols(), b.ncols());
+    let mut m = Mat::zeros(a.nrows() + b.nrows(), a.ncols());
+    m.submatrix_mut(0, 0, a.nrows(), a.ncols()).copy_from(a);
+    m.submatrix_mut(a.nrows(), 0, b.nrows(), b.ncols())
+        .copy_from(b);
+    m
+}
+
+fn hstack(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    assert_eq!(a.nrows(), b.nrows());
+    let mut m = Mat::zeros(a.nrows(), a.ncols() + b.ncols());
+    m.submatrix_mut(0, 0, a.nrows(), a.ncols()).copy_from(a);
+    m.submatrix_mut(0, a.ncols(), b.nrows(), b.ncols())
+        .copy_from(b);
+    m
+}
+
+fn same_time(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Result<Option<f64>, NumError> {
+    match (g1.ts, g2.ts) {
+        (None, None) => Ok(None),
+        (Some(a), Some(b)) if (a - b).abs() <= 1e-12 * a.abs().max(b.abs()) => Ok(Some(a)),
+        _ => Err(NumError::Dimension(format!(
+            "cannot connect systems with sample times {:?} and {:?}",
+            g1.ts, g2.ts
+        ))),
+    }
+}
+
+/// Assemble a system from its matrices, time base and names.
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    e: Option<Mat<f64>>,
+    a: Mat<f64>,
+    b: Mat<f64>,
+    c: Mat<f64>,
+    d: Mat<f64>,
+    ts: Option<f64>,
+    states: Vec<String>,
+    inputs: Vec<String>,
+    outputs: Vec<String>,
+    groups: InputGroups,
+) -> DescriptorSystem {
+    DescriptorSystem {
+        e,
+        a,
+        b,
+        c,
+        d,
+        ts,
+        state_names: states,
+        input_names: inputs,
+        output_names: outputs,
+        groups,
+    }
+}
+
+fn joint_e(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Option<Mat<f64>> {
+    if g1.e.is_none() && g2.e.is_none() {
+        None
+    } else {
+        Some(block_diag(&g1.e_matrix(), &g2.e_matrix()))
+    }
+}
+
+fn joint_states(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Vec<String> {
+    g1.state_names
+        .iter()
+        .chain(g2.state_names.iter())
+        .cloned()
+        .collect()
+}
+
+fn all_controls(m: usize) -> InputGroups {
+    InputGroups {
+        controls: m,
+        ..Default::default()
+    }
+}
+
+/// Series connection `G₂ G₁` (the outputs of `g1` drive the inputs of `g2`).
+pub fn series(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Result<DescriptorSystem, NumError> {
+    if g1.noutputs() != g2.ninputs() {
+        return Err(NumError::Dimension(format!(
+            "series: {} outputs feed {} inputs",
+            g1.noutputs(),
+            g2.ninputs()
+        )));
+    }
+    let ts = same_time(g1, g2)?;
+    let (n1, n2) = (g1.order(), g2.order());
+    let mut a = block_diag(&g1.a, &g2.a);
+    let bc = &g2.b * &g1.c;
+    a.submatrix_mut(n1, 0, n2, n1).copy_from(&bc);
+    let b = vstack(&g1.b, &(&g2.b * &g1.d));
+    let c = hstack(&(&g2.d * &g1.c), &g2.c);
+    let d = &g2.d * &g1.d;
+    Ok(assemble(
+        joint_e(g1, g2),
+        a,
+        b,
+        c,
+        d,
+        ts,
+        joint_states(g1, g2),
+        g1.input_names.clone(),
+        g2.output_names.clone(),
+        g1.groups,
+    ))
+}
+
+/// Parallel connection `G₁ + G₂` (same inputs, outputs added).
+pub fn parallel(
+    g1: &DescriptorSystem,
+    g2: &DescriptorSystem,
+) -> Result<DescriptorSystem, NumError> {
+    if g1.ninputs() != g2.ninputs() || g1.noutputs() != g2.noutputs() {
+        return Err(NumError::Dimension("parallel: shapes differ".into()));
+    }
+    let ts = same_time(g1, g2)?;
+    Ok(assemble(
+        joint_e(g1, g2),
+        block_diag(&g1.a, &g2.a),
+        vstack(&g1.b, &g2.b),
+        hstack(&g1.c, &g2.c),
+        &g1.d + &g2.d,
+        ts,
+        joint_states(g1, g2),
+        g1.input_names.clone(),
+        g1.output_names.clone(),
+        g1.groups,
+    ))
+}
+
+/// Horizontal concatenation `[G₁ G₂]` (inputs stacked, outputs added).
+pub fn hconcat(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Result<DescriptorSystem, NumError> {
+    if g1.noutputs() != g2.noutputs() {
+        return Err(NumError::Dimension("[G1 G2]: output counts differ".into()));
+    }
+    let ts = same_time(g1, g2)?;
+    let m = g1.ninputs() + g2.ninputs();
+    Ok(assemble(
+        joint_e(g1, g2),
+        block_diag(&g1.a, &g2.a),
+        block_diag(&g1.b, &g2.b),
+        hstack(&g1.c, &g2.c),
+        hstack(&g1.d, &g2.d),
+        ts,
+        joint_states(g1, g2),
+        g1.input_names
+            .iter()
+            .chain(g2.input_names.iter())
+            .cloned()
+            .collect(),
+        g1.output_names.clone(),
+        all_controls(m),
+    ))
+}
+
+/// Vertical concatenation `[G₁; G₂]` (same inputs, outputs stacked).
+pub fn vconcat(g1: &DescriptorSystem, g2: &DescriptorSystem) -> Result<DescriptorSystem, NumError> {
+    if g1.ninputs() != g2.ninputs() {
+        return Err(NumError::Dimension("[G1; G2]: input counts differ".into()));
+    }
+    let ts = same_time(g1, g2)?;
+    Ok(assemble(
+        joint_e(g1, g2),
+        block_diag(&g1.a, &g2.a),
+        vstack(&g1.b, &g2.b),
+        block_diag(&g1.c, &g2.c),
+        vstack(&g1.d, &g2.d),
+        ts,
+        joint_states(g1, g2),
+        g1.input_names.clone(),
+        g1.output_names
+            .iter()
+            .chain(g2.output_names.iter())
+            .cloned()
+            .collect(),
+        g1.groups,
+    ))
+}
+
+/// Feedback loop `u₁ = r ∓ G₂ y₁`, `y₁ = G₁ u₁` (negative feedback by default,
+/// `positive = true` for `u₁ = r + G₂ y₁`). The closed loop maps `r` to `y₁`.
+///
+/// Requires `I ± D₂D₁` to be invertible (a well-posed loop); its condition
+/// number is checked against `1/(n ε)`.
+pub fn feedback(
+    g1: &DescriptorSystem,
+    g2: &DescriptorSystem,
+    positive: bool,
+) -> Result<DescriptorSystem, NumError> {
+    if g1.noutputs() != g2.ninputs() || g2.noutputs() != g1.ninputs() {
+        return Err(NumError::Dimension(
+            "feedback: loop shapes do not match".into(),
+        ));
+    }
+    let ts = same_time(g1, g2)?;
+    let s = if positive { -1.0 } else { 1.0 };
+    let (c2, d2) = (&g2.c * s, &g2.d * s);
+    let m = g1.ninputs();
+    let ipd = Mat::<f64>::identity(m, m) + &d2 * &g1.d;
+    let sv = singular_values(ipd.as_ref());
+    let (smax, smin) = (
+        sv.first().copied().unwrap_or(1.0),
+        sv.last().copied().unwrap_or(1.0),
+    );
+    if m > 0 && smin <= smax * (m as f64) * f64::EPSILON * 1e2 {
+        return Err(NumError::Undefined(
+            "feedback loop is not well posed: I + D2·D1 is singular".into(),
+        ));
+    }
+    let mm = ipd.partial_piv_lu().inverse();
+    let (n1, n2) = (g1.order(), g2.order());
+    // u₁ = M (r − C₂x₂ − D₂C₁x₁), y₁ = C₁x₁ + D₁u₁.
+    let ux1 = -(&mm * &d2 * &g1.c);
+    let ux2 = -(&mm * &c2);
+    let yx1 = &g1.c + &g1.d * &ux1;
+    let yx2 = &g1.d * &ux2;
+    let mut a = Mat::zeros(n1 + n2, n1 + n2);
+    a.submatrix_mut(0, 0, n1, n1)
+        .copy_from(&(&g1.a + &g1.b * &ux1));
+    a.submatrix_mut(0, n1, n1, n2).copy_from(&(&g1.b * &ux2));
+    a.submatrix_mut(n1, 0, n2, n1).copy_from(&(&g2.b * &yx1));
+    a.submatrix_mut(n1, n1, n2, n2)
+        .copy_from(&(&g2.a + &g2.b * &yx2));
+    let b = vstack(&(&g1.b * &mm), &(&g2.b * &g1.d * &mm));
+    let c = hstack(&yx1, &yx2);
+    let d = &g1.d * &mm;
+    Ok(assemble(
+        joint_e(g1, g2),
+        a,
+        b,
+        c,
+        d,
+        ts,
+        joint_states(g1, g2),
+        g1.input_names.clone(),
+        g1.output_names.clone(),
+        g1.groups,
+    ))
+}
+
+/// The inverse `G⁻¹` of a square system with full normal rank.
+///
+/// With `E = I` and `D` invertible: `(A − BD⁻¹C, BD⁻¹, −D⁻¹C, D⁻¹)`. Otherwise
+/// the descriptor realization `[E 0; 0 0] λ[x; u] = [A B; C D][x; u] − [0; I] y`,
+/// `u = [0 I][x; u]`, exact whenever the system pencil is regular (checked).
+pub fn inverse(g: &DescriptorSystem, tol: &Tolerances) -> Result<DescriptorSystem, NumError> {
+    let (n, m, p) = (g.order(), g.ninputs(), g.noutputs());
+    if m != p {
+        return Err(NumError::Undefined(format!(
+            "only square systems have an inverse; this one is {p}×{m}"
+        )));
+    }
+    let sv = singular_values(g.d.as_ref());
+    let d_ok = m == 0
+        || sv.last().copied().unwrap_or(0.0)
+            > tol.threshold(norm1(g.d.as_ref()), m).max(f64::MIN_POSITIVE) * 1e3;
+    let names = (g.output_names.clone(), g.input_names.clone());
+    if g.e.is_none() && d_ok {
+        let di = g.d.partial_piv_lu().inverse();
+        return Ok(assemble(
+            None,
+            &g.a - &g.b * &di * &g.c,
+            &g.b * &di,
+            -(&di * &g.c),
+            di,
+            g.ts,
+            g.state_names.clone(),
+            names.0,
+            names.1,
+            all_controls(m),
+        ));
+    }
+    let (sa, se) = super::pencil::system_pencil(g);
+    let ks = super::pencil::kronecker_structure(sa.as_ref(), se.as_ref(), tol);
+    if !ks.is_regular() {
+        return Err(NumError::Undefined(format!(
+            "the system has normal rank {} < {m}: no inverse",
+            ks.normal_rank.saturating_sub(n)
+        )));
+    }
+    let mut b = Mat::zeros(n + m, m);
+    let mut c = Mat::zeros(m, n + m);
+    for i in 0..m {
+        b[(n + i, i)] = -1.0;
+        c[(i, n + i)] = 1.0;
+    }
+    let states = g
+        .state_names
+        .iter()
+        .cloned()
+        .chain(g.input_names.iter().map(|u| format!("{u} (inverse)")))
+        .collect();
+    Ok(assemble(
+        Some(se),
+        sa,
+        b,
+        c,
+        Mat::zeros(m, m),
+        g.ts,
+        states,
+        names.0,
+        names.1,
+        all_controls(m),
+    ))
+}
+
+/// `G(λ)` at a finite point (see [`DescriptorSystem::eval`]) or at infinity:
+/// `G(∞) = lim G(λ)` exists for proper systems and equals the feedthrough of
+/// the standard-form realization ([`super::gss2ss`]); `None` for a pole.
+pub fn eval_at(g: &DescriptorSystem, point: Point, tol: &Tolerances) -> Option<Vec<Vec<C64>>> {
+    match point {
+        Point::Finite(z) => g.eval(z),
+        Point::Infinity => {
+            let s = super::gss2ss(g, tol).ok()?;
+            Some(
+                (0..s.noutputs())
+                    .map(|i| (0..s.ninputs()).map(|j| C64::real(s.d[(i, j)])).collect())
+                    .collect(),
+            )
+        }
+    }
+}
+
+/// A point of the extended complex plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Point {
+    Finite(C64),
+    Infinity,
+}
+
+/// DC gain: `G(0)` for continuous time, `G(1)` for discrete time; `None` when
+/// the system has a pole there.
+pub fn dc_gain(g: &DescriptorSystem) -> Option<Mat<f64>> {
+    let z = if g.ts.is_some() { C64::ONE } else { C64::ZERO };
+    let v = g.eval(z)?;
+    Some(Mat::from_fn(g.noutputs(), g.ninputs(), |i, j| v[i][j].re))
+}
