@@ -1,6 +1,7 @@
 //! Descriptor-system numerics. Nothing here knows of the `.ema` language.
 
 pub mod complex;
+pub mod coprime;
 pub mod descriptor;
 pub mod equations;
 pub mod error;
@@ -14,6 +15,7 @@ pub mod tolerances;
 pub use descriptor::{DescriptorSystem, InputGroups};
 pub use error::NumError;
 pub use tolerances::{RankMethod, Tolerances};
+pub mod nullspace;
 pub mod ops;
 pub mod realization;
 
