@@ -183,7 +183,7 @@ pub fn place(
             }
         }
         let uk = f.q.submatrix(0, k0, n, k).to_owned();
-        fb = fb + &fk * uk.transpose();
+        fb += &fk * uk.transpose();
         // Move the placed block up, behind the blocks already placed or kept.
         let sizes: Vec<(usize, usize)> = blocks(f.s.as_ref());
         let mut cur = sizes.len() - 1;
