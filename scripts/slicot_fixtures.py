@@ -198,12 +198,50 @@ def cases():
     return out
 
 
+def norm_cases():
+    """Stable systems with SLICOT's H-infinity (AB13DD), H2 (AB13BD) norms and
+    Hankel singular values (AB09AD)."""
+    out = []
+    for k, (n, m, p, disc, desc, dzero) in enumerate([
+            (2, 1, 1, False, False, True), (3, 1, 1, False, False, False), (4, 2, 2, False, False, True),
+            (5, 2, 3, False, False, False), (6, 3, 2, False, False, True), (8, 1, 1, False, False, True),
+            (10, 2, 2, False, False, False), (3, 1, 1, True, False, False), (5, 2, 2, True, False, True),
+            (7, 1, 2, True, False, False), (4, 1, 1, False, True, True), (6, 2, 2, False, True, False),
+            (9, 1, 1, False, False, True), (12, 3, 3, False, False, False), (6, 2, 1, True, False, False)]):
+        A = rng.standard_normal((n, n))
+        ev = np.linalg.eigvals(A)
+        if disc:
+            A = A * (0.85 / max(abs(ev)))
+        else:
+            A = A - (max(ev.real) + 0.3 + rng.uniform(0, 1)) * np.eye(n)
+        B = rng.standard_normal((n, m)); C = rng.standard_normal((p, n))
+        D = np.zeros((p, m)) if dzero else rng.standard_normal((p, m))
+        E = np.eye(n)
+        if desc:
+            # A general nonsingular E (AB13DD needs E invertible): (M A, M, M B, C).
+            M = np.eye(n) + 0.3 * rng.standard_normal((n, n))
+            A, E, B = M @ A, M, M @ B
+        f = lambda X: np.asfortranarray(X.copy())
+        dico = "D" if disc else "C"
+        gpeak, fpeak = slycot.ab13dd(dico, "G" if desc else "I", "N", "D", n, m, p, f(A), f(E), f(B), f(C), f(D), 1e-12)
+        entry = {"name": f"norms_{k}", "n": n, "m": m, "p": p, "ts": 0.1 if disc else None,
+                 "A": A.tolist(), "E": E.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(),
+                 "hinf": float(gpeak), "hinf_freq": float(fpeak)}
+        if not desc:
+            if disc or dzero:
+                entry["h2"] = float(slycot.ab13bd(dico, "H", n, m, p, f(A), f(B), f(C), f(D), 0.0))
+            nr, _, _, _, hsv = slycot.ab09ad(dico, "B", "N", n, m, p, f(A), f(B), f(C), nr=n, tol=0.0)
+            entry["hsv"] = [float(x) for x in hsv]
+        out.append(entry)
+    return out
+
+
 def main():
     data = [reference(*c) for c in cases()]
     with open(OUT, "w") as f:
         json.dump({"generator": "scripts/slicot_fixtures.py", "slycot": slycot.__version__,
                    "ctrlsys": getattr(ctrlsys, "__version__", None) if ctrlsys else None,
-                   "systems": data}, f, indent=1)
+                   "systems": data, "norm_systems": norm_cases()}, f, indent=1)
     print(f"{len(data)} systems written to {os.path.normpath(OUT)}", file=sys.stderr)
 
 

@@ -20,3 +20,6 @@ pub mod ops;
 pub mod realization;
 
 pub use realization::{gir, gminreal, gss2ss};
+pub mod discretize;
+pub mod norms;
+pub mod reduction;

@@ -1,0 +1,240 @@
+//! Norms, balanced truncation and discretization against SLICOT (AB13DD,
+//! AB13BD, AB09AD values stored in the fixtures) and against exact
+//! reference values.
+
+use faer::Mat;
+use fdic_compiler::numerics::complex::C64;
+use fdic_compiler::numerics::discretize::{c2d, expm, Method};
+use fdic_compiler::numerics::linalg::from_rows;
+use fdic_compiler::numerics::norms::{h2_norm, hinf_minus, hinf_norm, sigma_min_over};
+use fdic_compiler::numerics::reduction::{balanced_truncation, OrderChoice};
+use fdic_compiler::numerics::{DescriptorSystem, Tolerances};
+use serde_json::Value;
+
+fn norm_fixtures() -> Vec<(Value, DescriptorSystem)> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/slicot_systems.json"
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mat = |v: &Value, r: usize, c: usize| Mat::from_fn(r, c, |i, j| v[i][j].as_f64().unwrap());
+    v["norm_systems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            let (n, m, p) = (
+                s["n"].as_u64().unwrap() as usize,
+                s["m"].as_u64().unwrap() as usize,
+                s["p"].as_u64().unwrap() as usize,
+            );
+            let mut g = DescriptorSystem::standard(
+                mat(&s["A"], n, n),
+                mat(&s["B"], n, m),
+                mat(&s["C"], p, n),
+                mat(&s["D"], p, m),
+            );
+            let e = mat(&s["E"], n, n);
+            if e != Mat::<f64>::identity(n, n) {
+                g.e = Some(e);
+            }
+            g.ts = s["ts"].as_f64();
+            (s.clone(), g)
+        })
+        .collect()
+}
+
+#[test]
+fn hinf_norms_match_ab13dd_to_1e8() {
+    let tol = Tolerances::default();
+    let fx = norm_fixtures();
+    assert!(fx.len() >= 15);
+    for (s, g) in fx {
+        let want = s["hinf"].as_f64().unwrap();
+        let (got, _) = hinf_norm(&g, None, &tol).unwrap();
+        let rel = (got - want).abs() / want;
+        assert!(
+            rel < 1e-8,
+            "{}: {got} vs SLICOT {want} (rel {rel:e})",
+            s["name"]
+        );
+    }
+}
+
+#[test]
+fn h2_norms_and_hankel_singular_values_match_slicot() {
+    let tol = Tolerances::default();
+    let (mut h2s, mut hsvs) = (0, 0);
+    for (s, g) in norm_fixtures() {
+        if let Some(want) = s.get("h2").and_then(Value::as_f64) {
+            let got = h2_norm(&g, &tol).unwrap();
+            assert!(
+                (got - want).abs() < 1e-10 * want,
+                "{}: H2 {got} vs {want}",
+                s["name"]
+            );
+            h2s += 1;
+        }
+        if let Some(want) = s.get("hsv").and_then(Value::as_array) {
+            let r = balanced_truncation(&g, OrderChoice::Order(1), &tol).unwrap();
+            let first = want[0].as_f64().unwrap();
+            for (k, w) in want.iter().enumerate() {
+                let w = w.as_f64().unwrap();
+                // Directions below √ε·σ₁ are not resolved by the Gramian factors (see equations.rs).
+                if w > 1e-6 * first {
+                    assert!(
+                        (r.hsv[k] - w).abs() < 1e-8 * first,
+                        "{} σ{k}: {} vs {w}",
+                        s["name"],
+                        r.hsv[k]
+                    );
+                }
+            }
+            hsvs += 1;
+        }
+    }
+    assert!(h2s >= 6 && hsvs >= 10, "{h2s} H2 and {hsvs} HSV fixtures");
+}
+
+#[test]
+fn balanced_truncation_respects_its_error_bound() {
+    let tol = Tolerances::default();
+    for (s, g) in norm_fixtures() {
+        if g.order() < 4 || s.get("hsv").is_none() {
+            continue;
+        }
+        for r in [1, 2, g.order() / 2] {
+            let red = balanced_truncation(&g, OrderChoice::Order(r), &tol).unwrap();
+            assert_eq!(red.sys.order(), r);
+            let err = fdic_compiler::numerics::ops::parallel(&g, &{
+                let mut m = red.sys.clone();
+                m.c = -&m.c;
+                m.d = -&m.d;
+                m
+            })
+            .unwrap();
+            let (e, _) = hinf_norm(&err, None, &tol).unwrap();
+            assert!(
+                e <= red.error_bound * (1.0 + 1e-6) + 1e-12,
+                "{} r={r}: ‖G−G_r‖∞ = {e} > bound {}",
+                s["name"],
+                red.error_bound
+            );
+        }
+    }
+}
+
+#[test]
+fn exact_reference_values() {
+    let tol = Tolerances::default();
+    // 1/(s+1): ‖·‖∞ = 1 at ω = 0, ‖·‖₂ = 1/√2.
+    let g = DescriptorSystem::standard(
+        from_rows(&[&[-1.]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[0.]]),
+    );
+    assert!((hinf_norm(&g, None, &tol).unwrap().0 - 1.0).abs() < 1e-12);
+    assert!((h2_norm(&g, &tol).unwrap() - 0.5f64.sqrt()).abs() < 1e-14);
+    // Lightly damped resonance ω_n = 10, ζ = 0.01: peak 1/(2ζ√(1−ζ²)) at ω_n√(1−2ζ²).
+    let z = 0.01;
+    let g = DescriptorSystem::standard(
+        from_rows(&[&[0., 1.], &[-100., -2.0 * z * 10.0]]),
+        from_rows(&[&[0.], &[100.]]),
+        from_rows(&[&[1., 0.]]),
+        from_rows(&[&[0.]]),
+    );
+    let (nrm, w) = hinf_norm(&g, None, &tol).unwrap();
+    let want = 1.0 / (2.0 * z * (1.0 - z * z).sqrt());
+    assert!((nrm - want).abs() < 1e-8 * want, "{nrm} vs {want}");
+    assert!((w.unwrap() - 10.0 * (1.0 - 2.0 * z * z).sqrt()).abs() < 1e-3);
+    // Unstable and improper systems: infinite norms.
+    let u = DescriptorSystem::standard(
+        from_rows(&[&[1.]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[0.]]),
+    );
+    assert!(hinf_norm(&u, None, &tol).unwrap().0.is_infinite());
+    // H∞−: columns 1/(s+1) and 3/(s+2) → min(1, 1.5) = 1.
+    let g = DescriptorSystem::standard(
+        from_rows(&[&[-1., 0.], &[0., -2.]]),
+        from_rows(&[&[1., 0.], &[0., 3.]]),
+        from_rows(&[&[1., 1.]]),
+        from_rows(&[&[0., 0.]]),
+    );
+    let (hm, cols) = hinf_minus(&g, &tol).unwrap();
+    assert!((hm - 1.0).abs() < 1e-10 && (cols[1] - 1.5).abs() < 1e-10);
+    assert!((sigma_min_over(&g, &[0.0]) - (1.0f64 + 2.25).sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn matrix_exponential_and_discretizations() {
+    let tol = Tolerances::default();
+    // exp of a rotation generator and of a large-norm matrix (scaling and squaring).
+    let w = 3.0;
+    let r = expm(&from_rows(&[&[0., w], &[-w, 0.]]));
+    assert!((r[(0, 0)] - w.cos()).abs() < 1e-14 && (r[(0, 1)] - w.sin()).abs() < 1e-14);
+    let big = expm(&from_rows(&[&[-50., 49.], &[0., -1.]]));
+    let want01 = 49.0 * ((-1f64).exp() - (-50f64).exp()) / 49.0;
+    assert!((big[(0, 1)] - want01).abs() < 1e-14, "{}", big[(0, 1)]);
+    // ZOH of 1/(s+a): a_d = e^{−aT}, b_d = (1 − e^{−aT})/a.
+    let (a, ts) = (2.0, 0.1);
+    let g = DescriptorSystem::standard(
+        from_rows(&[&[-a]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[1.]]),
+        from_rows(&[&[0.]]),
+    );
+    let d = c2d(&g, ts, Method::Zoh, &tol).unwrap();
+    assert!((d.a[(0, 0)] - (-a * ts).exp()).abs() < 1e-15);
+    assert!((d.b[(0, 0)] - (1.0 - (-a * ts).exp()) / a).abs() < 1e-15);
+    // ZOH keeps the DC gain; Tustin with prewarping matches G(jω) at ω exactly.
+    let h = DescriptorSystem::standard(
+        from_rows(&[&[0., 1.], &[-4., -0.4]]),
+        from_rows(&[&[0.], &[4.]]),
+        from_rows(&[&[1., 0.]]),
+        from_rows(&[&[0.]]),
+    );
+    let hz = c2d(&h, 0.05, Method::Zoh, &tol).unwrap();
+    let dc_c = h.eval(C64::ZERO).unwrap()[0][0];
+    let dc_d = hz.eval(C64::ONE).unwrap()[0][0];
+    assert!((dc_c - dc_d).abs() < 1e-12);
+    let wp = 2.0;
+    for (sys, name) in [
+        (h.clone(), "standard"),
+        (
+            {
+                // The same transfer function as a descriptor system with a non-dynamic state.
+                let mut e = DescriptorSystem::standard(
+                    from_rows(&[&[0., 1., 0.], &[-4., -0.4, 0.], &[1., 0., -1.]]),
+                    from_rows(&[&[0.], &[4.], &[0.]]),
+                    from_rows(&[&[0., 0., 1.]]),
+                    from_rows(&[&[0.]]),
+                );
+                e.e = Some(from_rows(&[&[1., 0., 0.], &[0., 1., 0.], &[0., 0., 0.]]));
+                e
+            },
+            "descriptor",
+        ),
+    ] {
+        let t = c2d(&sys, 0.05, Method::Tustin(Some(wp)), &tol).unwrap();
+        let gc = sys.eval(C64::new(0.0, wp)).unwrap()[0][0];
+        let gd = t
+            .eval(C64::new((wp * 0.05).cos(), (wp * 0.05).sin()))
+            .unwrap()[0][0];
+        assert!(
+            (gc - gd).abs() < 1e-12 * gc.abs(),
+            "{name}: {gc:?} vs {gd:?}"
+        );
+    }
+    // An improper system has no ZOH equivalent.
+    let mut imp = DescriptorSystem::standard(
+        from_rows(&[&[1., 0.], &[0., 1.]]),
+        from_rows(&[&[0.], &[1.]]),
+        from_rows(&[&[1., 0.]]),
+        from_rows(&[&[0.]]),
+    );
+    imp.e = Some(from_rows(&[&[0., 1.], &[0., 0.]]));
+    assert!(c2d(&imp, 0.1, Method::Zoh, &tol).is_err());
+}
