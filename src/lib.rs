@@ -51,6 +51,18 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
+    Inspect {
+        file: String,
+        /// The model (block) to inspect.
+        #[arg(long)]
+        model: String,
+        /// The operating point or trim to linearize at (default: the first declared, else zero).
+        #[arg(long)]
+        at: Option<String>,
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
 }
 
 /// Exit codes.
@@ -80,6 +92,12 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             at,
             format,
         } => linearize(&file, &model, at.as_deref(), format, out, err),
+        Command::Inspect {
+            file,
+            model,
+            at,
+            format,
+        } => inspect(&file, &model, at.as_deref(), format, out, err),
     }
 }
 
@@ -329,22 +347,22 @@ fn write_check_text(
     writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)
 }
 
-fn linearize(
+/// Read, parse, lower and linearize `model` of `path`; diagnostics go to `err`.
+/// `Err` carries the exit code.
+fn load_linearization(
     path: &str,
     model: &str,
     at: Option<&str>,
-    format: Format,
-    out: &mut dyn Write,
     err: &mut dyn Write,
-) -> i32 {
+) -> Result<(fdic_compiler::Linearization, FlatModel), i32> {
     let Some(src) = read(path, err) else {
-        return USAGE;
+        return Err(USAGE);
     };
     let file = match fdic_grammar::parse(&src) {
         Ok(f) => f,
         Err(d) => {
             report(path, &src, &[d], err);
-            return MODEL_ERROR;
+            return Err(MODEL_ERROR);
         }
     };
     if file.block(model).is_none() {
@@ -358,22 +376,36 @@ fn linearize(
                 let _ = writeln!(err, "  help: the file defines: {}", names.join(", "));
             }
         }
-        return USAGE;
+        return Err(USAGE);
     }
     let mut m = match fdic_compiler::lower(&file, model) {
         Ok(m) => m,
         Err(ds) => {
             report(path, &src, &ds, err);
-            return MODEL_ERROR;
+            return Err(MODEL_ERROR);
         }
     };
     report(path, &src, &m.warnings, err);
-    let lin = match fdic_compiler::linearize(&mut m, at) {
-        Ok(l) => l,
+    match fdic_compiler::linearize(&mut m, at) {
+        Ok(l) => Ok((l, m)),
         Err(d) => {
             report(path, &src, &[d], err);
-            return MODEL_ERROR;
+            Err(MODEL_ERROR)
         }
+    }
+}
+
+fn linearize(
+    path: &str,
+    model: &str,
+    at: Option<&str>,
+    format: Format,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let (lin, m) = match load_linearization(path, model, at, err) {
+        Ok(x) => x,
+        Err(code) => return code,
     };
     match format {
         Format::Json => {
@@ -496,5 +528,178 @@ pub fn render_linearization(lin: &fdic_compiler::Linearization, m: &FlatModel) -
         &sys.output_names,
         &sys.input_names,
     ));
+    s
+}
+
+fn inspect(
+    path: &str,
+    model: &str,
+    at: Option<&str>,
+    format: Format,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let (lin, _) = match load_linearization(path, model, at, err) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    let tol = fdic_compiler::numerics::Tolerances::default();
+    let ins = match fdic_compiler::numerics::inspect::inspect(&lin.system, &tol) {
+        Ok(i) => i,
+        Err(e) => {
+            let _ = writeln!(err, "error: cannot inspect `{model}`: {e}");
+            return MODEL_ERROR;
+        }
+    };
+    match format {
+        Format::Json => {
+            let v = json!({
+                "schema": "fdic.inspection/1",
+                "model": lin.model,
+                "operating_point": lin.operating_point.name,
+                "tolerances": tol,
+                "inputs": lin.system.input_names,
+                "outputs": lin.system.output_names,
+                "inspection": ins,
+            });
+            let _ = writeln!(
+                out,
+                "{}",
+                serde_json::to_string_pretty(&v).unwrap_or_default()
+            );
+        }
+        Format::Text => {
+            let _ = write!(out, "{}", render_inspection(&lin, &ins, &tol));
+        }
+    }
+    OK
+}
+
+fn fmt_c(z: &fdic_compiler::numerics::complex::C64) -> String {
+    if z.im == 0.0 {
+        fmt_num(z.re)
+    } else {
+        format!(
+            "{} {} {}i",
+            fmt_num(z.re),
+            if z.im < 0.0 { "-" } else { "+" },
+            fmt_num(z.im.abs())
+        )
+    }
+}
+
+fn list_c(v: &[fdic_compiler::numerics::complex::C64]) -> String {
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
+    }
+}
+
+fn list_u(v: &[usize]) -> String {
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The text rendering of `fdic inspect`.
+pub fn render_inspection(
+    lin: &fdic_compiler::Linearization,
+    ins: &fdic_compiler::numerics::inspect::Inspection,
+    tol: &fdic_compiler::numerics::Tolerances,
+) -> String {
+    let sys = &lin.system;
+    let var = if ins.discrete { "z" } else { "s" };
+    let mut s = format!(
+        "model {} linearized at `{}`: {} states (rank E = {}), {} inputs, {} outputs, {}\n",
+        lin.model,
+        lin.operating_point.name,
+        ins.order,
+        ins.rank_e,
+        ins.inputs,
+        ins.outputs,
+        match ins.sample_time {
+            Some(t) => format!("discrete (Ts = {t} s)"),
+            None => "continuous".into(),
+        }
+    );
+    s.push_str(&format!("tolerances: {tol}\n"));
+    s.push_str(&format!("normal rank of G({var}): {}\n", ins.normal_rank));
+    s.push_str(&format!(
+        "finite poles ({}): {}\n",
+        ins.finite_poles.len(),
+        list_c(&ins.finite_poles)
+    ));
+    s.push_str(&format!(
+        "infinite poles: {} (non-dynamic modes: {})\n",
+        ins.infinite_poles, ins.nondynamic_modes
+    ));
+    s.push_str(&format!(
+        "finite zeros ({}): {}\n",
+        ins.finite_zeros.len(),
+        list_c(&ins.finite_zeros)
+    ));
+    let inf: Vec<String> = ins
+        .infinite_zeros
+        .iter()
+        .enumerate()
+        .filter(|(_, &k)| k > 0)
+        .map(|(i, k)| format!("{k} of degree {}", i + 1))
+        .collect();
+    s.push_str(&format!(
+        "infinite zeros: {}\n",
+        if inf.is_empty() {
+            "none".to_string()
+        } else {
+            inf.join(", ")
+        }
+    ));
+    s.push_str(&format!(
+        "Kronecker indices: right {}, left {}\n",
+        list_u(&ins.right_kronecker_indices),
+        list_u(&ins.left_kronecker_indices)
+    ));
+    s.push_str(&format!(
+        "minimal order: {} ({}; irreducible order {})\n",
+        ins.minimal_order,
+        if ins.proper { "proper" } else { "improper" },
+        ins.irreducible_order
+    ));
+    let st = &ins.stability;
+    let bound = if ins.discrete { "max |z|" } else { "max Re s" };
+    s.push_str(&format!(
+        "stability: {}{}\n",
+        if st.stable {
+            "stable".to_string()
+        } else {
+            format!(
+                "unstable ({} pole{} on or beyond the boundary)",
+                st.unstable_poles,
+                if st.unstable_poles == 1 { "" } else { "s" }
+            )
+        },
+        st.abscissa
+            .map_or(String::new(), |a| format!(", {bound} = {}", fmt_num(a)))
+    ));
+    match &ins.dc_gain {
+        None => s.push_str(&format!(
+            "DC gain: undefined (a pole at {var} = {})\n",
+            if ins.discrete { 1 } else { 0 }
+        )),
+        Some(g) => {
+            let m = faer::Mat::from_fn(g.len(), g.first().map_or(0, |r| r.len()), |i, j| g[i][j]);
+            s.push_str(&matrix_text(
+                "DC gain",
+                &m,
+                &sys.output_names,
+                &sys.input_names,
+            ));
+        }
+    }
     s
 }

@@ -5,6 +5,7 @@ pub mod coprime;
 pub mod descriptor;
 pub mod equations;
 pub mod error;
+pub mod inspect;
 pub mod linalg;
 pub mod minreal;
 pub mod pencil;

@@ -78,7 +78,9 @@ impl Tolerances {
 
 impl std::fmt::Display for Tolerances {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let rtol = self.rtol.map_or("n*eps".to_string(), |r| format!("{r:e}"));
+        let rtol = self
+            .rtol
+            .map_or("size*eps".to_string(), |r| format!("{r:e}"));
         let m = match self.rank {
             RankMethod::Svd => "svd",
             RankMethod::ColumnPivotedQr => "column-pivoted qr",

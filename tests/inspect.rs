@@ -1,0 +1,92 @@
+//! `fdic inspect`: the structure report of a linearized model.
+
+use serde_json::Value;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let args: Vec<String> = std::iter::once("fdic")
+        .chain(args.iter().copied())
+        .map(String::from)
+        .collect();
+    let (mut out, mut err) = (Vec::new(), Vec::new());
+    let code = fdic::run(&args, &mut out, &mut err);
+    (
+        code,
+        String::from_utf8(out).unwrap(),
+        String::from_utf8(err).unwrap(),
+    )
+}
+
+fn inspect_json(file: &str, model: &str) -> Value {
+    let (code, out, err) = run(&["inspect", file, "--model", model, "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["schema"], "fdic.inspection/1");
+    v
+}
+
+#[test]
+fn ema_synthesis_model_structure() {
+    let v = inspect_json("models/ema.ema", "EmaSynthesis");
+    let i = &v["inspection"];
+    assert_eq!(i["order"], 20);
+    assert_eq!(i["rank_e"], 9);
+    assert_eq!(i["nondynamic_modes"], 11);
+    assert_eq!(i["infinite_poles"], 0);
+    assert_eq!(i["finite_poles"].as_array().unwrap().len(), 9);
+    assert_eq!(i["minimal_order"], 9);
+    assert_eq!(i["proper"], true);
+    assert_eq!(i["normal_rank"], 4);
+    // The motor position integrates: a pole at 0, so no DC gain and not stable.
+    assert_eq!(i["stability"]["stable"], false);
+    assert_eq!(i["stability"]["unstable_poles"], 1);
+    assert!(i["dc_gain"].is_null());
+    assert!(v["tolerances"]["rank"] == "svd");
+}
+
+#[test]
+fn unstable_plant_and_improper_model() {
+    let v = inspect_json("models/examples/ex5_4_unstable.ema", "Ex5_4");
+    let poles: Vec<f64> = v["inspection"]["finite_poles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|z| z["re"].as_f64().unwrap())
+        .collect();
+    assert_eq!(poles.len(), 3);
+    for (p, w) in poles.iter().zip([-2.0, 2.0, 3.0]) {
+        assert!((p - w).abs() < 1e-12);
+    }
+    assert_eq!(v["inspection"]["stability"]["unstable_poles"], 2);
+    let dc = &v["inspection"]["dc_gain"];
+    assert_eq!(dc.as_array().unwrap().len(), 2);
+    let v = inspect_json("models/examples/descriptor_improper.ema", "Improper11c");
+    assert_eq!(v["inspection"]["proper"], false);
+    assert_eq!(v["inspection"]["infinite_poles"], 2);
+}
+
+#[test]
+fn text_report_and_errors() {
+    let (code, out, _) = run(&[
+        "inspect",
+        "models/examples/ex5_3_efdp.ema",
+        "--model",
+        "Ex5_3",
+    ]);
+    assert_eq!(code, 0);
+    for needle in [
+        "normal rank of G(s): 2",
+        "finite poles (2): -3, -2",
+        "minimal order: 2 (proper",
+        "stability: stable",
+        "DC gain (2x",
+        "tolerances:",
+    ] {
+        assert!(out.contains(needle), "missing `{needle}` in\n{out}");
+    }
+    let (code, _, err) = run(&["inspect", "models/ema.ema", "--model", "EmaSynthesys"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("did you mean `EmaSynthesis`"), "{err}");
+    let (code, _, err) = run(&["inspect", "models/nope.ema", "--model", "X"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("cannot read"), "{err}");
+}
