@@ -313,3 +313,98 @@ fn nullspace_properties_on_random_systems() {
         check_nullspace(&g, m2, &ns.sys, p);
     }
 }
+
+/// The 5-state, 4-input example of DescriptorSystems.jl's cover tests: for
+/// `m1 = 1..4` the right Type-1 cover has staircase blocks `[m1, 1]`
+/// (order `m1 + 1`), and the left cover of the dual system the same.
+#[test]
+fn covers_reproduce_the_reference_example() {
+    use fdic_compiler::numerics::cover::{glmcover1, grmcover1};
+    let tol = Tolerances::default();
+    let a = from_rows(&[
+        &[0., 0., 0., 0., -1.],
+        &[1., 0., 0., 0., -1.],
+        &[0., 0., -1., -1., 0.],
+        &[0., 0., -1., 1., 0.],
+        &[1., 1., 1., 0., 0.],
+    ]);
+    let b = from_rows(&[
+        &[1., 0., 0., 0.],
+        &[0., 0., 1., 0.],
+        &[0., 1., 0., 0.],
+        &[0., 1., 0., 1.],
+        &[0., -1., 0., 0.],
+    ]);
+    let sys =
+        DescriptorSystem::standard(a.clone(), b.clone(), Mat::identity(5, 5), Mat::zeros(5, 4));
+    for m1 in 1..=4 {
+        let cov = grmcover1(&sys, m1, &tol).unwrap();
+        assert_eq!(cov.stdim, vec![m1, 1], "m1 = {m1}");
+        assert_eq!(cov.x.order(), m1 + 1);
+        for z in POINTS {
+            let g = sys.eval(z).unwrap();
+            let (x, y) = (cov.x.eval(z).unwrap(), cov.y.eval(z).unwrap());
+            for i in 0..5 {
+                for j in 0..m1 {
+                    let mut want = g[i][j];
+                    for k in 0..4 - m1 {
+                        want = want + g[i][m1 + k] * y[k][j];
+                    }
+                    assert!((x[i][j] - want).abs() < 1e-10, "m1 = {m1}: X ≠ X₁ + X₂Y");
+                }
+            }
+        }
+        let dual = DescriptorSystem::standard(
+            a.transpose().to_owned(),
+            Mat::identity(5, 5),
+            b.transpose().to_owned(),
+            Mat::zeros(4, 5),
+        );
+        let lc = glmcover1(&dual, m1, &tol).unwrap();
+        assert_eq!(lc.x.order(), m1 + 1, "left, p1 = {m1}");
+    }
+}
+
+/// Random compound systems: the identity `X = X₁ + Y X₂` and an order no
+/// larger than the order of `X₁` alone.
+#[test]
+fn glmcover1_identity_on_random_systems() {
+    use fdic_compiler::numerics::cover::glmcover1;
+    let tol = Tolerances::default();
+    let mut seed = 99u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    for trial in 0..40 {
+        let n = 1 + trial % 7;
+        let (p1, p2, m) = (1 + trial % 2, 1 + trial % 3, 1 + trial % 2);
+        let sys = DescriptorSystem::standard(
+            Mat::from_fn(n, n, |_, _| rnd()),
+            Mat::from_fn(n, m, |_, _| rnd()),
+            Mat::from_fn(p1 + p2, n, |_, _| rnd()),
+            Mat::from_fn(p1 + p2, m, |_, _| rnd()),
+        );
+        let cov = glmcover1(&sys, p1, &tol).unwrap();
+        assert!(cov.x.order() <= n, "trial {trial}");
+        for z in POINTS {
+            let g = sys.eval(z).unwrap();
+            let x = cov.x.eval(z).unwrap();
+            let y = cov.y.eval(z).unwrap();
+            for i in 0..p1 {
+                for j in 0..m {
+                    let mut want = g[i][j];
+                    for k in 0..p2 {
+                        want = want + y[i][k] * g[p1 + k][j];
+                    }
+                    assert!(
+                        (x[i][j] - want).abs() < 1e-8 * (1.0 + want.abs()),
+                        "trial {trial}: X ≠ X₁ + Y X₂"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -2,6 +2,7 @@
 
 pub mod complex;
 pub mod coprime;
+pub mod cover;
 pub mod descriptor;
 pub mod equations;
 pub mod error;
