@@ -93,13 +93,18 @@ def main():
     dump = subprocess.run(["cargo", "run", "--release", "--quiet", "--example", "zeros_dump"], cwd=ROOT, env=env,
                           check=True, capture_output=True, text=True).stdout
     rust = {d["n"]: d for d in json.loads(dump)}
-    lines = ["| n | fdic median | SLICOT AG08BD (+eigvals) median | ratio fdic/SLICOT | structure equal | "
-             "max backward error fdic | max backward error SLICOT |",
-             "|---|---|---|---|---|---|---|"]
-    for n in SIZES:
-        est = os.path.join(ROOT, "target", "criterion", "system_zeros", str(n), "new", "estimates.json")
+    lines = ["| n | fdic median (SVD ranks, default) | fdic median (QR ranks) | SLICOT AG08BD (+eigvals) median | "
+             "ratio SVD / SLICOT | ratio QR / SLICOT | structure equal | max backward error fdic | max backward error SLICOT |",
+             "|---|---|---|---|---|---|---|---|---|"]
+
+    def median(group, n):
+        est = os.path.join(ROOT, "target", "criterion", group, str(n), "new", "estimates.json")
         with open(est) as f:
-            t_rust = json.load(f)["median"]["point_estimate"] * 1e-9
+            return json.load(f)["median"]["point_estimate"] * 1e-9
+
+    for n in SIZES:
+        t_rust = median("system_zeros", n)
+        t_qr = median("system_zeros_qr", n)
         A, E, B, C, D = system(n)
         s = slicot[n]
         out = s["out"]
@@ -112,7 +117,8 @@ def main():
         zr = [complex(a, b) for a, b in r["zeros"]]
         be_r = max(backward_errors(A, E, B, C, D, zr), default=0.0)
         be_s = max(backward_errors(A, E, B, C, D, list(s["zeros"])), default=0.0)
-        lines.append(f"| {n} | {t_rust * 1e3:.2f} ms | {s['median_s'] * 1e3:.2f} ms | {t_rust / s['median_s']:.2f} | "
+        lines.append(f"| {n} | {t_rust * 1e3:.2f} ms | {t_qr * 1e3:.2f} ms | {s['median_s'] * 1e3:.2f} ms | "
+                     f"{t_rust / s['median_s']:.2f} | {t_qr / s['median_s']:.2f} | "
                      f"{'yes' if same else 'NO'} ({len(zr)} zeros) | {be_r:.1e} | {be_s:.1e} |")
     report = "\n".join(lines)
     with open(os.path.join(DATA, "zeros_report.md"), "w") as f:

@@ -72,6 +72,18 @@ pub fn row_compress(m: MatRef<'_, f64>, tol: f64, method: super::RankMethod) -> 
         return (Mat::identity(r, r), 0);
     }
     match method {
+        super::RankMethod::Svd if r > 2 * c => {
+            // Tall: M = Q [R; 0] first, then the SVD of the small R = U_r Σ V_rᵀ;
+            // U = Q diag(U_r, I) (the same singular values, far less work).
+            let qr = m.qr();
+            let mut q = qr.compute_Q();
+            let rr = qr.R().to_owned();
+            let rsq = Mat::from_fn(c, c, |i, j| if i <= j { rr[(i, j)] } else { 0.0 });
+            let (ur, s) = left_svd(rsq.as_ref());
+            let lead = q.submatrix(0, 0, r, c) * &ur;
+            q.submatrix_mut(0, 0, r, c).copy_from(&lead);
+            (q, s.iter().filter(|&&x| x > tol).count())
+        }
         super::RankMethod::Svd => {
             let (u, s) = left_svd(m);
             (u, s.iter().filter(|&&x| x > tol).count())

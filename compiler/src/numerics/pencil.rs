@@ -36,7 +36,7 @@
 
 use super::complex::C64;
 use super::descriptor::DescriptorSystem;
-use super::linalg::{col_compress, norm_fro, row_compress};
+use super::linalg::{col_compress, norm_fro, row_compress, singular_values};
 use super::schur::{gen_eigenvalues, Eig};
 use super::tolerances::{RankMethod, Tolerances};
 use faer::{Mat, MatRef};
@@ -144,11 +144,23 @@ fn right_staircase(
     tol_a: f64,
     tol_e: f64,
     method: RankMethod,
-) -> (Vec<(usize, usize)>, usize, usize) {
+) -> (Vec<(usize, usize)>, usize, usize, bool) {
     let (m, n) = (w.a.nrows(), w.a.ncols());
     let mut steps = Vec::new();
+    let mut full_rank_confirmed = false;
     while c0 < n {
         let (mr, nr) = (m - r0, n - c0);
+        // Full column rank ends the staircase; singular values alone decide
+        // that (half the cost of an SVD with vectors). Skipped when a column
+        // is exactly zero (the input columns of a system pencil).
+        let zero_col = (c0..n).any(|j| (r0..m).all(|i| w.e[(i, j)] == 0.0));
+        if method == RankMethod::Svd && mr >= nr && !zero_col {
+            let sv = singular_values(w.e.submatrix(r0, c0, mr, nr));
+            if sv.iter().filter(|&&x| x > tol_e).count() == nr {
+                full_rank_confirmed = true;
+                break;
+            }
+        }
         let (v, rank_e) = col_compress(w.e.submatrix(r0, c0, mr, nr), tol_e, method);
         let s = nr - rank_e;
         if s == 0 {
@@ -176,7 +188,7 @@ fn right_staircase(
             break;
         }
     }
-    (steps, r0, c0)
+    (steps, r0, c0, full_rank_confirmed)
 }
 
 /// Minimal indices and infinite divisor degrees from the staircase pairs.
@@ -221,7 +233,7 @@ fn reduce(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances, full: bool) 
         z: full.then(|| Mat::identity(n, n)),
         full,
     };
-    let (steps, r0, c0) = right_staircase(&mut w, 0, 0, tol_a, tol_e, tol.rank);
+    let (steps, r0, c0, confirmed) = right_staircase(&mut w, 0, 0, tol_a, tol_e, tol.rank);
     let (right, mut infinite) = counts(&steps);
     // Left reduction on the anti-transpose of the remaining block.
     let (mr, nr) = (m - r0, n - c0);
@@ -233,7 +245,14 @@ fn reduce(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances, full: bool) 
         z: full.then(|| Mat::identity(mr, mr)),
         full,
     };
-    let (steps_t, rt0, ct0) = right_staircase(&mut wt, 0, 0, tol_a, tol_e, tol.rank);
+    // A square remaining block whose E was just confirmed nonsingular has no
+    // left structure: skip the second staircase.
+    let (steps_t, rt0, ct0) = if confirmed && mr == nr {
+        (Vec::new(), 0, 0)
+    } else {
+        let (st, a0, b0, _) = right_staircase(&mut wt, 0, 0, tol_a, tol_e, tol.rank);
+        (st, a0, b0)
+    };
     let (left, inf_t) = counts(&steps_t);
     infinite.extend(inf_t);
     infinite.sort_unstable();

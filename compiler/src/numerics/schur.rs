@@ -52,39 +52,22 @@ pub fn gen_schur(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> GenSchur {
     qz_run(a, b, true).0.expect("vectors requested")
 }
 
-/// Generalized eigenvalues of the square pair `(A, B)` without the Schur
-/// vectors (about half the flops of [`gen_schur`]).
+/// Generalized eigenvalues of the square pair `(A, B)` without accumulating
+/// the Schur vectors `Q, Z` (about half the flops of [`gen_schur`]).
 ///
-/// faer leaves `S, T` unspecified in this mode, so the eigenvalues come from
-/// its `(alphar, alphai, beta)`, with the complex-pair defect worked around:
-/// each pair is taken from its first member and conjugated. `|β| ≤ tol_inf·‖B‖`
-/// gives an infinite eigenvalue.
+/// The full `(S, T)` is still computed and the eigenvalues are read from its
+/// blocks ([`quasi_triangular_eigenvalues`]; faer's `β` of a complex pair's
+/// second member is wrong). The Hessenberg–triangular step still
+/// accumulates `Q, Z`: without them faer's blocked reduction is wrong for
+/// orders above about 40 (most eigenvalues come out infinite).
+/// `|t_kk| ≤ tol_inf` gives an infinite eigenvalue.
 pub fn gen_eigenvalues(a: MatRef<'_, f64>, b: MatRef<'_, f64>, tol_inf: f64) -> Vec<Eig> {
-    let n = a.nrows();
-    if n == 0 {
+    if a.nrows() == 0 {
         return Vec::new();
     }
-    let (_, e) = qz_run(a, b, false);
-    let mut out = Vec::with_capacity(n);
-    let mut j = 0;
-    while j < n {
-        let (ar, ai, be) = e[j];
-        if ai != 0.0 && j + 1 < n {
-            // First member of a pair: (ar ± i·ai)/β.
-            let z = C64::new(ar / be, ai.abs() / be);
-            out.push(Eig::Finite(z));
-            out.push(Eig::Finite(C64::new(z.re, -z.im)));
-            j += 2;
-        } else {
-            if be.abs() <= tol_inf {
-                out.push(Eig::Infinite);
-            } else {
-                out.push(Eig::Finite(C64::real(ar / be)));
-            }
-            j += 1;
-        }
-    }
-    out
+    let (f, _) = qz_run(a, b, false);
+    let f = f.expect("the Schur form is always computed");
+    quasi_triangular_eigenvalues(f.s.as_ref(), Some(f.t.as_ref()), tol_inf)
 }
 
 /// [`gen_schur`] and faer's own `(alphar, alphai, beta)` (kept for the
@@ -127,7 +110,10 @@ fn qz_run(
     let mut s = q.transpose() * a;
     let mut z = Mat::<f64>::identity(n, n);
     let par = Par::Seq;
-    let hparams = <gen_hessenberg::GeneralizedHessenbergParams as Auto<f64>>::auto();
+    let mut hparams = <gen_hessenberg::GeneralizedHessenbergParams as Auto<f64>>::auto();
+    if !vectors {
+        hparams.block_size = 1;
+    }
     let mut qparams = <GeneralizedSchurParams as Auto<f64>>::auto();
     // faer's blocked multishift QZ (a port of LAPACK DLAQZ0) crawls when the
     // order is just above its blocking threshold: 2.0–3.5 s instead of 5 ms
@@ -149,6 +135,10 @@ fn qz_run(
     gen_hessenberg::generalized_hessenberg(
         s.as_mut(),
         t.as_mut(),
+        // faer's blocked Hessenberg–triangular reduction without Q and Z
+        // returns a wrong (S, T) for orders above its block size (32); the
+        // unblocked reduction is used then (see `hparams` above and the
+        // regression test `eigenvalue_path_agrees_with_the_schur_form`).
         vectors.then(|| q.as_mut()),
         vectors.then(|| z.as_mut()),
         par,
@@ -166,11 +156,7 @@ fn qz_run(
         ar.col_mut(0),
         ai.col_mut(0),
         be.col_mut(0),
-        if vectors {
-            ComputeEigenvectors::Yes
-        } else {
-            ComputeEigenvectors::No
-        },
+        ComputeEigenvectors::Yes,
         par,
         qparams,
         stack,
@@ -178,10 +164,19 @@ fn qz_run(
     let faer_eigs = (0..n)
         .map(|i| (ar[(i, 0)], ai[(i, 0)], be[(i, 0)]))
         .collect();
-    if !vectors {
-        return (None, faer_eigs);
-    }
     clean_quasi_triangular(&mut s, &mut t);
+    if !vectors {
+        return (
+            Some(GenSchur {
+                s,
+                t,
+                q: Mat::zeros(0, 0),
+                z: Mat::zeros(0, 0),
+                standard: false,
+            }),
+            faer_eigs,
+        );
+    }
     let f = GenSchur {
         s,
         t,
@@ -711,6 +706,35 @@ mod tests {
             worst > 1e-6,
             "faer's complex-pair beta now consistent ({worst:e})"
         );
+    }
+
+    /// Regression test for faer's `generalized_hessenberg` without `Q, Z`
+    /// (wrong for orders above about 40): the eigenvalue-only path must give
+    /// the eigenvalues of the full Schur form.
+    #[test]
+    fn eigenvalue_path_agrees_with_the_schur_form() {
+        for n in [20usize, 45, 60, 100] {
+            let a = Mat::from_fn(n, n, |i, j| ((i * 31 + j * 17) as f64 * 0.37).sin());
+            let b = Mat::from_fn(n, n, |i, j| {
+                ((i * 13 + j * 7) as f64 * 0.91).cos() + if i == j { 2.0 } else { 0.0 }
+            });
+            let fast = sorted(finite(&gen_eigenvalues(a.as_ref(), b.as_ref(), 0.0)));
+            let f = gen_schur(a.as_ref(), b.as_ref());
+            assert!(residual(&a, &b, &f) < 1e-12 * (n as f64));
+            let full = sorted(finite(&quasi_triangular_eigenvalues(
+                f.s.as_ref(),
+                Some(f.t.as_ref()),
+                0.0,
+            )));
+            assert_eq!(fast.len(), n, "n = {n}");
+            assert_eq!(full.len(), n, "n = {n}");
+            for (x, y) in fast.iter().zip(full.iter()) {
+                assert!(
+                    (*x - *y).abs() < 1e-8 * y.abs().max(1.0),
+                    "n = {n}: {x:?} vs {y:?}"
+                );
+            }
+        }
     }
 
     #[test]
