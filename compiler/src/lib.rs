@@ -11,6 +11,7 @@
 )]
 
 pub mod expr;
+pub mod fdi;
 pub mod linearize;
 pub mod lower;
 pub mod model;

@@ -1,0 +1,116 @@
+//! Fault detection and isolation on top of the numerics: structure matrices
+//! (`fditspec`, `fdisspec`), achievable signatures (`fdigenspec`), exact
+//! synthesis of least-order nullspace filters (`efdsyn`, `efdisyn`) and the
+//! verification every filter passes before it leaves the compiler.
+//! Nothing here knows of the language or of files.
+//!
+//! A synthesis model is a [`DescriptorSystem`] whose inputs are grouped in
+//! Varga's order (controls `u`, disturbances `d`, faults `f`, noise `w`, aux).
+//! Reference: Varga, *Solving Fault Diagnosis Problems* (2017), chapter 5;
+//! FaultDetectionTools.jl.
+
+pub mod genspec;
+pub mod spec;
+pub mod synthesis;
+pub mod verify;
+
+use crate::numerics::{DescriptorSystem, InputGroups, Tolerances};
+use faer::Mat;
+use serde::Serialize;
+
+/// Options shared by analysis and synthesis (Varga's names in parentheses).
+#[derive(Clone, Debug, Serialize)]
+pub struct FdiOptions {
+    pub tol: Tolerances,
+    /// Weak detectability threshold on the gains of minimal realizations (`FDtol`), default 1e-4.
+    pub fd_tol: f64,
+    /// Strong detectability threshold on `|R_ij(jω)|` (`FDGainTol`), default 0.01.
+    pub fd_gain_tol: f64,
+    /// Test frequencies (rad/s) for strong detection (`FDfreq`); empty for weak detection.
+    pub fd_freq: Vec<f64>,
+    /// Poles to assign to each filter (all its poles are moved when given).
+    pub poles: Vec<crate::numerics::complex::C64>,
+    /// Stability degree for poles not covered by `poles` (`sdeg`), default −0.05 / 0.95.
+    pub sdeg: Option<f64>,
+    /// Stability margin (`smarg`).
+    pub smarg: Option<f64>,
+}
+
+impl Default for FdiOptions {
+    fn default() -> Self {
+        FdiOptions {
+            tol: Tolerances::default(),
+            fd_tol: 1e-4,
+            fd_gain_tol: 0.01,
+            fd_freq: Vec::new(),
+            poles: Vec::new(),
+            sdeg: None,
+            smarg: None,
+        }
+    }
+}
+
+/// Column ranges of the input groups.
+pub fn group_ranges(g: &InputGroups) -> [std::ops::Range<usize>; 5] {
+    let r = g.ranges();
+    [
+        r[0].1.clone(),
+        r[1].1.clone(),
+        r[2].1.clone(),
+        r[3].1.clone(),
+        r[4].1.clone(),
+    ]
+}
+
+/// `G_e = [G; I_mu 0]`: the plant outputs stacked on the known inputs,
+/// realized with the plant's state (outputs `p + mu`).
+pub fn extended(sys: &DescriptorSystem) -> DescriptorSystem {
+    let (n, m, p) = (sys.order(), sys.ninputs(), sys.noutputs());
+    let mu = sys.groups.controls;
+    let mut c = Mat::zeros(p + mu, n);
+    c.submatrix_mut(0, 0, p, n).copy_from(&sys.c);
+    let mut d = Mat::zeros(p + mu, m);
+    d.submatrix_mut(0, 0, p, m).copy_from(&sys.d);
+    for i in 0..mu {
+        d[(p + i, i)] = 1.0;
+    }
+    let mut out = sys.clone();
+    out.c = c;
+    out.d = d;
+    out.output_names = sys
+        .output_names
+        .iter()
+        .cloned()
+        .chain(sys.input_names[..mu].iter().cloned())
+        .collect();
+    out
+}
+
+/// A copy of `sys` with the inputs reordered as `cols` and regrouped.
+pub fn select_inputs(
+    sys: &DescriptorSystem,
+    cols: &[usize],
+    groups: InputGroups,
+) -> DescriptorSystem {
+    let mut out = sys.clone();
+    out.b = Mat::from_fn(sys.order(), cols.len(), |i, j| sys.b[(i, cols[j])]);
+    out.d = Mat::from_fn(sys.noutputs(), cols.len(), |i, j| sys.d[(i, cols[j])]);
+    out.input_names = cols.iter().map(|&j| sys.input_names[j].clone()).collect();
+    out.groups = groups;
+    out
+}
+
+/// A copy of `sys` with only the outputs `rows`.
+pub fn select_outputs(sys: &DescriptorSystem, rows: &[usize]) -> DescriptorSystem {
+    let mut out = sys.clone();
+    out.c = Mat::from_fn(rows.len(), sys.order(), |i, j| sys.c[(rows[i], j)]);
+    out.d = Mat::from_fn(rows.len(), sys.ninputs(), |i, j| sys.d[(rows[i], j)]);
+    out.output_names = rows.iter().map(|&i| sys.output_names[i].clone()).collect();
+    out
+}
+
+/// A signature as a 0/1 row, printed like `[1 0 1]`.
+pub fn fmt_signature(s: &[bool]) -> String {
+    let v: Vec<&str> = s.iter().map(|&b| if b { "1" } else { "0" }).collect();
+    format!("[{}]", v.join(" "))
+}

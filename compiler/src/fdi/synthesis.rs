@@ -1,0 +1,357 @@
+//! Exact synthesis of least-order residual filters: `efdsyn` (one filter
+//! detecting every fault) and `efdisyn` (a bank, one filter per row of a
+//! signature matrix), Varga's Procedures EFD and EFDI (book §5.2, §5.4).
+//!
+//! Steps of [`efdsyn`]:
+//! 1. `[Q R_f R_w R_a] = glnull([G; I 0], m_f + m_w + m_a)`: a minimal proper
+//!    left nullspace of `[G_u G_d; I 0]` with the compound internal form.
+//! 2. Structure of `R_f` row by row (weak, or strong at the test frequencies);
+//!    every fault must be visible in some row, else the problem has no solution.
+//! 3. Least order: candidate sets of basis rows whose structure covers every
+//!    fault, ordered by the estimated order (the largest row degree, then the
+//!    row indices: deterministic); the chosen combination `h` (1 for a single
+//!    row, else the first of a fixed sequence of vectors that keeps every fault
+//!    visible) is reported. A Type-1 left cover (`glmcover1`) with the other
+//!    rows removes what dynamics it can; the candidate is accepted if every
+//!    fault stays visible.
+//! 4. Poles: `glcf` places all poles at the requested ones (or moves the
+//!    unstable ones to the stability degree).
+//! 5. Normalization: the smallest DC gain of the fault columns (strong
+//!    detection including ω = 0), else the H∞− index, is made 1.
+
+use super::spec::{structure, union_row};
+use super::{extended, group_ranges, select_inputs, select_outputs, FdiOptions};
+use crate::numerics::complex::C64;
+use crate::numerics::coprime::{glcf, PoleOptions};
+use crate::numerics::cover::glmcover1;
+use crate::numerics::error::NumError;
+use crate::numerics::norms::hinf_minus;
+use crate::numerics::nullspace::glnull;
+use crate::numerics::ops::dc_gain;
+use crate::numerics::pencil::system_poles;
+use crate::numerics::{gminreal, gss2ss, DescriptorSystem, InputGroups};
+use faer::Mat;
+use serde::Serialize;
+
+/// A residual filter `r = Q [y; u]` with its internal form.
+#[derive(Clone, Debug, Serialize)]
+pub struct Filter {
+    /// `Q`: inputs are the measured outputs then the known inputs.
+    pub q: DescriptorSystem,
+    /// `R = [R_f R_w R_a]` for the fault, noise and aux inputs of the model
+    /// the filter was designed for (sharing `Q`'s state).
+    pub r: DescriptorSystem,
+    pub order: usize,
+    /// The least order the basis admits for this problem (estimate from the row degrees).
+    pub least_order: usize,
+    pub poles: Vec<C64>,
+    /// Achieved structure of `R_f` (one row).
+    pub structure: Vec<bool>,
+    /// Dimension of the nullspace basis and its row degrees.
+    pub nullspace_dim: usize,
+    pub degrees: Vec<usize>,
+    /// Basis rows used and the combination coefficients (Varga's `HDesign`).
+    pub selection: Vec<usize>,
+    pub combination: Vec<f64>,
+    /// The normalization applied: "dc-gain" or "hinf-minus", and the factor.
+    pub normalization: String,
+    pub scale: f64,
+}
+
+fn combos(n: usize, k: usize) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    let mut cur = Vec::with_capacity(k);
+    fn rec(start: usize, n: usize, k: usize, cur: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        if cur.len() == k {
+            out.push(cur.clone());
+            return;
+        }
+        for i in start..n {
+            cur.push(i);
+            rec(i + 1, n, k, cur, out);
+            cur.pop();
+        }
+    }
+    rec(0, n, k, &mut cur, &mut out);
+    out
+}
+
+/// Fixed, deterministic combination vectors tried in order.
+fn combination_candidates(k: usize) -> Vec<Vec<f64>> {
+    if k == 1 {
+        return vec![vec![1.0]];
+    }
+    vec![
+        vec![1.0; k],
+        (1..=k).map(|i| i as f64).collect(),
+        (0..k)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect(),
+        (0..k).map(|i| 1.0 / (i as f64 + 1.0)).collect(),
+    ]
+}
+
+/// The system with outputs `[h·rows(sel); rows(others)]` (same state).
+fn stack_rows(ns: &DescriptorSystem, sel: &[usize], h: &[f64]) -> DescriptorSystem {
+    let n = ns.order();
+    let m = ns.ninputs();
+    let others: Vec<usize> = (0..ns.noutputs()).filter(|i| !sel.contains(i)).collect();
+    let mut out = select_outputs(
+        ns,
+        &std::iter::once(sel[0])
+            .chain(others.iter().copied())
+            .collect::<Vec<_>>(),
+    );
+    let mut c0 = Mat::<f64>::zeros(1, n);
+    let mut d0 = Mat::<f64>::zeros(1, m);
+    for (k, &i) in sel.iter().enumerate() {
+        for j in 0..n {
+            c0[(0, j)] += h[k] * ns.c[(i, j)];
+        }
+        for j in 0..m {
+            d0[(0, j)] += h[k] * ns.d[(i, j)];
+        }
+    }
+    out.c.submatrix_mut(0, 0, 1, n).copy_from(&c0);
+    out.d.submatrix_mut(0, 0, 1, m).copy_from(&d0);
+    out.output_names[0] = "r".into();
+    out
+}
+
+fn fault_part(sys: &DescriptorSystem, off: usize, mf: usize) -> DescriptorSystem {
+    let cols: Vec<usize> = (off..off + mf).collect();
+    select_inputs(
+        sys,
+        &cols,
+        InputGroups {
+            faults: mf,
+            ..Default::default()
+        },
+    )
+}
+
+/// One fault detection filter for the model (module docs).
+pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumError> {
+    let [_, _, f, w, a] = group_ranges(&sys.groups);
+    let (mf, mw, ma) = (f.len(), w.len(), a.len());
+    if mf == 0 {
+        return Err(NumError::Undefined(
+            "the model has no faults to detect".into(),
+        ));
+    }
+    let ge = extended(sys);
+    let pe = ge.noutputs();
+    let ns = glnull(&ge, mf + mw + ma, &opts.tol)?;
+    let nvec = ns.sys.noutputs();
+    if nvec == 0 {
+        return Err(NumError::Undefined(
+            "the nullspace of [G_u G_d; I 0] is empty: the disturbances and controls use up every output".into(),
+        ));
+    }
+    let s = structure(&fault_part(&ns.sys, pe, mf), opts)?;
+    let union = union_row(&s, mf);
+    let missing: Vec<String> = (0..mf)
+        .filter(|&j| !union[j])
+        .map(|j| sys.input_names[f.start + j].clone())
+        .collect();
+    if !missing.is_empty() {
+        return Err(NumError::Undefined(format!(
+            "not every fault can be detected while decoupling the controls and disturbances: {} {} invisible to every decoupled residual",
+            missing.join(", "),
+            if missing.len() == 1 { "is" } else { "are" }
+        )));
+    }
+    // Least-order candidates.
+    let degs = &ns.degrees;
+    let mut candidates: Vec<(usize, Vec<usize>)> = Vec::new();
+    for k in 1..=nvec {
+        for c in combos(nvec, k) {
+            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
+            if union_row(&rows, mf).iter().all(|&b| b) {
+                let est = c
+                    .iter()
+                    .map(|&i| degs.get(i).copied().unwrap_or(0))
+                    .max()
+                    .unwrap_or(0);
+                candidates.push((est, c));
+            }
+        }
+        if !candidates.is_empty() {
+            break;
+        }
+    }
+    candidates.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.cmp(&y.1)));
+    let least_order = candidates.first().map_or(0, |c| c.0);
+    let mut chosen: Option<(DescriptorSystem, Vec<usize>, Vec<f64>)> = None;
+    'cand: for (_, sel) in &candidates {
+        for h in combination_candidates(sel.len()) {
+            let stacked = stack_rows(&ns.sys, sel, &h);
+            let x1 = select_outputs(&stacked, &[0]);
+            if !union_row(&structure(&fault_part(&x1, pe, mf), opts)?, mf)
+                .iter()
+                .all(|&b| b)
+            {
+                continue;
+            }
+            // Least order by a Type-1 cover with the other rows; else X₁ alone.
+            let x = match glmcover1(&stacked, 1, &opts.tol) {
+                Ok(c)
+                    if union_row(&structure(&fault_part(&c.x, pe, mf), opts)?, mf)
+                        .iter()
+                        .all(|&b| b) =>
+                {
+                    c.x
+                }
+                _ => gminreal(&x1, &opts.tol)?,
+            };
+            chosen = Some((x, sel.clone(), h));
+            break 'cand;
+        }
+    }
+    let (x, selection, combination) = chosen.ok_or_else(|| {
+        NumError::Undefined(
+            "no combination of the nullspace basis keeps every fault visible".into(),
+        )
+    })?;
+    // Poles.
+    let x = gss2ss(&x, &opts.tol)?;
+    let placed = if x.order() == 0 {
+        x
+    } else {
+        let popts = PoleOptions {
+            poles: opts.poles.clone(),
+            sdeg: opts.sdeg,
+            smarg: opts.smarg,
+            assign_all: !opts.poles.is_empty(),
+        };
+        glcf(&x, &popts, &opts.tol)?.n
+    };
+    // Normalization.
+    let rf = fault_part(&placed, pe, mf);
+    let dc = if opts.fd_freq.contains(&0.0) {
+        dc_gain(&rf)
+    } else {
+        None
+    };
+    let (normalization, scale) = match dc {
+        Some(g) if (0..mf).all(|j| g[(0, j)].abs() > 0.0) => {
+            let (jmin, _) =
+                (0..mf)
+                    .map(|j| (j, g[(0, j)].abs()))
+                    .fold(
+                        (0, f64::INFINITY),
+                        |acc, x| if x.1 < acc.1 { x } else { acc },
+                    );
+            ("dc-gain".to_string(), 1.0 / g[(0, jmin)])
+        }
+        _ => {
+            let (hm, _) = hinf_minus(&rf, &opts.tol)?;
+            if !(hm.is_finite() && hm > 0.0) {
+                return Err(NumError::Undefined(
+                    "the fault-to-residual gain is zero or unbounded".into(),
+                ));
+            }
+            ("hinf-minus".to_string(), 1.0 / hm)
+        }
+    };
+    let mut placed = placed;
+    placed.c = &placed.c * scale;
+    placed.d = &placed.d * scale;
+    let qcols: Vec<usize> = (0..pe).collect();
+    let q = select_inputs(
+        &placed,
+        &qcols,
+        InputGroups {
+            controls: pe,
+            ..Default::default()
+        },
+    );
+    let rcols: Vec<usize> = (pe..placed.ninputs()).collect();
+    let r = select_inputs(
+        &placed,
+        &rcols,
+        InputGroups {
+            faults: mf,
+            noise: mw,
+            aux: ma,
+            ..Default::default()
+        },
+    );
+    let poles = system_poles(&q, &opts.tol).finite_eigenvalues;
+    let achieved = union_row(&structure(&fault_part(&r, 0, mf), opts)?, mf);
+    Ok(Filter {
+        order: q.order(),
+        q,
+        r,
+        least_order,
+        poles,
+        structure: achieved,
+        nullspace_dim: nvec,
+        degrees: degs.clone(),
+        selection,
+        combination,
+        normalization,
+        scale,
+    })
+}
+
+/// The model for one row of a signature matrix: faults with `row[j] = 0` join
+/// the disturbances, those with `row[j] = 1` are the faults, and every fault
+/// is also carried as an aux input so the filter's full `R_f` is known.
+/// `None` for an all-zero row.
+pub fn row_model(sys: &DescriptorSystem, row: &[bool]) -> Option<DescriptorSystem> {
+    let [u, d, f, w, a] = group_ranges(&sys.groups);
+    if !row.iter().any(|&b| b) {
+        return None;
+    }
+    let f0: Vec<usize> = f.clone().filter(|&j| !row[j - f.start]).collect();
+    let f1: Vec<usize> = f.clone().filter(|&j| row[j - f.start]).collect();
+    let cols: Vec<usize> = u
+        .clone()
+        .chain(d.clone())
+        .chain(f0.iter().copied())
+        .chain(f1.iter().copied())
+        .chain(w.clone())
+        .chain(a.clone())
+        .chain(f.clone())
+        .collect();
+    let groups = InputGroups {
+        controls: u.len(),
+        disturbances: d.len() + f0.len(),
+        faults: f1.len(),
+        noise: w.len(),
+        aux: a.len() + f.len(),
+    };
+    Some(select_inputs(sys, &cols, groups))
+}
+
+/// A bank of filters, one per row of `spec` (Procedure EFDI with separate
+/// designs). Each filter's `structure` is its achieved signature over all
+/// faults of `sys`; a row that cannot be met gives an error naming it.
+pub fn efdisyn(
+    sys: &DescriptorSystem,
+    spec: &[Vec<bool>],
+    opts: &FdiOptions,
+) -> Vec<Result<Filter, NumError>> {
+    let mf = sys.groups.faults;
+    spec.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let m = row_model(sys, row).ok_or_else(|| {
+                NumError::Undefined(format!("row {} of the specification is empty", i + 1))
+            })?;
+            let mut flt = efdsyn(&m, opts).map_err(|e| {
+                NumError::Undefined(format!("row {} {}: {e}", i + 1, super::fmt_signature(row)))
+            })?;
+            // Structure over all faults, from the aux copy of the fault inputs.
+            let r = &flt.r;
+            let off = r.ninputs() - mf;
+            flt.structure = union_row(
+                &structure(&fault_part(r, off, mf), opts)
+                    .map_err(|e| NumError::Undefined(format!("row {}: {e}", i + 1)))?,
+                mf,
+            );
+            Ok(flt)
+        })
+        .collect()
+}

@@ -1,0 +1,235 @@
+//! Verification of a residual filter before it is emitted (architecture,
+//! "Verification before emission"): with `R = Q [G; I 0]` formed anew from
+//! the model, `R_u` and `R_d` vanish on a frequency grid, `Q` is proper and
+//! stable with the requested margin, the achieved structure equals the
+//! requested one, and the order is the least order. The fault sensitivity
+//! condition and, with noise, the fault-to-noise gap are reported.
+
+use super::spec::{structure, union_row};
+use super::{extended, group_ranges, select_inputs, FdiOptions};
+use crate::numerics::complex::C64;
+use crate::numerics::norms::{complex_sigma, hinf_norm};
+use crate::numerics::ops::series;
+use crate::numerics::pencil::system_poles;
+use crate::numerics::{gss2ss, DescriptorSystem, InputGroups};
+use serde::Serialize;
+
+/// One check and its figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Check {
+    pub name: &'static str,
+    pub passed: bool,
+    /// What was measured, and the limit it was held to.
+    pub value: f64,
+    pub limit: f64,
+    pub detail: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Verification {
+    pub checks: Vec<Check>,
+    /// `min/max` of the column H∞ norms of `R_f` over the detected faults (Varga's `fdiscond`).
+    pub sensitivity_condition: f64,
+    /// `‖R_f‖∞− / ‖R_w‖∞` when the model has noise inputs (Varga's `fdif2ngap`).
+    pub fault_to_noise_gap: Option<f64>,
+}
+
+impl Verification {
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.passed)
+    }
+    /// The failed checks, one line each.
+    pub fn failures(&self) -> Vec<String> {
+        self.checks
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| {
+                format!(
+                    "{}: {} (measured {:.3e}, limit {:.3e})",
+                    c.name, c.detail, c.value, c.limit
+                )
+            })
+            .collect()
+    }
+}
+
+/// The frequency grid: 0, 30 log-spaced points over the model's pole range, and a high frequency.
+fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
+    let poles = system_poles(sys, &opts.tol).finite_eigenvalues;
+    let mags: Vec<f64> = poles.iter().map(|z| z.abs()).filter(|&m| m > 0.0).collect();
+    let lo = mags.iter().copied().fold(1.0, f64::min).min(1.0) * 1e-2;
+    let hi = mags.iter().copied().fold(1.0, f64::max) * 1e2;
+    let mut g = vec![0.0];
+    for k in 0..30 {
+        g.push(lo * (hi / lo).powf(k as f64 / 29.0));
+    }
+    g.push(hi * 1e2);
+    g
+}
+
+/// Verify `q` (inputs `[y; u]`) against the model `sys`; `requested` is the
+/// signature row the filter must achieve; `order_limit` the least order.
+pub fn verify(
+    sys: &DescriptorSystem,
+    q: &DescriptorSystem,
+    requested: &[bool],
+    order_limit: usize,
+    opts: &FdiOptions,
+) -> Verification {
+    let [u, d, f, w, _] = group_ranges(&sys.groups);
+    let mf = f.len();
+    let ge = extended(sys);
+    let mut checks = Vec::new();
+    let r = match series(&ge, q) {
+        Ok(r) => r,
+        Err(e) => {
+            checks.push(Check {
+                name: "shape",
+                passed: false,
+                value: f64::NAN,
+                limit: 0.0,
+                detail: e.to_string(),
+            });
+            return Verification {
+                checks,
+                sensitivity_condition: f64::NAN,
+                fault_to_noise_gap: None,
+            };
+        }
+    };
+    // Decoupling of u and d on the grid, relative to ‖Q‖·‖G_e‖.
+    let mut worst: f64 = 0.0;
+    let mut at = 0.0;
+    for wv in grid(sys, opts) {
+        let z = match sys.ts {
+            Some(ts) => C64::new((wv * ts).cos(), (wv * ts).sin()),
+            None => C64::new(0.0, wv),
+        };
+        let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
+            continue; // a pole of the plant on the grid point
+        };
+        let scale = complex_sigma(&qz).0 * complex_sigma(&gz).0;
+        let ud: Vec<Vec<C64>> = rz.iter().map(|row| row[u.start..d.end].to_vec()).collect();
+        let v = complex_sigma(&ud).0 / scale.max(f64::MIN_POSITIVE);
+        if v > worst {
+            worst = v;
+            at = wv;
+        }
+    }
+    let dec_limit = 1e-8;
+    checks.push(Check {
+        name: "decoupling",
+        passed: worst <= dec_limit,
+        value: worst,
+        limit: dec_limit,
+        detail: format!(
+            "max ‖[R_u R_d](jω)‖ / (‖Q‖‖G_e‖) on the grid, worst at ω = {at:.4e} rad/s"
+        ),
+    });
+    // Proper and stable.
+    let proper = gss2ss(q, &opts.tol).is_ok();
+    checks.push(Check {
+        name: "proper",
+        passed: proper,
+        value: f64::from(u8::from(proper)),
+        limit: 1.0,
+        detail: "Q has no impulsive modes".into(),
+    });
+    let poles = system_poles(q, &opts.tol).finite_eigenvalues;
+    let discrete = sys.ts.is_some();
+    let margin = opts.smarg.unwrap_or(if discrete {
+        1.0 - f64::EPSILON.sqrt()
+    } else {
+        -f64::EPSILON.sqrt()
+    });
+    let abscissa = poles
+        .iter()
+        .map(|z| if discrete { z.abs() } else { z.re })
+        .fold(f64::NEG_INFINITY, f64::max);
+    checks.push(Check {
+        name: "stability",
+        passed: poles.is_empty() || abscissa <= margin + 1e-9 * margin.abs().max(1.0),
+        value: if poles.is_empty() {
+            f64::NEG_INFINITY
+        } else {
+            abscissa
+        },
+        limit: margin,
+        detail: if discrete {
+            "largest pole modulus".into()
+        } else {
+            "largest pole real part".into()
+        },
+    });
+    // Structure.
+    let rf = select_inputs(
+        &r,
+        &f.clone().collect::<Vec<_>>(),
+        InputGroups {
+            faults: mf,
+            ..Default::default()
+        },
+    );
+    let achieved = structure(&rf, opts)
+        .map(|s| union_row(&s, mf))
+        .unwrap_or_default();
+    let ok = achieved == requested;
+    checks.push(Check {
+        name: "structure",
+        passed: ok,
+        value: f64::from(u8::from(ok)),
+        limit: 1.0,
+        detail: format!(
+            "achieved {} for requested {}",
+            super::fmt_signature(&achieved),
+            super::fmt_signature(requested)
+        ),
+    });
+    // Order.
+    checks.push(Check {
+        name: "order",
+        passed: q.order() <= order_limit,
+        value: q.order() as f64,
+        limit: order_limit as f64,
+        detail: "order of Q against the least order".into(),
+    });
+    // Sensitivity condition and gap (informational).
+    let norms: Vec<f64> = (0..mf)
+        .filter(|&j| requested.get(j).copied().unwrap_or(false))
+        .filter_map(|j| {
+            let col = select_inputs(
+                &rf,
+                &[j],
+                InputGroups {
+                    faults: 1,
+                    ..Default::default()
+                },
+            );
+            hinf_norm(&col, None, &opts.tol).ok().map(|x| x.0)
+        })
+        .collect();
+    let (mn, mx) = norms
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    let sensitivity_condition = if mx > 0.0 { mn / mx } else { f64::NAN };
+    let fault_to_noise_gap = if w.is_empty() {
+        None
+    } else {
+        let rw = select_inputs(
+            &r,
+            &w.clone().collect::<Vec<_>>(),
+            InputGroups {
+                noise: w.len(),
+                ..Default::default()
+            },
+        );
+        hinf_norm(&rw, None, &opts.tol)
+            .ok()
+            .map(|(nw, _)| if nw > 0.0 { mn / nw } else { f64::INFINITY })
+    };
+    Verification {
+        checks,
+        sensitivity_condition,
+        fault_to_noise_gap,
+    }
+}
