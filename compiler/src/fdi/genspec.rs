@@ -10,7 +10,7 @@
 //! faults is visited once, in increasing order (no global state; the result
 //! is a sorted set). Worst case `2^mf` nullspace computations of decreasing size.
 
-use super::spec::{structure, union_row};
+use super::spec::{structure_of, union_row};
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::error::NumError;
 use crate::numerics::nullspace::glnull;
@@ -30,6 +30,16 @@ pub fn reduced_fault_system(
     sys: &DescriptorSystem,
     opts: &FdiOptions,
 ) -> Result<Option<DescriptorSystem>, NumError> {
+    Ok(reduced_with_factors(sys, opts)?.map(|x| x.0))
+}
+
+/// `(R_f, N, [G_f; 0])`: the reduced fault system and its two factors.
+type Reduced = (DescriptorSystem, DescriptorSystem, DescriptorSystem);
+
+fn reduced_with_factors(
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<Option<Reduced>, NumError> {
     let [u, d, f, _, _] = group_ranges(&sys.groups);
     let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
     let groups = InputGroups {
@@ -45,24 +55,28 @@ pub fn reduced_fault_system(
     }
     let pe = ge.noutputs();
     let fc: Vec<usize> = (pe..pe + f.len()).collect();
-    Ok(Some(select_inputs(
-        &ns.sys,
-        &fc,
-        InputGroups {
-            faults: f.len(),
-            ..Default::default()
-        },
-    )))
+    let only_faults = InputGroups {
+        faults: f.len(),
+        ..Default::default()
+    };
+    let rf = select_inputs(&ns.sys, &fc, only_faults);
+    let n = super::synthesis::q_part(&ns.sys, pe);
+    let gcols: Vec<usize> = (u.len() + d.len()..u.len() + d.len() + f.len()).collect();
+    let gf = select_inputs(&ge, &gcols, only_faults);
+    Ok(Some((rf, n, gf)))
 }
 
 /// All achievable signatures (weak, or strong at `opts.fd_freq`), sorted by
 /// [`code`] ascending.
 pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
+    let sys = &super::prepare(sys, opts);
     let mf = sys.groups.faults;
     let mut found = BTreeSet::new();
-    if let Some(rf) = reduced_fault_system(sys, opts)? {
+    if let Some((rf, n, g)) = reduced_with_factors(sys, opts)? {
         explore(
             &rf,
+            &n,
+            &g,
             &(0..mf).collect::<Vec<_>>(),
             None,
             mf,
@@ -81,8 +95,11 @@ fn decode(c: u64, mf: usize) -> Vec<bool> {
 
 /// Visit the node whose reduced system `rf` has the faults `faults` (global
 /// indices) as inputs; children decouple one more fault with index above `last`.
+#[allow(clippy::too_many_arguments)]
 fn explore(
     rf: &DescriptorSystem,
+    n: &DescriptorSystem,
+    g: &DescriptorSystem,
     faults: &[usize],
     last: Option<usize>,
     mf: usize,
@@ -92,21 +109,21 @@ fn explore(
     if rf.noutputs() == 0 || faults.is_empty() {
         return Ok(());
     }
-    let s = structure(rf, opts)?;
+    let s = structure_of(n, g, rf, opts)?;
     let union = union_row(&s, faults.len());
     if !union.iter().any(|&b| b) {
         return Ok(());
     }
     let mut sig = vec![false; mf];
-    for (k, &g) in faults.iter().enumerate() {
-        sig[g] = union[k];
+    for (k, &gi) in faults.iter().enumerate() {
+        sig[gi] = union[k];
     }
     found.insert(code(&sig));
-    for (k, &g) in faults.iter().enumerate() {
-        if last.is_some_and(|l| g <= l) || !union[k] {
+    for (k, &gi) in faults.iter().enumerate() {
+        if last.is_some_and(|l| gi <= l) || !union[k] {
             continue;
         }
-        // Decouple fault g: nullspace of column k, carrying the other columns.
+        // Decouple fault gi: nullspace of column k, carrying the other columns.
         let others: Vec<usize> = (0..faults.len()).filter(|&j| j != k).collect();
         let cols: Vec<usize> = std::iter::once(k).chain(others.iter().copied()).collect();
         let arranged = select_inputs(
@@ -133,7 +150,25 @@ fn explore(
             },
         );
         let child_faults: Vec<usize> = others.iter().map(|&j| faults[j]).collect();
-        explore(&child, &child_faults, Some(g), mf, opts, found)?;
+        let child_n = super::synthesis::q_part(&ns.sys, p);
+        let child_g = select_inputs(
+            rf,
+            &others,
+            InputGroups {
+                faults: others.len(),
+                ..Default::default()
+            },
+        );
+        explore(
+            &child,
+            &child_n,
+            &child_g,
+            &child_faults,
+            Some(gi),
+            mf,
+            opts,
+            found,
+        )?;
     }
     Ok(())
 }

@@ -36,10 +36,21 @@ pub struct FdiOptions {
     pub smarg: Option<f64>,
 }
 
+/// The relative tolerance of the FDI analyses: structural decisions on
+/// linearized physical models need a margin above rounding that `size·ε`
+/// does not give when the model's gains span many decades (the EMA:
+/// `size·ε` decides a left minimal index of 4 where the model's physics, and
+/// every tolerance from 1e-12 to 1e-8, give 1). Varga's FDI examples use an
+/// absolute 1e-7.
+pub const FDI_RTOL: f64 = 1e-10;
+
 impl Default for FdiOptions {
     fn default() -> Self {
         FdiOptions {
-            tol: Tolerances::default(),
+            tol: Tolerances {
+                rtol: Some(FDI_RTOL),
+                ..Tolerances::default()
+            },
             fd_tol: 1e-4,
             fd_gain_tol: 0.01,
             fd_freq: Vec::new(),
@@ -48,6 +59,17 @@ impl Default for FdiOptions {
             smarg: None,
         }
     }
+}
+
+/// The synthesis model as the FDI algorithms take it: a proper descriptor
+/// model is brought to standard form first (same transfer function; the
+/// algebraic variables of a linearized equation model otherwise double the
+/// pencil and widen its range of magnitudes — on the EMA the descriptor form
+/// turned a first-order velocity residual into a spurious sixth-order one),
+/// then its states and equations are equilibrated.
+pub fn prepare(sys: &DescriptorSystem, opts: &FdiOptions) -> DescriptorSystem {
+    let s = crate::numerics::gss2ss(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
+    crate::numerics::ops::equilibrate(&s)
 }
 
 /// Column ranges of the input groups.

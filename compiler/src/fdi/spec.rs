@@ -21,7 +21,7 @@ use faer::Mat;
 
 /// The weak structure matrix (rows: outputs of `r`, columns: its inputs).
 pub fn fditspec(r: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
-    let s = gss2ss(r, &opts.tol)?;
+    let s = balanced_rows(&gss2ss(r, &opts.tol)?);
     let (n, m, p) = (s.order(), s.ninputs(), s.noutputs());
     // Varga's scaling of FDtol: relative to max(1, ‖B‖₁, ‖D‖₁).
     let thr = opts.fd_tol * norm1(s.b.as_ref()).max(norm1(s.d.as_ref())).max(1.0);
@@ -43,6 +43,54 @@ pub fn fditspec(r: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>
         }
     }
     Ok(out)
+}
+
+/// A diagonal state scaling that equalizes the row norms of `B` with the
+/// column norms of `C` (the transfer function is unchanged), then each output
+/// scaled to unit size: the threshold `FDtol` then means the same thing for
+/// every row of a nullspace basis, whatever the units of the plant (the
+/// EMA's realization mixes gains of 1 and 1e5).
+fn balanced_rows(s: &DescriptorSystem) -> DescriptorSystem {
+    let mut s = s.clone();
+    let (n, m, p) = (s.order(), s.ninputs(), s.noutputs());
+    for k in 0..n {
+        let bk = (0..m)
+            .map(|j| s.b[(k, j)] * s.b[(k, j)])
+            .sum::<f64>()
+            .sqrt();
+        let ck = (0..p)
+            .map(|i| s.c[(i, k)] * s.c[(i, k)])
+            .sum::<f64>()
+            .sqrt();
+        if bk > 0.0 && ck > 0.0 {
+            let t = (ck / bk).sqrt();
+            for j in 0..m {
+                s.b[(k, j)] *= t;
+            }
+            for i in 0..p {
+                s.c[(i, k)] /= t;
+            }
+            for j in 0..n {
+                s.a[(k, j)] *= t;
+                s.a[(j, k)] /= t;
+            }
+        }
+    }
+    for i in 0..p {
+        let sc = (0..n)
+            .map(|k| s.c[(i, k)].abs())
+            .chain((0..m).map(|j| s.d[(i, j)].abs()))
+            .fold(0.0, f64::max);
+        if sc > 0.0 {
+            for k in 0..n {
+                s.c[(i, k)] /= sc;
+            }
+            for j in 0..m {
+                s.d[(i, j)] /= sc;
+            }
+        }
+    }
+    s
 }
 
 /// Point of evaluation for a frequency.
@@ -124,10 +172,87 @@ pub fn fdisspec(
         .collect())
 }
 
-/// Weak or strong structure, as the options ask.
-pub fn structure(r: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
+/// Test points for the weak structure: continuous `λ = ω e^{iπ/3}` (right
+/// half plane, away from stable poles), discrete `z = 1.1 e^{iθ}`, ω spread
+/// logarithmically over the range of the poles.
+fn test_points(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<C64> {
+    let k = 12;
+    if sys.ts.is_some() {
+        return (0..k)
+            .map(|i| {
+                let th = std::f64::consts::PI * (i as f64 + 0.5) / k as f64;
+                C64::new(1.1 * th.cos(), 1.1 * th.sin())
+            })
+            .collect();
+    }
+    let mags: Vec<f64> = system_poles(sys, &opts.tol)
+        .finite_eigenvalues
+        .iter()
+        .map(|z| z.abs())
+        .filter(|&m| m > 0.0)
+        .collect();
+    let lo = mags.iter().copied().fold(1.0, f64::min) * 1e-2;
+    let hi = mags.iter().copied().fold(1.0, f64::max) * 1e2;
+    let (c, s) = (0.5, 0.75f64.sqrt());
+    (0..k)
+        .map(|i| {
+            let w = lo * (hi / lo).powf(i as f64 / (k - 1) as f64);
+            C64::new(c * w, s * w)
+        })
+        .collect()
+}
+
+fn row_norm(v: &[C64]) -> f64 {
+    v.iter().map(|x| x.abs() * x.abs()).sum::<f64>().sqrt()
+}
+
+/// The weak structure of `R = N·G` from its factors: `S_ij = 1` iff
+/// `|N_i(λ) G_j(λ)| > FDtol · ‖N_i(λ)‖ ‖G_j(λ)‖` at one of twelve test
+/// points. A structural zero of `R` is an orthogonality of a row of `N` and
+/// a column of `G`, which rounding leaves at `ε`-level; a genuine entry is
+/// far above. The measure is independent of the scale of the rows of `N`
+/// (a nullspace basis has none) and of the columns of `G` (faults in different units).
+pub fn weak_structure(
+    n: &DescriptorSystem,
+    g: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Vec<Vec<bool>> {
+    let (k, m) = (n.noutputs(), g.ninputs());
+    let mut out = vec![vec![false; m]; k];
+    let mut pts = test_points(g, opts);
+    pts.extend(test_points(n, opts));
+    for z in pts {
+        let (Some(nz), Some(gz)) = (n.eval(z), g.eval(z)) else {
+            continue;
+        };
+        let gcols: Vec<Vec<C64>> = (0..m).map(|j| gz.iter().map(|r| r[j]).collect()).collect();
+        for i in 0..k {
+            let ni = row_norm(&nz[i]);
+            for j in 0..m {
+                let gj = row_norm(&gcols[j]);
+                let dot = nz[i]
+                    .iter()
+                    .zip(&gcols[j])
+                    .fold(C64::ZERO, |s, (a, b)| s + *a * *b);
+                if dot.abs() > opts.fd_tol * ni * gj {
+                    out[i][j] = true;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Weak (from the factors `N`, `G`) or strong (from `R`, at the test
+/// frequencies) structure, as the options ask.
+pub fn structure_of(
+    n: &DescriptorSystem,
+    g: &DescriptorSystem,
+    r: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<Vec<Vec<bool>>, NumError> {
     if opts.fd_freq.is_empty() {
-        fditspec(r, opts)
+        Ok(weak_structure(n, g, opts))
     } else {
         fdisspec(r, &opts.fd_freq, opts)
     }

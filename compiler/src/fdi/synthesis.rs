@@ -19,7 +19,7 @@
 //! 5. Normalization: the smallest DC gain of the fault columns (strong
 //!    detection including ω = 0), else the H∞− index, is made 1.
 
-use super::spec::{structure, union_row};
+use super::spec::{structure_of, union_row};
 use super::{extended, group_ranges, select_inputs, select_outputs, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::coprime::{glcf, PoleOptions};
@@ -118,7 +118,20 @@ fn stack_rows(ns: &DescriptorSystem, sel: &[usize], h: &[f64]) -> DescriptorSyst
     out
 }
 
-fn fault_part(sys: &DescriptorSystem, off: usize, mf: usize) -> DescriptorSystem {
+/// The `Q` part (the first `pe` inputs, `[y; u]`) of a compound `[Q R]`.
+pub(crate) fn q_part(sys: &DescriptorSystem, pe: usize) -> DescriptorSystem {
+    let cols: Vec<usize> = (0..pe).collect();
+    select_inputs(
+        sys,
+        &cols,
+        InputGroups {
+            controls: pe,
+            ..Default::default()
+        },
+    )
+}
+
+pub(crate) fn fault_part(sys: &DescriptorSystem, off: usize, mf: usize) -> DescriptorSystem {
     let cols: Vec<usize> = (off..off + mf).collect();
     select_inputs(
         sys,
@@ -132,6 +145,7 @@ fn fault_part(sys: &DescriptorSystem, off: usize, mf: usize) -> DescriptorSystem
 
 /// One fault detection filter for the model (module docs).
 pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumError> {
+    let sys = &super::prepare(sys, opts);
     let [_, _, f, w, a] = group_ranges(&sys.groups);
     let (mf, mw, ma) = (f.len(), w.len(), a.len());
     if mf == 0 {
@@ -148,7 +162,13 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
             "the nullspace of [G_u G_d; I 0] is empty: the disturbances and controls use up every output".into(),
         ));
     }
-    let s = structure(&fault_part(&ns.sys, pe, mf), opts)?;
+    let ge_f = fault_part(&ge, f.start, mf);
+    let s = structure_of(
+        &q_part(&ns.sys, pe),
+        &ge_f,
+        &fault_part(&ns.sys, pe, mf),
+        opts,
+    )?;
     let union = union_row(&s, mf);
     let missing: Vec<String> = (0..mf)
         .filter(|&j| !union[j])
@@ -187,18 +207,24 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         for h in combination_candidates(sel.len()) {
             let stacked = stack_rows(&ns.sys, sel, &h);
             let x1 = select_outputs(&stacked, &[0]);
-            if !union_row(&structure(&fault_part(&x1, pe, mf), opts)?, mf)
-                .iter()
-                .all(|&b| b)
+            if !union_row(
+                &structure_of(&q_part(&x1, pe), &ge_f, &fault_part(&x1, pe, mf), opts)?,
+                mf,
+            )
+            .iter()
+            .all(|&b| b)
             {
                 continue;
             }
             // Least order by a Type-1 cover with the other rows; else X₁ alone.
             let x = match glmcover1(&stacked, 1, &opts.tol) {
                 Ok(c)
-                    if union_row(&structure(&fault_part(&c.x, pe, mf), opts)?, mf)
-                        .iter()
-                        .all(|&b| b) =>
+                    if union_row(
+                        &structure_of(&q_part(&c.x, pe), &ge_f, &fault_part(&c.x, pe, mf), opts)?,
+                        mf,
+                    )
+                    .iter()
+                    .all(|&b| b) =>
                 {
                     c.x
                 }
@@ -213,8 +239,8 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
             "no combination of the nullspace basis keeps every fault visible".into(),
         )
     })?;
-    // Poles.
-    let x = gss2ss(&x, &opts.tol)?;
+    // Poles: on a minimal realization (every pole then observable, so movable).
+    let x = gminreal(&gss2ss(&x, &opts.tol)?, &opts.tol)?;
     let placed = if x.order() == 0 {
         x
     } else {
@@ -247,9 +273,13 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         _ => {
             let (hm, _) = hinf_minus(&rf, &opts.tol)?;
             if !(hm.is_finite() && hm > 0.0) {
-                return Err(NumError::Undefined(
-                    "the fault-to-residual gain is zero or unbounded".into(),
-                ));
+                let poles = system_poles(&rf, &opts.tol).finite_eigenvalues;
+                let worst = poles.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                return Err(NumError::Undefined(format!(
+                    "the fault-to-residual gain is {} (H∞− = {hm:e}; filter order {}, largest pole real part {worst:e})",
+                    if hm.is_finite() { "zero" } else { "unbounded" },
+                    placed.order()
+                )));
             }
             ("hinf-minus".to_string(), 1.0 / hm)
         }
@@ -278,7 +308,7 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         },
     );
     let poles = system_poles(&q, &opts.tol).finite_eigenvalues;
-    let achieved = union_row(&structure(&fault_part(&r, 0, mf), opts)?, mf);
+    let achieved = union_row(&structure_of(&q, &ge_f, &fault_part(&r, 0, mf), opts)?, mf);
     Ok(Filter {
         order: q.order(),
         q,
@@ -334,6 +364,8 @@ pub fn efdisyn(
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
     let mf = sys.groups.faults;
+    let ge_all = extended(sys);
+    let fr = group_ranges(&sys.groups)[2].clone();
     spec.iter()
         .enumerate()
         .map(|(i, row)| {
@@ -347,8 +379,13 @@ pub fn efdisyn(
             let r = &flt.r;
             let off = r.ninputs() - mf;
             flt.structure = union_row(
-                &structure(&fault_part(r, off, mf), opts)
-                    .map_err(|e| NumError::Undefined(format!("row {}: {e}", i + 1)))?,
+                &structure_of(
+                    &flt.q,
+                    &fault_part(&ge_all, fr.start, mf),
+                    &fault_part(r, off, mf),
+                    opts,
+                )
+                .map_err(|e| NumError::Undefined(format!("row {}: {e}", i + 1)))?,
                 mf,
             );
             Ok(flt)

@@ -5,7 +5,7 @@
 //! requested one, and the order is the least order. The fault sensitivity
 //! condition and, with noise, the fault-to-noise gap are reported.
 
-use super::spec::{structure, union_row};
+use super::spec::{structure_of, union_row};
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::norms::{complex_sigma, hinf_norm};
@@ -170,7 +170,15 @@ pub fn verify(
             ..Default::default()
         },
     );
-    let achieved = structure(&rf, opts)
+    let ge_f = select_inputs(
+        &ge,
+        &f.clone().collect::<Vec<_>>(),
+        InputGroups {
+            faults: mf,
+            ..Default::default()
+        },
+    );
+    let achieved = structure_of(q, &ge_f, &rf, opts)
         .map(|s| union_row(&s, mf))
         .unwrap_or_default();
     let ok = achieved == requested;

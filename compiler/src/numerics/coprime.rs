@@ -166,14 +166,24 @@ pub fn place(
             let nb2: f64 = (0..m).map(|j| bk[(0, j)] * bk[(0, j)]).sum();
             let cur = skk[(0, 0)];
             if nb2.sqrt() <= tol_b {
-                return Err(uncontrollable(C64::real(cur)));
+                // An unobservable pole: fine if it already satisfies the requirement.
+                if !is_good(C64::real(cur), discrete, smarg) {
+                    return Err(uncontrollable(C64::real(cur)));
+                }
+                Mat::zeros(m, 1)
+            } else {
+                let target = targets.real(cur);
+                Mat::from_fn(m, 1, |j, _| bk[(0, j)] * (target - cur) / nb2)
             }
-            let target = targets.real(cur);
-            Mat::from_fn(m, 1, |j, _| bk[(0, j)] * (target - cur) / nb2)
         } else {
             let (l1, _) = eig2(skk[(0, 0)], skk[(0, 1)], skk[(1, 0)], skk[(1, 1)]);
-            let (p1, p2) = targets.pair(l1);
-            place2(&skk, &bk, p1, p2, tol_b).ok_or_else(|| uncontrollable(l1))?
+            // An unobservable pair that already satisfies the requirement stays.
+            let pair = p1_p2(&mut targets, l1);
+            match place2(&skk, &bk, pair, tol_b) {
+                Some(f) => f,
+                None if is_good(l1, discrete, smarg) => Mat::zeros(m, 2),
+                None => return Err(uncontrollable(l1)),
+            }
         };
         // S ← S + B̃ F_k on the last k columns; F ← F + F_k U_kᵀ.
         let upd = &bt * &fk;
@@ -225,8 +235,12 @@ fn uncontrollable(z: C64) -> NumError {
     ))
 }
 
+fn p1_p2(t: &mut Targets, cur: C64) -> (C64, C64) {
+    t.pair(cur)
+}
+
 /// `F₂` (m × 2) with `eig(S₂ + B₂F₂) = {p1, p2}`.
-fn place2(s: &Mat<f64>, b: &Mat<f64>, p1: C64, p2: C64, tol: f64) -> Option<Mat<f64>> {
+fn place2(s: &Mat<f64>, b: &Mat<f64>, (p1, p2): (C64, C64), tol: f64) -> Option<Mat<f64>> {
     let m = b.ncols();
     let svd = b.svd().ok()?;
     let sv = singular_values(b.as_ref());

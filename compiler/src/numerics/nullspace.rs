@@ -24,6 +24,8 @@
 //!
 //! The poles of the basis are whatever step 2 produces (the eigenvalues of
 //! `(Â, Ê)`); assign them afterwards with [`super::coprime::glcf`].
+//! The system is first equilibrated ([`super::ops::equilibrate`]; `N` does
+//! not depend on the state coordinates).
 //! Tolerances: those of the pencil reduction; the row compression of `L`'s
 //! `E` part uses `threshold_e(‖E‖_F, rows · cols)`.
 //! Cost: O((n + p)(n + m)²) for the pencil reduction plus O(n³).
@@ -60,6 +62,8 @@ pub fn glnull(
         )));
     }
     let m1 = m - m2;
+    // Equilibrated states and equations: the same N, better rank decisions.
+    let g = &super::ops::equilibrate(g);
     let mut g1 = g.clone();
     g1.b = g.b.submatrix(0, 0, n, m1).to_owned();
     g1.d = g.d.submatrix(0, 0, p, m1).to_owned();

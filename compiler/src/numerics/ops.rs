@@ -364,3 +364,69 @@ pub fn dc_gain(g: &DescriptorSystem) -> Option<Mat<f64>> {
     let v = g.eval(z)?;
     Some(Mat::from_fn(g.noutputs(), g.ninputs(), |i, j| v[i][j].re))
 }
+
+/// Equilibrate the state equations and states of a descriptor system:
+/// diagonal scalings `D_l`, `D_r` (powers of two, so no rounding) with
+/// `(D_l A D_r, D_l E D_r, D_l B, C D_r)` of balanced row and column sizes
+/// (Ruiz's iteration on the magnitudes of `[A E B]` rows and `[A; E; C]`
+/// columns, as SLICOT TG01AD does with its own weights). The transfer
+/// function, inputs and outputs are unchanged. Physical models whose
+/// parameters span many decades (the EMA: inertias of 1e-5 next to
+/// stiffnesses of 1e7) need this before rank decisions.
+pub fn equilibrate(g: &DescriptorSystem) -> DescriptorSystem {
+    let n = g.order();
+    let mut s = g.clone();
+    let mut e = g.e_matrix();
+    let (m, p) = (g.ninputs(), g.noutputs());
+    let pow2 = |x: f64| {
+        if x > 0.0 && x.is_finite() {
+            2f64.powi(x.log2().round() as i32)
+        } else {
+            1.0
+        }
+    };
+    for _ in 0..12 {
+        let mut changed = false;
+        for i in 0..n {
+            let r = (0..n)
+                .map(|j| s.a[(i, j)].abs().max(e[(i, j)].abs()))
+                .chain((0..m).map(|j| s.b[(i, j)].abs()))
+                .fold(0.0, f64::max);
+            let f = pow2(1.0 / r.sqrt());
+            if f != 1.0 {
+                changed = true;
+                for j in 0..n {
+                    s.a[(i, j)] *= f;
+                    e[(i, j)] *= f;
+                }
+                for j in 0..m {
+                    s.b[(i, j)] *= f;
+                }
+            }
+        }
+        for j in 0..n {
+            let c = (0..n)
+                .map(|i| s.a[(i, j)].abs().max(e[(i, j)].abs()))
+                .chain((0..p).map(|i| s.c[(i, j)].abs()))
+                .fold(0.0, f64::max);
+            let f = pow2(1.0 / c.sqrt());
+            if f != 1.0 {
+                changed = true;
+                for i in 0..n {
+                    s.a[(i, j)] *= f;
+                    e[(i, j)] *= f;
+                }
+                for i in 0..p {
+                    s.c[(i, j)] *= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    if g.e.is_some() || e != Mat::<f64>::identity(n, n) {
+        s.e = Some(e);
+    }
+    s
+}
