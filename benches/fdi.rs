@@ -1,0 +1,95 @@
+//! FDI analysis and synthesis benchmarks: the paper's specification end to
+//! end in-process (parse, lower, linearize, achievable signatures, the
+//! identity bank with poles at −10, verification), on the rigid third-order
+//! model and on the full 9th-order model (velocity and current rows).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fdic_compiler::fdi::genspec::fdigenspec;
+use fdic_compiler::fdi::synthesis::efdisyn;
+use fdic_compiler::fdi::verify::verify;
+use fdic_compiler::fdi::FdiOptions;
+use fdic_compiler::numerics::complex::C64;
+use std::hint::black_box;
+
+fn end_to_end(src: &str, model: &str, rows: usize, npoles: usize) -> usize {
+    let file = fdic_grammar::parse(src).expect("parses");
+    let mut m = fdic_compiler::lower(&file, model).expect("lowers");
+    let sys = fdic_compiler::linearize(&mut m, Some("held"))
+        .expect("linearizes")
+        .system;
+    let opts = FdiOptions {
+        poles: vec![C64::real(-10.0); npoles],
+        ..Default::default()
+    };
+    let achievable = fdigenspec(&sys, &opts).expect("analysis");
+    let spec: Vec<Vec<bool>> = (0..rows)
+        .map(|i| (0..3).map(|j| i == j).collect())
+        .collect();
+    let mut orders = achievable.len();
+    for (i, f) in efdisyn(&sys, &spec, &opts).into_iter().enumerate() {
+        let f = f.expect("synthesis");
+        assert!(verify(&sys, &f.q, &spec[i], f.order, &opts).passed());
+        orders += f.order;
+    }
+    orders
+}
+
+fn bench(c: &mut Criterion) {
+    let ema =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+    c.bench_function(
+        "ema rigid: analyze + synthesize + verify (identity, poles -10)",
+        |b| b.iter(|| end_to_end(black_box(&ema), "EmaRigid", 3, 3)),
+    );
+    // Stage by stage on the rigid model.
+    let file = fdic_grammar::parse(&ema).unwrap();
+    let mut m = fdic_compiler::lower(&file, "EmaRigid").unwrap();
+    let sys = fdic_compiler::linearize(&mut m, Some("held"))
+        .unwrap()
+        .system;
+    let opts = FdiOptions {
+        poles: vec![C64::real(-10.0); 3],
+        ..Default::default()
+    };
+    let spec: Vec<Vec<bool>> = (0..3).map(|i| (0..3).map(|j| i == j).collect()).collect();
+    let mut st = c.benchmark_group("ema rigid stages");
+    st.bench_function("parse + lower + linearize", |b| {
+        b.iter(|| {
+            let file = fdic_grammar::parse(black_box(&ema)).unwrap();
+            let mut m = fdic_compiler::lower(&file, "EmaRigid").unwrap();
+            fdic_compiler::linearize(&mut m, Some("held"))
+                .unwrap()
+                .system
+                .order()
+        })
+    });
+    st.bench_function("achievable signatures", |b| {
+        b.iter(|| fdigenspec(black_box(&sys), &opts).unwrap().len())
+    });
+    st.bench_function("identity bank (efdisyn)", |b| {
+        b.iter(|| efdisyn(black_box(&sys), &spec, &opts).len())
+    });
+    let bank: Vec<_> = efdisyn(&sys, &spec, &opts)
+        .into_iter()
+        .map(|f| f.unwrap())
+        .collect();
+    st.bench_function("verification of the bank", |b| {
+        b.iter(|| {
+            bank.iter()
+                .enumerate()
+                .filter(|(i, f)| verify(&sys, &f.q, &spec[*i], f.order, &opts).passed())
+                .count()
+        })
+    });
+    st.finish();
+    let mut g = c.benchmark_group("ema full");
+    g.sample_size(20);
+    g.bench_function(
+        "ema 9th order: analyze + velocity and current filters + verify",
+        |b| b.iter(|| end_to_end(black_box(&ema), "EmaSynthesis", 2, 9)),
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
