@@ -1,5 +1,5 @@
 //! FDI analysis and exact synthesis on the cases of `varga-cases.md`
-//! (CASES 1, 2, 3, 6, 12), and the verifier rejecting a wrong filter.
+//! (CASES 1, 2, 3, 6, 12, 13, 14, 18), and the verifier rejecting a wrong filter.
 
 use faer::Mat;
 use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
@@ -249,4 +249,170 @@ fn verifier_rejects_a_perturbed_filter() {
     // Asking for a structure the filter does not have fails the structure check.
     let v = verify(&sys, &f.q, &[true, false], f.order, &opts3());
     assert!(v.failures().iter().any(|s| s.starts_with("structure")));
+}
+
+fn niemann() -> DescriptorSystem {
+    let a: Vec<Vec<f64>> = vec![
+        vec![-0.0782, 0.2939, 0.0220, 0.0208, -0.0291],
+        vec![0.0077, -0.0278, 0.0015, -0.0015, 0.0026],
+        vec![-1.3251, 5.32608, -0.5263, 0.2214, -0.4777],
+        vec![1.0809, -4.4452, 0.3770, -0.4631, 0.4032],
+        vec![2.1532, -8.6386, 0.7811, -0.5745, 0.7816],
+    ];
+    let bd = [0.0443, -0.0042, 0.7910, -0.6598, -1.2881];
+    let bu = [
+        [-0.007197, 0.003005],
+        [0.003473, 0.000284],
+        [1.218502, -0.032866],
+        [1.322502, 0.020147],
+        [-0.082265, 0.024388],
+    ];
+    let am = Mat::from_fn(5, 5, |i, j| 1000.0 * a[i][j]);
+    // Inputs: u1 u2 | d | f1 f2 (Bf = Bu).
+    let b = Mat::from_fn(5, 5, |i, j| match j {
+        0 | 1 => bu[i][j],
+        2 => 1000.0 * bd[i],
+        _ => bu[i][j - 3],
+    });
+    let mut s = DescriptorSystem::standard(am, b, Mat::identity(5, 5), Mat::zeros(5, 5));
+    s.groups = grp(2, 1, 2);
+    s
+}
+
+fn xiong_saif() -> DescriptorSystem {
+    let a = from_rows(&[
+        &[-9.9477, -0.7476, 0.2632, -5.0337],
+        &[52.1659, 2.7452, 5.5532, -24.4221],
+        &[26.0922, 2.6361, -4.1975, -19.2774],
+        &[0.0, 0.0, 1.0, 0.0],
+    ]);
+    // Inputs: u1 u2 | d1 d2 | f1 (actuator on u1) f2 (sensor on y3).
+    let b = from_rows(&[
+        &[0.4422, 0.1761, 0., 0., 0.4422, 0.],
+        &[3.5446, -7.5922, 0., 1., 3.5446, 0.],
+        &[-5.52, 4.49, 1., 0., -5.52, 0.],
+        &[0., 0., 0., 0., 0., 0.],
+    ]);
+    let c = from_rows(&[
+        &[1., 0., 0., 0.],
+        &[0., 1., 0., 0.],
+        &[0., 0., 1., 0.],
+        &[0., 1., 1., 1.],
+    ]);
+    let mut d = Mat::<f64>::zeros(4, 6);
+    d[(2, 5)] = 1.0;
+    let mut s = DescriptorSystem::standard(a, b, c, d);
+    s.groups = grp(2, 2, 2);
+    s
+}
+
+fn t(v: &[u8]) -> Vec<bool> {
+    v.iter().map(|&x| x == 1).collect()
+}
+
+fn varga_opts() -> FdiOptions {
+    FdiOptions {
+        fd_tol: 1e-5,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn case13_niemann_signatures_feasibility_and_bank() {
+    let sys = niemann();
+    let o = varga_opts();
+    let want = vec![t(&[0, 1]), t(&[1, 0]), t(&[1, 1])];
+    assert_eq!(fdigenspec(&sys, &o).unwrap(), want);
+    let strong = FdiOptions {
+        fd_freq: vec![0.0, 1.0],
+        fd_gain_tol: 1e-3,
+        ..o.clone()
+    };
+    assert_eq!(fdigenspec(&sys, &strong).unwrap(), want);
+    let chk = fdichkspec(&sys, &[t(&[0, 1]), t(&[1, 0]), t(&[1, 1])], &o).unwrap();
+    assert_eq!(
+        chk.iter().map(|x| x.0).collect::<Vec<_>>(),
+        vec![3, 3, 4],
+        "rdims"
+    );
+    assert_eq!(
+        chk.iter().map(|x| x.1).collect::<Vec<_>>(),
+        vec![Some(1), Some(1), Some(1)],
+        "least orders"
+    );
+    let spec = vec![t(&[1, 0]), t(&[0, 1]), t(&[1, 1])];
+    let so = FdiOptions {
+        sdeg: Some(-5.0),
+        fd_freq: vec![0.0],
+        fd_gain_tol: 1e-4,
+        ..o.clone()
+    };
+    for (i, f) in efdisyn(&sys, &spec, &so).into_iter().enumerate() {
+        let f = f.unwrap();
+        assert_eq!(f.order, 1, "row {i}");
+        assert_eq!(f.structure, spec[i], "strong structure at 0, row {i}");
+        assert!(verify(&sys, &f.q, &spec[i], 1, &so).passed());
+    }
+}
+
+#[test]
+fn case14_xiong_saif_signatures_feasibility_and_bank() {
+    let sys = xiong_saif();
+    let o = varga_opts();
+    let want = vec![t(&[0, 1]), t(&[1, 0]), t(&[1, 1])];
+    assert_eq!(fdigenspec(&sys, &o).unwrap(), want);
+    let strong = FdiOptions {
+        fd_freq: vec![0.0, 1.0],
+        fd_gain_tol: 1e-3,
+        ..o.clone()
+    };
+    assert_eq!(fdigenspec(&sys, &strong).unwrap(), want);
+    let chk = fdichkspec(&sys, &[t(&[0, 1]), t(&[1, 0]), t(&[1, 1])], &o).unwrap();
+    assert_eq!(
+        chk.iter().map(|x| x.0).collect::<Vec<_>>(),
+        vec![1, 1, 2],
+        "rdims"
+    );
+    assert_eq!(
+        chk.iter().map(|x| x.1).collect::<Vec<_>>(),
+        vec![Some(1), Some(2), Some(1)],
+        "least orders"
+    );
+    let spec = vec![t(&[1, 0]), t(&[0, 1]), t(&[1, 1])];
+    let so = FdiOptions {
+        sdeg: Some(-5.0),
+        ..o.clone()
+    };
+    let orders: Vec<usize> = efdisyn(&sys, &spec, &so)
+        .into_iter()
+        .map(|f| f.unwrap().order)
+        .collect();
+    assert_eq!(orders, vec![2, 1, 1]);
+}
+
+#[test]
+fn case18_static_four_faults_all_signatures() {
+    // Pure gain, p = mf = 4, no u or d: every nonzero signature is achievable.
+    let mut sys = DescriptorSystem::standard(
+        Mat::zeros(0, 0),
+        Mat::zeros(0, 4),
+        Mat::zeros(4, 0),
+        from_rows(&[
+            &[1., 0.3, -0.2, 0.5],
+            &[0.1, 1., 0.4, -0.3],
+            &[-0.6, 0.2, 1., 0.1],
+            &[0.2, -0.5, 0.3, 1.],
+        ]),
+    );
+    sys.groups = grp(0, 0, 4);
+    let o = varga_opts();
+    let s = fdigenspec(&sys, &o).unwrap();
+    assert_eq!(s.len(), 15);
+    let strong = FdiOptions {
+        fd_freq: vec![0.0, 1.0],
+        ..o.clone()
+    };
+    assert_eq!(fdigenspec(&sys, &strong).unwrap(), s);
+    let chk = fdichkspec(&sys, &s, &o).unwrap();
+    assert!(chk.iter().all(|x| x.0 > 0 && x.1 == Some(0)));
 }

@@ -118,6 +118,39 @@ fn stack_rows(ns: &DescriptorSystem, sel: &[usize], h: &[f64]) -> DescriptorSyst
     out
 }
 
+/// Structure of a compound `[Q R]` during the selection, before
+/// normalization: strong gains are measured relative to the size of the
+/// row's `Q` part at the same frequency (`|R_ij(jω)| ≥ FDGainTol·‖Q_i(jω)‖`),
+/// since a nullspace basis row has no scale of its own; weak structure is
+/// scale-free already.
+fn candidate_structure(
+    x: &DescriptorSystem,
+    pe: usize,
+    ge_f: &DescriptorSystem,
+    mf: usize,
+    opts: &FdiOptions,
+) -> Result<Vec<Vec<bool>>, NumError> {
+    let q = q_part(x, pe);
+    let rf = fault_part(x, pe, mf);
+    if opts.fd_freq.is_empty() {
+        return structure_of(&q, ge_f, &rf, opts);
+    }
+    let gains = super::spec::frequency_gains(x, &opts.fd_freq, opts)?;
+    let (p, _) = (x.noutputs(), x.ninputs());
+    Ok((0..p)
+        .map(|i| {
+            (0..mf)
+                .map(|j| {
+                    gains.iter().all(|g| {
+                        let qn = g[i][..pe].iter().map(|v| v * v).sum::<f64>().sqrt();
+                        g[i][pe + j] >= opts.fd_gain_tol * qn
+                    })
+                })
+                .collect()
+        })
+        .collect())
+}
+
 /// The `Q` part (the first `pe` inputs, `[y; u]`) of a compound `[Q R]`.
 pub(crate) fn q_part(sys: &DescriptorSystem, pe: usize) -> DescriptorSystem {
     let cols: Vec<usize> = (0..pe).collect();
@@ -163,12 +196,7 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         ));
     }
     let ge_f = fault_part(&ge, f.start, mf);
-    let s = structure_of(
-        &q_part(&ns.sys, pe),
-        &ge_f,
-        &fault_part(&ns.sys, pe, mf),
-        opts,
-    )?;
+    let s = candidate_structure(&ns.sys, pe, &ge_f, mf, opts)?;
     let union = union_row(&s, mf);
     let missing: Vec<String> = (0..mf)
         .filter(|&j| !union[j])
@@ -202,38 +230,36 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
     }
     candidates.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.cmp(&y.1)));
     let least_order = candidates.first().map_or(0, |c| c.0);
+    // First the covers of every candidate (least order); a candidate whose
+    // cover loses a fault falls back, after all covers were tried, to its
+    // own minimal realization.
+    let all_visible = |x: &DescriptorSystem| -> Result<bool, NumError> {
+        Ok(union_row(&candidate_structure(x, pe, &ge_f, mf, opts)?, mf)
+            .iter()
+            .all(|&b| b))
+    };
     let mut chosen: Option<(DescriptorSystem, Vec<usize>, Vec<f64>)> = None;
+    let mut fallback: Option<(DescriptorSystem, Vec<usize>, Vec<f64>)> = None;
     'cand: for (_, sel) in &candidates {
         for h in combination_candidates(sel.len()) {
             let stacked = stack_rows(&ns.sys, sel, &h);
             let x1 = select_outputs(&stacked, &[0]);
-            if !union_row(
-                &structure_of(&q_part(&x1, pe), &ge_f, &fault_part(&x1, pe, mf), opts)?,
-                mf,
-            )
-            .iter()
-            .all(|&b| b)
-            {
+            if !all_visible(&x1)? {
                 continue;
             }
-            // Least order by a Type-1 cover with the other rows; else X₁ alone.
-            let x = match glmcover1(&stacked, 1, &opts.tol) {
-                Ok(c)
-                    if union_row(
-                        &structure_of(&q_part(&c.x, pe), &ge_f, &fault_part(&c.x, pe, mf), opts)?,
-                        mf,
-                    )
-                    .iter()
-                    .all(|&b| b) =>
-                {
-                    c.x
+            if let Ok(c) = glmcover1(&stacked, 1, &opts.tol) {
+                if all_visible(&c.x)? {
+                    chosen = Some((c.x, sel.clone(), h));
+                    break 'cand;
                 }
-                _ => gminreal(&x1, &opts.tol)?,
-            };
-            chosen = Some((x, sel.clone(), h));
-            break 'cand;
+            }
+            if fallback.is_none() {
+                fallback = Some((gminreal(&x1, &opts.tol)?, sel.clone(), h));
+            }
+            break;
         }
     }
+    let chosen = chosen.or(fallback);
     let (x, selection, combination) = chosen.ok_or_else(|| {
         NumError::Undefined(
             "no combination of the nullspace basis keeps every fault visible".into(),
