@@ -2,6 +2,7 @@
 //! exit codes (0 success, 1 model error, 2 bad usage). This is the only crate
 //! that reads files or writes outputs.
 
+pub mod analyze;
 pub mod fleet;
 pub mod render;
 
@@ -31,6 +32,14 @@ pub enum Format {
     Json,
 }
 
+/// Report formats of `fdic analyze`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum ReportFormat {
+    Text,
+    Markdown,
+    Json,
+}
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Parse and check a file; summarize each model; list models, FDI specifications and scenarios.
@@ -50,6 +59,24 @@ pub enum Command {
         at: Option<String>,
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
+    },
+    /// Analyze an FDI specification: achievable signatures, feasibility, the verified filter bank.
+    Analyze {
+        file: String,
+        /// The specification (`fdi NAME for MODEL`); default: every one in the file.
+        #[arg(long)]
+        spec: Option<String>,
+        #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
+        format: ReportFormat,
+    },
+    /// Synthesize the filter bank of an FDI specification into files (JSON and an Octave/MATLAB script).
+    Synthesize {
+        file: String,
+        #[arg(long)]
+        spec: String,
+        /// Output directory.
+        #[arg(long, default_value = ".")]
+        out: String,
     },
     /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
     Inspect {
@@ -98,10 +125,23 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             at,
             format,
         } => inspect(&file, &model, at.as_deref(), format, out, err),
+        Command::Analyze { file, spec, format } => {
+            let (f, md) = match format {
+                ReportFormat::Text => (Format::Text, false),
+                ReportFormat::Markdown => (Format::Text, true),
+                ReportFormat::Json => (Format::Json, false),
+            };
+            analyze::analyze(&file, spec.as_deref(), f, md, out, err)
+        }
+        Command::Synthesize {
+            file,
+            spec,
+            out: dir,
+        } => analyze::synthesize(&file, &spec, &dir, out, err),
     }
 }
 
-fn read(path: &str, err: &mut dyn Write) -> Option<String> {
+pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
     match std::fs::read_to_string(path) {
         Ok(s) => Some(s),
         Err(e) => {
@@ -111,7 +151,7 @@ fn read(path: &str, err: &mut dyn Write) -> Option<String> {
     }
 }
 
-fn report(path: &str, src: &str, diags: &[Diagnostic], err: &mut dyn Write) {
+pub(crate) fn report(path: &str, src: &str, diags: &[Diagnostic], err: &mut dyn Write) {
     for d in diags {
         let _ = err.write_all(render::render(path, src, d).as_bytes());
     }
@@ -280,6 +320,19 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             summary,
         });
     }
+    // FDI specifications: lowered (names of statements, values) here; their
+    // signal names are checked against the linearized model by `fdic analyze`.
+    let mut specs = Vec::new();
+    for sp in &file.specs {
+        if let Err(ds) = fdic_compiler::fdispec::lower_spec(&file, &sp.name.name) {
+            for d in ds {
+                if !diags.contains(&d) {
+                    diags.push(d);
+                }
+            }
+        }
+        specs.push(json!({ "name": sp.name.name, "model": sp.model.name, "doc": sp.doc }));
+    }
     let ok = !diags.iter().any(Diagnostic::is_error);
     report(path, &src, &diags, err);
     match format {
@@ -288,7 +341,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 "file": path,
                 "ok": ok,
                 "models": blocks,
-                "fdi_specifications": [],
+                "fdi_specifications": specs,
                 "scenarios": [],
                 "diagnostics": diags,
             });
@@ -299,7 +352,12 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             );
         }
         Format::Text => {
-            let _ = write_check_text(out, path, &blocks, &diags);
+            let names: Vec<String> = file
+                .specs
+                .iter()
+                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .collect();
+            let _ = write_check_text(out, path, &blocks, &names, &diags);
         }
     }
     if ok {
@@ -313,6 +371,7 @@ fn write_check_text(
     out: &mut dyn Write,
     path: &str,
     blocks: &[BlockSummary],
+    specs: &[String],
     diags: &[Diagnostic],
 ) -> std::io::Result<()> {
     writeln!(out, "{path}: {} block(s)", blocks.len())?;
@@ -341,7 +400,11 @@ fn write_check_text(
         )?;
         s.write_text(out)?;
     }
-    writeln!(out, "fdi specifications: (none)")?;
+    if specs.is_empty() {
+        writeln!(out, "fdi specifications: (none)")?;
+    } else {
+        writeln!(out, "fdi specifications: {}", specs.join(", "))?;
+    }
     writeln!(out, "scenarios: (none)")?;
     let ne = diags.iter().filter(|d| d.is_error()).count();
     writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)

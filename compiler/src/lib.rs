@@ -12,6 +12,7 @@
 
 pub mod expr;
 pub mod fdi;
+pub mod fdispec;
 pub mod linearize;
 pub mod lower;
 pub mod model;

@@ -218,11 +218,76 @@ pub struct UnknownItem {
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct File {
     pub blocks: Vec<Block>,
+    pub specs: Vec<FdiSpec>,
     pub unknown: Vec<UnknownItem>,
+}
+
+/// Which input or output list an FDI specification statement sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FdiList {
+    Measured,
+    Known,
+    Disturbances,
+    Faults,
+    Noise,
+}
+
+/// The requested signature.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SignatureSpec {
+    /// Strong isolation: the identity matrix over the faults.
+    Identity,
+    /// Report every achievable signature; synthesize one filter per signature.
+    Achievable,
+    /// An explicit 0/1 matrix, one row per filter.
+    Matrix(Expr),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum FdiItemKind {
+    At(Ident),
+    List(FdiList, Vec<Ident>),
+    Signature(SignatureSpec),
+    /// Weak (`None`) or strong at the given frequencies.
+    Detection(Option<Vec<Expr>>),
+    Poles(Vec<Expr>),
+    StabilityDegree(Expr),
+    /// Balanced truncation to an order, or keeping Hankel singular values above a relative tolerance.
+    Reduce {
+        order: Option<Expr>,
+        tol: Option<Expr>,
+    },
+    /// `tolerance NAME = value;` (`rank = svd | qr` takes a word).
+    Tolerance {
+        name: Ident,
+        value: Option<Expr>,
+        word: Option<Ident>,
+    },
+    /// A statement the specification does not know (kept for a did-you-mean diagnostic).
+    Unknown(Ident),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct FdiItem {
+    pub kind: FdiItemKind,
+    pub span: Span,
+}
+
+/// `fdi NAME for MODEL "doc" { ... }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FdiSpec {
+    pub name: Ident,
+    pub model: Ident,
+    pub doc: Option<String>,
+    pub items: Vec<FdiItem>,
+    pub span: Span,
 }
 
 impl File {
     pub fn block(&self, name: &str) -> Option<&Block> {
         self.blocks.iter().find(|b| b.name.name == name)
+    }
+    pub fn spec(&self, name: &str) -> Option<&FdiSpec> {
+        self.specs.iter().find(|s| s.name.name == name)
     }
 }

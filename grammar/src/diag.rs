@@ -111,6 +111,8 @@ pub enum Code {
     BadSampleTime,
     /// A value is required but not given.
     Missing,
+    /// An FDI specification value that does not make sense (signature shape, pole, tolerance).
+    BadSpecification,
 }
 
 impl Code {
@@ -155,6 +157,7 @@ impl Code {
             ImproperTransferFunction => "E0503",
             BadSampleTime => "E0504",
             Missing => "E0505",
+            BadSpecification => "E0601",
         }
     }
 }

@@ -25,7 +25,7 @@ pub const STATEMENT_KEYWORDS: &[&str] = &[
     "trim",
 ];
 /// The block keywords, for "did you mean".
-pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer"];
+pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer", "fdi"];
 
 /// Parse a whole file. On a syntax error, returns one diagnostic at the
 /// furthest position the parser reached, listing what it expected there.
@@ -38,6 +38,7 @@ pub fn parse(src: &str) -> Result<File, Diagnostic> {
     for p in file.into_inner() {
         match p.as_rule() {
             Rule::model_def | Rule::linear_def | Rule::transfer_def => out.blocks.push(block(p)),
+            Rule::fdi_def => out.specs.push(fdi_spec(p)),
             Rule::unknown_item => {
                 let span = span(&p);
                 let word = ident(p.into_inner().next().expect("unknown_item has a word"));
@@ -218,6 +219,121 @@ fn path(p: Pair<Rule>) -> Path {
         parts: p.into_inner().map(ident).collect(),
         span: sp,
     }
+}
+
+fn fdi_spec(p: Pair<Rule>) -> FdiSpec {
+    let sp = span(&p);
+    let mut idents = Vec::new();
+    let mut doc = None;
+    let mut items = Vec::new();
+    for c in p.into_inner() {
+        match c.as_rule() {
+            Rule::ident => idents.push(ident(c)),
+            Rule::doc => doc = Some(doc_of(c)),
+            Rule::kw_fdi | Rule::kw_for => {}
+            _ => items.push(fdi_item(c)),
+        }
+    }
+    let model = idents.pop().expect("grammar: fdi has a model name");
+    let name = idents.pop().expect("grammar: fdi has a name");
+    FdiSpec {
+        name,
+        model,
+        doc,
+        items,
+        span: sp,
+    }
+}
+
+fn fdi_item(p: Pair<Rule>) -> FdiItem {
+    let sp = span(&p);
+    let rule = p.as_rule();
+    let mut inner: Vec<Pair<Rule>> = p.into_inner().collect();
+    let exprs = |v: &[Pair<Rule>]| -> Vec<Expr> {
+        v.iter()
+            .filter(|c| c.as_rule() == Rule::expr)
+            .cloned()
+            .map(expr)
+            .collect()
+    };
+    let kind = match rule {
+        Rule::fdi_at => FdiItemKind::At(ident(inner.pop().expect("grammar: at NAME"))),
+        Rule::fdi_list => {
+            let kind = match inner[0].as_str() {
+                "measured" => FdiList::Measured,
+                "known" => FdiList::Known,
+                "disturbances" => FdiList::Disturbances,
+                "faults" => FdiList::Faults,
+                _ => FdiList::Noise,
+            };
+            let names = inner[1].clone().into_inner().map(ident).collect();
+            FdiItemKind::List(kind, names)
+        }
+        Rule::fdi_signature => {
+            let c = inner.pop().expect("grammar: signature value");
+            FdiItemKind::Signature(match c.as_rule() {
+                Rule::sig_identity => SignatureSpec::Identity,
+                Rule::sig_achievable => SignatureSpec::Achievable,
+                _ => SignatureSpec::Matrix(Expr {
+                    span: span(&c),
+                    kind: matrix_kind(c),
+                }),
+            })
+        }
+        Rule::fdi_detection => {
+            let c = inner.pop().expect("grammar: detection kind");
+            if c.as_rule() == Rule::det_weak {
+                FdiItemKind::Detection(None)
+            } else {
+                let v: Vec<Pair<Rule>> = c.into_inner().collect();
+                FdiItemKind::Detection(Some(exprs(&v)))
+            }
+        }
+        Rule::fdi_poles => FdiItemKind::Poles(exprs(&inner)),
+        Rule::fdi_sdeg => FdiItemKind::StabilityDegree(exprs(&inner).remove(0)),
+        Rule::fdi_reduce => {
+            let c = inner.pop().expect("grammar: reduce kind");
+            let is_order = c.as_rule() == Rule::red_order;
+            let v: Vec<Pair<Rule>> = c.into_inner().collect();
+            let e = exprs(&v).remove(0);
+            if is_order {
+                FdiItemKind::Reduce {
+                    order: Some(e),
+                    tol: None,
+                }
+            } else {
+                FdiItemKind::Reduce {
+                    order: None,
+                    tol: Some(e),
+                }
+            }
+        }
+        Rule::fdi_tolerance => {
+            let name = inner
+                .iter()
+                .find(|c| c.as_rule() == Rule::ident)
+                .cloned()
+                .map(ident)
+                .expect("grammar: tolerance name");
+            let word = inner
+                .iter()
+                .find(|c| c.as_rule() == Rule::rank_word)
+                .cloned()
+                .map(ident);
+            let value = exprs(&inner).into_iter().next();
+            FdiItemKind::Tolerance { name, value, word }
+        }
+        _ => FdiItemKind::Unknown(ident(inner.remove(0))),
+    };
+    FdiItem { kind, span: sp }
+}
+
+fn matrix_kind(p: Pair<Rule>) -> ExprKind {
+    let rows = p
+        .into_inner()
+        .map(|r| r.into_inner().map(expr).collect())
+        .collect();
+    ExprKind::Matrix(rows)
 }
 
 fn block(p: Pair<Rule>) -> Block {

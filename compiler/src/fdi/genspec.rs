@@ -187,10 +187,7 @@ pub fn fdichkspec(
     for row in spec {
         match super::synthesis::row_model(sys, row) {
             None => out.push((0, None)),
-            Some(m) => match super::synthesis::efdsyn(&m, opts) {
-                Ok(f) => out.push((f.nullspace_dim, Some(f.order))),
-                Err(_) => out.push((0, None)),
-            },
+            Some(m) => out.push(super::synthesis::feasibility(&m, opts)?),
         }
     }
     Ok(out)

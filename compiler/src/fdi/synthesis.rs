@@ -351,6 +351,49 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
     })
 }
 
+/// Feasibility of the fault detection problem of `sys` without synthesizing
+/// a filter (no pole assignment or normalization): the dimension of the
+/// nullspace of `[G_u G_d; I 0]` and, when every fault is visible in some
+/// combination of its rows, the least order estimated from the row degrees.
+pub fn feasibility(
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<(usize, Option<usize>), NumError> {
+    let sys = &super::prepare(sys, opts);
+    let [_, _, f, w, a] = group_ranges(&sys.groups);
+    let mf = f.len();
+    let ge = extended(sys);
+    let pe = ge.noutputs();
+    let ns = glnull(&ge, mf + w.len() + a.len(), &opts.tol)?;
+    let nvec = ns.sys.noutputs();
+    if nvec == 0 {
+        return Ok((0, None));
+    }
+    let ge_f = fault_part(&ge, f.start, mf);
+    let s = candidate_structure(&ns.sys, pe, &ge_f, mf, opts)?;
+    if !union_row(&s, mf).iter().all(|&b| b) {
+        return Ok((0, None));
+    }
+    let mut best: Option<usize> = None;
+    for k in 1..=nvec {
+        for c in combos(nvec, k) {
+            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
+            if union_row(&rows, mf).iter().all(|&b| b) {
+                let est = c
+                    .iter()
+                    .map(|&i| ns.degrees.get(i).copied().unwrap_or(0))
+                    .max()
+                    .unwrap_or(0);
+                best = Some(best.map_or(est, |b| b.min(est)));
+            }
+        }
+        if best.is_some() {
+            break;
+        }
+    }
+    Ok((nvec, best))
+}
+
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
 /// the disturbances, those with `row[j] = 1` are the faults, and every fault
 /// is also carried as an aux input so the filter's full `R_f` is known.

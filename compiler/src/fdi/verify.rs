@@ -231,6 +231,7 @@ pub fn verify(
                 ..Default::default()
             },
         );
+        let rw = crate::numerics::gminreal(&rw, &opts.tol).unwrap_or(rw);
         hinf_norm(&rw, None, &opts.tol)
             .ok()
             .map(|(nw, _)| if nw > 0.0 { mn / nw } else { f64::INFINITY })

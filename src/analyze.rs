@@ -1,0 +1,592 @@
+//! `fdic analyze` and `fdic synthesize`: an FDI specification of a `.ema`
+//! file, from the linearized model to the verified filter bank, as a report
+//! (text, markdown, JSON) and as files (JSON bank and an Octave/MATLAB script
+//! that rebuilds every filter as `ss`).
+
+use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
+use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
+use fdic_compiler::fdi::synthesis::efdisyn;
+use fdic_compiler::fdi::verify::{verify, Check};
+use fdic_compiler::fdi::{fmt_signature, FdiOptions};
+use fdic_compiler::fdispec::{lower_spec, synthesis_model, ReduceReq, SignatureReq};
+use fdic_compiler::numerics::complex::C64;
+use fdic_compiler::numerics::ops::dc_gain;
+use fdic_compiler::numerics::reduction::{balanced_truncation, OrderChoice};
+use fdic_compiler::numerics::DescriptorSystem;
+use serde::Serialize;
+use std::io::Write;
+
+/// One requested row: feasibility and the least order.
+#[derive(Serialize)]
+pub struct RowFeasibility {
+    pub signature: String,
+    pub feasible: bool,
+    pub nullspace_dim: usize,
+    pub least_order: Option<usize>,
+}
+
+/// One filter of the bank, or why there is none.
+#[derive(Serialize)]
+pub struct FilterReport {
+    pub row: usize,
+    pub signature: String,
+    /// "verified", "rejected" (failed verification) or "failed" (no solution).
+    pub status: &'static str,
+    pub error: Option<String>,
+    pub order: Option<usize>,
+    pub least_order: Option<usize>,
+    pub poles: Vec<C64>,
+    /// DC gain from each fault to the residual (`None` with a pole at 0).
+    pub dc_gains: Option<Vec<f64>>,
+    pub normalization: Option<String>,
+    pub checks: Vec<Check>,
+    pub sensitivity_condition: Option<f64>,
+    pub fault_to_noise_gap: Option<f64>,
+    #[serde(skip)]
+    pub q: Option<DescriptorSystem>,
+}
+
+#[derive(Serialize)]
+pub struct Reduction {
+    pub from_order: usize,
+    pub to_order: usize,
+    pub error_bound: f64,
+    pub hankel_singular_values: Vec<f64>,
+}
+
+#[derive(Serialize)]
+pub struct AnalysisReport {
+    pub schema: &'static str,
+    pub spec: String,
+    pub doc: Option<String>,
+    pub model: String,
+    pub operating_point: String,
+    pub tolerances: String,
+    pub options: FdiOptions,
+    pub states: usize,
+    pub measured: Vec<String>,
+    pub known: Vec<String>,
+    pub disturbances: Vec<String>,
+    pub faults: Vec<String>,
+    pub noise: Vec<String>,
+    pub reduction: Option<Reduction>,
+    pub detection: String,
+    pub achievable: Vec<String>,
+    pub requested: Vec<RowFeasibility>,
+    pub bank: Vec<FilterReport>,
+}
+
+fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
+    s.input_names[s.groups.ranges()[g].1.clone()].to_vec()
+}
+
+/// Run one specification end to end. `Err` carries the exit code (diagnostics written).
+fn run_spec(
+    path: &str,
+    src: &str,
+    file: &fdic_grammar::ast::File,
+    name: &str,
+    err: &mut dyn Write,
+) -> Result<AnalysisReport, i32> {
+    let p = lower_spec(file, name).map_err(|ds| {
+        report(path, src, &ds, err);
+        MODEL_ERROR
+    })?;
+    let mut m = fdic_compiler::lower(file, &p.model).map_err(|ds| {
+        report(path, src, &ds, err);
+        MODEL_ERROR
+    })?;
+    let lin = fdic_compiler::linearize(&mut m, p.at.as_deref()).map_err(|d| {
+        report(path, src, &[d], err);
+        MODEL_ERROR
+    })?;
+    let mut sys = synthesis_model(&p, &lin.system).map_err(|ds| {
+        report(path, src, &ds, err);
+        MODEL_ERROR
+    })?;
+    let opts = p.options.clone();
+    let mut reduction = None;
+    if let Some(r) = p.reduce {
+        let choice = match r {
+            ReduceReq::Order(k) => OrderChoice::Order(k),
+            ReduceReq::Tolerance(t) => OrderChoice::Tolerance(t),
+        };
+        match balanced_truncation(&sys, choice, &opts.tol) {
+            Ok(red) => {
+                reduction = Some(Reduction {
+                    from_order: sys.order(),
+                    to_order: red.sys.order(),
+                    error_bound: red.error_bound,
+                    hankel_singular_values: red.hsv.clone(),
+                });
+                let (names, groups) = (sys.input_names.clone(), sys.groups);
+                sys = red.sys;
+                sys.input_names = names;
+                sys.groups = groups;
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    err,
+                    "error: specification `{name}`: model reduction failed: {e}"
+                );
+                return Err(MODEL_ERROR);
+            }
+        }
+    }
+    let mf = sys.groups.faults;
+    let achievable = fdigenspec(&sys, &opts).map_err(|e| {
+        let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
+        MODEL_ERROR
+    })?;
+    let rows: Vec<Vec<bool>> = match &p.signature {
+        SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
+        SignatureReq::Achievable => achievable.clone(),
+        SignatureReq::Matrix(m) => m.clone(),
+    };
+    let chk = fdichkspec(&sys, &rows, &opts).map_err(|e| {
+        let _ = writeln!(
+            err,
+            "error: specification `{name}`: feasibility check failed: {e}"
+        );
+        MODEL_ERROR
+    })?;
+    let requested = rows
+        .iter()
+        .zip(&chk)
+        .map(|(r, (dim, ord))| RowFeasibility {
+            signature: fmt_signature(r),
+            feasible: ord.is_some(),
+            nullspace_dim: *dim,
+            least_order: *ord,
+        })
+        .collect();
+    let bank = efdisyn(&sys, &rows, &opts)
+        .into_iter()
+        .enumerate()
+        .map(|(i, f)| match f {
+            Err(e) => FilterReport {
+                row: i + 1,
+                signature: fmt_signature(&rows[i]),
+                status: "failed",
+                error: Some(e.to_string()),
+                order: None,
+                least_order: None,
+                poles: Vec::new(),
+                dc_gains: None,
+                normalization: None,
+                checks: Vec::new(),
+                sensitivity_condition: None,
+                fault_to_noise_gap: None,
+                q: None,
+            },
+            Ok(f) => {
+                let v = verify(
+                    &sys,
+                    &f.q,
+                    &rows[i],
+                    f.least_order.max(f.order.min(f.least_order)),
+                    &opts,
+                );
+                // The filter's R carries every fault of the model as its last mf inputs.
+                let off = f.r.ninputs() - mf;
+                let rf = fdic_compiler::fdi::select_inputs(
+                    &f.r,
+                    &(off..off + mf).collect::<Vec<_>>(),
+                    Default::default(),
+                );
+                let dc = dc_gain(&rf).map(|g| (0..mf).map(|j| g[(0, j)]).collect());
+                let ok = v.passed();
+                FilterReport {
+                    row: i + 1,
+                    signature: fmt_signature(&rows[i]),
+                    status: if ok { "verified" } else { "rejected" },
+                    error: (!ok).then(|| v.failures().join("; ")),
+                    order: Some(f.order),
+                    least_order: Some(f.least_order),
+                    poles: f.poles.clone(),
+                    dc_gains: dc,
+                    normalization: Some(format!("{} (factor {:.6e})", f.normalization, f.scale)),
+                    checks: v.checks.clone(),
+                    sensitivity_condition: Some(v.sensitivity_condition),
+                    fault_to_noise_gap: v.fault_to_noise_gap,
+                    q: ok.then(|| f.q.clone()),
+                }
+            }
+        })
+        .collect();
+    Ok(AnalysisReport {
+        schema: "fdic.analysis/1",
+        spec: p.name.clone(),
+        doc: p.doc.clone(),
+        model: p.model.clone(),
+        operating_point: lin.operating_point.name.clone(),
+        tolerances: opts.tol.to_string(),
+        options: opts.clone(),
+        states: sys.order(),
+        measured: sys.output_names.clone(),
+        known: group_names(&sys, 0),
+        disturbances: group_names(&sys, 1),
+        faults: group_names(&sys, 2),
+        noise: group_names(&sys, 3),
+        reduction,
+        detection: if opts.fd_freq.is_empty() {
+            "weak".into()
+        } else {
+            format!("strong at {:?} rad/s", opts.fd_freq)
+        },
+        achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
+        requested,
+        bank,
+    })
+}
+
+fn load(path: &str, err: &mut dyn Write) -> Result<(String, fdic_grammar::ast::File), i32> {
+    let src = read(path, err).ok_or(USAGE)?;
+    let file = fdic_grammar::parse(&src).map_err(|d| {
+        report(path, &src, &[d], err);
+        MODEL_ERROR
+    })?;
+    Ok((src, file))
+}
+
+fn spec_names(
+    file: &fdic_grammar::ast::File,
+    spec: Option<&str>,
+    path: &str,
+    err: &mut dyn Write,
+) -> Result<Vec<String>, i32> {
+    let names: Vec<String> = file.specs.iter().map(|s| s.name.name.clone()).collect();
+    match spec {
+        Some(s) if names.iter().any(|n| n == s) => Ok(vec![s.to_string()]),
+        Some(s) => {
+            let _ = writeln!(err, "error: no FDI specification named `{s}` in `{path}`");
+            match fdic_grammar::did_you_mean(s, names.iter().map(String::as_str)) {
+                Some(c) => {
+                    let _ = writeln!(err, "  help: did you mean `{c}`?");
+                }
+                None => {
+                    let _ = writeln!(
+                        err,
+                        "  help: the file defines: {}",
+                        if names.is_empty() {
+                            "no `fdi` blocks".to_string()
+                        } else {
+                            names.join(", ")
+                        }
+                    );
+                }
+            }
+            Err(USAGE)
+        }
+        None if names.is_empty() => {
+            let _ = writeln!(err, "error: `{path}` has no FDI specification\n  help: add a block `fdi NAME for MODEL {{ ... }}`");
+            Err(USAGE)
+        }
+        None => Ok(names),
+    }
+}
+
+fn fmt_c(z: &C64) -> String {
+    if z.im == 0.0 {
+        format!("{:.6}", z.re)
+    } else {
+        format!("{:.6}{:+.6}i", z.re, z.im)
+    }
+}
+
+fn render_text(r: &AnalysisReport, md: bool) -> String {
+    let mut s = String::new();
+    let h = |s: &mut String, t: &str| {
+        if md {
+            s.push_str(&format!("\n### {t}\n\n"));
+        } else {
+            s.push_str(&format!("{t}:\n"));
+        }
+    };
+    if md {
+        s.push_str(&format!(
+            "## FDI specification `{}` for `{}` at `{}`\n\n",
+            r.spec, r.model, r.operating_point
+        ));
+    } else {
+        s.push_str(&format!(
+            "fdi {} for {} at `{}`\n",
+            r.spec, r.model, r.operating_point
+        ));
+    }
+    if let Some(d) = &r.doc {
+        s.push_str(&format!("{d}\n"));
+    }
+    s.push_str(&format!(
+        "model: {} states; measured {}; known {}; disturbances {}; faults {}; noise {}\n",
+        r.states,
+        r.measured.join(", "),
+        list(&r.known),
+        list(&r.disturbances),
+        r.faults.join(", "),
+        list(&r.noise)
+    ));
+    if let Some(red) = &r.reduction {
+        s.push_str(&format!(
+            "model reduction: balanced truncation {} -> {} states, error bound {:.3e}\n",
+            red.from_order, red.to_order, red.error_bound
+        ));
+    }
+    s.push_str(&format!(
+        "tolerances: {}; fd_tol = {:e}, fd_gain_tol = {:e}\n",
+        r.tolerances, r.options.fd_tol, r.options.fd_gain_tol
+    ));
+    s.push_str(&format!("detection: {}\n", r.detection));
+    h(
+        &mut s,
+        &format!(
+            "achievable signatures ({}) over [{}]",
+            r.achievable.len(),
+            r.faults.join(" ")
+        ),
+    );
+    s.push_str(&format!(
+        "{}{}\n",
+        if md { "" } else { "  " },
+        if r.achievable.is_empty() {
+            "none".into()
+        } else {
+            r.achievable.join(" ")
+        }
+    ));
+    h(&mut s, "requested signature");
+    if md {
+        s.push_str(
+            "| row | signature | feasible | nullspace dim | least order |\n|---|---|---|---|---|\n",
+        );
+    }
+    for (i, row) in r.requested.iter().enumerate() {
+        let lo = row.least_order.map_or("-".into(), |o| o.to_string());
+        if md {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} |\n",
+                i + 1,
+                row.signature,
+                if row.feasible { "yes" } else { "no" },
+                row.nullspace_dim,
+                lo
+            ));
+        } else {
+            s.push_str(&format!(
+                "  row {}: {} feasible: {}, nullspace dimension {}, least order {}\n",
+                i + 1,
+                row.signature,
+                if row.feasible { "yes" } else { "no" },
+                row.nullspace_dim,
+                lo
+            ));
+        }
+    }
+    h(&mut s, "filter bank");
+    if md {
+        s.push_str("| row | signature | status | order | poles | DC gains (per fault) | sensitivity condition | detail |\n|---|---|---|---|---|---|---|---|\n");
+    }
+    for f in &r.bank {
+        let poles = if f.poles.is_empty() {
+            "none".to_string()
+        } else {
+            f.poles.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
+        };
+        let dc = f.dc_gains.as_ref().map_or("undefined".into(), |g| {
+            g.iter()
+                .map(|x| format!("{x:.4e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        });
+        let order = f.order.map_or("-".into(), |o| {
+            format!("{o} (least {})", f.least_order.unwrap_or(o))
+        });
+        let sc = f
+            .sensitivity_condition
+            .filter(|x| x.is_finite())
+            .map_or("-".into(), |x| format!("{x:.4}"));
+        let detail = f.error.clone().unwrap_or_else(|| {
+            f.checks
+                .iter()
+                .map(|c| format!("{} {:.1e}", c.name, c.value))
+                .collect::<Vec<_>>()
+                .join(", ")
+        });
+        if md {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                f.row, f.signature, f.status, order, poles, dc, sc, detail
+            ));
+        } else {
+            s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, detail));
+        }
+    }
+    s
+}
+
+fn list(v: &[String]) -> String {
+    if v.is_empty() {
+        "-".into()
+    } else {
+        v.join(", ")
+    }
+}
+
+/// `fdic analyze`.
+pub fn analyze(
+    path: &str,
+    spec: Option<&str>,
+    format: Format,
+    md: bool,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let (src, file) = match load(path, err) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    let names = match spec_names(&file, spec, path, err) {
+        Ok(n) => n,
+        Err(c) => return c,
+    };
+    let mut reports = Vec::new();
+    for n in &names {
+        match run_spec(path, &src, &file, n, err) {
+            Ok(r) => reports.push(r),
+            Err(c) => return c,
+        }
+    }
+    match format {
+        Format::Json => {
+            let _ = writeln!(
+                out,
+                "{}",
+                serde_json::to_string_pretty(&reports).unwrap_or_default()
+            );
+        }
+        Format::Text => {
+            for r in &reports {
+                let _ = write!(out, "{}", render_text(r, md));
+            }
+        }
+    }
+    OK
+}
+
+fn matlab_matrix(m: &faer::Mat<f64>) -> String {
+    let rows: Vec<String> = (0..m.nrows())
+        .map(|i| {
+            (0..m.ncols())
+                .map(|j| format!("{:.17e}", m[(i, j)]))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    format!("[{}]", rows.join("; "))
+}
+
+fn write_atomic(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// `fdic synthesize`: writes `<spec>.json` (the report with every verified
+/// filter's matrices) and `<spec>.m` (an Octave/MATLAB script building each
+/// filter as `ss`). Filters that fail verification are not written; the exit
+/// code is 1 when any row has no verified filter.
+pub fn synthesize(
+    path: &str,
+    spec: &str,
+    outdir: &str,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let (src, file) = match load(path, err) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    if let Err(c) = spec_names(&file, Some(spec), path, err) {
+        return c;
+    }
+    let r = match run_spec(path, &src, &file, spec, err) {
+        Ok(r) => r,
+        Err(c) => return c,
+    };
+    let dir = std::path::Path::new(outdir);
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        let _ = writeln!(err, "error: cannot create `{outdir}`: {e}");
+        return USAGE;
+    }
+    let filters: Vec<serde_json::Value> = r
+        .bank
+        .iter()
+        .filter_map(|f| f.q.as_ref().map(|q| (f, q)))
+        .map(|(f, q)| {
+            serde_json::json!({ "row": f.row, "signature": f.signature, "order": f.order, "poles": f.poles, "filter": q })
+        })
+        .collect();
+    let json = serde_json::json!({ "schema": "fdic.bank/1", "report": &r, "filters": filters });
+    let mut m = format!(
+        "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i: {}.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\n",
+        r.spec,
+        r.model,
+        r.operating_point,
+        r.measured.iter().chain(&r.known).cloned().collect::<Vec<_>>().join(", ")
+    );
+    let inputs = r
+        .measured
+        .iter()
+        .chain(&r.known)
+        .map(|n| format!("'{n}'"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    for f in &r.bank {
+        let Some(q) = &f.q else {
+            m.push_str(&format!(
+                "% row {} {}: no verified filter ({})\n",
+                f.row,
+                f.signature,
+                f.error.clone().unwrap_or_default()
+            ));
+            continue;
+        };
+        let e = q.e_matrix();
+        m.push_str(&format!(
+            "% row {} {}: order {}\nQ{{{}}} = dss({}, {}, {}, {}, {});\nQ{{{}}} = set(Q{{{}}}, 'inputname', {{{}}});\n",
+            f.row,
+            f.signature,
+            q.order(),
+            f.row,
+            matlab_matrix(&q.a),
+            matlab_matrix(&q.b),
+            matlab_matrix(&q.c),
+            matlab_matrix(&q.d),
+            matlab_matrix(&e),
+            f.row,
+            f.row,
+            inputs
+        ));
+    }
+    let jpath = dir.join(format!("{spec}.json"));
+    let mpath = dir.join(format!("{spec}.m"));
+    for (p, t) in [
+        (
+            &jpath,
+            serde_json::to_string_pretty(&json).unwrap_or_default(),
+        ),
+        (&mpath, m),
+    ] {
+        if let Err(e) = write_atomic(p, &t) {
+            let _ = writeln!(err, "error: cannot write `{}`: {e}", p.display());
+            return USAGE;
+        }
+    }
+    let _ = write!(out, "{}", render_text(&r, false));
+    let _ = writeln!(out, "wrote {} and {}", jpath.display(), mpath.display());
+    if r.bank.iter().all(|f| f.q.is_some()) {
+        OK
+    } else {
+        MODEL_ERROR
+    }
+}

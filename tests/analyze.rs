@@ -1,0 +1,160 @@
+//! `fdic analyze` and `fdic synthesize` on the paper's specification, and
+//! their errors.
+
+use serde_json::Value;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let args: Vec<String> = std::iter::once("fdic")
+        .chain(args.iter().copied())
+        .map(String::from)
+        .collect();
+    let (mut out, mut err) = (Vec::new(), Vec::new());
+    let code = fdic::run(&args, &mut out, &mut err);
+    (
+        code,
+        String::from_utf8(out).unwrap(),
+        String::from_utf8(err).unwrap(),
+    )
+}
+
+#[test]
+fn paper_spec_report_in_three_formats() {
+    let (code, out, err) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let r = &v[0];
+    assert_eq!(r["schema"], "fdic.analysis/1");
+    assert_eq!(r["model"], "EmaRigid");
+    assert_eq!(r["achievable"].as_array().unwrap().len(), 7);
+    let orders: Vec<u64> = r["bank"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["order"].as_u64().unwrap())
+        .collect();
+    assert_eq!(orders, vec![1, 1, 0]);
+    assert!(r["bank"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|f| f["status"] == "verified"));
+    // DC gain of each filter: 1 in magnitude on its own fault, 0 on the others.
+    for (i, f) in r["bank"].as_array().unwrap().iter().enumerate() {
+        let g: Vec<f64> = f["dc_gains"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        for (j, x) in g.iter().enumerate() {
+            assert!(
+                (x.abs() - f64::from(u8::from(i == j))).abs() < 1e-9,
+                "filter {i}: {g:?}"
+            );
+        }
+    }
+    let (code, text, _) = run(&["analyze", "models/ema.ema", "--spec", "Paper"]);
+    assert_eq!(code, 0);
+    for needle in [
+        "achievable signatures (7)",
+        "row 3 [0 0 1]: verified, order 0",
+        "tolerances: ",
+        "poles -10.000000",
+    ] {
+        assert!(text.contains(needle), "missing `{needle}` in\n{text}");
+    }
+    let (code, md, _) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--format",
+        "markdown",
+    ]);
+    assert_eq!(code, 0);
+    assert!(md.contains("| row | signature | status | order |"), "{md}");
+}
+
+#[test]
+fn synthesize_writes_the_bank_and_an_octave_script() {
+    let dir = std::env::temp_dir().join(format!("fdic-synth-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = run(&[
+        "synthesize",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("wrote"));
+    let bank: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("Paper.json")).unwrap()).unwrap();
+    assert_eq!(bank["schema"], "fdic.bank/1");
+    assert_eq!(bank["filters"].as_array().unwrap().len(), 3);
+    let m = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
+    assert_eq!(m.matches("= dss(").count(), 3);
+    assert!(m.contains("'y_phi', 'y_w', 'y_I', 'y_x', 'U'"));
+    // On the full model the position row has no verified filter: exit 1, the others are written.
+    let (code, _, _) = run(&[
+        "synthesize",
+        "models/ema.ema",
+        "--spec",
+        "PaperFull",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 1);
+    let m = std::fs::read_to_string(dir.join("PaperFull.m")).unwrap();
+    assert_eq!(m.matches("= dss(").count(), 2);
+    assert!(m.contains("no verified filter"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn specification_errors() {
+    let (code, _, err) = run(&["analyze", "models/ema.ema", "--spec", "Papr"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("did you mean `Paper`"), "{err}");
+    let (code, _, err) = run(&["analyze", "models/examples/ex5_3_efdp.ema"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("has no FDI specification"), "{err}");
+    // Bad names and values inside a specification, with spans and hints.
+    let src = std::fs::read_to_string("models/ema.ema").unwrap()
+        + "\nfdi Broken for EmaRigid {\n    faults f_w, f_Ix;\n    poles 3;\n    tolerance rtoll = 1e-9;\n    signatur identity;\n}\n";
+    let path = std::env::temp_dir().join(format!("fdic-broken-{}.ema", std::process::id()));
+    std::fs::write(&path, src).unwrap();
+    let p = path.to_str().unwrap();
+    let (code, _, err) = run(&["check", p]);
+    assert_eq!(code, 1);
+    for needle in [
+        "pole 3 is not stable",
+        "unknown tolerance `rtoll`",
+        "did you mean `rtol`",
+        "did you mean `signature`",
+    ] {
+        assert!(err.contains(needle), "missing `{needle}` in\n{err}");
+    }
+    let fixed = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("    poles 3;\n", "")
+        .replace("rtoll", "rtol")
+        .replace("signatur ", "signature ");
+    std::fs::write(&path, fixed).unwrap();
+    let (code, _, err) = run(&["analyze", p, "--spec", "Broken"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("`f_Ix` is not an input of model `EmaRigid`")
+            && err.contains("did you mean `f_I`"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(&path);
+}
