@@ -34,6 +34,36 @@ fn end_to_end(src: &str, model: &str, rows: usize, npoles: usize) -> usize {
     orders
 }
 
+fn eight_fault_model() -> fdic_compiler::numerics::DescriptorSystem {
+    let mut seed = 8u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let (n, p) = (6, 8);
+    let a = faer::Mat::from_fn(n, n, |i, j| rnd() - if i == j { 3.0 } else { 0.0 });
+    let mut b = faer::Mat::<f64>::zeros(n, 2 + p);
+    let mut d = faer::Mat::<f64>::zeros(p, 2 + p);
+    for i in 0..n {
+        b[(i, 0)] = rnd();
+        b[(i, 1)] = rnd();
+    }
+    for i in 0..p {
+        d[(i, 2 + i)] = 1.0;
+    }
+    let cm = faer::Mat::from_fn(p, n, |_, _| rnd());
+    let mut s = fdic_compiler::numerics::DescriptorSystem::standard(a, b, cm, d);
+    s.groups = fdic_compiler::numerics::InputGroups {
+        controls: 1,
+        disturbances: 1,
+        faults: p,
+        ..Default::default()
+    };
+    s
+}
+
 fn bench(c: &mut Criterion) {
     let ema =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
@@ -82,6 +112,15 @@ fn bench(c: &mut Criterion) {
         })
     });
     st.finish();
+    // Achievable signatures of an 8-fault model: 6 states, 8 outputs each
+    // with a sensor fault, one control, one disturbance (seeded data).
+    let eight = eight_fault_model();
+    let o8 = FdiOptions::default();
+    let n8 = fdigenspec(&eight, &o8).unwrap().len();
+    eprintln!("8-fault model: {n8} achievable signatures");
+    c.bench_function("8-fault model: achievable signatures", |b| {
+        b.iter(|| fdigenspec(black_box(&eight), &o8).unwrap().len())
+    });
     let mut g = c.benchmark_group("ema full");
     g.sample_size(20);
     g.bench_function(
