@@ -416,3 +416,122 @@ fn case18_static_four_faults_all_signatures() {
     let chk = fdichkspec(&sys, &s, &o).unwrap();
     assert!(chk.iter().all(|x| x.0 > 0 && x.1 == Some(0)));
 }
+
+/// CASE 11a: `Gf = [s/(s+1) 0; (s²+4)/(s+3)² 1]`; strong structure and gains
+/// at ω = 0 and ω = 2 (FDGainTol 1e-3), weak structure `[1 0; 1 1]`.
+#[test]
+fn case11a_strong_structure_and_gains() {
+    use fdic_compiler::fdi::spec::{fdisspec, frequency_gains, weak_structure};
+    let gf = model(
+        &[&[-1., 0., 0.], &[0., -3., 1.], &[0., 0., -3.]],
+        &[&[1., 0.], &[0., 0.], &[1., 0.]],
+        &[&[-1., 0., 0.], &[0., 13., -6.]],
+        &[&[1., 0.], &[1., 1.]],
+        grp(0, 0, 2),
+    );
+    let o = FdiOptions {
+        fd_gain_tol: 1e-3,
+        ..Default::default()
+    };
+    let g = frequency_gains(&gf, &[0.0, 2.0], &o).unwrap();
+    let want0 = [[0.0, 0.0], [0.4444444444444444, 1.0]];
+    let want2 = [[0.894427190999916, 0.0], [0.0, 1.0]];
+    for i in 0..2 {
+        for j in 0..2 {
+            assert!(
+                (g[0][i][j] - want0[i][j]).abs() < 1e-12,
+                "ω = 0: {:?}",
+                g[0]
+            );
+            assert!(
+                (g[1][i][j] - want2[i][j]).abs() < 1e-12,
+                "ω = 2: {:?}",
+                g[1]
+            );
+        }
+    }
+    assert_eq!(
+        fdisspec(&gf, &[0.0], &o).unwrap(),
+        vec![t(&[0, 0]), t(&[1, 1])]
+    );
+    assert_eq!(
+        fdisspec(&gf, &[2.0], &o).unwrap(),
+        vec![t(&[1, 0]), t(&[0, 1])]
+    );
+    assert_eq!(
+        fdisspec(&gf, &[0.0, 2.0], &o).unwrap(),
+        vec![t(&[0, 0]), t(&[0, 1])]
+    );
+    // Weak structure from the factors I·G_f.
+    let eye = DescriptorSystem::standard(
+        Mat::zeros(0, 0),
+        Mat::zeros(0, 2),
+        Mat::zeros(2, 0),
+        Mat::identity(2, 2),
+    );
+    assert_eq!(weak_structure(&eye, &gf, &o), vec![t(&[1, 0]), t(&[1, 1])]);
+}
+
+/// CASE 4 as an exact problem: the noise is not decoupled, and the
+/// verifier reports the fault-to-noise gap ‖R_f‖∞− / ‖R_w‖∞.
+#[test]
+fn case4_exact_filter_reports_the_fault_to_noise_gap() {
+    let mut sys = model(
+        &[&[-2., 0.], &[0., -3.]],
+        &[&[-1., -1., 0., 1.], &[-1., 0., 0., 0.]],
+        &[&[1., 0.], &[0., 1.]],
+        &[&[1., 1., 0., 0.], &[1., 0., 1., 0.]],
+        grp(1, 0, 2),
+    );
+    sys.groups.noise = 1;
+    let o = FdiOptions {
+        sdeg: Some(-1.0),
+        ..Default::default()
+    };
+    let f = efdsyn(&sys, &o).unwrap();
+    let v = verify(&sys, &f.q, &[true, true], f.order, &o);
+    assert!(v.passed(), "{:?}", v.failures());
+    let gap = v.fault_to_noise_gap.expect("noise declared");
+    assert!(gap.is_finite() && gap > 0.0, "gap {gap}");
+}
+
+/// CASE 11b: `Gf = [1/s; 1/(s²+4)]` has poles on the test frequencies 0 and
+/// 2j; the filter moves them first, and is strongly sensitive at both.
+/// CASE 11d: `G = [1/(s²+1) 1/s]` is weakly `[1 1]` and strongly nothing at {0, 1}.
+#[test]
+fn case11b_and_11d_poles_on_the_test_frequencies() {
+    use fdic_compiler::fdi::spec::fdisspec;
+    let sys = model(
+        &[&[0., 0., 0.], &[0., 0., 1.], &[0., -4., 0.]],
+        &[&[1.], &[0.], &[1.]],
+        &[&[1., 0., 0.], &[0., 1., 0.]],
+        &[&[0.], &[0.]],
+        grp(0, 0, 1),
+    );
+    let o = FdiOptions {
+        sdeg: Some(-3.0),
+        fd_freq: vec![0.0, 2.0],
+        ..Default::default()
+    };
+    let f = efdsyn(&sys, &o).unwrap();
+    assert_eq!(fdisspec(&f.r, &[0.0, 2.0], &o).unwrap(), vec![t(&[1])]);
+    assert!(f.poles.iter().all(|p| p.re < 0.0));
+    let g = model(
+        &[&[0., 1., 0.], &[-1., 0., 0.], &[0., 0., 0.]],
+        &[&[0., 0.], &[1., 0.], &[0., 1.]],
+        &[&[1., 0., 1.]],
+        &[&[0., 0.]],
+        grp(0, 0, 2),
+    );
+    let w = FdiOptions {
+        fd_tol: 1e-5,
+        ..Default::default()
+    };
+    assert_eq!(fdigenspec(&g, &w).unwrap(), vec![t(&[1, 1])]);
+    let s = FdiOptions {
+        fd_freq: vec![0.0, 1.0],
+        fd_gain_tol: 1e-5,
+        ..w
+    };
+    assert!(fdigenspec(&g, &s).unwrap().is_empty());
+}

@@ -10,7 +10,7 @@
 //! faults is visited once, in increasing order (no global state; the result
 //! is a sorted set). Worst case `2^mf` nullspace computations of decreasing size.
 
-use super::spec::{structure_of, union_row};
+use super::spec::union_row;
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::error::NumError;
 use crate::numerics::nullspace::glnull;
@@ -72,11 +72,31 @@ pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<b
     let sys = &super::prepare(sys, opts);
     let mf = sys.groups.faults;
     let mut found = BTreeSet::new();
-    if let Some((rf, n, g)) = reduced_with_factors(sys, opts)? {
+    let [u, d, f, _, _] = group_ranges(&sys.groups);
+    let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
+    let groups = InputGroups {
+        controls: u.len(),
+        disturbances: d.len(),
+        faults: f.len(),
+        ..Default::default()
+    };
+    let ge = extended(&select_inputs(sys, &cols, groups));
+    let pe = ge.noutputs();
+    let gcols: Vec<usize> = (u.len() + d.len()..u.len() + d.len() + mf).collect();
+    let ge_f = select_inputs(
+        &ge,
+        &gcols,
+        InputGroups {
+            faults: mf,
+            ..Default::default()
+        },
+    );
+    let ns = glnull(&ge, mf, &opts.tol)?;
+    if ns.sys.noutputs() > 0 {
         explore(
-            &rf,
-            &n,
-            &g,
+            &ns.sys,
+            pe,
+            &ge_f,
             &(0..mf).collect::<Vec<_>>(),
             None,
             mf,
@@ -93,24 +113,38 @@ fn decode(c: u64, mf: usize) -> Vec<bool> {
     (0..mf).map(|j| (c >> (mf - 1 - j)) & 1 == 1).collect()
 }
 
-/// Visit the node whose reduced system `rf` has the faults `faults` (global
-/// indices) as inputs; children decouple one more fault with index above `last`.
+/// Visit a node: `x = [Q R]` is a compound whose first `pe` inputs are the
+/// overall filter `Q` on `[y; u]` and whose next inputs are `R_f` for the
+/// faults `faults` (global indices) still visible; `ge_f` holds the model's
+/// fault columns of `[G_f; 0]` for the weak test. Children decouple one more
+/// fault with index above `last`, carrying `Q` through the aux channel so
+/// that every pole of the overall filter stays in the realization (a pole of
+/// `Q` that cancels in `R_f` still matters for strong detectability).
 #[allow(clippy::too_many_arguments)]
 fn explore(
-    rf: &DescriptorSystem,
-    n: &DescriptorSystem,
-    g: &DescriptorSystem,
+    x: &DescriptorSystem,
+    pe: usize,
+    ge_f: &DescriptorSystem,
     faults: &[usize],
     last: Option<usize>,
     mf: usize,
     opts: &FdiOptions,
     found: &mut BTreeSet<u64>,
 ) -> Result<(), NumError> {
-    if rf.noutputs() == 0 || faults.is_empty() {
+    if x.noutputs() == 0 || faults.is_empty() {
         return Ok(());
     }
-    let s = structure_of(n, g, rf, opts)?;
-    let union = union_row(&s, faults.len());
+    let nf = faults.len();
+    let g_cur = select_inputs(
+        ge_f,
+        faults,
+        InputGroups {
+            faults: nf,
+            ..Default::default()
+        },
+    );
+    let s = super::synthesis::candidate_structure(x, pe, &g_cur, nf, opts)?;
+    let union = union_row(&s, nf);
     if !union.iter().any(|&b| b) {
         return Ok(());
     }
@@ -123,52 +157,42 @@ fn explore(
         if last.is_some_and(|l| gi <= l) || !union[k] {
             continue;
         }
-        // Decouple fault gi: nullspace of column k, carrying the other columns.
-        let others: Vec<usize> = (0..faults.len()).filter(|&j| j != k).collect();
-        let cols: Vec<usize> = std::iter::once(k).chain(others.iter().copied()).collect();
+        // Decouple fault gi: inputs arranged as [f_k | other faults | Q].
+        let others: Vec<usize> = (0..nf).filter(|&j| j != k).collect();
+        let cols: Vec<usize> = std::iter::once(pe + k)
+            .chain(others.iter().map(|&j| pe + j))
+            .chain(0..pe)
+            .collect();
         let arranged = select_inputs(
-            rf,
+            x,
             &cols,
             InputGroups {
                 disturbances: 1,
                 faults: others.len(),
+                aux: pe,
                 ..Default::default()
             },
         );
-        let ns = glnull(&arranged, others.len(), &opts.tol)?;
+        let ns = glnull(&arranged, others.len() + pe, &opts.tol)?;
         if ns.sys.noutputs() == 0 {
             continue;
         }
-        let p = rf.noutputs();
-        let fc: Vec<usize> = (p..p + others.len()).collect();
+        // The child's compound [N'Q | N'R_others].
+        let p = x.noutputs();
+        let ccols: Vec<usize> = (p + others.len()..p + others.len() + pe)
+            .chain(p..p + others.len())
+            .collect();
         let child = select_inputs(
             &ns.sys,
-            &fc,
+            &ccols,
             InputGroups {
+                controls: pe,
                 faults: others.len(),
                 ..Default::default()
             },
         );
         let child_faults: Vec<usize> = others.iter().map(|&j| faults[j]).collect();
-        let child_n = super::synthesis::q_part(&ns.sys, p);
-        let child_g = select_inputs(
-            rf,
-            &others,
-            InputGroups {
-                faults: others.len(),
-                ..Default::default()
-            },
-        );
-        explore(
-            &child,
-            &child_n,
-            &child_g,
-            &child_faults,
-            Some(gi),
-            mf,
-            opts,
-            found,
-        )?;
+        explore(&child, pe, ge_f, &child_faults, Some(gi), mf, opts, found)?;
     }
     Ok(())
 }

@@ -127,17 +127,29 @@ pub fn frequency_gains(
             .is_none_or(|g| g.iter().flatten().any(|x| !x.abs().is_finite()))
     });
     if needs {
-        // Move the offending poles (and any unstable one) into the stability region.
-        let lcf = glcf(
-            &sys,
-            &PoleOptions {
-                sdeg: opts.sdeg,
-                smarg: opts.smarg,
-                ..Default::default()
-            },
-            &opts.tol,
-        )?;
-        sys = lcf.n;
+        // A minimal realization first: poles the outputs do not see cannot
+        // (and need not) be moved. Then move the offending poles (and any
+        // unstable one) into the stability region.
+        sys = crate::numerics::gminreal(&sys, &opts.tol)?;
+        let poles = system_poles(&sys, &opts.tol).finite_eigenvalues;
+        if poles.iter().any(|z| {
+            if discrete {
+                z.abs() >= 1.0 - margin
+            } else {
+                z.re >= -margin
+            }
+        }) {
+            let lcf = glcf(
+                &sys,
+                &PoleOptions {
+                    sdeg: opts.sdeg,
+                    smarg: opts.smarg,
+                    ..Default::default()
+                },
+                &opts.tol,
+            )?;
+            sys = lcf.n;
+        }
     }
     freqs
         .iter()

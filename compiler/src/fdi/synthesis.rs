@@ -119,11 +119,12 @@ fn stack_rows(ns: &DescriptorSystem, sel: &[usize], h: &[f64]) -> DescriptorSyst
 }
 
 /// Structure of a compound `[Q R]` during the selection, before
-/// normalization: strong gains are measured relative to the size of the
-/// row's `Q` part at the same frequency (`|R_ij(jω)| ≥ FDGainTol·‖Q_i(jω)‖`),
-/// since a nullspace basis row has no scale of its own; weak structure is
+/// normalization: a strong gain counts when `|R_ij(jω_k)| ≥ FDGainTol·peak_i`
+/// at every test frequency, `peak_i` the row's largest fault gain over them
+/// (a nullspace basis row has no scale of its own; after normalization the
+/// smallest fault gain is 1, so this is the same test); weak structure is
 /// scale-free already.
-fn candidate_structure(
+pub(crate) fn candidate_structure(
     x: &DescriptorSystem,
     pe: usize,
     ge_f: &DescriptorSystem,
@@ -136,15 +137,23 @@ fn candidate_structure(
         return structure_of(&q, ge_f, &rf, opts);
     }
     let gains = super::spec::frequency_gains(x, &opts.fd_freq, opts)?;
-    let (p, _) = (x.noutputs(), x.ninputs());
+    let p = x.noutputs();
     Ok((0..p)
         .map(|i| {
+            // Relative to the row's largest fault gain over the test frequencies.
+            let peak = gains
+                .iter()
+                .flat_map(|g| g[i][pe..pe + mf].iter().copied())
+                .fold(0.0, f64::max);
+            // And not a numerical zero: above 1e-8 of the whole row's gain at ω
+            // (a transmission zero at a test frequency leaves ε-level residue).
             (0..mf)
                 .map(|j| {
-                    gains.iter().all(|g| {
-                        let qn = g[i][..pe].iter().map(|v| v * v).sum::<f64>().sqrt();
-                        g[i][pe + j] >= opts.fd_gain_tol * qn
-                    })
+                    peak > 0.0
+                        && gains.iter().all(|g| {
+                            let row = g[i].iter().map(|v| v * v).sum::<f64>().sqrt();
+                            g[i][pe + j] >= opts.fd_gain_tol * peak && g[i][pe + j] >= 1e-8 * row
+                        })
                 })
                 .collect()
         })
