@@ -223,11 +223,20 @@ pub fn real_schur(a: MatRef<'_, f64>) -> GenSchur {
     let n = a.nrows();
     assert_eq!(a.ncols(), n);
     let na = nalgebra::DMatrix::from_fn(n, n, |i, j| a[(i, j)]);
-    let (q, s) = nalgebra::linalg::Schur::try_new(na, f64::EPSILON, 0)
-        .expect("the Francis QR iteration without an iteration limit returns")
-        .unpack();
-    let mut s = Mat::from_fn(n, n, |i, j| s[(i, j)]);
-    let mut q = Mat::from_fn(n, n, |i, j| q[(i, j)]);
+    // nalgebra's Francis iteration with an iteration cap: without one it can
+    // stagnate for a minute on some stiff matrices (an 18-state residual
+    // filter of four EMAs took 54 s). Past the cap, the QZ form of (A, I)
+    // gives the Schur form.
+    let (mut s, mut q) = match nalgebra::linalg::Schur::try_new(na, f64::EPSILON, 40 * n.max(10)) {
+        Some(f) => {
+            let (q, s) = f.unpack();
+            (
+                Mat::from_fn(n, n, |i, j| s[(i, j)]),
+                Mat::from_fn(n, n, |i, j| q[(i, j)]),
+            )
+        }
+        None => schur_from_qz(a),
+    };
     let mut t = Mat::identity(n, n);
     clean_quasi_triangular(&mut s, &mut t);
     standardize_schur_blocks(&mut s, &mut q);
@@ -238,6 +247,16 @@ pub fn real_schur(a: MatRef<'_, f64>) -> GenSchur {
         q,
         standard: true,
     }
+}
+
+/// The real Schur form from the QZ form of `(A, I)`: `A = Q S Zᵀ` and
+/// `I = Q T Zᵀ` give `Zᵀ A Z = T⁻¹ S` with `T` orthogonal and triangular,
+/// i.e. `diag(±1)` to rounding: `S` with its rows signed, and `Q = Z`.
+fn schur_from_qz(a: MatRef<'_, f64>) -> (Mat<f64>, Mat<f64>) {
+    let n = a.nrows();
+    let g = gen_schur(a, Mat::<f64>::identity(n, n).as_ref());
+    let s = Mat::from_fn(n, n, |i, j| g.s[(i, j)] / g.t[(i, i)]);
+    (s, g.z)
 }
 
 /// The diagonal blocks of a quasi-triangular `S`: `(start, size)` with size 1 or 2.
@@ -735,6 +754,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The fallback used when nalgebra's iteration hits its cap.
+    #[test]
+    fn schur_from_qz_is_a_real_schur_form() {
+        let a = from_rows(&[
+            &[4., 1., -2., 2.],
+            &[-3., 2., 0., 1.],
+            &[-2., 0., 3., -2.],
+            &[2., 1., -2., -1.],
+        ]);
+        let (s, z) = schur_from_qz(a.as_ref());
+        let r = &a - &z * &s * z.transpose();
+        assert!(norm_fro(r.as_ref()) < 1e-12);
+        for j in 0..4 {
+            for i in j + 2..4 {
+                assert_eq!(s[(i, j)], 0.0);
+            }
+        }
+        let zz = z.transpose() * &z - Mat::<f64>::identity(4, 4);
+        assert!(norm_fro(zz.as_ref()) < 1e-13);
     }
 
     #[test]

@@ -1,0 +1,28 @@
+//! Time the identity bank of a fleet of k EMAs (3k sensor faults), row by row.
+//! `cargo run --release --example fleet_fdi -- K`
+use fdic_compiler::fdi::synthesis::efdisyn;
+use fdic_compiler::fdi::FdiOptions;
+fn main() {
+    let ema = std::fs::read_to_string("models/ema.ema").unwrap();
+    let k: usize = std::env::args()
+        .nth(1)
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(2);
+    let fleet = fdic::fleet::ema_fleet(&ema, k);
+    let t = std::time::Instant::now();
+    let file = fdic_grammar::parse(&fleet).unwrap();
+    let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();
+    let sys = fdic_compiler::linearize(&mut m, None).unwrap().system;
+    let tl = t.elapsed();
+    let mf = sys.groups.faults;
+    let opts = FdiOptions::default();
+    let rows: Vec<Vec<bool>> = (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect();
+    let t = std::time::Instant::now();
+    let bank = efdisyn(&sys, &rows, &opts);
+    let ts = t.elapsed();
+    let orders: Vec<i64> = bank
+        .iter()
+        .map(|f| f.as_ref().map_or(-1, |f| f.order as i64))
+        .collect();
+    println!("k={k}: linearize {tl:?}, bank of {mf} rows {ts:?}; orders {orders:?}");
+}
