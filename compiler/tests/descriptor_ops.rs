@@ -2,7 +2,6 @@
 //! systems, checked through their frequency responses (an invariant of the
 //! realization) and, for the irreducible orders, against SLICOT TG01JD.
 
-use faer::Mat;
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::ops::{
     dc_gain, eval_at, feedback, hconcat, inverse, parallel, series, vconcat, Point,
@@ -210,36 +209,15 @@ fn dc_gain_and_value_at_infinity() {
     assert!(dc_gain(&sys(&[&[0.]], None, &[&[1.]], &[&[1.]], &[&[0.]])).is_none());
 }
 
+mod common;
+
 fn fixture_systems() -> Vec<(String, DescriptorSystem, Option<u64>, Option<u64>)> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/slicot_systems.json"
-    );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let mat = |v: &Value, r: usize, c: usize| Mat::from_fn(r, c, |i, j| v[i][j].as_f64().unwrap());
-    v["systems"]
-        .as_array()
-        .unwrap()
+    common::section("systems")
         .iter()
         .map(|s| {
-            let (n, m, p) = (
-                s["n"].as_u64().unwrap() as usize,
-                s["m"].as_u64().unwrap() as usize,
-                s["p"].as_u64().unwrap() as usize,
-            );
-            let mut g = DescriptorSystem::standard(
-                mat(&s["A"], n, n),
-                mat(&s["B"], n, m),
-                mat(&s["C"], p, n),
-                mat(&s["D"], p, m),
-            );
-            let e = mat(&s["E"], n, n);
-            if e != Mat::<f64>::identity(n, n) {
-                g.e = Some(e);
-            }
             (
                 s["name"].as_str().unwrap().to_string(),
-                g,
+                common::system(s),
                 s.get("tg01jd_order").and_then(Value::as_u64),
                 s.get("tb01pd_order").and_then(Value::as_u64),
             )

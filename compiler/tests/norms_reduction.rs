@@ -2,7 +2,6 @@
 //! AB13BD, AB09AD values stored in the fixtures) and against exact
 //! reference values.
 
-use faer::Mat;
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::discretize::{c2d, expm, Method};
 use fdic_compiler::numerics::linalg::from_rows;
@@ -11,35 +10,14 @@ use fdic_compiler::numerics::reduction::{balanced_truncation, OrderChoice};
 use fdic_compiler::numerics::{DescriptorSystem, Tolerances};
 use serde_json::Value;
 
+mod common;
+
 fn norm_fixtures() -> Vec<(Value, DescriptorSystem)> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/slicot_systems.json"
-    );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let mat = |v: &Value, r: usize, c: usize| Mat::from_fn(r, c, |i, j| v[i][j].as_f64().unwrap());
-    v["norm_systems"]
-        .as_array()
-        .unwrap()
-        .iter()
+    common::section("norm_systems")
+        .into_iter()
         .map(|s| {
-            let (n, m, p) = (
-                s["n"].as_u64().unwrap() as usize,
-                s["m"].as_u64().unwrap() as usize,
-                s["p"].as_u64().unwrap() as usize,
-            );
-            let mut g = DescriptorSystem::standard(
-                mat(&s["A"], n, n),
-                mat(&s["B"], n, m),
-                mat(&s["C"], p, n),
-                mat(&s["D"], p, m),
-            );
-            let e = mat(&s["E"], n, n);
-            if e != Mat::<f64>::identity(n, n) {
-                g.e = Some(e);
-            }
-            g.ts = s["ts"].as_f64();
-            (s.clone(), g)
+            let g = common::system(&s);
+            (s, g)
         })
         .collect()
 }

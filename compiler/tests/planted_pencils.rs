@@ -204,26 +204,8 @@ fn to_mat(rows: &[Vec<f64>], r: usize, c: usize) -> Mat<f64> {
     Mat::from_fn(r, c, |i, j| rows[i][j])
 }
 
-/// Match two eigenvalue multisets (greedy nearest), worst relative error.
-fn eig_distance(got: &[C64], want: &[C64]) -> f64 {
-    if got.len() != want.len() {
-        return f64::INFINITY;
-    }
-    let mut used = vec![false; got.len()];
-    let mut worst = 0.0f64;
-    for w in want {
-        let (k, d) = got
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !used[*i])
-            .map(|(i, g)| (i, (*g - *w).abs()))
-            .min_by(|x, y| x.1.total_cmp(&y.1))
-            .expect("same length");
-        used[k] = true;
-        worst = worst.max(d / w.abs().max(1.0));
-    }
-    worst
-}
+mod common;
+use common::eig_distance;
 
 fn tolerances(method: RankMethod) -> Tolerances {
     Tolerances {

@@ -6,16 +6,14 @@
 //! irreducible order (descriptor). Structure must match exactly, zeros to
 //! 1e-8 relative, at default tolerances and with both rank methods.
 
-use faer::Mat;
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::minreal::minreal;
 use fdic_compiler::numerics::pencil::system_zeros;
-use fdic_compiler::numerics::{DescriptorSystem, RankMethod, Tolerances};
+use fdic_compiler::numerics::{RankMethod, Tolerances};
 use serde_json::Value;
 
-fn mat(v: &Value, r: usize, c: usize) -> Mat<f64> {
-    Mat::from_fn(r, c, |i, j| v[i][j].as_f64().expect("number"))
-}
+mod common;
+use common::{eig_distance, section as fixture_section, system};
 
 fn ints(v: &Value) -> Vec<usize> {
     v.as_array()
@@ -33,50 +31,12 @@ fn trim(mut v: Vec<usize>) -> Vec<usize> {
 }
 
 fn load() -> Vec<Value> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/slicot_systems.json"
-    );
-    let text = std::fs::read_to_string(path).expect("fixtures present");
-    let v: Value = serde_json::from_str(&text).expect("valid JSON");
-    v["systems"].as_array().expect("systems").clone()
-}
-
-fn system(s: &Value) -> DescriptorSystem {
-    let (n, m, p) = (
-        s["n"].as_u64().unwrap() as usize,
-        s["m"].as_u64().unwrap() as usize,
-        s["p"].as_u64().unwrap() as usize,
-    );
-    let mut sys = DescriptorSystem::standard(
-        mat(&s["A"], n, n),
-        mat(&s["B"], n, m),
-        mat(&s["C"], p, n),
-        mat(&s["D"], p, m),
-    );
-    let e = mat(&s["E"], n, n);
-    if e != Mat::<f64>::identity(n, n) {
-        sys.e = Some(e);
-    }
-    sys
+    fixture_section("systems")
 }
 
 fn zero_distance(got: &[C64], want: &[C64]) -> f64 {
     assert_eq!(got.len(), want.len(), "number of finite zeros");
-    let mut used = vec![false; got.len()];
-    let mut worst = 0.0f64;
-    for w in want {
-        let (k, d) = got
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !used[*i])
-            .map(|(i, g)| (i, (*g - *w).abs()))
-            .min_by(|x, y| x.1.total_cmp(&y.1))
-            .expect("same length");
-        used[k] = true;
-        worst = worst.max(d / w.abs().max(1.0));
-    }
-    worst
+    eig_distance(got, want)
 }
 
 #[test]
