@@ -74,6 +74,40 @@ fn apply_cols(a: &mut Mat<f64>, u: &Mat<f64>, c0: usize) {
     a.submatrix_mut(0, c0, nr, k).copy_from(&x);
 }
 
+/// `X = (A_r, B_r, C_x, D₁)` and `Y = (A_r, B_r, F, 0)` of a right cover.
+fn cover_pair(
+    s: &DescriptorSystem,
+    m1: usize,
+    ar: Mat<f64>,
+    br: Mat<f64>,
+    cx: Mat<f64>,
+    f: Mat<f64>,
+) -> (DescriptorSystem, DescriptorSystem) {
+    let (n1, p, m2) = (ar.nrows(), s.noutputs(), s.ninputs() - m1);
+    let base = DescriptorSystem {
+        e: None,
+        a: ar,
+        b: br,
+        c: cx,
+        d: s.d.submatrix(0, 0, p, m1).to_owned(),
+        ts: s.ts,
+        state_names: (1..=n1).map(|i| format!("x{i}")).collect(),
+        input_names: s.input_names[..m1].to_vec(),
+        output_names: s.output_names.clone(),
+        groups: InputGroups {
+            controls: m1,
+            ..Default::default()
+        },
+    };
+    let y = DescriptorSystem {
+        c: f,
+        d: Mat::zeros(m2, m1),
+        output_names: s.input_names[m1..].to_vec(),
+        ..base.clone()
+    };
+    (base, y)
+}
+
 /// Right Type-1 cover of `[X₁ X₂]`, `X₁` = the first `m1` inputs of `sys`.
 pub fn grmcover1(sys: &DescriptorSystem, m1: usize, tol: &Tolerances) -> Result<Cover, NumError> {
     let s = super::gss2ss(sys, tol)?;
@@ -150,42 +184,17 @@ pub fn grmcover1(sys: &DescriptorSystem, m1: usize, tol: &Tolerances) -> Result<
     let mus: Vec<usize> = tau.iter().skip(1).step_by(2).copied().collect();
     let n1: usize = nus.iter().sum();
     let stages = nus.len();
-    let name = |k: usize| (1..=k).map(|i| format!("x{i}")).collect::<Vec<_>>();
     if n1 == 0 || m2 == 0 {
         // Nothing to reduce with (m₂ = 0: the ν-blocks are the controllable
         // part of (A, B₁)), or X₁ is static (n₁ = 0).
-        let ar = a.submatrix(0, 0, n1, n1).to_owned();
-        let br = b.submatrix(0, 0, n1, m1).to_owned();
-        let x = DescriptorSystem {
-            e: None,
-            a: ar.clone(),
-            b: br.clone(),
-            c: c.submatrix(0, 0, p, n1).to_owned(),
-            d: s.d.submatrix(0, 0, p, m1).to_owned(),
-            ts: s.ts,
-            state_names: name(n1),
-            input_names: s.input_names[..m1].to_vec(),
-            output_names: s.output_names.clone(),
-            groups: InputGroups {
-                controls: m1,
-                ..Default::default()
-            },
-        };
-        let y = DescriptorSystem {
-            e: None,
-            a: ar,
-            b: br,
-            c: Mat::zeros(m2, n1),
-            d: Mat::zeros(m2, m1),
-            ts: s.ts,
-            state_names: name(n1),
-            input_names: s.input_names[..m1].to_vec(),
-            output_names: s.input_names[m1..].to_vec(),
-            groups: InputGroups {
-                controls: m1,
-                ..Default::default()
-            },
-        };
+        let (x, y) = cover_pair(
+            &s,
+            m1,
+            a.submatrix(0, 0, n1, n1).to_owned(),
+            b.submatrix(0, 0, n1, m1).to_owned(),
+            c.submatrix(0, 0, p, n1).to_owned(),
+            Mat::zeros(m2, n1),
+        );
         return Ok(Cover {
             x,
             y,
@@ -269,37 +278,8 @@ pub fn grmcover1(sys: &DescriptorSystem, m1: usize, tol: &Tolerances) -> Result<
     let ar = ap.submatrix(0, 0, n1, n1) + bp.submatrix(0, m1, n1, m2) * &f2;
     let cr = cp.submatrix(0, 0, p, n1) + s.d.submatrix(0, m1, p, m2) * &f2;
     let br = bp.submatrix(0, 0, n1, m1).to_owned();
-    let x = DescriptorSystem {
-        e: None,
-        a: ar.clone(),
-        b: br.clone(),
-        c: cr,
-        d: s.d.submatrix(0, 0, p, m1).to_owned(),
-        ts: s.ts,
-        state_names: name(n1),
-        input_names: s.input_names[..m1].to_vec(),
-        output_names: s.output_names.clone(),
-        groups: InputGroups {
-            controls: m1,
-            ..Default::default()
-        },
-    };
     let fnorm = norm_fro(f2.as_ref());
-    let y = DescriptorSystem {
-        e: None,
-        a: ar,
-        b: br,
-        c: f2,
-        d: Mat::zeros(m2, m1),
-        ts: s.ts,
-        state_names: name(n1),
-        input_names: s.input_names[..m1].to_vec(),
-        output_names: s.input_names[m1..].to_vec(),
-        groups: InputGroups {
-            controls: m1,
-            ..Default::default()
-        },
-    };
+    let (x, y) = cover_pair(&s, m1, ar, br, cr, f2);
     Ok(Cover {
         x,
         y,
