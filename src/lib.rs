@@ -6,7 +6,7 @@ pub mod analyze;
 pub mod fleet;
 pub mod render;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use fdic_compiler::lower::{file_diagnostics, instance_users};
 use fdic_compiler::model::{FlatModel, Role};
 use fdic_compiler::numerics::DescriptorSystem;
@@ -49,17 +49,7 @@ pub enum Command {
         format: Format,
     },
     /// Linearize a model at an operating point: the descriptor matrices with signal names.
-    Linearize {
-        file: String,
-        /// The model (block) to linearize.
-        #[arg(long)]
-        model: String,
-        /// The operating point or trim to linearize at (default: the first declared, else zero).
-        #[arg(long)]
-        at: Option<String>,
-        #[arg(long, value_enum, default_value_t = Format::Text)]
-        format: Format,
-    },
+    Linearize(ModelAt),
     /// Analyze an FDI specification: achievable signatures, feasibility, the verified filter bank.
     Analyze {
         file: String,
@@ -79,17 +69,21 @@ pub enum Command {
         out: String,
     },
     /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
-    Inspect {
-        file: String,
-        /// The model (block) to inspect.
-        #[arg(long)]
-        model: String,
-        /// The operating point or trim to linearize at (default: the first declared, else zero).
-        #[arg(long)]
-        at: Option<String>,
-        #[arg(long, value_enum, default_value_t = Format::Text)]
-        format: Format,
-    },
+    Inspect(ModelAt),
+}
+
+/// A model of a file, linearized at a point (the arguments of `linearize` and `inspect`).
+#[derive(Args, Debug)]
+pub struct ModelAt {
+    pub file: String,
+    /// The model (block).
+    #[arg(long)]
+    pub model: String,
+    /// The operating point or trim to linearize at (default: the first declared, else zero).
+    #[arg(long)]
+    pub at: Option<String>,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
 }
 
 /// Exit codes.
@@ -113,18 +107,8 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
     };
     match cli.command {
         Command::Check { file, format } => check(&file, format, out, err),
-        Command::Linearize {
-            file,
-            model,
-            at,
-            format,
-        } => linearize(&file, &model, at.as_deref(), format, out, err),
-        Command::Inspect {
-            file,
-            model,
-            at,
-            format,
-        } => inspect(&file, &model, at.as_deref(), format, out, err),
+        Command::Linearize(a) => linearize(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
+        Command::Inspect(a) => inspect(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
         Command::Analyze { file, spec, format } => {
             let (f, md) = match format {
                 ReportFormat::Text => (Format::Text, false),

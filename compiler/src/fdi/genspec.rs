@@ -23,49 +23,6 @@ pub fn code(s: &[bool]) -> u64 {
     s.iter().fold(0, |acc, &b| (acc << 1) | u64::from(b))
 }
 
-/// The reduced fault system `R_f = N [G_f; 0]` of a synthesis model, with
-/// `N` the minimal proper left nullspace of `[G_u G_d; I 0]`. `None` when the
-/// nullspace is empty.
-pub fn reduced_fault_system(
-    sys: &DescriptorSystem,
-    opts: &FdiOptions,
-) -> Result<Option<DescriptorSystem>, NumError> {
-    Ok(reduced_with_factors(sys, opts)?.map(|x| x.0))
-}
-
-/// `(R_f, N, [G_f; 0])`: the reduced fault system and its two factors.
-type Reduced = (DescriptorSystem, DescriptorSystem, DescriptorSystem);
-
-fn reduced_with_factors(
-    sys: &DescriptorSystem,
-    opts: &FdiOptions,
-) -> Result<Option<Reduced>, NumError> {
-    let [u, d, f, _, _] = group_ranges(&sys.groups);
-    let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
-    let groups = InputGroups {
-        controls: u.len(),
-        disturbances: d.len(),
-        faults: f.len(),
-        ..Default::default()
-    };
-    let ge = extended(&select_inputs(sys, &cols, groups));
-    let ns = glnull(&ge, f.len(), &opts.tol)?;
-    if ns.sys.noutputs() == 0 {
-        return Ok(None);
-    }
-    let pe = ge.noutputs();
-    let fc: Vec<usize> = (pe..pe + f.len()).collect();
-    let only_faults = InputGroups {
-        faults: f.len(),
-        ..Default::default()
-    };
-    let rf = select_inputs(&ns.sys, &fc, only_faults);
-    let n = super::synthesis::q_part(&ns.sys, pe);
-    let gcols: Vec<usize> = (u.len() + d.len()..u.len() + d.len() + f.len()).collect();
-    let gf = select_inputs(&ge, &gcols, only_faults);
-    Ok(Some((rf, n, gf)))
-}
-
 /// All achievable signatures (weak, or strong at `opts.fd_freq`), sorted by
 /// [`code`] ascending.
 pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
