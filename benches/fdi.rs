@@ -1,7 +1,8 @@
 //! FDI analysis and synthesis benchmarks: the paper's specification end to
 //! end in-process (parse, lower, linearize, achievable signatures, the
 //! identity bank with poles at −10, verification), on the rigid third-order
-//! model and on the full 9th-order model (velocity and current rows).
+//! model and on the full 9th-order model (velocity and current rows); the
+//! identity bank of a fleet of 20 EMAs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use fdic_compiler::fdi::genspec::fdigenspec;
@@ -127,6 +128,65 @@ fn bench(c: &mut Criterion) {
         "ema 9th order: analyze + velocity and current filters + verify",
         |b| b.iter(|| end_to_end(black_box(&ema), "EmaSynthesis", 2, 9)),
     );
+    g.finish();
+    fleet(c, &ema);
+}
+
+/// The identity bank of 20 EMAs monitored together (60 sensor faults, 180
+/// dynamic states, 400 descriptor variables; the block structure is not given,
+/// the synthesis finds it from the sparsity), stage by stage and in total.
+fn fleet(c: &mut Criterion, ema: &str) {
+    use fdic_compiler::fdi::genspec::fdichkspec;
+    let text = fdic::fleet::ema_fleet(ema, 20);
+    let linearize = |text: &str| {
+        let file = fdic_grammar::parse(text).unwrap();
+        let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();
+        fdic_compiler::linearize(&mut m, None).unwrap().system
+    };
+    let sys = linearize(&text);
+    let mf = sys.groups.faults;
+    let opts = FdiOptions::default();
+    let rows: Vec<Vec<bool>> = (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect();
+    let run = |sys: &fdic_compiler::numerics::DescriptorSystem| {
+        let chk = fdichkspec(sys, &rows, &opts).unwrap();
+        efdisyn(sys, &rows, &opts)
+            .into_iter()
+            .zip(&chk)
+            .zip(&rows)
+            .filter(|((f, c), row)| {
+                f.as_ref()
+                    .is_ok_and(|f| verify(sys, &f.q, row, c.1.unwrap(), &opts).passed())
+            })
+            .count()
+    };
+    assert_eq!(run(&sys), mf, "every fleet filter verifies");
+    let mut g = c.benchmark_group("fleet of 20 EMAs");
+    g.sample_size(10);
+    g.bench_function(
+        "everything (linearize, feasibility, bank, verification)",
+        |b| b.iter(|| run(&linearize(black_box(&text)))),
+    );
+    g.bench_function("parse + lower + linearize", |b| {
+        b.iter(|| linearize(black_box(&text)).order())
+    });
+    g.bench_function("feasibility (fdichkspec, 60 rows)", |b| {
+        b.iter(|| fdichkspec(black_box(&sys), &rows, &opts).unwrap().len())
+    });
+    g.bench_function("bank (efdisyn, 60 rows)", |b| {
+        b.iter(|| efdisyn(black_box(&sys), &rows, &opts).len())
+    });
+    let bank: Vec<_> = efdisyn(&sys, &rows, &opts)
+        .into_iter()
+        .map(|f| f.unwrap())
+        .collect();
+    g.bench_function("verification (60 filters)", |b| {
+        b.iter(|| {
+            bank.iter()
+                .zip(&rows)
+                .filter(|(f, row)| verify(&sys, &f.q, row, f.order, &opts).passed())
+                .count()
+        })
+    });
     g.finish();
 }
 

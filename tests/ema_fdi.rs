@@ -14,13 +14,15 @@ use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::DescriptorSystem;
 
 fn linearized(model: &str) -> DescriptorSystem {
+    linearized_at(model, Some("held"))
+}
+
+fn linearized_at(model: &str, at: Option<&str>) -> DescriptorSystem {
     let src =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
     let file = fdic_grammar::parse(&src).unwrap();
     let mut m = fdic_compiler::lower(&file, model).unwrap();
-    fdic_compiler::linearize(&mut m, Some("held"))
-        .unwrap()
-        .system
+    fdic_compiler::linearize(&mut m, at).unwrap().system
 }
 
 fn identity(n: usize) -> Vec<Vec<bool>> {
@@ -107,4 +109,64 @@ fn paper_spec_on_the_full_ninth_order_model() {
     );
     let v = verify(&sys, &f.q, &spec[2], f.order, &slow);
     assert!(v.passed(), "{:?}", v.failures());
+}
+
+/// A fleet of three EMAs monitored together, the block structure not given:
+/// the bank finds the decoupled drivetrains from the sparsity and gives every
+/// EMA the single-EMA orders (1, 1, 7); each filter reads only its own
+/// drivetrain's signals and verifies against the whole fleet model.
+#[test]
+fn fleet_bank_solves_each_drivetrain_on_its_own() {
+    let src =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+    let file = fdic_grammar::parse(&fdic::fleet::ema_fleet(&src, 3)).unwrap();
+    let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();
+    let sys = fdic_compiler::linearize(&mut m, None).unwrap().system;
+    let parts = fdic_compiler::numerics::decouple::decoupled_parts(&sys);
+    assert_eq!(parts.iter().filter(|p| !p.variables.is_empty()).count(), 3);
+    let opts = FdiOptions::default();
+    let spec = identity(9);
+    let chk = fdic_compiler::fdi::genspec::fdichkspec(&sys, &spec, &opts).unwrap();
+    let filters = efdisyn(&sys, &spec, &opts);
+    let single = efdisyn(&linearized_at("EmaSynthesis", None), &identity(3), &opts);
+    for (i, f) in filters.into_iter().enumerate() {
+        let f = f.unwrap_or_else(|e| panic!("row {i}: {e}"));
+        let reference = single[i % 3].as_ref().unwrap();
+        assert_eq!(f.order, reference.order, "row {i}");
+        assert_eq!(chk[i].1, Some(reference.order), "row {i}");
+        assert_eq!(f.structure, spec[i]);
+        // Q reads drivetrain i/3 only: outputs 4k..4k+4 and control k.
+        let k = i / 3;
+        for j in 0..f.q.ninputs() {
+            let own = (4 * k..4 * k + 4).contains(&j) || j == 12 + k;
+            let used = (0..f.q.order()).any(|r| f.q.b[(r, j)] != 0.0) || f.q.d[(0, j)] != 0.0;
+            assert!(own || !used, "row {i} reads column {j}");
+        }
+        let v = verify(&sys, &f.q, &spec[i], f.order, &opts);
+        assert!(v.passed(), "row {i}: {:?}", v.failures());
+        // The same DC gain from the row's own fault as the single-EMA filter.
+        let g = |r: &DescriptorSystem, mf: usize, j: usize| {
+            let off = r.ninputs() - mf;
+            let col = fdic_compiler::fdi::select_inputs(r, &[off + j], Default::default());
+            fdic_compiler::numerics::ops::dc_gain(&col).map(|d| d[(0, 0)])
+        };
+        let (a, b) = (g(&f.r, 9, i), g(&reference.r, 3, i % 3));
+        match (a, b) {
+            (Some(a), Some(b)) => assert!(
+                (a - b).abs() <= 1e-8 * b.abs().max(1.0),
+                "row {i}: {a} vs {b}"
+            ),
+            (a, b) => assert_eq!(a.is_some(), b.is_some(), "row {i}"),
+        }
+    }
+    // A filter that also reads a second drivetrain is checked on both.
+    let mut two = efdisyn(&sys, &spec[..1], &opts).pop().unwrap().unwrap();
+    two.q.d[(0, 4)] = 1.0; // y_phi of the second drivetrain
+    let v = verify(&sys, &two.q, &spec[0], two.order, &opts);
+    assert!(!v.passed());
+    assert!(
+        v.failures().iter().any(|f| f.starts_with("decoupling")),
+        "{:?}",
+        v.failures()
+    );
 }

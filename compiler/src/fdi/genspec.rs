@@ -164,9 +164,18 @@ pub fn fdichkspec(
     spec: &[Vec<bool>],
     opts: &FdiOptions,
 ) -> Result<Vec<(usize, Option<usize>)>, NumError> {
+    let parts = crate::numerics::decouple::decoupled_parts(sys);
+    let f0 = sys.groups.controls + sys.groups.disturbances;
     let mut out = Vec::with_capacity(spec.len());
     for row in spec {
-        match super::synthesis::row_model(sys, row) {
+        // On the decoupled parts that own the row's faults (as efdisyn).
+        let ones: Vec<usize> = (0..row.len()).filter(|&j| row[j]).map(|j| f0 + j).collect();
+        let rs = super::Restriction::new(sys, &parts, &ones, &[]);
+        let (s, r) = match &rs {
+            Some(rs) => (&rs.sys, rs.row(sys, row)),
+            None => (sys, row.clone()),
+        };
+        match super::synthesis::row_model(s, &r) {
             None => out.push((0, None)),
             Some(m) => out.push(super::synthesis::feasibility(&m, opts)?),
         }

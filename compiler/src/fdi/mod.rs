@@ -136,3 +136,105 @@ pub fn fmt_signature(s: &[bool]) -> String {
     let v: Vec<&str> = s.iter().map(|&b| if b { "1" } else { "0" }).collect();
     format!("[{}]", v.join(" "))
 }
+
+/// The part of a model that a question about some of its faults needs: the
+/// union of the decoupled parts (found from the sparsity, see
+/// [`crate::numerics::decouple`]) that own those faults. A residual for
+/// those faults built from the other parts could only add dynamics (their
+/// outputs carry none of the faults), so the least-order filter of the
+/// restricted problem, padded with zero columns, is the least-order filter of
+/// the whole problem. `None` when the part is the whole model.
+pub struct Restriction {
+    pub sys: DescriptorSystem,
+    pub part: crate::numerics::decouple::Part,
+}
+
+impl Restriction {
+    /// The union of the `parts` of `sys` that own any of `inputs` or `outputs`.
+    pub fn new(
+        sys: &DescriptorSystem,
+        parts: &[crate::numerics::decouple::Part],
+        inputs: &[usize],
+        outputs: &[usize],
+    ) -> Option<Restriction> {
+        use crate::numerics::decouple::{parts_touching, subsystem};
+        if parts.len() < 2 {
+            return None;
+        }
+        let part = parts_touching(parts, inputs, outputs);
+        if part.inputs.len() == sys.ninputs()
+            && part.outputs.len() == sys.noutputs()
+            && part.variables.len() == sys.order()
+        {
+            return None;
+        }
+        Some(Restriction {
+            sys: subsystem(sys, &part),
+            part,
+        })
+    }
+
+    /// The entries of a signature row (over the model's faults) for the
+    /// faults of the part.
+    pub fn row(&self, full: &DescriptorSystem, row: &[bool]) -> Vec<bool> {
+        let f0 = full.groups.controls + full.groups.disturbances;
+        self.part
+            .inputs
+            .iter()
+            .filter(|&&j| j >= f0 && j < f0 + full.groups.faults)
+            .map(|&j| row[j - f0])
+            .collect()
+    }
+
+    /// The columns of `[y; u]` of the whole model for those of the part.
+    pub fn measurement_columns(&self, full: &DescriptorSystem) -> Vec<usize> {
+        let p = full.noutputs();
+        self.part
+            .outputs
+            .iter()
+            .copied()
+            .chain(
+                self.part
+                    .inputs
+                    .iter()
+                    .filter(|&&j| j < full.groups.controls)
+                    .map(|&j| p + j),
+            )
+            .collect()
+    }
+
+    /// The positions of the part's faults among the model's faults.
+    pub fn fault_positions(&self, full: &DescriptorSystem) -> Vec<usize> {
+        let f0 = full.groups.controls + full.groups.disturbances;
+        self.part
+            .inputs
+            .iter()
+            .filter(|&&j| j >= f0 && j < f0 + full.groups.faults)
+            .map(|&j| j - f0)
+            .collect()
+    }
+}
+
+/// `sys` with `total` inputs: input `map[k]` of the result is input `k` of `sys`, the others zero.
+pub fn pad_inputs(
+    sys: &DescriptorSystem,
+    total: usize,
+    map: &[usize],
+    names: &[String],
+    groups: InputGroups,
+) -> DescriptorSystem {
+    let mut out = sys.clone();
+    out.b = Mat::zeros(sys.order(), total);
+    out.d = Mat::zeros(sys.noutputs(), total);
+    for (k, &j) in map.iter().enumerate() {
+        for i in 0..sys.order() {
+            out.b[(i, j)] = sys.b[(i, k)];
+        }
+        for i in 0..sys.noutputs() {
+            out.d[(i, j)] = sys.d[(i, k)];
+        }
+    }
+    out.input_names = names.to_vec();
+    out.groups = groups;
+    out
+}

@@ -436,37 +436,119 @@ pub fn row_model(sys: &DescriptorSystem, row: &[bool]) -> Option<DescriptorSyste
 /// A bank of filters, one per row of `spec` (Procedure EFDI with separate
 /// designs). Each filter's `structure` is its achieved signature over all
 /// faults of `sys`; a row that cannot be met gives an error naming it.
+///
+/// A row is solved on the decoupled parts of `sys` that own its faults
+/// ([`super::Restriction`]); the filter is then padded with zero columns for
+/// the other outputs and inputs.
 pub fn efdisyn(
     sys: &DescriptorSystem,
     spec: &[Vec<bool>],
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
-    let mf = sys.groups.faults;
-    let ge_all = extended(sys);
-    let fr = group_ranges(&sys.groups)[2].clone();
+    let parts = crate::numerics::decouple::decoupled_parts(sys);
+    let f0 = sys.groups.controls + sys.groups.disturbances;
     spec.iter()
         .enumerate()
         .map(|(i, row)| {
-            let m = row_model(sys, row).ok_or_else(|| {
-                NumError::Undefined(format!("row {} of the specification is empty", i + 1))
-            })?;
-            let mut flt = efdsyn(&m, opts).map_err(|e| {
+            let label = |e: NumError| {
                 NumError::Undefined(format!("row {} {}: {e}", i + 1, super::fmt_signature(row)))
-            })?;
-            // Structure over all faults, from the aux copy of the fault inputs.
-            let r = &flt.r;
-            let off = r.ninputs() - mf;
-            flt.structure = union_row(
-                &structure_of(
-                    &flt.q,
-                    &fault_part(&ge_all, fr.start, mf),
-                    &fault_part(r, off, mf),
-                    opts,
-                )
-                .map_err(|e| NumError::Undefined(format!("row {}: {e}", i + 1)))?,
-                mf,
-            );
-            Ok(flt)
+            };
+            if !row.iter().any(|&b| b) {
+                return Err(NumError::Undefined(format!(
+                    "row {} of the specification is empty",
+                    i + 1
+                )));
+            }
+            let ones: Vec<usize> = (0..row.len()).filter(|&j| row[j]).map(|j| f0 + j).collect();
+            match super::Restriction::new(sys, &parts, &ones, &[]) {
+                None => row_filter(sys, row, opts).map_err(label),
+                Some(rs) => {
+                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts).map_err(label)?;
+                    Ok(embed_filter(sys, &rs, row, flt))
+                }
+            }
         })
         .collect()
+}
+
+/// The filter of one row, its structure over every fault of `sys`.
+fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result<Filter, NumError> {
+    let mf = sys.groups.faults;
+    let m = row_model(sys, row).ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
+    let mut flt = efdsyn(&m, opts)?;
+    // Structure over all faults, from the aux copy of the fault inputs.
+    let fr = group_ranges(&sys.groups)[2].clone();
+    let off = flt.r.ninputs() - mf;
+    flt.structure = union_row(
+        &structure_of(
+            &flt.q,
+            &fault_part(&extended(sys), fr.start, mf),
+            &fault_part(&flt.r, off, mf),
+            opts,
+        )?,
+        mf,
+    );
+    Ok(flt)
+}
+
+/// A filter designed on the part `rs` of `sys`, as a filter of `sys`: `Q`
+/// and `R` padded with zero columns, the structure zero outside the part.
+fn embed_filter(
+    sys: &DescriptorSystem,
+    rs: &super::Restriction,
+    row: &[bool],
+    flt: Filter,
+) -> Filter {
+    let [u, _, f, w, a] = group_ranges(&sys.groups);
+    let pe = sys.noutputs() + u.len();
+    let names: Vec<String> = extended(sys).output_names;
+    let q = super::pad_inputs(
+        &flt.q,
+        pe,
+        &rs.measurement_columns(sys),
+        &names,
+        InputGroups {
+            controls: pe,
+            ..Default::default()
+        },
+    );
+    // R's columns: [f (row's ones) | w | aux | every fault], as row_model lays them out.
+    let full = row_model(sys, row).expect("a nonempty row");
+    let nf1 = row.iter().filter(|&&b| b).count();
+    let in_part = |r: &std::ops::Range<usize>| -> Vec<usize> {
+        rs.part
+            .inputs
+            .iter()
+            .filter(|j| r.contains(j))
+            .map(|j| j - r.start)
+            .collect()
+    };
+    let map: Vec<usize> = (0..nf1)
+        .chain(in_part(&w).into_iter().map(|k| nf1 + k))
+        .chain(in_part(&a).into_iter().map(|k| nf1 + w.len() + k))
+        .chain(in_part(&f).into_iter().map(|k| nf1 + w.len() + a.len() + k))
+        .collect();
+    let fstart = full.groups.controls + full.groups.disturbances;
+    let r = super::pad_inputs(
+        &flt.r,
+        full.ninputs() - fstart,
+        &map,
+        &full.input_names[fstart..],
+        InputGroups {
+            faults: nf1,
+            noise: w.len(),
+            aux: a.len() + f.len(),
+            ..Default::default()
+        },
+    );
+    let mut structure = vec![false; f.len()];
+    for (k, j) in rs.fault_positions(sys).into_iter().enumerate() {
+        structure[j] = flt.structure[k];
+    }
+    Filter {
+        q,
+        r,
+        structure,
+        ..flt
+    }
 }

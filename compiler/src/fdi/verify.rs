@@ -69,6 +69,11 @@ fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
 
 /// Verify `q` (inputs `[y; u]`) against the model `sys`; `requested` is the
 /// signature row the filter must achieve; `order_limit` the least order.
+///
+/// When `Q` reads only some decoupled parts of the model (its other input
+/// columns exactly zero), the checks run on those parts: the outputs of the
+/// other parts are structurally independent of every input of these, so
+/// `R = Q [G; I 0]` is exactly zero from the other parts' inputs.
 pub fn verify(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,
@@ -76,6 +81,78 @@ pub fn verify(
     order_limit: usize,
     opts: &FdiOptions,
 ) -> Verification {
+    let p = sys.noutputs();
+    let used: Vec<usize> = (0..q.ninputs())
+        .filter(|&j| {
+            (0..q.order()).any(|i| q.b[(i, j)] != 0.0)
+                || (0..q.noutputs()).any(|i| q.d[(i, j)] != 0.0)
+        })
+        .collect();
+    let outputs: Vec<usize> = used.iter().copied().filter(|&j| j < p).collect();
+    let controls: Vec<usize> = used.iter().filter(|&&j| j >= p).map(|&j| j - p).collect();
+    let parts = crate::numerics::decouple::decoupled_parts(sys);
+    let Some(rs) = (q.ninputs() == p + sys.groups.controls)
+        .then(|| super::Restriction::new(sys, &parts, &controls, &outputs))
+        .flatten()
+    else {
+        return verify_whole(sys, q, requested, order_limit, opts).0;
+    };
+    let qs = select_inputs(
+        q,
+        &rs.measurement_columns(sys),
+        InputGroups {
+            controls: rs.sys.noutputs() + rs.sys.groups.controls,
+            ..Default::default()
+        },
+    );
+    let (mut v, achieved_part) =
+        verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
+    let mut achieved = vec![false; sys.groups.faults];
+    for (k, j) in rs.fault_positions(sys).into_iter().enumerate() {
+        achieved[j] = achieved_part.get(k).copied().unwrap_or(false);
+    }
+    for c in &mut v.checks {
+        match c.name {
+            "structure" => *c = structure_check(&achieved, requested),
+            "decoupling" => {
+                c.detail = format!(
+                    "{}; on the decoupled part Q reads ({} of {} states, {} of {} outputs), the rest structurally disconnected",
+                    c.detail,
+                    rs.sys.order(),
+                    sys.order(),
+                    rs.sys.noutputs(),
+                    p
+                )
+            }
+            _ => {}
+        }
+    }
+    v
+}
+
+fn structure_check(achieved: &[bool], requested: &[bool]) -> Check {
+    let ok = achieved == requested;
+    Check {
+        name: "structure",
+        passed: ok,
+        value: f64::from(u8::from(ok)),
+        limit: 1.0,
+        detail: format!(
+            "achieved {} for requested {}",
+            super::fmt_signature(achieved),
+            super::fmt_signature(requested)
+        ),
+    }
+}
+
+/// [`verify`] on the whole model; also the achieved structure.
+fn verify_whole(
+    sys: &DescriptorSystem,
+    q: &DescriptorSystem,
+    requested: &[bool],
+    order_limit: usize,
+    opts: &FdiOptions,
+) -> (Verification, Vec<bool>) {
     let [u, d, f, w, _] = group_ranges(&sys.groups);
     let mf = f.len();
     let ge = extended(sys);
@@ -90,11 +167,12 @@ pub fn verify(
                 limit: 0.0,
                 detail: e.to_string(),
             });
-            return Verification {
+            let v = Verification {
                 checks,
                 sensitivity_condition: f64::NAN,
                 fault_to_noise_gap: None,
             };
+            return (v, Vec::new());
         }
     };
     // Decoupling of u and d on the grid, relative to ‖Q‖·‖G_e‖.
@@ -181,18 +259,7 @@ pub fn verify(
     let achieved = structure_of(q, &ge_f, &rf, opts)
         .map(|s| union_row(&s, mf))
         .unwrap_or_default();
-    let ok = achieved == requested;
-    checks.push(Check {
-        name: "structure",
-        passed: ok,
-        value: f64::from(u8::from(ok)),
-        limit: 1.0,
-        detail: format!(
-            "achieved {} for requested {}",
-            super::fmt_signature(&achieved),
-            super::fmt_signature(requested)
-        ),
-    });
+    checks.push(structure_check(&achieved, requested));
     // Order.
     checks.push(Check {
         name: "order",
@@ -236,9 +303,10 @@ pub fn verify(
             .ok()
             .map(|(nw, _)| if nw > 0.0 { mn / nw } else { f64::INFINITY })
     };
-    Verification {
+    let v = Verification {
         checks,
         sensitivity_condition,
         fault_to_noise_gap,
-    }
+    };
+    (v, achieved)
 }

@@ -3,6 +3,7 @@
 pub mod complex;
 pub mod coprime;
 pub mod cover;
+pub mod decouple;
 pub mod descriptor;
 pub mod equations;
 pub mod error;
