@@ -72,6 +72,9 @@ pub struct AnalysisReport {
     pub reduction: Option<Reduction>,
     pub detection: String,
     pub achievable: Vec<String>,
+    /// Why the achievable signatures are not listed (too many, or the analysis failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub achievable_note: Option<String>,
     pub requested: Vec<RowFeasibility>,
     pub bank: Vec<FilterReport>,
 }
@@ -134,10 +137,16 @@ fn run_spec(
         }
     }
     let mf = sys.groups.faults;
-    let achievable = fdigenspec(&sys, &opts).map_err(|e| {
-        let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
-        MODEL_ERROR
-    })?;
+    // The achievable signatures: needed when requested, else reported
+    // where they can be listed (a fleet of decoupled plants has too many).
+    let (achievable, achievable_note) = match fdigenspec(&sys, &opts) {
+        Ok(a) => (a, None),
+        Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
+        Err(e) => {
+            let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
+            return Err(MODEL_ERROR);
+        }
+    };
     let rows: Vec<Vec<bool>> = match &p.signature {
         SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
         SignatureReq::Achievable => achievable.clone(),
@@ -235,6 +244,7 @@ fn run_spec(
             format!("strong at {:?} rad/s", opts.fd_freq)
         },
         achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
+        achievable_note,
         requested,
         bank,
     })
@@ -341,14 +351,20 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         &mut s,
         &format!(
             "achievable signatures ({}) over [{}]",
-            r.achievable.len(),
+            if r.achievable_note.is_some() {
+                "not listed".to_string()
+            } else {
+                r.achievable.len().to_string()
+            },
             r.faults.join(" ")
         ),
     );
     s.push_str(&format!(
         "{}{}\n",
         if md { "" } else { "  " },
-        if r.achievable.is_empty() {
+        if let Some(note) = &r.achievable_note {
+            format!("not listed: {note}")
+        } else if r.achievable.is_empty() {
             "none".into()
         } else {
             r.achievable.join(" ")

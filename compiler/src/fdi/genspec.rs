@@ -18,14 +18,76 @@ use crate::numerics::{DescriptorSystem, InputGroups};
 use std::collections::BTreeSet;
 
 /// The signature as an integer with fault 1 as the most significant bit
-/// (Varga's `binmat2dec`), for sorting.
+/// (Varga's `binmat2dec`; at most 64 faults). Signatures are sorted in this
+/// order, which is the lexicographic order of the rows (`false < true`).
 pub fn code(s: &[bool]) -> u64 {
     s.iter().fold(0, |acc, &b| (acc << 1) | u64::from(b))
 }
 
+/// The most signatures [`fdigenspec`] lists.
+pub const MAX_SIGNATURES: usize = 1 << 16;
+
 /// All achievable signatures (weak, or strong at `opts.fd_freq`), sorted by
 /// [`code`] ascending.
+///
+/// A model whose faults sit in several decoupled parts
+/// ([`crate::numerics::decouple`]) is analysed part by part: a residual is a
+/// sum of residuals of the parts, so the achievable signatures are the
+/// nonempty unions of one achievable signature (or none) per part. When
+/// there are more than [`MAX_SIGNATURES`] the error says how many.
 pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
+    use crate::numerics::decouple::{decoupled_parts, subsystem};
+    let mf = sys.groups.faults;
+    let f0 = sys.groups.controls + sys.groups.disturbances;
+    let parts: Vec<_> = decoupled_parts(sys)
+        .into_iter()
+        .filter(|p| p.inputs.iter().any(|&j| j >= f0 && j < f0 + mf))
+        .collect();
+    if parts.len() < 2 {
+        return signatures_of(sys, opts);
+    }
+    let mut per_part = Vec::with_capacity(parts.len());
+    let mut count: f64 = 1.0;
+    for part in &parts {
+        let pos: Vec<usize> = part
+            .inputs
+            .iter()
+            .filter(|&&j| j >= f0 && j < f0 + mf)
+            .map(|&j| j - f0)
+            .collect();
+        let sigs = signatures_of(&subsystem(sys, part), opts)?;
+        count *= sigs.len() as f64 + 1.0;
+        per_part.push((pos, sigs));
+    }
+    let total = count - 1.0;
+    if total > MAX_SIGNATURES as f64 {
+        let sizes: Vec<String> = per_part.iter().map(|(_, s)| s.len().to_string()).collect();
+        return Err(NumError::Undefined(format!(
+            "{total:.3e} achievable signatures, too many to list (the faults sit in {} decoupled parts with {} signatures each; every union of one per part is achievable)",
+            per_part.len(),
+            sizes.join(", ")
+        )));
+    }
+    let mut found: BTreeSet<Vec<bool>> = BTreeSet::from([vec![false; mf]]);
+    for (pos, sigs) in &per_part {
+        let mut next = found.clone();
+        for base in &found {
+            for sg in sigs {
+                let mut row = base.clone();
+                for (k, &j) in pos.iter().enumerate() {
+                    row[j] = sg[k];
+                }
+                next.insert(row);
+            }
+        }
+        found = next;
+    }
+    found.remove(&vec![false; mf]);
+    Ok(found.into_iter().collect())
+}
+
+/// [`fdigenspec`] on one part.
+fn signatures_of(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
     let sys = &super::prepare(sys, opts);
     let mf = sys.groups.faults;
     let mut found = BTreeSet::new();
@@ -61,13 +123,7 @@ pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<b
             &mut found,
         )?;
     }
-    let mut rows: Vec<Vec<bool>> = found.into_iter().map(|c| decode(c, mf)).collect();
-    rows.sort_by_key(|r| code(r));
-    Ok(rows)
-}
-
-fn decode(c: u64, mf: usize) -> Vec<bool> {
-    (0..mf).map(|j| (c >> (mf - 1 - j)) & 1 == 1).collect()
+    Ok(found.into_iter().collect())
 }
 
 /// Visit a node: `x = [Q R]` is a compound whose first `pe` inputs are the
@@ -86,7 +142,7 @@ fn explore(
     last: Option<usize>,
     mf: usize,
     opts: &FdiOptions,
-    found: &mut BTreeSet<u64>,
+    found: &mut BTreeSet<Vec<bool>>,
 ) -> Result<(), NumError> {
     if x.noutputs() == 0 || faults.is_empty() {
         return Ok(());
@@ -109,7 +165,7 @@ fn explore(
     for (k, &gi) in faults.iter().enumerate() {
         sig[gi] = union[k];
     }
-    found.insert(code(&sig));
+    found.insert(sig);
     for (k, &gi) in faults.iter().enumerate() {
         if last.is_some_and(|l| gi <= l) || !union[k] {
             continue;
@@ -158,7 +214,9 @@ fn explore(
 /// `spec`, the number of rows of the nullspace of `[G_u G_d G_f0; I 0 0]`
 /// (faults with `S_ij = 0` decoupled) whose structure covers every fault with
 /// `S_ij = 1` — 0 when the row is not achievable — and the least order of a
-/// filter for that row (`None` when infeasible).
+/// filter for that row (`None` when infeasible). When the model has
+/// decoupled parts, a row is checked on the parts that own its faults (the
+/// other parts' basis rows see none of them).
 pub fn fdichkspec(
     sys: &DescriptorSystem,
     spec: &[Vec<bool>],
