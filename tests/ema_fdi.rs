@@ -159,6 +159,17 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
             (a, b) => assert_eq!(a.is_some(), b.is_some(), "row {i}"),
         }
     }
+    // Achievable signatures: every union of one signature (or none) per drivetrain.
+    let one = fdigenspec(&linearized_at("EmaSynthesis", None), &opts).unwrap();
+    let all = fdigenspec(&sys, &opts).unwrap();
+    assert_eq!(all.len(), (one.len() + 1).pow(3) - 1);
+    for sg in &all {
+        for k in 0..3 {
+            let piece = &sg[3 * k..3 * k + 3];
+            assert!(piece.iter().all(|&b| !b) || one.iter().any(|o| o == piece), "{sg:?}");
+        }
+    }
+    assert!(all.windows(2).all(|w| w[0] < w[1]), "sorted, no duplicates");
     // A filter that also reads a second drivetrain is checked on both.
     let mut two = efdisyn(&sys, &spec[..1], &opts).pop().unwrap().unwrap();
     two.q.d[(0, 4)] = 1.0; // y_phi of the second drivetrain
