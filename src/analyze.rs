@@ -51,7 +51,10 @@ pub struct Reduction {
     pub from_order: usize,
     pub to_order: usize,
     pub error_bound: f64,
+    /// Hankel singular values of the stable part.
     pub hankel_singular_values: Vec<f64>,
+    /// Unstable and marginal poles are kept whole (not truncated).
+    pub unstable_kept: usize,
 }
 
 #[derive(Serialize)]
@@ -117,10 +120,11 @@ fn run_spec(
         match balanced_truncation(&sys, choice, &opts.tol) {
             Ok(red) => {
                 reduction = Some(Reduction {
-                    from_order: sys.order(),
+                    from_order: red.from_order,
                     to_order: red.sys.order(),
                     error_bound: red.error_bound,
                     hankel_singular_values: red.hsv.clone(),
+                    unstable_kept: red.unstable_order,
                 });
                 let (names, groups) = (sys.input_names.clone(), sys.groups);
                 sys = red.sys;
@@ -338,8 +342,8 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     ));
     if let Some(red) = &r.reduction {
         s.push_str(&format!(
-            "model reduction: balanced truncation {} -> {} states, error bound {:.3e}\n",
-            red.from_order, red.to_order, red.error_bound
+            "model reduction: balanced truncation {} -> {} states ({} unstable or marginal kept), error bound {:.3e}\n",
+            red.from_order, red.to_order, red.unstable_kept, red.error_bound
         ));
     }
     s.push_str(&format!(

@@ -147,3 +147,38 @@ fn specification_errors() {
     );
     let _ = std::fs::remove_file(&path);
 }
+
+/// Balanced truncation of the compliant model (the integrator kept whole):
+/// order 9 to 3, and the bank on it, every filter verified. The orders are
+/// those of that reduced model (2, 2, 2), not the paper's (1, 1, 0): the
+/// truncation keeps part of the compliance (shared/reference/ema-filter-structure.md).
+#[test]
+fn balanced_truncation_spec_keeps_the_integrator() {
+    let (code, out, err) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "PaperBalanced",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let red = &v[0]["reduction"];
+    assert_eq!(red["from_order"], 9);
+    assert_eq!(red["to_order"], 3);
+    assert_eq!(red["unstable_kept"], 1);
+    let hsv: Vec<f64> = red["hankel_singular_values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(hsv.len(), 8);
+    let bound = 2.0 * hsv[2..].iter().sum::<f64>();
+    assert!((red["error_bound"].as_f64().unwrap() - bound).abs() <= 1e-12 * bound);
+    let bank = v[0]["bank"].as_array().unwrap();
+    assert!(bank.iter().all(|f| f["status"] == "verified"), "{bank:?}");
+    let orders: Vec<u64> = bank.iter().map(|f| f["order"].as_u64().unwrap()).collect();
+    assert_eq!(orders, vec![2, 2, 2]);
+}

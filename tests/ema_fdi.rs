@@ -166,7 +166,10 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
     for sg in &all {
         for k in 0..3 {
             let piece = &sg[3 * k..3 * k + 3];
-            assert!(piece.iter().all(|&b| !b) || one.iter().any(|o| o == piece), "{sg:?}");
+            assert!(
+                piece.iter().all(|&b| !b) || one.iter().any(|o| o == piece),
+                "{sg:?}"
+            );
         }
     }
     assert!(all.windows(2).all(|w| w[0] < w[1]), "sorted, no duplicates");

@@ -102,6 +102,79 @@ fn balanced_truncation_respects_its_error_bound() {
     }
 }
 
+/// A stable fixture plus an integrator and an unstable mode at 2: the split
+/// recovers the fixture as the stable part, and balanced truncation reduces
+/// only that part (Hankel singular values of the fixture, the two poles kept).
+#[test]
+fn unstable_models_are_split_and_only_the_stable_part_is_truncated() {
+    use fdic_compiler::numerics::ops::parallel;
+    use fdic_compiler::numerics::pencil::system_poles;
+    use fdic_compiler::numerics::split::stable_unstable;
+    let tol = Tolerances::default();
+    let neg = |g: &DescriptorSystem| {
+        let mut m = g.clone();
+        m.c = -&m.c;
+        m.d = -&m.d;
+        m
+    };
+    let mut tested = 0;
+    for (s, g) in norm_fixtures() {
+        if g.order() < 4 || s.get("hsv").is_none() || g.ts.is_some() {
+            continue;
+        }
+        let (m, p) = (g.ninputs(), g.noutputs());
+        let a = from_rows(&[&[0.0, 1.0], &[0.0, 2.0]]);
+        let b = faer::Mat::from_fn(2, m, |i, j| 1.0 + (i + 2 * j) as f64 * 0.5);
+        let c = faer::Mat::from_fn(p, 2, |i, j| 1.0 - (2 * i + j) as f64 * 0.25);
+        let gu = DescriptorSystem::standard(a, b, c, faer::Mat::zeros(p, m));
+        let mut gg = parallel(&g, &gu).unwrap();
+        gg.groups = g.groups;
+        let sp = stable_unstable(&gg, &tol).unwrap();
+        assert_eq!(sp.unstable.order(), 2, "{}", s["name"]);
+        assert_eq!(sp.stable.order(), g.order());
+        let scale = hinf_norm(&g, None, &tol).unwrap().0;
+        let diff = hinf_norm(&parallel(&sp.stable, &neg(&g)).unwrap(), None, &tol)
+            .unwrap()
+            .0;
+        assert!(diff <= 1e-8 * scale, "{}: ‖G_s − G‖∞ = {diff:e}", s["name"]);
+        let red = balanced_truncation(&gg, OrderChoice::Order(4), &tol).unwrap();
+        assert_eq!((red.sys.order(), red.unstable_order), (4, 2));
+        let want: Vec<f64> = s["hsv"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        for (h, w) in red.hsv.iter().zip(&want) {
+            assert!(
+                (h - w).abs() <= 1e-8 * want[0],
+                "{}: hsv {h} vs {w}",
+                s["name"]
+            );
+        }
+        let mut poles = system_poles(&red.sys, &tol).finite_eigenvalues;
+        poles.sort_by(|x, y| y.re.total_cmp(&x.re));
+        assert!(
+            (poles[0].re - 2.0).abs() < 1e-9 && poles[1].abs() < 1e-9,
+            "{poles:?}"
+        );
+        let rs = stable_unstable(&red.sys, &tol).unwrap();
+        let e = hinf_norm(&parallel(&g, &neg(&rs.stable)).unwrap(), None, &tol)
+            .unwrap()
+            .0;
+        assert!(
+            e <= red.error_bound * (1.0 + 1e-6) + 1e-12,
+            "{}: {e} > {}",
+            s["name"],
+            red.error_bound
+        );
+        let low = balanced_truncation(&gg, OrderChoice::Order(1), &tol).unwrap_err();
+        assert!(low.to_string().contains("at least 2"), "{low}");
+        tested += 1;
+    }
+    assert!(tested >= 3, "{tested} fixtures");
+}
+
 #[test]
 fn exact_reference_values() {
     let tol = Tolerances::default();

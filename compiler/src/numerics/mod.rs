@@ -26,3 +26,4 @@ pub use realization::{gir, gminreal, gss2ss};
 pub mod discretize;
 pub mod norms;
 pub mod reduction;
+pub mod split;

@@ -1,4 +1,9 @@
-//! Balanced truncation of stable systems, with the a-priori error bound.
+//! Balanced truncation, with the a-priori error bound.
+//!
+//! A system with unstable or marginal poles (an integrator) is split
+//! additively, `G = G_s + G_u` ([`super::split`]); the stable part is
+//! truncated and the unstable part kept whole (as MATLAB's `balred`), so the
+//! bound holds for `‖G − G_r‖∞ = ‖G_s − G_s,r‖∞`.
 //!
 //! Method (square-root balanced truncation; Tombs & Postlethwaite 1987,
 //! SLICOT AB09AD with `JOB = 'B'`, Varga's `gbalmr`):
@@ -34,15 +39,53 @@ pub struct Reduced {
     pub hsv: Vec<f64>,
     /// `2 Σ_{i>r} σ_i`, a bound on `‖G − G_r‖∞`.
     pub error_bound: f64,
+    /// The order of the standard-form system that was reduced.
+    pub from_order: usize,
+    /// The order of the unstable (and marginal) part, kept whole; the Hankel
+    /// singular values are those of the stable part.
+    pub unstable_order: usize,
 }
 
-/// Balanced truncation (module docs). Errors for unstable systems.
+/// Balanced truncation (module docs): `Order(r)` is the order of the whole
+/// reduced system, at least the unstable order.
 pub fn balanced_truncation(
     g: &DescriptorSystem,
     choice: OrderChoice,
     tol: &Tolerances,
 ) -> Result<Reduced, NumError> {
     let s = super::gss2ss(g, tol)?;
+    if check_stable(&s).is_ok() {
+        return balanced_truncation_stable(&s, choice, tol);
+    }
+    let parts = super::split::stable_unstable(&s, tol)?;
+    let nu = parts.unstable.order();
+    let choice = match choice {
+        OrderChoice::Order(r) if r < nu => {
+            return Err(NumError::Undefined(format!(
+                "the model has {nu} unstable or marginal poles, which are kept whole: the reduced order must be at least {nu} (asked for {r})"
+            )))
+        }
+        OrderChoice::Order(r) => OrderChoice::Order(r - nu),
+        t => t,
+    };
+    let red = balanced_truncation_stable(&parts.stable, choice, tol)?;
+    let mut sys = super::ops::parallel(&red.sys, &parts.unstable)?;
+    sys.state_names = (1..=sys.order()).map(|i| format!("x{i}")).collect();
+    Ok(Reduced {
+        sys,
+        unstable_order: nu,
+        from_order: s.order(),
+        ..red
+    })
+}
+
+/// Balanced truncation of a stable standard system.
+fn balanced_truncation_stable(
+    s: &DescriptorSystem,
+    choice: OrderChoice,
+    tol: &Tolerances,
+) -> Result<Reduced, NumError> {
+    let s = super::gss2ss(s, tol)?;
     let discrete = s.ts.is_some();
     let n = s.order();
     let sc = gramian_factor(s.a.as_ref(), s.b.as_ref(), discrete).map_err(|_| unstable())?;
@@ -101,6 +144,8 @@ pub fn balanced_truncation(
         sys,
         hsv: all,
         error_bound,
+        unstable_order: 0,
+        from_order: n,
     })
 }
 
@@ -112,13 +157,7 @@ fn check_stable(s: &DescriptorSystem) -> Result<(), NumError> {
     let f = super::schur::real_schur(s.a.as_ref());
     let ev = super::schur::quasi_triangular_eigenvalues(f.s.as_ref(), None, 0.0);
     let ok = ev.iter().all(|e| match e {
-        super::schur::Eig::Finite(z) => {
-            if s.ts.is_some() {
-                z.abs() < 1.0
-            } else {
-                z.re < 0.0
-            }
-        }
+        super::schur::Eig::Finite(z) => super::split::is_stable(*z, s.ts.is_some()),
         super::schur::Eig::Infinite => true,
     });
     if ok {
