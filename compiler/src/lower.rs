@@ -2146,16 +2146,25 @@ impl<'a> Lowerer<'a> {
             };
             (to(&a), to(&b), to(&c), to(&d), None)
         } else {
-            let Some((a, asp)) = mats.remove("A") else {
-                self.err(
-                    Diagnostic::error(
-                        Code::Missing,
-                        block.name.span,
-                        "linear block without `A = [...]`",
-                    )
-                    .label("no A matrix"),
-                );
-                return;
+            // A static gain (no states, no A, B, C, E) is `y = D u`.
+            let is_static = states.is_empty()
+                && !["A", "B", "C", "E"].iter().any(|k| mats.contains_key(*k))
+                && mats.contains_key("D");
+            let (a, asp) = match mats.remove("A") {
+                Some(x) => x,
+                None if is_static => (Vec::new(), block.name.span),
+                None => {
+                    self.err(
+                        Diagnostic::error(
+                            Code::Missing,
+                            block.name.span,
+                            "linear block without `A = [...]`",
+                        )
+                        .label("no A matrix")
+                        .hint("a dynamic block needs A (and B, C); a static gain needs only D = [...]"),
+                    );
+                    return;
+                }
             };
             let n = a.len();
             if a.iter().any(|r| r.len() != n) {

@@ -185,6 +185,119 @@ pub(crate) fn fault_part(sys: &DescriptorSystem, off: usize, mf: usize) -> Descr
     )
 }
 
+/// The order of each basis row's own compound `[Q_i R_i]` (its minimal
+/// realization): what a filter built from that row alone costs. The left
+/// minimal indices of the basis give the same multiset for a minimal
+/// polynomial basis, but not the row they belong to.
+fn row_orders(ns: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<usize>, NumError> {
+    (0..ns.noutputs())
+        .map(|i| Ok(gminreal(&select_outputs(ns, &[i]), &opts.tol)?.order()))
+        .collect()
+}
+
+/// Bases up to this many rows have every subset of rows considered.
+const MAX_SUBSET_BASIS: usize = 12;
+
+/// The sets of basis rows whose structures together cover every
+/// fault, with their estimated order (the largest row order in the set),
+/// sorted by that estimate and then by the row indices (deterministic).
+fn least_order_candidates(
+    s: &[Vec<bool>],
+    orders: &[usize],
+    mf: usize,
+) -> Vec<(usize, Vec<usize>)> {
+    let mut candidates: Vec<(usize, Vec<usize>)> = Vec::new();
+    for k in 1..=s.len() {
+        for c in combos(s.len(), k) {
+            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
+            if union_row(&rows, mf).iter().all(|&b| b) {
+                let est = c.iter().map(|&i| orders[i]).max().unwrap_or(0);
+                candidates.push((est, c));
+            }
+        }
+        // Every subset of a small basis (several low-order rows can beat one
+        // high-order row); for a large one, the fewest rows that cover.
+        if !candidates.is_empty() && s.len() > MAX_SUBSET_BASIS {
+            break;
+        }
+    }
+    candidates.sort_by(|x, y| {
+        x.0.cmp(&y.0)
+            .then(x.1.len().cmp(&y.1.len()))
+            .then(x.1.cmp(&y.1))
+    });
+    candidates
+}
+
+/// At most this many candidate row sets are realized in the least-order search
+/// (after the first that works).
+const MAX_CANDIDATES: usize = 64;
+
+/// A least-order choice: the compound `[Q R]` (minimal realization, before
+/// pole assignment), the basis rows, the combination, and its order.
+struct Design {
+    x: DescriptorSystem,
+    selection: Vec<usize>,
+    combination: Vec<f64>,
+    order: usize,
+}
+
+/// The least-order design over the candidate row sets (Procedure EFD step
+/// 3): for each set (in the order of [`least_order_candidates`]) the first
+/// combination that keeps every fault visible, reduced by a Type-1 cover
+/// with the other rows (or, when the cover loses a fault, its own minimal
+/// realization); the smallest order wins, ties going to the earlier set.
+/// The orders are computed, not estimated: a row of the basis can need more
+/// states alone than in a cover with the others.
+fn least_order_design(
+    ns: &DescriptorSystem,
+    s: &[Vec<bool>],
+    pe: usize,
+    ge_f: &DescriptorSystem,
+    mf: usize,
+    opts: &FdiOptions,
+) -> Result<Option<Design>, NumError> {
+    let all_visible = |x: &DescriptorSystem| -> Result<bool, NumError> {
+        Ok(union_row(&candidate_structure(x, pe, ge_f, mf, opts)?, mf)
+            .iter()
+            .all(|&b| b))
+    };
+    let orders = row_orders(ns, opts)?;
+    let mut best: Option<Design> = None;
+    let mut tried = 0;
+    for (_, sel) in least_order_candidates(s, &orders, mf) {
+        if best
+            .as_ref()
+            .is_some_and(|b| b.order == 0 || tried >= MAX_CANDIDATES)
+        {
+            break;
+        }
+        for h in combination_candidates(sel.len()) {
+            let stacked = stack_rows(ns, &sel, &h);
+            let x1 = select_outputs(&stacked, &[0]);
+            if !all_visible(&x1)? {
+                continue;
+            }
+            tried += 1;
+            let cover = match glmcover1(&stacked, 1, &opts.tol) {
+                Ok(c) if all_visible(&c.x)? => c.x,
+                _ => x1,
+            };
+            let x = gminreal(&gss2ss(&cover, &opts.tol)?, &opts.tol)?;
+            if best.as_ref().is_none_or(|b| x.order() < b.order) {
+                best = Some(Design {
+                    order: x.order(),
+                    x,
+                    selection: sel.clone(),
+                    combination: h,
+                });
+            }
+            break;
+        }
+    }
+    Ok(best)
+}
+
 /// One fault detection filter for the model (module docs).
 pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumError> {
     let sys = &super::prepare(sys, opts);
@@ -218,62 +331,14 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
             if missing.len() == 1 { "is" } else { "are" }
         )));
     }
-    // Least-order candidates.
     let degs = &ns.degrees;
-    let mut candidates: Vec<(usize, Vec<usize>)> = Vec::new();
-    for k in 1..=nvec {
-        for c in combos(nvec, k) {
-            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
-            if union_row(&rows, mf).iter().all(|&b| b) {
-                let est = c
-                    .iter()
-                    .map(|&i| degs.get(i).copied().unwrap_or(0))
-                    .max()
-                    .unwrap_or(0);
-                candidates.push((est, c));
-            }
-        }
-        if !candidates.is_empty() {
-            break;
-        }
-    }
-    candidates.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.cmp(&y.1)));
-    let least_order = candidates.first().map_or(0, |c| c.0);
-    // First the covers of every candidate (least order); a candidate whose
-    // cover loses a fault falls back, after all covers were tried, to its
-    // own minimal realization.
-    let all_visible = |x: &DescriptorSystem| -> Result<bool, NumError> {
-        Ok(union_row(&candidate_structure(x, pe, &ge_f, mf, opts)?, mf)
-            .iter()
-            .all(|&b| b))
-    };
-    let mut chosen: Option<(DescriptorSystem, Vec<usize>, Vec<f64>)> = None;
-    let mut fallback: Option<(DescriptorSystem, Vec<usize>, Vec<f64>)> = None;
-    'cand: for (_, sel) in &candidates {
-        for h in combination_candidates(sel.len()) {
-            let stacked = stack_rows(&ns.sys, sel, &h);
-            let x1 = select_outputs(&stacked, &[0]);
-            if !all_visible(&x1)? {
-                continue;
-            }
-            if let Ok(c) = glmcover1(&stacked, 1, &opts.tol) {
-                if all_visible(&c.x)? {
-                    chosen = Some((c.x, sel.clone(), h));
-                    break 'cand;
-                }
-            }
-            if fallback.is_none() {
-                fallback = Some((gminreal(&x1, &opts.tol)?, sel.clone(), h));
-            }
-            break;
-        }
-    }
-    let chosen = chosen.or(fallback);
-    let (x, selection, combination) = chosen.ok_or_else(|| {
+    let design = least_order_design(&ns.sys, &s, pe, &ge_f, mf, opts)?.ok_or_else(|| {
         NumError::Undefined(
             "no combination of the nullspace basis keeps every fault visible".into(),
         )
     })?;
+    let least_order = design.order;
+    let (x, selection, combination) = (design.x, design.selection, design.combination);
     // Poles: on a minimal realization (every pole then observable, so movable).
     let x = gminreal(&gss2ss(&x, &opts.tol)?, &opts.tol)?;
     let placed = if x.order() == 0 {
@@ -383,23 +448,7 @@ pub fn feasibility(
     if !union_row(&s, mf).iter().all(|&b| b) {
         return Ok((0, None));
     }
-    let mut best: Option<usize> = None;
-    for k in 1..=nvec {
-        for c in combos(nvec, k) {
-            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
-            if union_row(&rows, mf).iter().all(|&b| b) {
-                let est = c
-                    .iter()
-                    .map(|&i| ns.degrees.get(i).copied().unwrap_or(0))
-                    .max()
-                    .unwrap_or(0);
-                best = Some(best.map_or(est, |b| b.min(est)));
-            }
-        }
-        if best.is_some() {
-            break;
-        }
-    }
+    let best = least_order_design(&ns.sys, &s, pe, &ge_f, mf, opts)?.map(|d| d.order);
     Ok((nvec, best))
 }
 

@@ -127,6 +127,16 @@ pub fn place(
     discrete: bool,
     tol: &Tolerances,
 ) -> Result<(Mat<f64>, Vec<C64>), NumError> {
+    // `B` scaled to the size of `A` (`A + B F = A + (σB)(F/σ)`): the
+    // controllability decision of a block compares its `B` part with
+    // `‖A‖`, and must not depend on the units of the inputs (a normalized
+    // residual filter's output matrix can be 1e-6 of its state matrix).
+    let (na, nb) = (norm1(a.as_ref()), norm1(b.as_ref()));
+    if nb > 0.0 && na > 0.0 && (na / nb > 16.0 || nb / na > 16.0) {
+        let sigma = na / nb;
+        let (f, eig) = place(a, &(b * sigma), opts, discrete, tol)?;
+        return Ok((f * sigma, eig));
+    }
     let n = a.nrows();
     let m = b.ncols();
     let smarg = opts.smarg.unwrap_or(if discrete {
