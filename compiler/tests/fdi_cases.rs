@@ -1,5 +1,7 @@
 //! FDI analysis and exact synthesis on the cases of `varga-cases.md`
-//! (CASES 1, 2, 3, 6, 12, 13, 14, 18), and the verifier rejecting a wrong filter.
+//! (CASES 1, 2, 3, 4, 6, 11a, 11b, 11d, 12, 13, 14, 18), each model read from
+//! its file in `models/examples/` through the language, and the verifier
+//! rejecting a wrong filter.
 
 use faer::Mat;
 use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
@@ -10,54 +12,25 @@ use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::linalg::from_rows;
 use fdic_compiler::numerics::{DescriptorSystem, InputGroups};
 
-fn model(
-    a: &[&[f64]],
-    b: &[&[f64]],
-    c: &[&[f64]],
-    d: &[&[f64]],
-    g: InputGroups,
-) -> DescriptorSystem {
-    let mut s = DescriptorSystem::standard(from_rows(a), from_rows(b), from_rows(c), from_rows(d));
-    s.groups = g;
-    s.input_names = (1..=s.ninputs()).map(|i| format!("v{i}")).collect();
-    s
-}
-
-fn grp(mu: usize, md: usize, mf: usize) -> InputGroups {
-    InputGroups {
-        controls: mu,
-        disturbances: md,
-        faults: mf,
-        ..Default::default()
-    }
+/// A model of `models/examples`, linearized (its inputs grouped by their roles).
+fn example(file: &str, model: &str) -> DescriptorSystem {
+    let path = format!("{}/../models/examples/{file}", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let parsed = fdic_grammar::parse(&src).unwrap_or_else(|e| panic!("{path}: {e:?}"));
+    let mut m = fdic_compiler::lower(&parsed, model).unwrap_or_else(|e| panic!("{path}: {e:?}"));
+    fdic_compiler::linearize(&mut m, None)
+        .unwrap_or_else(|e| panic!("{path}: {e:?}"))
+        .system
 }
 
 fn case1() -> DescriptorSystem {
-    model(
-        &[&[-2., 0.], &[0., -3.]],
-        &[&[-1., 1., -1., 0.], &[-1., 0., 0., 0.]],
-        &[&[1., 0.], &[0., 1.]],
-        &[&[1., 0., 1., 0.], &[1., 0., 0., 1.]],
-        grp(1, 1, 2),
-    )
+    example("ex5_2_no_solution.ema", "Ex5_2")
 }
 fn case2() -> DescriptorSystem {
-    model(
-        &[&[-2., 0.], &[0., -3.]],
-        &[&[-1., -3., -1., 0.], &[-1., 0., -1., 0.]],
-        &[&[1., 0.], &[0., 1.]],
-        &[&[1., 1., 1., 0.], &[1., 0., 1., 1.]],
-        grp(1, 1, 2),
-    )
+    example("ex5_3_efdp.ema", "Ex5_3")
 }
 fn case3() -> DescriptorSystem {
-    model(
-        &[&[2., 0., 0.], &[0., 3., 0.], &[0., 0., -2.]],
-        &[&[3., 0., 3., 0.], &[5., 0., 5., 0.], &[0., -3., 0., 0.]],
-        &[&[1., 0., 1.], &[0., 1., 0.]],
-        &[&[1., 1., 1., 0.], &[1., 0., 1., 1.]],
-        grp(1, 1, 2),
-    )
+    example("ex5_4_unstable.ema", "Ex5_4")
 }
 
 fn opts3() -> FdiOptions {
@@ -77,7 +50,7 @@ const POINTS: [C64; 3] = [
 #[test]
 fn case1_has_no_solution_and_only_f2_is_detectable() {
     let err = efdsyn(&case1(), &FdiOptions::default()).unwrap_err();
-    assert!(err.to_string().contains("v3 is invisible"), "{err}");
+    assert!(err.to_string().contains("f1 is invisible"), "{err}");
     assert_eq!(
         fdigenspec(&case1(), &FdiOptions::default()).unwrap(),
         vec![vec![false, true]]
@@ -156,17 +129,7 @@ fn case3_signatures_and_feasibility() {
 
 #[test]
 fn case6_triplex_static_isolation_bank() {
-    let sys = model(
-        &[&[-1., 0.], &[0., -2.]],
-        &[&[1., 0., 0., 0., 0.], &[0., 1., 0., 0., 0.]],
-        &[&[1., 1.], &[1., 1.], &[1., 1.]],
-        &[
-            &[0., 0., 1., 0., 0.],
-            &[0., 0., 0., 1., 0.],
-            &[0., 0., 0., 0., 1.],
-        ],
-        grp(1, 1, 3),
-    );
+    let sys = example("triplex_sensors.ema", "Triplex");
     let o = FdiOptions {
         fd_tol: 1e-5,
         ..Default::default()
@@ -191,13 +154,7 @@ fn case6_triplex_static_isolation_bank() {
 
 #[test]
 fn case12_weakly_but_not_strongly_detectable() {
-    let sys = model(
-        &[&[0., 0., 0.], &[0., -3., 0.], &[0., 0., -2.]],
-        &[&[1., 0., 0.], &[0., 1., 0.], &[0., 0., 1.]],
-        &[&[1., 0., -1.], &[1., -3., 1.]],
-        &[&[0., 0., 1.], &[0., 1., 0.]],
-        grp(1, 1, 1),
-    );
+    let sys = example("lecture6.ema", "Lecture6");
     let o = FdiOptions {
         fd_tol: 1e-5,
         ..Default::default()
@@ -252,58 +209,11 @@ fn verifier_rejects_a_perturbed_filter() {
 }
 
 fn niemann() -> DescriptorSystem {
-    let a: Vec<Vec<f64>> = vec![
-        vec![-0.0782, 0.2939, 0.0220, 0.0208, -0.0291],
-        vec![0.0077, -0.0278, 0.0015, -0.0015, 0.0026],
-        vec![-1.3251, 5.32608, -0.5263, 0.2214, -0.4777],
-        vec![1.0809, -4.4452, 0.3770, -0.4631, 0.4032],
-        vec![2.1532, -8.6386, 0.7811, -0.5745, 0.7816],
-    ];
-    let bd = [0.0443, -0.0042, 0.7910, -0.6598, -1.2881];
-    let bu = [
-        [-0.007197, 0.003005],
-        [0.003473, 0.000284],
-        [1.218502, -0.032866],
-        [1.322502, 0.020147],
-        [-0.082265, 0.024388],
-    ];
-    let am = Mat::from_fn(5, 5, |i, j| 1000.0 * a[i][j]);
-    // Inputs: u1 u2 | d | f1 f2 (Bf = Bu).
-    let b = Mat::from_fn(5, 5, |i, j| match j {
-        0 | 1 => bu[i][j],
-        2 => 1000.0 * bd[i],
-        _ => bu[i][j - 3],
-    });
-    let mut s = DescriptorSystem::standard(am, b, Mat::identity(5, 5), Mat::zeros(5, 5));
-    s.groups = grp(2, 1, 2);
-    s
+    example("niemann1998.ema", "Niemann1998")
 }
 
 fn xiong_saif() -> DescriptorSystem {
-    let a = from_rows(&[
-        &[-9.9477, -0.7476, 0.2632, -5.0337],
-        &[52.1659, 2.7452, 5.5532, -24.4221],
-        &[26.0922, 2.6361, -4.1975, -19.2774],
-        &[0.0, 0.0, 1.0, 0.0],
-    ]);
-    // Inputs: u1 u2 | d1 d2 | f1 (actuator on u1) f2 (sensor on y3).
-    let b = from_rows(&[
-        &[0.4422, 0.1761, 0., 0., 0.4422, 0.],
-        &[3.5446, -7.5922, 0., 1., 3.5446, 0.],
-        &[-5.52, 4.49, 1., 0., -5.52, 0.],
-        &[0., 0., 0., 0., 0., 0.],
-    ]);
-    let c = from_rows(&[
-        &[1., 0., 0., 0.],
-        &[0., 1., 0., 0.],
-        &[0., 0., 1., 0.],
-        &[0., 1., 1., 1.],
-    ]);
-    let mut d = Mat::<f64>::zeros(4, 6);
-    d[(2, 5)] = 1.0;
-    let mut s = DescriptorSystem::standard(a, b, c, d);
-    s.groups = grp(2, 2, 2);
-    s
+    example("xiong_saif2000.ema", "XiongSaif2000")
 }
 
 fn t(v: &[u8]) -> Vec<bool> {
@@ -393,18 +303,7 @@ fn case14_xiong_saif_signatures_feasibility_and_bank() {
 #[test]
 fn case18_static_four_faults_all_signatures() {
     // Pure gain, p = mf = 4, no u or d: every nonzero signature is achievable.
-    let mut sys = DescriptorSystem::standard(
-        Mat::zeros(0, 0),
-        Mat::zeros(0, 4),
-        Mat::zeros(4, 0),
-        from_rows(&[
-            &[1., 0.3, -0.2, 0.5],
-            &[0.1, 1., 0.4, -0.3],
-            &[-0.6, 0.2, 1., 0.1],
-            &[0.2, -0.5, 0.3, 1.],
-        ]),
-    );
-    sys.groups = grp(0, 0, 4);
+    let sys = example("static_sensors.ema", "Static18");
     let o = varga_opts();
     let s = fdigenspec(&sys, &o).unwrap();
     assert_eq!(s.len(), 15);
@@ -422,13 +321,7 @@ fn case18_static_four_faults_all_signatures() {
 #[test]
 fn case11a_strong_structure_and_gains() {
     use fdic_compiler::fdi::spec::{fdisspec, frequency_gains, weak_structure};
-    let gf = model(
-        &[&[-1., 0., 0.], &[0., -3., 1.], &[0., 0., -3.]],
-        &[&[1., 0.], &[0., 0.], &[1., 0.]],
-        &[&[-1., 0., 0.], &[0., 13., -6.]],
-        &[&[1., 0.], &[1., 1.]],
-        grp(0, 0, 2),
-    );
+    let gf = example("strong_detectability.ema", "Strong11a");
     let o = FdiOptions {
         fd_gain_tol: 1e-3,
         ..Default::default()
@@ -476,14 +369,8 @@ fn case11a_strong_structure_and_gains() {
 /// verifier reports the fault-to-noise gap ‖R_f‖∞− / ‖R_w‖∞.
 #[test]
 fn case4_exact_filter_reports_the_fault_to_noise_gap() {
-    let mut sys = model(
-        &[&[-2., 0.], &[0., -3.]],
-        &[&[-1., -1., 0., 1.], &[-1., 0., 0., 0.]],
-        &[&[1., 0.], &[0., 1.]],
-        &[&[1., 1., 0., 0.], &[1., 0., 1., 0.]],
-        grp(1, 0, 2),
-    );
-    sys.groups.noise = 1;
+    let sys = example("ex5_5_noise.ema", "Ex5_5");
+    assert_eq!(sys.groups.noise, 1);
     let o = FdiOptions {
         sdeg: Some(-1.0),
         ..Default::default()
@@ -493,6 +380,25 @@ fn case4_exact_filter_reports_the_fault_to_noise_gap() {
     assert!(v.passed(), "{:?}", v.failures());
     let gap = v.fault_to_noise_gap.expect("noise declared");
     assert!(gap.is_finite() && gap > 0.0, "gap {gap}");
+    // The verifier's figures come from the frequency response of Q [G; I 0];
+    // they equal the H∞ norms of the filter's own internal form.
+    use fdic_compiler::numerics::norms::hinf_norm;
+    let col = |j: usize| {
+        let c = fdic_compiler::fdi::select_inputs(&f.r, &[j], Default::default());
+        hinf_norm(&c, None, &o.tol).unwrap().0
+    };
+    let (n1, n2, nw) = (col(0), col(1), col(2));
+    let cond = n1.min(n2) / n1.max(n2);
+    assert!(
+        (v.sensitivity_condition - cond).abs() <= 1e-6 * cond,
+        "{} vs {cond}",
+        v.sensitivity_condition
+    );
+    assert!(
+        (gap - n1.min(n2) / nw).abs() <= 1e-6 * gap,
+        "{gap} vs {}",
+        n1.min(n2) / nw
+    );
 }
 
 /// CASE 11b: `Gf = [1/s; 1/(s²+4)]` has poles on the test frequencies 0 and
@@ -501,13 +407,7 @@ fn case4_exact_filter_reports_the_fault_to_noise_gap() {
 #[test]
 fn case11b_and_11d_poles_on_the_test_frequencies() {
     use fdic_compiler::fdi::spec::fdisspec;
-    let sys = model(
-        &[&[0., 0., 0.], &[0., 0., 1.], &[0., -4., 0.]],
-        &[&[1.], &[0.], &[1.]],
-        &[&[1., 0., 0.], &[0., 1., 0.]],
-        &[&[0.], &[0.]],
-        grp(0, 0, 1),
-    );
+    let sys = example("poles_on_test_frequencies.ema", "Poles11b");
     let o = FdiOptions {
         sdeg: Some(-3.0),
         fd_freq: vec![0.0, 2.0],
@@ -516,13 +416,7 @@ fn case11b_and_11d_poles_on_the_test_frequencies() {
     let f = efdsyn(&sys, &o).unwrap();
     assert_eq!(fdisspec(&f.r, &[0.0, 2.0], &o).unwrap(), vec![t(&[1])]);
     assert!(f.poles.iter().all(|p| p.re < 0.0));
-    let g = model(
-        &[&[0., 1., 0.], &[-1., 0., 0.], &[0., 0., 0.]],
-        &[&[0., 0.], &[1., 0.], &[0., 1.]],
-        &[&[1., 0., 1.]],
-        &[&[0., 0.]],
-        grp(0, 0, 2),
-    );
+    let g = example("genspec_corners.ema", "Corner11d1");
     let w = FdiOptions {
         fd_tol: 1e-5,
         ..Default::default()

@@ -350,7 +350,9 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
             smarg: opts.smarg,
             assign_all: !opts.poles.is_empty(),
         };
-        glcf(&x, &popts, &opts.tol)?.n
+        let lcf = glcf(&x, &popts, &opts.tol)?;
+        check_placement(&x, &lcf, opts)?;
+        lcf.n
     };
     // Normalization.
     let rf = fault_part(&placed, pe, mf);
@@ -423,6 +425,60 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         normalization,
         scale,
     })
+}
+
+/// The assigned poles are those of the Schur form the assignment worked on;
+/// the realization `A + K C` must have them too. With a large output
+/// injection (moving fast natural poles far) the computed `A + K C` can
+/// lose them entirely: then say so, with the figures and the remedy.
+fn check_placement(
+    x: &DescriptorSystem,
+    lcf: &crate::numerics::coprime::LeftCoprime,
+    opts: &FdiOptions,
+) -> Result<(), NumError> {
+    use crate::numerics::linalg::norm1;
+    let discrete = x.ts.is_some();
+    let got = system_poles(&lcf.n, &opts.tol).finite_eigenvalues;
+    // Broken, not merely rounded: beyond the margin by 0.1 % of its size
+    // (a cluster of equal poles spreads by ε^(1/k) and is not flagged here).
+    let margin = opts.smarg.unwrap_or(if discrete { 1.0 } else { 0.0 });
+    let slack = 1e-3 * margin.abs().max(1.0);
+    let bad = |z: &C64| {
+        if discrete {
+            z.abs() > margin + slack
+        } else {
+            z.re > margin + slack
+        }
+    };
+    let Some(worst) = got
+        .iter()
+        .filter(|z| bad(z))
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+    else {
+        return Ok(());
+    };
+    let fmt = |v: &[C64]| {
+        v.iter()
+            .map(|z| {
+                if z.im == 0.0 {
+                    format!("{:.4}", z.re)
+                } else {
+                    format!("{:.4}{:+.4}i", z.re, z.im)
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let natural = system_poles(x, &opts.tol).finite_eigenvalues;
+    let fastest = natural.iter().map(|z| z.abs()).fold(0.0, f64::max);
+    Err(NumError::IllConditioned(format!(
+        "the pole assignment is numerically unreliable for this order-{} filter: its natural poles reach |λ| = {fastest:.3e} and moving them to [{}] needs an output injection of norm {:.3e} (‖A‖₁ = {:.3e}); the computed filter has a pole at {} instead. Assign only the slow poles (`stability_degree`), or give poles nearer the filter's own dynamics",
+        x.order(),
+        fmt(&lcf.poles),
+        norm1(lcf.k.as_ref()),
+        norm1(x.a.as_ref()),
+        fmt(&[*worst]),
+    )))
 }
 
 /// Feasibility of the fault detection problem of `sys` without synthesizing

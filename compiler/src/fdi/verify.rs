@@ -3,12 +3,13 @@
 //! the model, `R_u` and `R_d` vanish on a frequency grid, `Q` is proper and
 //! stable with the requested margin, the achieved structure equals the
 //! requested one, and the order is the least order. The fault sensitivity
-//! condition and, with noise, the fault-to-noise gap are reported.
+//! condition and, with noise, the fault-to-noise gap are reported (from the
+//! frequency response, see [`verify`]).
 
 use super::spec::{structure_of, union_row};
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::complex::C64;
-use crate::numerics::norms::{complex_sigma, hinf_norm};
+use crate::numerics::norms::complex_sigma;
 use crate::numerics::ops::series;
 use crate::numerics::pencil::system_poles;
 use crate::numerics::{gss2ss, DescriptorSystem, InputGroups};
@@ -65,6 +66,48 @@ fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
     }
     g.push(hi * 1e2);
     g
+}
+
+/// The largest value of `gain` over the grid `freqs` (ascending, ω ≥ 0),
+/// refined by a golden-section search between the neighbours of the best
+/// grid point (in log ω where the interval is positive): an H∞ norm to
+/// about 1e-6 relative for a single peak per grid interval.
+fn peak(freqs: &[f64], gain: impl Fn(f64) -> f64) -> f64 {
+    let vals: Vec<f64> = freqs.iter().map(|&w| gain(w)).collect();
+    let Some((k, &best)) = vals.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+        return 0.0;
+    };
+    let (lo, hi) = (
+        freqs[k.saturating_sub(1)],
+        freqs[(k + 1).min(freqs.len() - 1)],
+    );
+    if hi <= lo {
+        return best;
+    }
+    let logs = lo > 0.0;
+    let (mut a, mut b) = if logs { (lo.ln(), hi.ln()) } else { (lo, hi) };
+    let at = |t: f64| gain(if logs { t.exp() } else { t });
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (at(c), at(d));
+    let mut top = best.max(fc).max(fd);
+    for _ in 0..40 {
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = at(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = at(d);
+        }
+        top = top.max(fc).max(fd);
+    }
+    top
 }
 
 /// Verify `q` (inputs `[y; u]`) against the model `sys`; `requested` is the
@@ -268,20 +311,34 @@ fn verify_whole(
         limit: order_limit as f64,
         detail: "order of Q against the least order".into(),
     });
-    // Sensitivity condition and gap (informational).
+    // Sensitivity condition and gap (informational), from the frequency
+    // response of R = Q [G; I 0]: a state-space norm would need a minimal
+    // realization of that series connection, whose plant poles cancel only
+    // to rounding (on the EMA its staircase keeps 16 of 27 states, or
+    // drops all of them, where 7 is right).
+    let freqs = grid(sys, opts);
+    let at_w = |wv: f64| -> Option<Vec<Vec<C64>>> {
+        let z = |w: f64| match sys.ts {
+            Some(ts) => C64::new((w * ts).cos(), (w * ts).sin()),
+            None => C64::new(0.0, w),
+        };
+        // A plant pole on the point (the EMA's integrator at 0): just beside it.
+        r.eval(z(wv))
+            .or_else(|| r.eval(z(wv * (1.0 + 1e-6) + 1e-6 * freqs[1])))
+    };
+    let col_gain = |cols: &[usize], wv: f64| -> f64 {
+        at_w(wv).map_or(0.0, |g| {
+            complex_sigma(
+                &g.iter()
+                    .map(|row| cols.iter().map(|&j| row[j]).collect())
+                    .collect::<Vec<_>>(),
+            )
+            .0
+        })
+    };
     let norms: Vec<f64> = (0..mf)
         .filter(|&j| requested.get(j).copied().unwrap_or(false))
-        .filter_map(|j| {
-            let col = select_inputs(
-                &rf,
-                &[j],
-                InputGroups {
-                    faults: 1,
-                    ..Default::default()
-                },
-            );
-            hinf_norm(&col, None, &opts.tol).ok().map(|x| x.0)
-        })
+        .map(|j| peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
         .collect();
     let (mn, mx) = norms
         .iter()
@@ -290,18 +347,9 @@ fn verify_whole(
     let fault_to_noise_gap = if w.is_empty() {
         None
     } else {
-        let rw = select_inputs(
-            &r,
-            &w.clone().collect::<Vec<_>>(),
-            InputGroups {
-                noise: w.len(),
-                ..Default::default()
-            },
-        );
-        let rw = crate::numerics::gminreal(&rw, &opts.tol).unwrap_or(rw);
-        hinf_norm(&rw, None, &opts.tol)
-            .ok()
-            .map(|(nw, _)| if nw > 0.0 { mn / nw } else { f64::INFINITY })
+        let wcols: Vec<usize> = w.clone().collect();
+        let nw = peak(&freqs, |wv| col_gain(&wcols, wv));
+        Some(if nw > 0.0 { mn / nw } else { f64::INFINITY })
     };
     let v = Verification {
         checks,
