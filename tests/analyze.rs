@@ -113,7 +113,7 @@ fn specification_errors() {
     let (code, _, err) = run(&["analyze", "models/ema.ema", "--spec", "Papr"]);
     assert_eq!(code, 2);
     assert!(err.contains("did you mean `Paper`"), "{err}");
-    let (code, _, err) = run(&["analyze", "models/examples/ex5_3_efdp.ema"]);
+    let (code, _, err) = run(&["analyze", "models/examples/ex5_2_no_solution.ema"]);
     assert_eq!(code, 2);
     assert!(err.contains("has no FDI specification"), "{err}");
     // Bad names and values inside a specification, with spans and hints.

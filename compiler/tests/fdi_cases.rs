@@ -365,6 +365,51 @@ fn case11a_strong_structure_and_gains() {
     assert_eq!(weak_structure(&eye, &gf, &o), vec![t(&[1, 0]), t(&[1, 1])]);
 }
 
+/// CASE 11a, asserted in FaultDetectionTools' tests: for each set of test
+/// frequencies the strongly achievable signatures are the weak ones whose
+/// `fdichkspec` dimension is positive; at {0, 2} only [1 1] (neither output
+/// sees f1 strongly, their combination does), and the filter achieves it.
+#[test]
+fn case11a_strong_signatures_are_the_feasible_weak_ones() {
+    let gf = example("strong_detectability.ema", "Strong11a");
+    let weak_opts = FdiOptions {
+        fd_gain_tol: 1e-3,
+        ..Default::default()
+    };
+    let weak = fdigenspec(&gf, &weak_opts).unwrap();
+    assert_eq!(weak, vec![t(&[0, 1]), t(&[1, 0]), t(&[1, 1])]);
+    for (freqs, want) in [
+        (vec![0.0], vec![t(&[1, 1])]),
+        (vec![2.0], weak.clone()),
+        (vec![0.0, 2.0], vec![t(&[1, 1])]),
+    ] {
+        let o = FdiOptions {
+            fd_freq: freqs.clone(),
+            ..weak_opts.clone()
+        };
+        let strong = fdigenspec(&gf, &o).unwrap();
+        assert_eq!(strong, want, "at {freqs:?}");
+        let chk = fdichkspec(&gf, &weak, &o).unwrap();
+        let feasible: Vec<Vec<bool>> = weak
+            .iter()
+            .zip(&chk)
+            .filter(|(_, c)| c.0 > 0)
+            .map(|(r, _)| r.clone())
+            .collect();
+        assert_eq!(feasible, want, "fdichkspec at {freqs:?}");
+    }
+    let o = FdiOptions {
+        fd_freq: vec![0.0, 2.0],
+        sdeg: Some(-3.0),
+        smarg: Some(-3.0),
+        ..weak_opts
+    };
+    let f = efdsyn(&gf, &o).unwrap();
+    assert_eq!(f.structure, t(&[1, 1]));
+    let v = verify(&gf, &f.q, &t(&[1, 1]), f.order, &o);
+    assert!(v.passed(), "{:?}", v.failures());
+}
+
 /// CASE 4 as an exact problem: the noise is not decoupled, and the
 /// verifier reports the fault-to-noise gap ‖R_f‖∞− / ‖R_w‖∞.
 #[test]

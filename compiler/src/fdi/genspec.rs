@@ -10,7 +10,6 @@
 //! faults is visited once, in increasing order (no global state; the result
 //! is a sorted set). Worst case `2^mf` nullspace computations of decreasing size.
 
-use super::spec::union_row;
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::error::NumError;
 use crate::numerics::nullspace::glnull;
@@ -156,8 +155,8 @@ fn explore(
             ..Default::default()
         },
     );
-    let s = super::synthesis::candidate_structure(x, pe, &g_cur, nf, opts)?;
-    let union = union_row(&s, nf);
+    // The signature of a generic combination of the node's rows.
+    let union = super::synthesis::RowStructure::of(x, pe, &g_cur, nf, opts)?.all(nf);
     if !union.iter().any(|&b| b) {
         return Ok(());
     }

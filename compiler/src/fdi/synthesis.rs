@@ -118,12 +118,130 @@ fn stack_rows(ns: &DescriptorSystem, sel: &[usize], h: &[f64]) -> DescriptorSyst
     out
 }
 
-/// Structure of a compound `[Q R]` during the selection, before
-/// normalization: a strong gain counts when `|R_ij(jω_k)| ≥ FDGainTol·peak_i`
-/// at every test frequency, `peak_i` the row's largest fault gain over them
-/// (a nullspace basis row has no scale of its own; after normalization the
-/// smallest fault gain is 1, so this is the same test); weak structure is
-/// scale-free already.
+/// What the rows of a compound `[Q R]` can detect, before normalization.
+///
+/// * Weak: the structure of each row; a generic combination of a set of rows
+///   sees the union of theirs.
+/// * Strong: the gains `|R_ij(jω_k)|` at the test frequencies, each row
+///   divided by its largest fault gain over them (a nullspace basis row has
+///   no scale of its own; after normalization the smallest fault gain is 1,
+///   so this is the same test). A generic combination of a set of rows sees
+///   fault `j` strongly when the column of the set is nonzero at every test
+///   frequency — possibly through different rows at different frequencies,
+///   so this is not the union of the rows' strong structures (CASE 11a:
+///   neither row sees f1 strongly at {0, 2}, their sum does).
+pub(crate) enum RowStructure {
+    Weak(Vec<Vec<bool>>),
+    Strong {
+        /// `gains[k][i][j]`: faults only, ε-level gains zeroed, row-normalized.
+        gains: Vec<Vec<Vec<f64>>>,
+        tol: f64,
+    },
+}
+
+impl RowStructure {
+    pub(crate) fn of(
+        x: &DescriptorSystem,
+        pe: usize,
+        ge_f: &DescriptorSystem,
+        mf: usize,
+        opts: &FdiOptions,
+    ) -> Result<RowStructure, NumError> {
+        if opts.fd_freq.is_empty() {
+            let q = q_part(x, pe);
+            let rf = fault_part(x, pe, mf);
+            return Ok(RowStructure::Weak(structure_of(&q, ge_f, &rf, opts)?));
+        }
+        let g = super::spec::frequency_gains(x, &opts.fd_freq, opts)?;
+        let p = x.noutputs();
+        // A gain below 1e-8 of its row's whole gain at ω is a numerical
+        // zero (a transmission zero at a test frequency leaves ε-level
+        // residue); the rest is divided by the row's largest fault gain.
+        let clean: Vec<Vec<Vec<f64>>> = g
+            .iter()
+            .map(|gk| {
+                (0..p)
+                    .map(|i| {
+                        let row = gk[i].iter().map(|v| v * v).sum::<f64>().sqrt();
+                        (0..mf)
+                            .map(|j| {
+                                let v = gk[i][pe + j];
+                                if v >= 1e-8 * row {
+                                    v
+                                } else {
+                                    0.0
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let peak: Vec<f64> = (0..p)
+            .map(|i| {
+                clean
+                    .iter()
+                    .flat_map(|gk| gk[i].iter().copied())
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let gains = clean
+            .iter()
+            .map(|gk| {
+                (0..p)
+                    .map(|i| {
+                        gk[i]
+                            .iter()
+                            .map(|v| if peak[i] > 0.0 { v / peak[i] } else { 0.0 })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(RowStructure::Strong {
+            gains,
+            tol: opts.fd_gain_tol,
+        })
+    }
+
+    pub(crate) fn nrows(&self) -> usize {
+        match self {
+            RowStructure::Weak(s) => s.len(),
+            RowStructure::Strong { gains, .. } => gains.first().map_or(0, Vec::len),
+        }
+    }
+
+    /// The faults a generic combination of the rows `set` sees.
+    pub(crate) fn covered(&self, set: &[usize], mf: usize) -> Vec<bool> {
+        match self {
+            RowStructure::Weak(s) => {
+                let rows: Vec<Vec<bool>> = set.iter().map(|&i| s[i].clone()).collect();
+                union_row(&rows, mf)
+            }
+            RowStructure::Strong { gains, tol } => (0..mf)
+                .map(|j| {
+                    !gains.is_empty()
+                        && gains.iter().all(|gk| {
+                            let col = set.iter().map(|&i| gk[i][j] * gk[i][j]).sum::<f64>().sqrt();
+                            col >= *tol && col > 0.0
+                        })
+                })
+                .collect(),
+        }
+    }
+
+    /// The faults every row sees by itself.
+    pub(crate) fn each_row(&self, mf: usize) -> Vec<Vec<bool>> {
+        (0..self.nrows()).map(|i| self.covered(&[i], mf)).collect()
+    }
+
+    /// The faults a generic combination of all rows sees.
+    pub(crate) fn all(&self, mf: usize) -> Vec<bool> {
+        self.covered(&(0..self.nrows()).collect::<Vec<_>>(), mf)
+    }
+}
+
+/// Structure of each row of a compound `[Q R]` (see [`RowStructure`]).
 pub(crate) fn candidate_structure(
     x: &DescriptorSystem,
     pe: usize,
@@ -131,33 +249,7 @@ pub(crate) fn candidate_structure(
     mf: usize,
     opts: &FdiOptions,
 ) -> Result<Vec<Vec<bool>>, NumError> {
-    let q = q_part(x, pe);
-    let rf = fault_part(x, pe, mf);
-    if opts.fd_freq.is_empty() {
-        return structure_of(&q, ge_f, &rf, opts);
-    }
-    let gains = super::spec::frequency_gains(x, &opts.fd_freq, opts)?;
-    let p = x.noutputs();
-    Ok((0..p)
-        .map(|i| {
-            // Relative to the row's largest fault gain over the test frequencies.
-            let peak = gains
-                .iter()
-                .flat_map(|g| g[i][pe..pe + mf].iter().copied())
-                .fold(0.0, f64::max);
-            // And not a numerical zero: above 1e-8 of the whole row's gain at ω
-            // (a transmission zero at a test frequency leaves ε-level residue).
-            (0..mf)
-                .map(|j| {
-                    peak > 0.0
-                        && gains.iter().all(|g| {
-                            let row = g[i].iter().map(|v| v * v).sum::<f64>().sqrt();
-                            g[i][pe + j] >= opts.fd_gain_tol * peak && g[i][pe + j] >= 1e-8 * row
-                        })
-                })
-                .collect()
-        })
-        .collect())
+    Ok(RowStructure::of(x, pe, ge_f, mf, opts)?.each_row(mf))
 }
 
 /// The `Q` part (the first `pe` inputs, `[y; u]`) of a compound `[Q R]`.
@@ -202,22 +294,22 @@ const MAX_SUBSET_BASIS: usize = 12;
 /// fault, with their estimated order (the largest row order in the set),
 /// sorted by that estimate and then by the row indices (deterministic).
 fn least_order_candidates(
-    s: &[Vec<bool>],
+    s: &RowStructure,
     orders: &[usize],
     mf: usize,
 ) -> Vec<(usize, Vec<usize>)> {
     let mut candidates: Vec<(usize, Vec<usize>)> = Vec::new();
-    for k in 1..=s.len() {
-        for c in combos(s.len(), k) {
-            let rows: Vec<Vec<bool>> = c.iter().map(|&i| s[i].clone()).collect();
-            if union_row(&rows, mf).iter().all(|&b| b) {
+    let n = s.nrows();
+    for k in 1..=n {
+        for c in combos(n, k) {
+            if s.covered(&c, mf).iter().all(|&b| b) {
                 let est = c.iter().map(|&i| orders[i]).max().unwrap_or(0);
                 candidates.push((est, c));
             }
         }
         // Every subset of a small basis (several low-order rows can beat one
         // high-order row); for a large one, the fewest rows that cover.
-        if !candidates.is_empty() && s.len() > MAX_SUBSET_BASIS {
+        if !candidates.is_empty() && n > MAX_SUBSET_BASIS {
             break;
         }
     }
@@ -251,7 +343,7 @@ struct Design {
 /// states alone than in a cover with the others.
 fn least_order_design(
     ns: &DescriptorSystem,
-    s: &[Vec<bool>],
+    s: &RowStructure,
     pe: usize,
     ge_f: &DescriptorSystem,
     mf: usize,
@@ -318,8 +410,8 @@ pub fn efdsyn(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Filter, NumEr
         ));
     }
     let ge_f = fault_part(&ge, f.start, mf);
-    let s = candidate_structure(&ns.sys, pe, &ge_f, mf, opts)?;
-    let union = union_row(&s, mf);
+    let s = RowStructure::of(&ns.sys, pe, &ge_f, mf, opts)?;
+    let union = s.all(mf);
     let missing: Vec<String> = (0..mf)
         .filter(|&j| !union[j])
         .map(|j| sys.input_names[f.start + j].clone())
@@ -500,8 +592,8 @@ pub fn feasibility(
         return Ok((0, None));
     }
     let ge_f = fault_part(&ge, f.start, mf);
-    let s = candidate_structure(&ns.sys, pe, &ge_f, mf, opts)?;
-    if !union_row(&s, mf).iter().all(|&b| b) {
+    let s = RowStructure::of(&ns.sys, pe, &ge_f, mf, opts)?;
+    if !s.all(mf).iter().all(|&b| b) {
         return Ok((0, None));
     }
     let best = least_order_design(&ns.sys, &s, pe, &ge_f, mf, opts)?.map(|d| d.order);

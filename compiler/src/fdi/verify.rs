@@ -269,7 +269,17 @@ fn verify_whole(
         .fold(f64::NEG_INFINITY, f64::max);
     checks.push(Check {
         name: "stability",
-        passed: poles.is_empty() || abscissa <= margin + 1e-9 * margin.abs().max(1.0),
+        // A requested margin that equals the stability degree puts poles
+        // on it, and a k-fold pole there spreads by ~ε^(1/k): 1e-4 of the
+        // margin is allowed then; the default margin −√ε is held to 1e-9.
+        passed: poles.is_empty()
+            || abscissa
+                <= margin
+                    + if opts.smarg.is_some() {
+                        1e-4 * margin.abs()
+                    } else {
+                        1e-9 * margin.abs().max(1.0)
+                    },
         value: if poles.is_empty() {
             f64::NEG_INFINITY
         } else {
