@@ -182,3 +182,59 @@ fn balanced_truncation_spec_keeps_the_integrator() {
     let orders: Vec<u64> = bank.iter().map(|f| f["order"].as_u64().unwrap()).collect();
     assert_eq!(orders, vec![2, 2, 2]);
 }
+
+/// Every FDI specification shipped in `models/` runs through `fdic analyze`
+/// and every filter of its bank verifies — except the one documented
+/// failure, reported (the report itself succeeds): the compliant model's position residual with all seven poles
+/// forced to −10, which must fail with the explanation.
+#[test]
+fn every_shipped_specification_verifies() {
+    let mut files: Vec<String> = std::fs::read_dir("models/examples")
+        .unwrap()
+        .map(|e| {
+            format!(
+                "models/examples/{}",
+                e.unwrap().file_name().to_string_lossy()
+            )
+        })
+        .filter(|p| p.ends_with(".ema"))
+        .collect();
+    files.sort();
+    files.push("models/ema.ema".into());
+    let mut specs = 0;
+    for path in &files {
+        let src = std::fs::read_to_string(path).unwrap();
+        let file = fdic_grammar::parse(&src).unwrap();
+        for spec in &file.specs {
+            let name = spec.name.name.as_str();
+            let (code, out, err) = run(&["analyze", path, "--spec", name, "--format", "json"]);
+            let v: Value =
+                serde_json::from_str(&out).unwrap_or_else(|e| panic!("{path} {name}: {e}\n{err}"));
+            let bank = v[0]["bank"].as_array().unwrap();
+            assert!(!bank.is_empty(), "{path} {name}");
+            for f in bank {
+                let row = f["row"].as_u64().unwrap();
+                if (path.as_str(), name, row) == ("models/ema.ema", "PaperFull", 3) {
+                    assert_eq!(f["status"], "failed");
+                    assert!(
+                        f["error"]
+                            .as_str()
+                            .unwrap()
+                            .contains("numerically unreliable"),
+                        "{f}"
+                    );
+                } else {
+                    assert_eq!(
+                        f["status"], "verified",
+                        "{path} {name} row {row}: {}",
+                        f["error"]
+                    );
+                }
+            }
+            // A report: exit 0 also with a failed row (synthesize exits 1).
+            assert_eq!(code, 0, "{path} {name}: {err}");
+            specs += 1;
+        }
+    }
+    assert!(specs >= 13, "{specs} specifications");
+}
