@@ -72,6 +72,31 @@ fn bench(c: &mut Criterion) {
         "ema rigid: analyze + synthesize + verify (identity, poles -10)",
         |b| b.iter(|| end_to_end(black_box(&ema), "EmaRigid", 3, 3)),
     );
+    // What a user runs: `fdic analyze models/ema.ema --spec Paper --format
+    // json`, in-process (read, parse, lower, linearize, signatures,
+    // feasibility, bank, verification, report).
+    c.bench_function(
+        "fdic analyze --spec Paper (in-process CLI, JSON report)",
+        |b| {
+            b.iter(|| {
+                let args: Vec<String> = [
+                    "fdic",
+                    "analyze",
+                    "models/ema.ema",
+                    "--spec",
+                    "Paper",
+                    "--format",
+                    "json",
+                ]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+                let (mut out, mut err) = (Vec::new(), Vec::new());
+                assert_eq!(fdic::run(&args, &mut out, &mut err), 0);
+                out.len()
+            })
+        },
+    );
     // Stage by stage on the rigid model.
     let file = fdic_grammar::parse(&ema).unwrap();
     let mut m = fdic_compiler::lower(&file, "EmaRigid").unwrap();

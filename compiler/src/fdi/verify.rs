@@ -229,7 +229,15 @@ fn verify_whole(
         let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
             continue; // a pole of the plant on the grid point
         };
-        let scale = complex_sigma(&qz).0 * complex_sigma(&gz).0;
+        // Frobenius norms for the scale (within √rank of the 2-norm; no SVD per point).
+        let fro = |m: &[Vec<C64>]| {
+            m.iter()
+                .flatten()
+                .map(|z| z.re * z.re + z.im * z.im)
+                .sum::<f64>()
+                .sqrt()
+        };
+        let scale = fro(&qz) * fro(&gz);
         let ud: Vec<Vec<C64>> = rz.iter().map(|row| row[u.start..d.end].to_vec()).collect();
         let v = complex_sigma(&ud).0 / scale.max(f64::MIN_POSITIVE);
         if v > worst {
@@ -244,7 +252,7 @@ fn verify_whole(
         value: worst,
         limit: dec_limit,
         detail: format!(
-            "max ‖[R_u R_d](jω)‖ / (‖Q‖‖G_e‖) on the grid, worst at ω = {at:.4e} rad/s"
+            "max ‖[R_u R_d](jω)‖₂ / (‖Q‖_F‖G_e‖_F) on the grid, worst at ω = {at:.4e} rad/s"
         ),
     });
     // Proper and stable.

@@ -99,23 +99,39 @@ impl DescriptorSystem {
     pub fn eval(&self, lambda: C64) -> Option<Vec<Vec<C64>>> {
         let n = self.order();
         let (m, p) = (self.ninputs(), self.noutputs());
-        let e = self.e_matrix();
+        let e_at = |i: usize, j: usize| match &self.e {
+            Some(e) => e[(i, j)],
+            None => f64::from(u8::from(i == j)),
+        };
+        // Solve on the narrower side: (λE − A) X = B, or (λE − A)ᵀ Y = Cᵀ.
+        let by_outputs = p < m;
         let mut pencil = vec![vec![C64::ZERO; n]; n];
         for i in 0..n {
             for j in 0..n {
-                pencil[i][j] = lambda * e[(i, j)] - C64::real(self.a[(i, j)]);
+                let (r, c) = if by_outputs { (j, i) } else { (i, j) };
+                pencil[i][j] = lambda * e_at(r, c) - C64::real(self.a[(r, c)]);
             }
         }
-        let rhs: Vec<Vec<C64>> = (0..n)
-            .map(|i| (0..m).map(|j| C64::real(self.b[(i, j)])).collect())
-            .collect();
+        let rhs: Vec<Vec<C64>> = if by_outputs {
+            (0..n)
+                .map(|i| (0..p).map(|k| C64::real(self.c[(k, i)])).collect())
+                .collect()
+        } else {
+            (0..n)
+                .map(|i| (0..m).map(|j| C64::real(self.b[(i, j)])).collect())
+                .collect()
+        };
         let x = solve_complex(pencil, rhs)?;
         let mut g = vec![vec![C64::ZERO; m]; p];
         for i in 0..p {
             for j in 0..m {
                 let mut acc = C64::real(self.d[(i, j)]);
                 for k in 0..n {
-                    acc = acc + x[k][j] * self.c[(i, k)];
+                    acc = if by_outputs {
+                        acc + x[k][i] * self.b[(k, j)]
+                    } else {
+                        acc + x[k][j] * self.c[(i, k)]
+                    };
                 }
                 g[i][j] = acc;
             }

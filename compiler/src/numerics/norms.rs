@@ -95,6 +95,16 @@ pub fn complex_sigma(g: &[Vec<C64>]) -> (f64, f64) {
     if p == 0 || m == 0 {
         return (0.0, 0.0);
     }
+    if p == 1 || m == 1 {
+        // A row or a column: its one singular value is its 2-norm.
+        let v = g
+            .iter()
+            .flatten()
+            .map(|z| z.re * z.re + z.im * z.im)
+            .sum::<f64>()
+            .sqrt();
+        return (v, v);
+    }
     let emb = Mat::from_fn(2 * p, 2 * m, |i, j| {
         let (ii, jj) = (i % p, j % m);
         let z = g[ii][jj];
