@@ -1,5 +1,6 @@
 //! The identity bank of a fleet of k EMAs (3k sensor faults), stage by stage.
-//! `cargo run --release --example fleet_fdi -- K`
+//! `cargo run --release --example fleet_fdi -- K [coupled]` (coupled: a
+//! common load on every drivetrain, so the model does not split).
 use fdic_compiler::fdi::genspec::fdichkspec;
 use fdic_compiler::fdi::synthesis::efdisyn;
 use fdic_compiler::fdi::verify::verify;
@@ -11,7 +12,12 @@ fn main() {
         .nth(1)
         .and_then(|x| x.parse().ok())
         .unwrap_or(2);
-    let fleet = fdic::fleet::ema_fleet(&ema, k);
+    let coupled = std::env::args().nth(2).is_some_and(|a| a == "coupled");
+    let fleet = if coupled {
+        fdic::fleet::ema_fleet_coupled(&ema, k)
+    } else {
+        fdic::fleet::ema_fleet(&ema, k)
+    };
     let t = Instant::now();
     let file = fdic_grammar::parse(&fleet).unwrap();
     let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();

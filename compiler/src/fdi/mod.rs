@@ -72,6 +72,29 @@ pub fn prepare(sys: &DescriptorSystem, opts: &FdiOptions) -> DescriptorSystem {
     crate::numerics::ops::equilibrate(&s)
 }
 
+/// The frequency range `(lo, hi)` of a model's dynamics for test points and
+/// grids: two decades beyond its slowest and fastest nonzero pole magnitude
+/// (and beyond 1 rad/s). Magnitudes below 1e-8 of the largest are computed
+/// zeros (an integrator comes out of the QZ at 1e-11 on the EMA), not slow
+/// poles: they would stretch the range down to 1e-13 rad/s, where the
+/// plant's transfer matrix is only its integrator.
+pub(crate) fn frequency_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
+    let mags: Vec<f64> = crate::numerics::pencil::system_poles(sys, &opts.tol)
+        .finite_eigenvalues
+        .iter()
+        .map(|z| z.abs())
+        .collect();
+    let top = mags.iter().copied().fold(0.0, f64::max);
+    let floor = 1e-8 * top.max(1.0);
+    let lo = mags
+        .iter()
+        .copied()
+        .filter(|&m| m > floor)
+        .fold(1.0, f64::min)
+        * 1e-2;
+    (lo, top.max(1.0) * 1e2)
+}
+
 /// Column ranges of the input groups.
 pub fn group_ranges(g: &InputGroups) -> [std::ops::Range<usize>; 5] {
     let r = g.ranges();

@@ -197,14 +197,7 @@ fn test_points(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<C64> {
             })
             .collect();
     }
-    let mags: Vec<f64> = system_poles(sys, &opts.tol)
-        .finite_eigenvalues
-        .iter()
-        .map(|z| z.abs())
-        .filter(|&m| m > 0.0)
-        .collect();
-    let lo = mags.iter().copied().fold(1.0, f64::min) * 1e-2;
-    let hi = mags.iter().copied().fold(1.0, f64::max) * 1e2;
+    let (lo, hi) = super::frequency_range(sys, opts);
     let (c, s) = (0.5, 0.75f64.sqrt());
     (0..k)
         .map(|i| {

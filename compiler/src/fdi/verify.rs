@@ -56,10 +56,7 @@ impl Verification {
 
 /// The frequency grid: 0, 30 log-spaced points over the model's pole range, and a high frequency.
 fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
-    let poles = system_poles(sys, &opts.tol).finite_eigenvalues;
-    let mags: Vec<f64> = poles.iter().map(|z| z.abs()).filter(|&m| m > 0.0).collect();
-    let lo = mags.iter().copied().fold(1.0, f64::min).min(1.0) * 1e-2;
-    let hi = mags.iter().copied().fold(1.0, f64::max) * 1e2;
+    let (lo, hi) = super::frequency_range(sys, opts);
     let mut g = vec![0.0];
     for k in 0..30 {
         g.push(lo * (hi / lo).powf(k as f64 / 29.0));
