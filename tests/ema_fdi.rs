@@ -184,3 +184,49 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
         v.failures()
     );
 }
+
+/// Known defect, kept as a reproduction (run with `--ignored`): the left
+/// staircase absorbs a large finite eigenvalue into a left minimal index.
+/// The system pencil of the compliant EMA's position-residual problem has
+/// left index 7; beside a decoupled 1×1 block `λ·1e-4 − (−5e4·1e-4)` the
+/// structure must be left [7] plus the eigenvalue −5e4, but the null column
+/// of E picks up a 1e-8 share of the block (its E is 1e-4), whose A entry
+/// (−5) then leaves 1.3e-7 where the staircase needs a zero, and the block
+/// is counted as part of an L_8. This is why the dense path on a fleet
+/// gives position residuals of order 11 instead of 7 (docs/benchmarks.md);
+/// decoupled fleets avoid it by solving each drivetrain on its own.
+#[test]
+#[ignore = "known defect of the left staircase (see the doc comment)"]
+fn left_staircase_keeps_a_large_finite_eigenvalue_apart() {
+    use fdic_compiler::fdi::synthesis::row_model;
+    use fdic_compiler::fdi::{extended, prepare, select_inputs};
+    use fdic_compiler::numerics::pencil::{kronecker_structure, system_pencil};
+    let sys = linearized_at("EmaSynthesis", None);
+    let o = FdiOptions::default();
+    let p = prepare(&row_model(&sys, &[false, false, true]).unwrap(), &o);
+    let ge = extended(&p);
+    let k = p.groups.controls + p.groups.disturbances;
+    let g1 = select_inputs(
+        &ge,
+        &(0..k).collect::<Vec<_>>(),
+        fdic_compiler::numerics::InputGroups {
+            controls: k,
+            ..Default::default()
+        },
+    );
+    let (a1, e1) = system_pencil(&g1);
+    assert_eq!(
+        kronecker_structure(a1.as_ref(), e1.as_ref(), &o.tol).left_indices,
+        vec![7]
+    );
+    let (m, n) = (a1.nrows(), a1.ncols());
+    let mut a = faer::Mat::zeros(m + 1, n + 1);
+    let mut e = faer::Mat::zeros(m + 1, n + 1);
+    a.submatrix_mut(0, 0, m, n).copy_from(&a1);
+    e.submatrix_mut(0, 0, m, n).copy_from(&e1);
+    a[(m, n)] = -5e4 * 1e-4;
+    e[(m, n)] = 1e-4;
+    let ks = kronecker_structure(a.as_ref(), e.as_ref(), &o.tol);
+    assert_eq!(ks.left_indices, vec![7]);
+    assert_eq!(ks.finite_eigenvalues.len(), 1);
+}
