@@ -185,18 +185,21 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
     );
 }
 
-/// Known defect, kept as a reproduction (run with `--ignored`): the left
-/// staircase absorbs a large finite eigenvalue into a left minimal index.
-/// The system pencil of the compliant EMA's position-residual problem has
-/// left index 7; beside a decoupled 1×1 block `λ·1e-4 − (−5e4·1e-4)` the
-/// structure must be left [7] plus the eigenvalue −5e4, but the null column
-/// of E picks up a 1e-8 share of the block (its E is 1e-4), whose A entry
-/// (−5) then leaves 1.3e-7 where the staircase needs a zero, and the block
-/// is counted as part of an L_8. This is why the dense path on a fleet
-/// gives position residuals of order 11 instead of 7 (docs/benchmarks.md);
-/// decoupled fleets avoid it by solving each drivetrain on its own.
+/// Known limitation, kept as a reproduction (run with `--ignored`): the
+/// left staircase absorbs a large finite eigenvalue into a left minimal
+/// index. The system pencil of the compliant EMA's position-residual
+/// problem has left index 7; beside a decoupled 1×1 block
+/// `λ·1e-4 − (−5e4·1e-4)` the structure is left [7] plus the eigenvalue
+/// −5e4, but the computed null column of E carries a 1e-8 share of the
+/// block (its E is 1e-4, and the chain's own E has singular values down to
+/// 3e-8), whose A entry (−5) leaves 1.3e-7 where the last step needs a zero
+/// (threshold 7.5e-10): an L_8. `L_ε ⊕ J(λ)` with |λ| large lies close to
+/// the generic `L_{ε+1}` (pencil.rs module docs), so only exact structural
+/// zeros settle it; this is why the dense path on a fleet gives position
+/// residuals of order 11 instead of 7 (docs/benchmarks.md), and why the
+/// bank solves decoupled parts on their own.
 #[test]
-#[ignore = "known defect of the left staircase (see the doc comment)"]
+#[ignore = "known limitation of the left staircase (see the doc comment)"]
 fn left_staircase_keeps_a_large_finite_eigenvalue_apart() {
     use fdic_compiler::fdi::synthesis::row_model;
     use fdic_compiler::fdi::{extended, prepare, select_inputs};

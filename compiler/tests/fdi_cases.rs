@@ -1,5 +1,5 @@
 //! FDI analysis and exact synthesis on the cases of `varga-cases.md`
-//! (CASES 1, 2, 3, 4, 6, 11a, 11b, 11d, 12, 13, 14, 18), each model read from
+//! (CASES 1, 2, 3, 4, 6, 11a–11d, 12, 13, 14, 18), each model read from
 //! its file in `models/examples/` through the language, and the verifier
 //! rejecting a wrong filter.
 
@@ -407,6 +407,29 @@ fn case11a_strong_signatures_are_the_feasible_weak_ones() {
     let f = efdsyn(&gf, &o).unwrap();
     assert_eq!(f.structure, t(&[1, 1]));
     let v = verify(&gf, &f.q, &t(&[1, 1]), f.order, &o);
+    assert!(v.passed(), "{:?}", v.failures());
+}
+
+/// CASE 11c: the improper `Gf = [s; s² + 4]` (singular E); strongly
+/// detectable at {0, 2}: neither output alone is (zeros at 0 and ±2j), and
+/// the basis has poles at ±2j that the cover must remove before the
+/// stabilization could take the gain at 2 rad/s with them.
+#[test]
+fn case11c_improper_channel_strongly_detectable() {
+    use fdic_compiler::fdi::spec::fdisspec;
+    let sys = example("descriptor_improper.ema", "Improper11c");
+    assert!(sys.e.is_some());
+    let o = FdiOptions {
+        sdeg: Some(-3.0),
+        smarg: Some(-3.0),
+        fd_freq: vec![0.0, 2.0],
+        ..Default::default()
+    };
+    let f = efdsyn(&sys, &o).unwrap();
+    assert_eq!(fdisspec(&f.r, &[0.0, 2.0], &o).unwrap(), vec![t(&[1])]);
+    assert_eq!(f.order, 1);
+    assert!((f.poles[0].re + 3.0).abs() < 1e-9);
+    let v = verify(&sys, &f.q, &t(&[1]), f.order, &o);
     assert!(v.passed(), "{:?}", v.failures());
 }
 

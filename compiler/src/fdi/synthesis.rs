@@ -367,14 +367,16 @@ fn least_order_design(
         for h in combination_candidates(sel.len()) {
             let stacked = stack_rows(ns, &sel, &h);
             let x1 = select_outputs(&stacked, &[0]);
-            if !all_visible(&x1)? {
-                continue;
-            }
-            tried += 1;
+            // The cover first: it can also remove poles of the combination
+            // that would otherwise have to be cancelled by the stabilizing
+            // factor, taking a strong gain with them (CASE 11c: the basis
+            // has poles at ±2j, a test frequency).
             let cover = match glmcover1(&stacked, 1, &opts.tol) {
                 Ok(c) if all_visible(&c.x)? => c.x,
-                _ => x1,
+                _ if all_visible(&x1)? => x1,
+                _ => continue,
             };
+            tried += 1;
             let x = gminreal(&gss2ss(&cover, &opts.tol)?, &opts.tol)?;
             if best.as_ref().is_none_or(|b| x.order() < b.order) {
                 best = Some(Design {
