@@ -185,6 +185,34 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
     );
 }
 
+/// The same fleet with a common load on every drivetrain: nothing splits
+/// into decoupled parts, but each row's residual provably cannot read the
+/// outputs that carry the faults it decouples (nor, then, the other
+/// drivetrains' motor angles, each seen by its own load), so every row is
+/// solved on its own drivetrain: the single-EMA orders, all verified
+/// against the whole coupled model.
+#[test]
+fn coupled_fleet_bank_prunes_outputs_exactly() {
+    let src =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap();
+    let file = fdic_grammar::parse(&fdic::fleet::ema_fleet_coupled(&src, 3)).unwrap();
+    let mut m = fdic_compiler::lower(&file, "Fleet").unwrap();
+    let sys = fdic_compiler::linearize(&mut m, None).unwrap().system;
+    let parts = fdic_compiler::numerics::decouple::decoupled_parts(&sys);
+    assert_eq!(parts.iter().filter(|p| !p.variables.is_empty()).count(), 1);
+    let opts = FdiOptions::default();
+    let spec = identity(9);
+    let single = efdisyn(&linearized_at("EmaSynthesis", None), &identity(3), &opts);
+    let chk = fdic_compiler::fdi::genspec::fdichkspec(&sys, &spec, &opts).unwrap();
+    for (i, f) in efdisyn(&sys, &spec, &opts).into_iter().enumerate() {
+        let f = f.unwrap_or_else(|e| panic!("row {i}: {e}"));
+        let want = single[i % 3].as_ref().unwrap().order;
+        assert_eq!((f.order, chk[i].1), (want, Some(want)), "row {i}");
+        let v = verify(&sys, &f.q, &spec[i], f.order, &opts);
+        assert!(v.passed(), "row {i}: {:?}", v.failures());
+    }
+}
+
 /// Known limitation, kept as a reproduction (run with `--ignored`): the
 /// left staircase absorbs a large finite eigenvalue into a left minimal
 /// index. The system pencil of the compliant EMA's position-residual

@@ -213,21 +213,22 @@ fn explore(
 /// `spec`, the number of rows of the nullspace of `[G_u G_d G_f0; I 0 0]`
 /// (faults with `S_ij = 0` decoupled) whose structure covers every fault with
 /// `S_ij = 1` — 0 when the row is not achievable — and the least order of a
-/// filter for that row (`None` when infeasible). When the model has
-/// decoupled parts, a row is checked on the parts that own its faults (the
-/// other parts' basis rows see none of them).
+/// filter for that row (`None` when infeasible). A row is checked on the
+/// part of the model its residual can use ([`super::Restriction::for_row`]).
 pub fn fdichkspec(
     sys: &DescriptorSystem,
     spec: &[Vec<bool>],
     opts: &FdiOptions,
 ) -> Result<Vec<(usize, Option<usize>)>, NumError> {
-    let parts = crate::numerics::decouple::decoupled_parts(sys);
-    let f0 = sys.groups.controls + sys.groups.disturbances;
+    let pruner = super::RowPruner::new(sys);
     let mut out = Vec::with_capacity(spec.len());
     for row in spec {
-        // On the decoupled parts that own the row's faults (as efdisyn).
-        let ones: Vec<usize> = (0..row.len()).filter(|&j| row[j]).map(|j| f0 + j).collect();
-        let rs = super::Restriction::new(sys, &parts, &ones, &[]);
+        // On the part the row's residual can use (as efdisyn).
+        let rs = if row.iter().any(|&b| b) {
+            super::Restriction::for_row(&pruner, row)
+        } else {
+            None
+        };
         let (s, r) = match &rs {
             Some(rs) => (&rs.sys, rs.row(sys, row)),
             None => (sys, row.clone()),

@@ -160,13 +160,24 @@ pub fn fmt_signature(s: &[bool]) -> String {
     format!("[{}]", v.join(" "))
 }
 
-/// The part of a model that a question about some of its faults needs: the
-/// union of the decoupled parts (found from the sparsity, see
-/// [`crate::numerics::decouple`]) that own those faults. A residual for
-/// those faults built from the other parts could only add dynamics (their
-/// outputs carry none of the faults), so the least-order filter of the
-/// restricted problem, padded with zero columns, is the least-order filter of
-/// the whole problem. `None` when the part is the whole model.
+/// The part of a model that a question about some of its faults needs.
+///
+/// [`Restriction::for_row`] (synthesis and feasibility of one signature row)
+/// prunes outputs exactly: a disturbance (or a fault the row decouples) that
+/// structurally reaches only one remaining output `y_k`, with a transfer
+/// `G_kd ≢ 0`, forces `N_k = 0` in every left annihilator (`N G_d = 0` has
+/// the single term `N_k G_kd`), so `y_k` is dropped; this repeats until
+/// nothing changes. The part that the kept outputs depend on (the variables
+/// connected to them, their equations, the inputs entering those) is all the
+/// problem needs: the nullspace dimension and the least order are those of
+/// the whole problem, and the filter, padded with zero columns, is a filter
+/// of the whole model. On the EMA this is the observation of the paper's
+/// analysis that each residual may not read the two outputs carrying the
+/// other faults; on a fleet it isolates the drivetrain, even when a common
+/// load couples them.
+///
+/// [`Restriction::new`] is the plain union of decoupled parts owning given
+/// inputs or outputs. Both are `None` when the part is the whole model.
 pub struct Restriction {
     pub sys: DescriptorSystem,
     pub part: crate::numerics::decouple::Part,
@@ -180,11 +191,17 @@ impl Restriction {
         inputs: &[usize],
         outputs: &[usize],
     ) -> Option<Restriction> {
-        use crate::numerics::decouple::{parts_touching, subsystem};
+        use crate::numerics::decouple::parts_touching;
         if parts.len() < 2 {
             return None;
         }
-        let part = parts_touching(parts, inputs, outputs);
+        Self::of_part(sys, parts_touching(parts, inputs, outputs))
+    }
+
+    fn of_part(
+        sys: &DescriptorSystem,
+        part: crate::numerics::decouple::Part,
+    ) -> Option<Restriction> {
         if part.inputs.len() == sys.ninputs()
             && part.outputs.len() == sys.noutputs()
             && part.variables.len() == sys.order()
@@ -192,9 +209,67 @@ impl Restriction {
             return None;
         }
         Some(Restriction {
-            sys: subsystem(sys, &part),
+            sys: crate::numerics::decouple::subsystem(sys, &part),
             part,
         })
+    }
+
+    /// The part of `sys` that the outputs `outputs` depend on, with the
+    /// controls `controls` as inputs too (a filter reading them).
+    pub fn reading(
+        sys: &DescriptorSystem,
+        outputs: &[usize],
+        controls: &[usize],
+    ) -> Option<Restriction> {
+        let graph = crate::numerics::decouple::Sparsity::of(sys);
+        let mut part = graph.output_part(outputs)?;
+        for &j in controls {
+            if !part.inputs.contains(&j) {
+                part.inputs.push(j);
+            }
+        }
+        part.inputs.sort_unstable();
+        Self::of_part(sys, part)
+    }
+
+    /// The part of `sys` a residual for the signature row `row` can use (see
+    /// the type's docs).
+    pub fn for_row(pruner: &RowPruner<'_>, row: &[bool]) -> Option<Restriction> {
+        let sys = pruner.sys;
+        let [_, d, f, _, _] = group_ranges(&sys.groups);
+        let decoupled: Vec<usize> = d
+            .clone()
+            .chain(f.clone().filter(|&j| !row[j - f.start]))
+            .collect();
+        let mut kept = vec![true; sys.noutputs()];
+        loop {
+            let mut changed = false;
+            for &j in &decoupled {
+                let live: Vec<usize> = pruner.reach[j]
+                    .iter()
+                    .copied()
+                    .filter(|&k| kept[k])
+                    .collect();
+                if live.len() == 1 && pruner.nonzero(live[0], j) {
+                    kept[live[0]] = false;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let outs: Vec<usize> = (0..sys.noutputs()).filter(|&k| kept[k]).collect();
+        let mut part = pruner.graph.output_part(&outs)?;
+        // The row's faults stay inputs even where they reach no kept output
+        // (the synthesis then reports them invisible).
+        for j in f.clone().filter(|&j| row[j - f.start]) {
+            if !part.inputs.contains(&j) {
+                part.inputs.push(j);
+            }
+        }
+        part.inputs.sort_unstable();
+        Self::of_part(sys, part)
     }
 
     /// The entries of a signature row (over the model's faults) for the
@@ -238,6 +313,58 @@ impl Restriction {
     }
 }
 
+/// What [`Restriction::for_row`] needs of a model, computed once per bank:
+/// its sparsity graph, the outputs each input reaches, and (on demand,
+/// remembered) whether a transfer `G_kj` is not identically zero.
+pub struct RowPruner<'a> {
+    sys: &'a DescriptorSystem,
+    graph: crate::numerics::decouple::Sparsity,
+    reach: Vec<Vec<usize>>,
+    nonzero: std::cell::RefCell<std::collections::HashMap<(usize, usize), bool>>,
+}
+
+impl<'a> RowPruner<'a> {
+    pub fn new(sys: &'a DescriptorSystem) -> Self {
+        let graph = crate::numerics::decouple::Sparsity::of(sys);
+        let reach = (0..sys.ninputs()).map(|j| graph.reach(j)).collect();
+        RowPruner {
+            sys,
+            graph,
+            reach,
+            nonzero: Default::default(),
+        }
+    }
+
+    /// Whether the transfer from input `j` to output `k` is not identically
+    /// zero: evaluated on the part output `k` depends on, at three points on
+    /// the ray `ω e^{iπ/3}` (ω = 0.1, 10, 1000), relative to the output's row.
+    fn nonzero(&self, k: usize, j: usize) -> bool {
+        use crate::numerics::complex::C64;
+        if let Some(&v) = self.nonzero.borrow().get(&(k, j)) {
+            return v;
+        }
+        let v = match self.graph.output_part(&[k]) {
+            // Undecidable here (a structurally singular part): keep the output.
+            None => false,
+            Some(part) => match part.inputs.iter().position(|&x| x == j) {
+                None => false,
+                Some(col) => {
+                    let sub = crate::numerics::decouple::subsystem(self.sys, &part);
+                    let (c, s) = (0.5, 0.75f64.sqrt());
+                    [0.1, 10.0, 1000.0].iter().any(|&w| {
+                        sub.eval(C64::new(c * w, s * w)).is_some_and(|g| {
+                            let row = g[0].iter().map(|z| z.abs() * z.abs()).sum::<f64>().sqrt();
+                            g[0][col].abs() > 1e-10 * row
+                        })
+                    })
+                }
+            },
+        };
+        self.nonzero.borrow_mut().insert((k, j), v);
+        v
+    }
+}
+
 /// `sys` with `total` inputs: input `map[k]` of the result is input `k` of `sys`, the others zero.
 pub fn pad_inputs(
     sys: &DescriptorSystem,
@@ -260,4 +387,56 @@ pub fn pad_inputs(
     out.input_names = names.to_vec();
     out.groups = groups;
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::numerics::linalg::from_rows;
+
+    /// y1 = x1 + f1, y2 = x1 − x2 + f2 with x1, x2 driven alike by d (so
+    /// d reaches y2 structurally but G_y2,d ≡ 0), y3 = x3 with x3 driven by
+    /// d2 only.
+    fn model() -> DescriptorSystem {
+        let a = from_rows(&[&[-1., 0., 0.], &[0., -1., 0.], &[0., 0., -2.]]);
+        // inputs: u | d d2 | f1 f2
+        let b = from_rows(&[
+            &[1., 1., 0., 0., 0.],
+            &[1., 1., 0., 0., 0.],
+            &[0., 0., 1., 0., 0.],
+        ]);
+        let c = from_rows(&[&[1., 0., 0.], &[1., -1., 0.], &[0., 0., 1.]]);
+        let d = from_rows(&[
+            &[0., 0., 0., 1., 0.],
+            &[0., 0., 0., 0., 1.],
+            &[0., 0., 0., 0., 0.],
+        ]);
+        let mut s = DescriptorSystem::standard(a, b, c, d);
+        s.groups = InputGroups {
+            controls: 1,
+            disturbances: 2,
+            faults: 2,
+            ..Default::default()
+        };
+        s
+    }
+
+    #[test]
+    fn pruning_drops_only_provably_unusable_outputs() {
+        let sys = model();
+        let pruner = RowPruner::new(&sys);
+        // Row [0 1]: f1 decoupled reaches only y1 (dropped); d2 reaches only
+        // y3 (dropped); d reaches y1, y2 structurally, and after y1 is gone
+        // only y2, where it cancels exactly: y2 is kept.
+        let rs = Restriction::for_row(&pruner, &[false, true]).expect("a proper part");
+        assert_eq!(rs.part.outputs, vec![1]);
+        assert_eq!(rs.part.variables, vec![0, 1]);
+        assert!(rs.part.inputs.contains(&4), "the row's fault stays");
+        // And the filter on the part is a filter of the whole model.
+        let bank = synthesis::efdisyn(&sys, &[vec![false, true]], &FdiOptions::default());
+        let f = bank[0].as_ref().expect("feasible");
+        assert_eq!(f.order, 0);
+        let v = verify::verify(&sys, &f.q, &[false, true], 0, &FdiOptions::default());
+        assert!(v.passed(), "{:?}", v.failures());
+    }
 }

@@ -636,16 +636,15 @@ pub fn row_model(sys: &DescriptorSystem, row: &[bool]) -> Option<DescriptorSyste
 /// designs). Each filter's `structure` is its achieved signature over all
 /// faults of `sys`; a row that cannot be met gives an error naming it.
 ///
-/// A row is solved on the decoupled parts of `sys` that own its faults
-/// ([`super::Restriction`]); the filter is then padded with zero columns for
-/// the other outputs and inputs.
+/// A row is solved on the part of `sys` its residual can use
+/// ([`super::Restriction::for_row`]); the filter is then padded with zero
+/// columns for the other outputs and inputs.
 pub fn efdisyn(
     sys: &DescriptorSystem,
     spec: &[Vec<bool>],
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
-    let parts = crate::numerics::decouple::decoupled_parts(sys);
-    let f0 = sys.groups.controls + sys.groups.disturbances;
+    let pruner = super::RowPruner::new(sys);
     spec.iter()
         .enumerate()
         .map(|(i, row)| {
@@ -658,8 +657,7 @@ pub fn efdisyn(
                     i + 1
                 )));
             }
-            let ones: Vec<usize> = (0..row.len()).filter(|&j| row[j]).map(|j| f0 + j).collect();
-            match super::Restriction::new(sys, &parts, &ones, &[]) {
+            match super::Restriction::for_row(&pruner, row) {
                 None => row_filter(sys, row, opts).map_err(label),
                 Some(rs) => {
                     let flt = row_filter(&rs.sys, &rs.row(sys, row), opts).map_err(label)?;

@@ -110,10 +110,11 @@ fn peak(freqs: &[f64], gain: impl Fn(f64) -> f64) -> f64 {
 /// Verify `q` (inputs `[y; u]`) against the model `sys`; `requested` is the
 /// signature row the filter must achieve; `order_limit` the least order.
 ///
-/// When `Q` reads only some decoupled parts of the model (its other input
-/// columns exactly zero), the checks run on those parts: the outputs of the
-/// other parts are structurally independent of every input of these, so
-/// `R = Q [G; I 0]` is exactly zero from the other parts' inputs.
+/// When `Q` reads only some outputs (its other input columns exactly zero),
+/// the checks run on the part of the model those outputs depend on (the
+/// variables connected to them, their equations, every input entering
+/// those, and the controls `Q` reads): `R = Q [G; I 0]` is exactly zero
+/// from every other input, so nothing is left unchecked.
 pub fn verify(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,
@@ -130,9 +131,8 @@ pub fn verify(
         .collect();
     let outputs: Vec<usize> = used.iter().copied().filter(|&j| j < p).collect();
     let controls: Vec<usize> = used.iter().filter(|&&j| j >= p).map(|&j| j - p).collect();
-    let parts = crate::numerics::decouple::decoupled_parts(sys);
     let Some(rs) = (q.ninputs() == p + sys.groups.controls)
-        .then(|| super::Restriction::new(sys, &parts, &controls, &outputs))
+        .then(|| super::Restriction::reading(sys, &outputs, &controls))
         .flatten()
     else {
         return verify_whole(sys, q, requested, order_limit, opts).0;
@@ -156,7 +156,7 @@ pub fn verify(
             "structure" => *c = structure_check(&achieved, requested),
             "decoupling" => {
                 c.detail = format!(
-                    "{}; on the decoupled part Q reads ({} of {} states, {} of {} outputs), the rest structurally disconnected",
+                    "{}; on the part of the model Q's outputs depend on ({} of {} states, {} of {} outputs), every other input structurally disconnected",
                     c.detail,
                     rs.sys.order(),
                     sys.order(),

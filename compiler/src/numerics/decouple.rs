@@ -176,6 +176,145 @@ pub fn subsystem(sys: &DescriptorSystem, part: &Part) -> DescriptorSystem {
     }
 }
 
+/// The sparsity graph of a descriptor system with inputs as sources and
+/// outputs as sinks: which equations each variable appears in, and back.
+pub struct Sparsity {
+    n: usize,
+    /// Variables of each equation (nonzeros of `A` or `E` in its row).
+    eq_vars: Vec<Vec<usize>>,
+    /// Equations of each variable.
+    var_eqs: Vec<Vec<usize>>,
+    /// Outputs reading each variable (nonzeros of `C`).
+    var_outs: Vec<Vec<usize>>,
+    /// Variables each output reads.
+    out_vars: Vec<Vec<usize>>,
+    /// Equations each input enters (nonzeros of `B`), outputs it feeds (`D`).
+    in_eqs: Vec<Vec<usize>>,
+    in_outs: Vec<Vec<usize>>,
+}
+
+impl Sparsity {
+    pub fn of(sys: &DescriptorSystem) -> Sparsity {
+        let (n, m, p) = (sys.order(), sys.ninputs(), sys.noutputs());
+        let mut eq_vars = vec![Vec::new(); n];
+        let mut var_eqs = vec![Vec::new(); n];
+        for i in 0..n {
+            for j in 0..n {
+                let e = match &sys.e {
+                    Some(e) => e[(i, j)],
+                    None => f64::from(u8::from(i == j)),
+                };
+                if sys.a[(i, j)] != 0.0 || e != 0.0 {
+                    eq_vars[i].push(j);
+                    var_eqs[j].push(i);
+                }
+            }
+        }
+        let mut var_outs = vec![Vec::new(); n];
+        let mut out_vars = vec![Vec::new(); p];
+        for k in 0..p {
+            for j in 0..n {
+                if sys.c[(k, j)] != 0.0 {
+                    var_outs[j].push(k);
+                    out_vars[k].push(j);
+                }
+            }
+        }
+        let in_eqs = (0..m)
+            .map(|j| (0..n).filter(|&i| sys.b[(i, j)] != 0.0).collect())
+            .collect();
+        let in_outs = (0..m)
+            .map(|j| (0..p).filter(|&k| sys.d[(k, j)] != 0.0).collect())
+            .collect();
+        Sparsity {
+            n,
+            eq_vars,
+            var_eqs,
+            var_outs,
+            out_vars,
+            in_eqs,
+            in_outs,
+        }
+    }
+
+    /// The variables connected to `vars` through shared equations.
+    fn closure(&self, mut stack: Vec<usize>) -> Vec<bool> {
+        let mut seen = vec![false; self.n];
+        for &v in &stack {
+            seen[v] = true;
+        }
+        while let Some(v) = stack.pop() {
+            for &i in &self.var_eqs[v] {
+                for &w in &self.eq_vars[i] {
+                    if !seen[w] {
+                        seen[w] = true;
+                        stack.push(w);
+                    }
+                }
+            }
+        }
+        seen
+    }
+
+    /// The outputs input `j` can reach structurally: through `D`, or through
+    /// the equations it enters and every variable connected to them.
+    pub fn reach(&self, j: usize) -> Vec<usize> {
+        let start: Vec<usize> = self.in_eqs[j]
+            .iter()
+            .flat_map(|&i| self.eq_vars[i].iter().copied())
+            .collect();
+        let seen = self.closure(start);
+        let mut out: Vec<usize> = self.in_outs[j].clone();
+        for v in (0..self.n).filter(|&v| seen[v]) {
+            out.extend(&self.var_outs[v]);
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// The part of the system that the outputs `outputs` depend on: the
+    /// variables connected to those they read, the equations of those
+    /// variables, and the inputs entering those equations or feeding the
+    /// outputs directly. `None` when that part is not square (the equations
+    /// and variables do not pair up, a structurally singular block).
+    pub fn output_part(&self, outputs: &[usize]) -> Option<Part> {
+        let start: Vec<usize> = outputs
+            .iter()
+            .flat_map(|&k| self.out_vars[k].iter().copied())
+            .collect();
+        let seen = self.closure(start);
+        let variables: Vec<usize> = (0..self.n).filter(|&v| seen[v]).collect();
+        let mut equations: Vec<usize> = variables
+            .iter()
+            .flat_map(|&v| self.var_eqs[v].iter().copied())
+            .collect();
+        equations.sort_unstable();
+        equations.dedup();
+        if equations.len() != variables.len() {
+            return None;
+        }
+        let mut is_eq = vec![false; self.n];
+        for &i in &equations {
+            is_eq[i] = true;
+        }
+        let mut outs = outputs.to_vec();
+        outs.sort_unstable();
+        let inputs: Vec<usize> = (0..self.in_eqs.len())
+            .filter(|&j| {
+                self.in_eqs[j].iter().any(|&i| is_eq[i])
+                    || self.in_outs[j].iter().any(|k| outs.contains(k))
+            })
+            .collect();
+        Some(Part {
+            equations,
+            variables,
+            inputs,
+            outputs: outs,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -229,6 +368,21 @@ mod tests {
         );
         let u = parts_touching(&parts, &[0], &[1]);
         assert_eq!(u.variables, vec![0, 1]);
+    }
+
+    #[test]
+    fn reach_and_output_part() {
+        let s = interleaved();
+        let g = Sparsity::of(&s);
+        // u0 -> x1 -> y0; u1 -> x0 -> y1 and directly y1; u2 nowhere.
+        assert_eq!(g.reach(0), vec![0]);
+        assert_eq!(g.reach(1), vec![1]);
+        assert!(g.reach(2).is_empty());
+        let p = g.output_part(&[1]).unwrap();
+        assert_eq!(
+            (p.equations, p.variables, p.inputs),
+            (vec![0], vec![0], vec![1])
+        );
     }
 
     #[test]
