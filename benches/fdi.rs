@@ -159,7 +159,8 @@ fn bench(c: &mut Criterion) {
 
 /// The identity bank of 20 EMAs monitored together (60 sensor faults, 180
 /// dynamic states, 400 descriptor variables; the block structure is not given,
-/// the synthesis finds it from the sparsity), stage by stage and in total.
+/// each row's problem is pruned exactly from the sparsity), stage by stage and
+/// in total; and the same fleet coupled by a common load.
 fn fleet(c: &mut Criterion, ema: &str) {
     use fdic_compiler::fdi::genspec::fdichkspec;
     let text = fdic::fleet::ema_fleet(ema, 20);
@@ -191,6 +192,13 @@ fn fleet(c: &mut Criterion, ema: &str) {
         "everything (linearize, feasibility, bank, verification)",
         |b| b.iter(|| run(&linearize(black_box(&text)))),
     );
+    // The same fleet with a common load on every drivetrain: one part.
+    let coupled = fdic::fleet::ema_fleet_coupled(ema, 20);
+    let csys = linearize(&coupled);
+    assert_eq!(run(&csys), mf, "every coupled-fleet filter verifies");
+    g.bench_function("coupled by a common load: everything", |b| {
+        b.iter(|| run(&linearize(black_box(&coupled))))
+    });
     g.bench_function("parse + lower + linearize", |b| {
         b.iter(|| linearize(black_box(&text)).order())
     });

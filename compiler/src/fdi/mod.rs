@@ -176,28 +176,14 @@ pub fn fmt_signature(s: &[bool]) -> String {
 /// other faults; on a fleet it isolates the drivetrain, even when a common
 /// load couples them.
 ///
-/// [`Restriction::new`] is the plain union of decoupled parts owning given
-/// inputs or outputs. Both are `None` when the part is the whole model.
+/// [`Restriction::reading`] is the part given outputs depend on (for
+/// verification). Both are `None` when the part is the whole model.
 pub struct Restriction {
     pub sys: DescriptorSystem,
     pub part: crate::numerics::decouple::Part,
 }
 
 impl Restriction {
-    /// The union of the `parts` of `sys` that own any of `inputs` or `outputs`.
-    pub fn new(
-        sys: &DescriptorSystem,
-        parts: &[crate::numerics::decouple::Part],
-        inputs: &[usize],
-        outputs: &[usize],
-    ) -> Option<Restriction> {
-        use crate::numerics::decouple::parts_touching;
-        if parts.len() < 2 {
-            return None;
-        }
-        Self::of_part(sys, parts_touching(parts, inputs, outputs))
-    }
-
     fn of_part(
         sys: &DescriptorSystem,
         part: crate::numerics::decouple::Part,

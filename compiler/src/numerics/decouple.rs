@@ -117,31 +117,6 @@ pub fn decoupled_parts(sys: &DescriptorSystem) -> Vec<Part> {
     parts
 }
 
-/// The union of the parts that own any of `inputs` or `outputs`.
-pub fn parts_touching(parts: &[Part], inputs: &[usize], outputs: &[usize]) -> Part {
-    let mut u = Part {
-        equations: Vec::new(),
-        variables: Vec::new(),
-        inputs: Vec::new(),
-        outputs: Vec::new(),
-    };
-    for q in parts {
-        if q.inputs.iter().any(|j| inputs.contains(j))
-            || q.outputs.iter().any(|i| outputs.contains(i))
-        {
-            u.equations.extend(&q.equations);
-            u.variables.extend(&q.variables);
-            u.inputs.extend(&q.inputs);
-            u.outputs.extend(&q.outputs);
-        }
-    }
-    u.equations.sort_unstable();
-    u.variables.sort_unstable();
-    u.inputs.sort_unstable();
-    u.outputs.sort_unstable();
-    u
-}
-
 /// The subsystem of `sys` on `part` (rows and columns picked, names kept;
 /// input groups recounted, so contiguous groups stay contiguous).
 pub fn subsystem(sys: &DescriptorSystem, part: &Part) -> DescriptorSystem {
@@ -366,8 +341,6 @@ mod tests {
             (s.a[(0, 0)], s.b[(0, 0)], s.c[(0, 0)], s.d[(0, 0)]),
             (-1.0, 1.0, 1.0, 2.0)
         );
-        let u = parts_touching(&parts, &[0], &[1]);
-        assert_eq!(u.variables, vec![0, 1]);
     }
 
     #[test]
