@@ -147,13 +147,30 @@ pub fn verify(
     );
     let (mut v, achieved_part) =
         verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
-    let mut achieved = vec![false; sys.groups.faults];
-    for (k, j) in rs.fault_positions(sys).into_iter().enumerate() {
-        achieved[j] = achieved_part.get(k).copied().unwrap_or(false);
-    }
+    // The part's achieved structure (strong or weak as requested, then weak
+    // when strong was requested), over the model's faults.
+    let mf = sys.groups.faults;
+    let pos = rs.fault_positions(sys);
+    let over_model = |block: usize| -> Vec<bool> {
+        let mut a = vec![false; mf];
+        for (k, &j) in pos.iter().enumerate() {
+            a[j] = achieved_part
+                .get(block * pos.len() + k)
+                .copied()
+                .unwrap_or(false);
+        }
+        a
+    };
+    let (achieved, achieved_weak) = (over_model(0), over_model(1));
     for c in &mut v.checks {
         match c.name {
             "structure" => *c = structure_check(&achieved, requested),
+            "weak structure" => {
+                *c = Check {
+                    name: "weak structure",
+                    ..structure_check(&achieved_weak, requested)
+                }
+            }
             "decoupling" => {
                 c.detail = format!(
                     "{}; on the part of the model Q's outputs depend on ({} of {} states, {} of {} outputs), every other input structurally disconnected",
@@ -185,7 +202,8 @@ fn structure_check(achieved: &[bool], requested: &[bool]) -> Check {
     }
 }
 
-/// [`verify`] on the whole model; also the achieved structure.
+/// [`verify`] on the whole model; also the achieved structure (followed by
+/// the weak one when strong detection was asked for).
 fn verify_whole(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,
@@ -314,10 +332,26 @@ fn verify_whole(
             ..Default::default()
         },
     );
-    let achieved = structure_of(q, &ge_f, &rf, opts)
+    let mut achieved = structure_of(q, &ge_f, &rf, opts)
         .map(|s| union_row(&s, mf))
         .unwrap_or_default();
     checks.push(structure_check(&achieved, requested));
+    // With strong detection, the weak structure too: an exact filter sees
+    // weakly what it sees strongly, and nothing of what it decouples.
+    if !opts.fd_freq.is_empty() {
+        let weak_opts = FdiOptions {
+            fd_freq: Vec::new(),
+            ..opts.clone()
+        };
+        let weak = structure_of(q, &ge_f, &rf, &weak_opts)
+            .map(|s| union_row(&s, mf))
+            .unwrap_or_default();
+        checks.push(Check {
+            name: "weak structure",
+            ..structure_check(&weak, requested)
+        });
+        achieved.extend(weak);
+    }
     // Order.
     checks.push(Check {
         name: "order",
