@@ -185,21 +185,12 @@ fn balanced_truncation_spec_keeps_the_integrator() {
 
 /// Every FDI specification shipped in `models/` runs through `fdic analyze`
 /// and every filter of its bank verifies — except the one documented
-/// failure, reported (the report itself succeeds): the compliant model's position residual with all seven poles
-/// forced to −10, which must fail with the explanation.
+/// failure, reported (the report itself succeeds): the compliant model's
+/// position residual with all seven poles forced to −10, which must fail
+/// with the explanation.
 #[test]
 fn every_shipped_specification_verifies() {
-    let mut files: Vec<String> = std::fs::read_dir("models/examples")
-        .unwrap()
-        .map(|e| {
-            format!(
-                "models/examples/{}",
-                e.unwrap().file_name().to_string_lossy()
-            )
-        })
-        .filter(|p| p.ends_with(".ema"))
-        .collect();
-    files.sort();
+    let mut files = common::example_files();
     files.push("models/ema.ema".into());
     let mut specs = 0;
     for path in &files {

@@ -5,31 +5,17 @@ use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::minreal::minreal;
 use fdic_compiler::numerics::Tolerances;
 
+mod common;
+
 fn load(path: &str) -> (String, fdic_grammar::ast::File) {
     let src = std::fs::read_to_string(format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let f = fdic_grammar::parse(&src).unwrap_or_else(|d| panic!("{path}: {}", d.message));
     (src, f)
 }
 
-fn examples() -> Vec<String> {
-    let mut v: Vec<String> =
-        std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/models/examples"))
-            .unwrap()
-            .map(|e| {
-                format!(
-                    "models/examples/{}",
-                    e.unwrap().file_name().to_string_lossy()
-                )
-            })
-            .filter(|p| p.ends_with(".ema"))
-            .collect();
-    v.sort();
-    v
-}
-
 #[test]
 fn every_model_linearizes() {
-    let mut files = examples();
+    let mut files = common::example_files();
     files.push("models/ema.ema".into());
     assert!(files.len() >= 7);
     for p in files {

@@ -227,29 +227,33 @@ fn varga_opts() -> FdiOptions {
     }
 }
 
-#[test]
-fn case13_niemann_signatures_feasibility_and_bank() {
-    let sys = niemann();
+/// CASES 13 and 14 share the check: the three signatures over two faults,
+/// weakly and strongly at {0, 1} (FDGainTol 1e-3), and `fdichkspec`'s
+/// dimensions and least orders for them.
+fn assert_two_fault_signatures(sys: &DescriptorSystem, rdims: [usize; 3], orders: [usize; 3]) {
     let o = varga_opts();
     let want = vec![t(&[0, 1]), t(&[1, 0]), t(&[1, 1])];
-    assert_eq!(fdigenspec(&sys, &o).unwrap(), want);
+    assert_eq!(fdigenspec(sys, &o).unwrap(), want);
     let strong = FdiOptions {
         fd_freq: vec![0.0, 1.0],
         fd_gain_tol: 1e-3,
         ..o.clone()
     };
-    assert_eq!(fdigenspec(&sys, &strong).unwrap(), want);
-    let chk = fdichkspec(&sys, &[t(&[0, 1]), t(&[1, 0]), t(&[1, 1])], &o).unwrap();
-    assert_eq!(
-        chk.iter().map(|x| x.0).collect::<Vec<_>>(),
-        vec![3, 3, 4],
-        "rdims"
-    );
+    assert_eq!(fdigenspec(sys, &strong).unwrap(), want);
+    let chk = fdichkspec(sys, &want, &o).unwrap();
+    assert_eq!(chk.iter().map(|x| x.0).collect::<Vec<_>>(), rdims, "rdims");
     assert_eq!(
         chk.iter().map(|x| x.1).collect::<Vec<_>>(),
-        vec![Some(1), Some(1), Some(1)],
+        orders.map(Some),
         "least orders"
     );
+}
+
+#[test]
+fn case13_niemann_signatures_feasibility_and_bank() {
+    let sys = niemann();
+    let o = varga_opts();
+    assert_two_fault_signatures(&sys, [3, 3, 4], [1, 1, 1]);
     let spec = vec![t(&[1, 0]), t(&[0, 1]), t(&[1, 1])];
     let so = FdiOptions {
         sdeg: Some(-5.0),
@@ -269,25 +273,7 @@ fn case13_niemann_signatures_feasibility_and_bank() {
 fn case14_xiong_saif_signatures_feasibility_and_bank() {
     let sys = xiong_saif();
     let o = varga_opts();
-    let want = vec![t(&[0, 1]), t(&[1, 0]), t(&[1, 1])];
-    assert_eq!(fdigenspec(&sys, &o).unwrap(), want);
-    let strong = FdiOptions {
-        fd_freq: vec![0.0, 1.0],
-        fd_gain_tol: 1e-3,
-        ..o.clone()
-    };
-    assert_eq!(fdigenspec(&sys, &strong).unwrap(), want);
-    let chk = fdichkspec(&sys, &[t(&[0, 1]), t(&[1, 0]), t(&[1, 1])], &o).unwrap();
-    assert_eq!(
-        chk.iter().map(|x| x.0).collect::<Vec<_>>(),
-        vec![1, 1, 2],
-        "rdims"
-    );
-    assert_eq!(
-        chk.iter().map(|x| x.1).collect::<Vec<_>>(),
-        vec![Some(1), Some(2), Some(1)],
-        "least orders"
-    );
+    assert_two_fault_signatures(&sys, [1, 1, 2], [1, 2, 1]);
     let spec = vec![t(&[1, 0]), t(&[0, 1]), t(&[1, 1])];
     let so = FdiOptions {
         sdeg: Some(-5.0),
