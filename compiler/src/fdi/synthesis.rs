@@ -230,26 +230,10 @@ impl RowStructure {
         }
     }
 
-    /// The faults every row sees by itself.
-    pub(crate) fn each_row(&self, mf: usize) -> Vec<Vec<bool>> {
-        (0..self.nrows()).map(|i| self.covered(&[i], mf)).collect()
-    }
-
     /// The faults a generic combination of all rows sees.
     pub(crate) fn all(&self, mf: usize) -> Vec<bool> {
         self.covered(&(0..self.nrows()).collect::<Vec<_>>(), mf)
     }
-}
-
-/// Structure of each row of a compound `[Q R]` (see [`RowStructure`]).
-pub(crate) fn candidate_structure(
-    x: &DescriptorSystem,
-    pe: usize,
-    ge_f: &DescriptorSystem,
-    mf: usize,
-    opts: &FdiOptions,
-) -> Result<Vec<Vec<bool>>, NumError> {
-    Ok(RowStructure::of(x, pe, ge_f, mf, opts)?.each_row(mf))
 }
 
 /// The `Q` part (the first `pe` inputs, `[y; u]`) of a compound `[Q R]`.
@@ -350,7 +334,8 @@ fn least_order_design(
     opts: &FdiOptions,
 ) -> Result<Option<Design>, NumError> {
     let all_visible = |x: &DescriptorSystem| -> Result<bool, NumError> {
-        Ok(union_row(&candidate_structure(x, pe, ge_f, mf, opts)?, mf)
+        Ok(RowStructure::of(x, pe, ge_f, mf, opts)?
+            .all(mf)
             .iter()
             .all(|&b| b))
     };
