@@ -478,11 +478,7 @@ pub fn analyze(
     }
     match format {
         Format::Json => {
-            let _ = writeln!(
-                out,
-                "{}",
-                serde_json::to_string_pretty(&reports).unwrap_or_default()
-            );
+            crate::print_json(out, &reports);
         }
         Format::Text => {
             for r in &reports {

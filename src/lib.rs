@@ -254,11 +254,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             report(path, &src, std::slice::from_ref(&d), err);
             if format == Format::Json {
                 let v = json!({"file": path, "ok": false, "diagnostics": [d]});
-                let _ = writeln!(
-                    out,
-                    "{}",
-                    serde_json::to_string_pretty(&v).unwrap_or_default()
-                );
+                print_json(out, &v);
             }
             return MODEL_ERROR;
         }
@@ -329,11 +325,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 "scenarios": [],
                 "diagnostics": diags,
             });
-            let _ = writeln!(
-                out,
-                "{}",
-                serde_json::to_string_pretty(&v).unwrap_or_default()
-            );
+            print_json(out, &v);
         }
         Format::Text => {
             let names: Vec<String> = file
@@ -465,11 +457,7 @@ fn linearize(
                 "algebraic_variables": m.nz(),
                 "system": lin.system,
             });
-            let _ = writeln!(
-                out,
-                "{}",
-                serde_json::to_string_pretty(&v).unwrap_or_default()
-            );
+            print_json(out, &v);
         }
         Format::Text => {
             let _ = write!(out, "{}", render_linearization(&lin, &m));
@@ -609,11 +597,7 @@ fn inspect(
                 "outputs": lin.system.output_names,
                 "inspection": ins,
             });
-            let _ = writeln!(
-                out,
-                "{}",
-                serde_json::to_string_pretty(&v).unwrap_or_default()
-            );
+            print_json(out, &v);
         }
         Format::Text => {
             let _ = write!(out, "{}", render_inspection(&lin, &ins, &tol));
@@ -749,4 +733,13 @@ pub fn render_inspection(
         }
     }
     s
+}
+
+/// Write `v` as pretty JSON and a newline (the `--format json` output of every command).
+pub(crate) fn print_json(out: &mut dyn Write, v: &impl serde::Serialize) {
+    let _ = writeln!(
+        out,
+        "{}",
+        serde_json::to_string_pretty(v).unwrap_or_default()
+    );
 }

@@ -11,6 +11,8 @@ use fdic_compiler::numerics::nullspace::glnull;
 use fdic_compiler::numerics::pencil::system_poles;
 use fdic_compiler::numerics::{gir, DescriptorSystem, Tolerances};
 
+mod common;
+
 /// `[G_u G_d G_f; I 0 0]` from a realization with inputs grouped (u, d, f).
 fn extended(a: &[&[f64]], b: &[&[f64]], c: &[&[f64]], d: &[&[f64]], mu: usize) -> DescriptorSystem {
     let (a, b, c, d) = (from_rows(a), from_rows(b), from_rows(c), from_rows(d));
@@ -285,13 +287,7 @@ fn glcf_on_a_descriptor_system_with_singular_e() {
 #[test]
 fn nullspace_properties_on_random_systems() {
     let tol = Tolerances::default();
-    let mut seed = 7u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = common::uniform(7);
     for trial in 0..60 {
         let n = 1 + trial % 6;
         let m1 = 1 + trial % 3;
@@ -371,13 +367,7 @@ fn covers_reproduce_the_reference_example() {
 fn glmcover1_identity_on_random_systems() {
     use fdic_compiler::numerics::cover::glmcover1;
     let tol = Tolerances::default();
-    let mut seed = 99u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = common::uniform(99);
     for trial in 0..40 {
         let n = 1 + trial % 7;
         let (p1, p2, m) = (1 + trial % 2, 1 + trial % 3, 1 + trial % 2);

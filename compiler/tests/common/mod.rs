@@ -69,3 +69,14 @@ pub fn eig_distance(got: &[C64], want: &[C64]) -> f64 {
     }
     worst
 }
+
+/// A seeded generator of uniform numbers in [−1, 1) (Knuth's MMIX linear
+/// congruential step, the top 53 bits): deterministic random test data.
+pub fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
