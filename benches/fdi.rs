@@ -181,7 +181,7 @@ fn fleet(c: &mut Criterion, ema: &str) {
             .zip(&rows)
             .filter(|((f, c), row)| {
                 f.as_ref()
-                    .is_ok_and(|f| verify(sys, &f.q, row, c.1.unwrap(), &opts).passed())
+                    .is_ok_and(|f| verify(sys, &f.q, row, c.least_order.unwrap(), &opts).passed())
             })
             .count()
     };

@@ -38,8 +38,9 @@ fn main() {
         .zip(&chk)
         .zip(&rows)
         .filter(|((f, c), row)| {
-            f.as_ref()
-                .is_ok_and(|f| verify(&sys, &f.q, row, c.1.unwrap_or(f.order), &opts).passed())
+            f.as_ref().is_ok_and(|f| {
+                verify(&sys, &f.q, row, c.least_order.unwrap_or(f.order), &opts).passed()
+            })
         })
         .count();
     let tv = t.elapsed();

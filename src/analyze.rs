@@ -6,22 +6,29 @@
 use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
 use fdic_compiler::fdi::synthesis::efdisyn;
-use fdic_compiler::fdi::verify::{verify, Check};
+use fdic_compiler::fdi::verify::{verify, verify_reduced, Check};
 use fdic_compiler::fdi::{fmt_signature, FdiOptions};
 use fdic_compiler::fdispec::{lower_spec, synthesis_model, ReduceReq, SignatureReq};
 use fdic_compiler::numerics::complex::C64;
-use fdic_compiler::numerics::ops::dc_gain;
+use fdic_compiler::numerics::ops::dc_gain_entries;
 use fdic_compiler::numerics::reduction::{balanced_truncation, OrderChoice};
 use fdic_compiler::numerics::DescriptorSystem;
 use serde::Serialize;
 use std::io::Write;
 
-/// One requested row: feasibility and the least order.
+/// One requested row: feasibility and the least order (Varga's `rdims`,
+/// `orders`, `leastorders`), from the analysis alone.
 #[derive(Serialize)]
 pub struct RowFeasibility {
     pub signature: String,
     pub feasible: bool,
+    /// Dimension of the left nullspace of `[G_u G_d G_f0; I 0 0]`: how many
+    /// independent residuals decouple what the row must not see.
     pub nullspace_dim: usize,
+    /// The left minimal indices (degrees of a minimal polynomial basis).
+    pub degrees: Vec<usize>,
+    /// Their sum: the order of a filter built from the whole basis.
+    pub basis_order: Option<usize>,
     pub least_order: Option<usize>,
 }
 
@@ -112,6 +119,7 @@ fn run_spec(
     })?;
     let opts = p.options.clone();
     let mut reduction = None;
+    let mut full_model: Option<(DescriptorSystem, f64)> = None;
     if let Some(r) = p.reduce {
         let choice = match r {
             ReduceReq::Order(k) => OrderChoice::Order(k),
@@ -127,6 +135,7 @@ fn run_spec(
                     unstable_kept: red.unstable_order,
                 });
                 let (names, groups) = (sys.input_names.clone(), sys.groups);
+                full_model = Some((sys.clone(), red.error_bound));
                 sys = red.sys;
                 sys.input_names = names;
                 sys.groups = groups;
@@ -163,14 +172,16 @@ fn run_spec(
         );
         MODEL_ERROR
     })?;
-    let requested = rows
+    let requested: Vec<RowFeasibility> = rows
         .iter()
         .zip(&chk)
-        .map(|(r, (dim, ord))| RowFeasibility {
+        .map(|(r, a)| RowFeasibility {
             signature: fmt_signature(r),
-            feasible: ord.is_some(),
-            nullspace_dim: *dim,
-            least_order: *ord,
+            feasible: a.least_order.is_some(),
+            nullspace_dim: a.q,
+            degrees: a.degrees.clone(),
+            basis_order: a.basis_order(),
+            least_order: a.least_order,
         })
         .collect();
     let bank = efdisyn(&sys, &rows, &opts)
@@ -193,21 +204,23 @@ fn run_spec(
                 q: None,
             },
             Ok(f) => {
-                let v = verify(
-                    &sys,
-                    &f.q,
-                    &rows[i],
-                    f.least_order.max(f.order.min(f.least_order)),
-                    &opts,
-                );
-                // The filter's R carries every fault of the model as its last mf inputs.
-                let off = f.r.ninputs() - mf;
+                // The order limit comes from the analysis (fdichkspec), not
+                // from the synthesis run.
+                let limit = chk[i].least_order.unwrap_or(0);
+                let v = match &full_model {
+                    Some((full, bound)) => {
+                        verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
+                    }
+                    None => verify(&sys, &f.q, &rows[i], limit, &opts),
+                };
+                // The filter's R: every fault of the model, then the noise.
                 let rf = fdic_compiler::fdi::select_inputs(
                     &f.r,
-                    &(off..off + mf).collect::<Vec<_>>(),
+                    &(0..mf).collect::<Vec<_>>(),
                     Default::default(),
                 );
-                let dc = dc_gain(&rf).map(|g| (0..mf).map(|j| g[(0, j)]).collect());
+                let g = dc_gain_entries(&rf, &opts.tol);
+                let dc = Some((0..mf).map(|j| g[(0, j)]).collect());
                 let ok = v.passed();
                 FilterReport {
                     row: i + 1,

@@ -92,8 +92,9 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     let m = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
     assert_eq!(m.matches("= dss(").count(), 3);
     assert!(m.contains("'y_phi', 'y_w', 'y_I', 'y_x', 'U'"));
-    // On the full model the position row has no verified filter: exit 1, the others are written.
-    let (code, _, _) = run(&[
+    // On the full model too: the position residual is of order 7, all its
+    // poles at -10 as requested.
+    let (code, _, err) = run(&[
         "synthesize",
         "models/ema.ema",
         "--spec",
@@ -101,10 +102,10 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
         "--out",
         d,
     ]);
-    assert_eq!(code, 1);
+    assert_eq!(code, 0, "{err}");
     let m = std::fs::read_to_string(dir.join("PaperFull.m")).unwrap();
-    assert_eq!(m.matches("= dss(").count(), 2);
-    assert!(m.contains("no verified filter"));
+    assert_eq!(m.matches("= dss(").count(), 3);
+    assert!(m.contains("row 3 [0 0 1]: order 7"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -184,10 +185,8 @@ fn balanced_truncation_spec_keeps_the_integrator() {
 }
 
 /// Every FDI specification shipped in `models/` runs through `fdic analyze`
-/// and every filter of its bank verifies — except the one documented
-/// failure, reported (the report itself succeeds): the compliant model's
-/// position residual with all seven poles forced to −10, which must fail
-/// with the explanation.
+/// and every filter of its bank verifies (the compliant model's position
+/// residual with all seven poles at −10 included).
 #[test]
 fn every_shipped_specification_verifies() {
     let mut files = common::example_files();
@@ -205,22 +204,11 @@ fn every_shipped_specification_verifies() {
             assert!(!bank.is_empty(), "{path} {name}");
             for f in bank {
                 let row = f["row"].as_u64().unwrap();
-                if (path.as_str(), name, row) == ("models/ema.ema", "PaperFull", 3) {
-                    assert_eq!(f["status"], "failed");
-                    assert!(
-                        f["error"]
-                            .as_str()
-                            .unwrap()
-                            .contains("numerically unreliable"),
-                        "{f}"
-                    );
-                } else {
-                    assert_eq!(
-                        f["status"], "verified",
-                        "{path} {name} row {row}: {}",
-                        f["error"]
-                    );
-                }
+                assert_eq!(
+                    f["status"], "verified",
+                    "{path} {name} row {row}: {}",
+                    f["error"]
+                );
             }
             // A report: exit 0 also with a failed row (synthesize exits 1).
             assert_eq!(code, 0, "{path} {name}: {err}");

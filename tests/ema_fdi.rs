@@ -133,7 +133,7 @@ fn fleet_bank_solves_each_drivetrain_on_its_own() {
         let f = f.unwrap_or_else(|e| panic!("row {i}: {e}"));
         let reference = single[i % 3].as_ref().unwrap();
         assert_eq!(f.order, reference.order, "row {i}");
-        assert_eq!(chk[i].1, Some(reference.order), "row {i}");
+        assert_eq!(chk[i].least_order, Some(reference.order), "row {i}");
         assert_eq!(f.structure, spec[i]);
         // Q reads drivetrain i/3 only: outputs 4k..4k+4 and control k.
         let k = i / 3;
@@ -207,7 +207,7 @@ fn coupled_fleet_bank_prunes_outputs_exactly() {
     for (i, f) in efdisyn(&sys, &spec, &opts).into_iter().enumerate() {
         let f = f.unwrap_or_else(|e| panic!("row {i}: {e}"));
         let want = single[i % 3].as_ref().unwrap().order;
-        assert_eq!((f.order, chk[i].1), (want, Some(want)), "row {i}");
+        assert_eq!((f.order, chk[i].least_order), (want, Some(want)), "row {i}");
         let v = verify(&sys, &f.q, &spec[i], f.order, &opts);
         assert!(v.passed(), "row {i}: {:?}", v.failures());
     }

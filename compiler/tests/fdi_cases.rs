@@ -9,8 +9,7 @@ use fdic_compiler::fdi::synthesis::{efdisyn, efdsyn};
 use fdic_compiler::fdi::verify::verify;
 use fdic_compiler::fdi::FdiOptions;
 use fdic_compiler::numerics::complex::C64;
-use fdic_compiler::numerics::linalg::from_rows;
-use fdic_compiler::numerics::{DescriptorSystem, InputGroups};
+use fdic_compiler::numerics::DescriptorSystem;
 
 /// A model of `models/examples`, linearized (its inputs grouped by their roles).
 fn example(file: &str, model: &str) -> DescriptorSystem {
@@ -120,9 +119,12 @@ fn case3_signatures_and_feasibility() {
         &o,
     )
     .unwrap();
-    assert_eq!(chk.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0, 0, 1]);
     assert_eq!(
-        chk.iter().map(|x| x.1).collect::<Vec<_>>(),
+        chk.iter().map(|x| x.rdim()).collect::<Vec<_>>(),
+        vec![0, 0, 1]
+    );
+    assert_eq!(
+        chk.iter().map(|x| x.least_order).collect::<Vec<_>>(),
         vec![None, None, Some(1)]
     );
 }
@@ -176,7 +178,7 @@ fn case12_weakly_but_not_strongly_detectable() {
         },
     )
     .unwrap();
-    assert_eq!(chk[0].0, 0);
+    assert_eq!(chk[0].rdim(), 0);
 }
 
 /// Verification is real: perturbing one coefficient of a correct filter
@@ -241,9 +243,13 @@ fn assert_two_fault_signatures(sys: &DescriptorSystem, rdims: [usize; 3], orders
     };
     assert_eq!(fdigenspec(sys, &strong).unwrap(), want);
     let chk = fdichkspec(sys, &want, &o).unwrap();
-    assert_eq!(chk.iter().map(|x| x.0).collect::<Vec<_>>(), rdims, "rdims");
     assert_eq!(
-        chk.iter().map(|x| x.1).collect::<Vec<_>>(),
+        chk.iter().map(|x| x.rdim()).collect::<Vec<_>>(),
+        rdims,
+        "rdims"
+    );
+    assert_eq!(
+        chk.iter().map(|x| x.least_order).collect::<Vec<_>>(),
         orders.map(Some),
         "least orders"
     );
@@ -299,7 +305,7 @@ fn case18_static_four_faults_all_signatures() {
     };
     assert_eq!(fdigenspec(&sys, &strong).unwrap(), s);
     let chk = fdichkspec(&sys, &s, &o).unwrap();
-    assert!(chk.iter().all(|x| x.0 > 0 && x.1 == Some(0)));
+    assert!(chk.iter().all(|x| x.rdim() > 0 && x.least_order == Some(0)));
 }
 
 /// CASE 11a: `Gf = [s/(s+1) 0; (s²+4)/(s+3)² 1]`; strong structure and gains
@@ -379,7 +385,7 @@ fn case11a_strong_signatures_are_the_feasible_weak_ones() {
         let feasible: Vec<Vec<bool>> = weak
             .iter()
             .zip(&chk)
-            .filter(|(_, c)| c.0 > 0)
+            .filter(|(_, c)| c.rdim() > 0)
             .map(|(r, _)| r.clone())
             .collect();
         assert_eq!(feasible, want, "fdichkspec at {freqs:?}");
@@ -396,10 +402,12 @@ fn case11a_strong_signatures_are_the_feasible_weak_ones() {
     assert!(v.passed(), "{:?}", v.failures());
 }
 
-/// CASE 11c: the improper `Gf = [s; s² + 4]` (singular E); strongly
-/// detectable at {0, 2}: neither output alone is (zeros at 0 and ±2j), and
-/// the basis has poles at ±2j that the cover must remove before the
-/// stabilization could take the gain at 2 rad/s with them.
+/// CASE 11c: the improper `Gf = [s; s² + 4]` (singular E) is strongly
+/// detectable at {0, 2} by a static filter: neither output alone is (zeros
+/// at 0 and ±2j), and `a y₁ + b y₂` with `a, b ≠ 0` sees `a s + b (s² + 4)`,
+/// nonzero at both (the least order a polynomial row of degree 0 gives; its
+/// internal form is improper, as the plant is). Varga's compound design
+/// makes `[Q R_f]` proper and needs order 1 for that.
 #[test]
 fn case11c_improper_channel_strongly_detectable() {
     use fdic_compiler::fdi::spec::fdisspec;
@@ -412,9 +420,8 @@ fn case11c_improper_channel_strongly_detectable() {
         ..Default::default()
     };
     let f = efdsyn(&sys, &o).unwrap();
-    assert_eq!(fdisspec(&f.r, &[0.0, 2.0], &o).unwrap(), vec![t(&[1])]);
-    assert_eq!(f.order, 1);
-    assert!((f.poles[0].re + 3.0).abs() < 1e-9);
+    assert_eq!(f.order, 0);
+    assert_eq!(fdisspec(&f.q, &[0.0, 2.0], &o).unwrap(), vec![t(&[1, 1])]);
     let v = verify(&sys, &f.q, &t(&[1]), f.order, &o);
     assert!(v.passed(), "{:?}", v.failures());
 }

@@ -69,10 +69,8 @@ impl Planted {
         for i in 0..r {
             let mut ra = vec![0.0; c0 + c];
             let mut re = vec![0.0; c0 + c];
-            for j in 0..c {
-                ra[c0 + j] = a[i][j];
-                re[c0 + j] = e[i][j];
-            }
+            ra[c0..c0 + c].copy_from_slice(&a[i][..c]);
+            re[c0..c0 + c].copy_from_slice(&e[i][..c]);
             self.a.push(ra);
             self.e.push(re);
         }

@@ -1,18 +1,17 @@
 //! Achievable fault signatures (`fdigenspec`) and the feasibility of
 //! requested signatures (`fdichkspec`).
 //!
-//! Method (Varga's Procedure GENSPEC, book §5.4): with `N` a minimal left
-//! nullspace basis of `[G_u G_d; I 0]`, `R_f = N [G_f; 0]` is the reduced
-//! fault system; the OR of the rows of its structure matrix is the signature
-//! of a generic combination of the rows. Decoupling one more fault `k`
-//! (a nullspace of that column of `R_f`, and recursion on the other columns)
-//! gives the signatures with `f_k` invisible. Every subset of decoupled
-//! faults is visited once, in increasing order (no global state; the result
-//! is a sorted set). Worst case `2^mf` nullspace computations of decreasing size.
+//! Method: the weak signatures are the complements of the flats of the
+//! linear matroid of the fault columns modulo the range of `[G_u G_d; I 0]`
+//! at generic points ([`weak_signatures`]), which is what Varga's Procedure
+//! GENSPEC (book §5.4) finds by recursive nullspaces, without forming any;
+//! the strong signatures are the weak ones whose row a filter meets
+//! strongly ([`super::least_order`]), so strong ⊆ weak by construction.
+//! The result is a sorted set.
 
+use super::least_order::{RowAnalysis, Until};
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::error::NumError;
-use crate::numerics::nullspace::glnull;
 use crate::numerics::{DescriptorSystem, InputGroups};
 use std::collections::BTreeSet;
 
@@ -85,158 +84,165 @@ pub fn fdigenspec(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<b
     Ok(found.into_iter().collect())
 }
 
-/// [`fdigenspec`] on one part.
+/// [`fdigenspec`] on one part: the weak signatures, then (strong detection)
+/// those among them that a filter can also meet strongly.
 fn signatures_of(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bool>>, NumError> {
-    let sys = &super::prepare(sys, opts);
-    let mf = sys.groups.faults;
-    let mut found = BTreeSet::new();
-    let [u, d, f, _, _] = group_ranges(&sys.groups);
+    let weak = weak_signatures(sys, opts)?;
+    if opts.fd_freq.is_empty() {
+        return Ok(weak);
+    }
+    let mut out = Vec::new();
+    for row in weak {
+        let (_, an) = super::synthesis::analyze_row(sys, &row, opts, Until::LeastOrder)?;
+        if an.least_order.is_some() {
+            out.push(row);
+        }
+    }
+    Ok(out)
+}
+
+/// The weak signatures of one part, as the flats of a linear matroid.
+///
+/// A residual decoupling the faults `D` sees fault `j` weakly exactly when
+/// `g_j = [G_fj; 0]` is not in the range of `M_D = [G_u G_d G_fD; I 0 0]` at a
+/// generic point (the left nullspace of `M_D` is then not orthogonal to
+/// `g_j`): the faults it cannot see form the closure `cl(D) = D ∪ {j :
+/// g_j ∈ range M_D}`, and the achievable signatures are the complements of
+/// the closed sets ("flats"). They are visited from `cl(∅)` by adding one
+/// fault at a time and closing (each flat once), at the real test points of
+/// [`super::row`] in its canonical scaling: `g_j` is in the range when
+/// `‖(I − P)g_j‖ / ‖g_j‖ < FDtol` at every test point. No realization is
+/// formed; the cost is one small SVD per (flat, fault), not `2^mf`
+/// nullspace computations.
+pub fn weak_signatures(
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<Vec<Vec<bool>>, NumError> {
+    use crate::numerics::annihilator::value_at;
+    let s = crate::numerics::gss2ss(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
+    let [u, d, f, _, _] = group_ranges(&s.groups);
+    let mf = f.len();
     let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
-    let groups = InputGroups {
-        controls: u.len(),
-        disturbances: d.len(),
-        faults: f.len(),
-        ..Default::default()
-    };
-    let ge = extended(&select_inputs(sys, &cols, groups));
-    let pe = ge.noutputs();
-    let gcols: Vec<usize> = (u.len() + d.len()..u.len() + d.len() + mf).collect();
-    let ge_f = select_inputs(
-        &ge,
-        &gcols,
+    let nud = u.len() + d.len();
+    let ext = extended(&select_inputs(
+        &s,
+        &cols,
         InputGroups {
+            controls: u.len(),
+            disturbances: d.len(),
             faults: mf,
             ..Default::default()
         },
-    );
-    let ns = glnull(&ge, mf, &opts.tol)?;
-    if ns.sys.noutputs() > 0 {
-        explore(
-            &ns.sys,
-            pe,
-            &ge_f,
-            &(0..mf).collect::<Vec<_>>(),
-            None,
-            mf,
-            opts,
-            &mut found,
-        )?;
-    }
-    Ok(found.into_iter().collect())
-}
-
-/// Visit a node: `x = [Q R]` is a compound whose first `pe` inputs are the
-/// overall filter `Q` on `[y; u]` and whose next inputs are `R_f` for the
-/// faults `faults` (global indices) still visible; `ge_f` holds the model's
-/// fault columns of `[G_f; 0]` for the weak test. Children decouple one more
-/// fault with index above `last`, carrying `Q` through the aux channel so
-/// that every pole of the overall filter stays in the realization (a pole of
-/// `Q` that cancels in `R_f` still matters for strong detectability).
-#[allow(clippy::too_many_arguments)]
-fn explore(
-    x: &DescriptorSystem,
-    pe: usize,
-    ge_f: &DescriptorSystem,
-    faults: &[usize],
-    last: Option<usize>,
-    mf: usize,
-    opts: &FdiOptions,
-    found: &mut BTreeSet<Vec<bool>>,
-) -> Result<(), NumError> {
-    if x.noutputs() == 0 || faults.is_empty() {
-        return Ok(());
-    }
-    let nf = faults.len();
-    let g_cur = select_inputs(
-        ge_f,
-        faults,
-        InputGroups {
-            faults: nf,
-            ..Default::default()
-        },
-    );
-    // The signature of a generic combination of the node's rows.
-    let union = super::synthesis::RowStructure::of(x, pe, &g_cur, nf, opts)?.all(nf);
-    if !union.iter().any(|&b| b) {
-        return Ok(());
-    }
-    let mut sig = vec![false; mf];
-    for (k, &gi) in faults.iter().enumerate() {
-        sig[gi] = union[k];
-    }
-    found.insert(sig);
-    for (k, &gi) in faults.iter().enumerate() {
-        if last.is_some_and(|l| gi <= l) || !union[k] {
+    ));
+    let range = super::row::design_range(&ext, opts);
+    let pts = super::row::test_points(&ext, range, opts);
+    let rs = super::row::output_scaling(&ext, &pts);
+    let ones = vec![1.0; ext.ninputs()];
+    let ext = super::row::scaled(&ext, &rs, &ones);
+    let vals: Vec<faer::Mat<f64>> = pts.iter().filter_map(|&x| value_at(&ext, x)).collect();
+    let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+    let pe = ext.noutputs();
+    // The faults invisible once `dec` (a mask) is decoupled.
+    let closure = |dec: &[bool]| -> Vec<bool> {
+        let mut invisible = dec.to_vec();
+        let mut any_visible = vec![false; mf];
+        for v in &vals {
+            let mcols: Vec<usize> = (0..nud)
+                .chain((0..mf).filter(|&j| dec[j]).map(|j| nud + j))
+                .collect();
+            let m = faer::Mat::from_fn(pe, mcols.len(), |i, c| v[(i, mcols[c])]);
+            let (uu, sv) = crate::numerics::linalg::left_svd(m.as_ref());
+            let s1 = sv.first().copied().unwrap_or(0.0);
+            let r = if mcols.is_empty() {
+                0
+            } else {
+                sv.iter()
+                    .filter(|&&x| x > rtol * s1 + opts.tol.atol_abcd && x > 0.0)
+                    .count()
+            };
+            for j in 0..mf {
+                if dec[j] {
+                    continue;
+                }
+                let g: Vec<f64> = (0..pe).map(|i| v[(i, nud + j)]).collect();
+                let gn = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if gn == 0.0 {
+                    continue;
+                }
+                // Component of g outside range(M): its part on U's trailing columns.
+                let out: f64 = (r..pe)
+                    .map(|k| (0..pe).map(|i| uu[(i, k)] * g[i]).sum::<f64>().powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                if out / gn >= opts.fd_tol {
+                    any_visible[j] = true;
+                }
+            }
+        }
+        for j in 0..mf {
+            if !any_visible[j] {
+                invisible[j] = true;
+            }
+        }
+        invisible
+    };
+    let mut flats: BTreeSet<Vec<bool>> = BTreeSet::new();
+    let mut queue = vec![closure(&vec![false; mf])];
+    while let Some(fl) = queue.pop() {
+        if !flats.insert(fl.clone()) {
             continue;
         }
-        // Decouple fault gi: inputs arranged as [f_k | other faults | Q].
-        let others: Vec<usize> = (0..nf).filter(|&j| j != k).collect();
-        let cols: Vec<usize> = std::iter::once(pe + k)
-            .chain(others.iter().map(|&j| pe + j))
-            .chain(0..pe)
-            .collect();
-        let arranged = select_inputs(
-            x,
-            &cols,
-            InputGroups {
-                disturbances: 1,
-                faults: others.len(),
-                aux: pe,
-                ..Default::default()
-            },
-        );
-        let ns = glnull(&arranged, others.len() + pe, &opts.tol)?;
-        if ns.sys.noutputs() == 0 {
-            continue;
+        if flats.len() > MAX_SIGNATURES {
+            return Err(NumError::Undefined(format!(
+                "more than {MAX_SIGNATURES} achievable signatures, too many to list"
+            )));
         }
-        // The child's compound [N'Q | N'R_others].
-        let p = x.noutputs();
-        let ccols: Vec<usize> = (p + others.len()..p + others.len() + pe)
-            .chain(p..p + others.len())
-            .collect();
-        let child = select_inputs(
-            &ns.sys,
-            &ccols,
-            InputGroups {
-                controls: pe,
-                faults: others.len(),
-                ..Default::default()
-            },
-        );
-        let child_faults: Vec<usize> = others.iter().map(|&j| faults[j]).collect();
-        explore(&child, pe, ge_f, &child_faults, Some(gi), mf, opts, found)?;
+        for j in 0..mf {
+            if !fl[j] {
+                let mut next = fl.clone();
+                next[j] = true;
+                let c = closure(&next);
+                if !flats.contains(&c) {
+                    queue.push(c);
+                }
+            }
+        }
     }
-    Ok(())
+    let mut sigs: Vec<Vec<bool>> = flats
+        .into_iter()
+        .map(|fl| fl.iter().map(|&b| !b).collect::<Vec<bool>>())
+        .filter(|sg: &Vec<bool>| sg.iter().any(|&b| b))
+        .collect();
+    sigs.sort_by_key(|sg| code(sg));
+    Ok(sigs)
 }
 
 /// Feasibility of requested signatures (`fdichkspec`): for each row of
-/// `spec`, the number of rows of the nullspace of `[G_u G_d G_f0; I 0 0]`
-/// (faults with `S_ij = 0` decoupled) whose structure covers every fault with
-/// `S_ij = 1` — 0 when the row is not achievable — and the least order of a
-/// filter for that row (`None` when infeasible). A row is checked on the
-/// part of the model its residual can use ([`super::Restriction::for_row`]).
+/// `spec`, the analysis of the row — the nullspace dimension `q` (`rdim`;
+/// 0 when no residual exists), the left minimal indices (their sum is the
+/// order of a minimal basis, Varga's `orders`), and the least order of a
+/// scalar filter with the row's structure (`None` when infeasible; Varga's
+/// `leastorders`). A row is checked on the part of the model its residual
+/// can use ([`super::Restriction::for_row`]).
 pub fn fdichkspec(
     sys: &DescriptorSystem,
     spec: &[Vec<bool>],
     opts: &FdiOptions,
-) -> Result<Vec<(usize, Option<usize>)>, NumError> {
+) -> Result<Vec<RowAnalysis>, NumError> {
     let pruner = super::RowPruner::new(sys);
     let mut out = Vec::with_capacity(spec.len());
     for row in spec {
-        // On the part the row's residual can use (as efdisyn).
-        let rs = if row.iter().any(|&b| b) {
-            super::Restriction::for_row(&pruner, row)
-        } else {
-            None
-        };
+        if !row.iter().any(|&b| b) {
+            out.push(RowAnalysis::empty());
+            continue;
+        }
+        let rs = super::Restriction::for_row(&pruner, row);
         let (s, r) = match &rs {
             Some(rs) => (&rs.sys, rs.row(sys, row)),
             None => (sys, row.clone()),
         };
-        match super::synthesis::row_model(s, &r) {
-            None => out.push((0, None)),
-            Some(m) => out.push(super::synthesis::feasibility(&m, opts)?),
-        }
+        let (_, an) = super::synthesis::analyze_row(s, &r, opts, Until::AllIndices)?;
+        out.push(an);
     }
     Ok(out)
 }

@@ -9,7 +9,10 @@
 //! Reference: Varga, *Solving Fault Diagnosis Problems* (2017), chapter 5;
 //! FaultDetectionTools.jl.
 
+pub mod freq;
 pub mod genspec;
+pub mod least_order;
+pub mod row;
 pub mod spec;
 pub mod synthesis;
 pub mod verify;

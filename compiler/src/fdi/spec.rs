@@ -248,19 +248,140 @@ pub fn weak_structure(
     out
 }
 
-/// Weak (from the factors `N`, `G`) or strong (from `R`, at the test
-/// frequencies) structure, as the options ask.
-pub fn structure_of(
-    n: &DescriptorSystem,
-    g: &DescriptorSystem,
-    r: &DescriptorSystem,
-    opts: &FdiOptions,
-) -> Result<Vec<Vec<bool>>, NumError> {
-    if opts.fd_freq.is_empty() {
-        Ok(weak_structure(n, g, opts))
-    } else {
-        fdisspec(r, &opts.fd_freq, opts)
+/// The canonical view of a model's fault channels for structure decisions:
+/// `[G_f; 0]` with the outputs of `G_e` scaled as in [`super::row`] (so that
+/// a change of units changes no decision), its real test points, and the
+/// scaling.
+struct FaultView {
+    gf: DescriptorSystem,
+    out_scale: Vec<f64>,
+    points: Vec<f64>,
+}
+
+fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
+    use super::{extended, group_ranges, select_inputs};
+    let s = crate::numerics::gss2ss(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
+    let [u, d, f, _, _] = group_ranges(&s.groups);
+    let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
+    let ext = extended(&select_inputs(
+        &s,
+        &cols,
+        crate::numerics::InputGroups {
+            controls: u.len(),
+            disturbances: d.len(),
+            faults: f.len(),
+            ..Default::default()
+        },
+    ));
+    let range = super::row::design_range(&ext, opts);
+    let points = super::row::test_points(&ext, range, opts);
+    let out_scale = super::row::output_scaling(&ext, &points);
+    let fc: Vec<usize> = (u.len() + d.len()..cols.len()).collect();
+    let gf = select_inputs(
+        &ext,
+        &fc,
+        crate::numerics::InputGroups {
+            faults: f.len(),
+            ..Default::default()
+        },
+    );
+    FaultView {
+        gf,
+        out_scale,
+        points,
     }
+}
+
+/// The weak structure of a scalar filter `q` (inputs `[y; u]` of `sys`)
+/// over every fault of `sys`: fault `j` is seen when
+/// `max_t |Q(s_t) g_j(s_t)| / (‖Q(s_t)‖ ‖g_j(s_t)‖) ≥ FDtol` at the real test
+/// points, in the canonical output scaling (a structural zero leaves
+/// `ε`-level residue, a genuine response is far above).
+pub fn filter_weak_structure(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Vec<bool> {
+    filter_weak_measure(q, sys, opts)
+        .iter()
+        .map(|&k| k >= opts.fd_tol)
+        .collect()
+}
+
+/// The measure of [`filter_weak_structure`] per fault.
+pub fn filter_weak_measure(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Vec<f64> {
+    let v = fault_view(sys, opts);
+    let (p, mf) = (v.gf.noutputs(), v.gf.ninputs());
+    let mut kap = vec![0.0f64; mf];
+    for &x in &v.points {
+        let (Some(qz), Some(gz)) = (q.eval(C64::real(x)), v.gf.eval(C64::real(x))) else {
+            continue;
+        };
+        // Scaled coordinates: Q S⁻¹ and S g.
+        let qs: Vec<f64> = (0..p).map(|i| qz[0][i].re / v.out_scale[i]).collect();
+        let qn = qs.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for j in 0..mf {
+            let gs: Vec<f64> = (0..p).map(|i| gz[i][j].re * v.out_scale[i]).collect();
+            let gn = gs.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let dot: f64 = qs.iter().zip(&gs).map(|(a, b)| a * b).sum();
+            if qn * gn > 0.0 {
+                kap[j] = kap[j].max(dot.abs() / (qn * gn));
+            }
+        }
+    }
+    kap
+}
+
+/// The strong gains of a scalar filter: `|R_fj(jω_l)|` of a minimal
+/// realization of `R_f = Q [G_f; 0]` (a pole of `G_f` that `Q` cancels is
+/// gone from it), `gains[l][j]`; `None` at a frequency where `R_f` has a pole.
+pub fn filter_strong_gains(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    freqs: &[f64],
+    opts: &FdiOptions,
+) -> Result<Vec<Option<Vec<f64>>>, NumError> {
+    let v = fault_view(sys, opts);
+    let rf = crate::numerics::ops::series(&v.gf, q)?;
+    let rf = crate::numerics::gminreal(&rf, &opts.tol)?;
+    Ok(freqs
+        .iter()
+        .map(|&w| {
+            rf.eval(crate::numerics::region::frequency_point(w, rf.ts))
+                .map(|g| g[0].iter().map(|x| x.abs()).collect::<Vec<f64>>())
+                .filter(|g| g.iter().all(|x| x.is_finite()))
+        })
+        .collect())
+}
+
+/// The strong structure of a scalar filter over every fault: fault `j` is
+/// seen when at every test frequency its gain is at least `FDGainTol` times
+/// the filter's largest fault gain there and then (and finite).
+pub fn filter_strong_structure(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    freqs: &[f64],
+    opts: &FdiOptions,
+) -> Result<Vec<bool>, NumError> {
+    let gains = filter_strong_gains(q, sys, freqs, opts)?;
+    let mf = sys.groups.faults;
+    let peak = gains
+        .iter()
+        .flatten()
+        .flat_map(|g| g.iter().copied())
+        .fold(0.0, f64::max);
+    Ok((0..mf)
+        .map(|j| {
+            peak > 0.0
+                && gains
+                    .iter()
+                    .all(|g| g.as_ref().is_some_and(|g| g[j] >= opts.fd_gain_tol * peak))
+        })
+        .collect())
 }
 
 /// The OR of the rows: the support a generic combination of the rows achieves.

@@ -1,29 +1,89 @@
 //! Verification of a residual filter before it is emitted (architecture,
 //! "Verification before emission"): with `R = Q [G; I 0]` formed anew from
-//! the model, `R_u` and `R_d` vanish on a frequency grid, `Q` is proper and
-//! stable with the requested margin, the achieved structure equals the
-//! requested one, and the order is the least order. The fault sensitivity
+//! the model, `R_u` and `R_d` vanish on a frequency grid, `Q` is proper,
+//! minimal and stable with the requested margin, the achieved structure
+//! equals the requested one (weak, and strong at the test frequencies), and
+//! the order is at most the least order established independently of the
+//! synthesis run (by `fdichkspec` or the oracle). The fault sensitivity
 //! condition and, with noise, the fault-to-noise gap are reported (from the
 //! frequency response, see [`verify`]).
+//!
+//! Limits: decoupling `1e-8` relative to `‖Q‖_F ‖G_e‖_F` at every grid
+//! point; stability: every pole inside the region (`Re λ ≤ smarg`, or
+//! `|λ| ≤ smarg` in discrete time) with a slack of `1e-10·max(1, |smarg|)`
+//! and no more (the poles of a quasi-triangular realization are read from
+//! its diagonal, exactly); structure: the measures of [`super::spec`].
 
-use super::spec::{structure_of, union_row};
+use super::spec::{filter_strong_structure, filter_weak_structure};
 use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::norms::complex_sigma;
 use crate::numerics::ops::series;
-use crate::numerics::pencil::system_poles;
-use crate::numerics::{gss2ss, DescriptorSystem, InputGroups};
+use crate::numerics::region::{frequency_point, Region};
+use crate::numerics::schur::poles_of;
+use crate::numerics::{gminreal, gss2ss, DescriptorSystem, InputGroups};
 use serde::Serialize;
+
+/// The stability check's slack, relative to `max(1, |margin|)`.
+pub const STABILITY_SLACK: f64 = 1e-10;
+/// The decoupling limit, relative to `‖Q(jω)‖_F ‖G_e(jω)‖_F`.
+pub const DECOUPLING_LIMIT: f64 = 1e-8;
+
+/// Which check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CheckKind {
+    Shape,
+    Decoupling,
+    /// Decoupling on the model as written, when the filter was designed on a reduction of it.
+    DecouplingUnreduced,
+    Proper,
+    Minimal,
+    Stability,
+    Structure,
+    WeakStructure,
+    Order,
+}
+
+impl CheckKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            CheckKind::Shape => "shape",
+            CheckKind::Decoupling => "decoupling",
+            CheckKind::DecouplingUnreduced => "decoupling (model as written)",
+            CheckKind::Proper => "proper",
+            CheckKind::Minimal => "minimal",
+            CheckKind::Stability => "stability",
+            CheckKind::Structure => "structure",
+            CheckKind::WeakStructure => "weak structure",
+            CheckKind::Order => "order",
+        }
+    }
+}
 
 /// One check and its figures.
 #[derive(Clone, Debug, Serialize)]
 pub struct Check {
+    pub kind: CheckKind,
     pub name: &'static str,
     pub passed: bool,
     /// What was measured, and the limit it was held to.
     pub value: f64,
     pub limit: f64,
     pub detail: String,
+}
+
+impl Check {
+    fn new(kind: CheckKind, passed: bool, value: f64, limit: f64, detail: String) -> Check {
+        Check {
+            kind,
+            name: kind.name(),
+            passed,
+            value,
+            limit,
+            detail,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -33,6 +93,8 @@ pub struct Verification {
     pub sensitivity_condition: f64,
     /// `‖R_f‖∞− / ‖R_w‖∞` when the model has noise inputs (Varga's `fdif2ngap`).
     pub fault_to_noise_gap: Option<f64>,
+    /// The filter's poles as the check read them.
+    pub poles: Vec<C64>,
 }
 
 impl Verification {
@@ -52,59 +114,9 @@ impl Verification {
             })
             .collect()
     }
-}
-
-/// The frequency grid: 0, 30 log-spaced points over the model's pole range, and a high frequency.
-fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
-    let (lo, hi) = super::frequency_range(sys, opts);
-    let mut g = vec![0.0];
-    for k in 0..30 {
-        g.push(lo * (hi / lo).powf(k as f64 / 29.0));
+    pub fn check(&self, kind: CheckKind) -> Option<&Check> {
+        self.checks.iter().find(|c| c.kind == kind)
     }
-    g.push(hi * 1e2);
-    g
-}
-
-/// The largest value of `gain` over the grid `freqs` (ascending, ω ≥ 0),
-/// refined by a golden-section search between the neighbours of the best
-/// grid point (in log ω where the interval is positive): an H∞ norm to
-/// about 1e-6 relative for a single peak per grid interval.
-fn peak(freqs: &[f64], gain: impl Fn(f64) -> f64) -> f64 {
-    let vals: Vec<f64> = freqs.iter().map(|&w| gain(w)).collect();
-    let Some((k, &best)) = vals.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
-        return 0.0;
-    };
-    let (lo, hi) = (
-        freqs[k.saturating_sub(1)],
-        freqs[(k + 1).min(freqs.len() - 1)],
-    );
-    if hi <= lo {
-        return best;
-    }
-    let logs = lo > 0.0;
-    let (mut a, mut b) = if logs { (lo.ln(), hi.ln()) } else { (lo, hi) };
-    let at = |t: f64| gain(if logs { t.exp() } else { t });
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (at(c), at(d));
-    let mut top = best.max(fc).max(fd);
-    for _ in 0..40 {
-        if fc > fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = at(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = at(d);
-        }
-        top = top.max(fc).max(fd);
-    }
-    top
 }
 
 /// Verify `q` (inputs `[y; u]`) against the model `sys`; `requested` is the
@@ -145,33 +157,35 @@ pub fn verify(
             ..Default::default()
         },
     );
-    let (mut v, achieved_part) =
-        verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
-    // The part's achieved structure (strong or weak as requested, then weak
-    // when strong was requested), over the model's faults.
-    let mf = sys.groups.faults;
+    let (mut v, achieved) = verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
     let pos = rs.fault_positions(sys);
-    let over_model = |block: usize| -> Vec<bool> {
+    let mf = sys.groups.faults;
+    // Over the model's faults: zero outside the part.
+    let over_model = |part: &[bool]| -> Vec<bool> {
         let mut a = vec![false; mf];
         for (k, &j) in pos.iter().enumerate() {
-            a[j] = achieved_part
-                .get(block * pos.len() + k)
-                .copied()
-                .unwrap_or(false);
+            a[j] = part.get(k).copied().unwrap_or(false);
         }
         a
     };
-    let (achieved, achieved_weak) = (over_model(0), over_model(1));
     for c in &mut v.checks {
-        match c.name {
-            "structure" => *c = structure_check(&achieved, requested),
-            "weak structure" => {
-                *c = Check {
-                    name: "weak structure",
-                    ..structure_check(&achieved_weak, requested)
+        match c.kind {
+            CheckKind::Structure | CheckKind::WeakStructure => {
+                let part = if c.kind == CheckKind::Structure {
+                    achieved.strong.as_ref().unwrap_or(&achieved.weak)
+                } else {
+                    &achieved.weak
+                };
+                let detail_tail = c.detail.split_once(" (strong").map(|(_, t)| format!(" (strong{t}"));
+                let mut nc = structure_check(&over_model(part), requested);
+                nc.kind = c.kind;
+                nc.name = c.kind.name();
+                if let Some(t) = detail_tail {
+                    nc.detail.push_str(&t);
                 }
+                *c = nc;
             }
-            "decoupling" => {
+            CheckKind::Decoupling => {
                 c.detail = format!(
                     "{}; on the part of the model Q's outputs depend on ({} of {} states, {} of {} outputs), every other input structurally disconnected",
                     c.detail,
@@ -187,64 +201,43 @@ pub fn verify(
     v
 }
 
+/// The structures a filter achieved (over the faults of the model it was checked on).
+pub struct Achieved {
+    pub weak: Vec<bool>,
+    pub strong: Option<Vec<bool>>,
+}
+
 fn structure_check(achieved: &[bool], requested: &[bool]) -> Check {
     let ok = achieved == requested;
-    Check {
-        name: "structure",
-        passed: ok,
-        value: f64::from(u8::from(ok)),
-        limit: 1.0,
-        detail: format!(
+    Check::new(
+        CheckKind::Structure,
+        ok,
+        f64::from(u8::from(ok)),
+        1.0,
+        format!(
             "achieved {} for requested {}",
             super::fmt_signature(achieved),
             super::fmt_signature(requested)
         ),
-    }
+    )
 }
 
-/// [`verify`] on the whole model; also the achieved structure (followed by
-/// the weak one when strong detection was asked for).
-fn verify_whole(
+/// `max_ω ‖[R_u R_d](jω)‖₂ / (‖Q‖_F ‖G_e‖_F)` on the grid, and where.
+fn decoupling_residual(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,
-    requested: &[bool],
-    order_limit: usize,
+    r: &DescriptorSystem,
     opts: &FdiOptions,
-) -> (Verification, Vec<bool>) {
-    let [u, d, f, w, _] = group_ranges(&sys.groups);
-    let mf = f.len();
+) -> (f64, f64) {
+    let [u, d, _, _, _] = group_ranges(&sys.groups);
     let ge = extended(sys);
-    let mut checks = Vec::new();
-    let r = match series(&ge, q) {
-        Ok(r) => r,
-        Err(e) => {
-            checks.push(Check {
-                name: "shape",
-                passed: false,
-                value: f64::NAN,
-                limit: 0.0,
-                detail: e.to_string(),
-            });
-            let v = Verification {
-                checks,
-                sensitivity_condition: f64::NAN,
-                fault_to_noise_gap: None,
-            };
-            return (v, Vec::new());
-        }
-    };
-    // Decoupling of u and d on the grid, relative to ‖Q‖·‖G_e‖.
     let mut worst: f64 = 0.0;
     let mut at = 0.0;
-    for wv in grid(sys, opts) {
-        let z = match sys.ts {
-            Some(ts) => C64::new((wv * ts).cos(), (wv * ts).sin()),
-            None => C64::new(0.0, wv),
-        };
+    for wv in super::freq::grid(sys, opts) {
+        let z = frequency_point(wv, sys.ts);
         let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
             continue; // a pole of the plant on the grid point
         };
-        // Frobenius norms for the scale (within √rank of the 2-norm; no SVD per point).
         let fro = |m: &[Vec<C64>]| {
             m.iter()
                 .flatten()
@@ -260,120 +253,132 @@ fn verify_whole(
             at = wv;
         }
     }
-    let dec_limit = 1e-8;
-    checks.push(Check {
-        name: "decoupling",
-        passed: worst <= dec_limit,
-        value: worst,
-        limit: dec_limit,
-        detail: format!(
-            "max ‖[R_u R_d](jω)‖₂ / (‖Q‖_F‖G_e‖_F) on the grid, worst at ω = {at:.4e} rad/s"
-        ),
-    });
-    // Proper and stable.
+    (worst, at)
+}
+
+/// [`verify`] on the whole model, with the achieved structures.
+fn verify_whole(
+    sys: &DescriptorSystem,
+    q: &DescriptorSystem,
+    requested: &[bool],
+    order_limit: usize,
+    opts: &FdiOptions,
+) -> (Verification, Achieved) {
+    let [_, _, f, w, _] = group_ranges(&sys.groups);
+    let mf = f.len();
+    let ge = extended(sys);
+    let mut checks = Vec::new();
+    let r = match series(&ge, q) {
+        Ok(r) => r,
+        Err(e) => {
+            checks.push(Check::new(
+                CheckKind::Shape,
+                false,
+                f64::NAN,
+                0.0,
+                e.to_string(),
+            ));
+            let v = Verification {
+                checks,
+                sensitivity_condition: f64::NAN,
+                fault_to_noise_gap: None,
+                poles: Vec::new(),
+            };
+            let a = Achieved {
+                weak: Vec::new(),
+                strong: None,
+            };
+            return (v, a);
+        }
+    };
+    let (worst, at) = decoupling_residual(sys, q, &r, opts);
+    checks.push(Check::new(
+        CheckKind::Decoupling,
+        worst <= DECOUPLING_LIMIT,
+        worst,
+        DECOUPLING_LIMIT,
+        format!("max ‖[R_u R_d](jω)‖₂ / (‖Q‖_F‖G_e‖_F) on the grid, worst at ω = {at:.4e} rad/s"),
+    ));
+    // Proper and minimal.
     let proper = gss2ss(q, &opts.tol).is_ok();
-    checks.push(Check {
-        name: "proper",
-        passed: proper,
-        value: f64::from(u8::from(proper)),
-        limit: 1.0,
-        detail: "Q has no impulsive modes".into(),
-    });
-    let poles = system_poles(q, &opts.tol).finite_eigenvalues;
-    let discrete = sys.ts.is_some();
-    let margin = opts.smarg.unwrap_or(if discrete {
-        1.0 - f64::EPSILON.sqrt()
-    } else {
-        -f64::EPSILON.sqrt()
-    });
-    let abscissa = poles
+    checks.push(Check::new(
+        CheckKind::Proper,
+        proper,
+        f64::from(u8::from(proper)),
+        1.0,
+        "Q has no impulsive modes".into(),
+    ));
+    let min_order = gminreal(q, &opts.tol).map_or(usize::MAX, |m| m.order());
+    checks.push(Check::new(
+        CheckKind::Minimal,
+        min_order == q.order(),
+        min_order as f64,
+        q.order() as f64,
+        format!(
+            "order of a minimal realization of Q against the order of Q ({})",
+            q.order()
+        ),
+    ));
+    // Stable with the margin.
+    let poles = poles_of(q, &opts.tol);
+    let region = Region::new(sys.ts.is_some(), opts.smarg);
+    let measure = poles
         .iter()
-        .map(|z| if discrete { z.abs() } else { z.re })
+        .map(|&z| region.measure(z))
         .fold(f64::NEG_INFINITY, f64::max);
-    checks.push(Check {
-        name: "stability",
-        // A requested margin that equals the stability degree puts poles
-        // on it, and a k-fold pole there spreads by ~ε^(1/k): 1e-4 of the
-        // margin is allowed then; the default margin −√ε is held to 1e-9.
-        passed: poles.is_empty()
-            || abscissa
-                <= margin
-                    + if opts.smarg.is_some() {
-                        1e-4 * margin.abs()
-                    } else {
-                        1e-9 * margin.abs().max(1.0)
-                    },
-        value: if poles.is_empty() {
+    checks.push(Check::new(
+        CheckKind::Stability,
+        poles.iter().all(|&z| region.contains(z, STABILITY_SLACK)),
+        if poles.is_empty() {
             f64::NEG_INFINITY
         } else {
-            abscissa
+            measure
         },
-        limit: margin,
-        detail: if discrete {
+        region.margin,
+        if region.discrete {
             "largest pole modulus".into()
         } else {
             "largest pole real part".into()
         },
-    });
-    // Structure.
-    let rf = select_inputs(
-        &r,
-        &f.clone().collect::<Vec<_>>(),
-        InputGroups {
-            faults: mf,
-            ..Default::default()
-        },
-    );
-    let ge_f = select_inputs(
-        &ge,
-        &f.clone().collect::<Vec<_>>(),
-        InputGroups {
-            faults: mf,
-            ..Default::default()
-        },
-    );
-    let mut achieved = structure_of(q, &ge_f, &rf, opts)
-        .map(|s| union_row(&s, mf))
-        .unwrap_or_default();
-    checks.push(structure_check(&achieved, requested));
-    // With strong detection, the weak structure too: an exact filter sees
-    // weakly what it sees strongly, and nothing of what it decouples.
-    if !opts.fd_freq.is_empty() {
-        let weak_opts = FdiOptions {
-            fd_freq: Vec::new(),
-            ..opts.clone()
-        };
-        let weak = structure_of(q, &ge_f, &rf, &weak_opts)
-            .map(|s| union_row(&s, mf))
-            .unwrap_or_default();
-        checks.push(Check {
-            name: "weak structure",
-            ..structure_check(&weak, requested)
-        });
-        achieved.extend(weak);
+    ));
+    // Structure: weak, and strong at the test frequencies when requested.
+    let weak = filter_weak_structure(q, sys, opts);
+    let mut strong_achieved = None;
+    if opts.fd_freq.is_empty() {
+        checks.push(structure_check(&weak, requested));
+    } else {
+        let strong = filter_strong_structure(q, sys, &opts.fd_freq, opts).unwrap_or_default();
+        strong_achieved = Some(strong.clone());
+        let mut sc = structure_check(&strong, requested);
+        sc.detail = format!("{} (strong at {:?} rad/s)", sc.detail, opts.fd_freq);
+        checks.push(sc);
+        // An exact filter sees weakly what it sees strongly, and nothing of what it decouples.
+        let mut wc = structure_check(&weak, requested);
+        wc.kind = CheckKind::WeakStructure;
+        wc.name = CheckKind::WeakStructure.name();
+        checks.push(wc);
     }
-    // Order.
-    checks.push(Check {
-        name: "order",
-        passed: q.order() <= order_limit,
-        value: q.order() as f64,
-        limit: order_limit as f64,
-        detail: "order of Q against the least order".into(),
-    });
+    checks.push(Check::new(
+        CheckKind::Order,
+        q.order() <= order_limit,
+        q.order() as f64,
+        order_limit as f64,
+        "order of Q against the least order".into(),
+    ));
     // Sensitivity condition and gap (informational), from the frequency
     // response of R = Q [G; I 0]: a state-space norm would need a minimal
     // realization of that series connection, whose plant poles cancel only
     // to rounding (on the EMA its staircase keeps 16 of 27 states, or
     // drops all of them, where 7 is right).
-    let freqs = grid(sys, opts);
+    let freqs = super::freq::grid(sys, opts);
     let at_w = |wv: f64| -> Option<Vec<Vec<C64>>> {
-        let z = |w: f64| match sys.ts {
-            Some(ts) => C64::new((w * ts).cos(), (w * ts).sin()),
-            None => C64::new(0.0, w),
-        };
         // A plant pole on the point (the EMA's integrator at 0): just beside it.
-        r.eval(z(wv))
-            .or_else(|| r.eval(z(wv * (1.0 + 1e-6) + 1e-6 * freqs[1])))
+        r.eval(frequency_point(wv, sys.ts)).or_else(|| {
+            r.eval(frequency_point(
+                wv * (1.0 + 1e-6) + 1e-6 * freqs.get(1).copied().unwrap_or(1.0),
+                sys.ts,
+            ))
+        })
     };
     let col_gain = |cols: &[usize], wv: f64| -> f64 {
         at_w(wv).map_or(0.0, |g| {
@@ -387,7 +392,7 @@ fn verify_whole(
     };
     let norms: Vec<f64> = (0..mf)
         .filter(|&j| requested.get(j).copied().unwrap_or(false))
-        .map(|j| peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
+        .map(|j| super::freq::peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
         .collect();
     let (mn, mx) = norms
         .iter()
@@ -397,13 +402,71 @@ fn verify_whole(
         None
     } else {
         let wcols: Vec<usize> = w.clone().collect();
-        let nw = peak(&freqs, |wv| col_gain(&wcols, wv));
+        let nw = super::freq::peak(&freqs, |wv| col_gain(&wcols, wv));
         Some(if nw > 0.0 { mn / nw } else { f64::INFINITY })
     };
     let v = Verification {
         checks,
         sensitivity_condition,
         fault_to_noise_gap,
+        poles,
     };
-    (v, achieved)
+    (
+        v,
+        Achieved {
+            weak,
+            strong: strong_achieved,
+        },
+    )
+}
+
+/// [`verify`] for a filter designed on `reduced`, a model reduction of
+/// `full` with the error bound `bound` (`‖G − G_r‖∞ ≤ bound`): every check
+/// on the reduced model (where the design is exact), and the decoupling on
+/// the model as written, `max_ω ‖[R_u R_d](jω)‖₂ / ‖Q(jω)‖₂`, held to the
+/// bound (`‖Q (G − G_r)‖ ≤ ‖Q‖ ‖G − G_r‖`).
+pub fn verify_reduced(
+    full: &DescriptorSystem,
+    reduced: &DescriptorSystem,
+    bound: f64,
+    q: &DescriptorSystem,
+    requested: &[bool],
+    order_limit: usize,
+    opts: &FdiOptions,
+) -> Verification {
+    let mut v = verify(reduced, q, requested, order_limit, opts);
+    let [u, d, _, _, _] = group_ranges(&full.groups);
+    let ge = extended(full);
+    let (mut worst, mut rel, mut at) = (0.0f64, 0.0f64, 0.0);
+    if let Ok(r) = series(&ge, q) {
+        for wv in super::freq::grid(full, opts) {
+            let z = frequency_point(wv, full.ts);
+            let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
+                continue;
+            };
+            let ud: Vec<Vec<C64>> = rz.iter().map(|row| row[u.start..d.end].to_vec()).collect();
+            let num = complex_sigma(&ud).0;
+            let qn = complex_sigma(&qz).0;
+            let gn = complex_sigma(&gz).0;
+            if qn > 0.0 && num / qn > worst {
+                worst = num / qn;
+                at = wv;
+            }
+            if qn * gn > 0.0 {
+                rel = rel.max(num / (qn * gn));
+            }
+        }
+    }
+    let limit = bound * (1.0 + 1e-6) + DECOUPLING_LIMIT * bound.max(f64::MIN_POSITIVE);
+    v.checks.push(Check::new(
+        CheckKind::DecouplingUnreduced,
+        worst <= limit,
+        worst,
+        limit,
+        format!(
+            "max ‖[R_u R_d](jω)‖₂ / ‖Q(jω)‖₂ on the model as written ({} states), worst at ω = {at:.4e} rad/s, against the reduction's error bound; relative to ‖Q‖‖G_e‖: {rel:.3e}",
+            full.order()
+        ),
+    ));
+    v
 }

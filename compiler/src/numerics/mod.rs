@@ -1,5 +1,6 @@
 //! Descriptor-system numerics. Nothing here knows of the `.ema` language.
 
+pub mod annihilator;
 pub mod complex;
 pub mod coprime;
 pub mod cover;
@@ -26,4 +27,5 @@ pub use realization::{gir, gminreal, gss2ss};
 pub mod discretize;
 pub mod norms;
 pub mod reduction;
+pub mod region;
 pub mod split;

@@ -430,3 +430,169 @@ pub fn equilibrate(g: &DescriptorSystem) -> DescriptorSystem {
     }
     s
 }
+
+/// Balance the states of a standard system by a diagonal similarity
+/// (powers of two, so no rounding): Osborne's iteration on the rows of
+/// `[A B]` against the columns of `[A; C]`, off-diagonal parts only. The
+/// states of a 2×2 diagonal block of a quasi-triangular `A` share one
+/// factor, so the block keeps its eigenvalues exactly and stays a block.
+/// The transfer function is unchanged; rank decisions on the result
+/// (minimal realization, controllability) see matrices of comparable
+/// sizes, which a Jordan chain with numerators over many decades is not.
+/// Descriptor systems are returned unchanged.
+pub fn balance_states(g: &DescriptorSystem) -> DescriptorSystem {
+    let mut s = g.clone();
+    if s.e.is_some() {
+        return s;
+    }
+    let n = s.order();
+    // Groups: a state, or the two states of a 2×2 block.
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if i + 1 < n && s.a[(i + 1, i)] != 0.0 {
+            groups.push(vec![i, i + 1]);
+            i += 2;
+        } else {
+            groups.push(vec![i]);
+            i += 1;
+        }
+    }
+    for _ in 0..40 {
+        let mut changed = false;
+        for grp in &groups {
+            let (mut r, mut c) = (0.0f64, 0.0f64);
+            for &k in grp {
+                for j in 0..n {
+                    if !grp.contains(&j) {
+                        r += s.a[(k, j)].powi(2);
+                        c += s.a[(j, k)].powi(2);
+                    }
+                }
+                for j in 0..s.ninputs() {
+                    r += s.b[(k, j)].powi(2);
+                }
+                for j in 0..s.noutputs() {
+                    c += s.c[(j, k)].powi(2);
+                }
+            }
+            if r == 0.0 || c == 0.0 {
+                continue;
+            }
+            let f = 2f64.powi((0.25 * (c / r).log2()).round() as i32);
+            if f == 1.0 {
+                continue;
+            }
+            changed = true;
+            for &k in grp {
+                for j in 0..n {
+                    s.a[(k, j)] *= f;
+                    s.a[(j, k)] /= f;
+                }
+                for j in 0..s.ninputs() {
+                    s.b[(k, j)] *= f;
+                }
+                for j in 0..s.noutputs() {
+                    s.c[(j, k)] /= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    s
+}
+
+/// The DC gain per entry, MATLAB's `dcgain`: `G(0)` (`G(1)` in discrete
+/// time) where the entry is finite, `±∞` where it diverges. Each entry is
+/// reduced to a minimal realization first; it diverges when that
+/// realization has a pole at the point (within `1e-9·max(1, |λ|max)`, so an
+/// integrator computed at `1e-17` counts), with the sign of the entry just
+/// beside it on the real axis (`λ = δ` or `1 + δ`).
+pub fn dc_gain_entries(g: &DescriptorSystem, tol: &Tolerances) -> Mat<f64> {
+    let (p, m) = (g.noutputs(), g.ninputs());
+    let point = if g.ts.is_some() { 1.0 } else { 0.0 };
+    Mat::from_fn(p, m, |i, j| {
+        let mut e = g.clone();
+        e.c = g.c.submatrix(i, 0, 1, g.order()).to_owned();
+        e.b = g.b.submatrix(0, j, g.order(), 1).to_owned();
+        e.d = Mat::from_fn(1, 1, |_, _| g.d[(i, j)]);
+        e.input_names = vec![g.input_names[j].clone()];
+        e.output_names = vec![g.output_names[i].clone()];
+        e.groups = Default::default();
+        // Structurally unreachable states out, then balanced sizes: an entry
+        // of a series connection mixes the plant's scale with the filter's,
+        // and the staircase's rank decisions are relative to the largest.
+        let e = balance_states(&structural_minimal(&super::gss2ss(&e, tol).unwrap_or(e)));
+        let min = super::gminreal(&e, tol).unwrap_or(e);
+        let poles = super::pencil::system_poles(&min, tol).finite_eigenvalues;
+        let top = poles.iter().map(|z| z.abs()).fold(1.0, f64::max);
+        let at = |z: f64| min.eval(C64::real(z)).map(|v| v[0][0].re);
+        let diverges = poles
+            .iter()
+            .any(|z| (*z - C64::real(point)).abs() <= 1e-9 * top);
+        if diverges {
+            let delta = 1e-7 * top;
+            match at(point + delta) {
+                Some(v) if v < 0.0 => f64::NEG_INFINITY,
+                _ => f64::INFINITY,
+            }
+        } else {
+            at(point).unwrap_or(f64::INFINITY)
+        }
+    })
+}
+
+/// The states of a standard system that the inputs reach and that reach the
+/// outputs along the directed graph of the nonzeros (`x_i → x_k` when
+/// `A[k, i] ≠ 0`, inputs into the states with `B[i, ·] ≠ 0`, states out
+/// through `C[·, i] ≠ 0`): the others are uncontrollable or unobservable
+/// whatever the values, and are removed exactly (the transfer function is
+/// unchanged). Descriptor systems are returned unchanged.
+pub fn structural_minimal(g: &DescriptorSystem) -> DescriptorSystem {
+    if g.e.is_some() {
+        return g.clone();
+    }
+    let n = g.order();
+    let mut fwd = vec![false; n];
+    let mut stack: Vec<usize> = (0..n)
+        .filter(|&i| (0..g.ninputs()).any(|j| g.b[(i, j)] != 0.0))
+        .collect();
+    for &i in &stack {
+        fwd[i] = true;
+    }
+    while let Some(i) = stack.pop() {
+        for k in 0..n {
+            if !fwd[k] && g.a[(k, i)] != 0.0 {
+                fwd[k] = true;
+                stack.push(k);
+            }
+        }
+    }
+    let mut bwd = vec![false; n];
+    let mut stack: Vec<usize> = (0..n)
+        .filter(|&i| (0..g.noutputs()).any(|k| g.c[(k, i)] != 0.0))
+        .collect();
+    for &i in &stack {
+        bwd[i] = true;
+    }
+    while let Some(k) = stack.pop() {
+        for i in 0..n {
+            if !bwd[i] && g.a[(k, i)] != 0.0 {
+                bwd[i] = true;
+                stack.push(i);
+            }
+        }
+    }
+    let keep: Vec<usize> = (0..n).filter(|&i| fwd[i] && bwd[i]).collect();
+    if keep.len() == n {
+        return g.clone();
+    }
+    let mut s = g.clone();
+    s.a = Mat::from_fn(keep.len(), keep.len(), |i, j| g.a[(keep[i], keep[j])]);
+    s.b = Mat::from_fn(keep.len(), g.ninputs(), |i, j| g.b[(keep[i], j)]);
+    s.c = Mat::from_fn(g.noutputs(), keep.len(), |i, j| g.c[(i, keep[j])]);
+    s.state_names = keep.iter().map(|&i| g.state_names[i].clone()).collect();
+    s
+}

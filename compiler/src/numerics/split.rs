@@ -39,17 +39,28 @@ pub fn is_stable(z: super::complex::C64, discrete: bool) -> bool {
 
 /// The decomposition of the module docs.
 pub fn stable_unstable(g: &DescriptorSystem, tol: &Tolerances) -> Result<Split, NumError> {
+    let discrete = g.ts.is_some();
+    split_by(g, tol, |z| is_stable(z, discrete))
+}
+
+/// `G = G₁ + G₂` where `G₁` has the poles `keep` selects and `G₂` the
+/// others (`D` stays with `G₁`): the same method as the stable/unstable
+/// split, with `keep` in place of stability (Split's `stable` is `G₁`).
+pub fn split_by(
+    g: &DescriptorSystem,
+    tol: &Tolerances,
+    keep: impl Fn(super::complex::C64) -> bool,
+) -> Result<Split, NumError> {
     let s = super::gss2ss(g, tol)?;
-    let discrete = s.ts.is_some();
     let n = s.order();
     let mut f = real_schur(s.a.as_ref());
     let n1 = reorder(&mut f, 0.0, |e| match e {
-        Eig::Finite(z) => is_stable(z, discrete),
+        Eig::Finite(z) => keep(z),
         Eig::Infinite => false,
     })
     .map_err(|r| {
         NumError::IllConditioned(format!(
-            "reordering the Schur form for the stable/unstable split failed at block {} (residual {:.1e})",
+            "reordering the Schur form for an additive split failed at block {} (residual {:.1e})",
             r.at, r.residual
         ))
     })?;

@@ -1,0 +1,589 @@
+//! The least order of a scalar residual for one row, by construction.
+//!
+//! For `k = 0, 1, 2, …` the space `V_k` of decoupling filters with poles at
+//! `k` design points ([`crate::numerics::annihilator`]) is computed; its
+//! dimension grows by the number of left minimal indices `≤ k`, which gives
+//! the indices themselves (Varga's `degs`) and `q` (`rdim`). The least order
+//! is the first `k` at which some element of `V_k` has the row's structure:
+//!
+//! * weak: for every fault `j` of the row, `κ_j = max_t ‖P_t g_j(s_t)‖ /
+//!   ‖g_j(s_t)‖ ≥ FDtol`, where `P_t` projects onto the values `Q(s_t)` of
+//!   the elements of `V_k` at the real test points `s_t` and `g_j` is the
+//!   fault's column of `[G_f; 0]` (both in canonical scaling). `κ_j` is the
+//!   largest `|Q g_j| / (‖Q‖ ‖g_j‖)` any element achieves, so it does not
+//!   depend on a basis; a structural zero leaves `ε`-level residue.
+//! * strong at `ω_l`: the elements that cancel the fault channels' poles on
+//!   the test frequencies (constraint pieces), and for every fault and test
+//!   frequency the same measure on `R_fj(jω_l)`, relative to the sizes of
+//!   the terms that make it up; then the chosen element's gains, relative
+//!   to its largest, at least `FDGainTol` (as the verification checks).
+//!
+//! Once `dim V_k − dim V_{k−1} = q` every minimal index is known and larger
+//! `k` adds no direction: a row not met then is infeasible.
+//!
+//! The chosen element (the filter) is canonical: the minimum-norm least
+//! squares solution, over an orthonormal basis of `V_k` in the
+//! realization-free coordinates `[D_Q, R₁, …]`, of "every normalized fault
+//! response at every test point equals 1" — the same filter for every
+//! realization of the same transfer matrix. If it loses a fault (a
+//! cancellation), deterministic pseudo-random combinations are tried.
+//!
+//! Design points: `μ_j = −exp(log a + (log b − log a)·v_j)` over
+//! `[a, b] = [lo/3, 3·hi]` (the design range), `v_j` the van der Corput
+//! sequence (each prefix spread over the range); discrete time
+//! `e^{−ω Ts}`. A point near a pole (`μE − A` singular to 1e-9) or near a
+//! zero (`σ_{p−q}(G(μ)) < 1e-6 σ₁`) is skipped.
+
+use super::row::RowProblem;
+use super::FdiOptions;
+use crate::numerics::annihilator::{annihilators, value_at, Annihilators, HeadRows, PoleData};
+use crate::numerics::complex::C64;
+use crate::numerics::error::NumError;
+use crate::numerics::region::stable_point;
+use faer::Mat;
+use serde::Serialize;
+
+/// What the search established for a row.
+#[derive(Clone, Debug, Serialize)]
+pub struct RowAnalysis {
+    /// Dimension of the left nullspace (`rdim`): how many independent residuals exist.
+    pub q: usize,
+    /// The left minimal indices found, ascending (all of them when `complete`).
+    pub degrees: Vec<usize>,
+    pub complete: bool,
+    /// `dim V_k` for `k = 0, 1, …` as computed.
+    pub dims: Vec<usize>,
+    pub least_order: Option<usize>,
+    /// Weak detectability measure per fault of the row at the last `k`.
+    pub kappa: Vec<f64>,
+    /// For strong detection: the smallest structural measure over faults and
+    /// frequencies at the last `k`.
+    pub strong_kappa: Option<f64>,
+    /// The design points used.
+    pub points: Vec<f64>,
+    /// Whether the dimensions were consistent (`dim V_k − dim V_{k−1}`
+    /// nondecreasing and at most `q`); `false` flags doubtful rank decisions.
+    pub consistent: bool,
+    /// The smallest ratio, over the `k` searched, between the singular value
+    /// just above the rank threshold and the one just below (1e300 when
+    /// nothing was decided): how clear the rank decisions were.
+    pub rank_gap: f64,
+    #[serde(skip)]
+    pub design: Option<Design>,
+}
+
+/// The chosen filter of least order before its poles are placed.
+#[derive(Clone, Debug)]
+pub struct Design {
+    pub space: Annihilators,
+    /// `[D_Q, R₁, …, R_k]` in the problem's (scaled) coordinates.
+    pub element: Vec<f64>,
+}
+
+impl RowAnalysis {
+    /// Varga's `rdims[i]`: the nullspace dimension when the row is feasible, 0 otherwise.
+    pub fn rdim(&self) -> usize {
+        if self.least_order.is_some() {
+            self.q
+        } else {
+            0
+        }
+    }
+    /// The analysis of an empty row (nothing to detect, no filter).
+    pub fn empty() -> RowAnalysis {
+        RowAnalysis {
+            q: 0,
+            degrees: Vec::new(),
+            complete: false,
+            dims: Vec::new(),
+            least_order: None,
+            kappa: Vec::new(),
+            strong_kappa: None,
+            points: Vec::new(),
+            consistent: true,
+            rank_gap: 1e300,
+            design: None,
+        }
+    }
+    /// `Σ εᵢ`: the order of a minimal basis (Varga's `orders` for the full
+    /// nullspace filter), when every index is known.
+    pub fn basis_order(&self) -> Option<usize> {
+        self.complete.then(|| self.degrees.iter().sum())
+    }
+}
+
+/// How far to search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Until {
+    /// Stop at the least order.
+    LeastOrder,
+    /// Continue until every minimal index is known.
+    AllIndices,
+}
+
+/// The van der Corput sequence in base 2.
+fn vdc(mut i: usize) -> f64 {
+    let (mut x, mut den) = (0.0, 1.0);
+    while i > 0 {
+        den *= 2.0;
+        x += (i % 2) as f64 / den;
+        i /= 2;
+    }
+    x
+}
+
+struct Search<'a> {
+    pb: &'a RowProblem,
+    head: HeadRows,
+    data: Vec<PoleData>,
+    /// `gf₀(μ)` per accepted point (strong detection with poles on test points).
+    gf0_at: Vec<Mat<f64>>,
+    next: usize,
+    rtol: f64,
+    atol: f64,
+}
+
+impl<'a> Search<'a> {
+    fn pieces(&self) -> &[crate::numerics::annihilator::Piece] {
+        self.pb.strong.as_ref().map_or(&[], |s| &s.pieces)
+    }
+
+    /// Accept the next design point of the sequence.
+    fn push_point(&mut self) -> Result<(), NumError> {
+        let (lo, hi) = self.pb.range;
+        let (a, b) = ((lo / 3.0).ln(), (hi * 3.0).ln());
+        for _ in 0..256 {
+            self.next += 1;
+            let w = (a + (b - a) * vdc(self.next)).exp();
+            let mu = stable_point(w, self.pb.ts);
+            let Some(pd) = PoleData::new(&self.pb.g, self.pieces(), self.pb.q, mu, 1e-6) else {
+                continue;
+            };
+            if let Some(sd) = &self.pb.strong {
+                if let Some(g0) = &sd.gf0 {
+                    let Some(v) = value_at(g0, mu) else { continue };
+                    self.gf0_at.push(v);
+                }
+            }
+            self.data.push(pd);
+            return Ok(());
+        }
+        Err(NumError::IllConditioned(
+            "no design point away from the poles and zeros of the model was found".into(),
+        ))
+    }
+
+    fn space(&self) -> Annihilators {
+        annihilators(
+            &self.pb.g,
+            &self.head,
+            &self.data,
+            &self.pb.check,
+            self.rtol,
+            self.atol,
+        )
+    }
+}
+
+/// `Q(z)` of an element at a real point.
+fn q_at(v: &[f64], poles: &[f64], p: usize, x: f64) -> Vec<f64> {
+    crate::numerics::annihilator::eval_element(v, poles, p, C64::real(x))
+        .iter()
+        .map(|z| z.re)
+        .collect()
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Weak measure `κ_j` per fault over the space (module docs).
+fn weak_kappa(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
+    let (d, p, mf) = (space.dim(), pb.pe(), pb.nfaults());
+    let mut kap = vec![0.0f64; mf];
+    for (t, &x) in pb.test_points.iter().enumerate() {
+        let y = Mat::from_fn(d, p, |e, c| {
+            let v: Vec<f64> = (0..space.basis.nrows())
+                .map(|i| space.basis[(i, e)])
+                .collect();
+            q_at(&v, &space.poles, p, x)[c]
+        });
+        // Orthonormal basis of the row space of Y.
+        let (u, s) = crate::numerics::linalg::left_svd(y.transpose());
+        let s1 = s.first().copied().unwrap_or(0.0);
+        let r = s.iter().filter(|&&v| v > 1e-12 * s1 && v > 0.0).count();
+        let gf = &pb.gf_at[t];
+        for j in 0..mf {
+            let gj: Vec<f64> = (0..p).map(|i| gf[(i, j)]).collect();
+            let gn = norm(&gj);
+            if gn == 0.0 {
+                continue;
+            }
+            let proj: f64 = (0..r)
+                .map(|k| (0..p).map(|i| u[(i, k)] * gj[i]).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            kap[j] = kap[j].max(proj / gn);
+        }
+    }
+    kap
+}
+
+/// `R_fj(z_l)` for an element at strong test point `l`, with the size of its terms.
+fn strong_response(
+    v: &[f64],
+    space_poles: &[f64],
+    pb: &RowProblem,
+    gf0_at: &[Mat<f64>],
+    l: usize,
+) -> Vec<(C64, f64)> {
+    let sd = pb.strong.as_ref().expect("strong data");
+    let (p, mf) = (pb.pe(), pb.nfaults());
+    let z = sd.points[l];
+    let qz = crate::numerics::annihilator::eval_element(v, space_poles, p, z);
+    let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+    (0..mf)
+        .map(|j| {
+            let gr: Vec<C64> = (0..p).map(|i| sd.gfr_at[l][i][j]).collect();
+            // The channel's size: at this point, or its typical size at the
+            // real test points when it vanishes here (a zero of G_f on the
+            // test frequency is a structural zero of every residual).
+            let typical = pb
+                .gf_at
+                .iter()
+                .map(|g| (0..p).map(|i| g[(i, j)].powi(2)).sum::<f64>().sqrt())
+                .fold(0.0, f64::max);
+            let grn = gr
+                .iter()
+                .map(|x| x.abs().powi(2))
+                .sum::<f64>()
+                .sqrt()
+                .max(typical);
+            let mut val = (0..p).fold(C64::ZERO, |a, i| a + qz[i] * gr[i]);
+            let mut size = qn * grn;
+            for (i, &mu) in space_poles.iter().enumerate() {
+                if let Some(g0) = gf0_at.get(i) {
+                    let ri: f64 = (0..p).map(|c| v[(i + 1) * p + c] * g0[(c, j)]).sum();
+                    let term = C64::real(ri) / (z - C64::real(mu));
+                    val = val + term;
+                    size += term.abs();
+                }
+            }
+            (val, size)
+        })
+        .collect()
+}
+
+/// The smallest structural strong measure over faults and frequencies.
+fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f64 {
+    let sd = pb.strong.as_ref().expect("strong data");
+    let (d, mf) = (space.dim(), pb.nfaults());
+    let cols: Vec<Vec<f64>> = (0..d)
+        .map(|e| {
+            (0..space.basis.nrows())
+                .map(|i| space.basis[(i, e)])
+                .collect()
+        })
+        .collect();
+    let mut worst = f64::INFINITY;
+    for l in 0..sd.points.len() {
+        let resp: Vec<Vec<(C64, f64)>> = cols
+            .iter()
+            .map(|v| strong_response(v, &space.poles, pb, gf0_at, l))
+            .collect();
+        for j in 0..mf {
+            let b = resp
+                .iter()
+                .map(|r| r[j].0.abs().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let c = resp.iter().map(|r| r[j].1.powi(2)).sum::<f64>().sqrt();
+            worst = worst.min(if c > 0.0 { b / c } else { 0.0 });
+        }
+    }
+    if mf == 0 {
+        1.0
+    } else {
+        worst
+    }
+}
+
+/// Minimum-norm least-squares solution of `M c = t` (rows of `M` given).
+fn lstsq(m: &[Vec<f64>], t: &[f64], d: usize) -> Vec<f64> {
+    if m.is_empty() || d == 0 {
+        return vec![0.0; d];
+    }
+    let a = Mat::from_fn(m.len(), d, |i, j| m[i][j]);
+    let svd = match a.thin_svd() {
+        Ok(s) => s,
+        Err(_) => return vec![0.0; d],
+    };
+    let (u, s, v) = (svd.U(), svd.S().column_vector(), svd.V());
+    let s1 = (0..s.nrows()).map(|i| s[i]).fold(0.0, f64::max);
+    let mut c = vec![0.0; d];
+    for k in 0..s.nrows() {
+        if s[k] <= 1e-10 * s1 || s[k] == 0.0 {
+            continue;
+        }
+        let ut: f64 = (0..m.len()).map(|i| u[(i, k)] * t[i]).sum();
+        for j in 0..d {
+            c[j] += v[(j, k)] * ut / s[k];
+        }
+    }
+    c
+}
+
+/// The weak measure of one element per fault.
+fn element_kappa(v: &[f64], poles: &[f64], pb: &RowProblem) -> Vec<f64> {
+    let (p, mf) = (pb.pe(), pb.nfaults());
+    let mut kap = vec![0.0f64; mf];
+    for (t, &x) in pb.test_points.iter().enumerate() {
+        let q = q_at(v, poles, p, x);
+        let qn = norm(&q);
+        for j in 0..mf {
+            let gj: Vec<f64> = (0..p).map(|i| pb.gf_at[t][(i, j)]).collect();
+            let den = qn * norm(&gj);
+            if den > 0.0 {
+                let dot: f64 = q.iter().zip(&gj).map(|(a, b)| a * b).sum();
+                kap[j] = kap[j].max(dot.abs() / den);
+            }
+        }
+    }
+    kap
+}
+
+/// How well an element meets the row: the smallest of its weak measures
+/// relative to `FDtol` and (strong) of its gains relative to `FDGainTol`;
+/// at least 1 when it meets the row.
+fn element_score(
+    v: &[f64],
+    space: &Annihilators,
+    pb: &RowProblem,
+    gf0_at: &[Mat<f64>],
+    opts: &FdiOptions,
+) -> f64 {
+    let kap = element_kappa(v, &space.poles, pb);
+    let mut score = kap
+        .iter()
+        .fold(f64::INFINITY, |a, &k| a.min(k / opts.fd_tol));
+    if let Some(sd) = &pb.strong {
+        let resp: Vec<(C64, f64)> = (0..sd.points.len())
+            .flat_map(|l| strong_response(v, &space.poles, pb, gf0_at, l))
+            .collect();
+        let peak = resp.iter().map(|r| r.0.abs()).fold(0.0, f64::max);
+        for (z, size) in &resp {
+            // Structurally nonzero, and not small beside the largest gain.
+            let structural = if *size > 0.0 { z.abs() / size } else { 0.0 };
+            let rel = if peak > 0.0 { z.abs() / peak } else { 0.0 };
+            score = score
+                .min(structural / opts.fd_tol)
+                .min(rel / opts.fd_gain_tol);
+        }
+    }
+    if pb.nfaults() == 0 {
+        1.0
+    } else {
+        score
+    }
+}
+
+/// The canonical element of the space (module docs), or `None` when no
+/// candidate meets the row.
+fn select(
+    space: &Annihilators,
+    pb: &RowProblem,
+    gf0_at: &[Mat<f64>],
+    opts: &FdiOptions,
+) -> Option<Vec<f64>> {
+    let d = space.dim();
+    let (p, mf) = (pb.pe(), pb.nfaults());
+    let col = |e: usize| -> Vec<f64> {
+        (0..space.basis.nrows())
+            .map(|i| space.basis[(i, e)])
+            .collect()
+    };
+    let cols: Vec<Vec<f64>> = (0..d).map(col).collect();
+    // Normalized equations "response of fault j at point t = 1".
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let push = |r: Vec<f64>, rows: &mut Vec<Vec<f64>>| {
+        let n = norm(&r);
+        if n > 0.0 {
+            rows.push(r.iter().map(|x| x / n).collect());
+        }
+    };
+    let mut targets: Vec<f64> = Vec::new();
+    match &pb.strong {
+        None => {
+            for (t, &x) in pb.test_points.iter().enumerate() {
+                let qs: Vec<Vec<f64>> = cols.iter().map(|v| q_at(v, &space.poles, p, x)).collect();
+                for j in 0..mf {
+                    let r: Vec<f64> = qs
+                        .iter()
+                        .map(|q| (0..p).map(|i| q[i] * pb.gf_at[t][(i, j)]).sum())
+                        .collect();
+                    let before = rows.len();
+                    push(r, &mut rows);
+                    if rows.len() > before {
+                        targets.push(1.0);
+                    }
+                }
+            }
+        }
+        Some(sd) => {
+            for l in 0..sd.points.len() {
+                let resp: Vec<Vec<(C64, f64)>> = cols
+                    .iter()
+                    .map(|v| strong_response(v, &space.poles, pb, gf0_at, l))
+                    .collect();
+                for j in 0..mf {
+                    let re: Vec<f64> = resp.iter().map(|r| r[j].0.re).collect();
+                    let im: Vec<f64> = resp.iter().map(|r| r[j].0.im).collect();
+                    let n = (norm(&re).powi(2) + norm(&im).powi(2)).sqrt();
+                    if n > 0.0 {
+                        rows.push(re.iter().map(|x| x / n).collect());
+                        targets.push(1.0);
+                        rows.push(im.iter().map(|x| x / n).collect());
+                        targets.push(0.0);
+                    }
+                }
+            }
+        }
+    }
+    let mut candidates = vec![lstsq(&rows, &targets, d)];
+    // Deterministic pseudo-random fallbacks (a fixed linear congruential sequence).
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    for _ in 0..8 {
+        candidates.push(
+            (0..d)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+                })
+                .collect(),
+        );
+    }
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for c in candidates {
+        if norm(&c) == 0.0 {
+            continue;
+        }
+        let v = space.element(&c);
+        let sc = element_score(&v, space, pb, gf0_at, opts);
+        if sc >= 1.0 {
+            return Some(v);
+        }
+        if best.as_ref().is_none_or(|b| sc > b.0) {
+            best = Some((sc, v));
+        }
+    }
+    None
+}
+
+/// The search of the module docs.
+pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAnalysis, NumError> {
+    let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+    let atol = opts.tol.atol_abcd;
+    let pieces: Vec<_> = pb.strong.as_ref().map_or(Vec::new(), |s| s.pieces.clone());
+    let mut s = Search {
+        pb,
+        head: HeadRows::new(&pb.g, &pieces, rtol, atol),
+        data: Vec::new(),
+        gf0_at: Vec::new(),
+        next: 0,
+        rtol,
+        atol,
+    };
+    let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
+    let kmax = pb.g.order() + extra + 1;
+    let mut out = RowAnalysis {
+        q: pb.q,
+        degrees: Vec::new(),
+        complete: false,
+        dims: Vec::new(),
+        least_order: None,
+        kappa: vec![0.0; pb.nfaults()],
+        strong_kappa: None,
+        points: Vec::new(),
+        consistent: true,
+        rank_gap: 1e300,
+        design: None,
+    };
+    let mut prev_count = 0usize;
+    for k in 0..=kmax {
+        if k > 0 {
+            s.push_point()?;
+        }
+        let space = s.space();
+        let dim = space.dim();
+        let count = dim - out.dims.last().copied().unwrap_or(0).min(dim);
+        if k > 0 && (count < prev_count || count > pb.q || dim < out.dims[k - 1]) {
+            out.consistent = false;
+        }
+        out.degrees
+            .extend(std::iter::repeat_n(k, count.saturating_sub(prev_count)));
+        prev_count = count.max(prev_count);
+        out.dims.push(dim);
+        if space.rank > 0 && space.rank < space.sigma.len() {
+            let above = space.sigma[space.rank - 1];
+            let below = space.sigma[space.rank].max(space.threshold);
+            out.rank_gap = out.rank_gap.min(above / below.max(f64::MIN_POSITIVE));
+        }
+        if dim > 0 && out.least_order.is_none() {
+            out.kappa = weak_kappa(&space, pb);
+            let weak_ok = out.kappa.iter().all(|&x| x >= opts.fd_tol);
+            let strong_ok = match &pb.strong {
+                None => true,
+                Some(_) => {
+                    let sk = strong_kappa(&space, pb, &s.gf0_at);
+                    out.strong_kappa = Some(sk);
+                    sk >= opts.fd_tol
+                }
+            };
+            if weak_ok && strong_ok {
+                if let Some(el) = select(&space, pb, &s.gf0_at, opts) {
+                    out.least_order = Some(k);
+                    out.design = Some(Design {
+                        space: space.clone(),
+                        element: el,
+                    });
+                }
+            }
+        }
+        let saturated = count >= pb.q;
+        if saturated {
+            out.complete = true;
+        }
+        if saturated || (out.least_order.is_some() && until == Until::LeastOrder) {
+            break;
+        }
+    }
+    out.points = s.data.iter().map(|d| d.mu).collect();
+    Ok(out)
+}
+
+/// The values `gf₀(μᵢ)` a design needs for strong responses (recomputed for its points).
+pub fn gf0_values(pb: &RowProblem, poles: &[f64]) -> Vec<Mat<f64>> {
+    match pb.strong.as_ref().and_then(|s| s.gf0.as_ref()) {
+        None => Vec::new(),
+        Some(g0) => poles.iter().filter_map(|&mu| value_at(g0, mu)).collect(),
+    }
+}
+
+/// The fault responses of a design's element at the strong test points
+/// (`[l][j]`), for normalization.
+pub fn design_strong_responses(pb: &RowProblem, design: &Design) -> Vec<Vec<C64>> {
+    let g0 = gf0_values(pb, &design.space.poles);
+    match &pb.strong {
+        None => Vec::new(),
+        Some(sd) => (0..sd.points.len())
+            .map(|l| {
+                strong_response(&design.element, &design.space.poles, pb, &g0, l)
+                    .into_iter()
+                    .map(|x| x.0)
+                    .collect()
+            })
+            .collect(),
+    }
+}

@@ -1,0 +1,321 @@
+//! One row of a signature matrix (or the whole fault detection problem) as
+//! the least-order search takes it: the transfer matrices it decouples and
+//! detects, in canonical coordinates that do not depend on the model's
+//! realization or units.
+//!
+//! For a row model (inputs `[u | d, f₀ | f₁ | …]`, `f₀` the faults the row
+//! decouples, `f₁` those it must see):
+//! 1. Proper descriptor models are brought to standard form.
+//! 2. The design range `[lo, hi]` (rad/s): the slowest and fastest nonzero
+//!    pole frequency of a minimal realization of `[G_u G_d G_f]` (a property
+//!    of the transfer matrix, not of the realization; computed zeros below
+//!    `1e-8` of the fastest are integrators, not slow poles).
+//! 3. Test points: three real points in the right half plane (`ω·{0.29,
+//!    1.7, 6.3}`, `ω = √(lo·hi)`; `e^{ωTs}` in discrete time), moved off any
+//!    pole.
+//! 4. Canonical scaling: every output of `G_e = [G; I 0]` (measured outputs
+//!    and known inputs) and every input column is scaled by a power of two so
+//!    that its values at the test points have unit size: a change of units
+//!    of a signal is undone up to a factor of √2, and structural decisions
+//!    do not depend on units.
+//! 5. `g`: a minimal realization (controllable and observable, finite and
+//!    infinite) of the scaled `[G_u G_d G_f₀; I 0 0]`, its states
+//!    equilibrated — the system the residual must annihilate, in a
+//!    realization where `Q G ≡ 0` is exactly the condition of
+//!    [`crate::numerics::annihilator`]. `gf`: the scaled `[G_f₁; 0]`.
+//! 6. `q = p_e − rank G_e,ud`, the dimension of the left nullspace (Varga's `rdim`).
+//! 7. Strong detection at `ω_l`: the poles of `gf` on the test points
+//!    (within `1e-7·max(1, |z_l|)`) are split off additively,
+//!    `gf = gf₀ + gf_r`; the residual must cancel them (constraint pieces).
+
+use super::{extended, group_ranges, select_inputs, FdiOptions};
+use crate::numerics::annihilator::{value_at, Piece};
+use crate::numerics::complex::C64;
+use crate::numerics::error::NumError;
+use crate::numerics::pencil::system_poles;
+use crate::numerics::region::{frequency_point, pole_frequency, real_point};
+use crate::numerics::{gminreal, gss2ss, DescriptorSystem, InputGroups};
+use faer::Mat;
+
+/// The poles of a fault channel on the test frequencies, split off.
+#[derive(Clone, Debug)]
+pub struct StrongData {
+    pub freqs: Vec<f64>,
+    /// `jω_l` or `e^{jω_l Ts}`.
+    pub points: Vec<C64>,
+    /// The part of `gf` with poles on the test points (strictly proper), if any.
+    pub gf0: Option<DescriptorSystem>,
+    /// `gf − gf₀` at the test points.
+    pub gfr_at: Vec<Vec<Vec<C64>>>,
+    /// Constraint pieces for the annihilator space (the realization of `gf₀`).
+    pub pieces: Vec<Piece>,
+}
+
+#[derive(Clone, Debug)]
+pub struct RowProblem {
+    /// Minimal realization of the scaled `[G_u G_d G_f₀; I 0 0]`.
+    pub g: DescriptorSystem,
+    /// The scaled `[G_f₁; 0]` (one column per fault the row must see).
+    pub gf: DescriptorSystem,
+    /// Left nullspace dimension of `g`.
+    pub q: usize,
+    pub ts: Option<f64>,
+    /// The problem's outputs are `diag(out_scale)·[y; u]`.
+    pub out_scale: Vec<f64>,
+    /// The fault columns of `gf` are the row's faults times these factors.
+    pub fault_scale: Vec<f64>,
+    /// Design range (rad/s).
+    pub range: (f64, f64),
+    /// Real test points (step 3).
+    pub test_points: Vec<f64>,
+    /// `g` at the test points (for the check of every annihilator).
+    pub check: Vec<(C64, Vec<Vec<C64>>)>,
+    /// `gf` at the test points.
+    pub gf_at: Vec<Mat<f64>>,
+    pub strong: Option<StrongData>,
+}
+
+/// The power of two nearest to `1/x` (1 for zero or non-finite `x`).
+fn inv_pow2(x: f64) -> f64 {
+    if x > 0.0 && x.is_finite() {
+        2f64.powi(-(x.log2().round() as i32))
+    } else {
+        1.0
+    }
+}
+
+/// The design range of a system: pole frequencies of its minimal realization.
+pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
+    let min = gminreal(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
+    let freqs: Vec<f64> = system_poles(&min, &opts.tol)
+        .finite_eigenvalues
+        .iter()
+        .map(|&z| pole_frequency(z, sys.ts))
+        .filter(|f| f.is_finite())
+        .collect();
+    let top = freqs.iter().copied().fold(0.0, f64::max);
+    let nonzero: Vec<f64> = freqs
+        .iter()
+        .copied()
+        .filter(|&f| f > 1e-8 * top.max(1e-300))
+        .collect();
+    if nonzero.is_empty() {
+        return (1.0, 1.0);
+    }
+    let lo = nonzero.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut hi = top;
+    if let Some(ts) = sys.ts {
+        // Below Nyquist.
+        hi = hi.min(std::f64::consts::PI / ts);
+    }
+    (lo.min(hi), hi)
+}
+
+/// Real test points for a system with design range `range`, off its poles.
+pub fn test_points(sys: &DescriptorSystem, range: (f64, f64), opts: &FdiOptions) -> Vec<f64> {
+    let poles = system_poles(sys, &opts.tol).finite_eigenvalues;
+    let w = (range.0 * range.1).sqrt();
+    [0.29, 1.7, 6.3]
+        .iter()
+        .map(|&a| {
+            let mut x = real_point(w * a, sys.ts);
+            for _ in 0..40 {
+                let near = poles
+                    .iter()
+                    .any(|z| (*z - C64::real(x)).abs() <= 1e-3 * x.abs().max(1e-3));
+                if !near {
+                    break;
+                }
+                x *= 1.13;
+            }
+            x
+        })
+        .collect()
+}
+
+/// Per-output power-of-two scaling making the rows of `sys` at `points` unit size.
+pub fn output_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
+    let p = sys.noutputs();
+    let mut sq = vec![0.0; p];
+    for &x in points {
+        if let Some(v) = value_at(sys, x) {
+            for i in 0..p {
+                for j in 0..sys.ninputs() {
+                    sq[i] += v[(i, j)] * v[(i, j)];
+                }
+            }
+        }
+    }
+    sq.iter().map(|s| inv_pow2(s.sqrt())).collect()
+}
+
+/// Per-input power-of-two scaling making the columns of `sys` unit size.
+fn input_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
+    let m = sys.ninputs();
+    let mut sq = vec![0.0; m];
+    for &x in points {
+        if let Some(v) = value_at(sys, x) {
+            for j in 0..m {
+                for i in 0..sys.noutputs() {
+                    sq[j] += v[(i, j)] * v[(i, j)];
+                }
+            }
+        }
+    }
+    sq.iter().map(|s| inv_pow2(s.sqrt())).collect()
+}
+
+/// `diag(rows)·sys·diag(cols)`.
+pub fn scaled(sys: &DescriptorSystem, rows: &[f64], cols: &[f64]) -> DescriptorSystem {
+    let mut s = sys.clone();
+    for i in 0..s.noutputs() {
+        for k in 0..s.order() {
+            s.c[(i, k)] *= rows[i];
+        }
+        for j in 0..s.ninputs() {
+            s.d[(i, j)] *= rows[i] * cols[j];
+        }
+    }
+    for k in 0..s.order() {
+        for j in 0..s.ninputs() {
+            s.b[(k, j)] *= cols[j];
+        }
+    }
+    s
+}
+
+impl RowProblem {
+    /// The problem of a row model (see [`super::synthesis::row_model`]):
+    /// controls, then disturbances with the decoupled faults, then the faults
+    /// to detect; noise and aux are ignored here.
+    pub fn new(model: &DescriptorSystem, opts: &FdiOptions) -> Result<RowProblem, NumError> {
+        let sys = gss2ss(model, &opts.tol).unwrap_or_else(|_| model.clone());
+        let [u, d, f, _, _] = group_ranges(&sys.groups);
+        let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
+        let ext = extended(&select_inputs(
+            &sys,
+            &cols,
+            InputGroups {
+                controls: u.len(),
+                disturbances: d.len(),
+                faults: f.len(),
+                ..Default::default()
+            },
+        ));
+        let range = design_range(&ext, opts);
+        let pts = test_points(&ext, range, opts);
+        let out_scale = output_scaling(&ext, &pts);
+        let in_scale = input_scaling(&ext, &pts);
+        let ext_s = scaled(&ext, &out_scale, &in_scale);
+        let (mu, md, mf) = (u.len(), d.len(), f.len());
+        let ud: Vec<usize> = (0..mu + md).collect();
+        let g_raw = select_inputs(
+            &ext_s,
+            &ud,
+            InputGroups {
+                controls: mu + md,
+                ..Default::default()
+            },
+        );
+        let g = crate::numerics::ops::equilibrate(&gminreal(&g_raw, &opts.tol)?);
+        let fcols: Vec<usize> = (mu + md..mu + md + mf).collect();
+        let gf = select_inputs(
+            &ext_s,
+            &fcols,
+            InputGroups {
+                faults: mf,
+                ..Default::default()
+            },
+        );
+        let pe = ext.noutputs();
+        let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+        let rank = crate::numerics::annihilator::normal_rank(&g, &pts, rtol);
+        let q = pe - rank;
+        let check = pts
+            .iter()
+            .filter_map(|&x| Some((C64::real(x), g.eval(C64::real(x))?)))
+            .collect();
+        let gf_at = pts
+            .iter()
+            .map(|&x| value_at(&gf, x).unwrap_or_else(|| Mat::zeros(pe, mf)))
+            .collect();
+        let strong = if opts.fd_freq.is_empty() {
+            None
+        } else {
+            Some(strong_data(&gf, &opts.fd_freq, sys.ts, opts)?)
+        };
+        Ok(RowProblem {
+            g,
+            gf,
+            q,
+            ts: sys.ts,
+            out_scale,
+            fault_scale: in_scale[mu + md..mu + md + mf].to_vec(),
+            range,
+            test_points: pts,
+            check,
+            gf_at,
+            strong,
+        })
+    }
+
+    /// Number of columns of a residual filter (`p + m_u`).
+    pub fn pe(&self) -> usize {
+        self.g.noutputs()
+    }
+    pub fn nfaults(&self) -> usize {
+        self.gf.ninputs()
+    }
+}
+
+/// The strong-detection data of step 7 of the module docs.
+fn strong_data(
+    gf: &DescriptorSystem,
+    freqs: &[f64],
+    ts: Option<f64>,
+    opts: &FdiOptions,
+) -> Result<StrongData, NumError> {
+    let points: Vec<C64> = freqs.iter().map(|&w| frequency_point(w, ts)).collect();
+    let near = |z: C64| {
+        points
+            .iter()
+            .any(|&pt| (z - pt).abs() <= 1e-7 * pt.abs().max(1.0))
+    };
+    let min = gminreal(gf, &opts.tol)?;
+    let poles = system_poles(&min, &opts.tol).finite_eigenvalues;
+    let (gf0, regular) = if poles.iter().any(|&z| near(z)) {
+        if min.e.is_some() {
+            return Err(NumError::Undefined(
+                "a fault channel that is improper and has a pole on a test frequency is not supported for strong detection".into(),
+            ));
+        }
+        let sp = crate::numerics::split::split_by(&min, &opts.tol, near)?;
+        // `split_by` keeps D with the selected part: move it to the regular part.
+        let mut on = sp.stable;
+        let mut rest = sp.unstable;
+        rest.d = on.d.clone();
+        on.d = Mat::zeros(on.noutputs(), on.ninputs());
+        (Some(on), rest)
+    } else {
+        (None, min)
+    };
+    let gfr_at = points
+        .iter()
+        .map(|&z| {
+            regular.eval(z).ok_or_else(|| {
+                NumError::Undefined(format!(
+                    "a fault channel has a pole at {:.4}{:+.4}i next to a test frequency",
+                    z.re, z.im
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let pieces = gf0.iter().map(Piece::of).collect();
+    Ok(StrongData {
+        freqs: freqs.to_vec(),
+        points,
+        gf0,
+        gfr_at,
+        pieces,
+    })
+}

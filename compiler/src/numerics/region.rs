@@ -1,0 +1,92 @@
+//! The map from a frequency to a point of the complex plane, and stability
+//! regions, for continuous (`λ = jω`, left half plane) and discrete
+//! (`λ = e^{jωTs}`, unit disc) systems: written once, used everywhere.
+
+use super::complex::C64;
+
+/// `jω` (continuous) or `e^{jωTs}` (discrete) for `ω` in rad/s.
+pub fn frequency_point(w: f64, ts: Option<f64>) -> C64 {
+    match ts {
+        Some(ts) => C64::new((w * ts).cos(), (w * ts).sin()),
+        None => C64::new(0.0, w),
+    }
+}
+
+/// A real point of the "right half" of the plane for test evaluations:
+/// `s = ω` (continuous) or `z = e^{ωTs}` (discrete), `ω > 0`.
+pub fn real_point(w: f64, ts: Option<f64>) -> f64 {
+    match ts {
+        Some(ts) => (w * ts).exp(),
+        None => w,
+    }
+}
+
+/// A real stable point for a frequency: `−ω` (continuous) or `e^{−ωTs}` (discrete).
+pub fn stable_point(w: f64, ts: Option<f64>) -> f64 {
+    match ts {
+        Some(ts) => (-w * ts).exp(),
+        None => -w,
+    }
+}
+
+/// The frequency (rad/s) a pole stands for: `|λ|` (continuous) or
+/// `|ln λ| / Ts` (discrete; a pole at `z = 0` is infinitely fast).
+pub fn pole_frequency(z: C64, ts: Option<f64>) -> f64 {
+    match ts {
+        Some(ts) => {
+            let r = z.abs();
+            if r == 0.0 {
+                f64::INFINITY
+            } else {
+                C64::new(r.ln(), z.im.atan2(z.re)).abs() / ts
+            }
+        }
+        None => z.abs(),
+    }
+}
+
+/// A stability region: `Re λ ≤ margin` (continuous) or `|λ| ≤ margin`
+/// (discrete).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    pub discrete: bool,
+    pub margin: f64,
+}
+
+impl Region {
+    /// The region with the given margin, or the default one: `−√ε` (continuous),
+    /// `1 − √ε` (discrete), Varga's `smarg` defaults.
+    pub fn new(discrete: bool, margin: Option<f64>) -> Region {
+        let d = f64::EPSILON.sqrt();
+        Region {
+            discrete,
+            margin: margin.unwrap_or(if discrete { 1.0 - d } else { -d }),
+        }
+    }
+    /// The measure the margin bounds: `Re λ` or `|λ|`.
+    pub fn measure(&self, z: C64) -> f64 {
+        if self.discrete {
+            z.abs()
+        } else {
+            z.re
+        }
+    }
+    /// Whether `z` lies in the region, allowing `slack` relative to `max(1, |margin|)`.
+    pub fn contains(&self, z: C64, slack: f64) -> bool {
+        self.measure(z) <= self.margin + slack * self.margin.abs().max(1.0)
+    }
+    /// The point of the region's boundary "at" `z`: the real part (or the
+    /// modulus) moved to the margin, the rest kept.
+    pub fn project(&self, z: C64, degree: f64) -> C64 {
+        if self.discrete {
+            let r = z.abs();
+            if r == 0.0 {
+                C64::real(degree)
+            } else {
+                z * (degree / r)
+            }
+        } else {
+            C64::new(degree, z.im)
+        }
+    }
+}
