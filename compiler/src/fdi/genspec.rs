@@ -136,10 +136,12 @@ pub fn weak_signatures(
     ));
     let range = super::row::design_range(&ext, opts);
     let pts = super::row::test_points(&ext, range, opts);
-    let rs = super::row::output_scaling(&ext, &pts);
-    let ones = vec![1.0; ext.ninputs()];
-    let ext = super::row::scaled(&ext, &rs, &ones);
+    let sampled = super::row::sample(&ext, &pts);
+    let rs = sampled.output_scaling();
+    let cs = sampled.input_scaling();
+    let ext = super::row::scaled(&ext, &rs, &cs);
     let vals: Vec<faer::Mat<f64>> = pts.iter().filter_map(|&x| value_at(&ext, x)).collect();
+    let zero: Vec<bool> = (0..mf).map(|j| sampled.zero_cols[nud + j]).collect();
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
     let pe = ext.noutputs();
     // The faults invisible once `dec` (a mask) is decoupled.
@@ -161,7 +163,7 @@ pub fn weak_signatures(
                     .count()
             };
             for j in 0..mf {
-                if dec[j] {
+                if dec[j] || zero[j] {
                     continue;
                 }
                 let g: Vec<f64> = (0..pe).map(|i| v[(i, nud + j)]).collect();

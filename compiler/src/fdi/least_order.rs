@@ -29,10 +29,12 @@
 //! cancellation), deterministic pseudo-random combinations are tried.
 //!
 //! Design points: `μ_j = −exp(log a + (log b − log a)·v_j)` over
-//! `[a, b] = [lo/3, 3·hi]` (the design range), `v_j` the van der Corput
-//! sequence (each prefix spread over the range); discrete time
-//! `e^{−ω Ts}`. A point near a pole (`μE − A` singular to 1e-9) or near a
-//! zero (`σ_{p−q}(G(μ)) < 1e-6 σ₁`) is skipped.
+//! `[a, b] = [lo/2, 2·hi]` (the design range), `v_j` the van der Corput
+//! sequence shifted by `(√5 − 1)/2` modulo 1 (each prefix spread over the
+//! range, none at its middle, the first near the slow end: 0.59·lo for a
+//! single point); discrete time `e^{−ω Ts}`. A point within
+//! 1% of a pole of what is decoupled (or of a constraint piece), or near a
+//! zero (`σ_{p−q}(G(μ)) < 1e-6 σ₁`), is skipped.
 
 use super::row::RowProblem;
 use super::FdiOptions;
@@ -134,6 +136,8 @@ fn vdc(mut i: usize) -> f64 {
 
 struct Search<'a> {
     pb: &'a RowProblem,
+    /// Poles of `g` and of the constraint pieces: design points keep away.
+    poles: Vec<C64>,
     head: HeadRows,
     data: Vec<PoleData>,
     /// `gf₀(μ)` per accepted point (strong detection with poles on test points).
@@ -151,11 +155,22 @@ impl<'a> Search<'a> {
     /// Accept the next design point of the sequence.
     fn push_point(&mut self) -> Result<(), NumError> {
         let (lo, hi) = self.pb.range;
-        let (a, b) = ((lo / 3.0).ln(), (hi * 3.0).ln());
+        let (a, b) = ((lo / 2.0).ln(), (hi * 2.0).ln());
         for _ in 0..256 {
             self.next += 1;
-            let w = (a + (b - a) * vdc(self.next)).exp();
+            // Shifted by an irrational fraction: the middle of a degenerate
+            // range is the plant's one pole frequency, and the first point
+            // sits near the slow end (it is a one-pole filter's default pole).
+            let v = (vdc(self.next) + 0.618_033_988_749_895).fract();
+            let w = (a + (b - a) * v).exp();
             let mu = stable_point(w, self.pb.ts);
+            if self
+                .poles
+                .iter()
+                .any(|&p| (p - C64::real(mu)).abs() <= 1e-2 * p.abs().max(mu.abs()))
+            {
+                continue;
+            }
             let Some(pd) = PoleData::new(&self.pb.g, self.pieces(), self.pb.q, mu, 1e-6) else {
                 continue;
             };
@@ -214,6 +229,9 @@ fn weak_kappa(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
         let r = s.iter().filter(|&&v| v > 1e-12 * s1 && v > 0.0).count();
         let gf = &pb.gf_at[t];
         for j in 0..mf {
+            if pb.fault_zero[j] {
+                continue;
+            }
             let gj: Vec<f64> = (0..p).map(|i| gf[(i, j)]).collect();
             let gn = norm(&gj);
             if gn == 0.0 {
@@ -341,6 +359,9 @@ fn element_kappa(v: &[f64], poles: &[f64], pb: &RowProblem) -> Vec<f64> {
         let q = q_at(v, poles, p, x);
         let qn = norm(&q);
         for j in 0..mf {
+            if pb.fault_zero[j] {
+                continue;
+            }
             let gj: Vec<f64> = (0..p).map(|i| pb.gf_at[t][(i, j)]).collect();
             let den = qn * norm(&gj);
             if den > 0.0 {
@@ -486,8 +507,18 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
     let atol = opts.tol.atol_abcd;
     let pieces: Vec<_> = pb.strong.as_ref().map_or(Vec::new(), |s| s.pieces.clone());
+    let mut poles = crate::numerics::pencil::system_poles(&pb.g, &opts.tol).finite_eigenvalues;
+    for pc in &pieces {
+        let n = pc.a.nrows();
+        let e = pc.e.clone().unwrap_or_else(|| Mat::identity(n, n));
+        poles.extend(
+            crate::numerics::pencil::kronecker_structure(pc.a.as_ref(), e.as_ref(), &opts.tol)
+                .finite_eigenvalues,
+        );
+    }
     let mut s = Search {
         pb,
+        poles,
         head: HeadRows::new(&pb.g, &pieces, rtol, atol),
         data: Vec::new(),
         gf0_at: Vec::new(),

@@ -12,6 +12,7 @@
 pub mod freq;
 pub mod genspec;
 pub mod least_order;
+pub mod oracle;
 pub mod row;
 pub mod spec;
 pub mod synthesis;

@@ -64,6 +64,8 @@ pub struct RowProblem {
     pub out_scale: Vec<f64>,
     /// The fault columns of `gf` are the row's faults times these factors.
     pub fault_scale: Vec<f64>,
+    /// Faults whose channel is zero to rounding (never seen).
+    pub fault_zero: Vec<bool>,
     /// Design range (rad/s).
     pub range: (f64, f64),
     /// Real test points (step 3).
@@ -94,10 +96,16 @@ pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
         .filter(|f| f.is_finite())
         .collect();
     let top = freqs.iter().copied().fold(0.0, f64::max);
+    // Computed zeros (integrators) are below 1e-8 of the model's scale (that
+    // of the realization given: a minimal one may keep nothing but the
+    // integrator, computed at 1e-16).
+    let scale = top
+        .max(crate::numerics::linalg::norm1(min.a.as_ref()))
+        .max(crate::numerics::linalg::norm1(sys.a.as_ref()));
     let nonzero: Vec<f64> = freqs
         .iter()
         .copied()
-        .filter(|&f| f > 1e-8 * top.max(1e-300))
+        .filter(|&f| f > 1e-8 * scale && f > 0.0)
         .collect();
     if nonzero.is_empty() {
         return (1.0, 1.0);
@@ -133,36 +141,114 @@ pub fn test_points(sys: &DescriptorSystem, range: (f64, f64), opts: &FdiOptions)
         .collect()
 }
 
-/// Per-output power-of-two scaling making the rows of `sys` at `points` unit size.
-pub fn output_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
-    let p = sys.noutputs();
-    let mut sq = vec![0.0; p];
-    for &x in points {
-        if let Some(v) = value_at(sys, x) {
-            for i in 0..p {
-                for j in 0..sys.ninputs() {
-                    sq[i] += v[(i, j)] * v[(i, j)];
-                }
-            }
-        }
-    }
-    sq.iter().map(|s| inv_pow2(s.sqrt())).collect()
+/// A system's values at real points, and which of its columns and rows
+/// are zero to rounding.
+///
+/// The rounding level of column `j` at a point `x` is
+/// `ε (n + 1)(‖C‖_F ‖X_j‖ + ‖D_j‖)` with `X = (xE − A)⁻¹ B`: what evaluating
+/// a transfer function that is exactly zero leaves in floating point. A
+/// column whose values stay within `10³` times that level at every point is
+/// zero (a channel that is structurally present but numerically null, as an
+/// input driving only unobservable modes in rotated coordinates): it is
+/// neither scaled up to unit size nor counted as seen. The same for rows.
+pub struct Sampled {
+    pub values: Vec<Mat<f64>>,
+    pub zero_cols: Vec<bool>,
+    pub zero_rows: Vec<bool>,
 }
 
-/// Per-input power-of-two scaling making the columns of `sys` unit size.
-fn input_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
-    let m = sys.ninputs();
-    let mut sq = vec![0.0; m];
+/// [`Sampled`] of `sys` at `points` (points where `xE − A` is singular are skipped).
+pub fn sample(sys: &DescriptorSystem, points: &[f64]) -> Sampled {
+    use faer::linalg::solvers::Solve;
+    let (n, m, p) = (sys.order(), sys.ninputs(), sys.noutputs());
+    let eps = f64::EPSILON * (n as f64 + 1.0) * 1e3;
+    let cn = crate::numerics::linalg::norm_fro(sys.c.as_ref());
+    let mut zero_cols = vec![true; m];
+    let mut zero_rows = vec![true; p];
+    let mut values = Vec::new();
     for &x in points {
-        if let Some(v) = value_at(sys, x) {
-            for j in 0..m {
-                for i in 0..sys.noutputs() {
-                    sq[j] += v[(i, j)] * v[(i, j)];
-                }
+        let xm = if n == 0 {
+            Mat::zeros(0, m)
+        } else {
+            let pen = Mat::from_fn(n, n, |i, j| {
+                let e = match &sys.e {
+                    Some(e) => e[(i, j)],
+                    None => f64::from(u8::from(i == j)),
+                };
+                x * e - sys.a[(i, j)]
+            });
+            pen.full_piv_lu().solve(&sys.b)
+        };
+        if !(0..xm.nrows()).all(|i| (0..m).all(|j| xm[(i, j)].is_finite())) {
+            continue;
+        }
+        let g = &sys.c * &xm + &sys.d;
+        let xf = crate::numerics::linalg::norm_fro(xm.as_ref());
+        for j in 0..m {
+            let gj = (0..p).map(|i| g[(i, j)].powi(2)).sum::<f64>().sqrt();
+            let xj = (0..n).map(|i| xm[(i, j)].powi(2)).sum::<f64>().sqrt();
+            let dj = (0..p).map(|i| sys.d[(i, j)].powi(2)).sum::<f64>().sqrt();
+            if gj > eps * (cn * xj + dj) {
+                zero_cols[j] = false;
             }
         }
+        for i in 0..p {
+            let gi = (0..m).map(|j| g[(i, j)].powi(2)).sum::<f64>().sqrt();
+            let ci = (0..n).map(|k| sys.c[(i, k)].powi(2)).sum::<f64>().sqrt();
+            let di = (0..m).map(|j| sys.d[(i, j)].powi(2)).sum::<f64>().sqrt();
+            if gi > eps * (ci * xf + di) {
+                zero_rows[i] = false;
+            }
+        }
+        values.push(g);
     }
-    sq.iter().map(|s| inv_pow2(s.sqrt())).collect()
+    Sampled {
+        values,
+        zero_cols,
+        zero_rows,
+    }
+}
+
+impl Sampled {
+    /// Per-output power-of-two factors making the rows unit size (1 for a zero row).
+    pub fn output_scaling(&self) -> Vec<f64> {
+        let p = self.zero_rows.len();
+        (0..p)
+            .map(|i| {
+                if self.zero_rows[i] {
+                    return 1.0;
+                }
+                let sq: f64 = self
+                    .values
+                    .iter()
+                    .map(|v| (0..v.ncols()).map(|j| v[(i, j)].powi(2)).sum::<f64>())
+                    .sum();
+                inv_pow2(sq.sqrt())
+            })
+            .collect()
+    }
+    /// Per-input factors making the columns unit size (1 for a zero column).
+    pub fn input_scaling(&self) -> Vec<f64> {
+        let m = self.zero_cols.len();
+        (0..m)
+            .map(|j| {
+                if self.zero_cols[j] {
+                    return 1.0;
+                }
+                let sq: f64 = self
+                    .values
+                    .iter()
+                    .map(|v| (0..v.nrows()).map(|i| v[(i, j)].powi(2)).sum::<f64>())
+                    .sum();
+                inv_pow2(sq.sqrt())
+            })
+            .collect()
+    }
+}
+
+/// Per-output power-of-two scaling making the rows of `sys` at `points` unit size.
+pub fn output_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
+    sample(sys, points).output_scaling()
 }
 
 /// `diag(rows)·sys·diag(cols)`.
@@ -204,8 +290,9 @@ impl RowProblem {
         ));
         let range = design_range(&ext, opts);
         let pts = test_points(&ext, range, opts);
-        let out_scale = output_scaling(&ext, &pts);
-        let in_scale = input_scaling(&ext, &pts);
+        let sampled = sample(&ext, &pts);
+        let out_scale = sampled.output_scaling();
+        let in_scale = sampled.input_scaling();
         let ext_s = scaled(&ext, &out_scale, &in_scale);
         let (mu, md, mf) = (u.len(), d.len(), f.len());
         let ud: Vec<usize> = (0..mu + md).collect();
@@ -231,9 +318,44 @@ impl RowProblem {
         let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
         let rank = crate::numerics::annihilator::normal_rank(&g, &pts, rtol);
         let q = pe - rank;
+        // Every annihilator is checked at the real test points and on the
+        // frequency grid the verification uses (away from the poles of g):
+        // a vector that the rank decision took as null but that does not
+        // decouple there (near-cancelling slow modes amplify a tiny
+        // residue) is returned to the range.
+        let g_poles = system_poles(&g, &opts.tol).finite_eigenvalues;
+        // The verification grid, and three points a decade from the slowest
+        // pole of g to the fastest (slow near-cancelling modes included).
+        let mags: Vec<f64> = g_poles
+            .iter()
+            .map(|z| pole_frequency(*z, sys.ts))
+            .filter(|&w| w > 0.0 && w.is_finite())
+            .collect();
+        let (wmin, wmax) = mags
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &w| (a.min(w), b.max(w)));
+        let decades: Vec<f64> = if wmax > 0.0 {
+            let n = (3.0 * (wmax / wmin).log10()).ceil().max(1.0) as usize;
+            (0..=n)
+                .map(|i| wmin * (wmax / wmin).powf(i as f64 / n as f64))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let grid_points = super::freq::grid(&ext, opts)
+            .into_iter()
+            .chain(decades)
+            .map(|w| frequency_point(w, sys.ts))
+            .filter(|&z| {
+                g_poles
+                    .iter()
+                    .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
+            });
         let check = pts
             .iter()
-            .filter_map(|&x| Some((C64::real(x), g.eval(C64::real(x))?)))
+            .map(|&x| C64::real(x))
+            .chain(grid_points)
+            .filter_map(|z| Some((z, g.eval(z)?)))
             .collect();
         let gf_at = pts
             .iter()
@@ -251,6 +373,7 @@ impl RowProblem {
             ts: sys.ts,
             out_scale,
             fault_scale: in_scale[mu + md..mu + md + mf].to_vec(),
+            fault_zero: sampled.zero_cols[mu + md..mu + md + mf].to_vec(),
             range,
             test_points: pts,
             check,

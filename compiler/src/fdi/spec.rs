@@ -256,6 +256,8 @@ struct FaultView {
     gf: DescriptorSystem,
     out_scale: Vec<f64>,
     points: Vec<f64>,
+    /// Fault channels that are zero to rounding.
+    zero: Vec<bool>,
 }
 
 fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
@@ -275,8 +277,10 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
     ));
     let range = super::row::design_range(&ext, opts);
     let points = super::row::test_points(&ext, range, opts);
-    let out_scale = super::row::output_scaling(&ext, &points);
+    let sampled = super::row::sample(&ext, &points);
+    let out_scale = sampled.output_scaling();
     let fc: Vec<usize> = (u.len() + d.len()..cols.len()).collect();
+    let zero = fc.iter().map(|&j| sampled.zero_cols[j]).collect();
     let gf = select_inputs(
         &ext,
         &fc,
@@ -289,6 +293,7 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
         gf,
         out_scale,
         points,
+        zero,
     }
 }
 
@@ -325,6 +330,9 @@ pub fn filter_weak_measure(
         let qs: Vec<f64> = (0..p).map(|i| qz[0][i].re / v.out_scale[i]).collect();
         let qn = qs.iter().map(|x| x * x).sum::<f64>().sqrt();
         for j in 0..mf {
+            if v.zero[j] {
+                continue;
+            }
             let gs: Vec<f64> = (0..p).map(|i| gz[i][j].re * v.out_scale[i]).collect();
             let gn = gs.iter().map(|x| x * x).sum::<f64>().sqrt();
             let dot: f64 = qs.iter().zip(&gs).map(|(a, b)| a * b).sum();

@@ -17,9 +17,10 @@
 //! 4. Poles: the same numerator over the requested denominator
 //!    ([`crate::numerics::annihilator::realize_with_poles`]) — requested
 //!    poles first, then the design points, those outside the stability
-//!    margin (`smarg`) moved to the stability degree (`sdeg`). The filter
-//!    is minimal by construction (no pole of `Q` cancels) and its poles are
-//!    exact (a quasi-triangular realization).
+//!    margin (`smarg`) moved to the stability degree (`sdeg`); with no
+//!    request the design points stay (the filter is the search's own). The
+//!    filter is minimal by construction (no pole of `Q` cancels) and its
+//!    poles are exact (a quasi-triangular realization).
 //! 5. Normalization: the smallest DC gain of the row's faults (strong
 //!    detection including ω = 0), else the smallest peak fault gain over
 //!    the frequency grid (the H∞− index of `R_f`), is made 1.
@@ -97,22 +98,13 @@ pub fn analyze_row(
     Ok((pb, an))
 }
 
-/// The default poles of a filter of order `k`: real and distinct, at the
-/// frequencies `ω_s (1 + i/k)`, `i = 0 … k−1`, where `ω_s` is the slowest
-/// nonzero pole frequency of the plant (the lower end of the design
-/// range): the residual responds on the plant's own slowest time scale,
-/// neither far slower (a filter that takes hours to settle) nor faster
-/// (one that passes the noise above the plant's bandwidth).
-pub fn default_poles(k: usize, range: (f64, f64), ts: Option<f64>) -> Vec<f64> {
-    (0..k)
-        .map(|i| crate::numerics::region::stable_point(range.0 * (1.0 + i as f64 / k as f64), ts))
-        .collect()
-}
-
 /// The poles a filter of order `k` gets: the requested ones first (a
 /// conjugate pair that does not fit becomes its real part), then the
-/// defaults ([`default_poles`]), any of them outside the stability margin
-/// moved to the stability degree.
+/// design points of the least-order search (`defaults`: real, distinct,
+/// spread over the plant's pole frequencies from about 0.6 times its
+/// slowest — the filter responds on the plant's own time scales, and its
+/// realization stays the well-conditioned one the search built), any of
+/// them outside the stability margin moved to the stability degree.
 pub fn target_poles(k: usize, defaults: &[f64], opts: &FdiOptions, ts: Option<f64>) -> Vec<C64> {
     let discrete = ts.is_some();
     let region = Region::new(discrete, opts.smarg);
@@ -195,7 +187,7 @@ fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result
         }));
     };
     let k = design.space.poles.len();
-    let targets = target_poles(k, &default_poles(k, pb.range, pb.ts), opts, pb.ts);
+    let targets = target_poles(k, &design.space.poles, opts, pb.ts);
     let pe = pb.pe();
     let qs = realize_with_poles(&design.element, &design.space.poles, pe, &targets, pb.ts)?;
     // Undo the output scaling: the filter reads S·[y; u].

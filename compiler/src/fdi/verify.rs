@@ -233,10 +233,14 @@ fn decoupling_residual(
     let ge = extended(sys);
     let mut worst: f64 = 0.0;
     let mut at = 0.0;
+    let plant_poles = crate::numerics::pencil::system_poles(sys, &opts.tol).finite_eigenvalues;
     for wv in super::freq::grid(sys, opts) {
         let z = frequency_point(wv, sys.ts);
+        if near_pole(z, &plant_poles) {
+            continue; // G is not defined there (an integrator at ω = 0)
+        }
         let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
-            continue; // a pole of the plant on the grid point
+            continue;
         };
         let fro = |m: &[Vec<C64>]| {
             m.iter()
@@ -254,6 +258,15 @@ fn decoupling_residual(
         }
     }
     (worst, at)
+}
+
+/// Whether a grid point sits on a pole of the model (within `1e-6·max(1, |λ|)`):
+/// the model's transfer matrix is not defined there, and its computed value
+/// is rounding amplified by the pole (an integrator computed at `1e-17`).
+fn near_pole(z: C64, poles: &[C64]) -> bool {
+    poles
+        .iter()
+        .any(|&p| (z - p).abs() <= 1e-6 * p.abs().max(1.0))
 }
 
 /// [`verify`] on the whole model, with the achieved structures.
@@ -438,9 +451,13 @@ pub fn verify_reduced(
     let [u, d, _, _, _] = group_ranges(&full.groups);
     let ge = extended(full);
     let (mut worst, mut rel, mut at) = (0.0f64, 0.0f64, 0.0);
+    let plant_poles = crate::numerics::pencil::system_poles(full, &opts.tol).finite_eigenvalues;
     if let Ok(r) = series(&ge, q) {
         for wv in super::freq::grid(full, opts) {
             let z = frequency_point(wv, full.ts);
+            if near_pole(z, &plant_poles) {
+                continue;
+            }
             let (Some(rz), Some(qz), Some(gz)) = (r.eval(z), q.eval(z), ge.eval(z)) else {
                 continue;
             };

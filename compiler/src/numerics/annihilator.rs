@@ -24,8 +24,9 @@
 //!    normal-rank deficiency, which the caller gives), `D_Q = ρ₀ N_∞` with
 //!    `N_∞` the left nullspace of `D`. Then `W = 0` reads `ρ Φ = 0` with
 //!    `Φ = [N_∞ C; −N₁X₁E; …; −N_kX_kE]` (`(q₀ + k q) × n`).
-//! 3. Rank decision on `Φ` with its rows scaled to unit length: singular
-//!    values above `max(atol, rtol·σ₁)` count. Each left singular vector
+//! 3. Rank decision on `Φ` with each block row scaled by the size of the
+//!    matrix it came from (`‖C‖`, `‖XᵢE‖`): singular values above
+//!    `max(atol, rtol·max(σ₁, 1))` count. Each left singular vector
 //!    taken as null is then checked against `G` itself at the check points
 //!    (`‖Q G‖ ≤ 1e-8 ‖Q‖ ‖G‖`): a vector that only looks null (a small
 //!    but genuine singular value) is returned to the range. The basis is
@@ -316,8 +317,11 @@ pub fn annihilators(
     } else {
         left_svd(phis.as_ref())
     };
+    // The blocks are scaled to the size of the matrices they came from, so
+    // 1 is their natural size: a Φ that is rounding everywhere (σ₁ ~ ε)
+    // has no rank, whatever its own σ₁.
     let s1 = sigma.first().copied().unwrap_or(0.0);
-    let threshold = atol.max(rtol * s1);
+    let threshold = atol.max(rtol * s1.max(1.0));
     let mut rank = sigma.iter().filter(|&&s| s > threshold).count();
     // Candidate null vectors, most doubtful (largest σ) first.
     let cands: Vec<Vec<f64>> = (rank..rows)
@@ -533,6 +537,22 @@ pub fn realize_with_poles(
     }
     let d_q: Vec<f64> = v[..p].to_vec();
     let coeff = |i: usize, c: usize| v[(i + 1) * p + c];
+    // Targets equal to the points: the element's own diagonal realization.
+    if targets
+        .iter()
+        .zip(mus)
+        .all(|(t, &m)| t.im == 0.0 && t.re == m)
+    {
+        let mut sys = DescriptorSystem::standard(
+            Mat::from_fn(k, k, |i, j| if i == j { mus[i] } else { 0.0 }),
+            Mat::from_fn(k, p, coeff),
+            Mat::from_fn(1, k, |_, _| 1.0),
+            Mat::from_fn(1, p, |_, j| d_q[j]),
+        );
+        sys.ts = ts;
+        sys.output_names = vec!["r".into()];
+        return Ok(sys);
+    }
     let mut blocks: Vec<(Mat<f64>, Mat<f64>, Mat<f64>)> = Vec::new();
     for &(pz, m) in &distinct {
         if pz.im < 0.0 {

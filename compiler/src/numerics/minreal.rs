@@ -110,14 +110,28 @@ pub fn minreal_in(
     tol: &Tolerances,
     context: Option<Context>,
 ) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
-    let (a1, b1, c1) = controllable_part(a, b, c, tol, context);
+    // Both passes decide at the scale of the system given (the observability
+    // pass works on the controllable part, whose own norms can be at the
+    // level of the rounding it must judge: a mode with C·v ≈ 1e-17 on a
+    // system with A = 0 looked observable next to its own ‖C‖).
+    let n = a.nrows();
+    let size = (n * n).max(1);
+    let ctx_c = context.or(Some(Context {
+        scale: norm1(a.as_ref()).max(norm1(b.as_ref())),
+        size,
+    }));
+    let ctx_o = context.or(Some(Context {
+        scale: norm1(a.as_ref()).max(norm1(c.transpose())),
+        size,
+    }));
+    let (a1, b1, c1) = controllable_part(a, b, c, tol, ctx_c);
     // Dual: observability of (A1, C1) is controllability of (A1ᵀ, C1ᵀ).
     let (a2t, c2t, b2t) = controllable_part(
         &a1.transpose().to_owned(),
         &c1.transpose().to_owned(),
         &b1.transpose().to_owned(),
         tol,
-        context,
+        ctx_o,
     );
     (
         a2t.transpose().to_owned(),

@@ -1,5 +1,5 @@
-//! Helpers shared by the numerics tests: the stored SLICOT fixtures and
-//! matching of eigenvalue multisets.
+//! Helpers shared by the numerics tests: the stored SLICOT fixtures,
+//! matching of eigenvalue multisets, seeded random FDI problems.
 
 #![allow(dead_code)]
 
@@ -7,6 +7,8 @@ use faer::Mat;
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::numerics::DescriptorSystem;
 use serde_json::Value;
+
+pub mod random_fdi;
 
 /// The stored fixture file (`scripts/slicot_fixtures.py`).
 pub fn fixtures() -> Value {
