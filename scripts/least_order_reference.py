@@ -2,10 +2,13 @@
 """Reference least orders of scalar residual generators, by exact rational arithmetic.
 
 Run:   python3 scripts/least_order_reference.py --out compiler/tests/fixtures/least_order_reference.json
-       (add --validate-only to run only the validations; --cases N to change the number of systems)
-Needs: Python 3 and numpy (only for the seeded generator); everything else is the standard library
-       (fractions.Fraction).  No pip install was needed.  Deterministic: fixed seeds, re-running
-       reproduces the file byte for byte.
+       (about 20 s; this is how the committed fixture was produced, Python 3.11, numpy 2.4)
+       Options: --validate-only (validations only), --cases N (default 300), --seed S,
+       --crosscheck (re-derives every row two more ways and checks every feasible row's filter
+       symbolically with sympy; about 5 min; passed for the committed fixture).
+Needs: numpy (only for the seeded generator) and, for --crosscheck, sympy; the oracle itself is
+       the standard library (fractions.Fraction).  Both were already installed; nothing was
+       pip-installed.  Deterministic: fixed seeds, re-running reproduces the file byte for byte.
 
 What it computes.  Plant y = G_u u + G_d d + G_f f, G(s) = C (sE - A)^{-1} B + D (E = I when the
 JSON has "E": null), input columns ordered u (mu), d (md), f (mf).  For a requested signature row S
@@ -589,12 +592,17 @@ def gen_case(idx, seed):
     return P, [allrows[i] for i in pick], sorted(set(feats))
 
 
+checked = [0, 0]
+
+
 def crosscheck(P, res, rng):
     """Independent checks of one case's results (run with --crosscheck; needs sympy):
     (a) q, the minimal indices and the least order are recomputed on a different point set;
     (b) for each feasible row a random element N of S_least is checked symbolically (sympy
         polynomials, det(sE - A) G(s) = C adj(sE - A) B + D det(sE - A)): N M_S == 0 and N [G_fj; 0] != 0 for
-        every required fault (that S_{k-1} has no such element is checked by (a))."""
+        every required fault;
+    (c) q, the minimal indices and the least order are recomputed from the polynomial coefficients
+        of det(sE - A) [G(s); I 0] (coefficient matching, all k up to n, no sample points)."""
     import sympy as sp
     s = sp.Symbol("s")
     n, p, mu, md = P.n, P.p, P.mu, P.md
@@ -615,6 +623,45 @@ def crosscheck(P, res, rng):
         dlt = sp.Integer(1)
         G = sp.Matrix(P.D)
     assert dlt != 0
+    # (c) every row again by coefficient matching instead of point evaluation: with
+    # Ge = dlt * [G; I 0], N M_S = 0 iff the coefficients of N(s) Ge(s)[:, dec] all vanish
+    Ge = G.col_join(sp.eye(mu, P.m) * dlt if mu else sp.zeros(0, P.m))
+    pu = p + mu
+    coeffs = [[[Fr(int(cf.p), int(cf.q)) for cf in reversed(sp.Poly(Ge[i, j], s).all_coeffs())]
+               for j in range(P.m)] for i in range(pu)]
+    for r in res:
+        row = r["row"]
+        dec = list(range(mu + md)) + [mu + md + j for j in range(P.mf) if row[j] == 0]
+        det_f = [mu + md + j for j in range(P.mf) if row[j] == 1]
+        dims, least = [], None
+        for K in range(n + 1):
+            nunk = (K + 1) * pu
+            top = K + max([len(coeffs[i][c]) for i in range(pu) for c in range(P.m)] + [1])
+            eqs = []
+            for c in dec:
+                for t in range(top):
+                    e = [Fr(0)] * nunk
+                    for i in range(K + 1):
+                        for rr in range(pu):
+                            cl = coeffs[rr][c]
+                            if 0 <= t - i < len(cl):
+                                e[i * pu + rr] = cl[t - i]
+                    eqs.append(e)
+            basis = nullspace(eqs, nunk)
+            dims.append(len(basis))
+            if least is None and basis and all(
+                    any(sum((b[i * pu + rr] * coeffs[rr][c][t - i] for i in range(K + 1) for rr in range(pu)
+                             if 0 <= t - i < len(coeffs[rr][c])), Fr(0)) != 0 for b in basis for t in range(top))
+                    for c in det_f):
+                least = K
+        cnt = [dims[K] - (dims[K - 1] if K else 0) for K in range(n + 1)]
+        degs = []
+        for K in range(n + 1):
+            degs += [K] * (cnt[K] - (cnt[K - 1] if K else 0))
+        if not degs:
+            least = None
+        assert (len(degs), degs, least) == (r["q"], r["degrees"], r["least_order"]), (P.name, r, degs, least)
+        checked[1] += 1
     for r in res:
         k = r["least_order"]
         if k is None:
@@ -633,7 +680,8 @@ def crosscheck(P, res, rng):
             for c in range(len(dec)):
                 eqs.append([t ** i * ms[rr][c] for i in range(k + 1) for rr in range(pu)])
         basis = nullspace(eqs, (k + 1) * pu)
-        coef = [int(x) * int(sg) for x, sg in zip(rng.integers(1, 10, size=len(basis)), rng.choice([-1, 1], size=len(basis)))]
+        # (large coefficients: with small ones a combination misses a fault too often)
+        coef = [int(x) for x in rng.integers(-10 ** 9, 10 ** 9, size=len(basis))]
         x = [sum((cf * b[j] for cf, b in zip(coef, basis)), Fr(0)) for j in range((k + 1) * pu)]
         N = sp.Matrix([[sum(sp.Rational(x[i * pu + rr].numerator, x[i * pu + rr].denominator) * s ** i
                              for i in range(k + 1)) for rr in range(pu)]])
@@ -642,6 +690,7 @@ def crosscheck(P, res, rng):
             assert sp.expand((N * Ge[:, c])[0]) == 0, (P.name, row, "not decoupled")
         for c in det_f:
             assert sp.expand((N * Ge[:, c])[0]) != 0, (P.name, row, "fault not detected")
+        checked[0] += 1
 
 
 def tofloat(M, r, c):
@@ -695,6 +744,9 @@ def main():
         key = "null" if r["least_order"] is None else r["least_order"]
         dist[key] = dist.get(key, 0) + 1
     diff = sum(1 for r in rows if r["least_order"] != r["least_order_joint"])
+    if args.crosscheck:
+        print(f"crosscheck passed: all rows recomputed on other points, {checked[1]} rows recomputed by "
+              f"coefficient matching, {checked[0]} feasible rows' filters verified symbolically", file=sys.stderr)
     print(f"{len(cases)} cases, {len(rows)} rows, least orders {dist}, joint differs in {diff} rows, "
           f"{time.time() - t0:.1f} s", file=sys.stderr)
 

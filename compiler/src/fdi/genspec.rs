@@ -158,9 +158,7 @@ pub fn weak_signatures(
             let r = if mcols.is_empty() {
                 0
             } else {
-                sv.iter()
-                    .filter(|&&x| x > rtol * s1 + opts.tol.atol_abcd && x > 0.0)
-                    .count()
+                sv.iter().filter(|&&x| x > rtol * s1 && x > 0.0).count()
             };
             for j in 0..mf {
                 if dec[j] || zero[j] {

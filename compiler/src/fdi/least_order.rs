@@ -14,9 +14,11 @@
 //!   depend on a basis; a structural zero leaves `ε`-level residue.
 //! * strong at `ω_l`: the elements that cancel the fault channels' poles on
 //!   the test frequencies (constraint pieces), and for every fault and test
-//!   frequency the same measure on `R_fj(jω_l)`, relative to the sizes of
-//!   the terms that make it up; then the chosen element's gains, relative
-//!   to its largest, at least `FDGainTol` (as the verification checks).
+//!   frequency a structurally nonzero `R_fj(jω_l)` (above [`STRONG_FLOOR`]
+//!   of the sizes of the terms that make it up); then the chosen element's
+//!   gains at least `FDGainTol` for a filter of unit size (`‖Q(jω)‖ = 1`)
+//!   on a fault channel of unit size (in canonical scaling), as the
+//!   verification checks.
 //!
 //! Once `dim V_k − dim V_{k−1} = q` every minimal index is known and larger
 //! `k` adds no direction: a row not met then is infeasible.
@@ -44,6 +46,16 @@ use crate::numerics::error::NumError;
 use crate::numerics::region::stable_point;
 use faer::Mat;
 use serde::Serialize;
+
+/// The structural floor of strong detection: a fault response at a test
+/// frequency below this fraction of the sizes of the terms that make it up
+/// is a structural zero (rounding leaves `ε`-level residue); above it, the
+/// gain is judged against `FDGainTol` on the filter itself, as Varga's
+/// `fdisspec` judges it. (Unlike the weak measure, which is the filter
+/// space's largest cosine with the fault direction, a genuine strong gain
+/// can be a small fraction of a fault channel whose gain at that frequency
+/// is large — an actuator channel near an integrator at ω = 0.)
+pub const STRONG_FLOOR: f64 = 1e-10;
 
 /// What the search established for a row.
 #[derive(Clone, Debug, Serialize)]
@@ -144,7 +156,6 @@ struct Search<'a> {
     gf0_at: Vec<Mat<f64>>,
     next: usize,
     rtol: f64,
-    atol: f64,
 }
 
 impl<'a> Search<'a> {
@@ -195,7 +206,6 @@ impl<'a> Search<'a> {
             &self.data,
             &self.pb.check,
             self.rtol,
-            self.atol,
         )
     }
 }
@@ -247,14 +257,24 @@ fn weak_kappa(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
     kap
 }
 
-/// `R_fj(z_l)` for an element at strong test point `l`, with the size of its terms.
+/// A fault response at a strong test point: its value, the sizes of the
+/// terms that make it up (for the structural floor), and the unit of the
+/// gain test, `‖Q(z)‖` times the fault channel's typical (canonical) size.
+#[derive(Clone, Copy, Debug)]
+struct StrongValue {
+    val: C64,
+    size: f64,
+    unit: f64,
+}
+
+/// `R_fj(z_l)` for an element at strong test point `l` ([`StrongValue`] per fault).
 fn strong_response(
     v: &[f64],
     space_poles: &[f64],
     pb: &RowProblem,
     gf0_at: &[Mat<f64>],
     l: usize,
-) -> Vec<(C64, f64)> {
+) -> Vec<StrongValue> {
     let sd = pb.strong.as_ref().expect("strong data");
     let (p, mf) = (pb.pe(), pb.nfaults());
     let z = sd.points[l];
@@ -287,7 +307,11 @@ fn strong_response(
                     size += term.abs();
                 }
             }
-            (val, size)
+            StrongValue {
+                val,
+                size,
+                unit: qn * typical,
+            }
         })
         .collect()
 }
@@ -305,17 +329,17 @@ fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f
         .collect();
     let mut worst = f64::INFINITY;
     for l in 0..sd.points.len() {
-        let resp: Vec<Vec<(C64, f64)>> = cols
+        let resp: Vec<Vec<StrongValue>> = cols
             .iter()
             .map(|v| strong_response(v, &space.poles, pb, gf0_at, l))
             .collect();
         for j in 0..mf {
             let b = resp
                 .iter()
-                .map(|r| r[j].0.abs().powi(2))
+                .map(|r| r[j].val.abs().powi(2))
                 .sum::<f64>()
                 .sqrt();
-            let c = resp.iter().map(|r| r[j].1.powi(2)).sum::<f64>().sqrt();
+            let c = resp.iter().map(|r| r[j].size.powi(2)).sum::<f64>().sqrt();
             worst = worst.min(if c > 0.0 { b / c } else { 0.0 });
         }
     }
@@ -388,17 +412,16 @@ fn element_score(
         .iter()
         .fold(f64::INFINITY, |a, &k| a.min(k / opts.fd_tol));
     if let Some(sd) = &pb.strong {
-        let resp: Vec<(C64, f64)> = (0..sd.points.len())
-            .flat_map(|l| strong_response(v, &space.poles, pb, gf0_at, l))
-            .collect();
-        let peak = resp.iter().map(|r| r.0.abs()).fold(0.0, f64::max);
-        for (z, size) in &resp {
-            // Structurally nonzero, and not small beside the largest gain.
-            let structural = if *size > 0.0 { z.abs() / size } else { 0.0 };
-            let rel = if peak > 0.0 { z.abs() / peak } else { 0.0 };
+        for r in (0..sd.points.len()).flat_map(|l| strong_response(v, &space.poles, pb, gf0_at, l))
+        {
+            // Structurally nonzero, and a gain of at least FDGainTol for a
+            // filter of unit size on a fault channel of unit size.
+            let a = r.val.abs();
+            let structural = if r.size > 0.0 { a / r.size } else { 0.0 };
+            let gain = if r.unit > 0.0 { a / r.unit } else { 0.0 };
             score = score
-                .min(structural / opts.fd_tol)
-                .min(rel / opts.fd_gain_tol);
+                .min(structural / STRONG_FLOOR)
+                .min(gain / opts.fd_gain_tol);
         }
     }
     if pb.nfaults() == 0 {
@@ -452,13 +475,13 @@ fn select(
         }
         Some(sd) => {
             for l in 0..sd.points.len() {
-                let resp: Vec<Vec<(C64, f64)>> = cols
+                let resp: Vec<Vec<StrongValue>> = cols
                     .iter()
                     .map(|v| strong_response(v, &space.poles, pb, gf0_at, l))
                     .collect();
                 for j in 0..mf {
-                    let re: Vec<f64> = resp.iter().map(|r| r[j].0.re).collect();
-                    let im: Vec<f64> = resp.iter().map(|r| r[j].0.im).collect();
+                    let re: Vec<f64> = resp.iter().map(|r| r[j].val.re).collect();
+                    let im: Vec<f64> = resp.iter().map(|r| r[j].val.im).collect();
                     let n = (norm(&re).powi(2) + norm(&im).powi(2)).sqrt();
                     if n > 0.0 {
                         rows.push(re.iter().map(|x| x / n).collect());
@@ -524,7 +547,6 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         gf0_at: Vec::new(),
         next: 0,
         rtol,
-        atol,
     };
     let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
     let kmax = pb.g.order() + extra + 1;
@@ -569,7 +591,7 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
                 Some(_) => {
                     let sk = strong_kappa(&space, pb, &s.gf0_at);
                     out.strong_kappa = Some(sk);
-                    sk >= opts.fd_tol
+                    sk >= STRONG_FLOOR
                 }
             };
             if weak_ok && strong_ok {
@@ -612,7 +634,7 @@ pub fn design_strong_responses(pb: &RowProblem, design: &Design) -> Vec<Vec<C64>
             .map(|l| {
                 strong_response(&design.element, &design.space.poles, pb, &g0, l)
                     .into_iter()
-                    .map(|x| x.0)
+                    .map(|x| x.val)
                     .collect()
             })
             .collect(),

@@ -18,11 +18,14 @@
 //!    `Σᵢ σ_jⁱ Nᵢ M(s_j) = 0` (real and imaginary parts) are linear; their
 //!    nullspace `S_k` comes from an SVD, rank at `1e-12 σ₁` (the gap to
 //!    that threshold is returned as the margin).
-//! 3. A fault is seen when some basis vector of `S_k` has
+//! 3. Outputs are measured in units of their own size at two probe points.
+//!    A fault is seen when some basis vector of `S_k` has
 //!    `|N(s_t) g_j(s_t)| > FDtol ‖N(s_t)‖ ‖g_j(s_t)‖` at one of two further
 //!    points (`S_k` is a vector space: a generic element then sees every
-//!    such fault at once). Strong detection at `ω`: the same test at `jω`,
-//!    where `G_f` must not have a pole (the oracle says so, inconclusively).
+//!    such fault at once). Strong detection at `ω`: `|N(jω) g_j(jω)| ≥
+//!    FDGainTol ‖N(jω)‖ γ_j` with `γ_j` the channel's size at those points
+//!    (a unit filter on a unit channel), where `G_f` must not have a pole
+//!    (the oracle says so, inconclusively).
 //! 4. `dim S_k − dim S_{k−1}` is the number of minimal indices `≤ k`.
 //!
 //! This is slow (dense SVDs of size `2J(m) × (k+1)p`) and loses accuracy
@@ -111,9 +114,41 @@ fn row_plant(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> RowPlan
         .filter(|&j| probe.iter().any(|&z| !zero_column(&m, j, z)))
         .collect();
     let m = select_inputs(&m, &live, Default::default());
+    // Outputs in units of their own size (rms of the row of [M G_f] at the
+    // probe points): the detection measures are cosines in these units.
+    let pe = m.noutputs();
+    let mut sq = vec![0.0; pe];
+    for &z in &probe {
+        for g in [&m, &gf] {
+            if let Some(v) = g.eval(z) {
+                for (i, row) in v.iter().enumerate() {
+                    sq[i] += row.iter().map(|x| x.abs().powi(2)).sum::<f64>();
+                }
+            }
+        }
+    }
+    // (A row far below the others is rounding, not a signal: not scaled up.)
+    let top = sq.iter().copied().fold(0.0, f64::max).sqrt();
+    let scale_rows = |g: &DescriptorSystem| {
+        let mut g = g.clone();
+        for (i, &q) in sq.iter().enumerate() {
+            let f = if q.sqrt() > 1e-8 * top {
+                1.0 / q.sqrt()
+            } else {
+                1.0
+            };
+            for k in 0..g.order() {
+                g.c[(i, k)] *= f;
+            }
+            for j in 0..g.ninputs() {
+                g.d[(i, j)] *= f;
+            }
+        }
+        g
+    };
     RowPlant {
-        m,
-        gf,
+        m: scale_rows(&m),
+        gf: scale_rows(&gf),
         n: sys.order(),
         rho,
     }
@@ -217,9 +252,18 @@ fn zero_column(g: &DescriptorSystem, j: usize, s: C64) -> bool {
     val <= 1e3 * (n as f64 + 1.0) * f64::EPSILON * (cn * x + dn)
 }
 
-/// The best `|N(s) g_j(s)| / (‖N(s)‖ ‖g_j(s)‖)` of the basis vectors at the
-/// points (`None` when the channel cannot be evaluated at any of them).
-fn measure(pl: &RowPlant, basis: &Mat<f64>, k: usize, j: usize, points: &[C64]) -> Option<f64> {
+/// The best `|N(s) g_j(s)| / (‖N(s)‖ · size)` of the basis vectors at the
+/// points, `size` = `‖g_j(s)‖` (`typical = None`: a cosine, the weak
+/// measure) or the channel's typical size (the strong gain of a unit filter
+/// on a unit channel); `None` when the channel cannot be evaluated at any point.
+fn measure(
+    pl: &RowPlant,
+    basis: &Mat<f64>,
+    k: usize,
+    j: usize,
+    points: &[C64],
+    typical: Option<f64>,
+) -> Option<f64> {
     let pe = pl.m.noutputs();
     let mut best: Option<f64> = None;
     for &s in points {
@@ -229,7 +273,7 @@ fn measure(pl: &RowPlant, basis: &Mat<f64>, k: usize, j: usize, points: &[C64]) 
             continue;
         }
         let gj: Vec<C64> = (0..pe).map(|r| g[r][j]).collect();
-        let gn = gj.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+        let gn = typical.unwrap_or_else(|| gj.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt());
         for c in 0..basis.ncols() {
             let nv = n_at(basis, c, k, pe, s, pl.rho);
             let nn = nv.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
@@ -328,17 +372,25 @@ fn search(pl: &RowPlant, sys: &DescriptorSystem, opts: &FdiOptions, kmax: usize)
             // all faults' when every one is seen, else the clearest unseen one's.
             let mut ratios: Vec<f64> = Vec::new();
             for j in 0..mf {
-                let mut r = f64::INFINITY;
-                let pts: Vec<Vec<C64>> = std::iter::once(weak_points.to_vec())
-                    .chain(strong_points.iter().map(|&z| vec![z]))
-                    .collect();
-                for p in &pts {
-                    match measure(pl, &basis, k, j, p) {
+                let typical = weak_points
+                    .iter()
+                    .filter_map(|&z| pl.gf.eval(z))
+                    .map(|g| g.iter().map(|r| r[j].abs().powi(2)).sum::<f64>().sqrt())
+                    .fold(0.0, f64::max);
+                let mut r = match measure(pl, &basis, k, j, &weak_points, None) {
+                    None => {
+                        out.conclusive = false;
+                        0.0
+                    }
+                    Some(v) => v / opts.fd_tol,
+                };
+                for &z in &strong_points {
+                    match measure(pl, &basis, k, j, &[z], Some(typical)) {
                         None => {
                             out.conclusive = false;
                             r = 0.0;
                         }
-                        Some(v) => r = r.min(v / opts.fd_tol),
+                        Some(v) => r = r.min(v / opts.fd_gain_tol),
                     }
                 }
                 ratios.push(r);

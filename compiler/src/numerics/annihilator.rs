@@ -26,7 +26,7 @@
 //!    `Φ = [N_∞ C; −N₁X₁E; …; −N_kX_kE]` (`(q₀ + k q) × n`).
 //! 3. Rank decision on `Φ` with each block row scaled by the size of the
 //!    matrix it came from (`‖C‖`, `‖XᵢE‖`): singular values above
-//!    `max(atol, rtol·max(σ₁, 1))` count. Each left singular vector
+//!    `rtol·max(σ₁, 1)` count. Each left singular vector
 //!    taken as null is then checked against `G` itself at the check points
 //!    (`‖Q G‖ ≤ 1e-8 ‖Q‖ ‖G‖`): a vector that only looks null (a small
 //!    but genuine singular value) is returned to the range. The basis is
@@ -243,17 +243,18 @@ pub fn eval_element(
 
 /// The space `V_k` for the points of `data` (module docs, steps 2–3).
 ///
-/// `n_inf` is the left nullspace of `D` (rows), `d_rows` the rows
-/// `N_∞ C` of the plant and of each constraint piece; `check` gives the
-/// points where every basis vector is tested against `G`; `rtol`, `atol`
-/// set the rank decision.
+/// `head` holds the left nullspace of `D` and the rows `N_∞ C` of the plant
+/// and of each constraint piece; `check` gives the points where every basis
+/// vector is tested against `G`; `rtol` sets the rank decision (relative:
+/// the rows are built from resolvents and scaled, so an absolute tolerance
+/// on the system matrices has no meaning here; it acts in the minimal
+/// realization and on `D`).
 pub fn annihilators(
     g: &DescriptorSystem,
     head: &HeadRows,
     data: &[PoleData],
     check: &[(super::complex::C64, Vec<Vec<super::complex::C64>>)],
     rtol: f64,
-    atol: f64,
 ) -> Annihilators {
     let p = g.noutputs();
     let q0 = head.n_inf.nrows();
@@ -321,7 +322,7 @@ pub fn annihilators(
     // 1 is their natural size: a Φ that is rounding everywhere (σ₁ ~ ε)
     // has no rank, whatever its own σ₁.
     let s1 = sigma.first().copied().unwrap_or(0.0);
-    let threshold = atol.max(rtol * s1.max(1.0));
+    let threshold = rtol * s1.max(1.0);
     let mut rank = sigma.iter().filter(|&&s| s > threshold).count();
     // Candidate null vectors, most doubtful (largest σ) first.
     let cands: Vec<Vec<f64>> = (rank..rows)
@@ -679,7 +680,7 @@ mod tests {
             .collect();
         let mut data = Vec::new();
         for (k, mu) in [-2.0, -5.0, -0.3].iter().enumerate() {
-            let space = annihilators(&g, &head, &data, &check, 1e-12, 0.0);
+            let space = annihilators(&g, &head, &data, &check, 1e-12);
             assert_eq!(space.dim(), k + 1, "k = {k}: {space:?}");
             data.push(PoleData::new(&g, &[], 1, *mu, 1e-10).unwrap());
         }
