@@ -326,10 +326,10 @@ impl<'a> RowPruner<'a> {
     }
 
     /// Whether the transfer from input `j` to output `k` is not identically
-    /// zero: evaluated on the part output `k` depends on, at three points on
-    /// the ray `ω e^{iπ/3}` (ω = 0.1, 10, 1000), relative to the output's row.
+    /// zero: evaluated on the part output `k` depends on, at five real points
+    /// spread over four decades around the part's scale (`‖A‖₁/n`), above
+    /// rounding and above `1e-10` of the output's whole row.
     fn nonzero(&self, k: usize, j: usize) -> bool {
-        use crate::numerics::complex::C64;
         if let Some(&v) = self.nonzero.borrow().get(&(k, j)) {
             return v;
         }
@@ -339,14 +339,26 @@ impl<'a> RowPruner<'a> {
             Some(part) => match part.inputs.iter().position(|&x| x == j) {
                 None => false,
                 Some(col) => {
+                    // Nonzero above rounding ([`row::sample`]) at real points
+                    // spread around the part's scale, and not negligible
+                    // beside the output's other channels.
                     let sub = crate::numerics::decouple::subsystem(self.sys, &part);
-                    let (c, s) = (0.5, 0.75f64.sqrt());
-                    [0.1, 10.0, 1000.0].iter().any(|&w| {
-                        sub.eval(C64::new(c * w, s * w)).is_some_and(|g| {
-                            let row = g[0].iter().map(|z| z.abs() * z.abs()).sum::<f64>().sqrt();
-                            g[0][col].abs() > 1e-10 * row
+                    let n = sub.order().max(1) as f64;
+                    let a = crate::numerics::linalg::norm1(sub.a.as_ref()) / n;
+                    let sc = if a > 0.0 && a.is_finite() { a } else { 1.0 };
+                    let pts: Vec<f64> = [0.013, 0.37, 1.9, 7.3, 130.0]
+                        .iter()
+                        .map(|&x| crate::numerics::region::real_point(x * sc, sub.ts))
+                        .collect();
+                    let sampled = row::sample(&sub, &pts);
+                    !sampled.zero_cols[col]
+                        && sampled.values.iter().any(|g| {
+                            let row = (0..g.ncols())
+                                .map(|j| g[(0, j)].powi(2))
+                                .sum::<f64>()
+                                .sqrt();
+                            g[(0, col)].abs() > 1e-10 * row
                         })
-                    })
                 }
             },
         };

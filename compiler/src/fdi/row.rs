@@ -86,21 +86,29 @@ fn inv_pow2(x: f64) -> f64 {
     }
 }
 
-/// The design range of a system: pole frequencies of its minimal realization.
+/// The design range of a system: pole frequencies of its minimal
+/// realization, without its integrators. The integrators are counted by
+/// the staircase ([`crate::numerics::pencil::integrator_count`]) and the
+/// as many smallest computed poles dropped (a chain of `k` integrators
+/// comes out of the QZ as a cluster of radius `ε^{1/k}`, which is no slow
+/// dynamics); any remaining pole below `1e-8` of the model's scale is a
+/// computed zero too. Without other poles the range is `‖A‖₁/n` of the
+/// realization given (1 when `A = 0`).
 pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
     let min = gminreal(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
-    let freqs: Vec<f64> = system_poles(&min, &opts.tol)
+    let mut freqs: Vec<f64> = system_poles(&min, &opts.tol)
         .finite_eigenvalues
         .iter()
         .map(|&z| pole_frequency(z, sys.ts))
         .filter(|f| f.is_finite())
         .collect();
+    freqs.sort_by(f64::total_cmp);
+    let integrators = crate::numerics::pencil::integrator_count(&min, &opts.tol).min(freqs.len());
+    let freqs = &freqs[integrators..];
     let top = freqs.iter().copied().fold(0.0, f64::max);
-    // Computed zeros (integrators) are below 1e-8 of the model's scale (that
-    // of the realization given: a minimal one may keep nothing but the
-    // integrator, computed at 1e-16).
+    let a_size = crate::numerics::linalg::norm1(min.a.as_ref());
     let scale = top
-        .max(crate::numerics::linalg::norm1(min.a.as_ref()))
+        .max(a_size)
         .max(crate::numerics::linalg::norm1(sys.a.as_ref()));
     let nonzero: Vec<f64> = freqs
         .iter()
@@ -108,7 +116,10 @@ pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
         .filter(|&f| f > 1e-8 * scale && f > 0.0)
         .collect();
     if nonzero.is_empty() {
-        return (1.0, 1.0);
+        // Integrators only: the size of the given A per state (1 when zero).
+        let s = crate::numerics::linalg::norm1(sys.a.as_ref()) / sys.order().max(1) as f64;
+        let s = if s > 0.0 && s.is_finite() { s } else { 1.0 };
+        return (s, s);
     }
     let lo = nonzero.iter().copied().fold(f64::INFINITY, f64::min);
     let mut hi = top;

@@ -374,6 +374,24 @@ pub fn system_poles(sys: &DescriptorSystem, tol: &Tolerances) -> KroneckerStruct
     kronecker_structure(sys.a.as_ref(), e.as_ref(), tol)
 }
 
+/// The number of poles of a descriptor system at `λ = 0` (continuous) or
+/// `λ = 1` (discrete) — integrators and chains of them — counted by the
+/// staircase (rank decisions at the tolerance), not by the QZ, which
+/// scatters a `k`-fold defective pole into a cluster of radius `ε^{1/k}`.
+/// Method: the poles of `A − λE` at `λ₀` are the infinite eigenvalues of
+/// the reversed pencil `E − μ(A − λ₀E)`, whose staircase counts them.
+pub fn integrator_count(sys: &DescriptorSystem, tol: &Tolerances) -> usize {
+    let e = sys.e_matrix();
+    let shifted = match sys.ts {
+        Some(_) => &sys.a - &e,
+        None => sys.a.clone(),
+    };
+    kronecker_structure(e.as_ref(), shifted.as_ref(), tol)
+        .infinite_divisors
+        .iter()
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
