@@ -40,7 +40,8 @@
 
 use super::row::RowProblem;
 use super::FdiOptions;
-use crate::numerics::annihilator::{annihilators, value_at, Annihilators, HeadRows, PoleData};
+use crate::numerics::annihilator::resolvent::{HeadRows, PoleData};
+use crate::numerics::annihilator::{resolvent, sampled, value_at, Annihilators};
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
 use crate::numerics::region::stable_point;
@@ -135,22 +136,14 @@ pub enum Until {
     AllIndices,
 }
 
-/// The van der Corput sequence in base 2.
-fn vdc(mut i: usize) -> f64 {
-    let (mut x, mut den) = (0.0, 1.0);
-    while i > 0 {
-        den *= 2.0;
-        x += (i % 2) as f64 / den;
-        i /= 2;
-    }
-    x
-}
+use super::row::vdc;
 
 struct Search<'a> {
     pb: &'a RowProblem,
-    /// Poles of `g` and of the constraint pieces: design points keep away.
-    poles: Vec<C64>,
-    head: HeadRows,
+    /// The design points accepted so far.
+    poles: Vec<f64>,
+    /// The resolvent conditions' data (while the minimal realization serves).
+    head: Option<HeadRows>,
     data: Vec<PoleData>,
     /// `gf₀(μ)` per accepted point (strong detection with poles on test points).
     gf0_at: Vec<Mat<f64>>,
@@ -163,27 +156,39 @@ impl<'a> Search<'a> {
         self.pb.strong.as_ref().map_or(&[], |s| &s.pieces)
     }
 
-    /// Accept the next design point of the sequence.
+    /// Accept the next design point of the sequence (points on a pole of a
+    /// constraint piece are skipped: its resolvent is needed there).
     fn push_point(&mut self) -> Result<(), NumError> {
         let (lo, hi) = self.pb.range;
         let (a, b) = ((lo / 2.0).ln(), (hi * 2.0).ln());
+        let mut refused = 0;
         for _ in 0..256 {
             self.next += 1;
+            if refused >= 16 {
+                // The minimal realization refuses every point (its normal
+                // rank disagrees with the samples'): the sampled conditions alone.
+                self.head = None;
+                self.data.clear();
+            }
             // Shifted by an irrational fraction: the middle of a degenerate
             // range is the plant's one pole frequency, and the first point
             // sits near the slow end (it is a one-pole filter's default pole).
             let v = (vdc(self.next) + 0.618_033_988_749_895).fract();
             let w = (a + (b - a) * v).exp();
             let mu = stable_point(w, self.pb.ts);
-            if self
-                .poles
-                .iter()
-                .any(|&p| (p - C64::real(mu)).abs() <= 1e-2 * p.abs().max(mu.abs()))
-            {
-                continue;
-            }
-            let Some(pd) = PoleData::new(&self.pb.g, self.pieces(), self.pb.q, mu, 1e-6) else {
-                continue;
+            // The resolvent conditions need μ away from the poles and zeros
+            // of the minimal realization: such a point is skipped.
+            let pd = match (&self.head, &self.pb.g_min) {
+                (Some(_), Some(gm)) => {
+                    match PoleData::new(gm, self.pieces(), self.pb.q, mu, 1e-6) {
+                        Some(pd) => Some(pd),
+                        None => {
+                            refused += 1;
+                            continue;
+                        }
+                    }
+                }
+                _ => None,
             };
             if let Some(sd) = &self.pb.strong {
                 if let Some(g0) = &sd.gf0 {
@@ -191,22 +196,45 @@ impl<'a> Search<'a> {
                     self.gf0_at.push(v);
                 }
             }
-            self.data.push(pd);
+            if let Some(pd) = pd {
+                self.data.push(pd);
+            }
+            self.poles.push(mu);
             return Ok(());
         }
         Err(NumError::IllConditioned(
-            "no design point away from the poles and zeros of the model was found".into(),
+            "no design point away from the poles of the fault channels was found".into(),
         ))
     }
 
+    /// `V_k` by both constructions; the larger space wins (each of its
+    /// vectors checked against `g` itself), the resolvent one on a tie (it
+    /// is the better conditioned). The sampled one is larger when the
+    /// minimal realization kept a spurious mode (its conditions then
+    /// over-constrain); the resolvent one when evaluation rounding hid a
+    /// null vector from the samples.
     fn space(&self) -> Annihilators {
-        annihilators(
-            &self.pb.g,
-            &self.head,
-            &self.data,
+        let k = self.poles.len();
+        let jn = 2 * (k + self.pb.g.order() + 4);
+        let smp = sampled::space(
+            &self.pb.samples,
+            jn,
+            self.pieces(),
+            &self.poles,
             &self.pb.check,
             self.rtol,
-        )
+        );
+        match (&self.head, &self.pb.g_min) {
+            (Some(head), Some(gm)) if self.data.len() == k => {
+                let res = resolvent::space(gm, head, &self.data, &self.pb.check, self.rtol);
+                if res.dim() >= smp.dim() {
+                    res
+                } else {
+                    smp
+                }
+            }
+            _ => smp,
+        }
     }
 }
 
@@ -528,21 +556,15 @@ fn select(
 /// The search of the module docs.
 pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAnalysis, NumError> {
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
-    let atol = opts.tol.atol_abcd;
     let pieces: Vec<_> = pb.strong.as_ref().map_or(Vec::new(), |s| s.pieces.clone());
-    let mut poles = crate::numerics::pencil::system_poles(&pb.g, &opts.tol).finite_eigenvalues;
-    for pc in &pieces {
-        let n = pc.a.nrows();
-        let e = pc.e.clone().unwrap_or_else(|| Mat::identity(n, n));
-        poles.extend(
-            crate::numerics::pencil::kronecker_structure(pc.a.as_ref(), e.as_ref(), &opts.tol)
-                .finite_eigenvalues,
-        );
-    }
+    let head = pb
+        .g_min
+        .as_ref()
+        .map(|gm| HeadRows::new(gm, &pieces, rtol, opts.tol.atol_abcd));
     let mut s = Search {
         pb,
-        poles,
-        head: HeadRows::new(&pb.g, &pieces, rtol, atol),
+        poles: Vec::new(),
+        head,
         data: Vec::new(),
         gf0_at: Vec::new(),
         next: 0,
@@ -612,7 +634,7 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
             break;
         }
     }
-    out.points = s.data.iter().map(|d| d.mu).collect();
+    out.points = s.poles.clone();
     Ok(out)
 }
 

@@ -18,11 +18,12 @@
 //!    that its values at the test points have unit size: a change of units
 //!    of a signal is undone up to a factor of √2, and structural decisions
 //!    do not depend on units.
-//! 5. `g`: a minimal realization (controllable and observable, finite and
-//!    infinite) of the scaled `[G_u G_d G_f₀; I 0 0]`, its states
-//!    equilibrated — the system the residual must annihilate, in a
-//!    realization where `Q G ≡ 0` is exactly the condition of
-//!    [`crate::numerics::annihilator`]. `gf`: the scaled `[G_f₁; 0]`.
+//! 5. `g`: the scaled `[G_u G_d G_f₀; I 0 0]` — the system the residual
+//!    must annihilate — with its values at sample points spread two decades
+//!    beyond the design range (for the sampled conditions of
+//!    [`crate::numerics::annihilator`], which need nothing else), and a
+//!    minimal realization of it (for the resolvent conditions). `gf`: the
+//!    scaled `[G_f₁; 0]`.
 //! 6. `q = p_e − rank G_e,ud`, the dimension of the left nullspace (Varga's `rdim`).
 //! 7. Strong detection at `ω_l`: the poles of `gf` on the test points
 //!    (within `1e-7·max(1, |z_l|)`) are split off additively,
@@ -53,8 +54,14 @@ pub struct StrongData {
 
 #[derive(Clone, Debug)]
 pub struct RowProblem {
-    /// Minimal realization of the scaled `[G_u G_d G_f₀; I 0 0]`.
+    /// The scaled `[G_u G_d G_f₀; I 0 0]` as given (its values enter the
+    /// sampled conditions).
     pub g: DescriptorSystem,
+    /// A minimal realization of it, states equilibrated (for the resolvent
+    /// conditions; `None` when it could not be formed).
+    pub g_min: Option<DescriptorSystem>,
+    /// Its values at the sample points of the annihilator conditions.
+    pub samples: crate::numerics::annihilator::Samples,
     /// The scaled `[G_f₁; 0]` (one column per fault the row must see).
     pub gf: DescriptorSystem,
     /// Left nullspace dimension of `g`.
@@ -77,6 +84,17 @@ pub struct RowProblem {
     pub strong: Option<StrongData>,
 }
 
+/// The van der Corput sequence in base 2.
+pub fn vdc(mut i: usize) -> f64 {
+    let (mut x, mut den) = (0.0, 1.0);
+    while i > 0 {
+        den *= 2.0;
+        x += (i % 2) as f64 / den;
+        i /= 2;
+    }
+    x
+}
+
 /// The power of two nearest to `1/x` (1 for zero or non-finite `x`).
 fn inv_pow2(x: f64) -> f64 {
     if x > 0.0 && x.is_finite() {
@@ -92,8 +110,7 @@ fn inv_pow2(x: f64) -> f64 {
 /// as many smallest computed poles dropped (a chain of `k` integrators
 /// comes out of the QZ as a cluster of radius `ε^{1/k}`, which is no slow
 /// dynamics); any remaining pole below `1e-8` of the model's scale is a
-/// computed zero too. Without other poles the range is `‖A‖₁/n` of the
-/// realization given (1 when `A = 0`).
+/// computed zero too. Without other poles the range is 1 rad/s.
 pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
     let min = gminreal(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
     let mut freqs: Vec<f64> = system_poles(&min, &opts.tol)
@@ -116,10 +133,9 @@ pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
         .filter(|&f| f > 1e-8 * scale && f > 0.0)
         .collect();
     if nonzero.is_empty() {
-        // Integrators only: the size of the given A per state (1 when zero).
-        let s = crate::numerics::linalg::norm1(sys.a.as_ref()) / sys.order().max(1) as f64;
-        let s = if s > 0.0 && s.is_finite() { s } else { 1.0 };
-        return (s, s);
+        // Integrators only (or no dynamics): a chain of integrators has no
+        // frequency of its own; 1 rad/s.
+        return (1.0, 1.0);
     }
     let lo = nonzero.iter().copied().fold(f64::INFINITY, f64::min);
     let mut hi = top;
@@ -306,16 +322,20 @@ impl RowProblem {
         let in_scale = sampled.input_scaling();
         let ext_s = scaled(&ext, &out_scale, &in_scale);
         let (mu, md, mf) = (u.len(), d.len(), f.len());
-        let ud: Vec<usize> = (0..mu + md).collect();
+        // Decoupled inputs whose channel is zero to rounding are no
+        // constraint (and their rounding must not count as a rank).
+        let ud: Vec<usize> = (0..mu + md).filter(|&j| !sampled.zero_cols[j]).collect();
         let g_raw = select_inputs(
             &ext_s,
             &ud,
             InputGroups {
-                controls: mu + md,
+                controls: ud.len(),
                 ..Default::default()
             },
         );
-        let g = crate::numerics::ops::equilibrate(&gminreal(&g_raw, &opts.tol)?);
+        // What the residual must annihilate, as given (no minimal
+        // realization: only its values enter).
+        let g = g_raw;
         let fcols: Vec<usize> = (mu + md..mu + md + mf).collect();
         let gf = select_inputs(
             &ext_s,
@@ -327,40 +347,46 @@ impl RowProblem {
         );
         let pe = ext.noutputs();
         let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
-        let rank = crate::numerics::annihilator::normal_rank(&g, &pts, rtol);
-        let q = pe - rank;
-        // Every annihilator is checked at the real test points and on the
-        // frequency grid the verification uses (away from the poles of g):
-        // a vector that the rank decision took as null but that does not
-        // decouple there (near-cancelling slow modes amplify a tiny
-        // residue) is returned to the range.
+        // Sample points: real, log-spaced over two decades beyond the design
+        // range in van der Corput order (every prefix spread), moved off the
+        // poles of g; enough for any order the search reaches.
         let g_poles = system_poles(&g, &opts.tol).finite_eigenvalues;
-        // The verification grid, and three points a decade from the slowest
-        // pole of g to the fastest (slow near-cancelling modes included).
-        let mags: Vec<f64> = g_poles
-            .iter()
-            .map(|z| pole_frequency(*z, sys.ts))
-            .filter(|&w| w > 0.0 && w.is_finite())
-            .collect();
-        let (wmin, wmax) = mags
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(a, b), &w| (a.min(w), b.max(w)));
-        let decades: Vec<f64> = if wmax > 0.0 {
-            let n = (3.0 * (wmax / wmin).log10()).ceil().max(1.0) as usize;
-            (0..=n)
-                .map(|i| wmin * (wmax / wmin).powf(i as f64 / n as f64))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let grid_points = super::freq::grid(&ext, opts)
-            .into_iter()
-            .chain(decades)
+        let npool = 6 * g.order() + 48;
+        let (a, b) = ((range.0 / 100.0).ln(), (range.1 * 100.0).ln());
+        let mut points = Vec::with_capacity(npool);
+        let mut values = Vec::with_capacity(npool);
+        let mut i = 0;
+        while points.len() < npool && i < 8 * npool + 64 {
+            i += 1;
+            let x = real_point((a + (b - a) * vdc(i)).exp(), sys.ts);
+            if g_poles
+                .iter()
+                .any(|z| (*z - C64::real(x)).abs() <= 1e-3 * x.abs().max(1e-12))
+            {
+                continue;
+            }
+            if let Some(v) = value_at(&g, x) {
+                points.push(x);
+                values.push(v);
+            }
+        }
+        let samples = crate::numerics::annihilator::Samples { points, values };
+        let rank = crate::numerics::annihilator::normal_rank(
+            &samples.values[..samples.values.len().min(8)],
+            rtol,
+        );
+        let q = pe - rank;
+        // Every annihilator is checked at the real test points and on a
+        // frequency grid over two decades beyond the design range, away from
+        // the eigenvalues of g's realization (near an uncontrollable or
+        // unobservable one, evaluating g amplifies rounding).
+        let grid_points = (0..24)
+            .map(|i| range.0 / 100.0 * (1e4 * range.1 / range.0).powf(i as f64 / 23.0))
             .map(|w| frequency_point(w, sys.ts))
             .filter(|&z| {
                 g_poles
                     .iter()
-                    .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
+                    .all(|&p| (z - p).abs() > 1e-3 * p.abs().max(z.abs()))
             });
         let check = pts
             .iter()
@@ -377,9 +403,14 @@ impl RowProblem {
         } else {
             Some(strong_data(&gf, &opts.fd_freq, sys.ts, opts)?)
         };
+        let g_min = gminreal(&g, &opts.tol)
+            .ok()
+            .map(|m| crate::numerics::ops::equilibrate(&m));
         Ok(RowProblem {
             g,
+            g_min,
             gf,
+            samples,
             q,
             ts: sys.ts,
             out_scale,

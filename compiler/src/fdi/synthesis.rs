@@ -223,15 +223,8 @@ fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result
     );
     // Normalization (on the unnormalized filter's responses).
     let row_cols: Vec<usize> = (0..f.len()).filter(|&j| row[j]).collect();
-    let (normalization, scale) = normalization(
-        &pb,
-        &design,
-        &targets,
-        &series(&ge_fw, &q)?,
-        &row_cols,
-        sys,
-        opts,
-    )?;
+    let (normalization, scale) =
+        normalization(&pb, &design, &targets, &series(&ge_fw, &q)?, &row_cols)?;
     q.c = &q.c * scale;
     q.d = &q.d * scale;
     // A realization of balanced sizes (the normalization and the unscaling
@@ -261,8 +254,6 @@ fn normalization(
     targets: &[C64],
     r: &DescriptorSystem,
     row_cols: &[usize],
-    sys: &DescriptorSystem,
-    opts: &FdiOptions,
 ) -> Result<(String, f64), NumError> {
     // DC gains through the design's own fault responses (they are exact even
     // where a fault channel has a pole at 0 that the filter cancels), carried
@@ -299,10 +290,21 @@ fn normalization(
             }
         }
     }
-    // The smallest over the row's faults of the peak gain on the grid.
-    let freqs = super::freq::grid(sys, opts);
+    // The smallest over the row's faults of the peak gain on a grid of the
+    // design range (a property of the transfer matrix, so the same filter
+    // comes out of every realization), two decades beyond it, without ω = 0
+    // (a fault channel with an integrator the filter does not cancel has
+    // an unbounded gain there: its peak is then the grid's lowest point).
+    let (lo, hi) = pb.range;
+    let mut freqs = Vec::new();
+    for k in 0..40 {
+        freqs.push(lo * 1e-2 * (1e4 * hi / lo).powf(k as f64 / 39.0));
+    }
+    if let Some(ts) = pb.ts {
+        freqs.retain(|&w| w < std::f64::consts::PI / ts);
+    }
     let gain = |j: usize, w: f64| -> f64 {
-        r.eval(frequency_point(w, sys.ts))
+        r.eval(frequency_point(w, pb.ts))
             .map_or(0.0, |v| v[0][j].abs())
     };
     let hm = row_cols

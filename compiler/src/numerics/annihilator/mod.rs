@@ -1,0 +1,237 @@
+//! Proper rational left annihilators with prescribed simple poles: for a
+//! transfer matrix `G(λ)` (`p × m`) and distinct real points `μ₁ … μ_k`,
+//! the space
+//!
+//! `V_k = { Q(λ) = D_Q + Σᵢ Rᵢ / (λ − μᵢ) : Q(λ) G(λ) ≡ 0 }`
+//!
+//! of `1 × p` rows with poles among the `μᵢ`. Writing `Q = N/φ` with
+//! `φ = Π (λ − μᵢ)`, `V_k` is the space of polynomial rows `N` of degree at
+//! most `k` in the left nullspace of `G` (Frisk & Nyberg, Automatica 37,
+//! 2001): its dimension is `Σ_{εᵢ ≤ k} (k − εᵢ + 1)` over the left minimal
+//! indices `εᵢ` of `G`, whatever the `μᵢ`. So `dim V_k − dim V_{k−1}` counts
+//! the minimal indices up to `k`, and a scalar residual of order `k` exists
+//! for a structure exactly when some element of `V_k` has it.
+//!
+//! Two constructions of the same space, linear in `v = [D_Q, R₁, …, R_k]`:
+//! * [`resolvent`]: on a completely controllable realization, `Q G ≡ 0`
+//!   iff `Rᵢ G(μᵢ) = 0`, `D_Q D = 0` and `W = D_Q C − Σ Rᵢ C (μᵢE − A)⁻¹ E = 0`
+//!   — a small, well-conditioned system, exact when the realization is
+//!   minimal (and over-constrained when a spurious mode survived its
+//!   minimal realization);
+//! * [`sampled`]: `Q(s_j) G(s_j) = 0` at enough real points — values of
+//!   `G` only, so nothing of the realization enters (and accurate to what
+//!   evaluating `G` leaves).
+//!
+//! Either way every vector taken as null is checked against `G` at check
+//! points (`‖Q G‖ ≤ 1e-8 ‖Q‖ ‖G‖`): one that only looks null (a small but
+//! genuine singular value) is returned to the range ([`basis_of`]). The
+//! basis is orthonormal in the coordinates `v`, which do not depend on the
+//! realization. [`realize`] turns an element into a filter with the poles
+//! a user asks for.
+
+pub mod realize;
+pub mod resolvent;
+pub mod sampled;
+
+pub use realize::realize_with_poles;
+pub use sampled::Samples;
+
+use super::complex::C64;
+use super::descriptor::DescriptorSystem;
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+
+/// A state-space piece `(E, A, C)` whose resolvent enters the constraints.
+#[derive(Clone, Debug)]
+pub struct Piece {
+    pub e: Option<Mat<f64>>,
+    pub a: Mat<f64>,
+    pub c: Mat<f64>,
+}
+
+impl Piece {
+    pub fn of(sys: &DescriptorSystem) -> Piece {
+        Piece {
+            e: sys.e.clone(),
+            a: sys.a.clone(),
+            c: sys.c.clone(),
+        }
+    }
+    /// `C (μE − A)⁻¹ E`, or `None` when `μ` is (numerically) an eigenvalue.
+    pub(crate) fn resolvent_row(&self, mu: f64) -> Option<Mat<f64>> {
+        let n = self.a.nrows();
+        let p = self.c.nrows();
+        if n == 0 {
+            return Some(Mat::zeros(p, 0));
+        }
+        let m = Mat::from_fn(n, n, |i, j| {
+            let e = match &self.e {
+                Some(e) => e[(i, j)],
+                None => f64::from(u8::from(i == j)),
+            };
+            mu * e - self.a[(i, j)]
+        });
+        // X = C (μE − A)⁻¹  ⇔  (μE − A)ᵀ Xᵀ = Cᵀ.
+        let lu = m.transpose().to_owned().full_piv_lu();
+        let x = lu
+            .solve(self.c.transpose().to_owned())
+            .transpose()
+            .to_owned();
+        if !(0..x.nrows()).all(|i| (0..x.ncols()).all(|j| x[(i, j)].is_finite())) {
+            return None;
+        }
+        // Reject a near-singular (μE − A): its residual shows it.
+        let resid = &x * &m - &self.c;
+        let scale = super::linalg::norm_fro(x.as_ref()) * super::linalg::norm_fro(m.as_ref())
+            + super::linalg::norm_fro(self.c.as_ref());
+        if super::linalg::norm_fro(resid.as_ref()) > 1e-9 * scale.max(f64::MIN_POSITIVE) {
+            return None;
+        }
+        Some(match &self.e {
+            Some(e) => &x * e,
+            None => x,
+        })
+    }
+}
+
+/// `G(μ)` at a real point (`None` at a pole).
+pub fn value_at(g: &DescriptorSystem, mu: f64) -> Option<Mat<f64>> {
+    let v = g.eval(C64::real(mu))?;
+    let out = Mat::from_fn(g.noutputs(), g.ninputs(), |i, j| v[i][j].re);
+    (0..out.nrows())
+        .all(|i| (0..out.ncols()).all(|j| out[(i, j)].is_finite()))
+        .then_some(out)
+}
+
+/// The space `V_k` of the module docs.
+#[derive(Clone, Debug)]
+pub struct Annihilators {
+    pub poles: Vec<f64>,
+    /// Number of columns of `Q` (outputs of `G`).
+    pub p: usize,
+    /// Orthonormal basis, one column per element, in the coordinates
+    /// `[D_Q, R₁, …, R_k]` (length `(k + 1) p`).
+    pub basis: Mat<f64>,
+    /// Singular values of the scaled condition matrix (decreasing).
+    pub sigma: Vec<f64>,
+    /// The rank decided for it, and the threshold used.
+    pub rank: usize,
+    pub threshold: f64,
+}
+
+impl Annihilators {
+    pub fn dim(&self) -> usize {
+        self.basis.ncols()
+    }
+    /// The element with coordinates `c` (in the basis), as `[D_Q, R₁, …]`.
+    pub fn element(&self, c: &[f64]) -> Vec<f64> {
+        (0..self.basis.nrows())
+            .map(|i| (0..c.len()).map(|j| self.basis[(i, j)] * c[j]).sum())
+            .collect()
+    }
+}
+
+/// `Q(λ) = D_Q + Σ Rᵢ/(λ − μᵢ)` for coordinates `v = [D_Q, R₁, …]`.
+pub fn eval_element(v: &[f64], poles: &[f64], p: usize, z: C64) -> Vec<C64> {
+    let mut out: Vec<C64> = (0..p).map(|c| C64::real(v[c])).collect();
+    for (i, &mu) in poles.iter().enumerate() {
+        let w = C64::ONE / (z - C64::real(mu));
+        for (c, o) in out.iter_mut().enumerate() {
+            *o = *o + w * v[(i + 1) * p + c];
+        }
+    }
+    out
+}
+
+/// The check of a null vector against `G` at the check points.
+fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[(C64, Vec<Vec<C64>>)]) -> bool {
+    check.iter().all(|(z, gz)| {
+        let qz = eval_element(v, poles, p, *z);
+        let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+        let gn = gz
+            .iter()
+            .flatten()
+            .map(|x| x.abs().powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let mcols = gz.first().map_or(0, |r| r.len());
+        let worst = (0..mcols)
+            .map(|j| {
+                (0..p)
+                    .fold(C64::ZERO, |acc, i| acc + qz[i] * gz[i][j])
+                    .abs()
+            })
+            .fold(0.0, f64::max);
+        worst <= 1e-8 * qn * gn.max(f64::MIN_POSITIVE)
+    })
+}
+
+/// The space from candidate null vectors (most doubtful — largest singular
+/// value — first): leading candidates that fail [`decouples`] go back to
+/// the range (the rank grows by one each), the rest are orthonormalized.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn basis_of(
+    cands: Vec<Vec<f64>>,
+    poles: &[f64],
+    p: usize,
+    check: &[(C64, Vec<Vec<C64>>)],
+    sigma: Vec<f64>,
+    mut rank: usize,
+    threshold: f64,
+) -> Annihilators {
+    let len = (poles.len() + 1) * p;
+    let mut kept: Vec<Vec<f64>> = Vec::new();
+    let mut doubtful = true;
+    for v in cands {
+        if doubtful && !decouples(&v, poles, p, check) {
+            rank += 1;
+            continue;
+        }
+        doubtful = false;
+        kept.push(v);
+    }
+    Annihilators {
+        poles: poles.to_vec(),
+        p,
+        basis: orthonormal_columns(&kept, len),
+        sigma,
+        rank,
+        threshold,
+    }
+}
+
+/// An orthonormal basis (columns) of the span of `vs` (modified Gram–Schmidt,
+/// twice, with a rank floor of `1e-12` relative).
+pub fn orthonormal_columns(vs: &[Vec<f64>], len: usize) -> Mat<f64> {
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for v in vs {
+        let n0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut w = v.clone();
+        for _ in 0..2 {
+            for o in &out {
+                let d: f64 = w.iter().zip(o).map(|(a, b)| a * b).sum();
+                for (x, y) in w.iter_mut().zip(o) {
+                    *x -= d * y;
+                }
+            }
+        }
+        let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n > 1e-12 * n0 && n > 0.0 {
+            out.push(w.iter().map(|x| x / n).collect());
+        }
+    }
+    Mat::from_fn(len, out.len(), |i, j| out[j][i])
+}
+
+/// The normal rank of `G` from its values at sample points (their largest rank).
+pub fn normal_rank(values: &[Mat<f64>], rtol: f64) -> usize {
+    values
+        .iter()
+        .map(|m| {
+            let sv = super::linalg::singular_values(m.as_ref());
+            let s1 = sv.first().copied().unwrap_or(0.0);
+            sv.iter().filter(|&&x| x > rtol * s1 && x > 0.0).count()
+        })
+        .max()
+        .unwrap_or(0)
+}
