@@ -5,6 +5,7 @@
 
 use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
+use fdic_compiler::fdi::oracle;
 use fdic_compiler::fdi::synthesis::efdisyn;
 use fdic_compiler::fdi::verify::{verify, verify_reduced, Check};
 use fdic_compiler::fdi::{fmt_signature, FdiOptions};
@@ -30,6 +31,29 @@ pub struct RowFeasibility {
     /// Their sum: the order of a filter built from the whole basis.
     pub basis_order: Option<usize>,
     pub least_order: Option<usize>,
+    /// The independent oracle's verdict (`fdic analyze --certify`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<Certificate>,
+}
+
+/// The least order of a row by the independent oracle (monomial
+/// coefficients of polynomial annihilators, degree by degree, decided at
+/// sampled points; no realization, no nullspace basis), and whether it
+/// agrees with the analysis.
+#[derive(Serialize)]
+pub struct Certificate {
+    pub least_order: Option<usize>,
+    pub nullspace_dim: usize,
+    pub degrees: Vec<usize>,
+    /// The oracle could decide: its rank decisions a factor 1e3 or more
+    /// from their threshold, its detection decisions a factor 10 from
+    /// `FDtol` (a disagreement is an error only then).
+    pub conclusive: bool,
+    /// The smallest ratio between a rank threshold and the nearest singular value.
+    pub rank_margin: f64,
+    /// How far its detection decisions were from `FDtol` (a ratio).
+    pub detect_margin: f64,
+    pub agrees: bool,
 }
 
 /// One filter of the bank, or why there is none.
@@ -99,6 +123,7 @@ fn run_spec(
     src: &str,
     file: &fdic_grammar::ast::File,
     name: &str,
+    certify: bool,
     err: &mut dyn Write,
 ) -> Result<AnalysisReport, i32> {
     let p = lower_spec(file, name).map_err(|ds| {
@@ -182,6 +207,21 @@ fn run_spec(
             degrees: a.degrees.clone(),
             basis_order: a.basis_order(),
             least_order: a.least_order,
+            certificate: certify.then(|| {
+                let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
+                let o = oracle::least_order(&sys, r, &opts, kmax);
+                let decided = o.decided();
+                Certificate {
+                    agrees: o.least_order == a.least_order
+                        && (o.least_order.is_none() || o.q == a.q),
+                    detect_margin: o.detect_margin,
+                    least_order: o.least_order,
+                    nullspace_dim: o.q,
+                    degrees: o.degrees,
+                    conclusive: decided,
+                    rank_margin: o.margin,
+                }
+            }),
         })
         .collect();
     let bank = efdisyn(&sys, &rows, &opts)
@@ -390,28 +430,54 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     h(&mut s, "requested signature");
     if md {
         s.push_str(
-            "| row | signature | feasible | nullspace dim | least order |\n|---|---|---|---|---|\n",
+            "| row | signature | feasible | nullspace dim | minimal indices | basis order | least order |\n|---|---|---|---|---|---|---|\n",
         );
     }
     for (i, row) in r.requested.iter().enumerate() {
         let lo = row.least_order.map_or("-".into(), |o| o.to_string());
         if md {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} |\n",
                 i + 1,
                 row.signature,
                 if row.feasible { "yes" } else { "no" },
                 row.nullspace_dim,
+                indices(&row.degrees),
+                row.basis_order.map_or("-".into(), |o| o.to_string()),
                 lo
             ));
         } else {
             s.push_str(&format!(
-                "  row {}: {} feasible: {}, nullspace dimension {}, least order {}\n",
+                "  row {}: {} feasible: {}, nullspace dimension {}, minimal indices {}, basis order {}, least order {}\n",
                 i + 1,
                 row.signature,
                 if row.feasible { "yes" } else { "no" },
                 row.nullspace_dim,
+                indices(&row.degrees),
+                row.basis_order.map_or("-".into(), |o| o.to_string()),
                 lo
+            ));
+        }
+        if let Some(c) = &row.certificate {
+            s.push_str(&format!(
+                "{}certified by the oracle: least order {}, nullspace dimension {}{}: {}\n",
+                if md { "\n  " } else { "    " },
+                c.least_order
+                    .map_or("- (infeasible)".into(), |o| o.to_string()),
+                c.nullspace_dim,
+                if c.conclusive {
+                    format!(", rank margin {:.1e}", c.rank_margin)
+                } else {
+                    format!(
+                        " (inconclusive: rank margin {:.1e}, detection margin {:.1e})",
+                        c.rank_margin, c.detect_margin
+                    )
+                },
+                match (c.agrees, c.conclusive) {
+                    (true, _) => "agrees",
+                    (false, true) => "DISAGREES",
+                    (false, false) => "differs, undecided",
+                }
             ));
         }
     }
@@ -457,6 +523,17 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     s
 }
 
+fn indices(d: &[usize]) -> String {
+    if d.is_empty() {
+        "-".into()
+    } else {
+        d.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+}
+
 fn list(v: &[String]) -> String {
     if v.is_empty() {
         "-".into()
@@ -465,12 +542,18 @@ fn list(v: &[String]) -> String {
     }
 }
 
-/// `fdic analyze`.
+/// Exit code of `fdic analyze --certify` when the oracle disagrees with
+/// the analysis on a row (the report is written in full).
+pub const CERTIFY_MISMATCH: i32 = 3;
+
+/// `fdic analyze` (`certify`: every requested row's least order checked by
+/// the independent oracle).
 pub fn analyze(
     path: &str,
     spec: Option<&str>,
     format: Format,
     md: bool,
+    certify: bool,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
@@ -484,7 +567,7 @@ pub fn analyze(
     };
     let mut reports = Vec::new();
     for n in &names {
-        match run_spec(path, &src, &file, n, err) {
+        match run_spec(path, &src, &file, n, certify, err) {
             Ok(r) => reports.push(r),
             Err(c) => return c,
         }
@@ -498,6 +581,28 @@ pub fn analyze(
                 let _ = write!(out, "{}", render_text(r, md));
             }
         }
+    }
+    let disagreements: Vec<String> = reports
+        .iter()
+        .flat_map(|r| {
+            r.requested
+                .iter()
+                .enumerate()
+                .filter(|(_, row)| {
+                    row.certificate
+                        .as_ref()
+                        .is_some_and(|c| c.conclusive && !c.agrees)
+                })
+                .map(move |(i, row)| format!("`{}` row {} {}", r.spec, i + 1, row.signature))
+        })
+        .collect();
+    if !disagreements.is_empty() {
+        let _ = writeln!(
+            err,
+            "error: the least-order oracle disagrees with the analysis on {}",
+            disagreements.join(", ")
+        );
+        return CERTIFY_MISMATCH;
     }
     OK
 }
@@ -538,7 +643,7 @@ pub fn synthesize(
     if let Err(c) = spec_names(&file, Some(spec), path, err) {
         return c;
     }
-    let r = match run_spec(path, &src, &file, spec, err) {
+    let r = match run_spec(path, &src, &file, spec, false, err) {
         Ok(r) => r,
         Err(c) => return c,
     };

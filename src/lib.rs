@@ -58,6 +58,11 @@ pub enum Command {
         spec: Option<String>,
         #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
         format: ReportFormat,
+        /// Check every requested row's least order with the independent
+        /// oracle (polynomial annihilators degree by degree); exit code 3
+        /// when it disagrees.
+        #[arg(long)]
+        certify: bool,
     },
     /// Synthesize the filter bank of an FDI specification into files (JSON and an Octave/MATLAB script).
     Synthesize {
@@ -109,13 +114,18 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
         Command::Check { file, format } => check(&file, format, out, err),
         Command::Linearize(a) => linearize(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
         Command::Inspect(a) => inspect(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
-        Command::Analyze { file, spec, format } => {
+        Command::Analyze {
+            file,
+            spec,
+            format,
+            certify,
+        } => {
             let (f, md) = match format {
                 ReportFormat::Text => (Format::Text, false),
                 ReportFormat::Markdown => (Format::Text, true),
                 ReportFormat::Json => (Format::Json, false),
             };
-            analyze::analyze(&file, spec.as_deref(), f, md, out, err)
+            analyze::analyze(&file, spec.as_deref(), f, md, certify, out, err)
         }
         Command::Synthesize {
             file,

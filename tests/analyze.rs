@@ -217,3 +217,46 @@ fn every_shipped_specification_verifies() {
     }
     assert!(specs >= 13, "{specs} specifications");
 }
+
+/// `--certify`: every requested row of every specification of the shipped
+/// models is checked by the independent oracle; where it decides, it
+/// agrees, and the exit code says so.
+#[test]
+fn certify_checks_every_requested_row_with_the_oracle() {
+    let mut files: Vec<String> = std::fs::read_dir("models/examples")
+        .unwrap()
+        .map(|e| e.unwrap().path().to_string_lossy().into_owned())
+        .filter(|p| p.ends_with(".ema"))
+        .filter(|p| std::fs::read_to_string(p).unwrap().contains("\nfdi "))
+        .collect();
+    files.sort();
+    files.push("models/ema.ema".into());
+    let (mut decided, mut rows) = (0, 0);
+    for f in &files {
+        let (code, out, err) = run(&["analyze", f, "--certify", "--format", "json"]);
+        assert_eq!(code, 0, "{f}: {err}");
+        let v: Value = serde_json::from_str(&out).unwrap();
+        for spec in v.as_array().unwrap() {
+            for row in spec["requested"].as_array().unwrap() {
+                rows += 1;
+                let c = &row["certificate"];
+                assert!(c.is_object(), "{f}: no certificate in {row}");
+                if c["conclusive"] == true {
+                    decided += 1;
+                    assert_eq!(c["agrees"], true, "{f}: {row}");
+                    assert_eq!(c["least_order"], row["least_order"], "{f}: {row}");
+                }
+            }
+        }
+    }
+    assert!(
+        decided * 10 >= rows * 9,
+        "the oracle decided {decided} of {rows} rows"
+    );
+    let (code, text, _) = run(&["analyze", "models/ema.ema", "--spec", "Paper", "--certify"]);
+    assert_eq!(code, 0);
+    assert!(
+        text.contains("certified by the oracle: least order 0"),
+        "{text}"
+    );
+}

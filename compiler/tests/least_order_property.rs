@@ -28,7 +28,7 @@ fn least_orders_equal_the_oracle_and_filters_verify() {
         for (i, row) in c.rows.iter().enumerate() {
             rows += 1;
             let o = oracle::least_order(&c.sys, row, &opts, c.sys.order() + 2);
-            if !(o.conclusive && o.margin >= 1e3 && o.detect_margin >= 10.0) {
+            if !o.decided() {
                 inconclusive += 1;
             } else if o.least_order != chk[i].least_order {
                 failures.push(format!(

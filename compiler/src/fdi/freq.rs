@@ -24,7 +24,9 @@ pub fn grid(sys: &DescriptorSystem, opts: &FdiOptions) -> Vec<f64> {
 
 /// The largest value of `gain` over the grid `freqs` (ascending, ω ≥ 0),
 /// refined by a golden-section search between the neighbours of the best
-/// grid point (in log ω where the interval is positive): an H∞ norm to
+/// grid point, in log ω (an interval from ω = 0 is searched from a
+/// hundredth of its upper end: evaluations closer to a pole at the origin
+/// that the realization keeps, cancelled, are rounding): an H∞ norm to
 /// about 1e-6 relative for a single peak per grid interval.
 pub fn peak(freqs: &[f64], gain: impl Fn(f64) -> f64) -> f64 {
     let vals: Vec<f64> = freqs.iter().map(|&w| gain(w)).collect();
@@ -35,12 +37,12 @@ pub fn peak(freqs: &[f64], gain: impl Fn(f64) -> f64) -> f64 {
         freqs[k.saturating_sub(1)],
         freqs[(k + 1).min(freqs.len() - 1)],
     );
-    if hi <= lo {
+    if hi <= lo || hi <= 0.0 {
         return best;
     }
-    let logs = lo > 0.0;
-    let (mut a, mut b) = if logs { (lo.ln(), hi.ln()) } else { (lo, hi) };
-    let at = |t: f64| gain(if logs { t.exp() } else { t });
+    let lo = if lo > 0.0 { lo } else { 1e-2 * hi };
+    let (mut a, mut b) = (lo.ln(), hi.ln());
+    let at = |t: f64| gain(t.exp());
     let g = (5f64.sqrt() - 1.0) / 2.0;
     let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
     let (mut fc, mut fd) = (at(c), at(d));

@@ -384,23 +384,9 @@ fn lstsq(m: &[Vec<f64>], t: &[f64], d: usize) -> Vec<f64> {
         return vec![0.0; d];
     }
     let a = Mat::from_fn(m.len(), d, |i, j| m[i][j]);
-    let svd = match a.thin_svd() {
-        Ok(s) => s,
-        Err(_) => return vec![0.0; d],
-    };
-    let (u, s, v) = (svd.U(), svd.S().column_vector(), svd.V());
-    let s1 = (0..s.nrows()).map(|i| s[i]).fold(0.0, f64::max);
-    let mut c = vec![0.0; d];
-    for k in 0..s.nrows() {
-        if s[k] <= 1e-10 * s1 || s[k] == 0.0 {
-            continue;
-        }
-        let ut: f64 = (0..m.len()).map(|i| u[(i, k)] * t[i]).sum();
-        for j in 0..d {
-            c[j] += v[(j, k)] * ut / s[k];
-        }
-    }
-    c
+    let b = Mat::from_fn(m.len(), 1, |i, _| t[i]);
+    let x = crate::numerics::linalg::lstsq_min_norm(a.as_ref(), b.as_ref(), 1e-10);
+    (0..d).map(|j| x[(j, 0)]).collect()
 }
 
 /// The weak measure of one element per fault.
@@ -459,6 +445,64 @@ fn element_score(
     }
 }
 
+/// The equations of the canonical element from the normalized responses
+/// `(Re r_i, Im r_i)` (rows over the basis): `r_i·c = τ_i` with `τ_i` the
+/// phase of `r_i·v₁`, `v₁` the dominant direction (top right singular
+/// vector of the stacked rows, signed so that its first response of at
+/// least half the largest has a positive leading part), rows whose dominant response is below 1e-3 of the
+/// largest left out.
+fn canonical_targets(resp: &[(Vec<f64>, Vec<f64>)], d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
+    if resp.is_empty() || d == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let stacked = Mat::from_fn(2 * resp.len(), d, |i, j| {
+        let (re, im) = &resp[i / 2];
+        if i % 2 == 0 {
+            re[j]
+        } else {
+            im[j]
+        }
+    });
+    let (v, _) = crate::numerics::linalg::left_svd(stacked.transpose());
+    let v1: Vec<f64> = (0..d).map(|j| v[(j, 0)]).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let rho: Vec<C64> = resp
+        .iter()
+        .map(|(re, im)| C64::new(dot(re, &v1), dot(im, &v1)))
+        .collect();
+    let top = rho.iter().map(|z| z.abs()).fold(0.0, f64::max);
+    // The sign: the first clearly present response (at least half the
+    // largest; with one basis vector they are all equal), its larger part
+    // positive.
+    let first = rho
+        .iter()
+        .find(|z| z.abs() >= 0.5 * top)
+        .copied()
+        .unwrap_or(C64::ONE);
+    let lead = if first.re.abs() >= first.im.abs() {
+        first.re
+    } else {
+        first.im
+    };
+    let sign = if lead < 0.0 { -1.0 } else { 1.0 };
+    let mut rows = Vec::new();
+    let mut targets = Vec::new();
+    for ((re, im), z) in resp.iter().zip(&rho) {
+        let a = z.abs();
+        if a < 1e-3 * top || a == 0.0 {
+            continue;
+        }
+        let tau = *z * (sign / a);
+        rows.push(re.clone());
+        targets.push(tau.re);
+        if im.iter().any(|&x| x != 0.0) || tau.im != 0.0 {
+            rows.push(im.clone());
+            targets.push(tau.im);
+        }
+    }
+    (rows, targets)
+}
+
 /// The canonical element of the space (module docs), or `None` when no
 /// candidate meets the row.
 fn select(
@@ -475,15 +519,23 @@ fn select(
             .collect()
     };
     let cols: Vec<Vec<f64>> = (0..d).map(col).collect();
-    // Normalized equations "response of fault j at point t = 1".
-    let mut rows: Vec<Vec<f64>> = Vec::new();
-    let push = |r: Vec<f64>, rows: &mut Vec<Vec<f64>>| {
-        let n = norm(&r);
+    // The normalized responses (fault j at point t, one complex row over the
+    // basis each), then the targets: the phases of the responses of the
+    // dominant direction (the top right singular vector of the stacked
+    // responses, its sign fixed by its largest response), so that the least
+    // squares solution cannot cancel itself through responses of opposite
+    // signs; responses of the dominant direction below 1e-3 of its largest
+    // are left free.
+    let mut resp_rows: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut push = |re: Vec<f64>, im: Vec<f64>| {
+        let n = (norm(&re).powi(2) + norm(&im).powi(2)).sqrt();
         if n > 0.0 {
-            rows.push(r.iter().map(|x| x / n).collect());
+            resp_rows.push((
+                re.iter().map(|x| x / n).collect(),
+                im.iter().map(|x| x / n).collect(),
+            ));
         }
     };
-    let mut targets: Vec<f64> = Vec::new();
     match &pb.strong {
         None => {
             for (t, &x) in pb.test_points.iter().enumerate() {
@@ -493,11 +545,7 @@ fn select(
                         .iter()
                         .map(|q| (0..p).map(|i| q[i] * pb.gf_at[t][(i, j)]).sum())
                         .collect();
-                    let before = rows.len();
-                    push(r, &mut rows);
-                    if rows.len() > before {
-                        targets.push(1.0);
-                    }
+                    push(r, vec![0.0; d]);
                 }
             }
         }
@@ -508,19 +556,15 @@ fn select(
                     .map(|v| strong_response(v, &space.poles, pb, gf0_at, l))
                     .collect();
                 for j in 0..mf {
-                    let re: Vec<f64> = resp.iter().map(|r| r[j].val.re).collect();
-                    let im: Vec<f64> = resp.iter().map(|r| r[j].val.im).collect();
-                    let n = (norm(&re).powi(2) + norm(&im).powi(2)).sqrt();
-                    if n > 0.0 {
-                        rows.push(re.iter().map(|x| x / n).collect());
-                        targets.push(1.0);
-                        rows.push(im.iter().map(|x| x / n).collect());
-                        targets.push(0.0);
-                    }
+                    push(
+                        resp.iter().map(|r| r[j].val.re).collect(),
+                        resp.iter().map(|r| r[j].val.im).collect(),
+                    );
                 }
             }
         }
     }
+    let (rows, targets) = canonical_targets(&resp_rows, d);
     let mut candidates = vec![lstsq(&rows, &targets, d)];
     // Deterministic pseudo-random fallbacks (a fixed linear congruential sequence).
     let mut state: u64 = 0x9e37_79b9_7f4a_7c15;

@@ -55,6 +55,21 @@ pub struct OracleRow {
     pub conclusive: bool,
 }
 
+/// The margins below which the oracle's verdict is not taken as decided:
+/// rank decisions within a factor `1e3` of their threshold, detection
+/// decisions within a factor 10 of `FDtol`.
+pub const DECIDED_RANK_MARGIN: f64 = 1e3;
+pub const DECIDED_DETECT_MARGIN: f64 = 10.0;
+
+impl OracleRow {
+    /// Whether the verdict is clear of every threshold it used.
+    pub fn decided(&self) -> bool {
+        self.conclusive
+            && self.margin >= DECIDED_RANK_MARGIN
+            && self.detect_margin >= DECIDED_DETECT_MARGIN
+    }
+}
+
 /// `G_e` of the row's decoupled inputs and of its faults, at a point.
 struct RowPlant {
     /// `[G_u G_d G_f₀; I 0 0]`.

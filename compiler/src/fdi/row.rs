@@ -104,8 +104,9 @@ fn inv_pow2(x: f64) -> f64 {
     }
 }
 
-/// The design range of a system: pole frequencies of its minimal
-/// realization, without its integrators. The integrators are counted by
+/// The design range of a system: frequencies of the poles of its transfer
+/// matrix ([`significant_poles`] of a minimal realization), without its
+/// integrators. The integrators are counted by
 /// the staircase ([`crate::numerics::pencil::integrator_count`]) and the
 /// as many smallest computed poles dropped (a chain of `k` integrators
 /// comes out of the QZ as a cluster of radius `ε^{1/k}`, which is no slow
@@ -113,15 +114,15 @@ fn inv_pow2(x: f64) -> f64 {
 /// computed zero too. Without other poles the range is 1 rad/s.
 pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
     let min = gminreal(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
-    let mut freqs: Vec<f64> = system_poles(&min, &opts.tol)
-        .finite_eigenvalues
+    let mut poles: Vec<C64> = system_poles(&min, &opts.tol).finite_eigenvalues;
+    poles.sort_by(|a, b| a.abs().total_cmp(&b.abs()));
+    let integrators = crate::numerics::pencil::integrator_count(&min, &opts.tol).min(poles.len());
+    let poles: Vec<C64> = significant_poles(&min, &poles[integrators..]);
+    let freqs: Vec<f64> = poles
         .iter()
         .map(|&z| pole_frequency(z, sys.ts))
         .filter(|f| f.is_finite())
         .collect();
-    freqs.sort_by(f64::total_cmp);
-    let integrators = crate::numerics::pencil::integrator_count(&min, &opts.tol).min(freqs.len());
-    let freqs = &freqs[integrators..];
     let top = freqs.iter().copied().fold(0.0, f64::max);
     let a_size = crate::numerics::linalg::norm1(min.a.as_ref());
     let scale = top
@@ -144,6 +145,106 @@ pub fn design_range(sys: &DescriptorSystem, opts: &FdiOptions) -> (f64, f64) {
         hi = hi.min(std::f64::consts::PI / ts);
     }
     (lo.min(hi), hi)
+}
+
+/// The poles of `sys` (among `poles`) that its transfer matrix has: the
+/// residue `R = lim (λ − p) G(λ)` (two-point Richardson estimate beside
+/// the pole) must give a modal term `R/(λ − p)` whose peak on the frequency
+/// axis, `‖R‖/|Re p|` (`‖R‖/(1 − |p|)` in discrete time), reaches `1e-6`
+/// of the transfer matrix's size at the pole's frequency. A mode a minimal
+/// realization kept from rounding (weakly controllable or observable, to
+/// `1e-7`) is not a pole of the transfer matrix.
+pub fn significant_poles(sys: &DescriptorSystem, poles: &[C64]) -> Vec<C64> {
+    let norm = |v: &[Vec<C64>]| {
+        v.iter()
+            .flatten()
+            .map(|x| x.abs().powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    poles
+        .iter()
+        .copied()
+        .filter(|&p| {
+            let r = p.abs().max(1e-12);
+            let dir = C64::new(
+                std::f64::consts::FRAC_1_SQRT_2,
+                std::f64::consts::FRAC_1_SQRT_2,
+            );
+            let d1 = dir * (1e-5 * r);
+            let d2 = d1 * 2.0;
+            let (Some(g1), Some(g2)) = (sys.eval(p + d1), sys.eval(p + d2)) else {
+                return true;
+            };
+            // R ≈ 2 d1 G(p + d1) − d2 G(p + d2).
+            let res: Vec<Vec<C64>> = g1
+                .iter()
+                .zip(&g2)
+                .map(|(a, b)| {
+                    a.iter()
+                        .zip(b)
+                        .map(|(x, y)| *x * d1 * 2.0 - *y * d2)
+                        .collect()
+                })
+                .collect();
+            let damping = match sys.ts {
+                Some(_) => (1.0 - p.abs()).abs(),
+                None => p.re.abs(),
+            }
+            .max(1e-3 * r);
+            let peak = norm(&res) / damping;
+            // The size of G around the pole's frequency.
+            let w = pole_frequency(p, sys.ts);
+            let size = [3.0, 0.3]
+                .iter()
+                .filter_map(|&f| sys.eval(frequency_point(w * f, sys.ts)))
+                .map(|v| norm(&v))
+                .fold(0.0, f64::max);
+            !(size > 0.0 && peak < 1e-6 * size)
+        })
+        .collect()
+}
+
+/// A minimal realization of `g` for the resolvent conditions: the smallest
+/// of those at relative tolerances `rtol`, `1e-8`, `1e-6` whose transfer
+/// matrix equals `g`'s at the check points to `1e-9` (relative, Frobenius).
+/// Modes that rounding left weakly controllable or observable in the given
+/// realization (copies of a pole split between a controllable and an
+/// uncontrollable part, in random coordinates) survive the tight tolerance;
+/// the looser one removes them, and the values prove that nothing of the
+/// transfer matrix went with them.
+fn validated_minreal(
+    g: &DescriptorSystem,
+    check: &[(C64, Vec<Vec<C64>>)],
+    opts: &FdiOptions,
+) -> Option<DescriptorSystem> {
+    let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+    let first = gminreal(g, &opts.tol).ok()?;
+    let mut best = first.clone();
+    for loose in [1e-8, 1e-6] {
+        if loose <= rtol {
+            continue;
+        }
+        let mut t = opts.tol;
+        t.rtol = Some(loose);
+        let Ok(m) = gminreal(g, &t) else { continue };
+        if m.order() >= best.order() {
+            continue;
+        }
+        let same = check.iter().all(|(z, gz)| {
+            let Some(mz) = m.eval(*z) else { return false };
+            let (mut diff, mut size) = (0.0, 0.0);
+            for (a, b) in mz.iter().flatten().zip(gz.iter().flatten()) {
+                diff += (*a - *b).abs().powi(2);
+                size += b.abs().powi(2);
+            }
+            diff.sqrt() <= 1e-9 * size.sqrt()
+        });
+        if same && !check.is_empty() {
+            best = m;
+        }
+    }
+    Some(best)
 }
 
 /// Real test points for a system with design range `range`, off its poles.
@@ -388,7 +489,7 @@ impl RowProblem {
                     .iter()
                     .all(|&p| (z - p).abs() > 1e-3 * p.abs().max(z.abs()))
             });
-        let check = pts
+        let check: Vec<(C64, Vec<Vec<C64>>)> = pts
             .iter()
             .map(|&x| C64::real(x))
             .chain(grid_points)
@@ -403,9 +504,8 @@ impl RowProblem {
         } else {
             Some(strong_data(&gf, &opts.fd_freq, sys.ts, opts)?)
         };
-        let g_min = gminreal(&g, &opts.tol)
-            .ok()
-            .map(|m| crate::numerics::ops::equilibrate(&m));
+        let g_min =
+            validated_minreal(&g, &check, opts).map(|m| crate::numerics::ops::equilibrate(&m));
         Ok(RowProblem {
             g,
             g_min,

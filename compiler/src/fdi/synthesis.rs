@@ -292,18 +292,30 @@ fn normalization(
     }
     // The smallest over the row's faults of the peak gain on a grid of the
     // design range (a property of the transfer matrix, so the same filter
-    // comes out of every realization), two decades beyond it, without ω = 0
-    // (a fault channel with an integrator the filter does not cancel has
-    // an unbounded gain there: its peak is then the grid's lowest point).
+    // comes out of every realization), two decades beyond it, and ω = 0
+    // unless a fault channel has an integrator the filter does not cancel
+    // (an unbounded gain there: its peak is then the grid's lowest point).
     let (lo, hi) = pb.range;
-    let mut freqs = Vec::new();
+    // ω = 0 belongs to the grid when every row fault's DC gain is finite.
+    let dc = crate::numerics::ops::dc_gain_entries(
+        &select_inputs(r, row_cols, InputGroups::default()),
+        &Default::default(),
+    );
+    let finite_dc = (0..dc.ncols()).all(|j| dc[(0, j)].is_finite());
+    let mut freqs = if finite_dc { vec![0.0] } else { Vec::new() };
     for k in 0..40 {
         freqs.push(lo * 1e-2 * (1e4 * hi / lo).powf(k as f64 / 39.0));
     }
     if let Some(ts) = pb.ts {
         freqs.retain(|&w| w < std::f64::consts::PI / ts);
     }
+    // At ω = 0 the DC gain entries (a pole of the realization at 0 that
+    // cancels makes the evaluation there rounding).
     let gain = |j: usize, w: f64| -> f64 {
+        if w == 0.0 {
+            let k = row_cols.iter().position(|&c| c == j).unwrap_or(0);
+            return dc[(0, k)].abs();
+        }
         r.eval(frequency_point(w, pb.ts))
             .map_or(0.0, |v| v[0][j].abs())
     };

@@ -43,6 +43,33 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
 }
 
 /// Frobenius norm.
+/// The minimum-norm least-squares solution of `A X = B` by the thin SVD,
+/// singular values below `rcond·σ₁` dropped.
+pub fn lstsq_min_norm(a: MatRef<'_, f64>, b: MatRef<'_, f64>, rcond: f64) -> Mat<f64> {
+    let (m, n, k) = (a.nrows(), a.ncols(), b.ncols());
+    let mut x = Mat::zeros(n, k);
+    if m == 0 || n == 0 {
+        return x;
+    }
+    let Ok(svd) = a.thin_svd() else {
+        return x;
+    };
+    let (u, s, v) = (svd.U(), svd.S().column_vector(), svd.V());
+    let s1 = (0..s.nrows()).map(|i| s[i]).fold(0.0, f64::max);
+    for r in 0..s.nrows() {
+        if s[r] <= rcond * s1 || s[r] == 0.0 {
+            continue;
+        }
+        for c in 0..k {
+            let ub: f64 = (0..m).map(|i| u[(i, r)] * b[(i, c)]).sum::<f64>() / s[r];
+            for j in 0..n {
+                x[(j, c)] += v[(j, r)] * ub;
+            }
+        }
+    }
+    x
+}
+
 pub fn norm_fro(m: MatRef<'_, f64>) -> f64 {
     let mut s = 0.0;
     for j in 0..m.ncols() {

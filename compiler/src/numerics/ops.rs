@@ -505,14 +505,21 @@ pub fn balance_states(g: &DescriptorSystem) -> DescriptorSystem {
 }
 
 /// The DC gain per entry, MATLAB's `dcgain`: `G(0)` (`G(1)` in discrete
-/// time) where the entry is finite, `±∞` where it diverges. Each entry is
-/// reduced to a minimal realization first; it diverges when that
-/// realization has a pole at the point (within `1e-9·max(1, |λ|max)`, so an
-/// integrator computed at `1e-17` counts), with the sign of the entry just
-/// beside it on the real axis (`λ = δ` or `1 + δ`).
+/// time) where the entry is finite, `±∞` where it diverges.
+///
+/// Each entry is reduced to a minimal realization first, and the poles at
+/// the point counted by the staircase (`m`, at the tolerance,
+/// [`super::pencil::integrator_count`]). With `m = 0` the entry is its value
+/// there. Otherwise the entry is fitted beside the point, `G(λ₀ + δt) ≈
+/// Σ_{k=−m}^{3} c_k t^k` at `t = 1, …, m + 6` (least squares, `δ` a
+/// thousandth of the distance to the next pole): it diverges when a pole
+/// term, carried to that distance (`|c_{−k}| (δ/ρ)^k`), reaches
+/// [`DC_RESIDUE_TOL`] of the entry's size there, with the sign of the
+/// entry just beside the point on the real axis; else (a pole the minimal
+/// realization kept from rounding, its residue at rounding level) the
+/// entry is the analytic part's value `c₀`.
 pub fn dc_gain_entries(g: &DescriptorSystem, tol: &Tolerances) -> Mat<f64> {
     let (p, m) = (g.noutputs(), g.ninputs());
-    let point = if g.ts.is_some() { 1.0 } else { 0.0 };
     Mat::from_fn(p, m, |i, j| {
         let mut e = g.clone();
         e.c = g.c.submatrix(i, 0, 1, g.order()).to_owned();
@@ -526,22 +533,67 @@ pub fn dc_gain_entries(g: &DescriptorSystem, tol: &Tolerances) -> Mat<f64> {
         // and the staircase's rank decisions are relative to the largest.
         let e = balance_states(&structural_minimal(&super::gss2ss(&e, tol).unwrap_or(e)));
         let min = super::gminreal(&e, tol).unwrap_or(e);
-        let poles = super::pencil::system_poles(&min, tol).finite_eigenvalues;
-        let top = poles.iter().map(|z| z.abs()).fold(1.0, f64::max);
-        let at = |z: f64| min.eval(C64::real(z)).map(|v| v[0][0].re);
-        let diverges = poles
-            .iter()
-            .any(|z| (*z - C64::real(point)).abs() <= 1e-9 * top);
-        if diverges {
-            let delta = 1e-7 * top;
-            match at(point + delta) {
-                Some(v) if v < 0.0 => f64::NEG_INFINITY,
-                _ => f64::INFINITY,
-            }
-        } else {
-            at(point).unwrap_or(f64::INFINITY)
-        }
+        dc_entry(&min, tol)
     })
+}
+
+/// A pole term of a DC gain below this fraction of the entry's size is a
+/// rounding residue (see [`dc_gain_entries`]).
+pub const DC_RESIDUE_TOL: f64 = 1e-9;
+
+/// The DC gain of a scalar system (see [`dc_gain_entries`]).
+fn dc_entry(min: &DescriptorSystem, tol: &Tolerances) -> f64 {
+    let point = if min.ts.is_some() { 1.0 } else { 0.0 };
+    let at = |x: f64| min.eval(C64::real(x)).map(|v| v[0][0].re);
+    let mut count = super::pencil::integrator_count(min, tol);
+    let mut dist: Vec<f64> = super::pencil::system_poles(min, tol)
+        .finite_eigenvalues
+        .iter()
+        .map(|z| (*z - C64::real(point)).abs())
+        .collect();
+    dist.sort_by(f64::total_cmp);
+    let top = dist.last().copied().unwrap_or(0.0).max(1.0);
+    // A pole the QZ puts at the point that the staircase did not count.
+    count = count.max(dist.iter().filter(|&&d| d <= 1e-12 * top).count());
+    if count == 0 {
+        if let Some(v) = at(point) {
+            return v;
+        }
+        count = 1;
+    }
+    let count = count.min(dist.len().max(1));
+    let rho = dist.get(count).copied().filter(|&d| d > 0.0).unwrap_or(top);
+    let delta = 1e-3 * rho;
+    let lo = -(count as i32);
+    let terms: Vec<i32> = (lo..=3).collect();
+    let ts: Vec<f64> = (1..=count + 6).map(|t| t as f64).collect();
+    let mut vals = Vec::with_capacity(ts.len());
+    for &t in &ts {
+        match at(point + delta * t) {
+            Some(v) if v.is_finite() => vals.push(v),
+            _ => return f64::INFINITY,
+        }
+    }
+    let a = Mat::from_fn(ts.len(), terms.len(), |r, c| ts[r].powi(terms[c]));
+    let b = Mat::from_fn(ts.len(), 1, |r, _| vals[r]);
+    let coef = super::linalg::lstsq_min_norm(a.as_ref(), b.as_ref(), 1e-13);
+    let c = |k: i32| coef[((k - lo) as usize, 0)];
+    // The entry's size at the distance of the next pole.
+    let size = [1.0, 0.3, 3.0]
+        .iter()
+        .filter_map(|&f| min.eval(super::region::frequency_point(rho * f, min.ts)))
+        .map(|v| v[0][0].abs())
+        .fold(c(0).abs(), f64::max);
+    let diverges =
+        (1..=count as i32).any(|k| c(-k).abs() * (1e-3f64).powi(k) > DC_RESIDUE_TOL * size);
+    if diverges {
+        match at(point + delta) {
+            Some(v) if v < 0.0 => f64::NEG_INFINITY,
+            _ => f64::INFINITY,
+        }
+    } else {
+        c(0)
+    }
 }
 
 /// The states of a standard system that the inputs reach and that reach the

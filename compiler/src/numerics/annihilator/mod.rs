@@ -143,61 +143,142 @@ pub fn eval_element(v: &[f64], poles: &[f64], p: usize, z: C64) -> Vec<C64> {
     out
 }
 
-/// The check of a null vector against `G` at the check points.
+/// The check of a null vector against `G` at the check points: for every
+/// column, `|Q(z) g_j(z)| ≤ 1e-8 ‖Q(z)‖ ‖g_j(z)‖` (a cosine, so a column of
+/// small size is judged at its own size, as a change of units would have it).
 fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[(C64, Vec<Vec<C64>>)]) -> bool {
     check.iter().all(|(z, gz)| {
         let qz = eval_element(v, poles, p, *z);
         let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
-        let gn = gz
-            .iter()
-            .flatten()
-            .map(|x| x.abs().powi(2))
-            .sum::<f64>()
-            .sqrt();
         let mcols = gz.first().map_or(0, |r| r.len());
-        let worst = (0..mcols)
-            .map(|j| {
-                (0..p)
-                    .fold(C64::ZERO, |acc, i| acc + qz[i] * gz[i][j])
-                    .abs()
-            })
-            .fold(0.0, f64::max);
-        worst <= 1e-8 * qn * gn.max(f64::MIN_POSITIVE)
+        (0..mcols).all(|j| {
+            let gn = (0..p).map(|i| gz[i][j].abs().powi(2)).sum::<f64>().sqrt();
+            let dot = (0..p).fold(C64::ZERO, |acc, i| acc + qz[i] * gz[i][j]);
+            dot.abs() <= 1e-8 * qn * gn
+        })
     })
 }
+
+/// Singular directions of the conditions below this fraction of their
+/// natural size are "near null": where a candidate null vector fails the
+/// check, the space is looked for among them too ([`basis_of`]).
+pub const NEAR_NULL: f64 = 1e-6;
 
 /// The space from candidate null vectors (most doubtful — largest singular
 /// value — first): leading candidates that fail [`decouples`] go back to
 /// the range (the rank grows by one each), the rest are orthonormalized.
+///
+/// When a candidate fails, the conditions may be ill-conditioned rather
+/// than the vector spurious (a badly scaled plant: the computed null
+/// vector is then accurate only to `ε/σ_r`, the smallest genuine singular
+/// value): the vectors of the span of the candidates and the `near` null
+/// directions that decouple `G` at the check points themselves (the right
+/// singular vectors of the check conditions over that span, smallest
+/// first, as many as there were candidates, each passing [`decouples`])
+/// are taken instead when there are more of them.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn basis_of(
     cands: Vec<Vec<f64>>,
+    near: Vec<Vec<f64>>,
     poles: &[f64],
     p: usize,
     check: &[(C64, Vec<Vec<C64>>)],
     sigma: Vec<f64>,
-    mut rank: usize,
+    rank: usize,
     threshold: f64,
 ) -> Annihilators {
     let len = (poles.len() + 1) * p;
     let mut kept: Vec<Vec<f64>> = Vec::new();
     let mut doubtful = true;
-    for v in cands {
-        if doubtful && !decouples(&v, poles, p, check) {
-            rank += 1;
+    for v in &cands {
+        if doubtful && !decouples(v, poles, p, check) {
             continue;
         }
         doubtful = false;
-        kept.push(v);
+        kept.push(v.clone());
+    }
+    if kept.len() < cands.len() && !check.is_empty() {
+        let polished = polish(&cands, &near, poles, p, check);
+        if polished.len() > kept.len() {
+            kept = polished;
+        }
     }
     Annihilators {
         poles: poles.to_vec(),
         p,
         basis: orthonormal_columns(&kept, len),
         sigma,
-        rank,
+        rank: rank + cands.len() - kept.len(),
         threshold,
     }
+}
+
+/// The decoupling vectors of `span(cands ∪ near)` by the check conditions
+/// (see [`basis_of`]).
+fn polish(
+    cands: &[Vec<f64>],
+    near: &[Vec<f64>],
+    poles: &[f64],
+    p: usize,
+    check: &[(C64, Vec<Vec<C64>>)],
+) -> Vec<Vec<f64>> {
+    let len = (poles.len() + 1) * p;
+    let all: Vec<Vec<f64>> = cands.iter().chain(near).cloned().collect();
+    let span = orthonormal_columns(&all, len);
+    let d = span.ncols();
+    if d == 0 {
+        return Vec::new();
+    }
+    let basis: Vec<Vec<f64>> = (0..d)
+        .map(|b| (0..len).map(|i| span[(i, b)]).collect())
+        .collect();
+    // Rows: Re and Im of Q_b(z) g_j(z) / (‖g_j(z)‖ max_b ‖Q_b(z)‖).
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for (z, gz) in check {
+        let qs: Vec<Vec<C64>> = basis
+            .iter()
+            .map(|v| eval_element(v, poles, p, *z))
+            .collect();
+        let qmax = qs
+            .iter()
+            .map(|q| q.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max);
+        let mcols = gz.first().map_or(0, |r| r.len());
+        for j in 0..mcols {
+            let gn = (0..p).map(|i| gz[i][j].abs().powi(2)).sum::<f64>().sqrt();
+            if gn == 0.0 || qmax == 0.0 {
+                continue;
+            }
+            let vals: Vec<C64> = qs
+                .iter()
+                .map(|q| {
+                    (0..p).fold(C64::ZERO, |acc, i| acc + q[i] * gz[i][j]) * (1.0 / (gn * qmax))
+                })
+                .collect();
+            rows.push(vals.iter().map(|x| x.re).collect());
+            rows.push(vals.iter().map(|x| x.im).collect());
+        }
+    }
+    if rows.is_empty() {
+        return Vec::new();
+    }
+    let m = Mat::from_fn(rows.len(), d, |i, j| rows[i][j]);
+    let (v, _) = super::linalg::left_svd(m.transpose());
+    // Smallest singular values first (left_svd pads beyond the row count with zeros).
+    let mut out = Vec::new();
+    for c in (0..d).rev() {
+        if out.len() == cands.len() {
+            break;
+        }
+        let y: Vec<f64> = (0..len)
+            .map(|i| (0..d).map(|b| span[(i, b)] * v[(b, c)]).sum())
+            .collect();
+        if !decouples(&y, poles, p, check) {
+            break;
+        }
+        out.push(y);
+    }
+    out
 }
 
 /// An orthonormal basis (columns) of the span of `vs` (modified Gram–Schmidt,

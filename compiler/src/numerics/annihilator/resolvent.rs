@@ -181,8 +181,19 @@ pub fn space(
             to_r(&rho)
         })
         .collect();
+    let near_rank = sigma
+        .iter()
+        .filter(|&&s| s > super::NEAR_NULL * s1.max(1.0))
+        .count()
+        .min(rank);
+    let near: Vec<Vec<f64>> = (near_rank..rank)
+        .map(|j| {
+            let rho: Vec<f64> = (0..rows).map(|i| u[(i, j)] / scale[i]).collect();
+            to_r(&rho)
+        })
+        .collect();
     let poles: Vec<f64> = data.iter().map(|d| d.mu).collect();
-    basis_of(cands, &poles, p, check, sigma, rank, threshold)
+    basis_of(cands, near, &poles, p, check, sigma, rank, threshold)
 }
 
 /// The rows that do not depend on the points: `N_∞` (left nullspace of `D`)

@@ -117,5 +117,17 @@ pub fn space(
                 .collect()
         })
         .collect();
-    basis_of(cands, poles, p, check, sigma, rank, threshold)
+    let near_rank = sigma
+        .iter()
+        .filter(|&&x| x > super::NEAR_NULL * s1)
+        .count()
+        .min(rank);
+    let near: Vec<Vec<f64>> = (near_rank..rank)
+        .map(|jj| {
+            (0..ncols)
+                .map(|ii| vmat[(ii, jj)] / col_scale[ii / p.max(1)])
+                .collect()
+        })
+        .collect();
+    basis_of(cands, near, poles, p, check, sigma, rank, threshold)
 }
