@@ -45,33 +45,208 @@ pub struct FdiProblem {
     pub signature: SignatureReq,
     pub options: FdiOptions,
     pub reduce: Option<ReduceReq>,
+    /// Where each pole, the stability degree and the stability margin were
+    /// written, and whether with a unit: they are checked against the
+    /// model's time domain once it is known ([`synthesis_model`]).
+    pub pole_spans: Vec<ValueAt>,
+    pub sdeg_at: Option<ValueAt>,
+    pub smarg_at: Option<ValueAt>,
+}
+
+/// The place of a value in the source, and whether it carried a unit.
+#[derive(Clone, Copy, Debug)]
+pub struct ValueAt {
+    pub span: fdic_grammar::Span,
+    pub unit: bool,
 }
 
 fn bad(span: fdic_grammar::Span, msg: impl Into<String>, hint: &str) -> Diagnostic {
     Diagnostic::error(Code::BadSpecification, span, msg).hint(hint)
 }
 
-/// A constant number, with an optional unit (converted to SI; `Hz` to rad/s
-/// where `rad_per_s` asks for it).
-fn number(e: &Expr, rad_per_s: bool) -> Result<f64, Diagnostic> {
+/// A constant number, with an optional unit converted to SI (tolerances,
+/// orders: plain numbers).
+fn number(e: &Expr, _rad_per_s: bool) -> Result<f64, Diagnostic> {
     match &e.kind {
         ExprKind::Number { value, unit } => {
             let mut v = *value;
             if let Some(u) = unit {
-                let r = resolve(u)?;
-                v *= r.scale;
-                if rad_per_s && u.factors.len() == 1 && u.factors[0].0 == "Hz" {
-                    v *= 2.0 * std::f64::consts::PI;
-                }
+                v *= resolve(u)?.scale;
             }
             Ok(v)
         }
-        ExprKind::Neg(x) => Ok(-number(x, rad_per_s)?),
+        ExprKind::Neg(x) => Ok(-number(x, false)?),
         _ => Err(bad(
             e.span,
             "expected a number",
-            "write a constant such as `-10` or `2 [rad/s]`",
+            "write a constant such as `-10` or `1e-6`",
         )),
+    }
+}
+
+/// A frequency or a pole in rad/s: a plain number, or one with a unit of
+/// frequency (`[rad/s]`, `[1/s]`, `[Hz]` and its prefixes — cycles, so times
+/// 2π — or `[rpm]`); any other unit is an error. Returns the value and
+/// whether a unit was given.
+fn frequency(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
+    match &e.kind {
+        ExprKind::Number { value, unit } => {
+            let Some(u) = unit else {
+                return Ok((*value, false));
+            };
+            let r = resolve(u)?;
+            let per_second = crate::units::Dim::base(2).powi(-1);
+            if r.dim != per_second {
+                return Err(Diagnostic::error(
+                    Code::UnitMismatch,
+                    e.span,
+                    format!("{what} in `[{}]`, which is not a frequency", u.text()),
+                )
+                .label("not a frequency")
+                .hint("write it in rad/s (plain, or `[rad/s]`) or in `[Hz]`"));
+            }
+            let hz = u.factors.len() == 1 && u.factors[0].0.ends_with("Hz") && u.factors[0].1 == 1;
+            let v = value * r.scale * if hz { 2.0 * std::f64::consts::PI } else { 1.0 };
+            Ok((v, true))
+        }
+        ExprKind::Neg(x) => frequency(x, what).map(|(v, u)| (-v, u)),
+        _ => Err(bad(
+            e.span,
+            "expected a number",
+            "write a constant such as `-10`, `2 [rad/s]` or `0.5 [Hz]`",
+        )),
+    }
+}
+
+/// A complex constant: sums and differences of real numbers (with a unit
+/// of frequency, see [`frequency`]) and imaginary ones (`3i`), products of
+/// such. Returns the value and whether a unit was given.
+fn complex(e: &Expr) -> Result<(C64, bool), Diagnostic> {
+    match &e.kind {
+        ExprKind::Number { .. } => frequency(e, "a pole").map(|(v, u)| (C64::real(v), u)),
+        ExprKind::Imag(v) => Ok((C64::new(0.0, *v), false)),
+        ExprKind::Neg(x) => complex(x).map(|(z, u)| (-z, u)),
+        ExprKind::Binary(op, a, b) => {
+            let ((x, ua), (y, ub)) = (complex(a)?, complex(b)?);
+            let z = match op {
+                fdic_grammar::ast::BinOp::Add => x + y,
+                fdic_grammar::ast::BinOp::Sub => x - y,
+                fdic_grammar::ast::BinOp::Mul => x * y,
+                _ => {
+                    return Err(bad(
+                        e.span,
+                        "a pole is written as `a`, `a+bi` or `a-bi`",
+                        "e.g. `poles -2+3i, -2-3i;`",
+                    ))
+                }
+            };
+            Ok((z, ua || ub))
+        }
+        _ => Err(bad(
+            e.span,
+            "expected a number",
+            "a pole is written as `a`, `a+bi` or `a-bi`, e.g. `poles -2+3i, -2-3i;`",
+        )),
+    }
+}
+
+/// The pole requirements against the model's time domain: continuous time,
+/// poles, stability degree and margin in the open left half plane (units
+/// of frequency allowed); discrete time, in the open unit disc (plain
+/// numbers: points and radii of the z-plane); requested poles inside the
+/// margin, the degree inside the margin, complex poles in conjugate pairs.
+fn check_regions(p: &FdiProblem, discrete: bool) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let o = &p.options;
+    let stable = |z: C64| if discrete { z.abs() < 1.0 } else { z.re < 0.0 };
+    let measure = |z: C64| if discrete { z.abs() } else { z.re };
+    let region = if discrete {
+        "inside the unit circle"
+    } else {
+        "in the left half plane"
+    };
+    let unit_in_z = |at: &ValueAt, what: &str| {
+        Diagnostic::error(
+            Code::UnitMismatch,
+            at.span,
+            format!("{what} of a discrete-time filter has no unit"),
+        )
+        .label("a unit")
+        .hint("in discrete time poles are points of the z-plane and margins are radii, e.g. `poles 0.5;`, `stability_degree 0.9;`")
+    };
+    for (z, at) in o.poles.iter().zip(&p.pole_spans) {
+        if discrete && at.unit {
+            out.push(unit_in_z(at, "a pole"));
+        } else if !stable(*z) {
+            out.push(bad(
+                at.span,
+                format!("pole {} is not stable", fmt_pole(*z)),
+                if discrete {
+                    "the poles of a discrete-time filter lie inside the unit circle, |z| < 1"
+                } else {
+                    "residual filter poles must have negative real parts"
+                },
+            ));
+        } else if let Some(m) = o.smarg.filter(|&m| measure(*z) > m) {
+            out.push(bad(
+                at.span,
+                format!(
+                    "pole {} lies outside the stability margin {m}",
+                    fmt_pole(*z)
+                ),
+                "requested poles must satisfy `stability_margin`",
+            ));
+        }
+        if z.im != 0.0 && !o.poles.iter().any(|w| w.re == z.re && w.im == -z.im) {
+            out.push(bad(
+                at.span,
+                format!("pole {} has no complex conjugate in the list", fmt_pole(*z)),
+                "complex poles come in conjugate pairs: add the conjugate, e.g. `poles -2+3i, -2-3i;`",
+            ));
+        }
+    }
+    for (v, at, what) in [
+        (o.sdeg, &p.sdeg_at, "the stability degree"),
+        (o.smarg, &p.smarg_at, "the stability margin"),
+    ] {
+        let (Some(v), Some(at)) = (v, at) else {
+            continue;
+        };
+        if discrete && at.unit {
+            out.push(unit_in_z(at, what));
+        } else if !(if discrete {
+            (0.0..1.0).contains(&v)
+        } else {
+            v < 0.0
+        }) {
+            out.push(bad(
+                at.span,
+                format!("{what} {v} is not {region}"),
+                if discrete {
+                    "in discrete time it is a radius in [0, 1), e.g. `stability_degree 0.9;`"
+                } else {
+                    "it is a negative real part, e.g. `stability_degree -3;`"
+                },
+            ));
+        }
+    }
+    if let (Some(d), Some(m), Some(at)) = (o.sdeg, o.smarg, &p.sdeg_at) {
+        if d > m {
+            out.push(bad(
+                at.span,
+                format!("the stability degree {d} lies outside the stability margin {m}"),
+                "the poles that are moved go to the stability degree, which must satisfy the margin",
+            ));
+        }
+    }
+    out
+}
+
+fn fmt_pole(z: C64) -> String {
+    if z.im == 0.0 {
+        format!("{}", z.re)
+    } else {
+        format!("{}{:+}i", z.re, z.im)
     }
 }
 
@@ -113,6 +288,9 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         signature: SignatureReq::Identity,
         options: FdiOptions::default(),
         reduce: None,
+        pole_spans: Vec::new(),
+        sdeg_at: None,
+        smarg_at: None,
     };
     let mut seen: Vec<(&'static str, fdic_grammar::Span)> = Vec::new();
     let mut once = |key: &'static str, span: fdic_grammar::Span, diags: &mut Vec<Diagnostic>| {
@@ -182,7 +360,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         None => Vec::new(),
                         Some(fs) => fs
                             .iter()
-                            .map(|f| number(f, true))
+                            .map(|f| frequency(f, "a test frequency").map(|(v, _)| v))
                             .collect::<Result<_, _>>()?,
                     };
                     if p.options.fd_freq.iter().any(|&w| w < 0.0) {
@@ -197,29 +375,31 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     once("poles", item.span, &mut diags);
                     p.options.poles = Vec::new();
                     for e in ps {
-                        let v = number(e, false)?;
-                        if v >= 0.0 {
+                        let (z, unit) = complex(e)?;
+                        // Unstable in either time domain: an error already
+                        // here (the domain-specific checks come with the model).
+                        if z.re >= 0.0 && z.abs() >= 1.0 {
                             return Err(bad(
                                 e.span,
-                                format!("pole {v} is not stable"),
-                                "residual filter poles must have negative real parts",
+                                format!("pole {} is not stable", fmt_pole(z)),
+                                "residual filter poles have negative real parts (inside the unit circle in discrete time)",
                             ));
                         }
-                        p.options.poles.push(C64::real(v));
+                        p.options.poles.push(z);
+                        p.pole_spans.push(ValueAt { span: e.span, unit });
                     }
                 }
                 FdiItemKind::StabilityDegree(e) => {
                     once("stability_degree", item.span, &mut diags);
-                    let v = number(e, false)?;
-                    if v >= 0.0 {
-                        return Err(bad(
-                            e.span,
-                            "the stability degree must be negative",
-                            "poles are moved to real part `stability_degree` or less",
-                        ));
-                    }
+                    let (v, unit) = frequency(e, "the stability degree")?;
                     p.options.sdeg = Some(v);
+                    p.sdeg_at = Some(ValueAt { span: e.span, unit });
+                }
+                FdiItemKind::StabilityMargin(e) => {
+                    once("stability_margin", item.span, &mut diags);
+                    let (v, unit) = frequency(e, "the stability margin")?;
                     p.options.smarg = Some(v);
+                    p.smarg_at = Some(ValueAt { span: e.span, unit });
                 }
                 FdiItemKind::Reduce { order, tol } => {
                     once("reduce", item.span, &mut diags);
@@ -302,6 +482,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         "detection",
                         "poles",
                         "stability_degree",
+                        "stability_margin",
                         "reduce",
                         "tolerance",
                     ];
@@ -371,28 +552,36 @@ pub fn synthesis_model(
             }
             out
         };
+    diags.extend(check_regions(p, lin.ts.is_some()));
     let outs: Vec<usize> = match list(FdiList::Measured) {
         Some(v) => pick(&v, &lin.output_names, "an output", &mut diags),
         None => (0..lin.noutputs()).collect(),
     };
     let ranges = lin.groups.ranges();
-    let default = |g: usize| -> Vec<usize> { ranges[g].1.clone().collect() };
-    let known = list(FdiList::Known).map_or_else(
-        || default(0),
-        |v| pick(&v, &lin.input_names, "an input", &mut diags),
-    );
-    let dist = list(FdiList::Disturbances).map_or_else(
-        || default(1),
-        |v| pick(&v, &lin.input_names, "an input", &mut diags),
-    );
-    let faults = list(FdiList::Faults).map_or_else(
-        || default(2),
-        |v| pick(&v, &lin.input_names, "an input", &mut diags),
-    );
-    let noise = list(FdiList::Noise).map_or_else(
-        || default(3),
-        |v| pick(&v, &lin.input_names, "an input", &mut diags),
-    );
+    // The groups listed explicitly; a group not listed takes the model's
+    // inputs of that role, without those the specification put elsewhere
+    // (`disturbances U;` makes the model's control a disturbance).
+    let kinds = [
+        FdiList::Known,
+        FdiList::Disturbances,
+        FdiList::Faults,
+        FdiList::Noise,
+    ];
+    let explicit: Vec<Option<Vec<usize>>> = kinds
+        .iter()
+        .map(|&k| list(k).map(|v| pick(&v, &lin.input_names, "an input", &mut diags)))
+        .collect();
+    let listed: Vec<usize> = explicit.iter().flatten().flatten().copied().collect();
+    let group = |g: usize| -> Vec<usize> {
+        explicit[g].clone().unwrap_or_else(|| {
+            ranges[g]
+                .1
+                .clone()
+                .filter(|i| !listed.contains(i))
+                .collect()
+        })
+    };
+    let (known, dist, faults, noise) = (group(0), group(1), group(2), group(3));
     // An input in two groups is an error.
     let all: Vec<usize> = known
         .iter()

@@ -1282,6 +1282,18 @@ impl<'a> Lowerer<'a> {
                     }
                 },
             },
+            ExprKind::Imag(_) => {
+                self.err(
+                    Diagnostic::error(
+                        Code::ImaginaryInRealContext,
+                        e.span,
+                        "an imaginary number where a real value is expected",
+                    )
+                    .label("complex")
+                    .hint("complex numbers are written in the `poles` of an FDI specification, e.g. `poles -2+3i, -2-3i;`"),
+                );
+                (self.m.arena.num(0.0), DimInfo::Unknown)
+            }
             ExprKind::Name(p) => self.value(scope, p),
             ExprKind::Neg(a) => {
                 let (n, d) = self.expr(scope, a);

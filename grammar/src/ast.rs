@@ -34,6 +34,36 @@ pub struct UnitExpr {
     pub span: Span,
 }
 
+impl UnitExpr {
+    /// The unit written back as `a*b^2/c`.
+    pub fn text(&self) -> String {
+        let mut num = Vec::new();
+        let mut den = Vec::new();
+        for (n, e, _) in &self.factors {
+            let (list, e) = if *e < 0 {
+                (&mut den, -e)
+            } else {
+                (&mut num, *e)
+            };
+            list.push(if e == 1 {
+                n.clone()
+            } else {
+                format!("{n}^{e}")
+            });
+        }
+        let top = if num.is_empty() {
+            "1".to_string()
+        } else {
+            num.join("*")
+        };
+        if den.is_empty() {
+            top
+        } else {
+            format!("{top}/{}", den.join("/"))
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BinOp {
     Add,
@@ -45,11 +75,19 @@ pub enum BinOp {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExprKind {
-    Number { value: f64, unit: Option<UnitExpr> },
+    Number {
+        value: f64,
+        unit: Option<UnitExpr>,
+    },
+    /// An imaginary number `value·i` (`3i`).
+    Imag(f64),
     Name(Path),
     Neg(Box<Expr>),
     Binary(BinOp, Box<Expr>, Box<Expr>),
-    Call { func: Ident, args: Vec<Expr> },
+    Call {
+        func: Ident,
+        args: Vec<Expr>,
+    },
     Matrix(Vec<Vec<Expr>>),
 }
 
@@ -252,6 +290,9 @@ pub enum FdiItemKind {
     Detection(Option<Vec<Expr>>),
     Poles(Vec<Expr>),
     StabilityDegree(Expr),
+    /// `stability_margin α;`: the region every pole of the filter and of its
+    /// internal form must lie in (Varga's `smarg`).
+    StabilityMargin(Expr),
     /// Balanced truncation to an order, or keeping Hankel singular values above a relative tolerance.
     Reduce {
         order: Option<Expr>,

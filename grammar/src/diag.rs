@@ -75,6 +75,8 @@ pub enum Code {
     NotAllowedHere,
     /// A matrix literal where a scalar is expected (or the reverse).
     MatrixInScalarContext,
+    /// An imaginary number where a real value is expected.
+    ImaginaryInRealContext,
     /// A unit name or prefix that is not known.
     UnknownUnit,
     /// Two sides of an equation (or of a sum) with different dimensions.
@@ -139,6 +141,7 @@ impl Code {
             UnknownFaultKind => "E0115",
             NotAllowedHere => "E0116",
             MatrixInScalarContext => "E0117",
+            ImaginaryInRealContext => "E0118",
             UnknownUnit => "E0201",
             UnitMismatch => "E0202",
             DimensionedArgument => "E0203",

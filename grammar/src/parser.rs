@@ -60,7 +60,7 @@ fn describe(rule: &Rule) -> Option<&'static str> {
     use Rule::*;
     Some(match rule {
         ident | path => "a name",
-        number | quantity => "a number",
+        number | quantity | imag => "a number",
         expr | paren | call | matrix => "an expression",
         unit => "a unit in brackets",
         unit_expr | unit_factor | unit_name | unit_one | unit_none => "a unit",
@@ -291,6 +291,7 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         }
         Rule::fdi_poles => FdiItemKind::Poles(exprs(&inner)),
         Rule::fdi_sdeg => FdiItemKind::StabilityDegree(exprs(&inner).remove(0)),
+        Rule::fdi_smarg => FdiItemKind::StabilityMargin(exprs(&inner).remove(0)),
         Rule::fdi_reduce => {
             let c = inner.pop().expect("grammar: reduce kind");
             let is_order = c.as_rule() == Rule::red_order;
@@ -617,6 +618,10 @@ fn primary(p: Pair<Rule>) -> Expr {
                 unit: it.next().map(unit_expr),
             }
         }
+        Rule::imag => {
+            let num = p.into_inner().next().expect("number");
+            ExprKind::Imag(num.as_str().parse().unwrap_or(f64::NAN))
+        }
         Rule::path => ExprKind::Name(path(p)),
         Rule::paren => return expr(p.into_inner().next().expect("paren expr")).with_span(sp),
         Rule::call => {
@@ -660,6 +665,7 @@ mod tests {
     fn show(e: &Expr) -> String {
         match &e.kind {
             ExprKind::Number { value, .. } => format!("{value}"),
+            ExprKind::Imag(v) => format!("{v}i"),
             ExprKind::Name(p) => p.dotted(),
             ExprKind::Neg(a) => format!("(-{})", show(a)),
             ExprKind::Binary(op, a, b) => {

@@ -153,7 +153,7 @@ struct Search<'a> {
 
 impl<'a> Search<'a> {
     fn pieces(&self) -> &[crate::numerics::annihilator::Piece] {
-        self.pb.strong.as_ref().map_or(&[], |s| &s.pieces)
+        &self.pb.pieces
     }
 
     /// Accept the next design point of the sequence (points on a pole of a
@@ -600,11 +600,11 @@ fn select(
 /// The search of the module docs.
 pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAnalysis, NumError> {
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
-    let pieces: Vec<_> = pb.strong.as_ref().map_or(Vec::new(), |s| s.pieces.clone());
+    let pieces = &pb.pieces;
     let head = pb
         .g_min
         .as_ref()
-        .map(|gm| HeadRows::new(gm, &pieces, rtol, opts.tol.atol_abcd));
+        .map(|gm| HeadRows::new(gm, pieces, rtol, opts.tol.atol_abcd));
     let mut s = Search {
         pb,
         poles: Vec::new(),

@@ -34,9 +34,16 @@ pub struct FdiOptions {
     pub fd_freq: Vec<f64>,
     /// Poles to assign to each filter (all its poles are moved when given).
     pub poles: Vec<crate::numerics::complex::C64>,
-    /// Stability degree for poles not covered by `poles` (`sdeg`), default −0.05 / 0.95.
+    /// Stability degree (`sdeg`): every pole of the filter not listed in
+    /// `poles` has real part (modulus, in discrete time) at most this;
+    /// poles beyond it are moved to it. Default: the design points stay
+    /// where they are unless beyond the stability margin, which sends them
+    /// to −0.05 / 0.95.
     pub sdeg: Option<f64>,
-    /// Stability margin (`smarg`).
+    /// Stability margin (`smarg`): the region of the filter's poles and,
+    /// when given, of its internal form's — the fault channels' poles
+    /// beyond it are cancelled by the filter (they become constraints of
+    /// the least-order search). Default `−√ε` / `1 − √ε`, on `Q` alone.
     pub smarg: Option<f64>,
 }
 

@@ -25,7 +25,9 @@
 //!    such fault at once). Strong detection at `ω`: `|N(jω) g_j(jω)| ≥
 //!    FDGainTol ‖N(jω)‖ γ_j` with `γ_j` the channel's size at those points
 //!    (a unit filter on a unit channel), where `G_f` must not have a pole
-//!    (the oracle says so, inconclusively).
+//!    (the oracle says so, inconclusively). An explicit stability margin
+//!    with fault-channel poles beyond it (which the filter must cancel) is
+//!    not imposed: inconclusive too.
 //! 4. `dim S_k − dim S_{k−1}` is the number of minimal indices `≤ k`.
 //!
 //! This is slow (dense SVDs of size `2J(m) × (k+1)p`) and loses accuracy
@@ -326,7 +328,18 @@ pub fn least_order(
             best = Some(r);
         }
     }
-    best.expect("three arcs")
+    let mut best = best.expect("three arcs");
+    // An explicit stability margin makes the filter cancel the fault
+    // channels' poles beyond it: a constraint the oracle does not impose.
+    if let Some(m) = opts.smarg {
+        let region = crate::numerics::region::Region::new(sys.ts.is_some(), Some(m));
+        let gf = crate::numerics::gminreal(&base.gf, &opts.tol).unwrap_or(base.gf);
+        let poles = crate::numerics::pencil::system_poles(&gf, &opts.tol).finite_eigenvalues;
+        if poles.iter().any(|&z| !region.contains(z, 0.0)) {
+            best.conclusive = false;
+        }
+    }
+    best
 }
 
 fn search(pl: &RowPlant, sys: &DescriptorSystem, opts: &FdiOptions, kmax: usize) -> OracleRow {

@@ -82,6 +82,10 @@ pub struct RowProblem {
     /// `gf` at the test points.
     pub gf_at: Vec<Mat<f64>>,
     pub strong: Option<StrongData>,
+    /// Constraint pieces: parts of `gf` whose poles the residual must
+    /// cancel (poles outside an explicit stability margin, and for strong
+    /// detection poles on the test frequencies).
+    pub pieces: Vec<Piece>,
 }
 
 /// The van der Corput sequence in base 2.
@@ -499,10 +503,21 @@ impl RowProblem {
             .iter()
             .map(|&x| value_at(&gf, x).unwrap_or_else(|| Mat::zeros(pe, mf)))
             .collect();
-        let strong = if opts.fd_freq.is_empty() {
-            None
+        // With an explicit stability margin, the internal form's poles
+        // (those of the fault channels the filter does not cancel) must lie
+        // inside it too: the poles beyond it become constraint pieces.
+        let region = crate::numerics::region::Region::new(sys.ts.is_some(), opts.smarg);
+        let beyond = |z: C64| opts.smarg.is_some() && !region.contains(z, 0.0);
+        let (strong, pieces) = if opts.fd_freq.is_empty() {
+            let pieces = match cancelled_part(&gf, opts, beyond)? {
+                Some((bad, _)) => vec![Piece::of(&bad)],
+                None => Vec::new(),
+            };
+            (None, pieces)
         } else {
-            Some(strong_data(&gf, &opts.fd_freq, sys.ts, opts)?)
+            let sd = strong_data(&gf, &opts.fd_freq, sys.ts, opts, beyond)?;
+            let pieces = sd.pieces.clone();
+            (Some(sd), pieces)
         };
         let g_min =
             validated_minreal(&g, &check, opts).map(|m| crate::numerics::ops::equilibrate(&m));
@@ -521,6 +536,7 @@ impl RowProblem {
             check,
             gf_at,
             strong,
+            pieces,
         })
     }
 
@@ -533,36 +549,52 @@ impl RowProblem {
     }
 }
 
-/// The strong-detection data of step 7 of the module docs.
+/// `gf = gf₀ + gf_r` with `gf₀` (strictly proper) holding the poles of a
+/// minimal realization of `gf` that `select` picks, when there are any:
+/// `(gf₀, gf_r)`.
+fn cancelled_part(
+    gf: &DescriptorSystem,
+    opts: &FdiOptions,
+    select: impl Fn(C64) -> bool,
+) -> Result<Option<(DescriptorSystem, DescriptorSystem)>, NumError> {
+    let min = gminreal(gf, &opts.tol)?;
+    let poles = system_poles(&min, &opts.tol).finite_eigenvalues;
+    if !poles.iter().any(|&z| select(z)) {
+        return Ok(None);
+    }
+    if min.e.is_some() {
+        return Err(NumError::Undefined(
+            "a fault channel that is improper and has a pole the residual must cancel (on a test frequency or beyond the stability margin) is not supported".into(),
+        ));
+    }
+    let sp = crate::numerics::split::split_by(&min, &opts.tol, select)?;
+    // `split_by` keeps D with the selected part: move it to the regular part.
+    let mut on = sp.stable;
+    let mut rest = sp.unstable;
+    rest.d = on.d.clone();
+    on.d = Mat::zeros(on.noutputs(), on.ninputs());
+    Ok(Some((on, rest)))
+}
+
+/// The strong-detection data of step 7 of the module docs (`beyond`: the
+/// poles an explicit stability margin makes the residual cancel as well).
 fn strong_data(
     gf: &DescriptorSystem,
     freqs: &[f64],
     ts: Option<f64>,
     opts: &FdiOptions,
+    beyond: impl Fn(C64) -> bool,
 ) -> Result<StrongData, NumError> {
     let points: Vec<C64> = freqs.iter().map(|&w| frequency_point(w, ts)).collect();
     let near = |z: C64| {
         points
             .iter()
             .any(|&pt| (z - pt).abs() <= 1e-7 * pt.abs().max(1.0))
+            || beyond(z)
     };
-    let min = gminreal(gf, &opts.tol)?;
-    let poles = system_poles(&min, &opts.tol).finite_eigenvalues;
-    let (gf0, regular) = if poles.iter().any(|&z| near(z)) {
-        if min.e.is_some() {
-            return Err(NumError::Undefined(
-                "a fault channel that is improper and has a pole on a test frequency is not supported for strong detection".into(),
-            ));
-        }
-        let sp = crate::numerics::split::split_by(&min, &opts.tol, near)?;
-        // `split_by` keeps D with the selected part: move it to the regular part.
-        let mut on = sp.stable;
-        let mut rest = sp.unstable;
-        rest.d = on.d.clone();
-        on.d = Mat::zeros(on.noutputs(), on.ninputs());
-        (Some(on), rest)
-    } else {
-        (None, min)
+    let (gf0, regular) = match cancelled_part(gf, opts, near)? {
+        Some((on, rest)) => (Some(on), rest),
+        None => (None, gminreal(gf, &opts.tol)?),
     };
     let gfr_at = points
         .iter()

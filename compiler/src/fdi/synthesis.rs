@@ -104,11 +104,14 @@ pub fn analyze_row(
 /// spread over the plant's pole frequencies from about 0.6 times its
 /// slowest — the filter responds on the plant's own time scales, and its
 /// realization stays the well-conditioned one the search built), any of
-/// them outside the stability margin moved to the stability degree.
+/// them beyond the stability degree (when given; else beyond the stability
+/// margin) moved to the stability degree.
 pub fn target_poles(k: usize, defaults: &[f64], opts: &FdiOptions, ts: Option<f64>) -> Vec<C64> {
     let discrete = ts.is_some();
-    let region = Region::new(discrete, opts.smarg);
+    // The poles the filter gets lie within the stability degree when one
+    // is given, else within the stability margin; the others go to `sdeg`.
     let sdeg = opts.sdeg.unwrap_or(if discrete { 0.95 } else { -0.05 });
+    let region = Region::new(discrete, opts.sdeg.or(opts.smarg));
     let mut out: Vec<C64> = Vec::with_capacity(k);
     let mut it = opts.poles.iter().peekable();
     while out.len() < k {

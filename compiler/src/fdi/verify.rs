@@ -40,6 +40,8 @@ pub enum CheckKind {
     Proper,
     Minimal,
     Stability,
+    /// The internal form's poles inside an explicit stability margin.
+    InternalStability,
     Structure,
     WeakStructure,
     Order,
@@ -54,6 +56,7 @@ impl CheckKind {
             CheckKind::Proper => "proper",
             CheckKind::Minimal => "minimal",
             CheckKind::Stability => "stability",
+            CheckKind::InternalStability => "stability of R",
             CheckKind::Structure => "structure",
             CheckKind::WeakStructure => "weak structure",
             CheckKind::Order => "order",
@@ -354,6 +357,34 @@ fn verify_whole(
             "largest pole real part".into()
         },
     ));
+    // With an explicit stability margin, the internal form too: the poles of
+    // R = Q [G_f G_w; 0] (those its transfer matrix has: a plant pole the
+    // filter cancels leaves a term of rounding size) inside the margin.
+    if opts.smarg.is_some() {
+        let cols: Vec<usize> = f.clone().chain(w.clone()).collect();
+        let rfw = select_inputs(&r, &cols, InputGroups::default());
+        let rmin = gminreal(&rfw, &opts.tol).unwrap_or(rfw);
+        let all = crate::numerics::pencil::system_poles(&rmin, &opts.tol).finite_eigenvalues;
+        let present = super::row::significant_poles(&rmin, &all);
+        let worst = present
+            .iter()
+            .map(|&z| region.measure(z))
+            .fold(f64::NEG_INFINITY, f64::max);
+        checks.push(Check::new(
+            CheckKind::InternalStability,
+            present.iter().all(|&z| region.contains(z, STABILITY_SLACK)),
+            worst,
+            region.margin,
+            format!(
+                "largest pole {} of the internal form R = Q [G_f G_w; 0]",
+                if region.discrete {
+                    "modulus"
+                } else {
+                    "real part"
+                }
+            ),
+        ));
+    }
     // Structure: weak, and strong at the test frequencies when requested.
     let weak = filter_weak_structure(q, sys, opts);
     let mut strong_achieved = None;

@@ -1,0 +1,185 @@
+//! The FDI specification language beyond the shipped models: complex poles,
+//! units on poles and frequencies, discrete-time regions, the stability
+//! margin apart from the stability degree, a control treated as a
+//! disturbance, and the errors for each.
+
+use serde_json::Value;
+
+mod common;
+use common::run;
+
+/// Write `src` to a temporary file; the path.
+fn temp(name: &str, src: &str) -> std::path::PathBuf {
+    let p = std::env::temp_dir().join(format!("fdic-{name}-{}.ema", std::process::id()));
+    std::fs::write(&p, src).unwrap();
+    p
+}
+
+const LAG2: &str = "transfer Lag2 (s) \"a second-order lag on the control, a sensor fault\" {
+    input u : control;
+    input f : fault;
+    output y;
+    G = [ 1/((s+1)*(s+2)), 1 ];
+}
+";
+
+fn analyze_json(path: &std::path::Path, spec: &str) -> (i32, Value, String) {
+    let (code, out, err) = run(&[
+        "analyze",
+        path.to_str().unwrap(),
+        "--spec",
+        spec,
+        "--format",
+        "json",
+    ]);
+    let v = serde_json::from_str(&out).unwrap_or(Value::Null);
+    (code, v, err)
+}
+
+fn poles_of(report: &Value) -> Vec<(f64, f64)> {
+    report[0]["bank"][0]["poles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|z| (z["re"].as_f64().unwrap(), z["im"].as_f64().unwrap()))
+        .collect()
+}
+
+#[test]
+fn complex_poles_are_placed_exactly() {
+    let p = temp(
+        "cplx",
+        &format!("{LAG2}fdi C for Lag2 {{ signature [1]; poles -3+2i, -3-2i; }}\n"),
+    );
+    let (code, v, err) = analyze_json(&p, "C");
+    assert_eq!(code, 0, "{err}");
+    let f = &v[0]["bank"][0];
+    assert_eq!(f["status"], "verified", "{f}");
+    assert_eq!(f["order"], 2);
+    let mut poles = poles_of(&v);
+    poles.sort_by(|a, b| a.1.total_cmp(&b.1));
+    assert_eq!(poles, vec![(-3.0, -2.0), (-3.0, 2.0)]);
+    // A complex pole without its conjugate is an error with a hint.
+    let p = temp(
+        "cplx1",
+        &format!("{LAG2}fdi C for Lag2 {{ signature [1]; poles -3+2i, -1; }}\n"),
+    );
+    let (code, _, err) = analyze_json(&p, "C");
+    assert_eq!(code, 1);
+    assert!(err.contains("has no complex conjugate"), "{err}");
+    // Imaginary numbers belong to poles only.
+    let p = temp(
+        "cplx2",
+        "model M { state x; input u : control; output y = x; der(x) = -x + 2i*u; }\n",
+    );
+    let (code, _, err) = run(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("E0118") && err.contains("imaginary"), "{err}");
+}
+
+#[test]
+fn units_of_poles_and_frequencies() {
+    let p = temp(
+        "units",
+        &format!(
+            "{LAG2}fdi U for Lag2 {{ signature [1]; poles -0.5 [Hz], -3 [rad/s]; }}\n\
+             fdi S for Lag2 {{ signature [1]; detection strong at 0.5 [Hz]; }}\n\
+             fdi Bad for Lag2 {{ signature [1]; poles -2 [kg], -3; }}\n"
+        ),
+    );
+    let (code, v, err) = analyze_json(&p, "U");
+    assert_eq!(code, 0, "{err}");
+    let mut re: Vec<f64> = poles_of(&v).iter().map(|z| z.0).collect();
+    re.sort_by(f64::total_cmp);
+    assert!(
+        (re[0] + std::f64::consts::PI).abs() < 1e-12 && (re[1] + 3.0).abs() < 1e-12,
+        "{re:?}"
+    );
+    let (code, v, err) = analyze_json(&p, "S");
+    assert_eq!(code, 0, "{err}");
+    let w = v[0]["options"]["fd_freq"][0].as_f64().unwrap();
+    assert!((w - std::f64::consts::PI).abs() < 1e-12, "{w}");
+    let (code, _, err) = analyze_json(&p, "Bad");
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("not a frequency") && err.contains("[Hz]"),
+        "{err}"
+    );
+}
+
+#[test]
+fn discrete_time_regions_are_the_unit_disc() {
+    let src = std::fs::read_to_string("models/examples/discrete_tf.ema").unwrap()
+        + "fdi Z for DiscreteLag { signature [1]; poles 0.5; }\n\
+           fdi Zdeg for DiscreteLag { signature [1]; stability_degree 0.3; }\n\
+           fdi Zunit for DiscreteLag { signature [1]; poles 0.5 [rad/s]; }\n\
+           fdi Zout for DiscreteLag { signature [1]; stability_degree -2; }\n";
+    let p = temp("disc", &src);
+    let (code, v, err) = analyze_json(&p, "Z");
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v[0]["bank"][0]["status"], "verified", "{}", v[0]["bank"][0]);
+    assert_eq!(poles_of(&v), vec![(0.5, 0.0)]);
+    let (code, v, err) = analyze_json(&p, "Zdeg");
+    assert_eq!(code, 0, "{err}");
+    assert!(poles_of(&v)
+        .iter()
+        .all(|z| (z.0 * z.0 + z.1 * z.1).sqrt() <= 0.3 + 1e-12));
+    let (code, _, err) = analyze_json(&p, "Zunit");
+    assert_eq!(code, 1);
+    assert!(err.contains("discrete-time filter has no unit"), "{err}");
+    let (code, _, err) = analyze_json(&p, "Zout");
+    assert_eq!(code, 1);
+    assert!(err.contains("radius in [0, 1)"), "{err}");
+}
+
+/// `stability_margin` is Varga's `smarg`: the internal form's poles beyond
+/// it are cancelled by the filter (a higher least order); `stability_degree`
+/// alone only places the filter's own poles.
+#[test]
+fn stability_margin_constrains_the_internal_form() {
+    let src = "transfer SlowFault (s) \"a slow fault channel\" {
+    input u : control;
+    input f : fault;
+    output y;
+    G = [ 1/(s+5), 1/(s+1) ];
+}
+fdi Deg for SlowFault { signature [1]; stability_degree -3; }
+fdi Marg for SlowFault { signature [1]; stability_degree -3; stability_margin -2; }
+fdi Wrong for SlowFault { signature [1]; stability_degree -1; stability_margin -2; }
+";
+    let p = temp("smarg", src);
+    let (code, v, err) = analyze_json(&p, "Deg");
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v[0]["bank"][0]["order"], 1);
+    let (code, v, err) = analyze_json(&p, "Marg");
+    assert_eq!(code, 0, "{err}");
+    let f = &v[0]["bank"][0];
+    assert_eq!(f["status"], "verified", "{f}");
+    // The pole at -1 of the fault channel is cancelled: R_f = c/(s+5)·…
+    let checks = f["checks"].as_array().unwrap();
+    let r = checks
+        .iter()
+        .find(|c| c["kind"] == "internal_stability")
+        .expect("R checked");
+    assert_eq!(r["passed"], true);
+    assert!(r["value"].as_f64().unwrap() <= -2.0, "{r}");
+    let (code, _, err) = analyze_json(&p, "Wrong");
+    assert_eq!(code, 1);
+    assert!(err.contains("outside the stability margin"), "{err}");
+}
+
+#[test]
+fn a_control_listed_as_a_disturbance_leaves_the_known_inputs() {
+    let src = std::fs::read_to_string("models/examples/lecture6.ema").unwrap()
+        + "fdi AllUnknown for Lecture6 { disturbances u, d; signature [1]; }\n";
+    let p = temp("dist", &src);
+    let (code, v, _) = analyze_json(&p, "AllUnknown");
+    assert!(code == 0 || code == 1);
+    assert_eq!(
+        v[0]["known"].as_array().unwrap().len(),
+        0,
+        "{}",
+        v[0]["known"]
+    );
+    assert_eq!(v[0]["disturbances"], serde_json::json!(["u", "d"]));
+}
