@@ -67,7 +67,9 @@ pub struct FilterReport {
     pub order: Option<usize>,
     pub least_order: Option<usize>,
     pub poles: Vec<C64>,
-    /// DC gain from each fault to the residual (`None` with a pole at 0).
+    /// DC gain from each fault to the residual, per entry (`"inf"`,
+    /// `"-inf"` in JSON where it diverges).
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_gains")]
     pub dc_gains: Option<Vec<f64>>,
     pub normalization: Option<String>,
     pub checks: Vec<Check>,

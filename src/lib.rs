@@ -727,21 +727,15 @@ pub fn render_inspection(
         st.abscissa
             .map_or(String::new(), |a| format!(", {bound} = {}", fmt_num(a)))
     ));
-    match &ins.dc_gain {
-        None => s.push_str(&format!(
-            "DC gain: undefined (a pole at {var} = {})\n",
-            if ins.discrete { 1 } else { 0 }
-        )),
-        Some(g) => {
-            let m = faer::Mat::from_fn(g.len(), g.first().map_or(0, |r| r.len()), |i, j| g[i][j]);
-            s.push_str(&matrix_text(
-                "DC gain",
-                &m,
-                &sys.output_names,
-                &sys.input_names,
-            ));
-        }
-    }
+    let g = &ins.dc_gain;
+    let m = faer::Mat::from_fn(g.len(), g.first().map_or(0, |r| r.len()), |i, j| g[i][j]);
+    let _ = var;
+    s.push_str(&matrix_text(
+        "DC gain",
+        &m,
+        &sys.output_names,
+        &sys.input_names,
+    ));
     s
 }
 

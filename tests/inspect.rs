@@ -25,10 +25,15 @@ fn ema_synthesis_model_structure() {
     assert_eq!(i["minimal_order"], 9);
     assert_eq!(i["proper"], true);
     assert_eq!(i["normal_rank"], 4);
-    // The motor position integrates: a pole at 0, so no DC gain and not stable.
+    // The motor position integrates: a pole at 0, not stable; the DC gain
+    // diverges on the position outputs only (MATLAB's dcgain per entry).
     assert_eq!(i["stability"]["stable"], false);
     assert_eq!(i["stability"]["unstable_poles"], 1);
-    assert!(i["dc_gain"].is_null());
+    let dc = i["dc_gain"].as_array().unwrap();
+    assert_eq!(dc[0][0], "inf");
+    assert_eq!(dc[3][1], "inf");
+    assert!(dc[1][0].as_f64().unwrap().is_finite());
+    assert_eq!(dc[1][2].as_f64(), Some(1.0));
     assert!(v["tolerances"]["rank"] == "svd");
 }
 
@@ -78,4 +83,26 @@ fn text_report_and_errors() {
     let (code, _, err) = run(&["inspect", "models/nope.ema", "--model", "X"]);
     assert_eq!(code, 2);
     assert!(err.contains("cannot read"), "{err}");
+}
+
+/// DC gain per entry: a finite entry next to a diverging one is exact, an
+/// integrator is `inf` whether its pole is computed at 1e-17 or exactly 0.
+#[test]
+fn dc_gain_per_entry() {
+    let src = "transfer T (s) { input a, b : control; output y; G = [ 1/(s^2+1), 1/s ]; }\n\
+               transfer U (s) { input a, b : control; output y1, y2; G = [ 1/(s+2), -1/s; (s+1)/(s*(s+3)), 3 ]; }\n";
+    let p = std::env::temp_dir().join(format!("fdic-dc-{}.ema", std::process::id()));
+    std::fs::write(&p, src).unwrap();
+    let f = p.to_str().unwrap();
+    let v = inspect_json(f, "T");
+    let dc = &v["inspection"]["dc_gain"];
+    assert!((dc[0][0].as_f64().unwrap() - 1.0).abs() < 1e-12, "{dc}");
+    assert_eq!(dc[0][1], "inf");
+    let v = inspect_json(f, "U");
+    let dc = &v["inspection"]["dc_gain"];
+    assert!((dc[0][0].as_f64().unwrap() - 0.5).abs() < 1e-12, "{dc}");
+    assert_eq!(dc[0][1], "-inf");
+    assert_eq!(dc[1][0], "inf");
+    assert!((dc[1][1].as_f64().unwrap() - 3.0).abs() < 1e-12, "{dc}");
+    let _ = std::fs::remove_file(&p);
 }

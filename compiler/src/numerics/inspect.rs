@@ -4,7 +4,7 @@
 use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::error::NumError;
-use super::ops::dc_gain;
+use super::ops::dc_gain_entries;
 use super::pencil::{system_poles, system_zeros};
 use super::realization::irreducible_parts;
 use super::tolerances::Tolerances;
@@ -40,8 +40,11 @@ pub struct Inspection {
     pub minimal_order: usize,
     pub proper: bool,
     pub stability: Stability,
-    /// `G(0)` (continuous) or `G(1)` (discrete), by rows; `None` when a pole is there.
-    pub dc_gain: Option<Vec<Vec<f64>>>,
+    /// `G(0)` (continuous) or `G(1)` (discrete), by rows, per entry
+    /// (MATLAB's `dcgain`): `±∞` (JSON `"inf"`, `"-inf"`) where the entry
+    /// diverges ([`super::ops::dc_gain_entries`]).
+    #[serde(serialize_with = "serialize_gain_rows")]
+    pub dc_gain: Vec<Vec<f64>>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -98,11 +101,10 @@ pub fn inspect(sys: &DescriptorSystem, tol: &Tolerances) -> Result<Inspection, N
         })
         .count();
     let infinite_poles = poles.infinite_divisors.iter().map(|d| d - 1).sum();
-    let dc = dc_gain(sys).map(|m| {
-        (0..m.nrows())
-            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-            .collect()
-    });
+    let m = dc_gain_entries(sys, tol);
+    let dc: Vec<Vec<f64>> = (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect();
     Ok(Inspection {
         order: n,
         rank_e: n - poles.infinite_divisors.len(),
@@ -128,4 +130,41 @@ pub fn inspect(sys: &DescriptorSystem, tol: &Tolerances) -> Result<Inspection, N
         },
         dc_gain: dc,
     })
+}
+
+/// A gain for JSON: the number, or `"inf"` / `"-inf"` (`"nan"`) where it is not finite.
+pub fn gain_value(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else if x.is_nan() {
+        serde_json::json!("nan")
+    } else if x > 0.0 {
+        serde_json::json!("inf")
+    } else {
+        serde_json::json!("-inf")
+    }
+}
+
+/// Serialize rows of gains with [`gain_value`].
+pub fn serialize_gain_rows<S: serde::Serializer>(
+    rows: &[Vec<f64>],
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    let v: Vec<Vec<serde_json::Value>> = rows
+        .iter()
+        .map(|r| r.iter().map(|&x| gain_value(x)).collect())
+        .collect();
+    v.serialize(s)
+}
+
+/// Serialize optional gains with [`gain_value`].
+pub fn serialize_gains<S: serde::Serializer>(
+    g: &Option<Vec<f64>>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    g.as_ref()
+        .map(|r| r.iter().map(|&x| gain_value(x)).collect::<Vec<_>>())
+        .serialize(s)
 }
