@@ -9,6 +9,37 @@
 //! one mode before differentiation.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A fast, deterministic hasher for the arena's tables (the keys are small
+/// node descriptions; hash-flooding resistance is not needed): the
+/// multiply-rotate scheme of rustc's `FxHasher`.
+#[derive(Default, Clone, Copy)]
+pub struct FastHasher(u64);
+
+impl Hasher for FastHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(w));
+        }
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.write_u64(u64::from(i));
+    }
+    fn write_usize(&mut self, i: usize) {
+        self.write_u64(i as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
 
 pub type NodeId = u32;
 /// Index into the model's variable table (derivatives, states, algebraic variables, inputs).
@@ -110,10 +141,10 @@ impl Table {
 #[derive(Clone, Debug, Default)]
 pub struct Arena {
     nodes: Vec<Op>,
-    index: HashMap<Op, NodeId>,
+    index: FastMap<Op, NodeId>,
     pub tables: Vec<Table>,
-    diff_memo: HashMap<(NodeId, VarId), NodeId>,
-    view_memo: HashMap<(NodeId, Mode), NodeId>,
+    diff_memo: FastMap<(NodeId, VarId), NodeId>,
+    view_memo: FastMap<(NodeId, Mode), NodeId>,
 }
 
 impl Arena {

@@ -38,6 +38,16 @@ impl System {
         for (row, &e) in exprs.iter().enumerate() {
             let r = m.arena.view(e, mode);
             roots.push(r);
+            // Rows of `linear` and `transfer` blocks: their exact coefficients.
+            if let Some(coefs) = m.linear.get(&e) {
+                for &(v, c) in coefs {
+                    let col = col_of[v as usize];
+                    if col != usize::MAX {
+                        jac.push((row, col, m.arena.num(c)));
+                    }
+                }
+                continue;
+            }
             for v in m.arena.vars_of(&[r]) {
                 let c = col_of[v as usize];
                 if c != usize::MAX {

@@ -261,6 +261,7 @@ pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
             trims: vec![],
             sample_time: None,
             transfer: None,
+            linear: Default::default(),
             warnings: vec![],
         },
         diags,
@@ -1796,6 +1797,19 @@ impl<'a> Lowerer<'a> {
         for r in rows {
             let mut row = Vec::new();
             for x in r {
+                // Plain numbers (and their negatives) need no expression node.
+                let plain = match &x.kind {
+                    ExprKind::Number { value, unit: None } => Some(*value),
+                    ExprKind::Neg(y) => match &y.kind {
+                        ExprKind::Number { value, unit: None } => Some(-*value),
+                        _ => None,
+                    },
+                    _ => None,
+                };
+                if let Some(v) = plain {
+                    row.push(v);
+                    continue;
+                }
                 let (n, _) = self.expr(scope, x);
                 match self.m.arena.constant(n) {
                     Some(v) => row.push(v),
@@ -2277,6 +2291,7 @@ impl<'a> Lowerer<'a> {
         }
         // Inputs: role-carrying at top level, ports when instanced.
         let mut unodes = Vec::new();
+        let mut uvars = Vec::new();
         for (nm, u, role, doc) in &inputs {
             let sig = self.signal(&prefix, nm, u, doc);
             if top {
@@ -2294,12 +2309,33 @@ impl<'a> Lowerer<'a> {
                     );
                 }
                 unodes.push(self.inputs[i].node);
+                uvars.push(self.m.input_var[i]);
             } else {
                 let i = self.new_alg(sig);
                 self.declare(scope, nm, Entry::Alg(i));
                 unodes.push(self.m.arena.var(self.m.alg_var[i]));
+                uvars.push(self.m.alg_var[i]);
             }
         }
+        let xvars: Vec<crate::expr::VarId> = sidx.iter().map(|&i| self.m.state_var[i]).collect();
+        let dvars: Vec<crate::expr::VarId> = sidx.iter().map(|&i| self.m.der_var[i]).collect();
+        // Exact coefficients `Σ c_k v_k` (zeros left out, repeated variables summed).
+        let coefs =
+            |parts: &[(&[f64], &[crate::expr::VarId], f64)]| -> Vec<(crate::expr::VarId, f64)> {
+                let mut out: Vec<(crate::expr::VarId, f64)> = Vec::new();
+                for (cs, vs, sign) in parts {
+                    for (&c, &v) in cs.iter().zip(vs.iter()) {
+                        if c == 0.0 {
+                            continue;
+                        }
+                        match out.iter_mut().find(|(w, _)| *w == v) {
+                            Some(e) => e.1 += sign * c,
+                            None => out.push((v, sign * c)),
+                        }
+                    }
+                }
+                out
+            };
         let xnodes: Vec<NodeId> = sidx
             .iter()
             .map(|&i| self.m.arena.var(self.m.state_var[i]))
@@ -2331,6 +2367,12 @@ impl<'a> Lowerer<'a> {
             let bu = lin(ar, &b[i], &unodes);
             let rhs = ar.add(ax, bu);
             let residual = ar.sub(lhs, rhs);
+            let row = coefs(&[
+                (&e[i], &dvars, 1.0),
+                (&a[i], &xvars, -1.0),
+                (&b[i], &uvars, -1.0),
+            ]);
+            self.m.linear.insert(residual, row);
             self.m.equations.push(Equation {
                 residual,
                 span: block.name.span,
@@ -2342,6 +2384,8 @@ impl<'a> Lowerer<'a> {
             let cx = lin(ar, &c[k], &xnodes);
             let du = lin(ar, &d[k], &unodes);
             let y = ar.add(cx, du);
+            let row = coefs(&[(&c[k], &xvars, 1.0), (&d[k], &uvars, 1.0)]);
+            self.m.linear.insert(y, row);
             // The unit is resolved once; the signal carries it.
             let sig = self.signal("", nm, u, doc);
             let dim = sig.dim.map_or(DimInfo::Unknown, DimInfo::Known);

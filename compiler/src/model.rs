@@ -141,6 +141,11 @@ pub struct FlatModel {
     pub sample_time: Option<f64>,
     /// For a transfer block: the transfer matrix as written (rows = outputs).
     pub transfer: Option<Vec<Vec<crate::numerics::rational::Rational>>>,
+    /// Expressions built from the matrices of `linear` and `transfer`
+    /// blocks (equation residuals, outputs), with their exact coefficients
+    /// on the variables: the linearization reads their Jacobian rows from
+    /// here instead of differentiating dense sums.
+    pub linear: std::collections::HashMap<crate::expr::NodeId, Vec<(crate::expr::VarId, f64)>>,
     pub warnings: Vec<fdic_grammar::Diagnostic>,
 }
 

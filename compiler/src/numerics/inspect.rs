@@ -4,7 +4,7 @@
 use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::error::NumError;
-use super::ops::dc_gain_entries;
+use super::ops::dc_gain_entries_with;
 use super::pencil::{system_poles, system_zeros};
 use super::realization::irreducible_parts;
 use super::tolerances::Tolerances;
@@ -101,7 +101,7 @@ pub fn inspect(sys: &DescriptorSystem, tol: &Tolerances) -> Result<Inspection, N
         })
         .count();
     let infinite_poles = poles.infinite_divisors.iter().map(|d| d - 1).sum();
-    let m = dc_gain_entries(sys, tol);
+    let m = dc_gain_entries_with(sys, tol, &poles.finite_eigenvalues);
     let dc: Vec<Vec<f64>> = (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect();

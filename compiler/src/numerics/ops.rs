@@ -519,7 +519,26 @@ pub fn balance_states(g: &DescriptorSystem) -> DescriptorSystem {
 /// realization kept from rounding, its residue at rounding level) the
 /// entry is the analytic part's value `c₀`.
 pub fn dc_gain_entries(g: &DescriptorSystem, tol: &Tolerances) -> Mat<f64> {
+    let poles = super::pencil::system_poles(g, tol).finite_eigenvalues;
+    dc_gain_entries_with(g, tol, &poles)
+}
+
+/// [`dc_gain_entries`] with the finite poles of `g` already computed.
+pub fn dc_gain_entries_with(g: &DescriptorSystem, tol: &Tolerances, poles: &[C64]) -> Mat<f64> {
     let (p, m) = (g.noutputs(), g.ninputs());
+    // Without a pole at the point (by the staircase and by the QZ) every
+    // entry is the value there: one evaluation.
+    let point = if g.ts.is_some() { 1.0 } else { 0.0 };
+    let dist: Vec<f64> = poles
+        .iter()
+        .map(|z| (*z - C64::real(point)).abs())
+        .collect();
+    let top = dist.iter().copied().fold(1.0, f64::max);
+    if dist.iter().all(|&d| d > 1e-6 * top) && super::pencil::integrator_count(g, tol) == 0 {
+        if let Some(v) = g.eval(C64::real(point)) {
+            return Mat::from_fn(p, m, |i, j| v[i][j].re);
+        }
+    }
     Mat::from_fn(p, m, |i, j| {
         let mut e = g.clone();
         e.c = g.c.submatrix(i, 0, 1, g.order()).to_owned();
