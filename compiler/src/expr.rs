@@ -161,6 +161,13 @@ impl Arena {
         self.nodes[id as usize]
     }
 
+    /// Room for `additional` more nodes (one growth instead of many when a
+    /// large block is lowered).
+    pub fn reserve(&mut self, additional: usize) {
+        self.nodes.reserve(additional);
+        self.index.reserve(additional);
+    }
+
     fn intern(&mut self, op: Op) -> NodeId {
         if let Some(&id) = self.index.get(&op) {
             return id;

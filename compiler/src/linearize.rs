@@ -20,11 +20,26 @@ use serde::Serialize;
 
 /// Values and sparse Jacobian of a list of expressions (equation residuals or
 /// outputs) with respect to a chosen list of variables (the columns).
+///
+/// Rows with exact coefficients ([`FlatModel::linear`]: `linear` and
+/// `transfer` blocks) are evaluated from them, without expression views or
+/// tape; the others through a tape of their values and derivatives.
 struct System {
     tape: crate::expr::Tape,
-    nrows: usize,
-    /// `(row, column, node)` of the Jacobian.
-    jac: Vec<(usize, usize, NodeId)>,
+    /// Rows evaluated through the tape (its first roots).
+    ntaped: usize,
+    /// Per row: its coefficients, or `None` for the next taped value.
+    rows: Vec<Option<Vec<(VarId, f64)>>>,
+    /// `(row, column, entry)` of the Jacobian.
+    jac: Vec<(usize, usize, JacEntry)>,
+}
+
+/// A Jacobian entry: an exact coefficient, or the index of its taped value
+/// among the tape's derivative roots.
+#[derive(Clone, Copy)]
+enum JacEntry {
+    Exact(f64),
+    Taped(usize),
 }
 
 impl System {
@@ -34,32 +49,37 @@ impl System {
             col_of[v as usize] = c;
         }
         let mut roots = Vec::with_capacity(exprs.len());
+        let mut rows = Vec::with_capacity(exprs.len());
         let mut jac = Vec::new();
+        let mut derivs = Vec::new();
         for (row, &e) in exprs.iter().enumerate() {
-            let r = m.arena.view(e, mode);
-            roots.push(r);
-            // Rows of `linear` and `transfer` blocks: their exact coefficients.
             if let Some(coefs) = m.linear.get(&e) {
                 for &(v, c) in coefs {
                     let col = col_of[v as usize];
                     if col != usize::MAX {
-                        jac.push((row, col, m.arena.num(c)));
+                        jac.push((row, col, JacEntry::Exact(c)));
                     }
                 }
+                rows.push(Some(coefs.clone()));
                 continue;
             }
+            let r = m.arena.view(e, mode);
+            roots.push(r);
+            rows.push(None);
             for v in m.arena.vars_of(&[r]) {
                 let c = col_of[v as usize];
                 if c != usize::MAX {
-                    jac.push((row, c, m.arena.diff(r, v)));
+                    jac.push((row, c, JacEntry::Taped(derivs.len())));
+                    derivs.push(m.arena.diff(r, v));
                 }
             }
         }
-        let nrows = roots.len();
-        roots.extend(jac.iter().map(|j| j.2));
+        let ntaped = roots.len();
+        roots.extend(derivs);
         System {
             tape: m.arena.tape(&roots),
-            nrows,
+            ntaped,
+            rows,
             jac,
         }
     }
@@ -82,10 +102,23 @@ impl System {
         let vars = m.var_values(p);
         let (mut s, mut out) = (Vec::new(), Vec::new());
         m.arena.eval_tape(&self.tape, mode, &vars, &mut s, &mut out);
-        let f = out[..self.nrows].to_vec();
-        let mut j = Mat::zeros(self.nrows, ncols);
-        for (k, &(e, c, _)) in self.jac.iter().enumerate() {
-            j[(e, c)] += out[self.nrows + k];
+        let mut taped = out[..self.ntaped].iter();
+        let f: Vec<f64> = self
+            .rows
+            .iter()
+            .map(|r| match r {
+                Some(coefs) => coefs.iter().map(|&(v, c)| c * vars[v as usize]).sum(),
+                None => *taped
+                    .next()
+                    .expect("a taped value per row without coefficients"),
+            })
+            .collect();
+        let mut j = Mat::zeros(self.rows.len(), ncols);
+        for &(e, c, entry) in &self.jac {
+            j[(e, c)] += match entry {
+                JacEntry::Exact(v) => v,
+                JacEntry::Taped(k) => out[self.ntaped + k],
+            };
         }
         (f, j)
     }
@@ -125,7 +158,16 @@ fn inf_norm(v: &[f64]) -> f64 {
 
 /// Least-squares Newton: `δ = −J⁺ F` by SVD (rank threshold 1e-12 · σ_max),
 /// with backtracking on ‖F‖₂. Converged when ‖F‖∞ ≤ 1e-10 · (1 + ‖J‖∞ ‖w‖∞).
-fn newton(m: &mut FlatModel, mode: Mode, unknowns: &[VarId], p: &mut Point) -> Newton {
+/// `need_rank`: the Jacobian's rank at the solution is wanted (a trim must
+/// determine its unknowns), else a point consistent from the start returns
+/// at once.
+fn newton(
+    m: &mut FlatModel,
+    mode: Mode,
+    unknowns: &[VarId],
+    p: &mut Point,
+    need_rank: bool,
+) -> Newton {
     let sys = System::equations(m, mode, unknowns);
     let kinds: Vec<VarKind> = unknowns.iter().map(|&v| m.vars[v as usize]).collect();
     let n = unknowns.len();
@@ -144,9 +186,20 @@ fn newton(m: &mut FlatModel, mode: Mode, unknowns: &[VarId], p: &mut Point) -> N
             .map(|i| (0..n).map(|c| j[(i, c)].abs()).sum::<f64>())
             .fold(0.0, f64::max);
         let tol = 1e-10 * (1.0 + jn * inf_norm(&w).max(1.0));
+        let solved = inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite());
+        if solved && !need_rank {
+            // Consistent already: the Jacobian's rank is not asked for.
+            return Newton {
+                converged: true,
+                residual: inf_norm(&f),
+                rank: n,
+                ncols: n,
+                null_dir: vec![],
+            };
+        }
         let (rank, null_dir, step) = lstsq(&j, &f);
         last = Newton {
-            converged: inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite()),
+            converged: solved,
             residual: inf_norm(&f),
             rank,
             ncols: n,
@@ -281,7 +334,7 @@ pub fn solve_point(
     }
     let unknowns: Vec<VarId> = m.der_var.iter().chain(&m.alg_var).copied().collect();
     finite_at(m, &label, &p, mode)?;
-    let res = newton(m, mode, &unknowns, &mut p);
+    let res = newton(m, mode, &unknowns, &mut p, false);
     if !res.converged {
         let span = m
             .operating_points
@@ -375,7 +428,7 @@ fn trim(
     unknowns.extend(&m.alg_var);
     unknowns.extend(t.free.iter().map(|(i, _)| m.input_var[*i]));
     finite_at(m, &t.name, &p, mode)?;
-    let res = newton(m, mode, &unknowns, &mut p);
+    let res = newton(m, mode, &unknowns, &mut p, true);
     if res.converged && res.rank == res.ncols {
         return finish(m, t.name.clone(), p, mode);
     }

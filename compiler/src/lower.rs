@@ -2323,14 +2323,18 @@ impl<'a> Lowerer<'a> {
         let coefs =
             |parts: &[(&[f64], &[crate::expr::VarId], f64)]| -> Vec<(crate::expr::VarId, f64)> {
                 let mut out: Vec<(crate::expr::VarId, f64)> = Vec::new();
+                let mut at: HashMap<crate::expr::VarId, usize> = HashMap::new();
                 for (cs, vs, sign) in parts {
                     for (&c, &v) in cs.iter().zip(vs.iter()) {
                         if c == 0.0 {
                             continue;
                         }
-                        match out.iter_mut().find(|(w, _)| *w == v) {
-                            Some(e) => e.1 += sign * c,
-                            None => out.push((v, sign * c)),
+                        match at.get(&v) {
+                            Some(&k) => out[k].1 += sign * c,
+                            None => {
+                                at.insert(v, out.len());
+                                out.push((v, sign * c));
+                            }
                         }
                     }
                 }
@@ -2360,6 +2364,12 @@ impl<'a> Lowerer<'a> {
             }
             acc
         };
+        // About three nodes (coefficient, product, sum) per nonzero entry.
+        let nonzeros: usize = [&e, &a, &b, &c, &d]
+            .iter()
+            .map(|mat| mat.iter().flatten().filter(|&&x| x != 0.0).count())
+            .sum();
+        self.m.arena.reserve(3 * nonzeros);
         for i in 0..n {
             let ar = &mut self.m.arena;
             let lhs = lin(ar, &e[i], &dnodes);

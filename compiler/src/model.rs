@@ -226,34 +226,63 @@ impl FlatModel {
 }
 
 /// Repeated evaluation of residuals and outputs of one model in one mode.
+///
+/// Rows with exact coefficients ([`FlatModel::linear`], the rows of
+/// `linear` and `transfer` blocks) are sums `Σ c_k v_k`, evaluated from
+/// their coefficients; the others from a tape of their expressions in the
+/// mode.
 pub struct Evaluator {
     tape: Tape,
     mode: Mode,
     neq: usize,
+    /// Per row: `None` for the next tape root, else its coefficients.
+    rows: Vec<Option<Vec<(VarId, f64)>>>,
 }
 
 impl Evaluator {
     pub fn new(m: &mut FlatModel, mode: Mode) -> Self {
-        let mut roots: Vec<NodeId> = Vec::with_capacity(m.equations.len() + m.outputs.len());
-        for e in &m.equations {
-            roots.push(m.arena.view(e.residual, mode));
-        }
-        for o in &m.outputs {
-            roots.push(m.arena.view(o.expr, mode));
+        let nodes: Vec<NodeId> = m
+            .equations
+            .iter()
+            .map(|e| e.residual)
+            .chain(m.outputs.iter().map(|o| o.expr))
+            .collect();
+        let mut roots: Vec<NodeId> = Vec::with_capacity(nodes.len());
+        let mut rows = Vec::with_capacity(nodes.len());
+        for node in nodes {
+            match m.linear.get(&node) {
+                Some(row) => rows.push(Some(row.clone())),
+                None => {
+                    rows.push(None);
+                    roots.push(m.arena.view(node, mode));
+                }
+            }
         }
         Evaluator {
             tape: m.arena.tape(&roots),
             mode,
             neq: m.equations.len(),
+            rows,
         }
     }
     /// `(F, y)` at the point.
     pub fn eval(&self, m: &FlatModel, p: &Point) -> (Vec<f64>, Vec<f64>) {
         let vars = m.var_values(p);
         let mut scratch = Vec::new();
-        let mut out = Vec::new();
+        let mut taped = Vec::new();
         m.arena
-            .eval_tape(&self.tape, self.mode, &vars, &mut scratch, &mut out);
+            .eval_tape(&self.tape, self.mode, &vars, &mut scratch, &mut taped);
+        let mut taped = taped.into_iter();
+        let mut out: Vec<f64> = self
+            .rows
+            .iter()
+            .map(|r| match r {
+                Some(coefs) => coefs.iter().map(|&(v, c)| c * vars[v as usize]).sum(),
+                None => taped
+                    .next()
+                    .expect("one tape value per row without coefficients"),
+            })
+            .collect();
         let y = out.split_off(self.neq);
         (out, y)
     }

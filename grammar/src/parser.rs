@@ -60,7 +60,7 @@ fn describe(rule: &Rule) -> Option<&'static str> {
     use Rule::*;
     Some(match rule {
         ident | path => "a name",
-        number | quantity | imag => "a number",
+        number | real | quantity | imag | num_rows => "a number",
         expr | paren | call | matrix => "an expression",
         unit => "a unit in brackets",
         unit_expr | unit_factor | unit_name | unit_one | unit_none => "a unit",
@@ -330,11 +330,65 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
 }
 
 fn matrix_kind(p: Pair<Rule>) -> ExprKind {
-    let rows = p
-        .into_inner()
-        .map(|r| r.into_inner().map(expr).collect())
-        .collect();
+    let mut rows = Vec::new();
+    for r in p.into_inner() {
+        if r.as_rule() == Rule::num_rows {
+            rows.extend(numeric_rows(&r));
+        } else {
+            rows.push(r.into_inner().map(expr).collect());
+        }
+    }
     ExprKind::Matrix(rows)
+}
+
+/// The rows of a `num_rows` token: the expressions `mrow` would give
+/// (`-x` a negation of the number `x`, `+x` the number), with their spans.
+fn numeric_rows(p: &Pair<Rule>) -> Vec<Vec<Expr>> {
+    let base = p.as_span().start();
+    let text = p.as_str();
+    let mut rows = vec![Vec::new()];
+    let mut at = 0;
+    for piece in text.split_inclusive([',', ';']) {
+        let (body, sep) = match piece.as_bytes().last() {
+            Some(b',') | Some(b';') => {
+                (&piece[..piece.len() - 1], piece.as_bytes().last().copied())
+            }
+            _ => (piece, None),
+        };
+        let lead = body.len() - body.trim_start().len();
+        let entry = body.trim();
+        let start = base + at + lead;
+        let (sign, digits) = match entry.as_bytes().first() {
+            Some(b'-') => (Some(true), &entry[1..]),
+            Some(b'+') => (Some(false), &entry[1..]),
+            _ => (None, entry),
+        };
+        let nstart = start + usize::from(sign.is_some());
+        let number = Expr {
+            kind: ExprKind::Number {
+                value: digits.parse().unwrap_or(f64::NAN),
+                unit: None,
+            },
+            span: Span::new(nstart, nstart + digits.len()),
+        };
+        let e = match sign {
+            Some(true) => Expr {
+                kind: ExprKind::Neg(Box::new(number)),
+                span: Span::new(start, start + entry.len()),
+            },
+            Some(false) => Expr {
+                span: Span::new(start, start + entry.len()),
+                ..number
+            },
+            None => number,
+        };
+        rows.last_mut().expect("a row").push(e);
+        if sep == Some(b';') {
+            rows.push(Vec::new());
+        }
+        at += piece.len();
+    }
+    rows
 }
 
 fn block(p: Pair<Rule>) -> Block {
@@ -607,9 +661,14 @@ fn pratt<'i, I: Iterator<Item = Tok<'i>>>(it: &mut std::iter::Peekable<I>, min_b
 }
 
 fn primary(p: Pair<Rule>) -> Expr {
-    let sp = span(&p);
+    let mut sp = span(&p);
     let kind = match p.as_rule() {
         Rule::quantity => {
+            // The span ends with the number or its unit, not with the
+            // blanks the sequence skipped looking for a unit.
+            if let Some(last) = p.clone().into_inner().last() {
+                sp.end = last.as_span().end();
+            }
             let mut it = p.into_inner();
             let num = it.next().expect("number");
             let value: f64 = num.as_str().parse().unwrap_or(f64::NAN);
@@ -632,11 +691,7 @@ fn primary(p: Pair<Rule>) -> Expr {
                 args: it.map(expr).collect(),
             }
         }
-        Rule::matrix => ExprKind::Matrix(
-            p.into_inner()
-                .map(|row| row.into_inner().map(expr).collect())
-                .collect(),
-        ),
+        Rule::matrix => matrix_kind(p),
         r => unreachable!("grammar: unexpected primary {r:?}"),
     };
     Expr { kind, span: sp }
@@ -686,6 +741,32 @@ mod tests {
                 )
             }
             ExprKind::Matrix(_) => "[..]".into(),
+        }
+    }
+
+    fn matrix_rows(s: &str) -> Vec<Vec<Expr>> {
+        match parse_expr(s).kind {
+            ExprKind::Matrix(rows) => rows,
+            k => panic!("not a matrix: {k:?}"),
+        }
+    }
+
+    /// The one-token reading of a matrix of plain numbers gives the same
+    /// entries, spans included, as the general rule (forced here by a
+    /// comment before the closing bracket, which the token does not take).
+    #[test]
+    fn numeric_matrix_token_equals_general_rule() {
+        let body = "[ 1, -2.5e-3 ;+3,4.  ,\n .5E+2;-0, 7 ";
+        let fast = matrix_rows(&format!("{body}]"));
+        let general = matrix_rows(&format!("{body}/* general */]"));
+        assert_eq!(fast, general);
+        assert_eq!(fast.len(), 3);
+        assert_eq!(fast.iter().map(Vec::len).collect::<Vec<_>>(), [2, 3, 2]);
+        assert_eq!(show(&fast[0][1]), "(-0.0025)");
+        // Entries that are not plain numbers take the general rule.
+        for s in ["[1, 2i]", "[1, 2 [m]]", "[1, 2*x]", "[1, --2]", "[1, x]"] {
+            let rows = matrix_rows(s);
+            assert_eq!(rows[0].len(), 2, "{s}");
         }
     }
 

@@ -5,8 +5,8 @@ use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::error::NumError;
 use super::ops::dc_gain_entries_with;
-use super::pencil::{system_poles, system_zeros};
-use super::realization::irreducible_parts;
+use super::pencil::{kronecker_form, system_poles, system_zeros};
+use super::realization::{irreducible_parts, irreducible_parts_of_form};
 use super::tolerances::Tolerances;
 use serde::Serialize;
 
@@ -64,14 +64,26 @@ fn sorted(mut v: Vec<C64>) -> Vec<C64> {
 /// Inspect a descriptor system (see the fields of [`Inspection`]).
 pub fn inspect(sys: &DescriptorSystem, tol: &Tolerances) -> Result<Inspection, NumError> {
     let n = sys.order();
-    let poles = system_poles(sys, tol);
+    // With E, one staircase of A − λE gives the poles and the irreducible
+    // parts (the same rank decisions: the form only adds Q and Z).
+    let form = sys
+        .e
+        .as_ref()
+        .map(|e| kronecker_form(sys.a.as_ref(), e.as_ref(), tol));
+    let poles = match &form {
+        Some(f) => f.structure.clone(),
+        None => system_poles(sys, tol),
+    };
     if !poles.is_regular() {
         return Err(NumError::Undefined(
             "the pencil A − λE is singular: the model does not determine its states".into(),
         ));
     }
     let zeros = system_zeros(sys, tol);
-    let parts = irreducible_parts(sys, tol)?;
+    let parts = match &form {
+        Some(f) => irreducible_parts_of_form(sys, f, tol)?,
+        None => irreducible_parts(sys, tol)?,
+    };
     let proper = parts.is_proper(tol.threshold_e(1.0, n).max(1e-12));
     let irreducible_order = parts.order();
     let minimal_order = if proper {

@@ -209,15 +209,30 @@ pub fn kronecker_structure(
     e: MatRef<'_, f64>,
     tol: &Tolerances,
 ) -> KroneckerStructure {
-    reduce(a, e, tol, false).structure
+    reduce(a, e, tol, false, true).structure
+}
+
+/// The degrees of the infinite elementary divisors of `A − λE`, by the
+/// staircase alone (the rank decisions of [`kronecker_structure`], without
+/// the QZ of the regular part).
+pub fn infinite_divisors(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances) -> Vec<usize> {
+    reduce(a, e, tol, false, false).structure.infinite_divisors
 }
 
 /// The Kronecker-like form of `A − λE` with `Q`, `Z` (see the module docs).
 pub fn kronecker_form(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances) -> KroneckerForm {
-    reduce(a, e, tol, true)
+    reduce(a, e, tol, true, true)
 }
 
-fn reduce(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances, full: bool) -> KroneckerForm {
+/// The staircase reduction; `full`: accumulate `Q`, `Z`; `eigen`: the
+/// regular part's finite eigenvalues by the QZ (else left empty).
+fn reduce(
+    a: MatRef<'_, f64>,
+    e: MatRef<'_, f64>,
+    tol: &Tolerances,
+    full: bool,
+    eigen: bool,
+) -> KroneckerForm {
     let (m, n) = (a.nrows(), a.ncols());
     assert!(
         e.nrows() == m && e.ncols() == n,
@@ -286,13 +301,17 @@ fn reduce(a: MatRef<'_, f64>, e: MatRef<'_, f64>, tol: &Tolerances, full: bool) 
     let k = (nr - rt0).min(mr - ct0);
     let af = w.a.submatrix(r0, c0, k, k).to_owned();
     let ef = w.e.submatrix(r0, c0, k, k).to_owned();
-    let finite: Vec<C64> = gen_eigenvalues(af.as_ref(), ef.as_ref(), 0.0)
-        .into_iter()
-        .filter_map(|x| match x {
-            Eig::Finite(z) => Some(z),
-            Eig::Infinite => None,
-        })
-        .collect();
+    let finite: Vec<C64> = if eigen {
+        gen_eigenvalues(af.as_ref(), ef.as_ref(), 0.0)
+    } else {
+        Vec::new()
+    }
+    .into_iter()
+    .filter_map(|x| match x {
+        Eig::Finite(z) => Some(z),
+        Eig::Infinite => None,
+    })
+    .collect();
     let structure = KroneckerStructure {
         rows: m,
         cols: n,
@@ -386,8 +405,7 @@ pub fn integrator_count(sys: &DescriptorSystem, tol: &Tolerances) -> usize {
         Some(_) => &sys.a - &e,
         None => sys.a.clone(),
     };
-    kronecker_structure(e.as_ref(), shifted.as_ref(), tol)
-        .infinite_divisors
+    infinite_divisors(e.as_ref(), shifted.as_ref(), tol)
         .iter()
         .sum()
 }

@@ -36,7 +36,7 @@ use super::equations::gen_sylvester;
 use super::error::NumError;
 use super::linalg::{norm1, norm_fro};
 use super::minreal::{minreal, minreal_in, Context};
-use super::pencil::{kronecker_form, kronecker_structure};
+use super::pencil::{kronecker_form, kronecker_structure, KroneckerForm};
 use super::tolerances::Tolerances;
 use faer::linalg::solvers::Solve;
 use faer::Mat;
@@ -102,7 +102,6 @@ pub fn irreducible_parts(
     sys: &DescriptorSystem,
     tol: &Tolerances,
 ) -> Result<Irreducible, NumError> {
-    let n = sys.order();
     let Some(e) = &sys.e else {
         let (a, b, c) = minreal(&sys.a, &sys.b, &sys.c, tol);
         return Ok(Irreducible {
@@ -119,6 +118,18 @@ pub fn irreducible_parts(
     // cannot separate them: an impulsive chain N_k is a defective infinite
     // eigenvalue, and QZ turns it into finite eigenvalues of size ε^{-1/k}).
     let kf = kronecker_form(sys.a.as_ref(), e.as_ref(), tol);
+    irreducible_parts_of_form(sys, &kf, tol)
+}
+
+/// [`irreducible_parts`] of a descriptor system (`E` given) whose pencil's
+/// Kronecker-like form `kf = kronecker_form(A, E)` is already computed.
+pub fn irreducible_parts_of_form(
+    sys: &DescriptorSystem,
+    kf: &KroneckerForm,
+    tol: &Tolerances,
+) -> Result<Irreducible, NumError> {
+    let n = sys.order();
+    let e = sys.e_matrix();
     if !kf.structure.is_regular() {
         return Err(NumError::Undefined(format!(
             "the pencil A − λE is singular (normal rank {} < {n}): not a descriptor system in the usual sense",
@@ -133,7 +144,14 @@ pub fn irreducible_parts(
     let t_if = kf.e.submatrix(0, ni, ni, nf);
     let t_f = kf.e.submatrix(ni, ni, nf, nf);
     // [I L; 0 I](S, T)[I R; 0 I] block diagonal: S∞R + LS_f = −S∞f, T∞R + LT_f = −T∞f.
-    let (r, l) = if nf > 0 && ni > 0 {
+    let (r, l) = if nf > 0 && ni > 0 && norm_fro(t_inf) == 0.0 {
+        // Non-dynamic modes only (every infinite divisor of degree 1, T∞ = 0
+        // by the staircase): L T_f = −T∞f, S∞R = −S∞f − L S_f, no QZ.
+        let lu_f = t_f.transpose().partial_piv_lu();
+        let l = -lu_f.solve(t_if.transpose()).transpose().to_owned();
+        let rhs = -(s_if + &l * s_f);
+        (s_inf.partial_piv_lu().solve(&rhs), l)
+    } else if nf > 0 && ni > 0 {
         gen_sylvester(
             s_inf,
             t_inf,
