@@ -31,6 +31,11 @@ pub struct RowFeasibility {
     /// Their sum: the order of a filter built from the whole basis.
     pub basis_order: Option<usize>,
     pub least_order: Option<usize>,
+    /// The search's dimensions grew inconsistently (`dim V_k − dim V_{k−1}`
+    /// decreasing or above the nullspace dimension): a rank decision near
+    /// its threshold, the indices and least order are doubtful.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub doubtful: bool,
     /// The independent oracle's verdict (`fdic analyze --certify`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub certificate: Option<Certificate>,
@@ -111,8 +116,20 @@ pub struct AnalysisReport {
     /// Why the achievable signatures are not listed (too many, or the analysis failed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub achievable_note: Option<String>,
+    /// `signature check`: the rows were analysed, no filter synthesized.
+    pub check: bool,
     pub requested: Vec<RowFeasibility>,
     pub bank: Vec<FilterReport>,
+}
+
+/// What `fdic analyze` computes beyond the specification's own request.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AnalyzeOptions {
+    /// Check every requested row with the independent oracle.
+    pub certify: bool,
+    /// List the achievable signatures even when the signature is not
+    /// `achievable` (they cost a search over subsets of the faults).
+    pub achievable: bool,
 }
 
 fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
@@ -125,9 +142,10 @@ fn run_spec(
     src: &str,
     file: &fdic_grammar::ast::File,
     name: &str,
-    certify: bool,
+    run: AnalyzeOptions,
     err: &mut dyn Write,
 ) -> Result<AnalysisReport, i32> {
+    let certify = run.certify;
     let p = lower_spec(file, name).map_err(|ds| {
         report(path, src, &ds, err);
         MODEL_ERROR
@@ -177,14 +195,23 @@ fn run_spec(
         }
     }
     let mf = sys.groups.faults;
-    // The achievable signatures: needed when requested, else reported
-    // where they can be listed (a fleet of decoupled plants has too many).
-    let (achievable, achievable_note) = match fdigenspec(&sys, &opts) {
-        Ok(a) => (a, None),
-        Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
-        Err(e) => {
-            let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
-            return Err(MODEL_ERROR);
+    // The achievable signatures: computed when the signature is
+    // `achievable` or when asked (`--achievable`); a fixed signature is
+    // checked row by row, without the search over subsets of the faults.
+    let wanted = p.signature == SignatureReq::Achievable || run.achievable;
+    let (achievable, achievable_note) = if !wanted {
+        (
+            Vec::new(),
+            Some("computed only when asked (`signature achievable;`, or `fdic analyze --achievable`)".into()),
+        )
+    } else {
+        match fdigenspec(&sys, &opts) {
+            Ok(a) => (a, None),
+            Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
+            Err(e) => {
+                let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
+                return Err(MODEL_ERROR);
+            }
         }
     };
     let rows: Vec<Vec<bool>> = match &p.signature {
@@ -209,6 +236,7 @@ fn run_spec(
             degrees: a.degrees.clone(),
             basis_order: a.basis_order(),
             least_order: a.least_order,
+            doubtful: !a.consistent,
             certificate: certify.then(|| {
                 let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
                 let o = oracle::least_order(&sys, r, &opts, kmax);
@@ -226,7 +254,13 @@ fn run_spec(
             }),
         })
         .collect();
-    let bank = efdisyn(&sys, &rows, &opts)
+    // `signature check`: the rows' analysis only, no filter.
+    let synthesized = if p.check {
+        Vec::new()
+    } else {
+        efdisyn(&sys, &rows, &opts)
+    };
+    let bank = synthesized
         .into_iter()
         .enumerate()
         .map(|(i, f)| match f {
@@ -304,6 +338,7 @@ fn run_spec(
         },
         achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
         achievable_note,
+        check: p.check,
         requested,
         bank,
     })
@@ -460,6 +495,13 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 lo
             ));
         }
+        if row.doubtful {
+            s.push_str(if md {
+                "\n  rank decisions doubtful: the degree-k annihilator spaces grew inconsistently (try `fdic analyze --certify`)\n"
+            } else {
+                "    rank decisions doubtful: the degree-k annihilator spaces grew inconsistently (try `fdic analyze --certify`)\n"
+            });
+        }
         if let Some(c) = &row.certificate {
             s.push_str(&format!(
                 "{}certified by the oracle: least order {}, nullspace dimension {}{}: {}\n",
@@ -484,6 +526,13 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         }
     }
     h(&mut s, "filter bank");
+    if r.check {
+        s.push_str(if md {
+            "not synthesized (`signature check`)\n"
+        } else {
+            "  not synthesized (`signature check`)\n"
+        });
+    }
     if md {
         s.push_str("| row | signature | status | order | poles | DC gains (per fault) | sensitivity condition | detail |\n|---|---|---|---|---|---|---|---|\n");
     }
@@ -555,7 +604,7 @@ pub fn analyze(
     spec: Option<&str>,
     format: Format,
     md: bool,
-    certify: bool,
+    run: AnalyzeOptions,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
@@ -569,7 +618,7 @@ pub fn analyze(
     };
     let mut reports = Vec::new();
     for n in &names {
-        match run_spec(path, &src, &file, n, certify, err) {
+        match run_spec(path, &src, &file, n, run, err) {
             Ok(r) => reports.push(r),
             Err(c) => return c,
         }
@@ -645,10 +694,17 @@ pub fn synthesize(
     if let Err(c) = spec_names(&file, Some(spec), path, err) {
         return c;
     }
-    let r = match run_spec(path, &src, &file, spec, false, err) {
+    let r = match run_spec(path, &src, &file, spec, AnalyzeOptions::default(), err) {
         Ok(r) => r,
         Err(c) => return c,
     };
+    if r.check {
+        let _ = writeln!(
+            err,
+            "error: specification `{spec}` is a `signature check`: it decides feasibility and synthesizes no filter\n  help: remove `check` from its `signature` statement to synthesize the bank, or run `fdic analyze`"
+        );
+        return USAGE;
+    }
     let dir = std::path::Path::new(outdir);
     if let Err(e) = std::fs::create_dir_all(dir) {
         let _ = writeln!(err, "error: cannot create `{outdir}`: {e}");

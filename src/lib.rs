@@ -63,6 +63,10 @@ pub enum Command {
         /// when it disagrees.
         #[arg(long)]
         certify: bool,
+        /// List the achievable signatures of every specification (always
+        /// computed for `signature achievable`).
+        #[arg(long)]
+        achievable: bool,
     },
     /// Synthesize the filter bank of an FDI specification into files (JSON and an Octave/MATLAB script).
     Synthesize {
@@ -119,13 +123,25 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             spec,
             format,
             certify,
+            achievable,
         } => {
             let (f, md) = match format {
                 ReportFormat::Text => (Format::Text, false),
                 ReportFormat::Markdown => (Format::Text, true),
                 ReportFormat::Json => (Format::Json, false),
             };
-            analyze::analyze(&file, spec.as_deref(), f, md, certify, out, err)
+            analyze::analyze(
+                &file,
+                spec.as_deref(),
+                f,
+                md,
+                analyze::AnalyzeOptions {
+                    certify,
+                    achievable,
+                },
+                out,
+                err,
+            )
         }
         Command::Synthesize {
             file,

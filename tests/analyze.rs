@@ -13,6 +13,7 @@ fn paper_spec_report_in_three_formats() {
         "models/ema.ema",
         "--spec",
         "Paper",
+        "--achievable",
         "--format",
         "json",
     ]);
@@ -49,7 +50,13 @@ fn paper_spec_report_in_three_formats() {
             );
         }
     }
-    let (code, text, _) = run(&["analyze", "models/ema.ema", "--spec", "Paper"]);
+    let (code, text, _) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--achievable",
+    ]);
     assert_eq!(code, 0);
     for needle in [
         "achievable signatures (7)",

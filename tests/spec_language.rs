@@ -183,3 +183,114 @@ fn a_control_listed_as_a_disturbance_leaves_the_known_inputs() {
     );
     assert_eq!(v[0]["disturbances"], serde_json::json!(["u", "d"]));
 }
+
+/// `signature check ...;` gives the same row analysis as the synthesizing
+/// form (feasibility, nullspace dimension, minimal indices, least order) on
+/// every shipped specification, synthesizes no filter, and `fdic
+/// synthesize` refuses it.
+#[test]
+fn signature_check_analyses_without_synthesis() {
+    let mut files = common::example_files();
+    files.push("models/ema.ema".into());
+    let mut compared = 0;
+    for path in &files {
+        let src = std::fs::read_to_string(path).unwrap();
+        if !src.contains("\nfdi ") {
+            continue;
+        }
+        let checked: String = src
+            .lines()
+            .map(|l| match l.trim_start().strip_prefix("signature ") {
+                Some(rest) => format!("    signature check {rest}"),
+                None => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let tmp = temp(&format!("check-{compared}"), &checked);
+        let full = run(&["analyze", path, "--format", "json"]);
+        let chk = run(&["analyze", tmp.to_str().unwrap(), "--format", "json"]);
+        assert_eq!(full.0, 0, "{path}: {}", full.2);
+        assert_eq!(chk.0, 0, "{path}: {}", chk.2);
+        let (f, c): (Value, Value) = (
+            serde_json::from_str(&full.1).unwrap(),
+            serde_json::from_str(&chk.1).unwrap(),
+        );
+        for (fs, cs) in f.as_array().unwrap().iter().zip(c.as_array().unwrap()) {
+            assert_eq!(fs["requested"], cs["requested"], "{path} {}", fs["spec"]);
+            assert_eq!(cs["check"], true);
+            assert_eq!(fs["check"], false);
+            assert!(cs["bank"].as_array().unwrap().is_empty());
+            assert!(!fs["bank"].as_array().unwrap().is_empty());
+            let spec = cs["spec"].as_str().unwrap();
+            let dir = std::env::temp_dir().join(format!("fdic-check-out-{}", std::process::id()));
+            let (code, _, err) = run(&[
+                "synthesize",
+                tmp.to_str().unwrap(),
+                "--spec",
+                spec,
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 2, "{path} {spec}");
+            assert!(err.contains("signature check"), "{err}");
+            compared += 1;
+        }
+    }
+    assert!(compared >= 13, "{compared} specifications");
+}
+
+/// A fixed signature is checked row by row: the achievable signatures (a
+/// search over the subsets of the faults) are computed only when asked.
+/// Eighteen sensor faults on a static plant: the identity bank, no list.
+#[test]
+fn achievable_signatures_only_when_asked() {
+    let n = 18;
+    let names = |p: &str| {
+        (1..=n)
+            .map(|i| format!("{p}{i}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let row = |i: usize| {
+        (0..n)
+            .map(|j| if i == j { "1" } else { "0" })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    // y = [I; 1ᵀ] u + [I; 0] f: each sensor fault seen against the sum.
+    let mut d = Vec::new();
+    for i in 0..n {
+        d.push(format!("{}, {}", row(i), row(i)));
+    }
+    d.push(format!(
+        "{}, {}",
+        vec!["1"; n].join(", "),
+        vec!["0"; n].join(", ")
+    ));
+    let src = format!(
+        "linear Static {{\n    input {} : control;\n    input {} : fault;\n    output {}, ysum;\n    A = [0];\n    B = [{}];\n    C = [{}];\n    D = [{}];\n}}\n\nfdi Bank for Static {{\n    signature identity;\n}}\n",
+        names("u"),
+        names("f"),
+        names("y"),
+        vec!["0"; 2 * n].join(", "),
+        vec!["0"; n + 1].join("; "),
+        d.join("; "),
+    );
+    let p = temp("eighteen", &src);
+    let (code, v, err) = analyze_json(&p, "Bank");
+    assert_eq!(code, 0, "{err}");
+    let r = &v[0];
+    assert!(r["achievable"].as_array().unwrap().is_empty());
+    assert!(
+        r["achievable_note"]
+            .as_str()
+            .unwrap()
+            .contains("only when asked"),
+        "{r}"
+    );
+    let rows = r["requested"].as_array().unwrap();
+    assert_eq!(rows.len(), n);
+    assert!(rows.iter().all(|x| x["feasible"] == true));
+    let bank = r["bank"].as_array().unwrap();
+    assert!(bank.iter().all(|f| f["status"] == "verified"), "{bank:?}");
+}

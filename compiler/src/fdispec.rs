@@ -43,6 +43,9 @@ pub struct FdiProblem {
     pub at: Option<String>,
     pub lists: Vec<(FdiList, Vec<Ident>)>,
     pub signature: SignatureReq,
+    /// `signature check ...;`: feasibility, nullspace dimensions and least
+    /// orders of the rows only; no filter is synthesized.
+    pub check: bool,
     pub options: FdiOptions,
     pub reduce: Option<ReduceReq>,
     /// Where each pole, the stability degree and the stability margin were
@@ -286,6 +289,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         at: None,
         lists: Vec::new(),
         signature: SignatureReq::Identity,
+        check: false,
         options: FdiOptions::default(),
         reduce: None,
         pole_spans: Vec::new(),
@@ -321,8 +325,9 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     once(key, item.span, &mut diags);
                     p.lists.push((*kind, names.clone()));
                 }
-                FdiItemKind::Signature(s) => {
+                FdiItemKind::Signature(s, check) => {
                     once("signature", item.span, &mut diags);
+                    p.check = *check;
                     p.signature = match s {
                         SignatureSpec::Identity => SignatureReq::Identity,
                         SignatureSpec::Achievable => SignatureReq::Achievable,

@@ -285,7 +285,9 @@ pub enum SignatureSpec {
 pub enum FdiItemKind {
     At(Ident),
     List(FdiList, Vec<Ident>),
-    Signature(SignatureSpec),
+    /// `signature [check] ...;` (`check`: decide feasibility and least
+    /// orders only, synthesize no filter).
+    Signature(SignatureSpec, bool),
     /// Weak (`None`) or strong at the given frequencies.
     Detection(Option<Vec<Expr>>),
     Poles(Vec<Expr>),

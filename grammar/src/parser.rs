@@ -271,14 +271,16 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         }
         Rule::fdi_signature => {
             let c = inner.pop().expect("grammar: signature value");
-            FdiItemKind::Signature(match c.as_rule() {
+            let check = inner.iter().any(|x| x.as_rule() == Rule::sig_check);
+            let spec = match c.as_rule() {
                 Rule::sig_identity => SignatureSpec::Identity,
                 Rule::sig_achievable => SignatureSpec::Achievable,
                 _ => SignatureSpec::Matrix(Expr {
                     span: span(&c),
                     kind: matrix_kind(c),
                 }),
-            })
+            };
+            FdiItemKind::Signature(spec, check)
         }
         Rule::fdi_detection => {
             let c = inner.pop().expect("grammar: detection kind");

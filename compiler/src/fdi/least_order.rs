@@ -640,9 +640,13 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         if k > 0 && (count < prev_count || count > pb.q || dim < out.dims[k - 1]) {
             out.consistent = false;
         }
-        out.degrees
-            .extend(std::iter::repeat_n(k, count.saturating_sub(prev_count)));
-        prev_count = count.max(prev_count);
+        // At most `q` indices: a larger count is a doubtful rank decision
+        // (flagged above), not more minimal indices than the space has.
+        out.degrees.extend(std::iter::repeat_n(
+            k,
+            count.min(pb.q).saturating_sub(prev_count),
+        ));
+        prev_count = count.min(pb.q).max(prev_count);
         out.dims.push(dim);
         if space.rank > 0 && space.rank < space.sigma.len() {
             let above = space.sigma[space.rank - 1];
