@@ -294,3 +294,88 @@ fn achievable_signatures_only_when_asked() {
     let bank = r["bank"].as_array().unwrap();
     assert!(bank.iter().all(|f| f["status"] == "verified"), "{bank:?}");
 }
+
+/// Faults declared on a `linear` block (`fault f : actuator(u);`, `fault f :
+/// sensor(y);`) are the block with the fault columns written out: the same
+/// linearization, the same analysis, the same filters.
+#[test]
+fn faults_on_linear_blocks_are_their_columns() {
+    let declared = "linear P {
+    input u1, u2 : control;
+    input d : disturbance;
+    fault fa : actuator(u1) \"first actuator\";
+    fault fs [-] : sensor(y2);
+    output y1, y2, y3;
+    A = [-1, 1, 0; 0, -2, 1; 0, 0, -3];
+    B = [1, 0, 0.5; 0, 1, 0; 1, 1, 0];
+    C = [1, 0, 0; 0, 1, 0; 0, 0, 1];
+    D = [0, 0, 0; 0.2, 0, 0; 0, 0, 0];
+}
+fdi S for P {
+    signature [1, 0; 0, 1];
+}
+";
+    let explicit = "linear P {
+    input u1, u2 : control;
+    input d : disturbance;
+    input fa, fs : fault;
+    output y1, y2, y3;
+    A = [-1, 1, 0; 0, -2, 1; 0, 0, -3];
+    B = [1, 0, 0.5, 1, 0; 0, 1, 0, 0, 0; 1, 1, 0, 1, 0];
+    C = [1, 0, 0; 0, 1, 0; 0, 0, 1];
+    D = [0, 0, 0, 0, 0; 0.2, 0, 0, 0.2, 1; 0, 0, 0, 0, 0];
+}
+fdi S for P {
+    signature [1, 0; 0, 1];
+}
+";
+    let (a, b) = (
+        temp("faults-declared", declared),
+        temp("faults-explicit", explicit),
+    );
+    let lin = |p: &std::path::Path| {
+        let (code, out, err) = run(&[
+            "linearize",
+            "--model",
+            "P",
+            p.to_str().unwrap(),
+            "--format",
+            "json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<Value>(&out).unwrap()["system"].clone()
+    };
+    assert_eq!(lin(&a), lin(&b));
+    let (ca, ra, ea) = analyze_json(&a, "S");
+    let (cb, rb, eb) = analyze_json(&b, "S");
+    assert_eq!((ca, cb), (0, 0), "{ea}{eb}");
+    assert_eq!(ra[0]["requested"], rb[0]["requested"]);
+    for (fa, fb) in ra[0]["bank"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(rb[0]["bank"].as_array().unwrap())
+    {
+        assert_eq!(fa["status"], "verified");
+        assert_eq!(fa["order"], fb["order"]);
+        assert_eq!(fa["dc_gains"], fb["dc_gains"]);
+    }
+    // Errors: an unknown target, a sensor fault on an input, an unknown kind.
+    for (bad, needle) in [
+        (
+            "fault fx : actuator(u9);",
+            "`u9` is not an input of this block",
+        ),
+        (
+            "fault fx : sensor(u1);",
+            "`u1` is not an output of this block",
+        ),
+        ("fault fx : acuator(u1);", "unknown fault kind `acuator`"),
+    ] {
+        let src = declared.replace("fault fs [-] : sensor(y2);", bad);
+        let p = temp("faults-bad", &src);
+        let (code, _, err) = run(&["check", p.to_str().unwrap()]);
+        assert_ne!(code, 0, "{bad}");
+        assert!(err.contains(needle), "{bad}: {err}");
+    }
+}

@@ -331,6 +331,15 @@ const FUNCTIONS: &[(&str, usize, usize)] = &[
     ("linear_as", 2, 2),
 ];
 
+/// A `fault NAME [unit] : kind(target) "doc";` of a `linear` or `transfer` block.
+type FaultDecl<'a> = (
+    &'a Ident,
+    &'a Option<UnitExpr>,
+    &'a Ident,
+    &'a Path,
+    &'a Option<String>,
+);
+
 impl<'a> Lowerer<'a> {
     fn err(&mut self, d: Diagnostic) {
         self.diags.push(d);
@@ -846,7 +855,7 @@ impl<'a> Lowerer<'a> {
                 };
                 self.err(
                     Diagnostic::error(Code::BadFaultTarget, target.span, format!("`{}` is not {want} of this model", target.dotted()))
-                        .label(format!("a {} fault acts on {want}", kind.name))
+                        .label(format!("{} fault acts on {want}", if kind.name == "sensor" { "a sensor" } else { "an actuator" }))
                         .hint("sensor faults add to outputs (y = Cx + f); actuator faults add to inputs (u + f)"),
                 );
             }
@@ -1955,6 +1964,7 @@ impl<'a> Lowerer<'a> {
         let mut outputs: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
         let mut mats: HashMap<String, (Vec<Vec<f64>>, Span)> = HashMap::new();
         let mut gmat: Option<&'a Expr> = None;
+        let mut faults: Vec<FaultDecl<'a>> = vec![];
         let allowed = if transfer {
             "G, Ts"
         } else {
@@ -2038,6 +2048,23 @@ impl<'a> Lowerer<'a> {
                             .label("unknown matrix name")
                             .hint(format!("a {} block takes {allowed}", block.kind.keyword())),
                         ),
+                    }
+                }
+                StmtKind::Fault {
+                    name,
+                    unit,
+                    kind,
+                    target,
+                    doc,
+                } => {
+                    if top {
+                        faults.push((name, unit, kind, target, doc));
+                    } else {
+                        self.err(
+                            Diagnostic::error(Code::NotAllowedHere, s.span, "faults are declared in the block being lowered, not in a component")
+                                .label("inside an instanced block")
+                                .hint("declare the fault in the top-level model, on the instance's signal"),
+                        );
                     }
                 }
                 StmtKind::Unknown { word } => self.unknown_keyword(word),
@@ -2315,6 +2342,75 @@ impl<'a> Lowerer<'a> {
                 self.declare(scope, nm, Entry::Alg(i));
                 unodes.push(self.m.arena.var(self.m.alg_var[i]));
                 uvars.push(self.m.alg_var[i]);
+            }
+        }
+        // Faults: an actuator fault is one more input column, the target
+        // input's columns of B and D (`u + f`); a sensor fault a column of D,
+        // the unit vector of its output (`y + f`).
+        let (mut b, mut d) = (b, d);
+        for (name, unit, kind, target, doc) in faults {
+            let named = |nm: &Ident| target.parts.len() == 1 && nm.name == target.parts[0].name;
+            let column = match kind.name.as_str() {
+                "actuator" => inputs.iter().position(|x| named(&x.0)).map(|k| {
+                    (
+                        b.iter().map(|r| r[k]).collect::<Vec<f64>>(),
+                        d.iter().map(|r| r[k]).collect::<Vec<f64>>(),
+                    )
+                }),
+                "sensor" => outputs.iter().position(|x| named(&x.0)).map(|k| {
+                    (
+                        vec![0.0; b.len()],
+                        (0..d.len()).map(|i| f64::from(u8::from(i == k))).collect(),
+                    )
+                }),
+                _ => {
+                    let mut dg = Diagnostic::error(
+                        Code::UnknownFaultKind,
+                        kind.span,
+                        format!("unknown fault kind `{}`", kind.name),
+                    )
+                    .label("not a fault kind");
+                    dg = dg.suggest(
+                        &kind.name,
+                        ["sensor", "actuator"],
+                        Some("fault kinds are `sensor(output)` and `actuator(input)`".into()),
+                    );
+                    self.err(dg);
+                    continue;
+                }
+            };
+            let Some((bc, dc)) = column else {
+                let want = if kind.name == "sensor" {
+                    "an output"
+                } else {
+                    "an input"
+                };
+                self.err(
+                    Diagnostic::error(
+                        Code::BadFaultTarget,
+                        target.span,
+                        format!("`{}` is not {want} of this block", target.dotted()),
+                    )
+                    .label(format!("{} fault acts on {want}", if kind.name == "sensor" { "a sensor" } else { "an actuator" }))
+                    .hint("sensor faults add to outputs (y = Cx + Du + f); actuator faults add to inputs (B(u + f))"),
+                );
+                continue;
+            };
+            let sig = self.signal(&prefix, name, unit, doc);
+            let i = self.new_input(sig, Some(Role::Fault));
+            self.declare(scope, name, Entry::Input(i));
+            if kind.name == "sensor" {
+                self.m.inputs[i].senses = Some(target.dotted());
+            } else {
+                self.m.inputs[i].acts_on = Some(target.dotted());
+            }
+            unodes.push(self.inputs[i].node);
+            uvars.push(self.m.input_var[i]);
+            for (row, v) in b.iter_mut().zip(bc) {
+                row.push(v);
+            }
+            for (row, v) in d.iter_mut().zip(dc) {
+                row.push(v);
             }
         }
         let xvars: Vec<crate::expr::VarId> = sidx.iter().map(|&i| self.m.state_var[i]).collect();
