@@ -111,7 +111,7 @@ pub fn instance_users(file: &File) -> Vec<(String, Vec<String>)> {
     let mut out: Vec<(String, Vec<String>)> = Vec::new();
     for b in &file.blocks {
         for s in &b.stmts {
-            if let StmtKind::Instance { model, .. } = &s.kind {
+            for model in instance_targets(&s.kind) {
                 let pos = out.iter().position(|(m, _)| *m == model.name);
                 let users = match pos {
                     Some(i) => &mut out[i].1,
@@ -125,6 +125,29 @@ pub fn instance_users(file: &File) -> Vec<(String, Vec<String>)> {
                 }
             }
         }
+    }
+    out
+}
+
+/// The blocks an instance statement instances: its model, or every block of
+/// its composition.
+fn instance_targets(kind: &StmtKind) -> Vec<&Ident> {
+    fn leaves<'c>(c: &'c Compose, out: &mut Vec<&'c Ident>) {
+        for a in &c.args {
+            match a {
+                ComposeArg::Block(b) => out.push(b),
+                ComposeArg::Nested(n) => leaves(n, out),
+                ComposeArg::Sign(..) => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    match kind {
+        StmtKind::Instance {
+            compose: Some(c), ..
+        } => leaves(c, &mut out),
+        StmtKind::Instance { model, .. } => out.push(model),
+        _ => {}
     }
     out
 }
@@ -156,13 +179,12 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
         .map(|b| {
             b.stmts
                 .iter()
-                .filter_map(|s| match &s.kind {
-                    StmtKind::Instance { model, .. } => file
-                        .blocks
+                .flat_map(|s| instance_targets(&s.kind))
+                .filter_map(|model| {
+                    file.blocks
                         .iter()
                         .position(|t| t.name.name == model.name)
-                        .map(|t| (t, model.span)),
-                    _ => None,
+                        .map(|t| (t, model.span))
                 })
                 .collect()
         })
@@ -330,6 +352,14 @@ const FUNCTIONS: &[(&str, usize, usize)] = &[
     ("unmodeled", 1, 1),
     ("linear_as", 2, 2),
 ];
+
+/// The ports of an instanced block or a composition, in order: input ports
+/// (algebraic variables, by index) and output values, with their names.
+#[derive(Clone, Default)]
+struct Ports {
+    inputs: Vec<(String, usize)>,
+    outputs: Vec<(String, NodeId, DimInfo)>,
+}
 
 /// A `fault NAME [unit] : kind(target) "doc";` of a `linear` or `transfer` block.
 type FaultDecl<'a> = (
@@ -616,10 +646,11 @@ impl<'a> Lowerer<'a> {
                     name,
                     model,
                     overrides,
+                    compose,
                     ..
                 } => {
                     self.declare(scope, name, Entry::Instance(usize::MAX));
-                    instances.push((name, model, overrides));
+                    instances.push((name, model, overrides, compose.as_ref()));
                 }
                 StmtKind::Table { name, rows, .. } => {
                     let t = self.table(scope, name, rows, s.span);
@@ -630,8 +661,11 @@ impl<'a> Lowerer<'a> {
                 StmtKind::Unknown { word } => self.unknown_keyword(word),
             }
         }
-        for (name, model, overrides) in instances {
-            let child = self.instance(scope, name, model, overrides);
+        for (name, model, overrides, compose) in instances {
+            let child = match compose {
+                Some(c) => self.composition(scope, name, c),
+                None => self.instance(scope, name, model, overrides),
+            };
             if let Some(c) = child {
                 self.scopes[scope]
                     .names
@@ -814,6 +848,314 @@ impl<'a> Lowerer<'a> {
             return None;
         }
         Some(self.instantiate(block, prefix, ov, false))
+    }
+
+    /// `instance NAME = series(..) | parallel(..) | feedback(..) | append(..);`:
+    /// the composed blocks are instanced inside `NAME`, their ports wired
+    /// by equations, and `NAME`'s ports declared as those of the composite
+    /// (see [`Ports`]). Returns the instance's scope.
+    fn composition(&mut self, scope: usize, name: &Ident, c: &'a Compose) -> Option<usize> {
+        let prefix = format!("{}{}.", self.scopes[scope].prefix, name.name);
+        let mut count = HashMap::new();
+        let ports = self.compose_ports(&prefix, c, &mut count)?;
+        let sc = self.new_scope(prefix);
+        let mut taken: HashMap<String, usize> = HashMap::new();
+        let mut unique = |n: &str| {
+            let k = taken.entry(n.to_string()).or_insert(0);
+            *k += 1;
+            if *k == 1 {
+                n.to_string()
+            } else {
+                format!("{n}_{k}")
+            }
+        };
+        for (n, alg) in ports.inputs {
+            let id = Ident {
+                name: unique(&n),
+                span: c.span,
+            };
+            self.declare(sc, &id, Entry::Alg(alg));
+        }
+        for (n, node, dim) in ports.outputs {
+            let id = Ident {
+                name: unique(&n),
+                span: c.span,
+            };
+            let l = self.lazies.len();
+            self.lazies.push(LazyItem {
+                name: id.name.clone(),
+                span: c.span,
+                expr: None,
+                scope: sc,
+                extra: None,
+                output: None,
+                state: EvalState::Done((node, dim)),
+            });
+            self.declare(sc, &id, Entry::Lazy(l));
+        }
+        Some(sc)
+    }
+
+    /// The ports of one argument of a composition.
+    fn compose_arg(
+        &mut self,
+        prefix: &str,
+        a: &'a ComposeArg,
+        count: &mut HashMap<String, usize>,
+    ) -> Option<Ports> {
+        match a {
+            ComposeArg::Nested(c) => self.compose_ports(prefix, c, count),
+            ComposeArg::Sign(_, sp) => {
+                self.err(
+                    Diagnostic::error(
+                        Code::BadComposition,
+                        *sp,
+                        "a sign where a block is expected",
+                    )
+                    .label("not a block")
+                    .hint(
+                        "only `feedback` takes a sign, as its third argument: `feedback(G, H, +1)`",
+                    ),
+                );
+                None
+            }
+            ComposeArg::Block(b) => {
+                let Some(block) = self.file.block(&b.name) else {
+                    let names: Vec<&str> = self
+                        .file
+                        .blocks
+                        .iter()
+                        .map(|x| x.name.name.as_str())
+                        .collect();
+                    let d = Diagnostic::error(
+                        Code::UnknownModel,
+                        b.span,
+                        format!("no block named `{}`", b.name),
+                    )
+                    .label("not defined in this file")
+                    .suggest(&b.name, names.iter().copied(), None);
+                    self.err(d);
+                    return None;
+                };
+                if block.kind == BlockKind::Model || block.is_discrete() {
+                    self.err(
+                        Diagnostic::error(
+                            Code::BadComposition,
+                            b.span,
+                            format!("`{}` cannot be composed", b.name),
+                        )
+                        .label(if block.kind == BlockKind::Model {
+                            "an equation model"
+                        } else {
+                            "a discrete-time block"
+                        })
+                        .hint("series, parallel, feedback and append compose continuous `linear` and `transfer` blocks; instance a model and connect it with equations"),
+                    );
+                    return None;
+                }
+                let k = count.entry(b.name.clone()).or_insert(0);
+                *k += 1;
+                let leaf = if *k == 1 {
+                    b.name.clone()
+                } else {
+                    format!("{}_{k}", b.name)
+                };
+                let sc = self.instantiate(block, format!("{prefix}{leaf}."), HashMap::new(), false);
+                let mut ports = Ports::default();
+                for st in &block.stmts {
+                    let StmtKind::Signal { kind, names, .. } = &st.kind else {
+                        continue;
+                    };
+                    for n in names {
+                        match (kind, self.scopes[sc].names.get(&n.name).map(|e| e.0)) {
+                            (SignalKind::Input, Some(Entry::Alg(i))) => {
+                                ports.inputs.push((n.name.clone(), i));
+                            }
+                            (SignalKind::Output, Some(Entry::Lazy(l))) => {
+                                if let EvalState::Done((node, dim)) = self.lazies[l].state {
+                                    ports.outputs.push((n.name.clone(), node, dim));
+                                }
+                            }
+                            _ => {}
+                        }
+                    }
+                }
+                Some(ports)
+            }
+        }
+    }
+
+    /// The ports of a composition, its blocks instanced under `prefix` and
+    /// wired: `series(G1, G2)`: `u₂ = y₁`, ports `(u₁, y₂)`;
+    /// `parallel(G1, G2)`: `u₁ = u₂ = v`, `y = y₁ + y₂`; `feedback(G1, G2, s)`:
+    /// `u₁ = v + s y₂`, `u₂ = y₁`, ports `(v, y₁)`, `s = −1` unless given;
+    /// `append(G1, …)`: every port of each.
+    fn compose_ports(
+        &mut self,
+        prefix: &str,
+        c: &'a Compose,
+        count: &mut HashMap<String, usize>,
+    ) -> Option<Ports> {
+        let op = c.op.name.as_str();
+        let systems: Vec<&ComposeArg> = c
+            .args
+            .iter()
+            .filter(|a| !(op == "feedback" && matches!(a, ComposeArg::Sign(..))))
+            .collect();
+        let sign = c
+            .args
+            .iter()
+            .find_map(|a| match a {
+                ComposeArg::Sign(s, _) => Some(*s),
+                _ => None,
+            })
+            .unwrap_or(-1.0);
+        let arity_ok = match op {
+            "append" => systems.len() >= 2,
+            "feedback" => systems.len() == 2 && c.args.len() <= 3,
+            _ => systems.len() == 2,
+        };
+        if !arity_ok {
+            self.err(
+                Diagnostic::error(
+                    Code::BadComposition,
+                    c.span,
+                    format!("`{op}` takes {}", match op {
+                        "append" => "two or more blocks",
+                        "feedback" => "two blocks and an optional sign",
+                        _ => "two blocks",
+                    }),
+                )
+                .label(format!("{} given", systems.len()))
+                .hint("series(K, P), parallel(G1, G2), feedback(G, H) or feedback(G, H, +1), append(G1, G2, ...)"),
+            );
+            return None;
+        }
+        let mut parts = Vec::new();
+        for a in &systems {
+            parts.push(self.compose_arg(prefix, a, count)?);
+        }
+        let k = count.entry(format!("#{op}")).or_insert(0);
+        *k += 1;
+        let own = format!("{prefix}{op}{k}.");
+        let origin = own.trim_end_matches('.').to_string();
+        let mismatch = |what: String| {
+            Diagnostic::error(Code::BadComposition, c.span, format!("`{op}`: {what}"))
+                .label("port counts differ")
+                .hint("series(G1, G2) needs as many outputs of G1 as inputs of G2; parallel the same inputs and outputs; feedback(G, H) H from G's outputs to G's inputs")
+        };
+        match op {
+            "series" => {
+                let (g1, g2) = (&parts[0], &parts[1]);
+                if g1.outputs.len() != g2.inputs.len() {
+                    self.err(mismatch(format!(
+                        "the first block has {} outputs, the second {} inputs",
+                        g1.outputs.len(),
+                        g2.inputs.len()
+                    )));
+                    return None;
+                }
+                for (o, i) in g1.outputs.iter().zip(&g2.inputs) {
+                    self.port_equation(i.1, o.1, c.span, &origin);
+                }
+                Some(Ports {
+                    inputs: g1.inputs.clone(),
+                    outputs: g2.outputs.clone(),
+                })
+            }
+            "parallel" => {
+                let (g1, g2) = (&parts[0], &parts[1]);
+                if g1.inputs.len() != g2.inputs.len() || g1.outputs.len() != g2.outputs.len() {
+                    self.err(mismatch(format!(
+                        "{}x{} and {}x{} (outputs x inputs)",
+                        g1.outputs.len(),
+                        g1.inputs.len(),
+                        g2.outputs.len(),
+                        g2.inputs.len()
+                    )));
+                    return None;
+                }
+                let mut inputs = Vec::new();
+                for (a, b) in g1.inputs.iter().zip(&g2.inputs) {
+                    let v = self.port(&own, &a.0, c.span);
+                    let vn = self.m.arena.var(self.m.alg_var[v]);
+                    self.port_equation(a.1, vn, c.span, &origin);
+                    self.port_equation(b.1, vn, c.span, &origin);
+                    inputs.push((a.0.clone(), v));
+                }
+                let outputs = g1
+                    .outputs
+                    .iter()
+                    .zip(&g2.outputs)
+                    .map(|(a, b)| (a.0.clone(), self.m.arena.add(a.1, b.1), a.2))
+                    .collect();
+                Some(Ports { inputs, outputs })
+            }
+            "feedback" => {
+                let (g, h) = (&parts[0], &parts[1]);
+                if h.inputs.len() != g.outputs.len() || h.outputs.len() != g.inputs.len() {
+                    self.err(mismatch(format!(
+                        "G is {}x{} and H {}x{}: H must be {}x{} (outputs x inputs)",
+                        g.outputs.len(),
+                        g.inputs.len(),
+                        h.outputs.len(),
+                        h.inputs.len(),
+                        g.inputs.len(),
+                        g.outputs.len()
+                    )));
+                    return None;
+                }
+                let mut inputs = Vec::new();
+                for (a, y2) in g.inputs.iter().zip(&h.outputs) {
+                    let v = self.port(&own, &a.0, c.span);
+                    let vn = self.m.arena.var(self.m.alg_var[v]);
+                    let s = self.m.arena.num(sign);
+                    let fb = self.m.arena.mul(s, y2.1);
+                    let value = self.m.arena.add(vn, fb);
+                    self.port_equation(a.1, value, c.span, &origin);
+                    inputs.push((a.0.clone(), v));
+                }
+                for (o, i) in g.outputs.iter().zip(&h.inputs) {
+                    self.port_equation(i.1, o.1, c.span, &origin);
+                }
+                Some(Ports {
+                    inputs,
+                    outputs: g.outputs.clone(),
+                })
+            }
+            "append" => {
+                let mut all = Ports::default();
+                for p in parts {
+                    all.inputs.extend(p.inputs);
+                    all.outputs.extend(p.outputs);
+                }
+                Some(all)
+            }
+            _ => unreachable!("grammar: composition operator {op}"),
+        }
+    }
+
+    /// A new input port (an algebraic variable) of a composition.
+    fn port(&mut self, prefix: &str, name: &str, span: Span) -> usize {
+        self.new_alg(Signal {
+            name: format!("{prefix}{name}"),
+            unit: None,
+            scale: 1.0,
+            dim: None,
+            doc: None,
+            span,
+        })
+    }
+
+    /// The wiring equation `port = value` of a composition.
+    fn port_equation(&mut self, port: usize, value: NodeId, span: Span, origin: &str) {
+        let v = self.m.arena.var(self.m.alg_var[port]);
+        let residual = self.m.arena.sub(v, value);
+        self.m.equations.push(Equation {
+            residual,
+            span,
+            origin: origin.to_string(),
+        });
     }
 
     fn fault(&mut self, scope: usize, i: usize, kind: &Ident, target: &Path, span: Span) {

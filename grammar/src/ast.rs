@@ -160,10 +160,13 @@ pub enum StmtKind {
         name: Ident,
         value: Expr,
     },
+    /// `instance NAME = MODEL(overrides);`, or `instance NAME = series(K,
+    /// P);` (then `compose` is the composition and `model` its operator).
     Instance {
         name: Ident,
         model: Ident,
         overrides: Vec<NamedArg>,
+        compose: Option<Compose>,
         doc: Option<String>,
     },
     Table {
@@ -279,6 +282,23 @@ pub enum SignatureSpec {
     Achievable,
     /// An explicit 0/1 matrix, one row per filter.
     Matrix(Expr),
+}
+
+/// A composition of blocks (`series`, `parallel`, `feedback`, `append`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Compose {
+    /// The operator, as written.
+    pub op: Ident,
+    pub args: Vec<ComposeArg>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ComposeArg {
+    Block(Ident),
+    Nested(Compose),
+    /// The sign of `feedback`'s third argument (`-1` negative, `+1` positive).
+    Sign(f64, Span),
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -113,6 +113,9 @@ pub enum Code {
     BadSampleTime,
     /// A value is required but not given.
     Missing,
+    /// A composition (`series`, `parallel`, `feedback`, `append`) whose
+    /// arguments cannot be composed (count, port sizes, block kind).
+    BadComposition,
     /// An FDI specification value that does not make sense (signature shape, pole, tolerance).
     BadSpecification,
 }
@@ -160,6 +163,7 @@ impl Code {
             ImproperTransferFunction => "E0503",
             BadSampleTime => "E0504",
             Missing => "E0505",
+            BadComposition => "E0506",
             BadSpecification => "E0601",
         }
     }

@@ -331,6 +331,27 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
     FdiItem { kind, span: sp }
 }
 
+fn compose(p: Pair<Rule>) -> Compose {
+    let sp = span(&p);
+    let mut it = p.into_inner();
+    let op = ident(it.next().expect("grammar: composition operator"));
+    let args = it
+        .map(|a| match a.as_rule() {
+            Rule::compose => ComposeArg::Nested(compose(a)),
+            Rule::compose_sign => ComposeArg::Sign(
+                if a.as_str().starts_with('-') {
+                    -1.0
+                } else {
+                    1.0
+                },
+                span(&a),
+            ),
+            _ => ComposeArg::Block(ident(a)),
+        })
+        .collect();
+    Compose { op, args, span: sp }
+}
+
 fn matrix_kind(p: Pair<Rule>) -> ExprKind {
     let mut rows = Vec::new();
     for r in p.into_inner() {
@@ -494,12 +515,28 @@ fn stmt(p: Pair<Rule>) -> Stmt {
             name: ident(it.next().expect("name")),
             value: expr(it.next().expect("value")),
         },
-        Rule::instance_decl => StmtKind::Instance {
-            name: ident(it.next().expect("name")),
-            model: ident(it.next().expect("model")),
-            overrides: it.map(named_arg).collect(),
-            doc,
-        },
+        Rule::instance_decl => {
+            let name = ident(it.next().expect("name"));
+            let target = it.next().expect("model or composition");
+            if target.as_rule() == Rule::compose {
+                let c = compose(target);
+                StmtKind::Instance {
+                    name,
+                    model: c.op.clone(),
+                    overrides: Vec::new(),
+                    compose: Some(c),
+                    doc,
+                }
+            } else {
+                StmtKind::Instance {
+                    name,
+                    model: ident(target),
+                    overrides: it.map(named_arg).collect(),
+                    compose: None,
+                    doc,
+                }
+            }
+        }
         Rule::table_decl => {
             let name = ident(it.next().expect("name"));
             let rows = it.map(table_row).collect();
