@@ -616,6 +616,24 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
     };
     let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
     let kmax = pb.g.order() + extra + 1;
+    // The left minimal indices by the staircase of the system pencil
+    // (Varga's `glnull` degrees) bound `dim V_k`. The degree-k conditions
+    // lose rank separation as k grows (a dense 32-state plant has filters
+    // of order 15 that decouple to 1e-9 where the least exact order is 29):
+    // directions beyond the bound are near-decouplers let in by rounding,
+    // and the space is cut to the bound. The bound is trusted only when the
+    // realization as given is minimal and its staircase agrees with the
+    // minimal realization's: a mode that rounding keeps (a non-minimal
+    // realization reduced numerically) perturbs a decoupling zero into a
+    // larger index, and the bound would then cut genuine directions.
+    let indices = |g: &crate::numerics::DescriptorSystem| {
+        crate::numerics::pencil::system_zeros(g, &opts.tol).left_indices
+    };
+    let bound: Option<Vec<usize>> = pb.g_min.as_ref().map(indices).filter(|ix| {
+        ix.len() == pb.q
+            && pb.g_min.as_ref().map(|gm| gm.order()) == Some(pb.g.order())
+            && *ix == indices(&pb.g)
+    });
     let mut out = RowAnalysis {
         q: pb.q,
         degrees: Vec::new(),
@@ -634,7 +652,15 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         if k > 0 {
             s.push_point()?;
         }
-        let space = s.space();
+        let mut space = s.space();
+        if let Some(ix) = &bound {
+            let allowed: usize = ix.iter().filter(|&&e| e <= k).map(|&e| k - e + 1).sum();
+            if let Some(cut) =
+                crate::numerics::annihilator::best_subspace(&space, allowed, &pb.check)
+            {
+                space = cut;
+            }
+        }
         let dim = space.dim();
         let count = dim - out.dims.last().copied().unwrap_or(0).min(dim);
         if k > 0 && (count < prev_count || count > pb.q || dim < out.dims[k - 1]) {

@@ -229,10 +229,40 @@ fn polish(
     if d == 0 {
         return Vec::new();
     }
+    let Some((v, _)) = decoupling_svd(&span, poles, p, check) else {
+        return Vec::new();
+    };
+    // Smallest singular values first (left_svd pads beyond the row count with zeros).
+    let mut out = Vec::new();
+    for c in (0..d).rev() {
+        if out.len() == cands.len() {
+            break;
+        }
+        let y: Vec<f64> = (0..len)
+            .map(|i| (0..d).map(|b| span[(i, b)] * v[(b, c)]).sum())
+            .collect();
+        if !decouples(&y, poles, p, check) {
+            break;
+        }
+        out.push(y);
+    }
+    out
+}
+
+/// The right singular vectors (columns, largest singular value first) of
+/// the check conditions over the orthonormal columns of `span`: rows Re and
+/// Im of `Q_b(z) g_j(z) / (‖g_j(z)‖ max_b ‖Q_b(z)‖)` for every check point
+/// and column, and the singular values (`None` without conditions).
+fn decoupling_svd(
+    span: &Mat<f64>,
+    poles: &[f64],
+    p: usize,
+    check: &[(C64, Vec<Vec<C64>>)],
+) -> Option<(Mat<f64>, Vec<f64>)> {
+    let (len, d) = (span.nrows(), span.ncols());
     let basis: Vec<Vec<f64>> = (0..d)
         .map(|b| (0..len).map(|i| span[(i, b)]).collect())
         .collect();
-    // Rows: Re and Im of Q_b(z) g_j(z) / (‖g_j(z)‖ max_b ‖Q_b(z)‖).
     let mut rows: Vec<Vec<f64>> = Vec::new();
     for (z, gz) in check {
         let qs: Vec<Vec<C64>> = basis
@@ -259,26 +289,42 @@ fn polish(
             rows.push(vals.iter().map(|x| x.im).collect());
         }
     }
-    if rows.is_empty() {
-        return Vec::new();
+    if rows.is_empty() || d == 0 {
+        return None;
     }
     let m = Mat::from_fn(rows.len(), d, |i, j| rows[i][j]);
-    let (v, _) = super::linalg::left_svd(m.transpose());
-    // Smallest singular values first (left_svd pads beyond the row count with zeros).
-    let mut out = Vec::new();
-    for c in (0..d).rev() {
-        if out.len() == cands.len() {
-            break;
-        }
-        let y: Vec<f64> = (0..len)
-            .map(|i| (0..d).map(|b| span[(i, b)] * v[(b, c)]).sum())
-            .collect();
-        if !decouples(&y, poles, p, check) {
-            break;
-        }
-        out.push(y);
+    Some(super::linalg::left_svd(m.transpose()))
+}
+
+/// The `dim`-dimensional subspace of `space` that decouples `G` best at the
+/// check points (the right singular vectors of the check conditions over
+/// the space with the smallest singular values): the space cut to the
+/// dimension its degree allows when rounding let near-decoupling directions
+/// in (see `fdi::least_order`); `None` when `space` is not larger.
+pub fn best_subspace(
+    space: &Annihilators,
+    dim: usize,
+    check: &[(C64, Vec<Vec<C64>>)],
+) -> Option<Annihilators> {
+    let (len, d) = (space.basis.nrows(), space.dim());
+    if dim >= d {
+        return None;
     }
-    out
+    let basis = match decoupling_svd(&space.basis, &space.poles, space.p, check) {
+        Some((v, _)) => Mat::from_fn(len, dim, |i, c| {
+            let col = d - 1 - c;
+            (0..d).map(|b| space.basis[(i, b)] * v[(b, col)]).sum()
+        }),
+        None => space.basis.submatrix(0, 0, len, dim).to_owned(),
+    };
+    Some(Annihilators {
+        poles: space.poles.clone(),
+        p: space.p,
+        basis,
+        sigma: space.sigma.clone(),
+        rank: space.rank + d - dim,
+        threshold: space.threshold,
+    })
 }
 
 /// An orthonormal basis (columns) of the span of `vs` (modified Gram–Schmidt,
