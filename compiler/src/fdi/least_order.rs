@@ -58,6 +58,15 @@ use serde::Serialize;
 /// is large — an actuator channel near an integrator at ω = 0.)
 pub const STRONG_FLOOR: f64 = 1e-10;
 
+/// A direction of `V_k` whose decoupling residual at the check points (the
+/// singular value of the normalized check conditions) is above this is not
+/// an exact annihilator computed with rounding (see [`search`]).
+pub const SPURIOUS_FLOOR: f64 = 1e-12;
+
+/// The relative tolerance at which a minimal realization must stay minimal
+/// for the staircase's minimal indices to bound the search outright.
+pub const ROBUST_MINIMAL_RTOL: f64 = 1e-6;
+
 /// What the search established for a row.
 #[derive(Clone, Debug, Serialize)]
 pub struct RowAnalysis {
@@ -621,18 +630,31 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
     // lose rank separation as k grows (a dense 32-state plant has filters
     // of order 15 that decouple to 1e-9 where the least exact order is 29):
     // directions beyond the bound are near-decouplers let in by rounding,
-    // and the space is cut to the bound. The bound is trusted only when the
-    // realization as given is minimal and its staircase agrees with the
-    // minimal realization's: a mode that rounding keeps (a non-minimal
-    // realization reduced numerically) perturbs a decoupling zero into a
-    // larger index, and the bound would then cut genuine directions.
+    // and the space is cut to the bound. The bound is trusted outright when
+    // the realization as given is minimal and its staircase agrees with the
+    // minimal realization's, or when the minimal realization stays minimal
+    // at a loose tolerance. Otherwise (a non-minimal realization reduced
+    // numerically, where a mode kept by rounding can perturb a decoupling
+    // zero into a larger index) directions are cut only when every one cut
+    // decouples worse than `SPURIOUS_FLOOR` at the check points: genuine
+    // annihilators computed with rounding do better.
     let indices = |g: &crate::numerics::DescriptorSystem| {
         crate::numerics::pencil::system_zeros(g, &opts.tol).left_indices
     };
-    let bound: Option<Vec<usize>> = pb.g_min.as_ref().map(indices).filter(|ix| {
-        ix.len() == pb.q
-            && pb.g_min.as_ref().map(|gm| gm.order()) == Some(pb.g.order())
-            && *ix == indices(&pb.g)
+    let bound: Option<(Vec<usize>, bool)> = pb.g_min.as_ref().and_then(|gm| {
+        let ix = indices(gm);
+        if ix.len() != pb.q {
+            return None;
+        }
+        // Or: the minimal realization stays minimal at a loose tolerance
+        // (no weakly controllable or observable mode that rounding kept).
+        let robust = || {
+            let mut loose = opts.tol;
+            loose.rtol = Some(ROBUST_MINIMAL_RTOL);
+            crate::numerics::gminreal(gm, &loose).is_ok_and(|m| m.order() == gm.order())
+        };
+        let trusted = (gm.order() == pb.g.order() && ix == indices(&pb.g)) || robust();
+        Some((ix, trusted))
     });
     let mut out = RowAnalysis {
         q: pb.q,
@@ -653,10 +675,11 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
             s.push_point()?;
         }
         let mut space = s.space();
-        if let Some(ix) = &bound {
+        if let Some((ix, trusted)) = &bound {
             let allowed: usize = ix.iter().filter(|&&e| e <= k).map(|&e| k - e + 1).sum();
+            let floor = if *trusted { 0.0 } else { SPURIOUS_FLOOR };
             if let Some(cut) =
-                crate::numerics::annihilator::best_subspace(&space, allowed, &pb.check)
+                crate::numerics::annihilator::best_subspace(&space, allowed, floor, &pb.check)
             {
                 space = cut;
             }

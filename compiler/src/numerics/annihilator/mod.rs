@@ -300,10 +300,12 @@ fn decoupling_svd(
 /// check points (the right singular vectors of the check conditions over
 /// the space with the smallest singular values): the space cut to the
 /// dimension its degree allows when rounding let near-decoupling directions
-/// in (see `fdi::least_order`); `None` when `space` is not larger.
+/// in (see `fdi::least_order`); `None` when `space` is not larger, or when
+/// `floor > 0` and a direction to be cut decouples to `floor` or better.
 pub fn best_subspace(
     space: &Annihilators,
     dim: usize,
+    floor: f64,
     check: &[(C64, Vec<Vec<C64>>)],
 ) -> Option<Annihilators> {
     let (len, d) = (space.basis.nrows(), space.dim());
@@ -311,10 +313,18 @@ pub fn best_subspace(
         return None;
     }
     let basis = match decoupling_svd(&space.basis, &space.poles, space.p, check) {
-        Some((v, _)) => Mat::from_fn(len, dim, |i, c| {
-            let col = d - 1 - c;
-            (0..d).map(|b| space.basis[(i, b)] * v[(b, col)]).sum()
-        }),
+        Some((v, sv)) => {
+            // Singular values beyond the row count are zero.
+            let cut_min = sv.get(d - dim - 1).copied().unwrap_or(0.0);
+            if floor > 0.0 && cut_min <= floor {
+                return None;
+            }
+            Mat::from_fn(len, dim, |i, c| {
+                let col = d - 1 - c;
+                (0..d).map(|b| space.basis[(i, b)] * v[(b, col)]).sum()
+            })
+        }
+        None if floor > 0.0 => return None,
         None => space.basis.submatrix(0, 0, len, dim).to_owned(),
     };
     Some(Annihilators {
