@@ -186,6 +186,16 @@ fn newton(
             .map(|i| (0..n).map(|c| j[(i, c)].abs()).sum::<f64>())
             .fold(0.0, f64::max);
         let tol = 1e-10 * (1.0 + jn * inf_norm(&w).max(1.0));
+        if !(0..j.nrows()).all(|i| (0..n).all(|c| j[(i, c)].is_finite())) {
+            // Not differentiable at the iterate: no Newton step exists.
+            return Newton {
+                converged: false,
+                residual: f64::NAN,
+                rank: 0,
+                ncols: n,
+                null_dir: vec![],
+            };
+        }
         let solved = inf_norm(&f) <= tol && f.iter().all(|x| x.is_finite());
         if solved && !need_rank {
             // Consistent already: the Jacobian's rank is not asked for.
@@ -341,7 +351,9 @@ pub fn solve_point(
             .iter()
             .find(|o| Some(&o.name) == name.as_ref())
             .map_or(m.span, |o| o.span);
-        let d = if res.rank < res.ncols {
+        let d = if res.residual.is_nan() {
+            not_differentiable(&label, span)
+        } else if res.rank < res.ncols {
             Diagnostic::error(Code::SingularJacobian, span, format!("singular Jacobian at operating point `{label}`: the derivatives and algebraic variables cannot be solved"))
                 .label(format!("rank {} of {}; residual {:.3e}", res.rank, res.ncols, res.residual))
                 .hint(format!("the equations do not determine {} at this point (an algebraic loop without solution, or a higher-index DAE)", biggest(m, &unknowns, &res.null_dir)))
@@ -432,6 +444,9 @@ fn trim(
     if res.converged && res.rank == res.ncols {
         return finish(m, t.name.clone(), p, mode);
     }
+    if res.residual.is_nan() {
+        return Err(not_differentiable(&t.name, t.span));
+    }
     let neq = m.equations.len();
     if res.rank < res.ncols {
         let extra = if neq < unknowns.len() {
@@ -454,6 +469,49 @@ fn trim(
         } else {
             "give better guesses (`name = value;`) or check that an equilibrium exists for these inputs".to_string()
         }))
+}
+
+/// Newton's method met a point where the equations are not differentiable.
+fn not_differentiable(point: &str, span: fdic_grammar::Span) -> Diagnostic {
+    Diagnostic::error(
+        Code::NonFinite,
+        span,
+        format!("the equations are not differentiable at an iterate of `{point}`"),
+    )
+    .label("a derivative of the equations is infinite or NaN there")
+    .hint("sqrt or log at 0, a division by zero or an overflow on the way: give guesses away from it (`name = value;`), or write the model smooth there")
+}
+
+/// A diagnostic for the first entry of a Jacobian that is not finite (the
+/// model is not differentiable at the point: `sqrt` or `log` at 0, a
+/// division by zero, an overflow), on the row's equation or output.
+fn non_finite_jacobian(
+    m: &FlatModel,
+    j: &Mat<f64>,
+    cols: &[VarId],
+    point: &str,
+    span: impl Fn(usize) -> fdic_grammar::Span,
+    what: &str,
+) -> Option<Diagnostic> {
+    for r in 0..j.nrows() {
+        for c in 0..j.ncols() {
+            let v = j[(r, c)];
+            if !v.is_finite() {
+                return Some(
+                    Diagnostic::error(
+                        Code::NonFinite,
+                        span(r),
+                        format!(
+                            "the linearization of this {what} is not finite at operating point `{point}`"
+                        ),
+                    )
+                    .label(format!("its derivative with respect to `{}` is {v}", m.var_name(cols[c])))
+                    .hint("the model is not differentiable at this point (sqrt or log at 0, a division by zero, an overflow): linearize at another operating point, or write the model smooth there"),
+                );
+            }
+        }
+    }
+    None
 }
 
 /// The linear synthesis model at a solved point.
@@ -494,6 +552,11 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
     let (n, nu) = (nx + nz, order.len());
     let (_, jf) = System::equations(m, mode, &cols).eval(m, mode, &sp.point, cols.len());
     let neq = m.equations.len();
+    if let Some(d) =
+        non_finite_jacobian(m, &jf, &cols, &sp.name, |i| m.equations[i].span, "equation")
+    {
+        return Err(d);
+    }
     let e = Mat::from_fn(neq, n, |i, c| if c < nx { jf[(i, c)] } else { 0.0 });
     let a = Mat::from_fn(neq, n, |i, c| -jf[(i, nx + c)]);
     let b = Mat::from_fn(neq, nu, |i, c| -jf[(i, nx + n + c)]);
@@ -510,6 +573,16 @@ pub fn linearize(m: &mut FlatModel, at: Option<&str>) -> Result<Linearization, D
         .hint("introduce a `var` for the derivative and an equation that defines it"));
     }
     let (_, jy) = ysys.eval(m, mode, &sp.point, cols.len());
+    if let Some(d) = non_finite_jacobian(
+        m,
+        &jy,
+        &cols,
+        &sp.name,
+        |i| m.outputs[i].signal.span,
+        "output",
+    ) {
+        return Err(d);
+    }
     let ny = m.ny();
     let c = Mat::from_fn(ny, n, |i, k| jy[(i, nx + k)]);
     let d = Mat::from_fn(ny, nu, |i, k| jy[(i, nx + n + k)]);
