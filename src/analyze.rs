@@ -670,10 +670,79 @@ fn matlab_matrix(m: &faer::Mat<f64>) -> String {
     format!("[{}]", rows.join("; "))
 }
 
-fn write_atomic(path: &std::path::Path, text: &str) -> std::io::Result<()> {
-    let tmp = path.with_extension("tmp~");
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, path)
+/// A temporary file next to `path`, created exclusively (never an existing
+/// file or symlink) under a name no other run uses, holding `text`, synced.
+fn write_temp(path: &std::path::Path, text: &str) -> std::io::Result<std::path::PathBuf> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNT: AtomicU64 = AtomicU64::new(0);
+    let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    let name = path
+        .file_name()
+        .map_or("out".into(), |n| n.to_string_lossy());
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    for attempt in 0..100u32 {
+        let tmp = dir.join(format!(
+            ".{name}.{}.{nanos}.{}.{attempt}.tmp",
+            std::process::id(),
+            COUNT.fetch_add(1, Ordering::Relaxed)
+        ));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(mut f) => {
+                let written = f.write_all(text.as_bytes()).and_then(|_| f.sync_all());
+                if let Err(e) = written {
+                    let _ = std::fs::remove_file(&tmp);
+                    return Err(e);
+                }
+                return Ok(tmp);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::other("no free temporary name"))
+}
+
+/// Write every `(path, text)` or none: all temporary files first, then the
+/// renames (each file whole at every moment; a failure before the renames
+/// leaves every old file as it was).
+fn write_all_or_none(files: &[(&std::path::Path, String)]) -> Result<(), String> {
+    let mut temps = Vec::new();
+    for (p, t) in files {
+        match write_temp(p, t) {
+            Ok(tmp) => temps.push(tmp),
+            Err(e) => {
+                for t in &temps {
+                    let _ = std::fs::remove_file(t);
+                }
+                return Err(format!("cannot write `{}`: {e}", p.display()));
+            }
+        }
+    }
+    for (tmp, (p, _)) in temps.iter().zip(files) {
+        if let Err(e) = std::fs::rename(tmp, p) {
+            for t in &temps {
+                let _ = std::fs::remove_file(t);
+            }
+            return Err(format!("cannot write `{}`: {e}", p.display()));
+        }
+    }
+    Ok(())
+}
+
+/// FNV-1a of `text`, in hex: the run identifier both files of a bank carry.
+fn run_id(text: &str) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
 }
 
 /// `fdic synthesize`: writes `<spec>.json` (the report with every verified
@@ -762,17 +831,31 @@ pub fn synthesize(
     }
     let jpath = dir.join(format!("{spec}.json"));
     let mpath = dir.join(format!("{spec}.m"));
-    for (p, t) in [
+    if r.bank.iter().all(|f| f.q.is_none()) {
+        let _ = write!(out, "{}", render_text(&r, false));
+        let _ = writeln!(
+            err,
+            "error: specification `{spec}` has no verified filter: `{}` and `{}` are left as they were",
+            jpath.display(),
+            mpath.display()
+        );
+        return MODEL_ERROR;
+    }
+    // Both files carry one run identifier (a consumer can tell a pair
+    // written by two concurrent runs).
+    let id = run_id(&format!("{json}{m}"));
+    let mut json = json;
+    json["run"] = serde_json::Value::String(id.clone());
+    let m = format!("% run {id}\n{m}");
+    if let Err(e) = write_all_or_none(&[
         (
-            &jpath,
+            jpath.as_path(),
             serde_json::to_string_pretty(&json).unwrap_or_default(),
         ),
-        (&mpath, m),
-    ] {
-        if let Err(e) = write_atomic(p, &t) {
-            let _ = writeln!(err, "error: cannot write `{}`: {e}", p.display());
-            return USAGE;
-        }
+        (mpath.as_path(), m),
+    ]) {
+        let _ = writeln!(err, "error: {e}");
+        return USAGE;
     }
     let _ = write!(out, "{}", render_text(&r, false));
     let _ = writeln!(out, "wrote {} and {}", jpath.display(), mpath.display());

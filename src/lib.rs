@@ -99,6 +99,9 @@ pub struct ModelAt {
 pub const OK: i32 = 0;
 pub const MODEL_ERROR: i32 = 1;
 pub const USAGE: i32 = 2;
+/// The output could not be written (the same code as a usage error: the
+/// convention is 0 success, 1 a model or FDI failure, 2 usage or I/O).
+pub const IO_ERROR: i32 = 2;
 
 /// Run the tool with the given arguments (without the program name handling of clap's exit).
 pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {

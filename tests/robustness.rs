@@ -52,3 +52,124 @@ fn non_differentiable_points_are_diagnosed() {
         }
     }
 }
+
+/// A report that cannot be written (a full disk) is an I/O error, exit 2,
+/// with a message; not a silent success.
+#[test]
+fn write_errors_on_standard_output_are_reported() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        return; // not a Linux machine
+    };
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fdic"))
+        .args([
+            "analyze",
+            "models/ema.ema",
+            "--spec",
+            "Paper",
+            "--format",
+            "json",
+        ])
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot write the output"), "{err}");
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("fdic-robust-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `fdic synthesize`: every file whole, never through a planted symlink,
+/// both files of a run carrying its identifier even under concurrent runs,
+/// and a re-run without any verified filter leaving the last bank alone.
+#[test]
+fn synthesize_writes_whole_files_and_keeps_a_good_bank() {
+    let dir = temp_dir("synth");
+    let d = dir.to_str().unwrap();
+    // A symlink where the old fixed temporary name was: not followed.
+    let victim = dir.join("victim.txt");
+    std::fs::write(&victim, "keep me").unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&victim, dir.join("Paper.tmp~")).unwrap();
+    // Concurrent runs into one folder.
+    let handles: Vec<_> = (0..6)
+        .map(|_| {
+            let d = d.to_string();
+            std::thread::spawn(move || {
+                run(&[
+                    "synthesize",
+                    "models/ema.ema",
+                    "--spec",
+                    "Paper",
+                    "--out",
+                    &d,
+                ])
+                .0
+            })
+        })
+        .collect();
+    for h in handles {
+        assert_eq!(h.join().unwrap(), 0);
+    }
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("Paper.json")).unwrap()).unwrap();
+    assert_eq!(json["schema"], "fdic.bank/1");
+    let id = json["run"].as_str().unwrap().to_string();
+    let script = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
+    assert!(script.starts_with("% run "), "{script}");
+    assert!(script.contains("dss("));
+    // No temporary file left behind.
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    // A sequential run: the pair carries one identifier.
+    assert_eq!(
+        run(&[
+            "synthesize",
+            "models/ema.ema",
+            "--spec",
+            "Paper",
+            "--out",
+            d
+        ])
+        .0,
+        0
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("Paper.json")).unwrap()).unwrap();
+    let id2 = json["run"].as_str().unwrap();
+    assert!(std::fs::read_to_string(dir.join("Paper.m"))
+        .unwrap()
+        .starts_with(&format!("% run {id2}\n")));
+    assert_eq!(id, id2, "the same inputs give the same run identifier");
+    // A specification of that name whose every row fails: exit 1, the bank
+    // on disk untouched.
+    let before = std::fs::read_to_string(dir.join("Paper.json")).unwrap();
+    let failing = temp(
+        "failing",
+        "transfer P (s) { input u : control; input d : disturbance; input f : fault; output y; G = [1/(s+1), 1/(s+2), 1/(s+2)]; }\nfdi Paper for P { signature [1]; }\n",
+    );
+    let (code, _, err) = run(&[
+        "synthesize",
+        failing.to_str().unwrap(),
+        "--spec",
+        "Paper",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("left as they were"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("Paper.json")).unwrap(),
+        before
+    );
+}
