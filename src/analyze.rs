@@ -616,11 +616,14 @@ pub fn analyze(
         Ok(n) => n,
         Err(c) => return c,
     };
+    // A specification that cannot run does not suppress the others' reports;
+    // the exit code is the worst of all.
     let mut reports = Vec::new();
+    let mut code = OK;
     for n in &names {
         match run_spec(path, &src, &file, n, run, err) {
             Ok(r) => reports.push(r),
-            Err(c) => return c,
+            Err(c) => code = code.max(c),
         }
     }
     match format {
@@ -655,7 +658,35 @@ pub fn analyze(
         );
         return CERTIFY_MISMATCH;
     }
-    OK
+    // 0: every filter verified (every row feasible for `signature check`);
+    // 1: a row failed or was rejected, or a specification could not run.
+    let unmet: Vec<String> = reports
+        .iter()
+        .flat_map(|r| {
+            let rows: Vec<String> = if r.check {
+                r.requested
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, x)| !x.feasible)
+                    .map(|(i, x)| {
+                        format!("`{}` row {} {} (infeasible)", r.spec, i + 1, x.signature)
+                    })
+                    .collect()
+            } else {
+                r.bank
+                    .iter()
+                    .filter(|f| f.status != "verified")
+                    .map(|f| format!("`{}` row {} {} ({})", r.spec, f.row, f.signature, f.status))
+                    .collect()
+            };
+            rows
+        })
+        .collect();
+    if !unmet.is_empty() {
+        let _ = writeln!(err, "error: not every row is met: {}", unmet.join(", "));
+        code = code.max(MODEL_ERROR);
+    }
+    code
 }
 
 fn matlab_matrix(m: &faer::Mat<f64>) -> String {

@@ -154,11 +154,37 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
     }
 }
 
+/// The largest model file read (64 MiB): a larger input (or an endless one,
+/// `/dev/zero`) is refused, not read until memory runs out.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
 pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
-    match std::fs::read_to_string(path) {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    let read =
+        std::fs::File::open(path).and_then(|f| f.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes));
+    if let Err(e) = read {
+        let _ = writeln!(err, "error: cannot read `{path}`: {e}");
+        return None;
+    }
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        let _ = writeln!(
+            err,
+            "error: `{path}` is larger than {} MiB: not a model file\n  help: model files are text; split a generated model or check the path",
+            MAX_INPUT_BYTES >> 20
+        );
+        return None;
+    }
+    // A byte-order mark (some editors write one) is not part of the text.
+    let body = bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(&bytes);
+    match String::from_utf8(body.to_vec()) {
         Ok(s) => Some(s),
         Err(e) => {
-            let _ = writeln!(err, "error: cannot read `{path}`: {e}");
+            let _ = writeln!(
+                err,
+                "error: `{path}` is not UTF-8 text (invalid byte at offset {})\n  help: save the file as UTF-8",
+                e.utf8_error().valid_up_to()
+            );
             None
         }
     }

@@ -173,3 +173,79 @@ fn synthesize_writes_whole_files_and_keeps_a_good_bank() {
         before
     );
 }
+
+/// Values that used to fold to garbage or be accepted: each is a coded error.
+#[test]
+fn out_of_domain_values_are_errors() {
+    let plant =
+        "transfer P (s) { input u : control; input f : fault; output y; G = [1/(s+1), 1]; }\n";
+    let cases = [
+        ("model M { parameter k = 0/0; state x; input u : control; output y = x; der(x) = -k*x + u; }\n", "E0401", "parameter `k` is not finite (NaN)"),
+        ("model M { parameter k = 1/0; state x; input u : control; output y = x; der(x) = -k*x + u; }\n", "E0401", "parameter `k` is not finite (inf)"),
+        ("model M { state x; input u : control; output y = x; der(x) = -x + sat(u, 1, -1); }\n", "E0507", "lower limit 1 above its upper limit -1"),
+        ("model M { state x; input u : control; output y = x; der(x) = -x + deadzone(u, -1); }\n", "E0507", "negative width"),
+        (&format!("{plant}fdi S for P {{ signature [1]; poles -1e999; }}\n"), "E0601", "not finite"),
+        (&format!("{plant}fdi S for P {{ signature [1]; reduce balanced tol -1; }}\n"), "E0601", "in (0, 1)"),
+        (&format!("{plant}fdi S for P {{ signature [1]; }}\nfdi S for P {{ signature [1]; }}\n"), "E0102", "specification `S` is defined twice"),
+    ];
+    for (i, (src, code, needle)) in cases.iter().enumerate() {
+        let p = temp(&format!("domain{i}"), src);
+        let path = p.to_str().unwrap();
+        let cmd = if src.contains("fdi ") {
+            vec!["analyze", path]
+        } else {
+            vec!["check", path]
+        };
+        let (exit, _, err) = run(&cmd);
+        assert_eq!(exit, 1, "{src}: {err}");
+        assert!(err.contains(code) && err.contains(needle), "{src}: {err}");
+    }
+}
+
+/// A byte-order mark is not part of the text; an endless or huge input is
+/// refused with a message instead of being read until memory runs out.
+#[test]
+fn input_files_are_read_with_limits() {
+    let mut bom = vec![0xef, 0xbb, 0xbf];
+    bom.extend_from_slice(
+        b"model M { state x; input u : control; output y = x; der(x) = -x + u; }\n",
+    );
+    let p = std::env::temp_dir().join(format!("fdic-robust-bom-{}.ema", std::process::id()));
+    std::fs::write(&p, &bom).unwrap();
+    let (code, out, err) = run(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("0 error(s)"), "{out}");
+    if std::path::Path::new("/dev/zero").exists() {
+        let (code, _, err) = run(&["check", "/dev/zero"]);
+        assert_eq!(code, 2);
+        assert!(err.contains("larger than 64 MiB"), "{err}");
+    }
+}
+
+/// One convention for `analyze`: 0 when every filter verifies, 1 when a row
+/// fails or a specification cannot run — and a specification that cannot
+/// run does not suppress the reports of the others.
+#[test]
+fn analyze_exit_codes_and_partial_reports() {
+    let src = "transfer P (s) { input u : control; input d : disturbance; input f : fault; output y1, y2; G = [1/(s+1), 1/(s+2), 1; 1/(s+3), 1/(s+2), 0]; }
+fdi Good for P { signature [1]; }
+fdi Bad for P { signature [1]; faults nope; }
+fdi Hidden for P { signature [1]; disturbances d, f; faults f; }
+";
+    let p = temp("partial", src);
+    let path = p.to_str().unwrap();
+    let (code, out, err) = run(&["analyze", path, "--spec", "Good", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("\"verified\""));
+    let (code, out, err) = run(&["analyze", path, "--format", "json"]);
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let specs: Vec<&str> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["spec"].as_str().unwrap())
+        .collect();
+    assert!(specs.contains(&"Good"), "{specs:?}");
+    assert!(err.contains("nope"), "{err}");
+}

@@ -241,7 +241,9 @@ impl Arena {
     }
     pub fn div(&mut self, a: NodeId, b: NodeId) -> NodeId {
         match (self.constant(a), self.constant(b)) {
-            (Some(x), Some(y)) if y != 0.0 => self.num(x / y),
+            // Constants fold even when the result is not finite (1/0, 0/0):
+            // the value says so, and the users of constants check it.
+            (Some(x), Some(y)) => self.num(x / y),
             (Some(x), _) if x == 0.0 => self.zero(),
             (_, Some(y)) if y == 1.0 => a,
             _ => self.intern(Op::Div(a, b)),

@@ -76,6 +76,13 @@ fn number(e: &Expr, _rad_per_s: bool) -> Result<f64, Diagnostic> {
             if let Some(u) = unit {
                 v *= resolve(u)?.scale;
             }
+            if !v.is_finite() {
+                return Err(bad(
+                    e.span,
+                    format!("{v} is not a finite number"),
+                    "write a finite constant (1e999 overflows)",
+                ));
+            }
             Ok(v)
         }
         ExprKind::Neg(x) => Ok(-number(x, false)?),
@@ -92,6 +99,18 @@ fn number(e: &Expr, _rad_per_s: bool) -> Result<f64, Diagnostic> {
 /// 2π — or `[rpm]`); any other unit is an error. Returns the value and
 /// whether a unit was given.
 fn frequency(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
+    let (v, unit) = frequency_value(e, what)?;
+    if !v.is_finite() {
+        return Err(bad(
+            e.span,
+            format!("{what} is not finite ({v})"),
+            "write a finite constant (1e999 overflows)",
+        ));
+    }
+    Ok((v, unit))
+}
+
+fn frequency_value(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
     match &e.kind {
         ExprKind::Number { value, unit } => {
             let Some(u) = unit else {
@@ -112,7 +131,7 @@ fn frequency(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
             let v = value * r.scale * if hz { 2.0 * std::f64::consts::PI } else { 1.0 };
             Ok((v, true))
         }
-        ExprKind::Neg(x) => frequency(x, what).map(|(v, u)| (-v, u)),
+        ExprKind::Neg(x) => frequency_value(x, what).map(|(v, u)| (-v, u)),
         _ => Err(bad(
             e.span,
             "expected a number",
@@ -127,6 +146,11 @@ fn frequency(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
 fn complex(e: &Expr) -> Result<(C64, bool), Diagnostic> {
     match &e.kind {
         ExprKind::Number { .. } => frequency(e, "a pole").map(|(v, u)| (C64::real(v), u)),
+        ExprKind::Imag(v) if !v.is_finite() => Err(bad(
+            e.span,
+            format!("a pole is not finite ({v}i)"),
+            "write a finite constant (1e999 overflows)",
+        )),
         ExprKind::Imag(v) => Ok((C64::new(0.0, *v), false)),
         ExprKind::Neg(x) => complex(x).map(|(z, u)| (-z, u)),
         ExprKind::Binary(op, a, b) => {
@@ -420,7 +444,17 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                             }
                             ReduceReq::Order(v as usize)
                         }
-                        (None, Some(t)) => ReduceReq::Tolerance(number(t, false)?),
+                        (None, Some(t)) => {
+                            let v = number(t, false)?;
+                            if !(v > 0.0 && v < 1.0) {
+                                return Err(bad(
+                                    t.span,
+                                    "the reduction tolerance is a relative Hankel singular value, in (0, 1)",
+                                    "e.g. `reduce balanced tol 1e-6;`",
+                                ));
+                            }
+                            ReduceReq::Tolerance(v)
+                        }
                         _ => unreachable!("grammar: reduce has order or tol"),
                     });
                 }

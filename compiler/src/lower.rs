@@ -172,6 +172,23 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
             seen.insert(&b.name.name, b.name.span);
         }
     }
+    let mut specs: HashMap<&str, Span> = HashMap::new();
+    for sp in &file.specs {
+        if let Some(first) = specs.get(sp.name.name.as_str()) {
+            d.push(
+                Diagnostic::error(
+                    Code::Duplicate,
+                    sp.name.span,
+                    format!("specification `{}` is defined twice", sp.name.name),
+                )
+                .label("second definition")
+                .related(*first, "first defined here")
+                .hint("rename one of the specifications"),
+            );
+        } else {
+            specs.insert(&sp.name.name, sp.name.span);
+        }
+    }
     // Instance cycles among blocks (a component cycle has no root to lower).
     let edges: Vec<Vec<(usize, Span)>> = file
         .blocks
@@ -1397,6 +1414,19 @@ impl<'a> Lowerer<'a> {
                 let (expr, scope) = (self.params[i].expr, self.params[i].scope);
                 let (n, d) = self.expr(scope, expr);
                 match self.m.arena.constant(n) {
+                    Some(v) if !v.is_finite() => {
+                        let name = self.params[i].name.clone();
+                        self.err(
+                            Diagnostic::error(
+                                Code::NonFinite,
+                                expr.span,
+                                format!("parameter `{name}` is not finite ({v})"),
+                            )
+                            .label("a division by zero or an overflow")
+                            .hint("parameters must have finite values"),
+                        );
+                        (0.0, DimInfo::Unknown, expr.span)
+                    }
                     Some(v) => (v, d, expr.span),
                     None => {
                         let name = self.params[i].name.clone();
@@ -1819,6 +1849,14 @@ impl<'a> Lowerer<'a> {
                     "max" => F2::Max,
                     _ => F2::Deadzone,
                 };
+                if f == F2::Deadzone && ar.constant(y).is_some_and(|w| w < 0.0) {
+                    self.err(
+                        Diagnostic::error(Code::BadArgument, span, "`deadzone` with a negative width")
+                            .label("the width is negative")
+                            .hint("deadzone(x, width) needs width >= 0 (the total width of the dead band)"),
+                    );
+                }
+                let ar = &mut self.m.arena;
                 let n = ar.f2(f, x, y);
                 let d = self.add_dims(dx, dy, span, &format!("the arguments of `{}`", func.name));
                 (
@@ -1843,6 +1881,19 @@ impl<'a> Lowerer<'a> {
                 } else {
                     (lowered[1].0, lowered[2].0, lowered[1].1, lowered[2].1)
                 };
+                if let (Some(l), Some(h)) = (self.m.arena.constant(lo), self.m.arena.constant(hi)) {
+                    if l > h {
+                        self.err(
+                            Diagnostic::error(
+                                Code::BadArgument,
+                                span,
+                                format!("`sat` with its lower limit {l} above its upper limit {h}"),
+                            )
+                            .label("empty range")
+                            .hint("sat(x, lo, hi) needs lo <= hi; sat(x, limit) needs limit >= 0"),
+                        );
+                    }
+                }
                 let n = self.m.arena.sat(x, lo, hi);
                 let d = self.add_dims(dx, dl, span, "the arguments of `sat`");
                 let d = self.add_dims(d, dh, span, "the arguments of `sat`");

@@ -113,6 +113,9 @@ pub enum Code {
     BadSampleTime,
     /// A value is required but not given.
     Missing,
+    /// A function argument outside the function's domain (`sat` with
+    /// `lo > hi`, a negative `deadzone` width).
+    BadArgument,
     /// A composition (`series`, `parallel`, `feedback`, `append`) whose
     /// arguments cannot be composed (count, port sizes, block kind).
     BadComposition,
@@ -164,6 +167,7 @@ impl Code {
             BadSampleTime => "E0504",
             Missing => "E0505",
             BadComposition => "E0506",
+            BadArgument => "E0507",
             BadSpecification => "E0601",
         }
     }
