@@ -28,7 +28,21 @@ impl<W: Write> Write for Checked<W> {
     }
 }
 
+/// The stack of the thread that runs the tool: parsing and lowering are
+/// recursive, to the documented depths (`MAX_NESTING`, `MAX_EXPR_DEPTH`,
+/// `MAX_DEFINITION_DEPTH`), which the default 8 MiB does not always hold.
+const STACK_BYTES: usize = 256 << 20;
+
 fn main() {
+    let worker = std::thread::Builder::new()
+        .stack_size(STACK_BYTES)
+        .spawn(run_tool)
+        .expect("the main thread starts");
+    let code = worker.join().unwrap_or(101);
+    std::process::exit(code);
+}
+
+fn run_tool() -> i32 {
     let args: Vec<String> = std::env::args().collect();
     let stderr = std::io::stderr();
     let mut out = Checked {
@@ -41,5 +55,5 @@ fn main() {
         let _ = writeln!(stderr.lock(), "error: cannot write the output: {e}");
         code = fdic::IO_ERROR;
     }
-    std::process::exit(code);
+    code
 }

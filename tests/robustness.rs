@@ -249,3 +249,150 @@ fdi Hidden for P { signature [1]; disturbances d, f; faults f; }
     assert!(specs.contains(&"Good"), "{specs:?}");
     assert!(err.contains("nope"), "{err}");
 }
+
+/// `fdic check FILE` as a process (its own stack, as users run it).
+fn check_process(name: &str, src: &str) -> (i32, String) {
+    let p = temp(name, src);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fdic"))
+        .args(["check", p.to_str().unwrap()])
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Deep inputs: past the documented limits a coded diagnostic (E0002),
+/// below them a normal result; never a stack overflow.
+#[test]
+fn deep_inputs_stop_at_documented_limits() {
+    let lets = |k: usize| -> String {
+        (0..k)
+            .map(|i| {
+                if i == 0 {
+                    "let a0 = x;".to_string()
+                } else {
+                    format!("let a{i} = a{};", i - 1)
+                }
+            })
+            .collect()
+    };
+    let params = |k: usize| -> String {
+        (0..k)
+            .map(|i| {
+                if i == 0 {
+                    "parameter p0 = 1;".to_string()
+                } else {
+                    format!("parameter p{i} = p{};", i - 1)
+                }
+            })
+            .collect()
+    };
+    let chain = |k: usize| -> String {
+        let mut s = "model M0 { input v; state x; output y = x; der(x) = -x + v; }\n".to_string();
+        for i in 1..k {
+            s += &format!(
+                "model M{i} {{ input v; output y = m.y; instance m = M{}(); m.v = v; }}\n",
+                i - 1
+            );
+        }
+        s + &format!(
+            "model Top {{ input u : control; output y = t.y; instance t = M{}(); t.v = u; }}\n",
+            k - 1
+        )
+    };
+    let fanout = {
+        let mut s = "model M0 { input v; state x; output y = x; der(x) = -x + v; }\n".to_string();
+        for i in 1..=20 {
+            s += &format!("model M{i} {{ input v; output y = a.y + b.y; instance a = M{}(); instance b = M{}(); a.v = v; b.v = v; }}\n", i - 1, i - 1);
+        }
+        s + "model Top { input u : control; output y = t.y; instance t = M20(); t.v = u; }\n"
+    };
+    let deep = [
+        (
+            "parens",
+            format!(
+                "model M {{ state x; output y = x; der(x) = {}x{}; }}\n",
+                "(".repeat(8300),
+                ")".repeat(8300)
+            ),
+            "nested more than 256 levels",
+        ),
+        (
+            "sum",
+            format!(
+                "model M {{ state x; output y = x; der(x) = {}; }}\n",
+                vec!["x"; 17000].join(" + ")
+            ),
+            "levels deep (the limit is 1000)",
+        ),
+        (
+            "minus",
+            format!(
+                "model M {{ state x; output y = x; der(x) = {}x; }}\n",
+                "-".repeat(17000)
+            ),
+            "levels deep (the limit is 1000)",
+        ),
+        (
+            "lets",
+            format!(
+                "model M {{ state x; output y = x; {} der(x) = -a5569; }}\n",
+                lets(5570)
+            ),
+            "definitions refer to each other more than 1000",
+        ),
+        (
+            "params",
+            format!(
+                "model M {{ {} state x; output y = x; der(x) = -p4865*x; }}\n",
+                params(4866)
+            ),
+            "parameters refer to each other more than 1000",
+        ),
+        (
+            "instances",
+            chain(1100),
+            "instances nested more than 1000 levels",
+        ),
+        ("fanout", fanout, "more than 10000 block instances"),
+    ];
+    for (name, src, needle) in &deep {
+        let (code, err) = check_process(name, src);
+        assert_eq!(code, 1, "{name}: {err}");
+        assert!(
+            err.contains("E0002") && err.contains(needle),
+            "{name}: {err}"
+        );
+    }
+    let fine = [
+        (
+            "sum900",
+            format!(
+                "model M {{ state x; output y = x; der(x) = {}; }}\n",
+                vec!["x"; 900].join(" + ")
+            ),
+        ),
+        (
+            "lets900",
+            format!(
+                "model M {{ state x; output y = x; {} der(x) = -a899; }}\n",
+                lets(900)
+            ),
+        ),
+        (
+            "parens200",
+            format!(
+                "model M {{ state x; output y = x; der(x) = -{}x{}; }}\n",
+                "(".repeat(200),
+                ")".repeat(200)
+            ),
+        ),
+        ("instances900", chain(900)),
+    ];
+    for (name, src) in &fine {
+        let (code, err) = check_process(name, src);
+        assert_eq!(code, 0, "{name}: {err}");
+    }
+}

@@ -99,7 +99,20 @@ pub struct Lowerer<'a> {
     tables: Vec<TableInfo>,
     inputs: Vec<InputInfo>,
     stack: Vec<String>,
+    /// Nesting of definitions being evaluated (`let`s and parameters that
+    /// refer to each other), against [`MAX_DEFINITION_DEPTH`].
+    depth: usize,
+    /// Blocks instanced so far, against [`MAX_INSTANCES`].
+    instanced: usize,
 }
+
+/// The deepest chain of definitions referring to each other (`let a2 = a1;
+/// let a3 = a2; ...`, parameters likewise) and of instance levels that is
+/// lowered; deeper is E0002 (lowering is recursive).
+pub const MAX_DEFINITION_DEPTH: usize = 1000;
+/// The most block instances one model may flatten to (fan-out grows
+/// exponentially with the instance depth); more is E0002.
+pub const MAX_INSTANCES: usize = 10_000;
 
 /// Names of the models that some other block instances (components).
 pub fn instanced_models(file: &File) -> Vec<String> {
@@ -310,6 +323,8 @@ pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
         tables: vec![],
         inputs: vec![],
         stack: vec![],
+        depth: 0,
+        instanced: 0,
     };
     lw.instantiate(block, String::new(), HashMap::new(), true);
     lw.finish_inputs();
@@ -818,6 +833,9 @@ impl<'a> Lowerer<'a> {
             // `lower` always runs; here the recursion only has to stop.
             return None;
         }
+        if !self.instance_allowed(name.span) {
+            return None;
+        }
         let mut ov = HashMap::new();
         for a in overrides {
             let (n, d) = self.expr(scope, &a.value);
@@ -977,6 +995,9 @@ impl<'a> Lowerer<'a> {
                 } else {
                     format!("{}_{k}", b.name)
                 };
+                if !self.instance_allowed(b.span) {
+                    return None;
+                }
                 let sc = self.instantiate(block, format!("{prefix}{leaf}."), HashMap::new(), false);
                 let mut ports = Ports::default();
                 for st in &block.stmts {
@@ -1150,6 +1171,32 @@ impl<'a> Lowerer<'a> {
             }
             _ => unreachable!("grammar: composition operator {op}"),
         }
+    }
+
+    /// Whether one more instance stays within [`MAX_DEFINITION_DEPTH`]
+    /// levels and [`MAX_INSTANCES`] blocks (else E0002, once).
+    fn instance_allowed(&mut self, span: Span) -> bool {
+        self.instanced += 1;
+        let (levels, total) = (self.stack.len(), self.instanced);
+        if levels < MAX_DEFINITION_DEPTH && total <= MAX_INSTANCES {
+            return true;
+        }
+        if !self.diags.iter().any(|d| d.code == Code::TooDeep) {
+            self.err(
+                Diagnostic::error(
+                    Code::TooDeep,
+                    span,
+                    if levels >= MAX_DEFINITION_DEPTH {
+                        format!("instances nested more than {MAX_DEFINITION_DEPTH} levels deep")
+                    } else {
+                        format!("the model flattens to more than {MAX_INSTANCES} block instances")
+                    },
+                )
+                .label("instanced here")
+                .hint("instance counts multiply with each level: flatten the hierarchy or model the repeated part once"),
+            );
+        }
+        false
     }
 
     /// A new input port (an algebraic variable) of a composition.
@@ -1407,6 +1454,27 @@ impl<'a> Lowerer<'a> {
             }
             EvalState::Todo => {}
         }
+        if self.depth >= MAX_DEFINITION_DEPTH {
+            let sp = self.params[i].span;
+            self.err(
+                Diagnostic::error(
+                    Code::TooDeep,
+                    sp,
+                    format!("parameters refer to each other more than {MAX_DEFINITION_DEPTH} levels deep"),
+                )
+                .label("the chain is too deep here")
+                .hint("give intermediate parameters numeric values"),
+            );
+            self.params[i].state = EvalState::Done((0.0, DimInfo::Unknown));
+            return (0.0, DimInfo::Unknown);
+        }
+        self.depth += 1;
+        let r = self.force_param_todo(i);
+        self.depth -= 1;
+        r
+    }
+
+    fn force_param_todo(&mut self, i: usize) -> (f64, DimInfo) {
         self.params[i].state = EvalState::Busy;
         let (value, dim, span) = match self.params[i].over {
             Some((v, d, sp)) => (v, d, sp),
@@ -1502,6 +1570,28 @@ impl<'a> Lowerer<'a> {
             }
             EvalState::Todo => {}
         }
+        if self.depth >= MAX_DEFINITION_DEPTH {
+            let sp = self.lazies[i].span;
+            self.err(
+                Diagnostic::error(
+                    Code::TooDeep,
+                    sp,
+                    format!("definitions refer to each other more than {MAX_DEFINITION_DEPTH} levels deep"),
+                )
+                .label("the chain is too deep here")
+                .hint("a chain of `let`s this long is better a `var` with an equation"),
+            );
+            let z = self.m.arena.zero();
+            self.lazies[i].state = EvalState::Done((z, DimInfo::Unknown));
+            return (z, DimInfo::Unknown);
+        }
+        self.depth += 1;
+        let r = self.force_lazy_todo(i);
+        self.depth -= 1;
+        r
+    }
+
+    fn force_lazy_todo(&mut self, i: usize) -> (NodeId, DimInfo) {
         self.lazies[i].state = EvalState::Busy;
         let (mut n, mut d) = match self.lazies[i].expr {
             Some(e) => {

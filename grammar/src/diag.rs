@@ -37,6 +37,8 @@ pub enum Severity {
 /// operating points, `E05xx` linear blocks and transfer functions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 pub enum Code {
+    /// Nesting or an expression deeper than the parser's documented limits.
+    TooDeep,
     /// The text does not match the grammar.
     Syntax,
     /// A statement or block starts with a word that is not a keyword.
@@ -129,6 +131,7 @@ impl Code {
         use Code::*;
         match self {
             Syntax => "E0001",
+            TooDeep => "E0002",
             UnknownKeyword => "E0002",
             UnknownName => "E0101",
             Duplicate => "E0102",

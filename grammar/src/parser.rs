@@ -29,7 +29,104 @@ pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer", "fdi"];
 
 /// Parse a whole file. On a syntax error, returns one diagnostic at the
 /// furthest position the parser reached, listing what it expected there.
+/// The deepest nesting of parentheses, brackets and braces accepted (the
+/// parser is recursive; a deeper input is refused with E0002).
+pub const MAX_NESTING: usize = 256;
+/// The deepest expression accepted (operators and nesting, e.g. a sum of
+/// more terms than this; every later pass is recursive).
+pub const MAX_EXPR_DEPTH: usize = 1000;
+
+thread_local! {
+    /// Nesting of `expr` calls (only the outermost checks the depth).
+    static EXPR_NESTING: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    /// The first expression deeper than [`MAX_EXPR_DEPTH`].
+    static TOO_DEEP: std::cell::Cell<Option<(Span, usize)>> = const { std::cell::Cell::new(None) };
+}
+
+/// The first bracket that opens a level deeper than [`MAX_NESTING`]
+/// (comments and strings skipped).
+fn nesting_too_deep(src: &str) -> Option<usize> {
+    let b = src.as_bytes();
+    let (mut i, mut depth) = (0, 0usize);
+    while i < b.len() {
+        match b[i] {
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if b.get(i + 1) == Some(&b'*') => {
+                i += 2;
+                while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
+                    i += 1;
+                }
+                i += 1;
+            }
+            b'"' => {
+                i += 1;
+                while i < b.len() && b[i] != b'"' {
+                    i += 1;
+                }
+            }
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some(i);
+                }
+            }
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// The depth of an expression tree, without recursion.
+fn expr_depth(e: &Expr) -> usize {
+    let mut stack = vec![(e, 1usize)];
+    let mut max = 0;
+    while let Some((x, d)) = stack.pop() {
+        max = max.max(d);
+        match &x.kind {
+            ExprKind::Neg(a) => stack.push((a, d + 1)),
+            ExprKind::Binary(_, a, b) => {
+                stack.push((a, d + 1));
+                stack.push((b, d + 1));
+            }
+            ExprKind::Call { args, .. } => stack.extend(args.iter().map(|a| (a, d + 1))),
+            ExprKind::Matrix(rows) => stack.extend(rows.iter().flatten().map(|a| (a, d + 1))),
+            _ => {}
+        }
+    }
+    max
+}
+
 pub fn parse(src: &str) -> Result<File, Diagnostic> {
+    if let Some(at) = nesting_too_deep(src) {
+        return Err(Diagnostic::error(
+            Code::TooDeep,
+            Span::new(at, at + 1),
+            format!("nested more than {MAX_NESTING} levels deep"),
+        )
+        .label("this bracket opens one level too many")
+        .hint("flatten the expression (introduce `let` definitions or parameters)"));
+    }
+    TOO_DEEP.with(|t| t.set(None));
+    let file = parse_file(src)?;
+    if let Some((span, depth)) = TOO_DEEP.with(|t| t.take()) {
+        return Err(Diagnostic::error(
+            Code::TooDeep,
+            span,
+            format!("an expression {depth} levels deep (the limit is {MAX_EXPR_DEPTH})"),
+        )
+        .label("too deep")
+        .hint("split a long sum or chain into `let` definitions"));
+    }
+    Ok(file)
+}
+
+fn parse_file(src: &str) -> Result<File, Diagnostic> {
     let mut pairs = EmaParser::parse(Rule::file, src).map_err(|e| syntax_error(src, e))?;
     let file = pairs
         .next()
@@ -648,6 +745,22 @@ enum Tok<'i> {
 }
 
 fn expr(p: Pair<Rule>) -> Expr {
+    let outer = EXPR_NESTING.with(|n| {
+        n.set(n.get() + 1);
+        n.get() == 1
+    });
+    let e = expr_inner(p);
+    EXPR_NESTING.with(|n| n.set(n.get() - 1));
+    if outer && TOO_DEEP.with(|t| t.get().is_none()) {
+        let d = expr_depth(&e);
+        if d > MAX_EXPR_DEPTH {
+            TOO_DEEP.with(|t| t.set(Some((e.span, d))));
+        }
+    }
+    e
+}
+
+fn expr_inner(p: Pair<Rule>) -> Expr {
     let toks: Vec<Tok> = p
         .into_inner()
         .map(|c| match c.as_rule() {
