@@ -396,3 +396,48 @@ fn deep_inputs_stop_at_documented_limits() {
         assert_eq!(code, 0, "{name}: {err}");
     }
 }
+
+/// Transfer blocks realized from their coefficients: a denominator with
+/// coefficients from 1 to 1e15 (a 5th-order Butterworth at 1000 rad/s) is
+/// realized in full (frequency scaling); one that no realization from its
+/// coefficients reproduces (`(s+1)^42`) is refused with the figure, never
+/// turned into the zero system.
+#[test]
+fn transfer_realizations_reproduce_g_or_are_refused() {
+    let inspect = |name: &str, g: &str, inputs: &str| {
+        let p = temp(
+            name,
+            &format!("transfer T (s) {{ input {inputs} : control; output y; G = [ {g} ]; }}\n"),
+        );
+        let (code, out, err) = run(&[
+            "inspect",
+            "--model",
+            "T",
+            p.to_str().unwrap(),
+            "--format",
+            "json",
+        ]);
+        (code, out, err)
+    };
+    let (code, out, err) = inspect(
+        "butter",
+        "1e15/(s^5 + 3236.1*s^4 + 5.2361e6*s^3 + 5.2361e9*s^2 + 3.2361e12*s + 1e15)",
+        "u",
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["inspection"]["order"], 5);
+    let dc = v["inspection"]["dc_gain"][0][0].as_f64().unwrap();
+    assert!((dc - 1.0).abs() < 1e-9, "{dc}");
+    for (name, g, inputs) in [
+        ("pow42", "1/(s+1)^42", "u"),
+        ("pow40", "1/(s+1)^40, 1/(s+2)", "u1, u2"),
+    ] {
+        let (code, _, err) = inspect(name, g, inputs);
+        assert_eq!(code, 1, "{g}: {err}");
+        assert!(
+            err.contains("E0502") && err.contains("does not reproduce it"),
+            "{g}: {err}"
+        );
+    }
+}

@@ -2672,6 +2672,50 @@ impl<'a> Lowerer<'a> {
                 gr.push(row);
             }
             let (a, b, c, d) = realize_matrix(&gr, &Tolerances::default());
+            // The realization must reproduce G: at the entries' own
+            // frequencies (continuous) or around the unit circle (discrete).
+            let discrete = var == "z";
+            let mut freqs: Vec<f64> = gr
+                .iter()
+                .flatten()
+                .filter_map(|q| {
+                    let k = q.den.degree()?;
+                    let (a0, ak) = (q.den.0[0], q.den.0[k]);
+                    (k > 0 && a0 != 0.0 && ak != 0.0).then(|| (a0 / ak).abs().powf(1.0 / k as f64))
+                })
+                .filter(|w| w.is_finite() && *w > 0.0)
+                .collect();
+            freqs.sort_by(f64::total_cmp);
+            freqs.dedup();
+            let points: Vec<crate::numerics::complex::C64> = if discrete {
+                [0.3, 1.1, 2.3]
+                    .iter()
+                    .map(|&t: &f64| crate::numerics::complex::C64::new(t.cos(), t.sin()))
+                    .collect()
+            } else {
+                freqs
+                    .iter()
+                    .flat_map(|&w| [0.37 * w, 1.13 * w, 3.1 * w])
+                    .map(|w| crate::numerics::complex::C64::new(0.0, w))
+                    .collect()
+            };
+            let (err, at) =
+                crate::numerics::rational::realization_error(&gr, (&a, &b, &c, &d), &points);
+            if err > 1e-6 {
+                self.err(
+                    Diagnostic::error(
+                        Code::BadTransferFunction,
+                        g.span,
+                        format!(
+                            "the state-space realization of G does not reproduce it (relative error {err:.1e} at {var} = {:.4}{:+.4}i)",
+                            at.re, at.im
+                        ),
+                    )
+                    .label("too ill-conditioned to realize from its coefficients")
+                    .hint("a pole of high multiplicity or coefficients of very different sizes: give the block as a `linear` block, or as a series of low-order blocks (`instance g = series(G1, G2);`)"),
+                );
+                return;
+            }
             if top {
                 self.m.transfer = Some(gr);
             }

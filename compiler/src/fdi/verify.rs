@@ -266,6 +266,31 @@ fn decoupling_residual(
 /// Whether a grid point sits on a pole of the model (within `1e-6·max(1, |λ|)`):
 /// the model's transfer matrix is not defined there, and its computed value
 /// is rounding amplified by the pole (an integrator computed at `1e-17`).
+/// Eigenvalues within [`CLUSTER_RADIUS`] (relative) of each other replaced
+/// by their mean: a `k`-fold defective eigenvalue is computed as a cluster
+/// of radius about `ε^{1/k}` (a double plant pole on the margin, `(s+3)²`
+/// with `smarg = −3`, comes out at `−3 ± 6e-6`), and the mean is as
+/// accurate as a simple eigenvalue.
+fn cluster_means(poles: &[C64]) -> Vec<C64> {
+    let mut left: Vec<C64> = poles.to_vec();
+    let mut out = Vec::new();
+    while let Some(z) = left.pop() {
+        let near = |w: &C64| (*w - z).abs() <= CLUSTER_RADIUS * z.abs().max(1.0);
+        let group: Vec<C64> = std::iter::once(z)
+            .chain(left.iter().copied().filter(near))
+            .collect();
+        left.retain(|w| !near(w));
+        let n = group.len() as f64;
+        let sum = group.iter().fold(C64::ZERO, |a, &b| a + b);
+        out.push(sum * (1.0 / n));
+    }
+    out
+}
+
+/// The relative radius of a cluster of computed eigenvalues taken for one
+/// multiple eigenvalue (triple ones spread by about `ε^{1/3} ≈ 6e-6`).
+pub const CLUSTER_RADIUS: f64 = 1e-5;
+
 fn near_pole(z: C64, poles: &[C64]) -> bool {
     poles
         .iter()
@@ -363,9 +388,13 @@ fn verify_whole(
     if opts.smarg.is_some() {
         let cols: Vec<usize> = f.clone().chain(w.clone()).collect();
         let rfw = select_inputs(&r, &cols, InputGroups::default());
-        let rmin = gminreal(&rfw, &opts.tol).unwrap_or(rfw);
-        let all = crate::numerics::pencil::system_poles(&rmin, &opts.tol).finite_eigenvalues;
-        let present = super::row::significant_poles(&rmin, &all);
+        // The poles from the series realization itself (block triangular:
+        // each block's eigenvalues as accurate as the block's, the filter's
+        // placed poles exactly where they were placed), those of R's
+        // transfer matrix picked by their residues; a minimal realization
+        // would move them by its tolerance.
+        let all = crate::numerics::pencil::system_poles(&rfw, &opts.tol).finite_eigenvalues;
+        let present = cluster_means(&super::row::significant_poles(&rfw, &all));
         let worst = present
             .iter()
             .map(|&z| region.measure(z))

@@ -131,12 +131,37 @@ impl Rational {
     pub fn eval(&self, x: C64) -> C64 {
         self.num.eval(x) / self.den.eval(x)
     }
-    /// The controllable canonical realization `(A, b, c, d)` of a proper entry.
+    /// A realization `(A, b, c, d)` of a proper entry: the controllable
+    /// canonical form of `G(ω ŝ)`, `ω` the geometric mean of the
+    /// denominator's root magnitudes (`|a₀/a_k|^{1/k}`), scaled back
+    /// (`A = ω Â`, `c = ω ĉ`). Without the frequency scaling a denominator
+    /// with roots at 1000 rad/s has coefficients from 1 to 1e15, and the
+    /// staircase of the minimal realization takes the canonical form for
+    /// uncontrollable.
     fn realize(&self) -> (Mat<f64>, Mat<f64>, Mat<f64>, f64) {
         let k = self.den.degree().unwrap_or(0);
-        let lead = self.den.0[k];
-        let den: Vec<f64> = self.den.0.iter().map(|c| c / lead).collect();
-        let mut num: Vec<f64> = self.num.0.iter().map(|c| c / lead).collect();
+        let (a0, ak) = (self.den.0[0], self.den.0[k]);
+        let w = if k > 0 && a0 != 0.0 && ak != 0.0 {
+            let w = (a0 / ak).abs().powf(1.0 / k as f64);
+            if w.is_finite() && w > 0.0 {
+                w
+            } else {
+                1.0
+            }
+        } else {
+            1.0
+        };
+        // G(ω ŝ): coefficient i of a polynomial times ω^i.
+        let scaled = |p: &Poly| -> Vec<f64> {
+            p.0.iter()
+                .enumerate()
+                .map(|(i, c)| c * w.powi(i as i32))
+                .collect()
+        };
+        let (den_s, num_s) = (scaled(&self.den), scaled(&self.num));
+        let lead = den_s[k];
+        let den: Vec<f64> = den_s.iter().map(|c| c / lead).collect();
+        let mut num: Vec<f64> = num_s.iter().map(|c| c / lead).collect();
         num.resize(k + 1, 0.0);
         let d = num[k];
         // strictly proper remainder: num − d·den
@@ -150,7 +175,8 @@ impl Rational {
         });
         let b = Mat::from_fn(k, 1, |i, _| f64::from(u8::from(i + 1 == k)));
         let c = Mat::from_fn(1, k, |_, j| rem[j]);
-        (a, b, c, d)
+        // G(s) = Ĝ(s/ω) = ĉ (s/ω − Â)⁻¹ b + d = ω ĉ (s − ω Â)⁻¹ b + d.
+        (&a * w, b, &c * w, d)
     }
 }
 
@@ -183,4 +209,92 @@ pub fn realize_matrix(
     }
     let (ar, br, cr) = minreal(&a, &b, &c, tol);
     (ar, br, cr, d)
+}
+
+/// The largest relative difference, over a few points on the imaginary
+/// axis (real points near 0 in discrete use as well), between `g` and its
+/// realization `(A, B, C, D)`, with the point: how well the realization
+/// reproduces the transfer matrix (entries compared at the size of `g`'s
+/// largest entry there).
+pub fn realization_error(
+    g: &[Vec<Rational>],
+    (a, b, c, d): (&Mat<f64>, &Mat<f64>, &Mat<f64>, &Mat<f64>),
+    points: &[C64],
+) -> (f64, C64) {
+    let n = a.nrows();
+    let mut worst = (0.0, C64::ZERO);
+    for &z in points {
+        let exact: Vec<Vec<C64>> = g
+            .iter()
+            .map(|r| r.iter().map(|q| q.eval(z)).collect())
+            .collect();
+        let size = exact.iter().flatten().map(|x| x.abs()).fold(0.0, f64::max);
+        if !size.is_finite() {
+            continue; // a pole of g at the point
+        }
+        // (zI − A) X = B, complex, by Gaussian elimination with pivoting.
+        let mut m: Vec<Vec<C64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let aij = C64::real(-a[(i, j)]);
+                        if i == j {
+                            aij + z
+                        } else {
+                            aij
+                        }
+                    })
+                    .chain((0..b.ncols()).map(|j| C64::real(b[(i, j)])))
+                    .collect()
+            })
+            .collect();
+        let mut singular = false;
+        for col in 0..n {
+            let piv = (col..n)
+                .max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))
+                .unwrap_or(col);
+            if m[piv][col].abs() == 0.0 {
+                singular = true;
+                break;
+            }
+            m.swap(col, piv);
+            let pv = m[col][col];
+            for r in col + 1..n {
+                let f = m[r][col] / pv;
+                if f.abs() != 0.0 {
+                    for j in col..m[r].len() {
+                        let v = m[col][j];
+                        m[r][j] = m[r][j] - f * v;
+                    }
+                }
+            }
+        }
+        if singular {
+            continue;
+        }
+        let cols = b.ncols();
+        let mut x = vec![vec![C64::ZERO; cols]; n];
+        for i in (0..n).rev() {
+            for j in 0..cols {
+                let mut v = m[i][n + j];
+                for k in i + 1..n {
+                    v = v - m[i][k] * x[k][j];
+                }
+                x[i][j] = v / m[i][i];
+            }
+        }
+        for (i, row) in exact.iter().enumerate() {
+            for (j, e) in row.iter().enumerate() {
+                let mut v = C64::real(d[(i, j)]);
+                for k in 0..n {
+                    v = v + C64::real(c[(i, k)]) * x[k][j];
+                }
+                let err = (v - *e).abs() / size.max(f64::MIN_POSITIVE);
+                if err > worst.0 || !err.is_finite() {
+                    worst = (if err.is_finite() { err } else { f64::INFINITY }, z);
+                }
+            }
+        }
+    }
+    worst
 }
