@@ -441,3 +441,37 @@ fn transfer_realizations_reproduce_g_or_are_refused() {
         );
     }
 }
+
+/// Messages an engineer can act on: an asymptote is not an equilibrium, an
+/// unclosed comment is named as such, a Greek mu points to the micro sign.
+#[test]
+fn misleading_results_and_messages() {
+    let cases = [
+        (
+            "exp",
+            "model A { state x; input u : control; output y = x; der(x) = exp(x) + u; trim t { u = 0; } }\n",
+            vec!["linearize", "--model", "A"],
+            "does not converge",
+        ),
+        (
+            "comment",
+            "model A { state x; /* never closed\n input u : control; output y = x; der(x) = -x + u; }\n",
+            vec!["check"],
+            "a `/*` comment is never closed",
+        ),
+        (
+            "mu",
+            "model A { parameter k [μm] = 1; state x; input u : control; output y = x; der(x) = -x + u; }\n",
+            vec!["check"],
+            "the micro prefix is `µ`",
+        ),
+    ];
+    for (name, src, cmd, needle) in cases {
+        let p = temp(name, src);
+        let mut args = cmd.clone();
+        args.push(p.to_str().unwrap());
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 1, "{name}: {err}");
+        assert!(err.contains(needle), "{name}: {err}");
+    }
+}

@@ -208,8 +208,12 @@ fn newton(
             };
         }
         let (rank, null_dir, step) = lstsq(&j, &f);
+        // A small residual is a root only if the Newton correction is small
+        // too: `exp(x) = 0` has |F| below any tolerance at x = −24, and
+        // the correction there is 1 (an asymptote, not an equilibrium).
+        let settled = inf_norm(&step) <= 1e-6 * (1.0 + inf_norm(&w));
         last = Newton {
-            converged: solved,
+            converged: solved && settled,
             residual: inf_norm(&f),
             rank,
             ncols: n,

@@ -180,7 +180,52 @@ fn describe(rule: &Rule) -> Option<&'static str> {
     })
 }
 
+/// The start of a `/*` comment that is never closed (outside strings and
+/// line comments).
+fn unterminated_comment(src: &str) -> Option<usize> {
+    let b = src.as_bytes();
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if b.get(i + 1) == Some(&b'*') => {
+                let start = i;
+                i += 2;
+                while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
+                    i += 1;
+                }
+                if i + 1 >= b.len() {
+                    return Some(start);
+                }
+                i += 1;
+            }
+            b'"' => {
+                i += 1;
+                while i < b.len() && b[i] != b'"' {
+                    i += 1;
+                }
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
 fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
+    if let Some(at) = unterminated_comment(src) {
+        return Diagnostic::error(
+            Code::Syntax,
+            Span::new(at, at + 2),
+            "syntax error: a `/*` comment is never closed",
+        )
+        .label("this comment runs to the end of the file")
+        .hint("close it with `*/`");
+    }
     let pos = match e.location {
         pest::error::InputLocation::Pos(p) => p,
         pest::error::InputLocation::Span((s, _)) => s,
@@ -213,7 +258,9 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         format!("syntax error: expected {what}, found {found}"),
     )
     .label(format!("expected {what} here"));
-    if let Some(h) = syntax_hint(src, pos, &expected) {
+    if src[pos.min(src.len())..].starts_with('μ') {
+        d = d.hint("the micro prefix is `µ` (U+00B5, the micro sign) or `u`, not the Greek letter `μ` (U+03BC): e.g. `[µm]` or `[um]`");
+    } else if let Some(h) = syntax_hint(src, pos, &expected) {
         d = d.hint(h);
     }
     d
