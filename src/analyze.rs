@@ -80,6 +80,10 @@ pub struct FilterReport {
     pub checks: Vec<Check>,
     pub sensitivity_condition: Option<f64>,
     pub fault_to_noise_gap: Option<f64>,
+    /// What a designer should know although the filter verified: a fault
+    /// of the row with (near) zero DC gain (the residual is blind to a
+    /// bias of it), a filter pole far slower than the plant.
+    pub warnings: Vec<String>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
 }
@@ -130,6 +134,72 @@ pub struct AnalyzeOptions {
     /// List the achievable signatures even when the signature is not
     /// `achievable` (they cost a search over subsets of the faults).
     pub achievable: bool,
+}
+
+/// A DC gain below this fraction of the row's largest is a blind spot.
+pub const BLIND_DC_RATIO: f64 = 1e-6;
+/// A filter pole slower than this fraction of the plant's slowest nonzero
+/// pole is flagged.
+pub const SLOW_POLE_RATIO: f64 = 1e-2;
+
+/// The warnings of [`FilterReport::warnings`].
+fn filter_warnings(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    gains: &[f64],
+    poles: &[C64],
+    plant_poles: &[C64],
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let faults = &sys.input_names[sys.groups.ranges()[2].1.clone()];
+    let seen: Vec<usize> = (0..row.len()).filter(|&j| row[j]).collect();
+    let top = seen
+        .iter()
+        .map(|&j| gains[j].abs())
+        .filter(|g| g.is_finite())
+        .fold(0.0, f64::max);
+    for &j in &seen {
+        let g = gains[j].abs();
+        if g.is_finite() && (top == 0.0 || g <= BLIND_DC_RATIO * top) {
+            out.push(format!(
+                "DC gain {:.1e} to `{}`: the residual is blind to a constant bias of this fault (it sees only its changes)",
+                gains[j], faults[j]
+            ));
+        }
+    }
+    let discrete = sys.ts.is_some();
+    let speed = |z: &C64| {
+        if discrete {
+            (1.0 - z.abs()).abs()
+        } else {
+            z.abs()
+        }
+    };
+    let slowest = plant_poles
+        .iter()
+        .map(speed)
+        .filter(|&x| x > 1e-9)
+        .fold(f64::INFINITY, f64::min);
+    if slowest.is_finite() {
+        for p in poles {
+            if speed(p) < SLOW_POLE_RATIO * slowest {
+                out.push(format!(
+                    "filter pole {} is over 100 times slower than the plant's slowest pole ({:.3e}): the residual responds late",
+                    fmt_pole_short(*p),
+                    slowest
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn fmt_pole_short(z: C64) -> String {
+    if z.im == 0.0 {
+        format!("{:.4e}", z.re)
+    } else {
+        format!("{:.4e}{:+.4e}i", z.re, z.im)
+    }
 }
 
 fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
@@ -254,6 +324,8 @@ fn run_spec(
             }),
         })
         .collect();
+    let plant_poles =
+        fdic_compiler::numerics::pencil::system_poles(&sys, &opts.tol).finite_eigenvalues;
     // `signature check`: the rows' analysis only, no filter.
     let synthesized = if p.check {
         Vec::new()
@@ -277,6 +349,7 @@ fn run_spec(
                 checks: Vec::new(),
                 sensitivity_condition: None,
                 fault_to_noise_gap: None,
+                warnings: Vec::new(),
                 q: None,
             },
             Ok(f) => {
@@ -296,7 +369,9 @@ fn run_spec(
                     Default::default(),
                 );
                 let g = dc_gain_entries(&rf, &opts.tol);
-                let dc = Some((0..mf).map(|j| g[(0, j)]).collect());
+                let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
+                let warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
+                let dc = Some(gains);
                 let ok = v.passed();
                 FilterReport {
                     row: i + 1,
@@ -311,6 +386,7 @@ fn run_spec(
                     checks: v.checks.clone(),
                     sensitivity_condition: Some(v.sensitivity_condition),
                     fault_to_noise_gap: v.fault_to_noise_gap,
+                    warnings,
                     q: ok.then(|| f.q.clone()),
                 }
             }
@@ -570,6 +646,13 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         } else {
             s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, detail));
         }
+        for w in &f.warnings {
+            s.push_str(&format!(
+                "{}warning (row {}): {w}\n",
+                if md { "\n" } else { "    " },
+                f.row
+            ));
+        }
     }
     s
 }
@@ -820,7 +903,7 @@ pub fn synthesize(
         .collect();
     let json = serde_json::json!({ "schema": "fdic.bank/1", "report": &r, "filters": filters });
     let mut m = format!(
-        "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i: {}.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\n",
+        "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i: {}.\n% The filters act on deviations from the operating point: feed y - y0 and u - u0.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\n",
         r.spec,
         r.model,
         r.operating_point,
@@ -844,8 +927,11 @@ pub fn synthesize(
             continue;
         };
         let e = q.e_matrix();
+        // A discrete filter keeps its sample time (without it Octave sees a
+        // continuous, unstable system); the output is named.
+        let ts = q.ts.map_or(String::new(), |t| format!(", {t:e}"));
         m.push_str(&format!(
-            "% row {} {}: order {}\nQ{{{}}} = dss({}, {}, {}, {}, {});\nQ{{{}}} = set(Q{{{}}}, 'inputname', {{{}}});\n",
+            "% row {} {}: order {}\nQ{{{}}} = dss({}, {}, {}, {}, {}{ts});\nQ{{{}}} = set(Q{{{}}}, 'inputname', {{{}}}, 'outputname', {{'r{}'}});\n",
             f.row,
             f.signature,
             q.order(),
@@ -857,7 +943,8 @@ pub fn synthesize(
             matlab_matrix(&e),
             f.row,
             f.row,
-            inputs
+            inputs,
+            f.row
         ));
     }
     let jpath = dir.join(format!("{spec}.json"));

@@ -475,3 +475,72 @@ fn misleading_results_and_messages() {
         assert!(err.contains(needle), "{name}: {err}");
     }
 }
+
+/// The Octave/MATLAB script of a discrete-time bank keeps the sample time
+/// and names each residual.
+#[test]
+fn discrete_filters_keep_their_sample_time_in_the_script() {
+    let p = temp(
+        "discrete",
+        "transfer D (z, Ts = 0.1) { input u : control; input f : fault; output y; G = [0.5/(z-0.5), 1]; }\nfdi S for D { signature [1]; }\n",
+    );
+    let dir = temp_dir("discrete-out");
+    let (code, _, err) = run(&[
+        "synthesize",
+        p.to_str().unwrap(),
+        "--spec",
+        "S",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let m = std::fs::read_to_string(dir.join("S.m")).unwrap();
+    let line = m.lines().find(|l| l.contains("= dss(")).unwrap();
+    assert!(line.ends_with(", 1e-1);"), "{line}");
+    assert!(m.contains("'outputname', {'r1'}"), "{m}");
+    assert!(m.contains("deviations from the operating point"));
+}
+
+/// Warnings a designer needs on verified filters: blind to a fault's bias
+/// (zero DC gain), a pole far slower than the plant.
+#[test]
+fn verified_filters_carry_the_warnings_a_designer_needs() {
+    let p = temp(
+        "warnings",
+        "transfer P (s) { input u : control; input f : fault; output y; G = [1/(s+1), s/(s+1)]; }
+fdi Blind for P { signature [1]; }
+fdi Slow for P { signature [1]; poles -0.0001; }
+fdi Fine for P { signature [1]; poles -2; }
+",
+    );
+    let path = p.to_str().unwrap();
+    let warnings = |spec: &str| -> Vec<String> {
+        let (code, out, err) = run(&["analyze", path, "--spec", spec, "--format", "json"]);
+        assert_eq!(code, 0, "{spec}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v[0]["bank"][0]["status"], "verified");
+        v[0]["bank"][0]["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_str().unwrap().to_string())
+            .collect()
+    };
+    let blind = warnings("Blind");
+    assert!(
+        blind
+            .iter()
+            .any(|w| w.contains("blind to a constant bias") && w.contains("`f`")),
+        "{blind:?}"
+    );
+    let slow = warnings("Slow");
+    assert!(
+        slow.iter().any(|w| w.contains("slower than the plant")),
+        "{slow:?}"
+    );
+    let (_, text, _) = run(&["analyze", path, "--spec", "Slow"]);
+    assert!(text.contains("warning (row 1)"), "{text}");
+    // s/(s+1) is blind at DC whatever the poles: only the slow-pole
+    // warning depends on them.
+    assert!(!warnings("Fine").iter().any(|w| w.contains("slower")));
+}
