@@ -889,6 +889,13 @@ pub fn synthesize(
         return USAGE;
     }
     let dir = std::path::Path::new(outdir);
+    if dir.exists() && !dir.is_dir() {
+        let _ = writeln!(
+            err,
+            "error: `{outdir}` is a file, not a folder\n  help: `--out` names the folder the bank is written to (created if missing)"
+        );
+        return USAGE;
+    }
     if let Err(e) = std::fs::create_dir_all(dir) {
         let _ = writeln!(err, "error: cannot create `{outdir}`: {e}");
         return USAGE;

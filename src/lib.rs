@@ -161,8 +161,15 @@ pub const MAX_INPUT_BYTES: u64 = 64 << 20;
 pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
     use std::io::Read;
     let mut bytes = Vec::new();
-    let read =
-        std::fs::File::open(path).and_then(|f| f.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes));
+    // `-` is standard input.
+    let read = if path == "-" {
+        std::io::stdin()
+            .lock()
+            .take(MAX_INPUT_BYTES + 1)
+            .read_to_end(&mut bytes)
+    } else {
+        std::fs::File::open(path).and_then(|f| f.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes))
+    };
     if let Err(e) = read {
         let _ = writeln!(err, "error: cannot read `{path}`: {e}");
         return None;

@@ -263,7 +263,7 @@ fn check_process(name: &str, src: &str) -> (i32, String) {
     )
 }
 
-/// Deep inputs: past the documented limits a coded diagnostic (E0002),
+/// Deep inputs: past the documented limits a coded diagnostic (E0003),
 /// below them a normal result; never a stack overflow.
 #[test]
 fn deep_inputs_stop_at_documented_limits() {
@@ -362,7 +362,7 @@ fn deep_inputs_stop_at_documented_limits() {
         let (code, err) = check_process(name, src);
         assert_eq!(code, 1, "{name}: {err}");
         assert!(
-            err.contains("E0002") && err.contains(needle),
+            err.contains("E0003") && err.contains(needle),
             "{name}: {err}"
         );
     }
@@ -543,4 +543,52 @@ fdi Fine for P { signature [1]; poles -2; }
     // s/(s+1) is blind at DC whatever the poles: only the slow-pole
     // warning depends on them.
     assert!(!warnings("Fine").iter().any(|w| w.contains("slower")));
+}
+
+/// Hints that point at the fix: an unknown statement written as an
+/// assignment, the unit after the role, the closest function, `--out`
+/// naming a file; and `-` reads standard input.
+#[test]
+fn hints_that_point_at_the_fix() {
+    let plant =
+        "transfer P (s) { input u : control; input f : fault; output y; G = [1/(s+1), 1]; }\n";
+    let cases = [
+        (
+            format!("{plant}fdi S for P {{ signature [1]; smarg = -0.05; }}\n"),
+            "`smarg` is not a statement of an FDI specification",
+        ),
+        (
+            "model A { input U : control [V]; state x; output y = x; der(x) = -x + U; }\n"
+                .to_string(),
+            "the unit goes before the role",
+        ),
+        (
+            "model A { state x; input u : control; output y = x; der(x) = -x + sgn(u); }\n"
+                .to_string(),
+            "did you mean `sign`?",
+        ),
+    ];
+    for (i, (src, needle)) in cases.iter().enumerate() {
+        let p = temp(&format!("hint{i}"), src);
+        let (code, _, err) = run(&["check", p.to_str().unwrap()]);
+        assert_ne!(code, 0, "{src}");
+        assert!(err.contains(needle), "{src}: {err}");
+    }
+    let (code, _, err) = run(&[
+        "synthesize",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--out",
+        "README.md",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("is a file, not a folder"), "{err}");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fdic"))
+        .args(["check", "-"])
+        .stdin(std::fs::File::open("models/examples/lecture6.ema").unwrap())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("0 error(s)"));
 }

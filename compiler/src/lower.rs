@@ -108,10 +108,10 @@ pub struct Lowerer<'a> {
 
 /// The deepest chain of definitions referring to each other (`let a2 = a1;
 /// let a3 = a2; ...`, parameters likewise) and of instance levels that is
-/// lowered; deeper is E0002 (lowering is recursive).
+/// lowered; deeper is E0003 (lowering is recursive).
 pub const MAX_DEFINITION_DEPTH: usize = 1000;
 /// The most block instances one model may flatten to (fan-out grows
-/// exponentially with the instance depth); more is E0002.
+/// exponentially with the instance depth); more is E0003.
 pub const MAX_INSTANCES: usize = 10_000;
 
 /// Names of the models that some other block instances (components).
@@ -1174,7 +1174,7 @@ impl<'a> Lowerer<'a> {
     }
 
     /// Whether one more instance stays within [`MAX_DEFINITION_DEPTH`]
-    /// levels and [`MAX_INSTANCES`] blocks (else E0002, once).
+    /// levels and [`MAX_INSTANCES`] blocks (else E0003, once).
     fn instance_allowed(&mut self, span: Span) -> bool {
         self.instanced += 1;
         let (levels, total) = (self.stack.len(), self.instanced);

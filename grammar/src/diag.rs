@@ -131,7 +131,7 @@ impl Code {
         use Code::*;
         match self {
             Syntax => "E0001",
-            TooDeep => "E0002",
+            TooDeep => "E0003",
             UnknownKeyword => "E0002",
             UnknownName => "E0101",
             Duplicate => "E0102",
@@ -277,15 +277,38 @@ pub fn did_you_mean<'a, I>(word: &str, candidates: I) -> Option<String>
 where
     I: IntoIterator<Item = &'a str>,
 {
-    let limit = (word.chars().count() / 3).max(1);
-    let mut best: Option<(usize, &str)> = None;
+    let n = word.chars().count();
+    // Long words have no near neighbour among names (and the edit distance
+    // is quadratic in the lengths).
+    if n > 64 {
+        return None;
+    }
+    let limit = (n / 3).max(1);
+    let w = word.to_lowercase();
+    // Ties go to a candidate that contains the word's letters in order
+    // (`sgn`: `sign` before `sin`).
+    let subsequence = |c: &str| {
+        let mut it = c.chars();
+        w.chars().all(|x| it.any(|y| y == x))
+    };
+    let mut best: Option<(usize, bool, &str)> = None;
     for c in candidates {
-        let d = edit_distance(&word.to_lowercase(), &c.to_lowercase());
-        if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
-            best = Some((d, c));
+        let m = c.chars().count();
+        if m.abs_diff(n) > limit {
+            continue;
+        }
+        let lc = c.to_lowercase();
+        let d = edit_distance(&w, &lc);
+        let sub = subsequence(&lc);
+        let better = match best {
+            None => true,
+            Some((bd, bs, _)) => d < bd || (d == bd && sub && !bs),
+        };
+        if d <= limit && better {
+            best = Some((d, sub, c));
         }
     }
-    best.map(|(_, c)| c.to_string())
+    best.map(|(_, _, c)| c.to_string())
 }
 
 #[cfg(test)]
@@ -300,5 +323,10 @@ mod tests {
             Some("parameter")
         );
         assert_eq!(did_you_mean("xyz", ["parameter", "state"]), None);
+        assert_eq!(
+            did_you_mean("sgn", ["sin", "sign"]).as_deref(),
+            Some("sign")
+        );
+        assert_eq!(did_you_mean(&"x".repeat(100_000), ["x"]), None);
     }
 }

@@ -30,7 +30,7 @@ pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer", "fdi"];
 /// Parse a whole file. On a syntax error, returns one diagnostic at the
 /// furthest position the parser reached, listing what it expected there.
 /// The deepest nesting of parentheses, brackets and braces accepted (the
-/// parser is recursive; a deeper input is refused with E0002).
+/// parser is recursive; a deeper input is refused with E0003).
 pub const MAX_NESTING: usize = 256;
 /// The deepest expression accepted (operators and nesting, e.g. a sum of
 /// more terms than this; every later pass is recursive).
@@ -258,7 +258,16 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         format!("syntax error: expected {what}, found {found}"),
     )
     .label(format!("expected {what} here"));
-    if src[pos.min(src.len())..].starts_with('μ') {
+    let stmt_start = src[..pos.min(src.len())]
+        .rfind([';', '{', '}'])
+        .map_or(0, |i| i + 1);
+    let stmt = src[stmt_start..pos.min(src.len())].trim_start();
+    if src[pos.min(src.len())..].starts_with('[')
+        && (stmt.starts_with("input") || stmt.starts_with("fault"))
+        && stmt.contains(':')
+    {
+        d = d.hint("the unit goes before the role: `input U [V] : control;`");
+    } else if src[pos.min(src.len())..].starts_with('μ') {
         d = d.hint("the micro prefix is `µ` (U+00B5, the micro sign) or `u`, not the Greek letter `μ` (U+03BC): e.g. `[µm]` or `[um]`");
     } else if let Some(h) = syntax_hint(src, pos, &expected) {
         d = d.hint(h);
