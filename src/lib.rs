@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fdic_compiler::lower::{file_diagnostics, instance_users};
 use fdic_compiler::model::{FlatModel, Role};
 use fdic_compiler::numerics::DescriptorSystem;
-use fdic_grammar::Diagnostic;
+use fdic_grammar::{Code, Diagnostic};
 use serde::Serialize;
 use serde_json::json;
 use std::io::Write;
@@ -197,9 +197,19 @@ pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
     }
 }
 
+/// The most diagnostics rendered for one file; the rest are counted.
+pub const MAX_DIAGNOSTICS_SHOWN: usize = 100;
+
 pub(crate) fn report(path: &str, src: &str, diags: &[Diagnostic], err: &mut dyn Write) {
-    for d in diags {
+    for d in diags.iter().take(MAX_DIAGNOSTICS_SHOWN) {
         let _ = err.write_all(render::render(path, src, d).as_bytes());
+    }
+    if diags.len() > MAX_DIAGNOSTICS_SHOWN {
+        let _ = writeln!(
+            err,
+            "... and {} more diagnostic(s) in `{path}` (the first {MAX_DIAGNOSTICS_SHOWN} are shown)",
+            diags.len() - MAX_DIAGNOSTICS_SHOWN
+        );
     }
 }
 
@@ -325,6 +335,17 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
     // `lower` repeats the file-level diagnostics for every block, and an error in
     // a component shows in every model that instances it: keep each once.
     let mut diags = file_diagnostics(&file);
+    // Seen diagnostics by (code, span, message): a linear search per
+    // diagnostic was quadratic (20,000 errors: 81 s).
+    let mut seen: std::collections::HashSet<(Code, usize, usize, String)> = diags
+        .iter()
+        .map(|d| (d.code, d.span.start, d.span.end, d.message.clone()))
+        .collect();
+    let mut keep = |d: &Diagnostic, diags: &mut Vec<Diagnostic>| {
+        if seen.insert((d.code, d.span.start, d.span.end, d.message.clone())) {
+            diags.push(d.clone());
+        }
+    };
     let mut blocks = Vec::new();
     for b in &file.blocks {
         let instanced_by = users
@@ -339,16 +360,12 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 Ok(m) => {
                     summary = Some(ModelSummary::of(&m));
                     for w in &m.warnings {
-                        if !diags.contains(w) {
-                            diags.push(w.clone());
-                        }
+                        keep(w, &mut diags);
                     }
                 }
                 Err(ds) => {
-                    for d in ds {
-                        if !diags.contains(&d) {
-                            diags.push(d);
-                        }
+                    for d in &ds {
+                        keep(d, &mut diags);
                     }
                 }
             }
@@ -367,10 +384,8 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
     let mut specs = Vec::new();
     for sp in &file.specs {
         if let Err(ds) = fdic_compiler::fdispec::lower_spec(&file, &sp.name.name) {
-            for d in ds {
-                if !diags.contains(&d) {
-                    diags.push(d);
-                }
+            for d in &ds {
+                keep(d, &mut diags);
             }
         }
         specs.push(json!({ "name": sp.name.name, "model": sp.model.name, "doc": sp.doc }));

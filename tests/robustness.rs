@@ -592,3 +592,27 @@ fn hints_that_point_at_the_fix() {
     assert_eq!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stdout).contains("0 error(s)"));
 }
+
+/// Many errors on one long line: the first 100 shown, each with an excerpt
+/// of the line, the rest counted; no quadratic time (20,000 errors used to
+/// take 81 s and print 46 MB).
+#[test]
+fn many_diagnostics_are_capped_and_excerpted() {
+    let lets: Vec<String> = (0..3000).map(|i| format!("let a{i} = nope{i};")).collect();
+    let src = format!(
+        "// first line\nmodel M {{ state x; output y = x; der(x) = -x; {} }}\n",
+        lets.join(" ")
+    );
+    let p = temp("many", &src);
+    let (code, _, err) = run(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert_eq!(
+        err.matches("[E0101]").count(),
+        100,
+        "{}",
+        &err[..2000.min(err.len())]
+    );
+    assert!(err.contains("... and 2900 more diagnostic(s)"));
+    assert!(err.contains(":2:"), "positions keep their line");
+    assert!(err.len() < 200_000, "{} bytes", err.len());
+}

@@ -110,6 +110,9 @@ pub struct Lowerer<'a> {
 /// let a3 = a2; ...`, parameters likewise) and of instance levels that is
 /// lowered; deeper is E0003 (lowering is recursive).
 pub const MAX_DEFINITION_DEPTH: usize = 1000;
+/// Unknown names get a did-you-mean hint in the first this many
+/// diagnostics of a lowering (the CLI shows the first 100).
+pub const SUGGESTED_DIAGNOSTICS: usize = 200;
 /// The most block instances one model may flatten to (fan-out grows
 /// exponentially with the instance depth); more is E0003.
 pub const MAX_INSTANCES: usize = 10_000;
@@ -1432,7 +1435,13 @@ impl<'a> Lowerer<'a> {
             .names
             .contains_key(&bad.name)
             .then(|| format!("`{}` is not an instance, so it has no members", bad.name));
-        d = d.suggest(&bad.name, cands.iter().copied(), no_members);
+        // Suggestions cost a pass over every name: only for the
+        // diagnostics that will be shown.
+        if self.diags.len() < SUGGESTED_DIAGNOSTICS {
+            d = d.suggest(&bad.name, cands.iter().copied(), no_members);
+        } else if let Some(h) = no_members {
+            d = d.hint(h);
+        }
         self.err(d);
     }
 
