@@ -2356,19 +2356,25 @@ impl<'a> Lowerer<'a> {
                 let x = self.rational(scope, a, var)?;
                 if *op == BinOp::Pow {
                     let (n, _) = self.expr(scope, b);
-                    let k = self
-                        .m
-                        .arena
-                        .constant(n)
-                        .filter(|k| k.fract() == 0.0 && k.abs() < 64.0);
-                    let Some(k) = k else {
+                    let c = self.m.arena.constant(n);
+                    let Some(k) = c.filter(|k| k.fract() == 0.0 && k.abs() < 64.0) else {
+                        let large = c.is_some_and(|k| k.fract() == 0.0);
                         self.err(
                             Diagnostic::error(
                                 Code::BadTransferFunction,
                                 b.span,
-                                "exponents in a transfer function must be integer constants",
+                                if large {
+                                    "exponents in a transfer function are integers below 64 in magnitude"
+                                } else {
+                                    "exponents in a transfer function must be integer constants"
+                                },
                             )
-                            .label("not an integer"),
+                            .label(if large { "too large" } else { "not an integer" })
+                            .hint(if large {
+                                "a polynomial of such degree cannot be realized from its coefficients: write a series of low-order blocks"
+                            } else {
+                                "write an integer power, e.g. `(s+1)^2`"
+                            }),
                         );
                         return None;
                     };
