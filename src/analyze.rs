@@ -55,8 +55,10 @@ pub struct Certificate {
     /// `FDtol` (a disagreement is an error only then).
     pub conclusive: bool,
     /// The smallest ratio between a rank threshold and the nearest singular value.
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
     pub rank_margin: f64,
     /// How far its detection decisions were from `FDtol` (a ratio).
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
     pub detect_margin: f64,
     pub agrees: bool,
 }
@@ -78,7 +80,9 @@ pub struct FilterReport {
     pub dc_gains: Option<Vec<f64>>,
     pub normalization: Option<String>,
     pub checks: Vec<Check>,
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_opt_number")]
     pub sensitivity_condition: Option<f64>,
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_opt_number")]
     pub fault_to_noise_gap: Option<f64>,
     /// What a designer should know although the filter verified: a fault
     /// of the row with (near) zero DC gain (the residual is blind to a
@@ -92,6 +96,7 @@ pub struct FilterReport {
 pub struct Reduction {
     pub from_order: usize,
     pub to_order: usize,
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
     pub error_bound: f64,
     /// Hankel singular values of the stable part.
     pub hankel_singular_values: Vec<f64>,

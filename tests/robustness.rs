@@ -616,3 +616,34 @@ fn many_diagnostics_are_capped_and_excerpted() {
     assert!(err.contains(":2:"), "positions keep their line");
     assert!(err.len() < 200_000, "{} bytes", err.len());
 }
+
+/// JSON never turns a non-finite number into a silent `null`: a static
+/// filter's largest pole real part (it has none) is `"-inf"`.
+#[test]
+fn non_finite_numbers_are_flagged_in_json() {
+    let (code, out, err) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let row3 = &v[0]["bank"][2];
+    assert_eq!(row3["order"], 0);
+    let stability = row3["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "stability")
+        .unwrap();
+    assert_eq!(stability["value"], "-inf");
+    // No check value or limit anywhere is null.
+    for f in v[0]["bank"].as_array().unwrap() {
+        for c in f["checks"].as_array().unwrap() {
+            assert!(!c["value"].is_null() && !c["limit"].is_null(), "{c}");
+        }
+    }
+}

@@ -70,8 +70,11 @@ pub struct Check {
     pub kind: CheckKind,
     pub name: &'static str,
     pub passed: bool,
-    /// What was measured, and the limit it was held to.
+    /// What was measured, and the limit it was held to (non-finite values
+    /// as `"inf"`, `"-inf"`, `"nan"` in JSON).
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
     pub value: f64,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
     pub limit: f64,
     pub detail: String,
 }

@@ -51,6 +51,7 @@ pub struct Inspection {
 pub struct Stability {
     pub stable: bool,
     /// Largest real part (continuous) or largest modulus (discrete) of the finite poles.
+    #[serde(serialize_with = "serialize_opt_number")]
     pub abscissa: Option<f64>,
     /// Poles on or beyond the stability boundary (`Re λ ≥ −√ε`, discrete `|λ| ≥ 1 − √ε`).
     pub unstable_poles: usize,
@@ -155,6 +156,22 @@ pub fn gain_value(x: f64) -> serde_json::Value {
     } else {
         serde_json::json!("-inf")
     }
+}
+
+/// Serialize a number with [`gain_value`] (non-finite values as strings,
+/// never JSON's silent `null`).
+pub fn serialize_number<S: serde::Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    gain_value(*x).serialize(s)
+}
+
+/// Serialize an optional number with [`gain_value`] (`None` is `null`).
+pub fn serialize_opt_number<S: serde::Serializer>(
+    x: &Option<f64>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    x.map(gain_value).serialize(s)
 }
 
 /// Serialize rows of gains with [`gain_value`].
