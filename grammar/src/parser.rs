@@ -43,10 +43,18 @@ thread_local! {
     static TOO_DEEP: std::cell::Cell<Option<(Span, usize)>> = const { std::cell::Cell::new(None) };
 }
 
-/// The first bracket that opens a level deeper than [`MAX_NESTING`]
-/// (comments and strings skipped).
-fn nesting_too_deep(src: &str) -> Option<usize> {
+/// What a scan of the raw text finds (comments and strings skipped): the
+/// first bracket that opens a level deeper than [`MAX_NESTING`], and the
+/// start of a `/*` comment that is never closed.
+#[derive(Default)]
+struct RawScan {
+    too_deep: Option<usize>,
+    unterminated_comment: Option<usize>,
+}
+
+fn scan_raw(src: &str) -> RawScan {
     let b = src.as_bytes();
+    let mut out = RawScan::default();
     let (mut i, mut depth) = (0, 0usize);
     while i < b.len() {
         match b[i] {
@@ -56,9 +64,14 @@ fn nesting_too_deep(src: &str) -> Option<usize> {
                 }
             }
             b'/' if b.get(i + 1) == Some(&b'*') => {
+                let start = i;
                 i += 2;
                 while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
                     i += 1;
+                }
+                if i + 1 >= b.len() {
+                    out.unterminated_comment = Some(start);
+                    return out;
                 }
                 i += 1;
             }
@@ -70,8 +83,8 @@ fn nesting_too_deep(src: &str) -> Option<usize> {
             }
             b'(' | b'[' | b'{' => {
                 depth += 1;
-                if depth > MAX_NESTING {
-                    return Some(i);
+                if depth > MAX_NESTING && out.too_deep.is_none() {
+                    out.too_deep = Some(i);
                 }
             }
             b')' | b']' | b'}' => depth = depth.saturating_sub(1),
@@ -79,7 +92,7 @@ fn nesting_too_deep(src: &str) -> Option<usize> {
         }
         i += 1;
     }
-    None
+    out
 }
 
 /// The depth of an expression tree, without recursion.
@@ -103,7 +116,7 @@ fn expr_depth(e: &Expr) -> usize {
 }
 
 pub fn parse(src: &str) -> Result<File, Diagnostic> {
-    if let Some(at) = nesting_too_deep(src) {
+    if let Some(at) = scan_raw(src).too_deep {
         return Err(Diagnostic::error(
             Code::TooDeep,
             Span::new(at, at + 1),
@@ -180,44 +193,8 @@ fn describe(rule: &Rule) -> Option<&'static str> {
     })
 }
 
-/// The start of a `/*` comment that is never closed (outside strings and
-/// line comments).
-fn unterminated_comment(src: &str) -> Option<usize> {
-    let b = src.as_bytes();
-    let mut i = 0;
-    while i < b.len() {
-        match b[i] {
-            b'/' if b.get(i + 1) == Some(&b'/') => {
-                while i < b.len() && b[i] != b'\n' {
-                    i += 1;
-                }
-            }
-            b'/' if b.get(i + 1) == Some(&b'*') => {
-                let start = i;
-                i += 2;
-                while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
-                    i += 1;
-                }
-                if i + 1 >= b.len() {
-                    return Some(start);
-                }
-                i += 1;
-            }
-            b'"' => {
-                i += 1;
-                while i < b.len() && b[i] != b'"' {
-                    i += 1;
-                }
-            }
-            _ => {}
-        }
-        i += 1;
-    }
-    None
-}
-
 fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
-    if let Some(at) = unterminated_comment(src) {
+    if let Some(at) = scan_raw(src).unterminated_comment {
         return Diagnostic::error(
             Code::Syntax,
             Span::new(at, at + 2),
