@@ -334,7 +334,8 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
     let users = instance_users(&file);
     // `lower` repeats the file-level diagnostics for every block, and an error in
     // a component shows in every model that instances it: keep each once.
-    let mut diags = file_diagnostics(&file);
+    let file_diags = file_diagnostics(&file);
+    let mut diags = file_diags.clone();
     // Seen diagnostics by (code, span, message): a linear search per
     // diagnostic was quadratic (20,000 errors: 81 s).
     let mut seen: std::collections::HashSet<(Code, usize, usize, String)> = diags
@@ -356,7 +357,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
         let component = !instanced_by.is_empty();
         let mut summary = None;
         if !component {
-            match fdic_compiler::lower(&file, &b.name.name) {
+            match fdic_compiler::lower::lower_with(&file, &b.name.name, &file_diags) {
                 Ok(m) => {
                     summary = Some(ModelSummary::of(&m));
                     for w in &m.warnings {

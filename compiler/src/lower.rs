@@ -286,7 +286,18 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
 
 /// Lower the block `name` of `file` as the top-level model.
 pub fn lower(file: &File, name: &str) -> Result<FlatModel, Vec<Diagnostic>> {
-    let mut diags = file_diagnostics(file);
+    lower_with(file, name, &file_diagnostics(file))
+}
+
+/// [`lower`] with the file's diagnostics ([`file_diagnostics`]) computed
+/// once for all its blocks (lowering every block of a file of `B` blocks
+/// was `O(B²)` otherwise).
+pub fn lower_with(
+    file: &File,
+    name: &str,
+    file_diags: &[Diagnostic],
+) -> Result<FlatModel, Vec<Diagnostic>> {
+    let mut diags = file_diags.to_vec();
     let Some(block) = file.block(name) else {
         diags.push(Diagnostic::error(
             Code::UnknownModel,
