@@ -113,7 +113,10 @@ pub struct AnalysisReport {
     pub operating_point: String,
     pub tolerances: String,
     pub options: FdiOptions,
+    /// The synthesis model's descriptor order (dynamic states plus
+    /// algebraic variables), and `rank E`, its dynamic states.
     pub states: usize,
+    pub dynamic_states: usize,
     pub measured: Vec<String>,
     pub known: Vec<String>,
     pub disturbances: Vec<String>,
@@ -406,6 +409,14 @@ fn run_spec(
         tolerances: opts.tol.to_string(),
         options: opts.clone(),
         states: sys.order(),
+        dynamic_states: {
+            let tol = fdic_compiler::numerics::Tolerances::default();
+            let en = sys
+                .e
+                .as_ref()
+                .map_or(1.0, |e| fdic_compiler::numerics::linalg::norm1(e.as_ref()));
+            sys.rank_e(tol.threshold_e(en, sys.order()))
+        },
         measured: sys.output_names.clone(),
         known: group_names(&sys, 0),
         disturbances: group_names(&sys, 1),
@@ -502,9 +513,18 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     if let Some(d) = &r.doc {
         s.push_str(&format!("{d}\n"));
     }
+    // The counts of `fdic check`: dynamic states and algebraic variables.
+    let states = if r.dynamic_states == r.states {
+        format!("{} states", r.states)
+    } else {
+        format!(
+            "{} states and {} algebraic variables",
+            r.dynamic_states,
+            r.states - r.dynamic_states
+        )
+    };
     s.push_str(&format!(
-        "model: {} states; measured {}; known {}; disturbances {}; faults {}; noise {}\n",
-        r.states,
+        "model: {states}; measured {}; known {}; disturbances {}; faults {}; noise {}\n",
         r.measured.join(", "),
         list(&r.known),
         list(&r.disturbances),

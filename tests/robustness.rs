@@ -647,3 +647,33 @@ fn non_finite_numbers_are_flagged_in_json() {
         }
     }
 }
+
+/// `check` and `analyze` count the same way: dynamic states and algebraic
+/// variables (the full EMA model: 9 and 11), not "20 states" in one of them.
+#[test]
+fn state_counts_agree_between_check_and_analyze() {
+    let (_, check, _) = run(&["check", "models/ema.ema"]);
+    assert!(
+        check.contains("EmaSynthesis: continuous, 9 states, 11 algebraic variables"),
+        "{check}"
+    );
+    let (code, text, err) = run(&["analyze", "models/ema.ema", "--spec", "PaperFullDamped"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("model: 9 states and 11 algebraic variables;"),
+        "{text}"
+    );
+    let (_, json, _) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "PaperFullDamped",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        (v[0]["states"].as_u64(), v[0]["dynamic_states"].as_u64()),
+        (Some(20), Some(9))
+    );
+}
