@@ -111,6 +111,10 @@ pub struct AnalysisReport {
     pub doc: Option<String>,
     pub model: String,
     pub operating_point: String,
+    /// The inputs and outputs at the operating point (a trim's solved
+    /// inputs among them), in their declared units.
+    pub point_inputs: Vec<PointValue>,
+    pub point_outputs: Vec<PointValue>,
     pub tolerances: String,
     pub options: FdiOptions,
     /// The synthesis model's descriptor order (dynamic states plus
@@ -132,6 +136,34 @@ pub struct AnalysisReport {
     pub check: bool,
     pub requested: Vec<RowFeasibility>,
     pub bank: Vec<FilterReport>,
+}
+
+/// A signal's value at the operating point, in its declared unit.
+#[derive(Serialize)]
+pub struct PointValue {
+    pub name: String,
+    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
+    pub value: f64,
+    pub unit: Option<String>,
+}
+
+impl PointValue {
+    fn of(s: &fdic_compiler::model::Signal, si: f64) -> PointValue {
+        PointValue {
+            name: s.name.clone(),
+            value: si / s.scale,
+            unit: s.unit.clone(),
+        }
+    }
+    fn text(&self) -> String {
+        let v = format!("{:.6}", self.value);
+        let v = v.trim_end_matches('0').trim_end_matches('.');
+        let v = if v == "-0" { "0" } else { v };
+        match &self.unit {
+            Some(u) => format!("{} = {v} [{u}]", self.name),
+            None => format!("{} = {v}", self.name),
+        }
+    }
 }
 
 /// What `fdic analyze` computes beyond the specification's own request.
@@ -406,6 +438,18 @@ fn run_spec(
         doc: p.doc.clone(),
         model: p.model.clone(),
         operating_point: lin.operating_point.name.clone(),
+        point_inputs: m
+            .inputs
+            .iter()
+            .zip(&lin.operating_point.point.u)
+            .map(|(i, &v)| PointValue::of(&i.signal, v))
+            .collect(),
+        point_outputs: m
+            .outputs
+            .iter()
+            .zip(&lin.operating_point.y)
+            .map(|(o, &v)| PointValue::of(&o.signal, v))
+            .collect(),
         tolerances: opts.tol.to_string(),
         options: opts.clone(),
         states: sys.order(),
@@ -530,6 +574,24 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         list(&r.disturbances),
         r.faults.join(", "),
         list(&r.noise)
+    ));
+    let values = |v: &[PointValue]| {
+        const SHOWN: usize = 12;
+        let mut t: Vec<String> = v.iter().take(SHOWN).map(PointValue::text).collect();
+        if v.len() > SHOWN {
+            t.push(format!("and {} more", v.len() - SHOWN));
+        }
+        if t.is_empty() {
+            "-".to_string()
+        } else {
+            t.join(", ")
+        }
+    };
+    s.push_str(&format!(
+        "operating point `{}`: inputs {}; outputs {}\n",
+        r.operating_point,
+        values(&r.point_inputs),
+        values(&r.point_outputs)
     ));
     if let Some(red) = &r.reduction {
         s.push_str(&format!(

@@ -677,3 +677,38 @@ fn state_counts_agree_between_check_and_analyze() {
         (Some(20), Some(9))
     );
 }
+
+/// The report says where it linearized: the trim `held` of the paper's
+/// model solves M_L3 = −17.34 N·m with the current at 25 A (the values the
+/// issue's reviewers read off the trim), in declared units.
+#[test]
+fn reports_show_the_operating_point() {
+    let (code, text, err) = run(&["analyze", "models/ema.ema", "--spec", "Paper"]);
+    assert_eq!(code, 0, "{err}");
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("operating point `held`"))
+        .unwrap();
+    for needle in ["U = 3 [V]", "M_L3 = -17.344444 [N*m]", "y_I = 25 [A]"] {
+        assert!(line.contains(needle), "{line}");
+    }
+    let (_, json, _) = run(&[
+        "analyze",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let u = v[0]["point_inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["name"] == "U")
+        .unwrap();
+    assert_eq!(
+        (u["value"].as_f64(), u["unit"].as_str()),
+        (Some(3.0), Some("V"))
+    );
+}
