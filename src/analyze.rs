@@ -234,6 +234,35 @@ fn filter_warnings(
     out
 }
 
+/// A number for people: integers as integers, moderate values with four
+/// significant digits, the rest in scientific notation; `inf`, `-inf`.
+fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() {
+            "nan".into()
+        } else if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+    }
+    let a = x.abs();
+    if x == x.round() && a < 1e6 {
+        format!("{x:.0}")
+    } else if (1e-3..1e4).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+        let t = format!("{x:.digits$}");
+        let t = if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        };
+        t
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
 fn fmt_pole_short(z: C64) -> String {
     if z.im == 0.0 {
         format!("{:.4e}", z.re)
@@ -706,10 +735,7 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             f.poles.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
         };
         let dc = f.dc_gains.as_ref().map_or("undefined".into(), |g| {
-            g.iter()
-                .map(|x| format!("{x:.4e}"))
-                .collect::<Vec<_>>()
-                .join(", ")
+            g.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", ")
         });
         let order = f.order.map_or("-".into(), |o| {
             format!("{o} (least {})", f.least_order.unwrap_or(o))
@@ -721,7 +747,19 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         let detail = f.error.clone().unwrap_or_else(|| {
             f.checks
                 .iter()
-                .map(|c| format!("{} {:.1e}", c.name, c.value))
+                .map(|c| {
+                    format!(
+                        "{} {} ({} {})",
+                        c.name,
+                        fmt_num(c.value),
+                        if c.passed {
+                            "ok, limit"
+                        } else {
+                            "FAILED, limit"
+                        },
+                        fmt_num(c.limit)
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         });

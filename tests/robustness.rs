@@ -712,3 +712,15 @@ fn reports_show_the_operating_point() {
         (Some(3.0), Some("V"))
     );
 }
+
+/// Figures for people: every check with its figure, its limit and its
+/// verdict; integers as integers, small numbers in scientific notation.
+#[test]
+fn report_figures_are_readable() {
+    let (code, text, err) = run(&["analyze", "models/ema.ema", "--spec", "Paper"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("DC gains 1, 0, 0;"), "{text}");
+    assert!(text.contains("(ok, limit 1.0e-8)"), "{text}");
+    assert!(text.contains("order 0 (ok, limit 0)"), "{text}");
+    assert!(!text.contains("1.0e0"), "{text}");
+}
