@@ -267,28 +267,17 @@ fn check_process(name: &str, src: &str) -> (i32, String) {
 /// below them a normal result; never a stack overflow.
 #[test]
 fn deep_inputs_stop_at_documented_limits() {
-    let lets = |k: usize| -> String {
+    // `KEYWORD n0 = first; KEYWORD n1 = n0; ...`: k definitions in a chain.
+    let defs = |keyword: &str, n: &str, first: &str, k: usize| -> String {
         (0..k)
-            .map(|i| {
-                if i == 0 {
-                    "let a0 = x;".to_string()
-                } else {
-                    format!("let a{i} = a{};", i - 1)
-                }
+            .map(|i| match i {
+                0 => format!("{keyword} {n}0 = {first};"),
+                _ => format!("{keyword} {n}{i} = {n}{};", i - 1),
             })
             .collect()
     };
-    let params = |k: usize| -> String {
-        (0..k)
-            .map(|i| {
-                if i == 0 {
-                    "parameter p0 = 1;".to_string()
-                } else {
-                    format!("parameter p{i} = p{};", i - 1)
-                }
-            })
-            .collect()
-    };
+    let lets = |k: usize| defs("let", "a", "x", k);
+    let params = |k: usize| defs("parameter", "p", "1", k);
     let chain = |k: usize| -> String {
         let mut s = "model M0 { input v; state x; output y = x; der(x) = -x + v; }\n".to_string();
         for i in 1..k {

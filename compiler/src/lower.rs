@@ -1107,9 +1107,7 @@ impl<'a> Lowerer<'a> {
                     )));
                     return None;
                 }
-                for (o, i) in g1.outputs.iter().zip(&g2.inputs) {
-                    self.port_equation(i.1, o.1, c.span, &origin);
-                }
+                self.wire(&g1.outputs, &g2.inputs, c.span, &origin);
                 Some(Ports {
                     inputs: g1.inputs.clone(),
                     outputs: g2.outputs.clone(),
@@ -1129,8 +1127,7 @@ impl<'a> Lowerer<'a> {
                 }
                 let mut inputs = Vec::new();
                 for (a, b) in g1.inputs.iter().zip(&g2.inputs) {
-                    let v = self.port(&own, &a.0, c.span);
-                    let vn = self.m.arena.var(self.m.alg_var[v]);
+                    let (v, vn) = self.port(&own, &a.0, c.span);
                     self.port_equation(a.1, vn, c.span, &origin);
                     self.port_equation(b.1, vn, c.span, &origin);
                     inputs.push((a.0.clone(), v));
@@ -1159,17 +1156,14 @@ impl<'a> Lowerer<'a> {
                 }
                 let mut inputs = Vec::new();
                 for (a, y2) in g.inputs.iter().zip(&h.outputs) {
-                    let v = self.port(&own, &a.0, c.span);
-                    let vn = self.m.arena.var(self.m.alg_var[v]);
+                    let (v, vn) = self.port(&own, &a.0, c.span);
                     let s = self.m.arena.num(sign);
                     let fb = self.m.arena.mul(s, y2.1);
                     let value = self.m.arena.add(vn, fb);
                     self.port_equation(a.1, value, c.span, &origin);
                     inputs.push((a.0.clone(), v));
                 }
-                for (o, i) in g.outputs.iter().zip(&h.inputs) {
-                    self.port_equation(i.1, o.1, c.span, &origin);
-                }
+                self.wire(&g.outputs, &h.inputs, c.span, &origin);
                 Some(Ports {
                     inputs,
                     outputs: g.outputs.clone(),
@@ -1213,16 +1207,30 @@ impl<'a> Lowerer<'a> {
         false
     }
 
-    /// A new input port (an algebraic variable) of a composition.
-    fn port(&mut self, prefix: &str, name: &str, span: Span) -> usize {
-        self.new_alg(Signal {
+    /// A new input port (an algebraic variable) of a composition, and its node.
+    fn port(&mut self, prefix: &str, name: &str, span: Span) -> (usize, NodeId) {
+        let i = self.new_alg(Signal {
             name: format!("{prefix}{name}"),
             unit: None,
             scale: 1.0,
             dim: None,
             doc: None,
             span,
-        })
+        });
+        (i, self.m.arena.var(self.m.alg_var[i]))
+    }
+
+    /// `inputs[k] = outputs[k]`: one block's outputs into the next one's inputs.
+    fn wire(
+        &mut self,
+        outputs: &[(String, NodeId, DimInfo)],
+        inputs: &[(String, usize)],
+        span: Span,
+        origin: &str,
+    ) {
+        for (o, i) in outputs.iter().zip(inputs) {
+            self.port_equation(i.1, o.1, span, origin);
+        }
     }
 
     /// The wiring equation `port = value` of a composition.

@@ -221,7 +221,8 @@ pub fn realization_error(
     (a, b, c, d): (&Mat<f64>, &Mat<f64>, &Mat<f64>, &Mat<f64>),
     points: &[C64],
 ) -> (f64, C64) {
-    let n = a.nrows();
+    let sys =
+        super::descriptor::DescriptorSystem::standard(a.clone(), b.clone(), c.clone(), d.clone());
     let mut worst = (0.0, C64::ZERO);
     for &z in points {
         let exact: Vec<Vec<C64>> = g
@@ -229,67 +230,13 @@ pub fn realization_error(
             .map(|r| r.iter().map(|q| q.eval(z)).collect())
             .collect();
         let size = exact.iter().flatten().map(|x| x.abs()).fold(0.0, f64::max);
-        if !size.is_finite() {
-            continue; // a pole of g at the point
-        }
-        // (zI − A) X = B, complex, by Gaussian elimination with pivoting.
-        let mut m: Vec<Vec<C64>> = (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| {
-                        let aij = C64::real(-a[(i, j)]);
-                        if i == j {
-                            aij + z
-                        } else {
-                            aij
-                        }
-                    })
-                    .chain((0..b.ncols()).map(|j| C64::real(b[(i, j)])))
-                    .collect()
-            })
-            .collect();
-        let mut singular = false;
-        for col in 0..n {
-            let piv = (col..n)
-                .max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))
-                .unwrap_or(col);
-            if m[piv][col].abs() == 0.0 {
-                singular = true;
-                break;
-            }
-            m.swap(col, piv);
-            let pv = m[col][col];
-            for r in col + 1..n {
-                let f = m[r][col] / pv;
-                if f.abs() != 0.0 {
-                    for j in col..m[r].len() {
-                        let v = m[col][j];
-                        m[r][j] = m[r][j] - f * v;
-                    }
-                }
-            }
-        }
-        if singular {
+        // A pole of g or of the realization at the point: no comparison there.
+        let (true, Some(real)) = (size.is_finite(), sys.eval(z)) else {
             continue;
-        }
-        let cols = b.ncols();
-        let mut x = vec![vec![C64::ZERO; cols]; n];
-        for i in (0..n).rev() {
-            for j in 0..cols {
-                let mut v = m[i][n + j];
-                for k in i + 1..n {
-                    v = v - m[i][k] * x[k][j];
-                }
-                x[i][j] = v / m[i][i];
-            }
-        }
-        for (i, row) in exact.iter().enumerate() {
-            for (j, e) in row.iter().enumerate() {
-                let mut v = C64::real(d[(i, j)]);
-                for k in 0..n {
-                    v = v + C64::real(c[(i, k)]) * x[k][j];
-                }
-                let err = (v - *e).abs() / size.max(f64::MIN_POSITIVE);
+        };
+        for (er, rr) in exact.iter().zip(&real) {
+            for (e, v) in er.iter().zip(rr) {
+                let err = (*v - *e).abs() / size.max(f64::MIN_POSITIVE);
                 if err > worst.0 || !err.is_finite() {
                     worst = (if err.is_finite() { err } else { f64::INFINITY }, z);
                 }
