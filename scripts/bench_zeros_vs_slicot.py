@@ -18,6 +18,7 @@ Steps:
 Run: pip install slycot scipy && python3 scripts/bench_zeros_vs_slicot.py [sizes...]
 """
 
+import argparse
 import json
 import os
 import statistics
@@ -31,7 +32,11 @@ import slycot
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), ".."))
 DATA = os.path.join(ROOT, "target", "bench-data")
-SIZES = [int(x) for x in sys.argv[1:]] or [50, 100, 200, 400]
+_ARGS = argparse.ArgumentParser(
+    description="fdic vs SLICOT AG08BD: zeros and Kronecker structure of random descriptor systems."
+)
+_ARGS.add_argument("sizes", nargs="*", type=int, help="state dimensions (default 50 100 200 400)")
+SIZES = _ARGS.parse_args().sizes or [50, 100, 200, 400]
 M = P = 4
 
 

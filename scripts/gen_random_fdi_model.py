@@ -10,12 +10,16 @@ of docs/benchmarks.md: weak signatures of a 32-state, 8-fault model).
 Run: python3 scripts/gen_random_fdi_model.py [n] [p] > benches/models/random32_8faults.ema
 """
 
+import argparse
 import sys
 
 import numpy as np
 
-n = int(sys.argv[1]) if len(sys.argv) > 1 else 32
-p = int(sys.argv[2]) if len(sys.argv) > 2 else 8
+_args = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+_args.add_argument("n", nargs="?", type=int, default=32, help="states (default 32)")
+_args.add_argument("p", nargs="?", type=int, default=8, help="outputs (default 8)")
+_parsed = _args.parse_args()
+n, p = _parsed.n, _parsed.p
 rng = np.random.default_rng(3208)
 A = rng.standard_normal((n, n)) / np.sqrt(n)
 A -= (max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)

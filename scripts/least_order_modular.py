@@ -288,8 +288,8 @@ def main():
     assert len(mats["C"]) == 8 and all(len(r) == 32 for r in mats["C"])
     assert len(mats["D"]) == 8 and all(len(r) == 10 for r in mats["D"])
     rows = ROWS
-    if len(sys.argv) > 1:
-        rows = [ROWS[int(i)] for i in sys.argv[1].split(",")]
+    if ARGS.rows:
+        rows = [ROWS[int(i)] for i in ARGS.rows.split(",")]
     configs = [(P61, gen1, "2^61-1, points j/2, -j/3"), (2147483629, gen2, "2147483629, points (2j+1)/5, -(2j-1)/7")]
     results = {}
     timing = {}
@@ -325,4 +325,9 @@ def main():
 
 
 if __name__ == "__main__":
+    import argparse
+
+    _p = argparse.ArgumentParser(description="Exact least orders of FDI rows over Z_p (two primes).")
+    _p.add_argument("rows", nargs="?", default="", help="comma-separated row indices (default all)")
+    ARGS = _p.parse_args()
     main()
