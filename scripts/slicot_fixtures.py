@@ -246,4 +246,10 @@ def main():
 
 
 if __name__ == "__main__":
+    import argparse
+
+    argparse.ArgumentParser(
+        description="Regenerate compiler/tests/fixtures/slicot_systems.json from SLICOT "
+        "(needs slycot; ctrlsys for the TG01JD orders)."
+    ).parse_args()
     main()
