@@ -4,235 +4,13 @@
 //! that rebuilds every filter as `ss`).
 
 use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
-use fdic_compiler::fdi::genspec::{fdichkspec, fdigenspec};
-use fdic_compiler::fdi::oracle;
-use fdic_compiler::fdi::synthesis::efdisyn;
-use fdic_compiler::fdi::verify::{verify, verify_reduced, Check};
-use fdic_compiler::fdi::{fmt_signature, FdiOptions};
-use fdic_compiler::fdispec::{lower_spec, synthesis_model, ReduceReq, SignatureReq};
 use fdic_compiler::numerics::complex::C64;
-use fdic_compiler::numerics::ops::dc_gain_entries;
-use fdic_compiler::numerics::reduction::{balanced_truncation, OrderChoice};
-use fdic_compiler::numerics::DescriptorSystem;
-use serde::Serialize;
+use fdic_compiler::pipeline::PointValue;
+pub use fdic_compiler::pipeline::{
+    AnalysisReport, AnalyzeOptions, FilterReport, Outcome, PipelineError, RowStatus,
+    BLIND_DC_RATIO, SLOW_POLE_RATIO,
+};
 use std::io::Write;
-
-/// One requested row: feasibility and the least order (Varga's `rdims`,
-/// `orders`, `leastorders`), from the analysis alone.
-#[derive(Serialize)]
-pub struct RowFeasibility {
-    pub signature: String,
-    pub feasible: bool,
-    /// Dimension of the left nullspace of `[G_u G_d G_f0; I 0 0]`: how many
-    /// independent residuals decouple what the row must not see.
-    pub nullspace_dim: usize,
-    /// The left minimal indices (degrees of a minimal polynomial basis).
-    pub degrees: Vec<usize>,
-    /// Their sum: the order of a filter built from the whole basis.
-    pub basis_order: Option<usize>,
-    pub least_order: Option<usize>,
-    /// The search's dimensions grew inconsistently (`dim V_k − dim V_{k−1}`
-    /// decreasing or above the nullspace dimension): a rank decision near
-    /// its threshold, the indices and least order are doubtful.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub doubtful: bool,
-    /// The independent oracle's verdict (`fdic analyze --certify`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub certificate: Option<Certificate>,
-}
-
-/// The least order of a row by the independent oracle (monomial
-/// coefficients of polynomial annihilators, degree by degree, decided at
-/// sampled points; no realization, no nullspace basis), and whether it
-/// agrees with the analysis.
-#[derive(Serialize)]
-pub struct Certificate {
-    pub least_order: Option<usize>,
-    pub nullspace_dim: usize,
-    pub degrees: Vec<usize>,
-    /// The oracle could decide: its rank decisions a factor 1e3 or more
-    /// from their threshold, its detection decisions a factor 10 from
-    /// `FDtol` (a disagreement is an error only then).
-    pub conclusive: bool,
-    /// The smallest ratio between a rank threshold and the nearest singular value.
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
-    pub rank_margin: f64,
-    /// How far its detection decisions were from `FDtol` (a ratio).
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
-    pub detect_margin: f64,
-    pub agrees: bool,
-}
-
-/// One filter of the bank, or why there is none.
-#[derive(Serialize)]
-pub struct FilterReport {
-    pub row: usize,
-    pub signature: String,
-    /// "verified", "rejected" (failed verification) or "failed" (no solution).
-    pub status: &'static str,
-    pub error: Option<String>,
-    pub order: Option<usize>,
-    pub least_order: Option<usize>,
-    pub poles: Vec<C64>,
-    /// DC gain from each fault to the residual, per entry (`"inf"`,
-    /// `"-inf"` in JSON where it diverges).
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_gains")]
-    pub dc_gains: Option<Vec<f64>>,
-    pub normalization: Option<String>,
-    pub checks: Vec<Check>,
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_opt_number")]
-    pub sensitivity_condition: Option<f64>,
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_opt_number")]
-    pub fault_to_noise_gap: Option<f64>,
-    /// What a designer should know although the filter verified: a fault
-    /// of the row with (near) zero DC gain (the residual is blind to a
-    /// bias of it), a filter pole far slower than the plant.
-    pub warnings: Vec<String>,
-    #[serde(skip)]
-    pub q: Option<DescriptorSystem>,
-}
-
-#[derive(Serialize)]
-pub struct Reduction {
-    pub from_order: usize,
-    pub to_order: usize,
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
-    pub error_bound: f64,
-    /// Hankel singular values of the stable part.
-    pub hankel_singular_values: Vec<f64>,
-    /// Unstable and marginal poles are kept whole (not truncated).
-    pub unstable_kept: usize,
-}
-
-#[derive(Serialize)]
-pub struct AnalysisReport {
-    pub schema: &'static str,
-    pub spec: String,
-    pub doc: Option<String>,
-    pub model: String,
-    pub operating_point: String,
-    /// The inputs and outputs at the operating point (a trim's solved
-    /// inputs among them), in their declared units.
-    pub point_inputs: Vec<PointValue>,
-    pub point_outputs: Vec<PointValue>,
-    pub tolerances: String,
-    pub options: FdiOptions,
-    /// The synthesis model's descriptor order (dynamic states plus
-    /// algebraic variables), and `rank E`, its dynamic states.
-    pub states: usize,
-    pub dynamic_states: usize,
-    pub measured: Vec<String>,
-    pub known: Vec<String>,
-    pub disturbances: Vec<String>,
-    pub faults: Vec<String>,
-    pub noise: Vec<String>,
-    pub reduction: Option<Reduction>,
-    pub detection: String,
-    pub achievable: Vec<String>,
-    /// Why the achievable signatures are not listed (too many, or the analysis failed).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub achievable_note: Option<String>,
-    /// `signature check`: the rows were analysed, no filter synthesized.
-    pub check: bool,
-    pub requested: Vec<RowFeasibility>,
-    pub bank: Vec<FilterReport>,
-}
-
-/// A signal's value at the operating point, in its declared unit.
-#[derive(Serialize)]
-pub struct PointValue {
-    pub name: String,
-    #[serde(serialize_with = "fdic_compiler::numerics::inspect::serialize_number")]
-    pub value: f64,
-    pub unit: Option<String>,
-}
-
-impl PointValue {
-    fn of(s: &fdic_compiler::model::Signal, si: f64) -> PointValue {
-        PointValue {
-            name: s.name.clone(),
-            value: si / s.scale,
-            unit: s.unit.clone(),
-        }
-    }
-    fn text(&self) -> String {
-        let v = format!("{:.6}", self.value);
-        let v = v.trim_end_matches('0').trim_end_matches('.');
-        let v = if v == "-0" { "0" } else { v };
-        match &self.unit {
-            Some(u) => format!("{} = {v} [{u}]", self.name),
-            None => format!("{} = {v}", self.name),
-        }
-    }
-}
-
-/// What `fdic analyze` computes beyond the specification's own request.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct AnalyzeOptions {
-    /// Check every requested row with the independent oracle.
-    pub certify: bool,
-    /// List the achievable signatures even when the signature is not
-    /// `achievable` (they cost a search over subsets of the faults).
-    pub achievable: bool,
-}
-
-/// A DC gain below this fraction of the row's largest is a blind spot.
-pub const BLIND_DC_RATIO: f64 = 1e-6;
-/// A filter pole slower than this fraction of the plant's slowest nonzero
-/// pole is flagged.
-pub const SLOW_POLE_RATIO: f64 = 1e-2;
-
-/// The warnings of [`FilterReport::warnings`].
-fn filter_warnings(
-    sys: &DescriptorSystem,
-    row: &[bool],
-    gains: &[f64],
-    poles: &[C64],
-    plant_poles: &[C64],
-) -> Vec<String> {
-    let mut out = Vec::new();
-    let faults = &sys.input_names[sys.groups.ranges()[2].1.clone()];
-    let seen: Vec<usize> = (0..row.len()).filter(|&j| row[j]).collect();
-    let top = seen
-        .iter()
-        .map(|&j| gains[j].abs())
-        .filter(|g| g.is_finite())
-        .fold(0.0, f64::max);
-    for &j in &seen {
-        let g = gains[j].abs();
-        if g.is_finite() && (top == 0.0 || g <= BLIND_DC_RATIO * top) {
-            out.push(format!(
-                "DC gain {:.1e} to `{}`: the residual is blind to a constant bias of this fault (it sees only its changes)",
-                gains[j], faults[j]
-            ));
-        }
-    }
-    let discrete = sys.ts.is_some();
-    let speed = |z: &C64| {
-        if discrete {
-            (1.0 - z.abs()).abs()
-        } else {
-            z.abs()
-        }
-    };
-    let slowest = plant_poles
-        .iter()
-        .map(speed)
-        .filter(|&x| x > 1e-9)
-        .fold(f64::INFINITY, f64::min);
-    if slowest.is_finite() {
-        for p in poles {
-            if speed(p) < SLOW_POLE_RATIO * slowest {
-                out.push(format!(
-                    "filter pole {} is over 100 times slower than the plant's slowest pole ({:.3e}): the residual responds late",
-                    fmt_pole_short(*p),
-                    slowest
-                ));
-            }
-        }
-    }
-    out
-}
 
 /// A number for people: integers as integers, moderate values with four
 /// significant digits, the rest in scientific notation; `inf`, `-inf`.
@@ -263,253 +41,31 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
-fn fmt_pole_short(z: C64) -> String {
-    if z.im == 0.0 {
-        format!("{:.4e}", z.re)
-    } else {
-        format!("{:.4e}{:+.4e}i", z.re, z.im)
-    }
-}
-
-fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
-    s.input_names[s.groups.ranges()[g].1.clone()].to_vec()
-}
-
-/// Run one specification end to end. `Err` carries the exit code (diagnostics written).
-fn run_spec(
+/// Run one specification end to end ([`fdic_compiler::pipeline::run`]).
+/// `Err` carries the exit code (diagnostics written).
+pub(crate) fn run_spec(
     path: &str,
     src: &str,
     file: &fdic_grammar::ast::File,
     name: &str,
     run: AnalyzeOptions,
     err: &mut dyn Write,
-) -> Result<AnalysisReport, i32> {
-    let certify = run.certify;
-    let p = lower_spec(file, name).map_err(|ds| {
-        report(path, src, &ds, err);
-        MODEL_ERROR
-    })?;
-    let mut m = fdic_compiler::lower(file, &p.model).map_err(|ds| {
-        report(path, src, &ds, err);
-        MODEL_ERROR
-    })?;
-    let lin = fdic_compiler::linearize(&mut m, p.at.as_deref()).map_err(|d| {
-        report(path, src, &[d], err);
-        MODEL_ERROR
-    })?;
-    let mut sys = synthesis_model(&p, &lin.system).map_err(|ds| {
-        report(path, src, &ds, err);
-        MODEL_ERROR
-    })?;
-    let opts = p.options.clone();
-    let mut reduction = None;
-    let mut full_model: Option<(DescriptorSystem, f64)> = None;
-    if let Some(r) = p.reduce {
-        let choice = match r {
-            ReduceReq::Order(k) => OrderChoice::Order(k),
-            ReduceReq::Tolerance(t) => OrderChoice::Tolerance(t),
-        };
-        match balanced_truncation(&sys, choice, &opts.tol) {
-            Ok(red) => {
-                reduction = Some(Reduction {
-                    from_order: red.from_order,
-                    to_order: red.sys.order(),
-                    error_bound: red.error_bound,
-                    hankel_singular_values: red.hsv.clone(),
-                    unstable_kept: red.unstable_order,
-                });
-                let (names, groups) = (sys.input_names.clone(), sys.groups);
-                full_model = Some((sys.clone(), red.error_bound));
-                sys = red.sys;
-                sys.input_names = names;
-                sys.groups = groups;
-            }
-            Err(e) => {
-                let _ = writeln!(
-                    err,
-                    "error: specification `{name}`: model reduction failed: {e}"
-                );
-                return Err(MODEL_ERROR);
+) -> Result<Outcome, i32> {
+    fdic_compiler::pipeline::run(src, file, name, run).map_err(|e| {
+        match e {
+            PipelineError::Diagnostics(ds) => report(path, src, &ds, err),
+            PipelineError::Failed(m) => {
+                let _ = writeln!(err, "error: {m}");
             }
         }
-    }
-    let mf = sys.groups.faults;
-    // The achievable signatures: computed when the signature is
-    // `achievable` or when asked (`--achievable`); a fixed signature is
-    // checked row by row, without the search over subsets of the faults.
-    let wanted = p.signature == SignatureReq::Achievable || run.achievable;
-    let (achievable, achievable_note) = if !wanted {
-        (
-            Vec::new(),
-            Some("computed only when asked (`signature achievable;`, or `fdic analyze --achievable`)".into()),
-        )
-    } else {
-        match fdigenspec(&sys, &opts) {
-            Ok(a) => (a, None),
-            Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
-            Err(e) => {
-                let _ = writeln!(err, "error: specification `{name}`: analysis failed: {e}");
-                return Err(MODEL_ERROR);
-            }
-        }
-    };
-    let rows: Vec<Vec<bool>> = match &p.signature {
-        SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
-        SignatureReq::Achievable => achievable.clone(),
-        SignatureReq::Matrix(m) => m.clone(),
-    };
-    let chk = fdichkspec(&sys, &rows, &opts).map_err(|e| {
-        let _ = writeln!(
-            err,
-            "error: specification `{name}`: feasibility check failed: {e}"
-        );
         MODEL_ERROR
-    })?;
-    let requested: Vec<RowFeasibility> = rows
-        .iter()
-        .zip(&chk)
-        .map(|(r, a)| RowFeasibility {
-            signature: fmt_signature(r),
-            feasible: a.least_order.is_some(),
-            nullspace_dim: a.q,
-            degrees: a.degrees.clone(),
-            basis_order: a.basis_order(),
-            least_order: a.least_order,
-            doubtful: !a.consistent,
-            certificate: certify.then(|| {
-                let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
-                let o = oracle::least_order(&sys, r, &opts, kmax);
-                let decided = o.decided();
-                Certificate {
-                    agrees: o.least_order == a.least_order
-                        && (o.least_order.is_none() || o.q == a.q),
-                    detect_margin: o.detect_margin,
-                    least_order: o.least_order,
-                    nullspace_dim: o.q,
-                    degrees: o.degrees,
-                    conclusive: decided,
-                    rank_margin: o.margin,
-                }
-            }),
-        })
-        .collect();
-    let plant_poles =
-        fdic_compiler::numerics::pencil::system_poles(&sys, &opts.tol).finite_eigenvalues;
-    // `signature check`: the rows' analysis only, no filter.
-    let synthesized = if p.check {
-        Vec::new()
-    } else {
-        efdisyn(&sys, &rows, &opts)
-    };
-    let bank = synthesized
-        .into_iter()
-        .enumerate()
-        .map(|(i, f)| match f {
-            Err(e) => FilterReport {
-                row: i + 1,
-                signature: fmt_signature(&rows[i]),
-                status: "failed",
-                error: Some(e.to_string()),
-                order: None,
-                least_order: None,
-                poles: Vec::new(),
-                dc_gains: None,
-                normalization: None,
-                checks: Vec::new(),
-                sensitivity_condition: None,
-                fault_to_noise_gap: None,
-                warnings: Vec::new(),
-                q: None,
-            },
-            Ok(f) => {
-                // The order limit comes from the analysis (fdichkspec), not
-                // from the synthesis run.
-                let limit = chk[i].least_order.unwrap_or(0);
-                let v = match &full_model {
-                    Some((full, bound)) => {
-                        verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
-                    }
-                    None => verify(&sys, &f.q, &rows[i], limit, &opts),
-                };
-                // The filter's R: every fault of the model, then the noise.
-                let rf = fdic_compiler::fdi::select_inputs(
-                    &f.r,
-                    &(0..mf).collect::<Vec<_>>(),
-                    Default::default(),
-                );
-                let g = dc_gain_entries(&rf, &opts.tol);
-                let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
-                let warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
-                let dc = Some(gains);
-                let ok = v.passed();
-                FilterReport {
-                    row: i + 1,
-                    signature: fmt_signature(&rows[i]),
-                    status: if ok { "verified" } else { "rejected" },
-                    error: (!ok).then(|| v.failures().join("; ")),
-                    order: Some(f.order),
-                    least_order: Some(f.least_order),
-                    poles: f.poles.clone(),
-                    dc_gains: dc,
-                    normalization: Some(format!("{} (factor {:.6e})", f.normalization, f.scale)),
-                    checks: v.checks.clone(),
-                    sensitivity_condition: Some(v.sensitivity_condition),
-                    fault_to_noise_gap: v.fault_to_noise_gap,
-                    warnings,
-                    q: ok.then(|| f.q.clone()),
-                }
-            }
-        })
-        .collect();
-    Ok(AnalysisReport {
-        schema: "fdic.analysis/1",
-        spec: p.name.clone(),
-        doc: p.doc.clone(),
-        model: p.model.clone(),
-        operating_point: lin.operating_point.name.clone(),
-        point_inputs: m
-            .inputs
-            .iter()
-            .zip(&lin.operating_point.point.u)
-            .map(|(i, &v)| PointValue::of(&i.signal, v))
-            .collect(),
-        point_outputs: m
-            .outputs
-            .iter()
-            .zip(&lin.operating_point.y)
-            .map(|(o, &v)| PointValue::of(&o.signal, v))
-            .collect(),
-        tolerances: opts.tol.to_string(),
-        options: opts.clone(),
-        states: sys.order(),
-        dynamic_states: {
-            let tol = fdic_compiler::numerics::Tolerances::default();
-            let en = sys
-                .e
-                .as_ref()
-                .map_or(1.0, |e| fdic_compiler::numerics::linalg::norm1(e.as_ref()));
-            sys.rank_e(tol.threshold_e(en, sys.order()))
-        },
-        measured: sys.output_names.clone(),
-        known: group_names(&sys, 0),
-        disturbances: group_names(&sys, 1),
-        faults: group_names(&sys, 2),
-        noise: group_names(&sys, 3),
-        reduction,
-        detection: if opts.fd_freq.is_empty() {
-            "weak".into()
-        } else {
-            format!("strong at {:?} rad/s", opts.fd_freq)
-        },
-        achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
-        achievable_note,
-        check: p.check,
-        requested,
-        bank,
     })
 }
 
-fn load(path: &str, err: &mut dyn Write) -> Result<(String, fdic_grammar::ast::File), i32> {
+pub(crate) fn load(
+    path: &str,
+    err: &mut dyn Write,
+) -> Result<(String, fdic_grammar::ast::File), i32> {
     let src = read(path, err).ok_or(USAGE)?;
     let file = fdic_grammar::parse(&src).map_err(|d| {
         report(path, &src, &[d], err);
@@ -830,7 +386,7 @@ pub fn analyze(
     let mut code = OK;
     for n in &names {
         match run_spec(path, &src, &file, n, run, err) {
-            Ok(r) => reports.push(r),
+            Ok(o) => reports.push(o.report),
             Err(c) => code = code.max(c),
         }
     }
@@ -883,7 +439,7 @@ pub fn analyze(
             } else {
                 r.bank
                     .iter()
-                    .filter(|f| f.status != "verified")
+                    .filter(|f| f.status != RowStatus::Verified)
                     .map(|f| format!("`{}` row {} {} ({})", r.spec, f.row, f.signature, f.status))
                     .collect()
             };
@@ -950,7 +506,7 @@ fn write_temp(path: &std::path::Path, text: &str) -> std::io::Result<std::path::
 /// Write every `(path, text)` or none: all temporary files first, then the
 /// renames (each file whole at every moment; a failure before the renames
 /// leaves every old file as it was).
-fn write_all_or_none(files: &[(&std::path::Path, String)]) -> Result<(), String> {
+pub(crate) fn write_all_or_none(files: &[(&std::path::Path, String)]) -> Result<(), String> {
     let mut temps = Vec::new();
     for (p, t) in files {
         match write_temp(p, t) {
@@ -1002,10 +558,11 @@ pub fn synthesize(
     if let Err(c) = spec_names(&file, Some(spec), path, err) {
         return c;
     }
-    let r = match run_spec(path, &src, &file, spec, AnalyzeOptions::default(), err) {
-        Ok(r) => r,
+    let outcome = match run_spec(path, &src, &file, spec, AnalyzeOptions::default(), err) {
+        Ok(o) => o,
         Err(c) => return c,
     };
+    let r = &outcome.report;
     if r.check {
         let _ = writeln!(
             err,
@@ -1082,7 +639,7 @@ pub fn synthesize(
     let jpath = dir.join(format!("{spec}.json"));
     let mpath = dir.join(format!("{spec}.m"));
     if r.bank.iter().all(|f| f.q.is_none()) {
-        let _ = write!(out, "{}", render_text(&r, false));
+        let _ = write!(out, "{}", render_text(r, false));
         let _ = writeln!(
             err,
             "error: specification `{spec}` has no verified filter: `{}` and `{}` are left as they were",
@@ -1091,24 +648,47 @@ pub fn synthesize(
         );
         return MODEL_ERROR;
     }
-    // Both files carry one run identifier (a consumer can tell a pair
-    // written by two concurrent runs).
+    // The files carry one run identifier (a consumer can tell files
+    // written by two concurrent runs apart).
     let id = run_id(&format!("{json}{m}"));
     let mut json = json;
     json["run"] = serde_json::Value::String(id.clone());
     let m = format!("% run {id}\n{m}");
-    if let Err(e) = write_all_or_none(&[
+    let mut files = vec![
         (
             jpath.as_path(),
             serde_json::to_string_pretty(&json).unwrap_or_default(),
         ),
         (mpath.as_path(), m),
-    ]) {
+    ];
+    // The bank artifact (`fdic.bank/2`, for `fdic compile --bank`): only
+    // when every row has a verified filter.
+    let bpath = dir.join(format!("{spec}.bank.json"));
+    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::compile::VERSION);
+    match &bank {
+        Ok(b) => files.push((bpath.as_path(), b.to_json())),
+        Err(e) => {
+            let _ = writeln!(
+                err,
+                "note: no bank file `{}` ({e}); an earlier one is left as it was",
+                bpath.display()
+            );
+        }
+    }
+    if let Err(e) = write_all_or_none(&files) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }
-    let _ = write!(out, "{}", render_text(&r, false));
-    let _ = writeln!(out, "wrote {} and {}", jpath.display(), mpath.display());
+    let _ = write!(out, "{}", render_text(r, false));
+    let _ = writeln!(
+        out,
+        "wrote {}",
+        files
+            .iter()
+            .map(|(p, _)| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     if r.bank.iter().all(|f| f.q.is_some()) {
         OK
     } else {

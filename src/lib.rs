@@ -3,6 +3,7 @@
 //! that reads files or writes outputs.
 
 pub mod analyze;
+pub mod compile;
 pub mod fleet;
 pub mod render;
 
@@ -79,6 +80,32 @@ pub enum Command {
     },
     /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
     Inspect(ModelAt),
+    /// Generate C99 or Rust sources of a verified filter bank (state update, evaluation, decision logic).
+    Compile {
+        /// The model file (with `--spec`); not needed with `--bank`.
+        file: Option<String>,
+        /// The specification to synthesize and compile.
+        #[arg(long)]
+        spec: Option<String>,
+        /// A bank file written by `fdic synthesize` (`<spec>.bank.json`), verified again on loading.
+        #[arg(long, conflicts_with_all = ["file", "spec"])]
+        bank: Option<String>,
+        #[arg(long, value_enum)]
+        target: TargetArg,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: String,
+        /// Single precision (Rust: `Real = f32`; C selects it with `<PREFIX>_USE_FLOAT`).
+        #[arg(long)]
+        float: bool,
+    },
+}
+
+/// `fdic compile --target`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TargetArg {
+    C,
+    Rust,
 }
 
 /// A model of a file, linearized at a point (the arguments of `linearize` and `inspect`).
@@ -151,6 +178,31 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             spec,
             out: dir,
         } => analyze::synthesize(&file, &spec, &dir, out, err),
+        Command::Compile {
+            file,
+            spec,
+            bank,
+            target,
+            out: dir,
+            float,
+        } => {
+            let source = match (&file, &spec, &bank) {
+                (_, _, Some(b)) => compile::BankSource::Bank(b),
+                (Some(f), Some(s), None) => compile::BankSource::Spec { file: f, spec: s },
+                _ => {
+                    let _ = writeln!(
+                        err,
+                        "error: `fdic compile` needs a model file and `--spec NAME`, or `--bank FILE`\n  help: fdic compile models/ema.ema --spec NAME --target c --out DIR"
+                    );
+                    return USAGE;
+                }
+            };
+            let target = match target {
+                TargetArg::C => fdic_compiler::codegen::Target::C,
+                TargetArg::Rust => fdic_compiler::codegen::Target::Rust,
+            };
+            compile::compile(source, target, &dir, float, out, err)
+        }
     }
 }
 

@@ -32,6 +32,45 @@ pub enum ReduceReq {
     Tolerance(f64),
 }
 
+/// How the bank reaches discrete time (`sample_time T;` given).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase", tag = "method")]
+pub enum Discretization {
+    /// The continuous filter, sampled with a zero-order hold on its inputs.
+    Zoh,
+    /// The continuous filter, bilinear map; `prewarp` in rad/s (exact there).
+    Tustin { prewarp: Option<f64> },
+    /// Synthesis on the ZOH-sampled plant (`design discrete;`): decoupling of
+    /// the sampled plant is exact.
+    Design,
+}
+
+/// The residual evaluation of Varga's `FDSystem` (FaultDetectionTools):
+/// `re ← γ·re + |r|`, then `θ = α·|r| + β·re`; residual i fires when
+/// `θ_i ≥ τ_i` for `persistence` consecutive samples.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Evaluation {
+    pub alpha: f64,
+    pub beta: f64,
+    pub gamma: f64,
+    pub persistence: u32,
+}
+
+impl Default for Evaluation {
+    /// Varga's defaults: α = 0, β = 1, γ = 0.9; fire on the first sample.
+    fn default() -> Self {
+        Evaluation {
+            alpha: 0.0,
+            beta: 1.0,
+            gamma: 0.9,
+            persistence: 1,
+        }
+    }
+}
+
+/// Varga's default threshold τ (every residual).
+pub const DEFAULT_THRESHOLD: f64 = 1.0;
+
 /// A lowered FDI specification.
 #[derive(Clone, Debug)]
 pub struct FdiProblem {
@@ -54,6 +93,63 @@ pub struct FdiProblem {
     pub pole_spans: Vec<ValueAt>,
     pub sdeg_at: Option<ValueAt>,
     pub smarg_at: Option<ValueAt>,
+    /// `sample_time T;` in seconds.
+    pub sample_time: Option<f64>,
+    pub discretization: Discretization,
+    /// `threshold ...;`: one for every residual, or one per residual (empty:
+    /// [`DEFAULT_THRESHOLD`]).
+    pub thresholds: Vec<f64>,
+    pub threshold_span: Option<fdic_grammar::Span>,
+    pub evaluation: Evaluation,
+}
+
+impl FdiProblem {
+    /// The threshold of residual `i` of `n`.
+    pub fn threshold(&self, i: usize) -> f64 {
+        match self.thresholds.len() {
+            0 => DEFAULT_THRESHOLD,
+            1 => self.thresholds[0],
+            _ => self.thresholds.get(i).copied().unwrap_or(DEFAULT_THRESHOLD),
+        }
+    }
+}
+
+/// A duration in seconds: a plain number (seconds) or one with a unit of time.
+fn duration(e: &Expr, what: &str) -> Result<f64, Diagnostic> {
+    let v = match &e.kind {
+        ExprKind::Number { value, unit } => {
+            let mut v = *value;
+            if let Some(u) = unit {
+                let r = resolve(u)?;
+                if r.dim != crate::units::Dim::base(2) {
+                    return Err(Diagnostic::error(
+                        Code::UnitMismatch,
+                        e.span,
+                        format!("{what} in `[{}]`, which is not a time", u.text()),
+                    )
+                    .label("not a time")
+                    .hint("write it in seconds (plain, or `[s]`) or e.g. `[ms]`"));
+                }
+                v *= r.scale;
+            }
+            v
+        }
+        _ => {
+            return Err(bad(
+                e.span,
+                "expected a number",
+                "write a constant such as `1 [ms]` or `0.001`",
+            ))
+        }
+    };
+    if !(v.is_finite() && v > 0.0) {
+        return Err(bad(
+            e.span,
+            format!("{what} must be positive and finite (got {v})"),
+            "e.g. `sample_time 1 [ms];`",
+        ));
+    }
+    Ok(v)
 }
 
 /// The place of a value in the source, and whether it carried a unit.
@@ -319,7 +415,13 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         pole_spans: Vec::new(),
         sdeg_at: None,
         smarg_at: None,
+        sample_time: None,
+        discretization: Discretization::Zoh,
+        thresholds: Vec::new(),
+        threshold_span: None,
+        evaluation: Evaluation::default(),
     };
+    let mut discretize_at: Option<fdic_grammar::Span> = None;
     let mut seen: Vec<(&'static str, fdic_grammar::Span)> = Vec::new();
     let mut once = |key: &'static str, span: fdic_grammar::Span, diags: &mut Vec<Diagnostic>| {
         if let Some((_, first)) = seen.iter().find(|(k, _)| *k == key) {
@@ -509,6 +611,112 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         _ => p.options.fd_gain_tol = x,
                     }
                 }
+                FdiItemKind::SampleTime(e) => {
+                    once("sample_time", item.span, &mut diags);
+                    p.sample_time = Some(duration(e, "the sample time")?);
+                }
+                FdiItemKind::Discretize(m) => {
+                    once("discretize", item.span, &mut diags);
+                    discretize_at = Some(item.span);
+                    p.discretization = match m {
+                        None => Discretization::Zoh,
+                        Some(None) => Discretization::Tustin { prewarp: None },
+                        Some(Some(w)) => {
+                            let (v, _) = frequency(w, "the prewarp frequency")?;
+                            if v <= 0.0 {
+                                return Err(bad(
+                                    w.span,
+                                    "the prewarp frequency must be positive",
+                                    "e.g. `discretize tustin prewarp 10 [Hz];`",
+                                ));
+                            }
+                            Discretization::Tustin { prewarp: Some(v) }
+                        }
+                    };
+                }
+                FdiItemKind::Design(w) => {
+                    once("discretize", item.span, &mut diags);
+                    discretize_at = Some(item.span);
+                    if w.name != "discrete" {
+                        return Err(Diagnostic::error(
+                            Code::UnknownKeyword,
+                            w.span,
+                            format!("`design {}` is not a design mode", w.name),
+                        )
+                        .suggest(
+                            &w.name,
+                            ["discrete"],
+                            Some("`design discrete;` synthesizes on the sampled plant".into()),
+                        ));
+                    }
+                    p.discretization = Discretization::Design;
+                }
+                FdiItemKind::Threshold(es) => {
+                    once("threshold", item.span, &mut diags);
+                    p.threshold_span = Some(item.span);
+                    for e in es {
+                        let v = number(e, false)?;
+                        if v.is_nan() || v <= 0.0 {
+                            return Err(bad(
+                                e.span,
+                                "a threshold is positive",
+                                "e.g. `threshold 0.5;` or one per residual, `threshold 0.5, 1, 2;`",
+                            ));
+                        }
+                        p.thresholds.push(v);
+                    }
+                }
+                FdiItemKind::Persistence(e) => {
+                    once("persistence", item.span, &mut diags);
+                    let v = number(e, false)?;
+                    if !(v >= 1.0 && v.fract() == 0.0 && v <= 1e6) {
+                        return Err(bad(
+                            e.span,
+                            "the persistence is a whole number of samples, from 1 to 1000000",
+                            "e.g. `persistence 3;` (fire after 3 consecutive samples above threshold)",
+                        ));
+                    }
+                    p.evaluation.persistence = v as u32;
+                }
+                FdiItemKind::Evaluation(params) => {
+                    once("evaluation", item.span, &mut diags);
+                    for (name, e) in params {
+                        let v = number(e, false)?;
+                        let slot = match name.name.as_str() {
+                            "alpha" => &mut p.evaluation.alpha,
+                            "beta" => &mut p.evaluation.beta,
+                            "gamma" => &mut p.evaluation.gamma,
+                            _ => {
+                                return Err(Diagnostic::error(
+                                    Code::UnknownName,
+                                    name.span,
+                                    format!("unknown evaluation parameter `{}`", name.name),
+                                )
+                                .suggest(
+                                    &name.name,
+                                    ["alpha", "beta", "gamma"],
+                                    Some("θ = alpha·|r| + beta·re, re ← gamma·re + |r|".into()),
+                                ))
+                            }
+                        };
+                        *slot = v;
+                    }
+                    let ev = p.evaluation;
+                    if !(ev.alpha >= 0.0 && ev.beta >= 0.0 && ev.alpha + ev.beta > 0.0) {
+                        return Err(bad(
+                            item.span,
+                            "alpha and beta are nonnegative and not both zero",
+                            "e.g. `evaluation alpha = 1, beta = 0;` (θ = |r|)",
+                        ));
+                    }
+                    if !(0.0..1.0).contains(&ev.gamma) {
+                        return Err(bad(
+                            item.span,
+                            "gamma is the forgetting factor of re, in [0, 1)",
+                            "e.g. `evaluation gamma = 0.9;`",
+                        ));
+                    }
+                }
                 FdiItemKind::Unknown(w) => {
                     let words = [
                         "at",
@@ -524,6 +732,12 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         "stability_margin",
                         "reduce",
                         "tolerance",
+                        "sample_time",
+                        "discretize",
+                        "design",
+                        "threshold",
+                        "persistence",
+                        "evaluation",
                     ];
                     return Err(Diagnostic::error(
                         Code::UnknownKeyword,
@@ -542,6 +756,13 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         if let Err(d) = r {
             diags.push(d);
         }
+    }
+    if let (Some(at), None) = (discretize_at, p.sample_time) {
+        diags.push(bad(
+            at,
+            "a discretization needs a sample time",
+            "add `sample_time 1 [ms];` (or the filters' rate) to the specification",
+        ));
     }
     if diags.iter().any(|d| d.is_error()) {
         return Err(diags);
@@ -591,7 +812,9 @@ pub fn synthesis_model(
             }
             out
         };
-    diags.extend(check_regions(p, lin.ts.is_some()));
+    let discrete =
+        lin.ts.is_some() || p.discretization == Discretization::Design && p.sample_time.is_some();
+    diags.extend(check_regions(p, discrete));
     let outs: Vec<usize> = match list(FdiList::Measured) {
         Some(v) => pick(&v, &lin.output_names, "an output", &mut diags),
         None => (0..lin.noutputs()).collect(),

@@ -10,6 +10,8 @@
     clippy::should_implement_trait
 )]
 
+pub mod bank;
+pub mod codegen;
 pub mod expr;
 pub mod fdi;
 pub mod fdispec;
@@ -17,6 +19,7 @@ pub mod linearize;
 pub mod lower;
 pub mod model;
 pub mod numerics;
+pub mod pipeline;
 pub mod structure;
 pub mod units;
 

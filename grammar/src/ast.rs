@@ -326,6 +326,18 @@ pub enum FdiItemKind {
         value: Option<Expr>,
         word: Option<Ident>,
     },
+    /// `sample_time T;` (a time, `[ms]` and the like).
+    SampleTime(Expr),
+    /// `discretize zoh;` (`None`) or `discretize tustin [prewarp W];` (`Some(prewarp)`).
+    Discretize(Option<Option<Expr>>),
+    /// `design WORD;` (`design discrete;`: synthesize on the ZOH-sampled plant).
+    Design(Ident),
+    /// `threshold τ;` or one per residual.
+    Threshold(Vec<Expr>),
+    /// `persistence N;`: samples above threshold before a residual fires.
+    Persistence(Expr),
+    /// `evaluation alpha = a, beta = b, gamma = g;`.
+    Evaluation(Vec<(Ident, Expr)>),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }

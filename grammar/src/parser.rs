@@ -456,6 +456,31 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
             let value = exprs(&inner).into_iter().next();
             FdiItemKind::Tolerance { name, value, word }
         }
+        Rule::fdi_sample_time => FdiItemKind::SampleTime(exprs(&inner).remove(0)),
+        Rule::fdi_discretize => {
+            let c = inner.pop().expect("grammar: discretization method");
+            if c.as_rule() == Rule::disc_zoh {
+                FdiItemKind::Discretize(None)
+            } else {
+                let v: Vec<Pair<Rule>> = c.into_inner().collect();
+                FdiItemKind::Discretize(Some(exprs(&v).into_iter().next()))
+            }
+        }
+        Rule::fdi_design => FdiItemKind::Design(ident(inner.pop().expect("grammar: design word"))),
+        Rule::fdi_threshold => FdiItemKind::Threshold(exprs(&inner)),
+        Rule::fdi_persistence => FdiItemKind::Persistence(exprs(&inner).remove(0)),
+        Rule::fdi_evaluation => FdiItemKind::Evaluation(
+            inner
+                .into_iter()
+                .filter(|c| c.as_rule() == Rule::eval_param)
+                .map(|c| {
+                    let mut it = c.into_inner();
+                    let name = ident(it.next().expect("grammar: evaluation parameter"));
+                    let value = expr(it.next().expect("grammar: evaluation value"));
+                    (name, value)
+                })
+                .collect(),
+        ),
         _ => FdiItemKind::Unknown(ident(inner.remove(0))),
     };
     FdiItem { kind, span: sp }

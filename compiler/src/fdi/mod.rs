@@ -23,7 +23,7 @@ use faer::Mat;
 use serde::Serialize;
 
 /// Options shared by analysis and synthesis (Varga's names in parentheses).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct FdiOptions {
     pub tol: Tolerances,
     /// Weak detectability threshold on the gains of minimal realizations (`FDtol`), default 1e-4.

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 /// Column counts of the input groups, in this order: controls `u`,
 /// disturbances `d`, faults `f`, noise `w`, auxiliary `aux`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct InputGroups {
     pub controls: usize,
     pub disturbances: usize,

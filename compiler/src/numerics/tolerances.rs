@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 /// How numerical ranks are decided.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RankMethod {
     /// QR with column pivoting: rank = number of |R_ii| > tol (Varga's `fast = true`).
@@ -26,7 +26,7 @@ pub enum RankMethod {
 /// (SLICOT TB01PD's `TOLDEF = N·N·ε`), and `rows · cols` for rank decisions
 /// inside pencil reductions (SLICOT AG08BD's `TOLDEF`); see `pencil` for the
 /// measurements that rule out a size linear in the dimensions.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Tolerances {
     pub atol_abcd: f64,
     pub atol_e: f64,

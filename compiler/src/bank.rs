@@ -1,0 +1,825 @@
+//! The verified residual filter bank: the artifact code generation and the
+//! runtime consume (`fdic.bank/2`).
+//!
+//! A [`FilterBank`] exists only through verification: [`FilterBank::build`]
+//! takes the verified filters of a pipeline [`Outcome`] (every row must have
+//! one), and [`FilterBank::from_json`] re-verifies every filter of a stored
+//! bank against the synthesis model stored with it. Each residual is
+//!
+//! ```text
+//!   x⁺ = A x + B v,   r = C x + D v,   v = diag(scale) (w − w₀)
+//! ```
+//!
+//! with `w` the bank's inputs (the measured outputs, then the known inputs)
+//! in their declared units, `w₀` their values at the operating point (the
+//! filters act on deviations) and `scale` the SI factor of each unit. In
+//! discrete time `A` is in real Schur form (an orthogonal change of state
+//! coordinates of the verified filter: upper quasi-triangular, as well
+//! conditioned as the filter itself, never a companion form).
+
+use crate::fdi::verify::{verify, verify_reduced, Check, CheckKind};
+use crate::fdi::FdiOptions;
+use crate::fdispec::{Discretization, Evaluation};
+use crate::numerics::complex::C64;
+use crate::numerics::discretize::{c2d, Method};
+use crate::numerics::{DescriptorSystem, InputGroups};
+use crate::pipeline::{Outcome, RowStatus};
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+/// The schema tag of a stored bank.
+pub const BANK_SCHEMA: &str = "fdic.bank/2";
+
+/// Relative agreement a stored discrete filter must have with the
+/// discretization of its stored continuous filter, on re-verification.
+pub const STORED_DISCRETE_AGREEMENT: f64 = 1e-9;
+
+/// Why no bank.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BankError {
+    /// Rows without a verified filter (row, signature, status, reason).
+    Unverified(Vec<String>),
+    /// A `signature check` specification: no filters.
+    CheckOnly,
+    /// Discretization of a verified filter failed.
+    Discretization(String),
+    /// A stored bank that does not parse, has the wrong schema, or fails re-verification.
+    Invalid(String),
+}
+
+impl std::fmt::Display for BankError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BankError::Unverified(rows) => {
+                write!(
+                    f,
+                    "not every row has a verified filter: {}",
+                    rows.join("; ")
+                )
+            }
+            BankError::CheckOnly => {
+                f.write_str("the specification is a `signature check`: it synthesizes no filter")
+            }
+            BankError::Discretization(m) => write!(f, "discretization failed: {m}"),
+            BankError::Invalid(m) => write!(f, "invalid bank: {m}"),
+        }
+    }
+}
+
+/// Which signals a bank input is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InputKind {
+    Measured,
+    Known,
+}
+
+/// One input of every filter of the bank.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BankInput {
+    pub name: String,
+    pub kind: InputKind,
+    /// The unit as declared in the model (`None`: dimensionless or undeclared).
+    pub unit: Option<String>,
+    /// SI value of one declared unit.
+    pub scale: f64,
+    /// The value at the operating point, in the declared unit.
+    pub offset: f64,
+}
+
+/// A standard state-space realization `x⁺ = A x + B v, r = C x + D v`
+/// (`ts: None`: continuous, `ẋ = A x + B v`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateSpace {
+    pub a: Vec<Vec<f64>>,
+    pub b: Vec<Vec<f64>>,
+    pub c: Vec<Vec<f64>>,
+    pub d: Vec<Vec<f64>>,
+    pub ts: Option<f64>,
+}
+
+fn rows_of(m: &Mat<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
+}
+
+fn mat_of(r: &[Vec<f64>], nrows: usize, ncols: usize) -> Result<Mat<f64>, BankError> {
+    if r.len() != nrows || r.iter().any(|x| x.len() != ncols) {
+        return Err(BankError::Invalid(format!(
+            "a matrix is not {nrows} x {ncols}"
+        )));
+    }
+    if r.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(BankError::Invalid("a matrix has a non-finite entry".into()));
+    }
+    Ok(Mat::from_fn(nrows, ncols, |i, j| r[i][j]))
+}
+
+impl StateSpace {
+    pub fn order(&self) -> usize {
+        self.a.len()
+    }
+    pub fn ninputs(&self) -> usize {
+        self.d.first().map_or(0, |r| r.len())
+    }
+    pub fn noutputs(&self) -> usize {
+        self.d.len()
+    }
+    fn from_system(s: &DescriptorSystem) -> StateSpace {
+        StateSpace {
+            a: rows_of(&s.a),
+            b: rows_of(&s.b),
+            c: rows_of(&s.c),
+            d: rows_of(&s.d),
+            ts: s.ts,
+        }
+    }
+    /// The realization as a descriptor system (`E = I`), its inputs named.
+    pub fn to_system(&self, input_names: &[String]) -> Result<DescriptorSystem, BankError> {
+        let (n, m, p) = (self.order(), self.ninputs(), self.noutputs());
+        if input_names.len() != m {
+            return Err(BankError::Invalid(format!(
+                "a filter has {m} inputs for {} bank inputs",
+                input_names.len()
+            )));
+        }
+        let mut s = DescriptorSystem::standard(
+            mat_of(&self.a, n, n)?,
+            mat_of(&self.b, n, m)?,
+            mat_of(&self.c, p, n)?,
+            mat_of(&self.d, p, m)?,
+        );
+        s.ts = self.ts;
+        s.input_names = input_names.to_vec();
+        s.output_names = (0..p).map(|i| format!("r{}", i + 1)).collect();
+        s.groups = InputGroups {
+            controls: m,
+            ..Default::default()
+        };
+        Ok(s)
+    }
+}
+
+/// The synthesis model, stored so that a loaded bank is verified again.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct StoredSystem {
+    e: Option<Vec<Vec<f64>>>,
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    d: Vec<Vec<f64>>,
+    ts: Option<f64>,
+    states: Vec<String>,
+    inputs: Vec<String>,
+    outputs: Vec<String>,
+    groups: InputGroups,
+}
+
+impl StoredSystem {
+    fn of(s: &DescriptorSystem) -> StoredSystem {
+        StoredSystem {
+            e: s.e.as_ref().map(rows_of),
+            a: rows_of(&s.a),
+            b: rows_of(&s.b),
+            c: rows_of(&s.c),
+            d: rows_of(&s.d),
+            ts: s.ts,
+            states: s.state_names.clone(),
+            inputs: s.input_names.clone(),
+            outputs: s.output_names.clone(),
+            groups: s.groups,
+        }
+    }
+    fn system(&self) -> Result<DescriptorSystem, BankError> {
+        let (n, m, p) = (self.a.len(), self.inputs.len(), self.outputs.len());
+        if self.groups.total() != m || self.states.len() != n {
+            return Err(BankError::Invalid(
+                "the stored plant's names do not fit its matrices".into(),
+            ));
+        }
+        let mut s = DescriptorSystem::standard(
+            mat_of(&self.a, n, n)?,
+            mat_of(&self.b, n, m)?,
+            mat_of(&self.c, p, n)?,
+            mat_of(&self.d, p, m)?,
+        );
+        s.e = match &self.e {
+            Some(e) => Some(mat_of(e, n, n)?),
+            None => None,
+        };
+        s.ts = self.ts;
+        s.state_names = self.states.clone();
+        s.input_names = self.inputs.clone();
+        s.output_names = self.outputs.clone();
+        s.groups = self.groups;
+        Ok(s)
+    }
+}
+
+/// How well a discretized filter reproduces the verified continuous one
+/// below a tenth of the Nyquist frequency (relative to the continuous
+/// filter's peak gain there).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DiscretizationError {
+    /// The band checked, `[0, ω_b]` with `ω_b = π / (10 T)`, rad/s.
+    pub band: f64,
+    /// `max_ω ‖Q_d(e^{jωT}) − Q(jω)‖ / max_ω ‖Q(jω)‖` on the band.
+    pub measured: f64,
+    /// The method's bound on the same quantity (see [`discretization_error`]).
+    pub bound: f64,
+    /// DC gains: `max |Q_d(1) − Q(0)|` relative to the same peak gain (both
+    /// methods keep DC exactly; a DC gain of zero stays zero).
+    pub dc: f64,
+}
+
+/// The evidence of one check, as stored in the bank.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    pub check: String,
+    pub passed: bool,
+    /// Measured value and limit, as text (`inf` where infinite).
+    pub value: String,
+    pub limit: String,
+    pub detail: String,
+}
+
+impl Evidence {
+    fn of(c: &Check) -> Evidence {
+        Evidence {
+            check: c.name.to_string(),
+            passed: c.passed,
+            value: format!("{:e}", c.value),
+            limit: format!("{:e}", c.limit),
+            detail: c.detail.clone(),
+        }
+    }
+}
+
+/// One residual generator of the bank.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Residual {
+    /// `r1`, `r2`, ...: the row of the signature matrix it implements.
+    pub name: String,
+    /// Which faults it must respond to (over [`FilterBank::faults`]).
+    pub signature: Vec<bool>,
+    /// The structures verification found: weak, and strong when strong
+    /// detection was asked (both equal `signature`, or no bank).
+    pub weak_structure: Vec<bool>,
+    pub strong_structure: Option<Vec<bool>>,
+    /// The filter the code runs: discrete when the bank has a sample time
+    /// (A in real Schur form), otherwise the verified continuous filter.
+    pub filter: StateSpace,
+    /// The verified continuous filter a discretized filter comes from.
+    pub continuous: Option<StateSpace>,
+    pub least_order: usize,
+    pub poles: Vec<C64>,
+    /// DC gain from each fault of the bank (SI units).
+    pub dc_gains: Vec<f64>,
+    /// `τ`: the residual fires when `θ ≥ τ` (see [`Evaluation`]).
+    pub threshold: f64,
+    pub evidence: Vec<Evidence>,
+    pub discretization_error: Option<DiscretizationError>,
+}
+
+/// Tool and input identification.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    pub tool: String,
+    pub version: String,
+    /// FNV-1a (64 bit, hex) of the model file's text and of the
+    /// specification's text.
+    pub source_hash: String,
+    pub spec_hash: String,
+}
+
+/// FNV-1a, 64 bit, in hex (identification, not security).
+pub fn fnv1a64(text: &str) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The verified bank (see the module documentation).
+#[derive(Clone, Debug, Serialize)]
+pub struct FilterBank {
+    schema: String,
+    name: String,
+    model: String,
+    operating_point: String,
+    inputs: Vec<BankInput>,
+    faults: Vec<String>,
+    sample_time: Option<f64>,
+    discretization: Option<Discretization>,
+    evaluation: Evaluation,
+    options: FdiOptions,
+    tolerances: String,
+    provenance: Provenance,
+    plant: StoredSystem,
+    /// The model as written when the filters were designed on a reduction
+    /// of it, with the reduction's error bound.
+    unreduced: Option<(StoredSystem, f64)>,
+    residuals: Vec<Residual>,
+}
+
+/// The stored form (every field, none trusted until re-verified).
+#[derive(Deserialize)]
+struct StoredBank {
+    schema: String,
+    name: String,
+    model: String,
+    operating_point: String,
+    inputs: Vec<BankInput>,
+    faults: Vec<String>,
+    sample_time: Option<f64>,
+    discretization: Option<Discretization>,
+    evaluation: Evaluation,
+    options: FdiOptions,
+    tolerances: String,
+    provenance: Provenance,
+    plant: StoredSystem,
+    unreduced: Option<(StoredSystem, f64)>,
+    residuals: Vec<Residual>,
+}
+
+impl FilterBank {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn model(&self) -> &str {
+        &self.model
+    }
+    pub fn operating_point(&self) -> &str {
+        &self.operating_point
+    }
+    pub fn inputs(&self) -> &[BankInput] {
+        &self.inputs
+    }
+    pub fn faults(&self) -> &[String] {
+        &self.faults
+    }
+    pub fn sample_time(&self) -> Option<f64> {
+        self.sample_time
+    }
+    pub fn discretization(&self) -> Option<Discretization> {
+        self.discretization
+    }
+    pub fn evaluation(&self) -> Evaluation {
+        self.evaluation
+    }
+    pub fn tolerances(&self) -> &str {
+        &self.tolerances
+    }
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
+    }
+    pub fn residuals(&self) -> &[Residual] {
+        &self.residuals
+    }
+    /// The synthesis model the filters were verified against.
+    pub fn plant(&self) -> DescriptorSystem {
+        self.plant
+            .system()
+            .expect("the plant was checked when the bank was made")
+    }
+    /// Names of the bank's inputs, in order.
+    pub fn input_names(&self) -> Vec<String> {
+        self.inputs.iter().map(|i| i.name.clone()).collect()
+    }
+
+    /// The bank of a pipeline outcome: every row verified, the filters
+    /// discretized when the specification has a sample time (and not
+    /// `design discrete`), each discrete filter in real Schur form.
+    /// `source` is the model file's text, `version` the tool's.
+    pub fn build(outcome: &Outcome, source: &str, version: &str) -> Result<FilterBank, BankError> {
+        let r = &outcome.report;
+        let p = &outcome.problem;
+        if r.check {
+            return Err(BankError::CheckOnly);
+        }
+        let failed: Vec<String> = r
+            .bank
+            .iter()
+            .filter(|f| f.status != RowStatus::Verified || f.q.is_none())
+            .map(|f| {
+                format!(
+                    "row {} {} {}{}",
+                    f.row,
+                    f.signature,
+                    f.status,
+                    f.error
+                        .as_ref()
+                        .map_or(String::new(), |e| format!(" ({e})"))
+                )
+            })
+            .collect();
+        if !failed.is_empty() || r.bank.is_empty() {
+            return Err(BankError::Unverified(if failed.is_empty() {
+                vec!["the specification has no rows".into()]
+            } else {
+                failed
+            }));
+        }
+        let sys = &outcome.system;
+        let inputs = bank_inputs(outcome);
+        let names: Vec<String> = inputs.iter().map(|i| i.name.clone()).collect();
+        let mf = sys.groups.faults;
+        let faults = r.faults.clone();
+        let strong = !p.options.fd_freq.is_empty();
+        let sample_time = p.sample_time.or(sys.ts);
+        let discretization = match (p.sample_time, sys.ts) {
+            (_, Some(_)) => Some(Discretization::Design),
+            (Some(_), None) => Some(p.discretization),
+            (None, None) => None,
+        };
+        let mut residuals = Vec::new();
+        for (i, f) in r.bank.iter().enumerate() {
+            let q = f.q.as_ref().expect("verified rows carry their filter");
+            let q = crate::numerics::gss2ss(q, &p.options.tol)
+                .map_err(|e| BankError::Discretization(format!("row {}: {e}", f.row)))?;
+            let row = outcome.rows[i].clone();
+            let (filter, continuous, derr) = match (discretization, q.ts) {
+                (Some(Discretization::Zoh), None) | (Some(Discretization::Tustin { .. }), None) => {
+                    let ts = sample_time.expect("a discretization has a sample time");
+                    let method = match discretization {
+                        Some(Discretization::Tustin { prewarp }) => Method::Tustin(prewarp),
+                        _ => Method::Zoh,
+                    };
+                    let qd = c2d(&q, ts, method, &p.options.tol)
+                        .map_err(|e| BankError::Discretization(format!("row {}: {e}", f.row)))?;
+                    let qd = schur_realization(&qd);
+                    let err = discretization_error(&q, &qd, method);
+                    (qd, Some(StateSpace::from_system(&q)), Some(err))
+                }
+                _ => (schur_realization(&q), None, None),
+            };
+            let discrete_stable = filter.ts.is_none()
+                || crate::numerics::pencil::system_poles(&filter, &p.options.tol)
+                    .finite_eigenvalues
+                    .iter()
+                    .all(|z| z.abs() < 1.0);
+            if !discrete_stable {
+                return Err(BankError::Discretization(format!(
+                    "row {}: the discretized filter is not stable",
+                    f.row
+                )));
+            }
+            residuals.push(Residual {
+                name: format!("r{}", f.row),
+                signature: row.clone(),
+                weak_structure: row.clone(),
+                strong_structure: strong.then(|| row.clone()),
+                filter: StateSpace::from_system(&filter),
+                continuous,
+                least_order: f.least_order.unwrap_or(q.order()),
+                poles: f.poles.clone(),
+                dc_gains: f.dc_gains.clone().unwrap_or_else(|| vec![0.0; mf]),
+                threshold: p.threshold(i),
+                evidence: f.checks.iter().map(Evidence::of).collect(),
+                discretization_error: derr,
+            });
+        }
+        let _ = &names;
+        Ok(FilterBank {
+            schema: BANK_SCHEMA.into(),
+            name: p.name.clone(),
+            model: p.model.clone(),
+            operating_point: r.operating_point.clone(),
+            inputs,
+            faults,
+            sample_time,
+            discretization,
+            evaluation: p.evaluation,
+            options: p.options.clone(),
+            tolerances: r.tolerances.clone(),
+            provenance: Provenance {
+                tool: "fdic".into(),
+                version: version.into(),
+                source_hash: fnv1a64(source),
+                spec_hash: fnv1a64(&outcome.spec_source),
+            },
+            plant: StoredSystem::of(sys),
+            unreduced: outcome
+                .unreduced
+                .as_ref()
+                .map(|(s, b)| (StoredSystem::of(s), *b)),
+            residuals,
+        })
+    }
+
+    /// The bank as `fdic.bank/2` JSON (numbers in round-trip precision).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a bank serializes (all numbers finite)")
+    }
+
+    /// A bank written earlier, verified again: every continuous filter (or
+    /// discrete filter of a discrete design) against the stored synthesis
+    /// model with the stored options, every discretized filter against the
+    /// discretization of its continuous filter.
+    pub fn from_json(text: &str) -> Result<FilterBank, BankError> {
+        let b: StoredBank =
+            serde_json::from_str(text).map_err(|e| BankError::Invalid(e.to_string()))?;
+        if b.schema != BANK_SCHEMA {
+            return Err(BankError::Invalid(format!(
+                "schema `{}`, expected `{BANK_SCHEMA}`",
+                b.schema
+            )));
+        }
+        let plant = b.plant.system()?;
+        let unreduced = match &b.unreduced {
+            Some((s, bound)) => Some((s.system()?, *bound)),
+            None => None,
+        };
+        let names: Vec<String> = b.inputs.iter().map(|i| i.name.clone()).collect();
+        let expected: Vec<String> = plant
+            .output_names
+            .iter()
+            .chain(&plant.input_names[plant.groups.ranges()[0].1.clone()])
+            .cloned()
+            .collect();
+        if names != expected {
+            return Err(BankError::Invalid(format!(
+                "the bank's inputs ({}) are not the plant's measured outputs and known inputs ({})",
+                names.join(", "),
+                expected.join(", ")
+            )));
+        }
+        if b.faults.len() != plant.groups.faults {
+            return Err(BankError::Invalid(
+                "fault names do not fit the plant".into(),
+            ));
+        }
+        if b.residuals.is_empty() {
+            return Err(BankError::Invalid("the bank has no residuals".into()));
+        }
+        let ev = b.evaluation;
+        if !(ev.alpha >= 0.0
+            && ev.beta >= 0.0
+            && (0.0..1.0).contains(&ev.gamma)
+            && ev.persistence >= 1)
+        {
+            return Err(BankError::Invalid(
+                "evaluation parameters out of range".into(),
+            ));
+        }
+        for r in &b.residuals {
+            let bad = |m: String| BankError::Invalid(format!("residual {}: {m}", r.name));
+            if r.signature.len() != b.faults.len() {
+                return Err(bad("its signature does not fit the faults".into()));
+            }
+            if !(r.threshold > 0.0 && r.threshold.is_finite()) {
+                return Err(bad("the threshold must be positive".into()));
+            }
+            let filter = r.filter.to_system(&names)?;
+            if filter.noutputs() != 1 {
+                return Err(bad("a residual has one output".into()));
+            }
+            let verified = match (&r.continuous, b.discretization) {
+                (Some(c), Some(method @ (Discretization::Zoh | Discretization::Tustin { .. }))) => {
+                    let cq = c.to_system(&names)?;
+                    let ts = b.sample_time.ok_or_else(|| bad("no sample time".into()))?;
+                    let m = match method {
+                        Discretization::Tustin { prewarp } => Method::Tustin(prewarp),
+                        _ => Method::Zoh,
+                    };
+                    let again = c2d(&cq, ts, m, &b.options.tol).map_err(|e| bad(e.to_string()))?;
+                    let dev = response_distance(&again, &filter);
+                    if dev > STORED_DISCRETE_AGREEMENT {
+                        return Err(bad(format!(
+                            "the discrete filter differs from the discretized continuous filter by {dev:.2e} (relative)"
+                        )));
+                    }
+                    cq
+                }
+                (None, _) => filter.clone(),
+                _ => return Err(bad("a continuous filter without its discretization".into())),
+            };
+            let v = match &unreduced {
+                Some((full, bound)) => verify_reduced(
+                    full,
+                    &plant,
+                    *bound,
+                    &verified,
+                    &r.signature,
+                    r.least_order,
+                    &b.options,
+                ),
+                None => verify(&plant, &verified, &r.signature, r.least_order, &b.options),
+            };
+            if !v.passed() {
+                return Err(bad(format!(
+                    "fails verification: {}",
+                    v.failures().join("; ")
+                )));
+            }
+            let _ = CheckKind::Decoupling;
+        }
+        Ok(FilterBank {
+            schema: b.schema,
+            name: b.name,
+            model: b.model,
+            operating_point: b.operating_point,
+            inputs: b.inputs,
+            faults: b.faults,
+            sample_time: b.sample_time,
+            discretization: b.discretization,
+            evaluation: b.evaluation,
+            options: b.options,
+            tolerances: b.tolerances,
+            provenance: b.provenance,
+            plant: b.plant,
+            unreduced: b.unreduced,
+            residuals: b.residuals,
+        })
+    }
+}
+
+/// The bank's inputs: the synthesis model's measured outputs, then its
+/// known inputs, with units, SI scales and operating-point values.
+fn bank_inputs(o: &Outcome) -> Vec<BankInput> {
+    let sys = &o.system;
+    let lookup = |pool: &[(crate::model::Signal, f64)], name: &str| {
+        pool.iter()
+            .find(|(s, _)| s.name == name)
+            .map(|(s, v)| (s.unit.clone(), s.scale, *v / s.scale))
+            .unwrap_or((None, 1.0, 0.0))
+    };
+    let mut out = Vec::new();
+    for y in &sys.output_names {
+        let (unit, scale, offset) = lookup(&o.outputs, y);
+        out.push(BankInput {
+            name: y.clone(),
+            kind: InputKind::Measured,
+            unit,
+            scale,
+            offset,
+        });
+    }
+    for u in &sys.input_names[sys.groups.ranges()[0].1.clone()] {
+        let (unit, scale, offset) = lookup(&o.inputs, u);
+        out.push(BankInput {
+            name: u.clone(),
+            kind: InputKind::Known,
+            unit,
+            scale,
+            offset,
+        });
+    }
+    out
+}
+
+/// `(Uᵀ A U, Uᵀ B, C U, D)` with `A = U S Uᵀ` the real Schur form.
+fn schur_realization(q: &DescriptorSystem) -> DescriptorSystem {
+    if q.order() == 0 {
+        return q.clone();
+    }
+    let f = crate::numerics::schur::real_schur(q.a.as_ref());
+    let u = &f.q;
+    let mut out = q.clone();
+    out.a = f.s.clone();
+    out.b = u.transpose() * &q.b;
+    out.c = &q.c * u;
+    out
+}
+
+/// Frequency points (rad/s) on `[0, band]`: zero and a logarithmic grid.
+fn band_grid(band: f64, n: usize) -> Vec<f64> {
+    let lo = band * 1e-4;
+    std::iter::once(0.0)
+        .chain((0..n).map(|k| lo * (band / lo).powf(k as f64 / (n - 1) as f64)))
+        .collect()
+}
+
+fn response(g: &DescriptorSystem, w: f64) -> Vec<C64> {
+    let lambda = match g.ts {
+        Some(t) => C64::new((w * t).cos(), (w * t).sin()),
+        None => C64::new(0.0, w),
+    };
+    g.eval(lambda)
+        .map(|rows| rows.into_iter().flatten().collect())
+        .unwrap_or_else(|| vec![C64::new(f64::INFINITY, 0.0); g.noutputs() * g.ninputs()])
+}
+
+fn norm(v: &[C64]) -> f64 {
+    v.iter()
+        .map(|z| z.re * z.re + z.im * z.im)
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn diff(a: &[C64], b: &[C64]) -> Vec<C64> {
+    a.iter().zip(b).map(|(x, y)| *x - *y).collect()
+}
+
+/// `max_ω ‖G₁ − G₂‖ / max_ω ‖G₁‖` over a grid to Nyquist (discrete pair).
+fn response_distance(g1: &DescriptorSystem, g2: &DescriptorSystem) -> f64 {
+    let ts = g1.ts.unwrap_or(1.0);
+    let grid = band_grid(std::f64::consts::PI / ts * 0.999, 60);
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for &w in &grid {
+        let (a, b) = (response(g1, w), response(g2, w));
+        num = num.max(norm(&diff(&a, &b)));
+        den = den.max(norm(&a));
+    }
+    num / den.max(f64::MIN_POSITIVE)
+}
+
+/// Aliases summed in the ZOH bound (the terms beyond decay as `1/k²` for a
+/// strictly proper filter).
+const ZOH_ALIASES: i32 = 64;
+
+/// The error of a discretized filter on `[0, ω_b]`, `ω_b = π/(10T)`.
+///
+/// Bounds (relative to the continuous peak gain `max ‖Q(jω)‖` on the band):
+/// * ZOH, from `Q_d(e^{jωT}) = D + Σ_k H(j(ω + kω_s)) h(ω + kω_s)` with
+///   `H = Q − D`, `h(ν) = (1 − e^{−jνT})/(jνT)` (the hold), by the triangle
+///   inequality: `‖H(jω)‖ |1 − h(ω)| + Σ_{0<|k|≤64} ‖H(j(ω+kω_s))‖ |h(ω+kω_s)|`.
+/// * Tustin: `Q_d(e^{jωT}) = Q(jω̃)` exactly with `ω̃ = α tan(ωT/2)`, so the
+///   error is at most `max ‖dQ/dω‖ · max |ω̃ − ω|` over the band's image
+///   (the derivative from differences on a grid 20 times finer).
+pub fn discretization_error(
+    q: &DescriptorSystem,
+    qd: &DescriptorSystem,
+    method: Method,
+) -> DiscretizationError {
+    let ts = qd.ts.expect("a discrete filter");
+    let band = std::f64::consts::PI / (10.0 * ts);
+    let grid = band_grid(band, 200);
+    let (mut measured, mut peak) = (0.0f64, 0.0f64);
+    for &w in &grid {
+        let (c, d) = (response(q, w), response(qd, w));
+        measured = measured.max(norm(&diff(&c, &d)));
+        peak = peak.max(norm(&c));
+    }
+    let peak = peak.max(f64::MIN_POSITIVE);
+    let dvec: Vec<C64> = (0..q.noutputs())
+        .flat_map(|i| (0..q.ninputs()).map(move |j| (i, j)))
+        .map(|(i, j)| C64::real(q.d[(i, j)]))
+        .collect();
+    let bound = match method {
+        Method::Zoh => {
+            let ws = 2.0 * std::f64::consts::PI / ts;
+            let hold = |nu: f64| -> C64 {
+                if nu.abs() < 1e-300 {
+                    return C64::ONE;
+                }
+                let x = nu * ts;
+                // (1 − e^{−jx}) / (jx) = (sin x + j(cos x − 1)) / x
+                C64::new(x.sin() / x, (x.cos() - 1.0) / x)
+            };
+            grid.iter()
+                .map(|&w| {
+                    let h0 = norm(&diff(&response(q, w), &dvec));
+                    let mut b = h0 * (C64::ONE - hold(w)).abs();
+                    for k in (-ZOH_ALIASES..=ZOH_ALIASES).filter(|&k| k != 0) {
+                        let nu = w + f64::from(k) * ws;
+                        b += norm(&diff(&response(q, nu), &dvec)) * hold(nu).abs();
+                    }
+                    b
+                })
+                .fold(0.0, f64::max)
+        }
+        Method::Tustin(prewarp) => {
+            let alpha = match prewarp {
+                Some(w) => w / (w * ts / 2.0).tan(),
+                None => 2.0 / ts,
+            };
+            let warp = |w: f64| alpha * (w * ts / 2.0).tan();
+            let top = warp(band).max(band);
+            let fine = 4000;
+            let mut slope = 0.0f64;
+            let mut prev = response(q, 0.0);
+            for k in 1..=fine {
+                let w = top * k as f64 / fine as f64;
+                let cur = response(q, w);
+                slope = slope.max(norm(&diff(&cur, &prev)) / (top / fine as f64));
+                prev = cur;
+            }
+            let shift = grid
+                .iter()
+                .map(|&w| (warp(w) - w).abs())
+                .fold(0.0, f64::max);
+            // A safety factor of 2 on the sampled derivative.
+            2.0 * slope * shift
+        }
+    };
+    let dc0 = response(q, 0.0);
+    let dcd = response(qd, 0.0);
+    DiscretizationError {
+        band,
+        measured: measured / peak,
+        bound: bound / peak,
+        dc: diff(&dc0, &dcd).iter().map(|z| z.abs()).fold(0.0, f64::max) / peak,
+    }
+}
+
+/// The first nonzero column of each row of a row-major square matrix (its
+/// length if none): where the quasi-triangular step's sums start.
+pub fn row_starts(a: &[Vec<f64>]) -> Vec<usize> {
+    a.iter()
+        .map(|row| row.iter().position(|&x| x != 0.0).unwrap_or(row.len()))
+        .collect()
+}

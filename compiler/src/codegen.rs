@@ -1,0 +1,510 @@
+//! Code generation: a verified [`FilterBank`] as embeddable C99
+//! (`<bank>.h`, `<bank>.c`) or a `no_std` Rust module (`<bank>.rs`).
+//!
+//! The generated step is the runtime's reference step (`fdic-runtime`
+//! `monitor`) operation for operation: the same tables, the same order of
+//! sums, so that simulation and embedded code agree to the last bit in
+//! double precision. Coefficients are written as shortest round-trip
+//! literals (Rust's `{:e}` of an `f64`, which reads back to the same
+//! `f64`). Templates: `compiler/templates/` (minijinja, strict undefined).
+
+use crate::bank::FilterBank;
+use crate::fdispec::Discretization;
+use minijinja::{Environment, UndefinedBehavior};
+use serde::Serialize;
+
+/// The target language.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    C,
+    Rust,
+}
+
+/// Options of a generation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct CodegenOptions {
+    /// Single precision in the generated Rust (`Real = f32`); the C code
+    /// selects it at compile time with `<PREFIX>_USE_FLOAT`.
+    pub float: bool,
+}
+
+/// One generated file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GeneratedFile {
+    pub name: String,
+    pub text: String,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum CodegenError {
+    /// A continuous bank: code runs at a sample time.
+    Continuous(String),
+    Template(String),
+}
+
+impl std::fmt::Display for CodegenError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CodegenError::Continuous(n) => write!(
+                f,
+                "bank `{n}` is continuous: generated code steps at a sample time\n  help: add `sample_time 1 [ms];` (the filters' rate) to the specification, and `discretize zoh | tustin;` or `design discrete;`"
+            ),
+            CodegenError::Template(m) => write!(f, "template error: {m}"),
+        }
+    }
+}
+
+/// Shortest literal that reads back to `x` (C and Rust float syntax).
+pub fn literal(x: f64) -> String {
+    let s = format!("{x:e}");
+    // `1e0` is a valid float literal in C only with a fraction or exponent,
+    // which `{:e}` always has; make the mantissa explicit for readability.
+    if s.contains('.') {
+        s
+    } else {
+        s.replacen('e', ".0e", 1)
+    }
+}
+
+/// `CamelCase` or `a.b` to a lowercase C/Rust identifier.
+pub fn snake(name: &str) -> String {
+    let mut out = String::new();
+    let chars: Vec<char> = name.chars().collect();
+    for (i, &c) in chars.iter().enumerate() {
+        if c.is_ascii_uppercase() {
+            let prev_lower =
+                i > 0 && (chars[i - 1].is_ascii_lowercase() || chars[i - 1].is_ascii_digit());
+            let next_lower = chars.get(i + 1).is_some_and(|n| n.is_ascii_lowercase());
+            let prev_upper = i > 0 && chars[i - 1].is_ascii_uppercase();
+            if i > 0 && (prev_lower || (prev_upper && next_lower)) && !out.ends_with('_') {
+                out.push('_');
+            }
+            out.push(c.to_ascii_lowercase());
+        } else if c.is_ascii_alphanumeric() {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    let out = out.trim_matches('_').to_string();
+    if out.is_empty() || out.starts_with(|c: char| c.is_ascii_digit()) {
+        format!("bank_{out}")
+    } else {
+        out
+    }
+}
+
+const C_KEYWORDS: &[&str] = &[
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
+    // Rust keywords, so that one field name serves both targets.
+    "as",
+    "async",
+    "await",
+    "crate",
+    "dyn",
+    "false",
+    "fn",
+    "impl",
+    "in",
+    "let",
+    "loop",
+    "match",
+    "mod",
+    "move",
+    "mut",
+    "pub",
+    "ref",
+    "self",
+    "Self",
+    "super",
+    "trait",
+    "true",
+    "type",
+    "use",
+    "where",
+    "abstract",
+    "become",
+    "box",
+    "final",
+    "macro",
+    "override",
+    "priv",
+    "try",
+    "typeof",
+    "unsized",
+    "virtual",
+    "yield",
+    "gen",
+];
+
+/// A field name for a signal: its name with every other character `_`,
+/// keywords of C and Rust suffixed with `_`, and made unique.
+pub fn field_names(names: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for n in names {
+        let mut f: String = n
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        if f.is_empty() || f.starts_with(|c: char| c.is_ascii_digit()) {
+            f = format!("in_{f}");
+        }
+        if C_KEYWORDS.contains(&f.as_str()) || f.starts_with("__") {
+            f.push('_');
+        }
+        let base = f.clone();
+        let mut k = 2;
+        while out.contains(&f) {
+            f = format!("{base}_{k}");
+            k += 1;
+        }
+        out.push(f);
+    }
+    out
+}
+
+fn macro_names(names: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for n in names {
+        let base: String = n
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() {
+                    c.to_ascii_uppercase()
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let mut f = base.clone();
+        let mut k = 2;
+        while out.contains(&f) {
+            f = format!("{base}_{k}");
+            k += 1;
+        }
+        out.push(f);
+    }
+    out
+}
+
+#[derive(Serialize)]
+struct InputCtx {
+    name: String,
+    field: String,
+    unit: Option<String>,
+    kind: &'static str,
+    scale: String,
+    offset: String,
+}
+
+#[derive(Serialize)]
+struct FaultCtx {
+    name: String,
+    #[serde(rename = "macro")]
+    macro_name: String,
+    code: usize,
+}
+
+#[derive(Serialize)]
+struct ResidualCtx {
+    name: String,
+    order: usize,
+    x_off: usize,
+    a_off: usize,
+    b_off: usize,
+    threshold: String,
+    signature: String,
+    signature_rs: String,
+}
+
+#[derive(Serialize)]
+struct Ctx {
+    tool: &'static str,
+    version: String,
+    source_hash: String,
+    spec_hash: String,
+    prefix: String,
+    #[serde(rename = "PREFIX")]
+    prefix_upper: String,
+    spec: String,
+    model: String,
+    point: String,
+    ts_text: String,
+    method: String,
+    real: &'static str,
+    n_inputs: usize,
+    n_residuals: usize,
+    n_faults: usize,
+    n_states: usize,
+    total_order: usize,
+    max_order: usize,
+    persistence: u32,
+    alpha: String,
+    beta: String,
+    gamma: String,
+    inputs: Vec<InputCtx>,
+    faults: Vec<FaultCtx>,
+    residuals: Vec<ResidualCtx>,
+    a_len: usize,
+    b_len: usize,
+    c_len: usize,
+    first_len: usize,
+    a_rows: Vec<String>,
+    b_rows: Vec<String>,
+    c_rows: Vec<String>,
+    d_rows: Vec<String>,
+    first: String,
+}
+
+/// One table row per matrix row: literals joined by `, `, a trailing comma
+/// on every row but the table's last. An empty table is one `0.0`.
+fn table(rows: Vec<Vec<f64>>, lit: &dyn Fn(f64) -> String) -> Vec<String> {
+    let rows: Vec<Vec<f64>> = rows.into_iter().filter(|r| !r.is_empty()).collect();
+    if rows.is_empty() {
+        return vec![lit(0.0)];
+    }
+    let n = rows.len();
+    rows.into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let t = r.iter().map(|&x| lit(x)).collect::<Vec<_>>().join(", ");
+            if i + 1 < n {
+                format!("{t},")
+            } else {
+                t
+            }
+        })
+        .collect()
+}
+
+fn context(
+    bank: &FilterBank,
+    opts: CodegenOptions,
+    prefix: &str,
+    target: Target,
+) -> Result<Ctx, CodegenError> {
+    let upper = prefix.to_ascii_uppercase();
+    // C: every coefficient through `<PREFIX>_C(x)` (an `f` suffix in the
+    // float build, so no double constant is converted implicitly).
+    let lit = |x: f64| match target {
+        Target::C => format!("{upper}_C({})", literal(x)),
+        Target::Rust => literal(x),
+    };
+    let ts = bank
+        .sample_time()
+        .ok_or_else(|| CodegenError::Continuous(bank.name().to_string()))?;
+    let ins = bank.inputs();
+    let fields = field_names(&ins.iter().map(|i| i.name.clone()).collect::<Vec<_>>());
+    let inputs = ins
+        .iter()
+        .zip(&fields)
+        .map(|(i, f)| InputCtx {
+            name: i.name.clone(),
+            field: f.clone(),
+            unit: i.unit.clone(),
+            kind: match i.kind {
+                crate::bank::InputKind::Measured => "measured",
+                crate::bank::InputKind::Known => "known input",
+            },
+            scale: literal(i.scale),
+            offset: literal(i.offset),
+        })
+        .collect();
+    let faults = macro_names(bank.faults())
+        .into_iter()
+        .zip(bank.faults())
+        .enumerate()
+        .map(|(j, (m, n))| FaultCtx {
+            name: n.clone(),
+            macro_name: m,
+            code: j + 1,
+        })
+        .collect();
+    let m = ins.len();
+    let (mut x_off, mut a_off, mut b_off) = (0, 0, 0);
+    let mut residuals = Vec::new();
+    let (mut a_rows, mut b_rows, mut c_rows, mut d_rows) = (vec![], vec![], vec![], vec![]);
+    let mut first = Vec::new();
+    for r in bank.residuals() {
+        let f = &r.filter;
+        let n = f.order();
+        residuals.push(ResidualCtx {
+            name: r.name.clone(),
+            order: n,
+            x_off,
+            a_off,
+            b_off,
+            threshold: literal(r.threshold),
+            signature: r
+                .signature
+                .iter()
+                .map(|&s| if s { "1" } else { "0" })
+                .collect::<Vec<_>>()
+                .join(", "),
+            signature_rs: r
+                .signature
+                .iter()
+                .map(|&s| if s { "true," } else { "false," })
+                .collect::<Vec<_>>()
+                .join(" "),
+        });
+        a_rows.extend(f.a.iter().cloned());
+        b_rows.extend(f.b.iter().cloned());
+        c_rows.push(f.c.first().cloned().unwrap_or_default());
+        d_rows.push(f.d.first().cloned().unwrap_or_else(|| vec![0.0; m]));
+        first.extend(crate::bank::row_starts(&f.a));
+        x_off += n;
+        a_off += n * n;
+        b_off += n * m;
+    }
+    let total = x_off;
+    let joined = |v: Vec<usize>| {
+        if v.is_empty() {
+            "0".to_string()
+        } else {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    let sig_line_fix = |mut v: Vec<ResidualCtx>| {
+        // Rust: every element already carries its comma.
+        for r in &mut v {
+            r.signature_rs = r.signature_rs.trim_end().to_string();
+        }
+        v
+    };
+    Ok(Ctx {
+        tool: "fdic",
+        version: bank.provenance().version.clone(),
+        source_hash: bank.provenance().source_hash.clone(),
+        spec_hash: bank.provenance().spec_hash.clone(),
+        prefix: prefix.to_string(),
+        prefix_upper: prefix.to_ascii_uppercase(),
+        spec: bank.name().to_string(),
+        model: bank.model().to_string(),
+        point: bank.operating_point().to_string(),
+        ts_text: literal(ts),
+        method: match bank.discretization() {
+            Some(Discretization::Zoh) => "continuous filters, zero-order hold".into(),
+            Some(Discretization::Tustin { prewarp: None }) => "continuous filters, Tustin".into(),
+            Some(Discretization::Tustin { prewarp: Some(w) }) => {
+                format!(
+                    "continuous filters, Tustin prewarped at {} rad/s",
+                    literal(w)
+                )
+            }
+            _ => "designed on the sampled plant".into(),
+        },
+        real: if opts.float { "f32" } else { "f64" },
+        n_inputs: m,
+        n_residuals: bank.residuals().len(),
+        n_faults: bank.faults().len(),
+        n_states: total.max(1),
+        total_order: total,
+        max_order: bank
+            .residuals()
+            .iter()
+            .map(|r| r.filter.order())
+            .max()
+            .unwrap_or(0)
+            .max(1),
+        persistence: bank.evaluation().persistence,
+        alpha: literal(bank.evaluation().alpha),
+        beta: literal(bank.evaluation().beta),
+        gamma: literal(bank.evaluation().gamma),
+        inputs,
+        faults,
+        residuals: sig_line_fix(residuals),
+        a_len: a_off.max(1),
+        b_len: b_off.max(1),
+        c_len: total.max(1),
+        first_len: total.max(1),
+        a_rows: table(a_rows, &lit),
+        b_rows: table(b_rows, &lit),
+        c_rows: table(c_rows, &lit),
+        d_rows: table(d_rows, &lit),
+        first: joined(first),
+    })
+}
+
+const H_TEMPLATE: &str = include_str!("../templates/bank.h.j2");
+const C_TEMPLATE: &str = include_str!("../templates/bank.c.j2");
+const RS_TEMPLATE: &str = include_str!("../templates/bank.rs.j2");
+
+/// The sources of `bank` for `target`; file names from the bank's name
+/// (`PaperFull` → `paper_full.h`, `paper_full.c`, `paper_full.rs`).
+pub fn generate(
+    bank: &FilterBank,
+    target: Target,
+    opts: CodegenOptions,
+) -> Result<Vec<GeneratedFile>, CodegenError> {
+    let prefix = snake(bank.name());
+    let ctx = context(bank, opts, &prefix, target)?;
+    let mut env = Environment::new();
+    env.set_undefined_behavior(UndefinedBehavior::Strict);
+    env.set_keep_trailing_newline(true);
+    let t = |e: minijinja::Error| CodegenError::Template(e.to_string());
+    let files: Vec<(String, &str)> = match target {
+        Target::C => vec![
+            (format!("{prefix}.h"), H_TEMPLATE),
+            (format!("{prefix}.c"), C_TEMPLATE),
+        ],
+        Target::Rust => vec![(format!("{prefix}.rs"), RS_TEMPLATE)],
+    };
+    let mut out = Vec::new();
+    for (name, src) in files {
+        env.add_template_owned(name.clone(), src.to_string())
+            .map_err(t)?;
+        let text = env
+            .get_template(&name)
+            .map_err(t)?
+            .render(&ctx)
+            .map_err(t)?;
+        out.push(GeneratedFile { name, text });
+    }
+    Ok(out)
+}

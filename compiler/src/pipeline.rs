@@ -1,0 +1,604 @@
+//! The FDI pipeline, from a specification to its outcome: lowering,
+//! linearization at the operating point, the synthesis model, optional model
+//! reduction, the requested signatures' feasibility, the bank's synthesis and
+//! the verification of every filter. One entry point ([`run`]) used by the
+//! CLI, the tests, the benches, code generation and the runtime.
+
+use crate::fdi::genspec::{fdichkspec, fdigenspec};
+use crate::fdi::oracle;
+use crate::fdi::synthesis::efdisyn;
+use crate::fdi::verify::{verify, verify_reduced, Check};
+use crate::fdi::{fmt_signature, FdiOptions};
+use crate::fdispec::{lower_spec, synthesis_model, FdiProblem, ReduceReq, SignatureReq};
+use crate::numerics::complex::C64;
+use crate::numerics::ops::dc_gain_entries;
+use crate::numerics::reduction::{balanced_truncation, OrderChoice};
+use crate::numerics::DescriptorSystem;
+use fdic_grammar::Diagnostic;
+use serde::Serialize;
+
+/// One requested row: feasibility and the least order (Varga's `rdims`,
+/// `orders`, `leastorders`), from the analysis alone.
+#[derive(Serialize)]
+pub struct RowFeasibility {
+    pub signature: String,
+    pub feasible: bool,
+    /// Dimension of the left nullspace of `[G_u G_d G_f0; I 0 0]`: how many
+    /// independent residuals decouple what the row must not see.
+    pub nullspace_dim: usize,
+    /// The left minimal indices (degrees of a minimal polynomial basis).
+    pub degrees: Vec<usize>,
+    /// Their sum: the order of a filter built from the whole basis.
+    pub basis_order: Option<usize>,
+    pub least_order: Option<usize>,
+    /// The search's dimensions grew inconsistently (`dim V_k − dim V_{k−1}`
+    /// decreasing or above the nullspace dimension): a rank decision near
+    /// its threshold, the indices and least order are doubtful.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub doubtful: bool,
+    /// The independent oracle's verdict (`fdic analyze --certify`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<Certificate>,
+}
+
+/// The least order of a row by the independent oracle (monomial
+/// coefficients of polynomial annihilators, degree by degree, decided at
+/// sampled points; no realization, no nullspace basis), and whether it
+/// agrees with the analysis.
+#[derive(Serialize)]
+pub struct Certificate {
+    pub least_order: Option<usize>,
+    pub nullspace_dim: usize,
+    pub degrees: Vec<usize>,
+    /// The oracle could decide: its rank decisions a factor 1e3 or more
+    /// from their threshold, its detection decisions a factor 10 from
+    /// `FDtol` (a disagreement is an error only then).
+    pub conclusive: bool,
+    /// The smallest ratio between a rank threshold and the nearest singular value.
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
+    pub rank_margin: f64,
+    /// How far its detection decisions were from `FDtol` (a ratio).
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
+    pub detect_margin: f64,
+    pub agrees: bool,
+}
+
+/// A row's outcome: a filter that passed verification, one that failed it
+/// (`error` lists the failed checks), a row the analysis found infeasible
+/// (`error` says why), or a numerical failure of the synthesis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RowStatus {
+    Verified,
+    Rejected,
+    Infeasible,
+    Failed,
+}
+
+impl RowStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RowStatus::Verified => "verified",
+            RowStatus::Rejected => "rejected",
+            RowStatus::Infeasible => "infeasible",
+            RowStatus::Failed => "failed",
+        }
+    }
+}
+
+impl std::fmt::Display for RowStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One filter of the bank, or why there is none.
+#[derive(Serialize)]
+pub struct FilterReport {
+    pub row: usize,
+    pub signature: String,
+    pub status: RowStatus,
+    pub error: Option<String>,
+    pub order: Option<usize>,
+    pub least_order: Option<usize>,
+    pub poles: Vec<C64>,
+    /// DC gain from each fault to the residual, per entry (`"inf"`,
+    /// `"-inf"` in JSON where it diverges).
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_gains")]
+    pub dc_gains: Option<Vec<f64>>,
+    pub normalization: Option<String>,
+    pub checks: Vec<Check>,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_opt_number")]
+    pub sensitivity_condition: Option<f64>,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_opt_number")]
+    pub fault_to_noise_gap: Option<f64>,
+    /// What a designer should know although the filter verified: a fault
+    /// of the row with (near) zero DC gain (the residual is blind to a
+    /// bias of it), a filter pole far slower than the plant.
+    pub warnings: Vec<String>,
+    #[serde(skip)]
+    pub q: Option<DescriptorSystem>,
+}
+
+#[derive(Serialize)]
+pub struct Reduction {
+    pub from_order: usize,
+    pub to_order: usize,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
+    pub error_bound: f64,
+    /// Hankel singular values of the stable part.
+    pub hankel_singular_values: Vec<f64>,
+    /// Unstable and marginal poles are kept whole (not truncated).
+    pub unstable_kept: usize,
+}
+
+#[derive(Serialize)]
+pub struct AnalysisReport {
+    pub schema: &'static str,
+    pub spec: String,
+    pub doc: Option<String>,
+    pub model: String,
+    pub operating_point: String,
+    /// The inputs and outputs at the operating point (a trim's solved
+    /// inputs among them), in their declared units.
+    pub point_inputs: Vec<PointValue>,
+    pub point_outputs: Vec<PointValue>,
+    pub tolerances: String,
+    pub options: FdiOptions,
+    /// The synthesis model's descriptor order (dynamic states plus
+    /// algebraic variables), and `rank E`, its dynamic states.
+    pub states: usize,
+    pub dynamic_states: usize,
+    pub measured: Vec<String>,
+    pub known: Vec<String>,
+    pub disturbances: Vec<String>,
+    pub faults: Vec<String>,
+    pub noise: Vec<String>,
+    pub reduction: Option<Reduction>,
+    pub detection: String,
+    pub achievable: Vec<String>,
+    /// Why the achievable signatures are not listed (too many, or the analysis failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub achievable_note: Option<String>,
+    /// `signature check`: the rows were analysed, no filter synthesized.
+    pub check: bool,
+    pub requested: Vec<RowFeasibility>,
+    pub bank: Vec<FilterReport>,
+}
+
+/// A signal's value at the operating point, in its declared unit.
+#[derive(Serialize)]
+pub struct PointValue {
+    pub name: String,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
+    pub value: f64,
+    pub unit: Option<String>,
+}
+
+impl PointValue {
+    pub fn of(s: &crate::model::Signal, si: f64) -> PointValue {
+        PointValue {
+            name: s.name.clone(),
+            value: si / s.scale,
+            unit: s.unit.clone(),
+        }
+    }
+    pub fn text(&self) -> String {
+        let v = format!("{:.6}", self.value);
+        let v = v.trim_end_matches('0').trim_end_matches('.');
+        let v = if v == "-0" { "0" } else { v };
+        match &self.unit {
+            Some(u) => format!("{} = {v} [{u}]", self.name),
+            None => format!("{} = {v}", self.name),
+        }
+    }
+}
+
+/// What `fdic analyze` computes beyond the specification's own request.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AnalyzeOptions {
+    /// Check every requested row with the independent oracle.
+    pub certify: bool,
+    /// List the achievable signatures even when the signature is not
+    /// `achievable` (they cost a search over subsets of the faults).
+    pub achievable: bool,
+}
+
+/// A DC gain below this fraction of the row's largest is a blind spot.
+pub const BLIND_DC_RATIO: f64 = 1e-6;
+/// A filter pole slower than this fraction of the plant's slowest nonzero
+/// pole is flagged.
+pub const SLOW_POLE_RATIO: f64 = 1e-2;
+
+/// The warnings of [`FilterReport::warnings`].
+fn filter_warnings(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    gains: &[f64],
+    poles: &[C64],
+    plant_poles: &[C64],
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let faults = &sys.input_names[sys.groups.ranges()[2].1.clone()];
+    let seen: Vec<usize> = (0..row.len()).filter(|&j| row[j]).collect();
+    let top = seen
+        .iter()
+        .map(|&j| gains[j].abs())
+        .filter(|g| g.is_finite())
+        .fold(0.0, f64::max);
+    for &j in &seen {
+        let g = gains[j].abs();
+        if g.is_finite() && (top == 0.0 || g <= BLIND_DC_RATIO * top) {
+            out.push(format!(
+                "DC gain {:.1e} to `{}`: the residual is blind to a constant bias of this fault (it sees only its changes)",
+                gains[j], faults[j]
+            ));
+        }
+    }
+    let discrete = sys.ts.is_some();
+    let speed = |z: &C64| {
+        if discrete {
+            (1.0 - z.abs()).abs()
+        } else {
+            z.abs()
+        }
+    };
+    let slowest = plant_poles
+        .iter()
+        .map(speed)
+        .filter(|&x| x > 1e-9)
+        .fold(f64::INFINITY, f64::min);
+    if slowest.is_finite() {
+        for p in poles {
+            if speed(p) < SLOW_POLE_RATIO * slowest {
+                out.push(format!(
+                    "filter pole {} is over 100 times slower than the plant's slowest pole ({:.3e}): the residual responds late",
+                    fmt_pole_short(*p),
+                    slowest
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn fmt_pole_short(z: C64) -> String {
+    if z.im == 0.0 {
+        format!("{:.4e}", z.re)
+    } else {
+        format!("{:.4e}{:+.4e}i", z.re, z.im)
+    }
+}
+
+fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
+    s.input_names[s.groups.ranges()[g].1.clone()].to_vec()
+}
+
+/// Why a specification produced no outcome at all.
+#[derive(Debug)]
+pub enum PipelineError {
+    /// The source is wrong: diagnostics with spans into it.
+    Diagnostics(Vec<Diagnostic>),
+    /// A numerical stage failed (reduction, analysis, feasibility check).
+    Failed(String),
+}
+
+impl std::fmt::Display for PipelineError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PipelineError::Diagnostics(ds) => {
+                let msgs: Vec<&str> = ds.iter().map(|d| d.message.as_str()).collect();
+                write!(f, "{}", msgs.join("; "))
+            }
+            PipelineError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+/// Everything one run of a specification produced: the report, and what a
+/// filter bank needs beside it (the synthesis model the filters were
+/// verified against, and the operating point the linearization used).
+pub struct Outcome {
+    pub report: AnalysisReport,
+    pub problem: FdiProblem,
+    /// The synthesis model (reduced, when the specification reduces).
+    pub system: DescriptorSystem,
+    /// The lowered model's signals at the operating point, in SI units:
+    /// every model input with its value, every model output with its value.
+    pub inputs: Vec<(crate::model::Signal, f64)>,
+    pub outputs: Vec<(crate::model::Signal, f64)>,
+    /// The signature rows, as requested (resolved for `identity` and `achievable`).
+    pub rows: Vec<Vec<bool>>,
+    /// The model as written, with the reduction's error bound, when the
+    /// filters were designed on a reduction of it.
+    pub unreduced: Option<(DescriptorSystem, f64)>,
+    /// The specification's source text (for provenance).
+    pub spec_source: String,
+}
+
+/// Run one specification of `file` end to end.
+pub fn run(
+    src: &str,
+    file: &fdic_grammar::ast::File,
+    name: &str,
+    run: AnalyzeOptions,
+) -> Result<Outcome, PipelineError> {
+    use PipelineError::{Diagnostics, Failed};
+    let certify = run.certify;
+    let p = lower_spec(file, name).map_err(Diagnostics)?;
+    let mut m = crate::lower(file, &p.model).map_err(Diagnostics)?;
+    let lin = crate::linearize(&mut m, p.at.as_deref()).map_err(|d| Diagnostics(vec![d]))?;
+    let mut sys = synthesis_model(&p, &lin.system).map_err(Diagnostics)?;
+    let opts = p.options.clone();
+    let mut reduction = None;
+    let mut full_model: Option<(DescriptorSystem, f64)> = None;
+    if let Some(r) = p.reduce {
+        let choice = match r {
+            ReduceReq::Order(k) => OrderChoice::Order(k),
+            ReduceReq::Tolerance(t) => OrderChoice::Tolerance(t),
+        };
+        match balanced_truncation(&sys, choice, &opts.tol) {
+            Ok(red) => {
+                reduction = Some(Reduction {
+                    from_order: red.from_order,
+                    to_order: red.sys.order(),
+                    error_bound: red.error_bound,
+                    hankel_singular_values: red.hsv.clone(),
+                    unstable_kept: red.unstable_order,
+                });
+                let (names, groups) = (sys.input_names.clone(), sys.groups);
+                full_model = Some((sys.clone(), red.error_bound));
+                sys = red.sys;
+                sys.input_names = names;
+                sys.groups = groups;
+            }
+            Err(e) => {
+                return Err(Failed(format!(
+                    "specification `{name}`: model reduction failed: {e}"
+                )))
+            }
+        }
+    }
+    // `design discrete;`: everything from here on works on the ZOH-sampled
+    // plant (the filters decouple it exactly).
+    if let Some(ts) = p.sample_time {
+        if let Some(t0) = sys.ts {
+            if (t0 - ts).abs() > 1e-12 * ts {
+                return Err(Failed(format!(
+                    "specification `{name}`: sample_time {ts} s differs from the discrete model's {t0} s"
+                )));
+            }
+        } else if p.discretization == crate::fdispec::Discretization::Design {
+            let sample = |g: &DescriptorSystem| {
+                crate::numerics::discretize::c2d(
+                    g,
+                    ts,
+                    crate::numerics::discretize::Method::Zoh,
+                    &opts.tol,
+                )
+                .map(|mut d| {
+                    d.input_names = g.input_names.clone();
+                    d.output_names = g.output_names.clone();
+                    d.groups = g.groups;
+                    d
+                })
+                .map_err(|e| {
+                    Failed(format!(
+                        "specification `{name}`: sampling the plant (design discrete) failed: {e}"
+                    ))
+                })
+            };
+            sys = sample(&sys)?;
+            if let Some((full, bound)) = full_model.take() {
+                full_model = Some((sample(&full)?, bound));
+            }
+        }
+    }
+    let mf = sys.groups.faults;
+    // The achievable signatures: computed when the signature is
+    // `achievable` or when asked (`--achievable`); a fixed signature is
+    // checked row by row, without the search over subsets of the faults.
+    let wanted = p.signature == SignatureReq::Achievable || run.achievable;
+    let (achievable, achievable_note) = if !wanted {
+        (
+            Vec::new(),
+            Some("computed only when asked (`signature achievable;`, or `fdic analyze --achievable`)".into()),
+        )
+    } else {
+        match fdigenspec(&sys, &opts) {
+            Ok(a) => (a, None),
+            Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
+            Err(e) => {
+                return Err(Failed(format!(
+                    "specification `{name}`: analysis failed: {e}"
+                )))
+            }
+        }
+    };
+    let rows: Vec<Vec<bool>> = match &p.signature {
+        SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
+        SignatureReq::Achievable => achievable.clone(),
+        SignatureReq::Matrix(m) => m.clone(),
+    };
+    let chk = fdichkspec(&sys, &rows, &opts).map_err(|e| {
+        Failed(format!(
+            "specification `{name}`: feasibility check failed: {e}"
+        ))
+    })?;
+    let requested: Vec<RowFeasibility> = rows
+        .iter()
+        .zip(&chk)
+        .map(|(r, a)| RowFeasibility {
+            signature: fmt_signature(r),
+            feasible: a.least_order.is_some(),
+            nullspace_dim: a.q,
+            degrees: a.degrees.clone(),
+            basis_order: a.basis_order(),
+            least_order: a.least_order,
+            doubtful: !a.consistent,
+            certificate: certify.then(|| {
+                let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
+                let o = oracle::least_order(&sys, r, &opts, kmax);
+                let decided = o.decided();
+                Certificate {
+                    agrees: o.least_order == a.least_order
+                        && (o.least_order.is_none() || o.q == a.q),
+                    detect_margin: o.detect_margin,
+                    least_order: o.least_order,
+                    nullspace_dim: o.q,
+                    degrees: o.degrees,
+                    conclusive: decided,
+                    rank_margin: o.margin,
+                }
+            }),
+        })
+        .collect();
+    let plant_poles = crate::numerics::pencil::system_poles(&sys, &opts.tol).finite_eigenvalues;
+    // `signature check`: the rows' analysis only, no filter.
+    let synthesized = if p.check {
+        Vec::new()
+    } else {
+        efdisyn(&sys, &rows, &opts)
+    };
+    let bank = synthesized
+        .into_iter()
+        .enumerate()
+        .map(|(i, f)| match f {
+            Err(e) => FilterReport {
+                row: i + 1,
+                signature: fmt_signature(&rows[i]),
+                status: if chk[i].least_order.is_none() {
+                    RowStatus::Infeasible
+                } else {
+                    RowStatus::Failed
+                },
+                error: Some(e.to_string()),
+                order: None,
+                least_order: None,
+                poles: Vec::new(),
+                dc_gains: None,
+                normalization: None,
+                checks: Vec::new(),
+                sensitivity_condition: None,
+                fault_to_noise_gap: None,
+                warnings: Vec::new(),
+                q: None,
+            },
+            Ok(f) => {
+                // The order limit comes from the analysis (fdichkspec), not
+                // from the synthesis run.
+                let limit = chk[i].least_order.unwrap_or(0);
+                let v = match &full_model {
+                    Some((full, bound)) => {
+                        verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
+                    }
+                    None => verify(&sys, &f.q, &rows[i], limit, &opts),
+                };
+                // The filter's R: every fault of the model, then the noise.
+                let rf = crate::fdi::select_inputs(
+                    &f.r,
+                    &(0..mf).collect::<Vec<_>>(),
+                    Default::default(),
+                );
+                let g = dc_gain_entries(&rf, &opts.tol);
+                let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
+                let warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
+                let dc = Some(gains);
+                let ok = v.passed();
+                FilterReport {
+                    row: i + 1,
+                    signature: fmt_signature(&rows[i]),
+                    status: if ok {
+                        RowStatus::Verified
+                    } else {
+                        RowStatus::Rejected
+                    },
+                    error: (!ok).then(|| v.failures().join("; ")),
+                    order: Some(f.order),
+                    least_order: Some(f.least_order),
+                    poles: f.poles.clone(),
+                    dc_gains: dc,
+                    normalization: Some(format!("{} (factor {:.6e})", f.normalization, f.scale)),
+                    checks: v.checks.clone(),
+                    sensitivity_condition: Some(v.sensitivity_condition),
+                    fault_to_noise_gap: v.fault_to_noise_gap,
+                    warnings,
+                    q: ok.then(|| f.q.clone()),
+                }
+            }
+        })
+        .collect();
+    let report = AnalysisReport {
+        schema: "fdic.analysis/1",
+        spec: p.name.clone(),
+        doc: p.doc.clone(),
+        model: p.model.clone(),
+        operating_point: lin.operating_point.name.clone(),
+        point_inputs: m
+            .inputs
+            .iter()
+            .zip(&lin.operating_point.point.u)
+            .map(|(i, &v)| PointValue::of(&i.signal, v))
+            .collect(),
+        point_outputs: m
+            .outputs
+            .iter()
+            .zip(&lin.operating_point.y)
+            .map(|(o, &v)| PointValue::of(&o.signal, v))
+            .collect(),
+        tolerances: opts.tol.to_string(),
+        options: opts.clone(),
+        states: sys.order(),
+        dynamic_states: {
+            let tol = crate::numerics::Tolerances::default();
+            let en = sys
+                .e
+                .as_ref()
+                .map_or(1.0, |e| crate::numerics::linalg::norm1(e.as_ref()));
+            sys.rank_e(tol.threshold_e(en, sys.order()))
+        },
+        measured: sys.output_names.clone(),
+        known: group_names(&sys, 0),
+        disturbances: group_names(&sys, 1),
+        faults: group_names(&sys, 2),
+        noise: group_names(&sys, 3),
+        reduction,
+        detection: if opts.fd_freq.is_empty() {
+            "weak".into()
+        } else {
+            format!("strong at {:?} rad/s", opts.fd_freq)
+        },
+        achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
+        achievable_note,
+        check: p.check,
+        requested,
+        bank,
+    };
+    let inputs = m
+        .inputs
+        .iter()
+        .zip(&lin.operating_point.point.u)
+        .map(|(i, &v)| (i.signal.clone(), v))
+        .collect();
+    let outputs = m
+        .outputs
+        .iter()
+        .zip(&lin.operating_point.y)
+        .map(|(o, &v)| (o.signal.clone(), v))
+        .collect();
+    let spec_source = file
+        .spec(name)
+        .and_then(|s| src.get(s.span.start..s.span.end))
+        .unwrap_or_default()
+        .to_string();
+    Ok(Outcome {
+        report,
+        problem: p,
+        system: sys,
+        inputs,
+        outputs,
+        rows,
+        unreduced: full_model,
+        spec_source,
+    })
+}

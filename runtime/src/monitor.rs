@@ -1,0 +1,248 @@
+//! The residual bank at run time: one discrete step of every filter, the
+//! residual evaluation and the isolation decision. This is the reference
+//! semantics of the generated code (`fdic compile`), operation for
+//! operation, so that simulation and embedded code cannot drift apart.
+//!
+//! One step, with `w` the inputs in declared units:
+//!
+//! 1. if any `w_k` is NaN or infinite: the state is left as it was, the
+//!    previous outputs are returned with status [`StepStatus::NonFiniteInput`];
+//! 2. `v_k = scale_k · (w_k − offset_k)` (deviations from the operating point, SI);
+//! 3. per residual `i` (order `n`, state `x`):
+//!    `r = Σ_j C_j x_j + Σ_k D_k v_k` (in this order, from 0),
+//!    `x⁺_l = Σ_{j ≥ first_l} A_lj x_j + Σ_k B_lk v_k` (`first_l` the first
+//!    nonzero column of row `l` of the quasi-triangular `A`);
+//! 4. evaluation (Varga's `FDSystem`): `re ← γ·re + |r|`, `θ = α·|r| + β·re`;
+//!    the count of consecutive samples with `θ ≥ τ` (capped at the
+//!    persistence `P`); the residual fires when the count reaches `P`;
+//! 5. decision: no residual fired → no fault; the fired pattern equal to
+//!    the signature column of exactly one fault → that fault; otherwise an
+//!    unknown combination.
+
+use fdic_compiler::bank::{row_starts, FilterBank};
+
+/// The isolation decision of one step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Decision {
+    NoFault,
+    /// The fault of this index in [`FilterBank::faults`].
+    Fault(usize),
+    /// Residuals fired in a pattern that is no single fault's signature.
+    Unknown,
+}
+
+impl Decision {
+    /// The generated code's integer code: 0 none, `j + 1` fault `j`, −1 unknown.
+    pub fn code(self) -> i32 {
+        match self {
+            Decision::NoFault => 0,
+            Decision::Fault(j) => j as i32 + 1,
+            Decision::Unknown => -1,
+        }
+    }
+}
+
+/// Whether the step ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepStatus {
+    Ok,
+    /// An input was NaN or infinite: nothing was updated.
+    NonFiniteInput,
+}
+
+impl StepStatus {
+    pub fn code(self) -> i32 {
+        match self {
+            StepStatus::Ok => 0,
+            StepStatus::NonFiniteInput => 1,
+        }
+    }
+}
+
+/// The outputs of one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepOutput {
+    pub residuals: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub fired: Vec<bool>,
+    pub decision: Decision,
+    pub status: StepStatus,
+}
+
+struct Filter {
+    n: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: Vec<f64>,
+    first: Vec<usize>,
+    threshold: f64,
+}
+
+/// A running bank (see the module documentation).
+pub struct Monitor {
+    scale: Vec<f64>,
+    offset: Vec<f64>,
+    filters: Vec<Filter>,
+    /// Signature columns: `signature[i][j]`, residual i sees fault j.
+    signature: Vec<Vec<bool>>,
+    alpha: f64,
+    beta: f64,
+    gamma: f64,
+    persistence: u32,
+    x: Vec<Vec<f64>>,
+    re: Vec<f64>,
+    count: Vec<u32>,
+    last: StepOutput,
+}
+
+impl Monitor {
+    /// A monitor of a discrete bank, at rest (zero state).
+    pub fn new(bank: &FilterBank) -> Result<Monitor, String> {
+        if bank.sample_time().is_none() {
+            return Err(format!(
+                "bank `{}` is continuous: the runtime steps discrete filters (add `sample_time` to the specification)",
+                bank.name()
+            ));
+        }
+        let filters: Vec<Filter> = bank
+            .residuals()
+            .iter()
+            .map(|r| {
+                let f = &r.filter;
+                Filter {
+                    n: f.order(),
+                    a: f.a.iter().flatten().copied().collect(),
+                    b: f.b.iter().flatten().copied().collect(),
+                    c: f.c.iter().flatten().copied().collect(),
+                    d: f.d.iter().flatten().copied().collect(),
+                    first: row_starts(&f.a),
+                    threshold: r.threshold,
+                }
+            })
+            .collect();
+        let ev = bank.evaluation();
+        let nres = filters.len();
+        let mut m = Monitor {
+            scale: bank.inputs().iter().map(|i| i.scale).collect(),
+            offset: bank.inputs().iter().map(|i| i.offset).collect(),
+            x: filters.iter().map(|f| vec![0.0; f.n]).collect(),
+            filters,
+            signature: bank
+                .residuals()
+                .iter()
+                .map(|r| r.signature.clone())
+                .collect(),
+            alpha: ev.alpha,
+            beta: ev.beta,
+            gamma: ev.gamma,
+            persistence: ev.persistence,
+            re: vec![0.0; nres],
+            count: vec![0; nres],
+            last: StepOutput {
+                residuals: vec![0.0; nres],
+                theta: vec![0.0; nres],
+                fired: vec![false; nres],
+                decision: Decision::NoFault,
+                status: StepStatus::Ok,
+            },
+        };
+        m.reset();
+        Ok(m)
+    }
+
+    /// Back to rest: zero filter states, evaluation and counts.
+    pub fn reset(&mut self) {
+        for x in &mut self.x {
+            x.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.re.iter_mut().for_each(|v| *v = 0.0);
+        self.count.iter_mut().for_each(|v| *v = 0);
+        let n = self.filters.len();
+        self.last = StepOutput {
+            residuals: vec![0.0; n],
+            theta: vec![0.0; n],
+            fired: vec![false; n],
+            decision: Decision::NoFault,
+            status: StepStatus::Ok,
+        };
+    }
+
+    /// One sample: `w` holds the bank's inputs in declared units, in order.
+    pub fn step(&mut self, w: &[f64]) -> StepOutput {
+        assert_eq!(w.len(), self.scale.len(), "one value per bank input");
+        if w.iter().any(|x| !x.is_finite()) {
+            let mut out = self.last.clone();
+            out.status = StepStatus::NonFiniteInput;
+            return out;
+        }
+        let v: Vec<f64> = (0..w.len())
+            .map(|k| self.scale[k] * (w[k] - self.offset[k]))
+            .collect();
+        let m = v.len();
+        let nres = self.filters.len();
+        let mut out = StepOutput {
+            residuals: vec![0.0; nres],
+            theta: vec![0.0; nres],
+            fired: vec![false; nres],
+            decision: Decision::NoFault,
+            status: StepStatus::Ok,
+        };
+        for (i, f) in self.filters.iter().enumerate() {
+            let x = &mut self.x[i];
+            let mut r = 0.0;
+            for j in 0..f.n {
+                r += f.c[j] * x[j];
+            }
+            for k in 0..m {
+                r += f.d[k] * v[k];
+            }
+            let mut xn = vec![0.0; f.n];
+            for l in 0..f.n {
+                let mut acc = 0.0;
+                for j in f.first[l]..f.n {
+                    acc += f.a[l * f.n + j] * x[j];
+                }
+                for k in 0..m {
+                    acc += f.b[l * m + k] * v[k];
+                }
+                xn[l] = acc;
+            }
+            x.copy_from_slice(&xn);
+            let mag = if r < 0.0 { -r } else { r };
+            self.re[i] = self.gamma * self.re[i] + mag;
+            let theta = self.alpha * mag + self.beta * self.re[i];
+            if theta >= f.threshold {
+                if self.count[i] < self.persistence {
+                    self.count[i] += 1;
+                }
+            } else {
+                self.count[i] = 0;
+            }
+            out.residuals[i] = r;
+            out.theta[i] = theta;
+            out.fired[i] = self.count[i] >= self.persistence;
+        }
+        out.decision = decide(&out.fired, &self.signature);
+        self.last = out.clone();
+        out
+    }
+}
+
+/// The isolation decision from the fired residuals and the signature matrix.
+pub fn decide(fired: &[bool], signature: &[Vec<bool>]) -> Decision {
+    if !fired.iter().any(|&f| f) {
+        return Decision::NoFault;
+    }
+    let nf = signature.first().map_or(0, |r| r.len());
+    let mut found = None;
+    for j in 0..nf {
+        if (0..fired.len()).all(|i| signature[i][j] == fired[i]) {
+            if found.is_some() {
+                return Decision::Unknown;
+            }
+            found = Some(j);
+        }
+    }
+    found.map_or(Decision::Unknown, Decision::Fault)
+}
