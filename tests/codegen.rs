@@ -733,3 +733,196 @@ fn tustin_prewarp_is_exact_at_its_frequency() {
         }
     }
 }
+
+mod common;
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn compile_cli_writes_every_source_or_nothing() {
+    let dir = scratch("cli_ok");
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = common::run(&[
+        "compile",
+        "models/ema.ema",
+        "--spec",
+        "PaperDiscrete",
+        "--target",
+        "c",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("3 residual(s)") && out.contains("wrote"),
+        "{out}"
+    );
+    assert_eq!(listing(&dir), ["paper_discrete.c", "paper_discrete.h"]);
+
+    // A continuous bank: refused with the fix, the folder untouched.
+    let keep = scratch("cli_continuous");
+    std::fs::write(keep.join("old.c"), "old").unwrap();
+    let (code, _, err) = common::run(&[
+        "compile",
+        "models/ema.ema",
+        "--spec",
+        "Paper",
+        "--target",
+        "c",
+        "--out",
+        keep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("sample_time"), "{err}");
+    assert_eq!(listing(&keep), ["old.c"]);
+
+    // A row without a filter: no bank, nothing written.
+    let model = keep.join("infeasible.ema");
+    std::fs::write(
+        &model,
+        "transfer T (s) \"fault and disturbance on one channel\" {\n    input d : disturbance;\n    input f : fault;\n    output y;\n    G = [1/(s+1), 1/(s+1)];\n}\nfdi S for T \"cannot tell f from d\" {\n    signature [1];\n    sample_time 1 [ms];\n}\n",
+    )
+    .unwrap();
+    let (code, _, err) = common::run(&[
+        "compile",
+        model.to_str().unwrap(),
+        "--spec",
+        "S",
+        "--target",
+        "rust",
+        "--out",
+        keep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("not every row has a verified filter"), "{err}");
+    assert_eq!(listing(&keep), ["infeasible.ema", "old.c"]);
+
+    // Usage: neither a specification nor a bank.
+    let (code, _, err) = common::run(&["compile", "--target", "c", "--out", d]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn compile_cli_from_a_bank_file_gives_the_same_sources() {
+    let syn = scratch("cli_bank_syn");
+    let (code, out, err) = common::run(&[
+        "synthesize",
+        "models/ema.ema",
+        "--spec",
+        "PaperDiscrete",
+        "--out",
+        syn.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("PaperDiscrete.bank.json"), "{out}");
+    let direct = scratch("cli_bank_direct");
+    let loaded = scratch("cli_bank_loaded");
+    for t in ["c", "rust"] {
+        let (code, _, err) = common::run(&[
+            "compile",
+            "models/ema.ema",
+            "--spec",
+            "PaperDiscrete",
+            "--target",
+            t,
+            "--out",
+            direct.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let bank = syn.join("PaperDiscrete.bank.json");
+        let (code, _, err) = common::run(&[
+            "compile",
+            "--bank",
+            bank.to_str().unwrap(),
+            "--target",
+            t,
+            "--out",
+            loaded.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    assert_eq!(listing(&direct), listing(&loaded));
+    for f in listing(&direct) {
+        assert_eq!(
+            std::fs::read(direct.join(&f)).unwrap(),
+            std::fs::read(loaded.join(&f)).unwrap(),
+            "{f}"
+        );
+    }
+    // A damaged bank file is refused.
+    let bad = syn.join("bad.bank.json");
+    std::fs::write(&bad, "{\"schema\": \"fdic.bank/2\"}").unwrap();
+    let (code, _, err) = common::run(&[
+        "compile",
+        "--bank",
+        bad.to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        loaded.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("invalid bank"), "{err}");
+}
+
+/// Float literals rounded to 12 significant digits, and those below 1e-13
+/// (rounding-level entries of the EMA bank, whose coefficients are 1e-4 to
+/// 1e2) written as zero: the snapshot pins the generated code's structure
+/// and its coefficients to 1e-12, not the last bits of libm on the machine.
+fn rounded_literals(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = String::new();
+    let mut i = 0;
+    while i < b.len() {
+        let start_ok = i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_');
+        if start_ok && b[i].is_ascii_digit() {
+            let mut j = i;
+            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
+                j += 1;
+            }
+            if j < b.len() && b[j] == b'e' && text[i..j].contains('.') {
+                let mut k = j + 1;
+                if k < b.len() && b[k] == b'-' {
+                    k += 1;
+                }
+                while k < b.len() && b[k].is_ascii_digit() {
+                    k += 1;
+                }
+                let x: f64 = text[i..k].parse().unwrap();
+                // Rounding-level entries (their sign is the machine's).
+                if x.abs() < 1e-13 {
+                    out.push_str("0.0e0");
+                } else {
+                    out.push_str(&format!("{x:.11e}"));
+                }
+                i = k;
+                continue;
+            }
+        }
+        out.push(b[i] as char);
+        i += 1;
+    }
+    out
+}
+
+#[test]
+fn generated_sources_of_the_ema_bank() {
+    let src = std::fs::read_to_string(root().join("models/ema.ema")).unwrap();
+    let bank = bank_of(&src, "PaperDiscrete");
+    for t in [Target::C, Target::Rust] {
+        for f in generate(&bank, t, CodegenOptions::default()).unwrap() {
+            // The model file's hash changes with every edit of it: redacted.
+            let text = f
+                .text
+                .replace(&bank.provenance().source_hash, "<model-file-hash>");
+            insta::assert_snapshot!(f.name.clone(), rounded_literals(&text));
+        }
+    }
+}

@@ -250,10 +250,6 @@ struct FaultCtx {
 #[derive(Serialize)]
 struct ResidualCtx {
     name: String,
-    order: usize,
-    x_off: usize,
-    a_off: usize,
-    b_off: usize,
     threshold: String,
     signature: String,
     signature_rs: String,
@@ -279,7 +275,6 @@ struct Ctx {
     n_faults: usize,
     n_states: usize,
     total_order: usize,
-    max_order: usize,
     persistence: u32,
     alpha: String,
     beta: String,
@@ -290,12 +285,21 @@ struct Ctx {
     a_len: usize,
     b_len: usize,
     c_len: usize,
-    first_len: usize,
     a_rows: Vec<String>,
     b_rows: Vec<String>,
     c_rows: Vec<String>,
     d_rows: Vec<String>,
-    first: String,
+    step_lines: Vec<String>,
+    /// Which coefficient tables the step reads (C: an unread static table is a warning).
+    uses: Uses,
+}
+
+#[derive(Serialize)]
+struct Uses {
+    a: bool,
+    b: bool,
+    c: bool,
+    d: bool,
 }
 
 /// One table row per matrix row: literals joined by `, `, a trailing comma
@@ -317,6 +321,102 @@ fn table(rows: Vec<Vec<f64>>, lit: &dyn Fn(f64) -> String) -> Vec<String> {
             }
         })
         .collect()
+}
+
+/// `lhs = t₁ + t₂ + …;` over the products of the nonzero coefficients, one
+/// term per line after the first; `zero` when there is none. C and Rust
+/// evaluate `+` left to right: the order of the reference step.
+fn sum_statement(lhs: &str, terms: &[String], zero: &str, indent: &str) -> Vec<String> {
+    if terms.is_empty() {
+        return vec![format!("{indent}{lhs} = {zero};")];
+    }
+    let mut out = vec![format!("{indent}{lhs} = {}", terms[0])];
+    for t in &terms[1..] {
+        out.push(format!("{indent}    + {t}"));
+    }
+    let last = out.pop().expect("one line at least");
+    out.push(format!("{last};"));
+    out
+}
+
+/// The unrolled step of every residual (the runtime's reference step):
+/// `r_i = Σ C x + Σ D v`, then `x ← Σ A x + Σ B v`, over the nonzero
+/// coefficients, each read from its table by a constant index.
+fn step_lines(bank: &FilterBank, target: Target, upper: &str) -> Vec<String> {
+    let m = bank.inputs().len();
+    let (ta, tb, tc, td, zero) = match target {
+        Target::C => (
+            format!("{upper}_A"),
+            format!("{upper}_B"),
+            format!("{upper}_CM"),
+            format!("{upper}_D"),
+            format!("{upper}_C(0.0)"),
+        ),
+        Target::Rust => ("A".into(), "B".into(), "C".into(), "D".into(), "0.0".into()),
+    };
+    let real = format!("{}_real_t", upper.to_ascii_lowercase());
+    let mut lines = Vec::new();
+    let (mut xo, mut ao, mut bo) = (0, 0, 0);
+    for (i, r) in bank.residuals().iter().enumerate() {
+        let f = &r.filter;
+        let n = f.order();
+        lines.push(match target {
+            Target::C => format!("/* {}: order {n} */", r.name),
+            Target::Rust => format!("// {}: order {n}", r.name),
+        });
+        let c = f.c.first().cloned().unwrap_or_default();
+        let d = f.d.first().cloned().unwrap_or_else(|| vec![0.0; m]);
+        let mut rt: Vec<String> = (0..n)
+            .filter(|&j| c[j] != 0.0)
+            .map(|j| format!("{tc}[{}] * x{j}", xo + j))
+            .collect();
+        rt.extend(
+            (0..m)
+                .filter(|&k| d[k] != 0.0)
+                .map(|k| format!("{td}[{}] * v[{k}]", i * m + k)),
+        );
+        if n == 0 {
+            lines.extend(sum_statement(&format!("r[{i}]"), &rt, &zero, ""));
+        } else {
+            // The old state, read once (the components some term uses).
+            let used: Vec<usize> = (0..n)
+                .filter(|&j| c[j] != 0.0 || (0..n).any(|l| f.a[l][j] != 0.0))
+                .collect();
+            lines.push("{".into());
+            match target {
+                Target::C => {
+                    lines.push(format!("    {real} *x = &s->x[{xo}];"));
+                    for &j in &used {
+                        lines.push(format!("    const {real} x{j} = x[{j}];"));
+                    }
+                }
+                Target::Rust => {
+                    lines.push(format!("    let x = &mut s.x[{xo}..{}];", xo + n));
+                    for &j in &used {
+                        lines.push(format!("    let x{j} = x[{j}];"));
+                    }
+                }
+            }
+            lines.extend(sum_statement(&format!("r[{i}]"), &rt, &zero, "    "));
+            for l in 0..n {
+                let mut t: Vec<String> = (0..n)
+                    .filter(|&j| f.a[l][j] != 0.0)
+                    .map(|j| format!("{ta}[{}] * x{j}", ao + l * n + j))
+                    .collect();
+                t.extend(
+                    (0..m)
+                        .filter(|&k| f.b[l][k] != 0.0)
+                        .map(|k| format!("{tb}[{}] * v[{k}]", bo + l * m + k)),
+                );
+                lines.extend(sum_statement(&format!("x[{l}]"), &t, &zero, "    "));
+            }
+            lines.push("}".into());
+        }
+        xo += n;
+        ao += n * n;
+        bo += n * m;
+    }
+    lines
 }
 
 fn context(
@@ -366,16 +466,11 @@ fn context(
     let (mut x_off, mut a_off, mut b_off) = (0, 0, 0);
     let mut residuals = Vec::new();
     let (mut a_rows, mut b_rows, mut c_rows, mut d_rows) = (vec![], vec![], vec![], vec![]);
-    let mut first = Vec::new();
     for r in bank.residuals() {
         let f = &r.filter;
         let n = f.order();
         residuals.push(ResidualCtx {
             name: r.name.clone(),
-            order: n,
-            x_off,
-            a_off,
-            b_off,
             threshold: literal(r.threshold),
             signature: r
                 .signature
@@ -394,22 +489,11 @@ fn context(
         b_rows.extend(f.b.iter().cloned());
         c_rows.push(f.c.first().cloned().unwrap_or_default());
         d_rows.push(f.d.first().cloned().unwrap_or_else(|| vec![0.0; m]));
-        first.extend(crate::bank::row_starts(&f.a));
         x_off += n;
         a_off += n * n;
         b_off += n * m;
     }
     let total = x_off;
-    let joined = |v: Vec<usize>| {
-        if v.is_empty() {
-            "0".to_string()
-        } else {
-            v.iter()
-                .map(|x| x.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        }
-    };
     let sig_line_fix = |mut v: Vec<ResidualCtx>| {
         // Rust: every element already carries its comma.
         for r in &mut v {
@@ -445,13 +529,6 @@ fn context(
         n_faults: bank.faults().len(),
         n_states: total.max(1),
         total_order: total,
-        max_order: bank
-            .residuals()
-            .iter()
-            .map(|r| r.filter.order())
-            .max()
-            .unwrap_or(0)
-            .max(1),
         persistence: bank.evaluation().persistence,
         alpha: literal(bank.evaluation().alpha),
         beta: literal(bank.evaluation().beta),
@@ -462,12 +539,30 @@ fn context(
         a_len: a_off.max(1),
         b_len: b_off.max(1),
         c_len: total.max(1),
-        first_len: total.max(1),
         a_rows: table(a_rows, &lit),
         b_rows: table(b_rows, &lit),
         c_rows: table(c_rows, &lit),
         d_rows: table(d_rows, &lit),
-        first: joined(first),
+        uses: {
+            let lines = step_lines(bank, target, &upper);
+            let (a, b, c, d) = match target {
+                Target::C => (
+                    format!(" {upper}_A["),
+                    format!(" {upper}_B["),
+                    format!(" {upper}_CM["),
+                    format!(" {upper}_D["),
+                ),
+                Target::Rust => (" A[".into(), " B[".into(), " C[".into(), " D[".into()),
+            };
+            let used = |t: &str| lines.iter().any(|l| l.contains(t));
+            Uses {
+                a: used(&a),
+                b: used(&b),
+                c: used(&c),
+                d: used(&d),
+            }
+        },
+        step_lines: step_lines(bank, target, &upper),
     })
 }
 

@@ -9,9 +9,9 @@
 //!    previous outputs are returned with status [`StepStatus::NonFiniteInput`];
 //! 2. `v_k = scale_k · (w_k − offset_k)` (deviations from the operating point, SI);
 //! 3. per residual `i` (order `n`, state `x`):
-//!    `r = Σ_j C_j x_j + Σ_k D_k v_k` (in this order, from 0),
-//!    `x⁺_l = Σ_{j ≥ first_l} A_lj x_j + Σ_k B_lk v_k` (`first_l` the first
-//!    nonzero column of row `l` of the quasi-triangular `A`);
+//!    `r = Σ_j C_j x_j + Σ_k D_k v_k`, then `x⁺_l = Σ_j A_lj x_j + Σ_k B_lk v_k`
+//!    from the old `x`; every sum over the nonzero coefficients only, in
+//!    this order, starting from its first product (an empty sum is 0);
 //! 4. evaluation (Varga's `FDSystem`): `re ← γ·re + |r|`, `θ = α·|r| + β·re`;
 //!    the count of consecutive samples with `θ ≥ τ` (capped at the
 //!    persistence `P`); the residual fires when the count reaches `P`;
@@ -19,7 +19,7 @@
 //!    the signature column of exactly one fault → that fault; otherwise an
 //!    unknown combination.
 
-use fdic_compiler::bank::{row_starts, FilterBank};
+use fdic_compiler::bank::FilterBank;
 
 /// The isolation decision of one step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,14 +69,46 @@ pub struct StepOutput {
     pub status: StepStatus,
 }
 
+/// A product's operand: the old state or the scaled input.
+#[derive(Clone, Copy)]
+enum Operand {
+    X(usize),
+    V(usize),
+}
+
+/// `Σ coefficient · operand` over the nonzero coefficients, in order.
+type Sum = Vec<(f64, Operand)>;
+
 struct Filter {
     n: usize,
-    a: Vec<f64>,
-    b: Vec<f64>,
-    c: Vec<f64>,
-    d: Vec<f64>,
-    first: Vec<usize>,
+    /// The residual's sum, then one per state.
+    r: Sum,
+    rows: Vec<Sum>,
     threshold: f64,
+}
+
+fn sum_of(x_part: &[f64], v_part: &[f64]) -> Sum {
+    x_part
+        .iter()
+        .enumerate()
+        .map(|(j, &c)| (c, Operand::X(j)))
+        .chain(v_part.iter().enumerate().map(|(k, &c)| (c, Operand::V(k))))
+        .filter(|(c, _)| *c != 0.0)
+        .collect()
+}
+
+fn eval(sum: &Sum, x: &[f64], v: &[f64]) -> f64 {
+    let term = |(c, o): &(f64, Operand)| {
+        c * match *o {
+            Operand::X(j) => x[j],
+            Operand::V(k) => v[k],
+        }
+    };
+    let mut it = sum.iter();
+    match it.next() {
+        None => 0.0,
+        Some(t) => it.fold(term(t), |acc, t| acc + term(t)),
+    }
 }
 
 /// A running bank (see the module documentation).
@@ -110,13 +142,15 @@ impl Monitor {
             .iter()
             .map(|r| {
                 let f = &r.filter;
+                let m = bank.inputs().len();
+                let zeros = vec![0.0; m];
                 Filter {
                     n: f.order(),
-                    a: f.a.iter().flatten().copied().collect(),
-                    b: f.b.iter().flatten().copied().collect(),
-                    c: f.c.iter().flatten().copied().collect(),
-                    d: f.d.iter().flatten().copied().collect(),
-                    first: row_starts(&f.a),
+                    r: sum_of(
+                        f.c.first().map_or(&[][..], |c| &c[..]),
+                        f.d.first().map_or(&zeros[..], |d| &d[..]),
+                    ),
+                    rows: (0..f.order()).map(|l| sum_of(&f.a[l], &f.b[l])).collect(),
                     threshold: r.threshold,
                 }
             })
@@ -179,7 +213,6 @@ impl Monitor {
         let v: Vec<f64> = (0..w.len())
             .map(|k| self.scale[k] * (w[k] - self.offset[k]))
             .collect();
-        let m = v.len();
         let nres = self.filters.len();
         let mut out = StepOutput {
             residuals: vec![0.0; nres],
@@ -190,24 +223,9 @@ impl Monitor {
         };
         for (i, f) in self.filters.iter().enumerate() {
             let x = &mut self.x[i];
-            let mut r = 0.0;
-            for j in 0..f.n {
-                r += f.c[j] * x[j];
-            }
-            for k in 0..m {
-                r += f.d[k] * v[k];
-            }
-            let mut xn = vec![0.0; f.n];
-            for l in 0..f.n {
-                let mut acc = 0.0;
-                for j in f.first[l]..f.n {
-                    acc += f.a[l * f.n + j] * x[j];
-                }
-                for k in 0..m {
-                    acc += f.b[l * m + k] * v[k];
-                }
-                xn[l] = acc;
-            }
+            let r = eval(&f.r, x, &v);
+            let xn: Vec<f64> = f.rows.iter().map(|row| eval(row, x, &v)).collect();
+            debug_assert_eq!(xn.len(), f.n);
             x.copy_from_slice(&xn);
             let mag = if r < 0.0 { -r } else { r };
             self.re[i] = self.gamma * self.re[i] + mag;
