@@ -80,6 +80,11 @@ pub enum Command {
     },
     /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
     Inspect(ModelAt),
+    /// Explain an error code (`fdic explain E0301`), or list every code.
+    Explain {
+        /// The code, e.g. `E0301`; without one, the list of codes.
+        code: Option<String>,
+    },
     /// Generate C99 or Rust sources of a verified filter bank (state update, evaluation, decision logic).
     Compile {
         /// The model file (with `--spec`); not needed with `--bank`.
@@ -178,6 +183,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             spec,
             out: dir,
         } => analyze::synthesize(&file, &spec, &dir, out, err),
+        Command::Explain { code } => explain(code.as_deref(), out, err),
         Command::Compile {
             file,
             spec,
@@ -866,4 +872,43 @@ pub(crate) fn print_json(out: &mut dyn Write, v: &impl serde::Serialize) {
         "{}",
         serde_json::to_string_pretty(v).unwrap_or_default()
     );
+}
+
+/// `fdic explain [CODE]`.
+fn explain(code: Option<&str>, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
+    use fdic_grammar::explain::{explain, Reported};
+    let Some(text) = code else {
+        for c in Code::ALL {
+            let _ = writeln!(out, "{}  {}", c.as_str(), explain(c).title);
+        }
+        return OK;
+    };
+    let Some(c) = Code::parse(text) else {
+        let all: Vec<&str> = Code::ALL.iter().map(|c| c.as_str()).collect();
+        let _ = writeln!(
+            err,
+            "error: `{text}` is not an fdic error code\n  help: codes are E0001 to E0601; `fdic explain` lists them ({} codes)",
+            all.len()
+        );
+        return USAGE;
+    };
+    let e = explain(c);
+    let command = match e.reported {
+        Reported::Check => "fdic check example.ema".to_string(),
+        Reported::Linearize(m, None) => format!("fdic linearize example.ema --model {m}"),
+        Reported::Linearize(m, Some(at)) => {
+            format!("fdic linearize example.ema --model {m} --at {at}")
+        }
+        Reported::Analyze(s) => format!("fdic analyze example.ema --spec {s}"),
+    };
+    let example: String = e.example.lines().map(|l| format!("    {l}\n")).collect();
+    let _ = write!(
+        out,
+        "{}: {}\n\n{}\n\nExample (`{command}` reports it):\n\n{example}\nFix: {}\n",
+        c.as_str(),
+        e.title,
+        e.meaning,
+        e.fix
+    );
+    OK
 }

@@ -3,6 +3,7 @@
 
 pub mod ast;
 pub mod diag;
+pub mod explain;
 pub mod parser;
 
 pub use diag::{did_you_mean, Code, Diagnostic, Severity, Span};
