@@ -119,6 +119,15 @@ fn fmt_c(z: &C64) -> String {
     }
 }
 
+/// A markdown table row: `|` inside a cell escaped, line breaks as `<br>`.
+fn md_row(cells: &[String]) -> String {
+    let escaped: Vec<String> = cells
+        .iter()
+        .map(|c| c.replace('\\', "\\\\").replace('|', "\\|").replace('\n', "<br>"))
+        .collect();
+    format!("| {} |\n", escaped.join(" | "))
+}
+
 fn render_text(r: &AnalysisReport, md: bool) -> String {
     let mut s = String::new();
     let h = |s: &mut String, t: &str| {
@@ -221,16 +230,15 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     for (i, row) in r.requested.iter().enumerate() {
         let lo = row.least_order.map_or("-".into(), |o| o.to_string());
         if md {
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} |\n",
-                i + 1,
-                row.signature,
-                if row.feasible { "yes" } else { "no" },
-                row.nullspace_dim,
+            s.push_str(&md_row(&[
+                (i + 1).to_string(),
+                row.signature.clone(),
+                if row.feasible { "yes" } else { "no" }.to_string(),
+                row.nullspace_dim.to_string(),
                 indices(&row.degrees),
                 row.basis_order.map_or("-".into(), |o| o.to_string()),
-                lo
-            ));
+                lo.clone(),
+            ]));
         } else {
             s.push_str(&format!(
                 "  row {}: {} feasible: {}, nullspace dimension {}, minimal indices {}, basis order {}, least order {}\n",
@@ -320,10 +328,17 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 .join(", ")
         });
         if md {
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
-                f.row, f.signature, f.status, order, poles, dc, sc, detail
-            ));
+            let cells = [
+                f.row.to_string(),
+                f.signature.clone(),
+                f.status.to_string(),
+                order,
+                poles,
+                dc,
+                sc,
+                detail,
+            ];
+            s.push_str(&md_row(&cells));
         } else {
             s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, detail));
         }
@@ -693,5 +708,16 @@ pub fn synthesize(
         OK
     } else {
         MODEL_ERROR
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn markdown_cells_are_escaped() {
+        assert_eq!(
+            super::md_row(&["a|b".into(), "c\nd".into(), "e\\f".into()]),
+            "| a\\|b | c<br>d | e\\\\f |\n"
+        );
     }
 }

@@ -267,3 +267,31 @@ fn certify_checks_every_requested_row_with_the_oracle() {
         "{text}"
     );
 }
+
+/// Every markdown table of every report has as many cells in each row as in
+/// its header (cell text with `|` or line breaks is escaped).
+#[test]
+fn markdown_tables_keep_their_columns() {
+    let mut files = vec!["models/ema.ema".to_string()];
+    files.extend(common::example_files());
+    for f in files {
+        let (_, md, _) = common::run(&["analyze", &f, "--format", "markdown"]);
+        let cells = |l: &str| {
+            let b = l.as_bytes();
+            (0..b.len())
+                .filter(|&i| b[i] == b'|' && (i == 0 || b[i - 1] != b'\\'))
+                .count()
+        };
+        let mut header: Option<usize> = None;
+        for line in md.lines() {
+            if line.starts_with('|') {
+                match header {
+                    None => header = Some(cells(line)),
+                    Some(h) => assert_eq!(cells(line), h, "{f}: `{line}`"),
+                }
+            } else {
+                header = None;
+            }
+        }
+    }
+}
