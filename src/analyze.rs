@@ -123,7 +123,11 @@ fn fmt_c(z: &C64) -> String {
 fn md_row(cells: &[String]) -> String {
     let escaped: Vec<String> = cells
         .iter()
-        .map(|c| c.replace('\\', "\\\\").replace('|', "\\|").replace('\n', "<br>"))
+        .map(|c| {
+            c.replace('\\', "\\\\")
+                .replace('|', "\\|")
+                .replace('\n', "<br>")
+        })
         .collect();
     format!("| {} |\n", escaped.join(" | "))
 }

@@ -2705,7 +2705,18 @@ impl<'a> Lowerer<'a> {
                 }
                 gr.push(row);
             }
-            let (a, b, c, d) = realize_matrix(&gr, &Tolerances::default());
+            let Some((a, b, c, d)) = realize_matrix(&gr, &Tolerances::default()) else {
+                self.err(
+                    Diagnostic::error(
+                        Code::NonFinite,
+                        g.span,
+                        "the transfer matrix has a coefficient that is not finite, or its realization overflows",
+                    )
+                    .label("not finite")
+                    .hint("write the coefficients as finite numbers (1e999 overflows), scaled to within about 1e150 of each other"),
+                );
+                return;
+            };
             // The realization must reproduce G: at the entries' own
             // frequencies (continuous) or around the unit circle (discrete).
             let discrete = var == "z";

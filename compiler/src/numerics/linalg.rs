@@ -14,9 +14,32 @@ pub fn singular_values(m: MatRef<'_, f64>) -> Vec<f64> {
     if m.nrows() == 0 || m.ncols() == 0 {
         return Vec::new();
     }
-    let mut s = m.singular_values().unwrap_or_default();
+    let (scale, scaled) = power_of_two_scaled(m);
+    let mut s = match scaled.as_ref().singular_values() {
+        Ok(s) => s,
+        Err(_) => left_svd(m).1,
+    };
+    s.iter_mut().for_each(|x| *x *= scale);
     s.sort_by(|a, b| b.total_cmp(a));
     s
+}
+
+/// `M / 2^k` with `2^k` the power of two nearest `max |m_ij|` (exact: only
+/// exponents change), and `2^k`: SVDs of matrices with entries near the
+/// overflow or underflow limits then converge.
+fn power_of_two_scaled(m: MatRef<'_, f64>) -> (f64, Mat<f64>) {
+    let big = (0..m.ncols())
+        .flat_map(|j| (0..m.nrows()).map(move |i| (i, j)))
+        .map(|(i, j)| m[(i, j)].abs())
+        .fold(0.0, f64::max);
+    if !(big.is_finite() && big > 0.0) {
+        return (1.0, m.to_owned());
+    }
+    let scale = 2f64.powi(big.log2().round() as i32);
+    (
+        scale,
+        Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] / scale),
+    )
 }
 
 /// Numerical rank: the number of singular values above `tol`.
@@ -34,11 +57,48 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
     if m.ncols() == 0 {
         return (Mat::identity(r, r), Vec::new());
     }
-    let svd = m.svd().expect("SVD of a finite matrix converges");
-    let u = svd.U().to_owned();
-    let s = svd.S().column_vector();
-    let sv: Vec<f64> = (0..s.nrows()).map(|i| s[i]).collect();
-    // faer returns them sorted decreasingly; keep the pairing with U's columns.
+    // Scaled by a power of two (exact), then faer's SVD; if that does not
+    // converge, nalgebra's (another implementation of Golub–Kahan); a
+    // matrix with a non-finite entry has no SVD (an invariant of the callers).
+    let (scale, scaled) = power_of_two_scaled(m);
+    if let Ok(svd) = scaled.as_ref().svd() {
+        let u = svd.U().to_owned();
+        let s = svd.S().column_vector();
+        // faer returns them sorted decreasingly; keep the pairing with U's columns.
+        let sv: Vec<f64> = (0..s.nrows()).map(|i| s[i] * scale).collect();
+        return (u, sv);
+    }
+    let (rows, cols) = (m.nrows(), m.ncols());
+    // nalgebra's thin SVD, completed to a square U by the orthogonal
+    // complement (a QR of [U₁ I]).
+    let na = nalgebra::DMatrix::from_fn(rows, cols, |i, j| scaled[(i, j)]);
+    let svd = nalgebra::linalg::SVD::try_new(na, true, false, f64::EPSILON, 10_000)
+        .expect("SVD of a finite matrix converges (faer and nalgebra both failed)");
+    let u1 = svd.u.expect("U requested");
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let k = order.len();
+    let mut full = Mat::<f64>::zeros(rows, k + rows);
+    for (c, &o) in order.iter().enumerate() {
+        for i in 0..rows {
+            full[(i, c)] = u1[(i, o)];
+        }
+    }
+    for i in 0..rows {
+        full[(i, k + i)] = 1.0;
+    }
+    let q = full.as_ref().qr().compute_Q();
+    let mut u = Mat::<f64>::zeros(rows, rows);
+    for j in 0..rows {
+        for i in 0..rows {
+            // The first k columns of Q span U₁ (signs may differ: put U₁ back).
+            u[(i, j)] = if j < k { full[(i, j)] } else { q[(i, j)] };
+        }
+    }
+    let sv = order
+        .iter()
+        .map(|&o| svd.singular_values[o] * scale)
+        .collect();
     (u, sv)
 }
 

@@ -183,10 +183,18 @@ impl Rational {
 /// A minimal realization `(A, B, C, D)` of a proper `p × m` transfer matrix.
 /// Each entry is realized in controllable canonical form, the entries are
 /// assembled block-diagonally, and the result is reduced by [`minreal`].
+/// `None` when a coefficient is not finite, or the realization of an entry
+/// overflows (coefficients spanning more than the floating-point range).
 pub fn realize_matrix(
     g: &[Vec<Rational>],
     tol: &Tolerances,
-) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
+) -> Option<(Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>)> {
+    if g.iter()
+        .flatten()
+        .any(|q| q.num.0.iter().chain(&q.den.0).any(|c| !c.is_finite()))
+    {
+        return None;
+    }
     let p = g.len();
     let m = g.first().map_or(0, |r| r.len());
     let parts: Vec<(usize, usize, (Mat<f64>, Mat<f64>, Mat<f64>, f64))> = (0..p)
@@ -207,8 +215,13 @@ pub fn realize_matrix(
         d[(*i, *j)] = *de;
         off += k;
     }
+    let finite =
+        |m: &Mat<f64>| (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| m[(i, j)].is_finite()));
+    if !(finite(&a) && finite(&b) && finite(&c) && finite(&d)) {
+        return None;
+    }
     let (ar, br, cr) = minreal(&a, &b, &c, tol);
-    (ar, br, cr, d)
+    Some((ar, br, cr, d))
 }
 
 /// The largest relative difference, over a few points on the imaginary
