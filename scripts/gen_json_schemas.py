@@ -25,6 +25,21 @@ ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), ".."))
 OUT = os.path.join(ROOT, "docs", "schemas")
 
 
+INFEASIBLE = """transfer T (s) "two faults on one channel" {
+    input d : disturbance;
+    input f1 : fault;
+    input f2 : fault;
+    input f3 : fault;
+    output y1, y2;
+    G = [1/(s+1), 1/(s+1), 1/(s+1), 0;
+         0, 0, 0, 1/(s+2)];
+}
+fdi S for T "infeasible rows" {
+    signature [1, 0, 0; 0, 1, 1; 0, 0, 1];
+}
+"""
+
+
 def fdic(*args):
     r = subprocess.run([os.path.join(ROOT, "target", "release", "fdic"), *args], cwd=ROOT,
                        capture_output=True, text=True)
@@ -139,6 +154,10 @@ def main():
             p = os.path.join(d, f"bad{k}.ema")
             open(p, "w").write(text)
             checks.append(json.loads(fdic("check", p, "--format", "json")))
+        # An infeasible row (its explanation and nearest feasible signatures).
+        p = os.path.join(d, "infeasible.ema")
+        open(p, "w").write(INFEASIBLE)
+        analyses.append(json.loads(fdic("analyze", p, "--format", "json")))
     write("check", "fdic check --format json", checks)
     write("linearization", "fdic linearize --format json (fdic.linearization/1)", lins)
     write("inspection", "fdic inspect --format json (fdic.inspection/1)", insps)

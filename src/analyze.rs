@@ -262,6 +262,28 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 "    rank decisions doubtful: the degree-k annihilator spaces grew inconsistently (try `fdic analyze --certify`)\n"
             });
         }
+        if let Some(x) = &row.infeasibility {
+            let pad = if md { "\n  " } else { "    " };
+            let mut decoupled = x.disturbances.clone();
+            decoupled.extend(x.decoupled_faults.iter().cloned());
+            s.push_str(&format!(
+                "{pad}infeasible: the residual must decouple {} (the row's zeros act as disturbances) and then cannot see every fault it must; ",
+                if decoupled.is_empty() { "nothing but the known inputs".to_string() } else { decoupled.join(", ") }
+            ));
+            if x.nearest.is_empty() {
+                s.push_str(&format!(
+                    "no feasible signature within {} changed entries\n",
+                    fdic_compiler::pipeline::NEAREST_SEARCH
+                ));
+            } else {
+                s.push_str(&format!(
+                    "nearest feasible ({} entr{} changed): {}\n",
+                    x.distance,
+                    if x.distance == 1 { "y" } else { "ies" },
+                    x.nearest.join(", ")
+                ));
+            }
+        }
         if let Some(c) = &row.certificate {
             s.push_str(&format!(
                 "{}certified by the oracle: least order {}, nullspace dimension {}{}: {}\n",

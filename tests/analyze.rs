@@ -295,3 +295,51 @@ fn markdown_tables_keep_their_columns() {
         }
     }
 }
+
+/// An infeasible row names the faults it decouples and the nearest feasible
+/// signatures; each named signature is feasible when requested itself.
+#[test]
+fn infeasible_rows_name_the_nearest_feasible_signature() {
+    let model = "transfer T (s) \"two faults on one channel, one on another\" {\n    input d : disturbance;\n    input f1 : fault;\n    input f2 : fault;\n    input f3 : fault;\n    output y1, y2;\n    G = [1/(s+1), 1/(s+1), 1/(s+1), 0;\n         0, 0, 0, 1/(s+2)];\n}\n";
+    let dir = std::env::temp_dir().join(format!("fdic-nearest-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.ema");
+    std::fs::write(
+        &path,
+        format!("{model}fdi S for T \"s\" {{\n    signature [1, 0, 0; 0, 1, 1];\n}}\n"),
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let (code, out, _) = common::run(&["analyze", p, "--format", "json"]);
+    assert_eq!(code, 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let rows = v[0]["requested"].as_array().unwrap();
+    let x = &rows[1]["infeasibility"];
+    assert_eq!(x["decoupled_faults"], serde_json::json!(["f1"]));
+    assert_eq!(x["distance"], 1);
+    let mut named = 0;
+    for r in rows {
+        for sig in r["infeasibility"]["nearest"].as_array().unwrap() {
+            let bits: Vec<&str> = sig
+                .as_str()
+                .unwrap()
+                .trim_matches(['[', ']'])
+                .split(' ')
+                .collect();
+            let q = dir.join("q.ema");
+            std::fs::write(
+                &q,
+                format!(
+                    "{model}fdi Q for T \"q\" {{\n    signature check [{}];\n}}\n",
+                    bits.join(", ")
+                ),
+            )
+            .unwrap();
+            let (code, out, err) = common::run(&["analyze", q.to_str().unwrap()]);
+            assert_eq!(code, 0, "{sig} was named feasible:\n{out}{err}");
+            named += 1;
+        }
+    }
+    assert!(named >= 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -36,9 +36,83 @@ pub struct RowFeasibility {
     /// its threshold, the indices and least order are doubtful.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub doubtful: bool,
+    /// Why an infeasible row is infeasible, and the nearest rows that are not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub infeasibility: Option<Infeasibility>,
     /// The independent oracle's verdict (`fdic analyze --certify`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub certificate: Option<Certificate>,
+}
+
+/// An infeasible row: the faults it decouples (they act as disturbances
+/// there, beside the model's disturbances and known inputs), and the
+/// nearest feasible signatures (fewest entries changed, at most
+/// [`NEAREST_SEARCH`] changed).
+#[derive(Serialize)]
+pub struct Infeasibility {
+    pub decoupled_faults: Vec<String>,
+    pub disturbances: Vec<String>,
+    pub nearest: Vec<String>,
+    /// The number of entries the nearest rows change (none found within the search: 0).
+    pub distance: usize,
+}
+
+/// How many entries of an infeasible row the nearest-signature search changes at most.
+pub const NEAREST_SEARCH: usize = 2;
+/// The most candidate rows checked at one distance (many faults: distance 1 only).
+pub const MAX_NEAREST_CANDIDATES: usize = 200;
+
+/// The rows within Hamming distance `NEAREST_SEARCH` of `row` (not all
+/// zero), nearest first, checked with `fdichkspec`; those feasible at the
+/// first distance that has any.
+fn explain_infeasible(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Infeasibility {
+    let faults = group_names(sys, 2);
+    let decoupled_faults = (0..row.len())
+        .filter(|&j| !row[j])
+        .map(|j| faults[j].clone())
+        .collect();
+    let n = row.len();
+    let mut nearest = Vec::new();
+    let mut distance = 0;
+    for d in 1..=NEAREST_SEARCH.min(n) {
+        let mut candidates: Vec<Vec<bool>> = Vec::new();
+        let mut flip = |idx: &[usize]| {
+            let mut c = row.to_vec();
+            for &i in idx {
+                c[i] = !c[i];
+            }
+            if c.iter().any(|&x| x) {
+                candidates.push(c);
+            }
+        };
+        if d == 1 {
+            (0..n).for_each(|i| flip(&[i]));
+        } else if n * (n - 1) / 2 <= MAX_NEAREST_CANDIDATES {
+            for i in 0..n {
+                for j in i + 1..n {
+                    flip(&[i, j]);
+                }
+            }
+        }
+        if let Ok(res) = fdichkspec(sys, &candidates, opts) {
+            nearest = candidates
+                .iter()
+                .zip(&res)
+                .filter(|(_, a)| a.least_order.is_some())
+                .map(|(c, _)| fmt_signature(c))
+                .collect();
+        }
+        if !nearest.is_empty() {
+            distance = d;
+            break;
+        }
+    }
+    Infeasibility {
+        decoupled_faults,
+        disturbances: group_names(sys, 1),
+        nearest,
+        distance,
+    }
 }
 
 /// The least order of a row by the independent oracle (monomial
@@ -436,6 +510,7 @@ pub fn run(
             basis_order: a.basis_order(),
             least_order: a.least_order,
             doubtful: !a.consistent,
+            infeasibility: (a.least_order.is_none()).then(|| explain_infeasible(&sys, r, &opts)),
             certificate: certify.then(|| {
                 let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
                 let o = oracle::least_order(&sys, r, &opts, kmax);
