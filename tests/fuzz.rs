@@ -319,7 +319,16 @@ proptest! {
         let path = dir.join("case.ema");
         std::fs::write(&path, &bytes).unwrap();
         let p = path.to_str().unwrap();
-        let checked = common::run(&["check", p]);
+        // A panic keeps its input: target/fuzz-failure.ema.
+        let keep = |r: std::thread::Result<(i32, String, String)>| match r {
+            Ok(x) => x,
+            Err(e) => {
+                let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/fuzz-failure.ema"), &bytes);
+                std::panic::resume_unwind(e)
+            }
+        };
+        let run = |args: &[&str]| keep(std::panic::catch_unwind(|| common::run(args)));
+        let checked = run(&["check", p]);
         assert_sane("check", &checked);
         count(0);
         if checked.0 != 0 {
@@ -329,11 +338,11 @@ proptest! {
         let text = String::from_utf8_lossy(&bytes).to_string();
         let (blocks, specs) = names(&text);
         if let Some(b) = blocks.first() {
-            assert_sane("linearize", &common::run(&["linearize", p, "--model", b]));
-            assert_sane("inspect", &common::run(&["inspect", p, "--model", b, "--format", "json"]));
+            assert_sane("linearize", &run(&["linearize", p, "--model", b]));
+            assert_sane("inspect", &run(&["inspect", p, "--model", b, "--format", "json"]));
         }
         if !specs.is_empty() {
-            assert_sane("analyze", &common::run(&["analyze", p]));
+            assert_sane("analyze", &run(&["analyze", p]));
             count(2);
         }
     }

@@ -190,6 +190,10 @@ fn number(e: &Expr, _rad_per_s: bool) -> Result<f64, Diagnostic> {
     }
 }
 
+/// The largest magnitude of a pole, stability degree or margin, test or
+/// prewarp frequency (rad/s): faster dynamics overflow the filters' matrices.
+pub const MAX_SPEC_FREQUENCY: f64 = 1e12;
+
 /// A frequency or a pole in rad/s: a plain number, or one with a unit of
 /// frequency (`[rad/s]`, `[1/s]`, `[Hz]` and its prefixes — cycles, so times
 /// 2π — or `[rpm]`); any other unit is an error. Returns the value and
@@ -201,6 +205,13 @@ fn frequency(e: &Expr, what: &str) -> Result<(f64, bool), Diagnostic> {
             e.span,
             format!("{what} is not finite ({v})"),
             "write a finite constant (1e999 overflows)",
+        ));
+    }
+    if v.abs() > MAX_SPEC_FREQUENCY {
+        return Err(bad(
+            e.span,
+            format!("{what} is {v:e} rad/s, beyond {MAX_SPEC_FREQUENCY:e} rad/s"),
+            "a filter with dynamics that fast would overflow its matrices; use a value within the plant's bandwidth",
         ));
     }
     Ok((v, unit))
@@ -247,6 +258,11 @@ fn complex(e: &Expr) -> Result<(C64, bool), Diagnostic> {
             format!("a pole is not finite ({v}i)"),
             "write a finite constant (1e999 overflows)",
         )),
+        ExprKind::Imag(v) if v.abs() > MAX_SPEC_FREQUENCY => Err(bad(
+            e.span,
+            format!("a pole's imaginary part is {v:e}, beyond {MAX_SPEC_FREQUENCY:e} rad/s"),
+            "a filter with dynamics that fast would overflow its matrices",
+        )),
         ExprKind::Imag(v) => Ok((C64::new(0.0, *v), false)),
         ExprKind::Neg(x) => complex(x).map(|(z, u)| (-z, u)),
         ExprKind::Binary(op, a, b) => {
@@ -263,6 +279,16 @@ fn complex(e: &Expr) -> Result<(C64, bool), Diagnostic> {
                     ))
                 }
             };
+            if z.abs() > MAX_SPEC_FREQUENCY {
+                return Err(bad(
+                    e.span,
+                    format!(
+                        "a pole of magnitude {:e}, beyond {MAX_SPEC_FREQUENCY:e} rad/s",
+                        z.abs()
+                    ),
+                    "a filter with dynamics that fast would overflow its matrices",
+                ));
+            }
             Ok((z, ua || ub))
         }
         _ => Err(bad(

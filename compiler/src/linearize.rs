@@ -252,10 +252,12 @@ fn lstsq(j: &Mat<f64>, f: &[f64]) -> (usize, Vec<f64>, Vec<f64>) {
     if c == 0 || r == 0 {
         return (0, vec![], vec![0.0; c]);
     }
-    let svd = j.svd().expect("SVD of a finite Jacobian");
-    let (u, v) = (svd.U(), svd.V());
-    let s = svd.S().column_vector();
-    let k = s.nrows();
+    // A Jacobian without an SVD (non-finite entries) gives no step: Newton
+    // then stops unconverged and says so.
+    let Some((u, s, v)) = crate::numerics::linalg::full_svd(j.as_ref()) else {
+        return (0, vec![0.0; c], vec![0.0; c]);
+    };
+    let k = s.len().min(r).min(c);
     let smax = if k > 0 { s[0] } else { 0.0 };
     let thr = 1e-12 * smax.max(f64::MIN_POSITIVE);
     let mut step = vec![0.0; c];
@@ -486,6 +488,11 @@ fn not_differentiable(point: &str, span: fdic_grammar::Span) -> Diagnostic {
     .hint("sqrt or log at 0, a division by zero or an overflow on the way: give guesses away from it (`name = value;`), or write the model smooth there")
 }
 
+/// The largest magnitude of a linearized entry: the numerics square
+/// entries (norms, Gram matrices, pencils), which overflows beyond about
+/// 1e154.
+pub const MAX_LINEARIZED_MAGNITUDE: f64 = 1e150;
+
 /// A diagnostic for the first entry of a Jacobian that is not finite (the
 /// model is not differentiable at the point: `sqrt` or `log` at 0, a
 /// division by zero, an overflow), on the row's equation or output.
@@ -500,6 +507,19 @@ fn non_finite_jacobian(
     for r in 0..j.nrows() {
         for c in 0..j.ncols() {
             let v = j[(r, c)];
+            if v.is_finite() && v.abs() > MAX_LINEARIZED_MAGNITUDE {
+                return Some(
+                    Diagnostic::error(
+                        Code::NonFinite,
+                        span(r),
+                        format!(
+                            "the linearization of this {what} at operating point `{point}` has an entry of {v:e}, beyond the range the numerics handle (magnitudes up to {MAX_LINEARIZED_MAGNITUDE:e})"
+                        ),
+                    )
+                    .label(format!("its derivative with respect to `{}`", m.var_name(cols[c])))
+                    .hint("products of such entries overflow: choose units that bring the model's coefficients nearer to 1 (e.g. `[mm]` or `[kN]`)"),
+                );
+            }
             if !v.is_finite() {
                 return Some(
                     Diagnostic::error(

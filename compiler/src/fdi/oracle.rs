@@ -205,10 +205,10 @@ fn nullspace_k(pl: &RowPlant, k: usize) -> (Mat<f64>, f64) {
         }
     }
     let t = Mat::from_fn(rows.len(), unknowns, |i, j| rows[i][j]);
-    let svd = t.svd().expect("SVD converges");
-    let sv: Vec<f64> = (0..svd.S().column_vector().nrows())
-        .map(|i| svd.S().column_vector()[i])
-        .collect();
+    // No SVD (non-finite samples): no basis, and a margin of 0 (inconclusive).
+    let Some((_, sv, v)) = crate::numerics::linalg::full_svd(t.as_ref()) else {
+        return (Mat::zeros(unknowns, 0), 0.0);
+    };
     let s1 = sv.first().copied().unwrap_or(0.0);
     let thr = 1e-12 * s1;
     let rank = sv.iter().filter(|&&x| x > thr).count();
@@ -221,7 +221,6 @@ fn nullspace_k(pl: &RowPlant, k: usize) -> (Mat<f64>, f64) {
         f64::INFINITY,
         |&x| if x > 0.0 { thr / x } else { f64::INFINITY },
     );
-    let v = svd.V();
     let basis = Mat::from_fn(unknowns, unknowns - rank, |i, j| v[(i, rank + j)]);
     (basis, above.min(below))
 }

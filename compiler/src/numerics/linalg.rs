@@ -25,8 +25,8 @@ pub fn singular_values(m: MatRef<'_, f64>) -> Vec<f64> {
 }
 
 /// `M / 2^k` with `2^k` the power of two nearest `max |m_ij|` (exact: only
-/// exponents change), and `2^k`: SVDs of matrices with entries near the
-/// overflow or underflow limits then converge.
+/// exponents change; subnormal results flushed to zero), and `2^k`: SVDs of
+/// matrices with entries near the overflow or underflow limits then converge.
 fn power_of_two_scaled(m: MatRef<'_, f64>) -> (f64, Mat<f64>) {
     let big = (0..m.ncols())
         .flat_map(|j| (0..m.nrows()).map(move |i| (i, j)))
@@ -35,10 +35,17 @@ fn power_of_two_scaled(m: MatRef<'_, f64>) -> (f64, Mat<f64>) {
     if !(big.is_finite() && big > 0.0) {
         return (1.0, m.to_owned());
     }
+    if big < f64::MIN_POSITIVE {
+        // Only subnormal entries: zero to rounding.
+        return (1.0, Mat::zeros(m.nrows(), m.ncols()));
+    }
     let scale = 2f64.powi(big.log2().round() as i32);
+    // Subnormal entries (below 2.2e-308 of the largest, which is now about
+    // 1) flushed to zero: far below rounding, and they stall the SVD.
+    let flush = |x: f64| if x.abs() < f64::MIN_POSITIVE { 0.0 } else { x };
     (
         scale,
-        Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] / scale),
+        Mat::from_fn(m.nrows(), m.ncols(), |i, j| flush(m[(i, j)] / scale)),
     )
 }
 
@@ -68,37 +75,8 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
         let sv: Vec<f64> = (0..s.nrows()).map(|i| s[i] * scale).collect();
         return (u, sv);
     }
-    let (rows, cols) = (m.nrows(), m.ncols());
-    // nalgebra's thin SVD, completed to a square U by the orthogonal
-    // complement (a QR of [U₁ I]).
-    let na = nalgebra::DMatrix::from_fn(rows, cols, |i, j| scaled[(i, j)]);
-    let svd = nalgebra::linalg::SVD::try_new(na, true, false, f64::EPSILON, 10_000)
-        .expect("SVD of a finite matrix converges (faer and nalgebra both failed)");
-    let u1 = svd.u.expect("U requested");
-    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
-    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
-    let k = order.len();
-    let mut full = Mat::<f64>::zeros(rows, k + rows);
-    for (c, &o) in order.iter().enumerate() {
-        for i in 0..rows {
-            full[(i, c)] = u1[(i, o)];
-        }
-    }
-    for i in 0..rows {
-        full[(i, k + i)] = 1.0;
-    }
-    let q = full.as_ref().qr().compute_Q();
-    let mut u = Mat::<f64>::zeros(rows, rows);
-    for j in 0..rows {
-        for i in 0..rows {
-            // The first k columns of Q span U₁ (signs may differ: put U₁ back).
-            u[(i, j)] = if j < k { full[(i, j)] } else { q[(i, j)] };
-        }
-    }
-    let sv = order
-        .iter()
-        .map(|&o| svd.singular_values[o] * scale)
-        .collect();
+    let (u, sv, _) =
+        full_svd(m).expect("SVD of a finite matrix converges (faer and nalgebra both failed)");
     (u, sv)
 }
 
@@ -277,4 +255,49 @@ pub fn from_rows(rows: &[&[f64]]) -> Mat<f64> {
     let r = rows.len();
     let c = rows.first().map_or(0, |x| x.len());
     Mat::from_fn(r, c, |i, j| rows[i][j])
+}
+
+/// The full SVD `M = U Σ Vᵀ` (`U`, `V` square, `σ` decreasing), robust: on
+/// `M` scaled by a power of two (exact) with faer, then with nalgebra if
+/// faer does not converge. `None` only when both fail (a matrix with a
+/// non-finite entry).
+pub fn full_svd(m: MatRef<'_, f64>) -> Option<(Mat<f64>, Vec<f64>, Mat<f64>)> {
+    let (r, c) = (m.nrows(), m.ncols());
+    if r == 0 || c == 0 {
+        return Some((Mat::identity(r, r), Vec::new(), Mat::identity(c, c)));
+    }
+    let (scale, scaled) = power_of_two_scaled(m);
+    if let Ok(svd) = scaled.as_ref().svd() {
+        let s = svd.S().column_vector();
+        let sv = (0..s.nrows()).map(|i| s[i] * scale).collect();
+        return Some((svd.U().to_owned(), sv, svd.V().to_owned()));
+    }
+    if (0..c).any(|j| (0..r).any(|i| !scaled[(i, j)].is_finite())) {
+        return None;
+    }
+    let na = nalgebra::DMatrix::from_fn(r, c, |i, j| scaled[(i, j)]);
+    let svd = nalgebra::linalg::SVD::try_new(na, true, true, f64::EPSILON, 10_000)?;
+    let (u1, vt1) = (svd.u?, svd.v_t?);
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let u = complete(&Mat::from_fn(r, order.len(), |i, k| u1[(i, order[k])]));
+    let v = complete(&Mat::from_fn(c, order.len(), |i, k| vt1[(order[k], i)]));
+    let sv = order
+        .iter()
+        .map(|&o| svd.singular_values[o] * scale)
+        .collect();
+    Some((u, sv, v))
+}
+
+/// A square orthogonal matrix whose first columns are the orthonormal `q1`
+/// (the rest: an orthonormal basis of its complement, from a QR of `[q1 I]`).
+fn complete(q1: &Mat<f64>) -> Mat<f64> {
+    let (n, k) = (q1.nrows(), q1.ncols());
+    let mut full = Mat::<f64>::zeros(n, k + n);
+    full.submatrix_mut(0, 0, n, k).copy_from(q1);
+    for i in 0..n {
+        full[(i, k + i)] = 1.0;
+    }
+    let q = full.as_ref().qr().compute_Q();
+    Mat::from_fn(n, n, |i, j| if j < k { q1[(i, j)] } else { q[(i, j)] })
 }
