@@ -97,6 +97,32 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
+    // The library pipeline to generated code: specification -> verified
+    // bank (1 kHz, ZOH) -> C sources.
+    c.bench_function(
+        "pipeline::run + FilterBank::build + C codegen (PaperDiscrete)",
+        |b| {
+            let file = fdic_grammar::parse(&ema).expect("parses");
+            b.iter(|| {
+                let o = fdic_compiler::pipeline::run(
+                    &ema,
+                    &file,
+                    "PaperDiscrete",
+                    fdic_compiler::pipeline::AnalyzeOptions::default(),
+                )
+                .expect("runs");
+                let bank =
+                    fdic_compiler::bank::FilterBank::build(&o, &ema, "bench").expect("verified");
+                fdic_compiler::codegen::generate(
+                    &bank,
+                    fdic_compiler::codegen::Target::C,
+                    Default::default(),
+                )
+                .expect("generates")
+                .len()
+            })
+        },
+    );
     // Stage by stage on the rigid model.
     let file = fdic_grammar::parse(&ema).unwrap();
     let mut m = fdic_compiler::lower(&file, "EmaRigid").unwrap();
