@@ -376,7 +376,105 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             ));
         }
     }
+    if let Some(iso) = &r.isolability {
+        render_isolability(&mut s, iso, md);
+    }
     s
+}
+
+/// The isolability section: the achieved signature matrix with fault names,
+/// what is detected and told apart, and the peak gain per residual and fault.
+fn render_isolability(s: &mut String, iso: &fdic_compiler::pipeline::Isolability, md: bool) {
+    let title = if iso.strong.is_some() {
+        "isolability (achieved signature matrix, weak and strong)"
+    } else {
+        "isolability (achieved signature matrix)"
+    };
+    if md {
+        s.push_str(&format!("\n### {title}\n\n"));
+    } else {
+        s.push_str(&format!("{title}:\n"));
+    }
+    let table = |s: &mut String, cells: &dyn Fn(usize, usize) -> String| {
+        let mut header = vec![String::new()];
+        header.extend(iso.faults.iter().cloned());
+        if md {
+            s.push_str(&md_row(&header));
+            s.push_str(&format!("|{}\n", "---|".repeat(header.len())));
+        }
+        let width = iso
+            .faults
+            .iter()
+            .map(|f| f.len())
+            .chain(std::iter::once(10))
+            .max()
+            .unwrap_or(10);
+        if !md {
+            s.push_str(&format!("    {:6}", ""));
+            for f in &iso.faults {
+                s.push_str(&format!(" {f:>width$}"));
+            }
+            s.push('\n');
+        }
+        for (k, name) in iso.residuals.iter().enumerate() {
+            let row: Vec<String> = (0..iso.faults.len()).map(|j| cells(k, j)).collect();
+            if md {
+                let mut c = vec![name.clone()];
+                c.extend(row);
+                s.push_str(&md_row(&c));
+            } else {
+                s.push_str(&format!("    {name:6}"));
+                for c in row {
+                    s.push_str(&format!(" {c:>width$}"));
+                }
+                s.push('\n');
+            }
+        }
+    };
+    table(s, &|k, j| {
+        if iso.weak[k][j] {
+            "1".into()
+        } else {
+            "0".into()
+        }
+    });
+    let undetected: Vec<&str> = iso
+        .faults
+        .iter()
+        .zip(&iso.detectable)
+        .filter(|(_, &d)| !d)
+        .map(|(f, _)| f.as_str())
+        .collect();
+    let mut together = Vec::new();
+    for i in 0..iso.faults.len() {
+        for j in i + 1..iso.faults.len() {
+            if iso.detectable[i] && iso.detectable[j] && !iso.isolable[i][j] {
+                together.push(format!("{}/{}", iso.faults[i], iso.faults[j]));
+            }
+        }
+    }
+    let pad = if md { "\n" } else { "  " };
+    s.push_str(&format!(
+        "{pad}detected: {}; told apart: {}\n",
+        if undetected.is_empty() {
+            "every fault".to_string()
+        } else {
+            format!("all but {}", undetected.join(", "))
+        },
+        if together.is_empty() {
+            "every pair of detected faults".to_string()
+        } else {
+            format!(
+                "all pairs but {} (same signature column)",
+                together.join(", ")
+            )
+        }
+    ));
+    s.push_str(&format!(
+        "{pad}peak gain per residual and fault (H-infinity norm of the channel, max over frequency of |R_ij(jw)|):\n{}",
+        if md { "\n" } else { "" }
+    ));
+    table(s, &|k, j| fmt_num(iso.gains[k][j]));
 }
 
 fn indices(d: &[usize]) -> String {

@@ -343,3 +343,40 @@ fn infeasible_rows_name_the_nearest_feasible_signature() {
     assert!(named >= 2);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The isolability section: the achieved signature matrix by fault name,
+/// the pairs it cannot tell apart, and the peak gains, which match the
+/// transfer functions worked out by hand.
+#[test]
+fn isolability_table_names_faults_it_cannot_tell_apart() {
+    let dir = std::env::temp_dir().join(format!("fdic-iso-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("iso.ema");
+    std::fs::write(
+        &path,
+        "transfer T (s) \"f1 and f2 on one channel\" {\n    input f1 : fault;\n    input f2 : fault;\n    input f3 : fault;\n    output y1, y2;\n    G = [1/(s+1), 1/(s+1), 0;\n         0, 0, 2/(s+2)];\n}\nfdi S for T \"s\" {\n    signature [1, 1, 0; 0, 0, 1];\n    poles -1;\n}\n",
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let (code, text, err) = common::run(&["analyze", p]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("all pairs but f1/f2 (same signature column)"),
+        "{text}"
+    );
+    let (_, out, _) = common::run(&["analyze", p, "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let iso = &v[0]["isolability"];
+    assert_eq!(iso["faults"], serde_json::json!(["f1", "f2", "f3"]));
+    assert_eq!(iso["isolable"][0][1], false);
+    assert_eq!(iso["isolable"][0][2], true);
+    assert_eq!(iso["detectable"], serde_json::json!([true, true, true]));
+    // Each residual's gains: its faults' channels have equal peaks (f1 and
+    // f2 enter through the same transfer function), the decoupled one zero.
+    let g = &iso["gains"];
+    let (a, b) = (g[0][0].as_f64().unwrap(), g[0][1].as_f64().unwrap());
+    assert!(a > 0.0 && (a - b).abs() <= 1e-9 * a, "{g}");
+    assert!(g[0][2].as_f64().unwrap().abs() <= 1e-9 * a, "{g}");
+    assert!(g[1][0].as_f64().unwrap().abs() <= 1e-9, "{g}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -186,6 +186,10 @@ pub struct FilterReport {
     pub sensitivity_condition: Option<f64>,
     #[serde(serialize_with = "crate::numerics::inspect::serialize_opt_number")]
     pub fault_to_noise_gap: Option<f64>,
+    /// Peak gain `max_ω |R_fj(jω)|` of each fault's channel to the residual
+    /// (the H∞ norm sampled on the verification's grid).
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_gains")]
+    pub fault_gains: Option<Vec<f64>>,
     /// What a designer should know although the filter verified: a fault
     /// of the row with (near) zero DC gain (the residual is blind to a
     /// bias of it), a filter pole far slower than the plant.
@@ -238,6 +242,65 @@ pub struct AnalysisReport {
     pub check: bool,
     pub requested: Vec<RowFeasibility>,
     pub bank: Vec<FilterReport>,
+    /// What the verified filters achieve together.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub isolability: Option<Isolability>,
+}
+
+/// The bank's isolation properties, from its verified filters: the achieved
+/// signature matrix (weak, and strong when strong detection was asked;
+/// verification makes both equal the requested rows), which faults it
+/// detects, which pairs of faults it tells apart (their columns differ),
+/// and per residual and fault the channel's peak gain.
+#[derive(Serialize)]
+pub struct Isolability {
+    pub faults: Vec<String>,
+    /// `r<row>` for each verified filter.
+    pub residuals: Vec<String>,
+    pub weak: Vec<Vec<bool>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strong: Option<Vec<Vec<bool>>>,
+    pub detectable: Vec<bool>,
+    /// `isolable[i][j]`: faults i and j fire different residuals (i ≠ j).
+    pub isolable: Vec<Vec<bool>>,
+    /// `gains[r][j]`: peak `|R_fj(jω)|` of residual r.
+    pub gains: Vec<Vec<f64>>,
+}
+
+fn isolability(
+    faults: &[String],
+    rows: &[Vec<bool>],
+    bank: &[FilterReport],
+    strong: bool,
+) -> Option<Isolability> {
+    let verified: Vec<(usize, &FilterReport)> = bank
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.status == RowStatus::Verified)
+        .collect();
+    if verified.is_empty() {
+        return None;
+    }
+    let weak: Vec<Vec<bool>> = verified.iter().map(|(i, _)| rows[*i].clone()).collect();
+    let mf = faults.len();
+    let column = |j: usize| weak.iter().map(|r| r[j]).collect::<Vec<bool>>();
+    Some(Isolability {
+        faults: faults.to_vec(),
+        residuals: verified
+            .iter()
+            .map(|(_, f)| format!("r{}", f.row))
+            .collect(),
+        strong: strong.then(|| weak.clone()),
+        detectable: (0..mf).map(|j| column(j).iter().any(|&x| x)).collect(),
+        isolable: (0..mf)
+            .map(|i| (0..mf).map(|j| i != j && column(i) != column(j)).collect())
+            .collect(),
+        gains: verified
+            .iter()
+            .map(|(_, f)| f.fault_gains.clone().unwrap_or_else(|| vec![0.0; mf]))
+            .collect(),
+        weak,
+    })
 }
 
 /// A signal's value at the operating point, in its declared unit.
@@ -535,7 +598,7 @@ pub fn run(
     } else {
         efdisyn(&sys, &rows, &opts)
     };
-    let bank = synthesized
+    let bank: Vec<FilterReport> = synthesized
         .into_iter()
         .enumerate()
         .map(|(i, f)| match f {
@@ -556,6 +619,7 @@ pub fn run(
                 checks: Vec::new(),
                 sensitivity_condition: None,
                 fault_to_noise_gap: None,
+                fault_gains: None,
                 warnings: Vec::new(),
                 q: None,
             },
@@ -597,6 +661,7 @@ pub fn run(
                     checks: v.checks.clone(),
                     sensitivity_condition: Some(v.sensitivity_condition),
                     fault_to_noise_gap: v.fault_to_noise_gap,
+                    fault_gains: Some(v.fault_gains.clone()),
                     warnings,
                     q: ok.then(|| f.q.clone()),
                 }
@@ -646,6 +711,12 @@ pub fn run(
         achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
         achievable_note,
         check: p.check,
+        isolability: isolability(
+            &group_names(&sys, 2),
+            &rows,
+            &bank,
+            !opts.fd_freq.is_empty(),
+        ),
         requested,
         bank,
     };

@@ -101,6 +101,10 @@ pub struct Verification {
     pub fault_to_noise_gap: Option<f64>,
     /// The filter's poles as the check read them.
     pub poles: Vec<C64>,
+    /// Per fault of the model: the peak of `|R_fj(jω)|` over the
+    /// verification's frequency grid (the channel's H∞ norm, sampled); zero
+    /// for faults the filter decouples structurally.
+    pub fault_gains: Vec<f64>,
 }
 
 impl Verification {
@@ -166,6 +170,12 @@ pub fn verify(
     let (mut v, achieved) = verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
     let pos = rs.fault_positions(sys);
     let mf = sys.groups.faults;
+    // Gains over the model's faults: zero outside the part.
+    let mut gains = vec![0.0; mf];
+    for (k, &j) in pos.iter().enumerate() {
+        gains[j] = v.fault_gains.get(k).copied().unwrap_or(0.0);
+    }
+    v.fault_gains = gains;
     // Over the model's faults: zero outside the part.
     let over_model = |part: &[bool]| -> Vec<bool> {
         let mut a = vec![false; mf];
@@ -327,6 +337,7 @@ fn verify_whole(
                 sensitivity_condition: f64::NAN,
                 fault_to_noise_gap: None,
                 poles: Vec::new(),
+                fault_gains: Vec::new(),
             };
             let a = Achieved {
                 weak: Vec::new(),
@@ -466,9 +477,12 @@ fn verify_whole(
             .0
         })
     };
+    let fault_gains: Vec<f64> = (0..mf)
+        .map(|j| super::freq::peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
+        .collect();
     let norms: Vec<f64> = (0..mf)
         .filter(|&j| requested.get(j).copied().unwrap_or(false))
-        .map(|j| super::freq::peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
+        .map(|j| fault_gains[j])
         .collect();
     let (mn, mx) = norms
         .iter()
@@ -486,6 +500,7 @@ fn verify_whole(
         sensitivity_condition,
         fault_to_noise_gap,
         poles,
+        fault_gains,
     };
     (
         v,
