@@ -356,18 +356,10 @@ pub fn lower_with(
     }
 }
 
+/// The unit as the user writes it (`rad/s`, `N*m/rad`, `kg*m^2`), not
+/// normalized to negative exponents.
 fn unit_text(u: &UnitExpr) -> String {
-    u.factors
-        .iter()
-        .map(|(n, e, _)| {
-            if *e == 1 {
-                n.clone()
-            } else {
-                format!("{n}^{e}")
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("*")
+    u.text()
 }
 
 /// The three kinds of operating-point entries.
