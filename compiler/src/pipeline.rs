@@ -407,6 +407,19 @@ fn fmt_pole_short(z: C64) -> String {
     }
 }
 
+/// A frequency for people: integers as integers, else four significant digits.
+fn short(x: f64) -> String {
+    if x == x.round() && x.abs() < 1e6 {
+        format!("{x:.0}")
+    } else if (1e-3..1e4).contains(&x.abs()) {
+        let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+        let t = format!("{x:.digits$}");
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
     s.input_names[s.groups.ranges()[g].1.clone()].to_vec()
 }
@@ -706,7 +719,20 @@ pub fn run(
         detection: if opts.fd_freq.is_empty() {
             "weak".into()
         } else {
-            format!("strong at {:?} rad/s", opts.fd_freq)
+            {
+                let list = |scale: f64| {
+                    opts.fd_freq
+                        .iter()
+                        .map(|w| short(w * scale))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                format!(
+                    "strong at {} rad/s ({} Hz)",
+                    list(1.0),
+                    list(1.0 / (2.0 * std::f64::consts::PI))
+                )
+            }
         },
         achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
         achievable_note,
