@@ -7,7 +7,7 @@
 //! error with its location (`file:line:column`), the output under
 //! [`MAX_OUTPUT`]. The number of cases is `FDIC_FUZZ_CASES` (default 2,000,
 //! what CI runs; `FDIC_FUZZ_CASES=100000 cargo test --release --test fuzz`
-//! for the full run), the seed fixed.
+//! for the full run), the seed fixed (`FDIC_FUZZ_SEED` chooses another).
 
 use proptest::prelude::*;
 
@@ -295,6 +295,15 @@ fn count(k: usize) {
     }
 }
 
+/// `FDIC_FUZZ_SEED` (default fixed): another seed, other inputs (to split a
+/// long run over processes).
+fn seed() -> u64 {
+    std::env::var("FDIC_FUZZ_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0x0f22_ed00)
+}
+
 fn cases() -> u32 {
     std::env::var("FDIC_FUZZ_CASES")
         .ok()
@@ -306,7 +315,7 @@ proptest! {
     #![proptest_config(ProptestConfig {
         cases: cases(),
         failure_persistence: None,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x0f22_ed00),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed()),
         ..ProptestConfig::default()
     })]
     #[test]
