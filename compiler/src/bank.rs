@@ -17,7 +17,7 @@
 //! coordinates of the verified filter: upper quasi-triangular, as well
 //! conditioned as the filter itself, never a companion form).
 
-use crate::fdi::verify::{verify, verify_reduced, Check, CheckKind};
+use crate::fdi::verify::{verify, verify_reduced, Check};
 use crate::fdi::FdiOptions;
 use crate::fdispec::{Discretization, Evaluation};
 use crate::numerics::complex::C64;
@@ -425,7 +425,6 @@ impl FilterBank {
         }
         let sys = &outcome.system;
         let inputs = bank_inputs(outcome);
-        let names: Vec<String> = inputs.iter().map(|i| i.name.clone()).collect();
         let mf = sys.groups.faults;
         let faults = r.faults.clone();
         let strong = !p.options.fd_freq.is_empty();
@@ -482,7 +481,6 @@ impl FilterBank {
                 discretization_error: derr,
             });
         }
-        let _ = &names;
         Ok(FilterBank {
             schema: BANK_SCHEMA.into(),
             name: p.name.clone(),
@@ -615,7 +613,6 @@ impl FilterBank {
                     v.failures().join("; ")
                 )));
             }
-            let _ = CheckKind::Decoupling;
         }
         Ok(FilterBank {
             schema: b.schema,
