@@ -5,41 +5,12 @@
 
 use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::numerics::complex::C64;
-use fdic_compiler::pipeline::PointValue;
+use fdic_compiler::pipeline::{fmt_num, PointValue};
 pub use fdic_compiler::pipeline::{
     AnalysisReport, AnalyzeOptions, FilterReport, Outcome, PipelineError, RowStatus,
     BLIND_DC_RATIO, SLOW_POLE_RATIO,
 };
 use std::io::Write;
-
-/// A number for people: integers as integers, moderate values with four
-/// significant digits, the rest in scientific notation; `inf`, `-inf`.
-fn fmt_num(x: f64) -> String {
-    if !x.is_finite() {
-        return if x.is_nan() {
-            "nan".into()
-        } else if x > 0.0 {
-            "inf".into()
-        } else {
-            "-inf".into()
-        };
-    }
-    let a = x.abs();
-    if x == x.round() && a < 1e6 {
-        format!("{x:.0}")
-    } else if (1e-3..1e4).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-        let t = format!("{x:.digits$}");
-        let t = if t.contains('.') {
-            t.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            t
-        };
-        t
-    } else {
-        format!("{x:.1e}")
-    }
-}
 
 /// Run one specification end to end ([`fdic_compiler::pipeline::run`]).
 /// `Err` carries the exit code (diagnostics written).

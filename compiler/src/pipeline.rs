@@ -407,16 +407,32 @@ fn fmt_pole_short(z: C64) -> String {
     }
 }
 
-/// A frequency for people: integers as integers, else four significant digits.
-fn short(x: f64) -> String {
-    if x == x.round() && x.abs() < 1e6 {
+/// A number for people: integers as integers, moderate values with four
+/// significant digits, the rest in scientific notation; `inf`, `-inf`.
+pub fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() {
+            "nan".into()
+        } else if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+    }
+    let a = x.abs();
+    if x == x.round() && a < 1e6 {
         format!("{x:.0}")
-    } else if (1e-3..1e4).contains(&x.abs()) {
-        let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+    } else if (1e-3..1e4).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
         let t = format!("{x:.digits$}");
-        t.trim_end_matches('0').trim_end_matches('.').to_string()
+        let t = if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        };
+        t
     } else {
-        format!("{x:.3e}")
+        format!("{x:.1e}")
     }
 }
 
@@ -723,7 +739,7 @@ pub fn run(
                 let list = |scale: f64| {
                     opts.fd_freq
                         .iter()
-                        .map(|w| short(w * scale))
+                        .map(|w| fmt_num(w * scale))
                         .collect::<Vec<_>>()
                         .join(", ")
                 };
