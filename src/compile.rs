@@ -64,15 +64,8 @@ pub fn summary(bank: &FilterBank) -> String {
     match bank.sample_time() {
         Some(t) => s.push_str(&format!(
             "  sample time {t} s ({})\n",
-            match bank.discretization() {
-                Some(fdic_compiler::fdispec::Discretization::Zoh) =>
-                    "zero-order hold of the verified continuous filters".to_string(),
-                Some(fdic_compiler::fdispec::Discretization::Tustin { prewarp: None }) =>
-                    "Tustin of the verified continuous filters".to_string(),
-                Some(fdic_compiler::fdispec::Discretization::Tustin { prewarp: Some(w) }) =>
-                    format!("Tustin prewarped at {w} rad/s"),
-                _ => "designed and verified on the sampled plant".to_string(),
-            }
+            bank.discretization()
+                .map_or("continuous".into(), |d| d.describe())
         )),
         None => s.push_str("  continuous time\n"),
     }

@@ -9,7 +9,6 @@
 //! `f64`). Templates: `compiler/templates/` (minijinja, strict undefined).
 
 use crate::bank::FilterBank;
-use crate::fdispec::Discretization;
 use minijinja::{Environment, UndefinedBehavior};
 use serde::Serialize;
 
@@ -494,6 +493,7 @@ fn context(
         b_off += n * m;
     }
     let total = x_off;
+    let lines = step_lines(bank, target, &upper);
     let sig_line_fix = |mut v: Vec<ResidualCtx>| {
         // Rust: every element already carries its comma.
         for r in &mut v {
@@ -512,17 +512,9 @@ fn context(
         model: bank.model().to_string(),
         point: bank.operating_point().to_string(),
         ts_text: literal(ts),
-        method: match bank.discretization() {
-            Some(Discretization::Zoh) => "continuous filters, zero-order hold".into(),
-            Some(Discretization::Tustin { prewarp: None }) => "continuous filters, Tustin".into(),
-            Some(Discretization::Tustin { prewarp: Some(w) }) => {
-                format!(
-                    "continuous filters, Tustin prewarped at {} rad/s",
-                    literal(w)
-                )
-            }
-            _ => "designed on the sampled plant".into(),
-        },
+        method: bank
+            .discretization()
+            .map_or("continuous".into(), |d| d.describe()),
         real: if opts.float { "f32" } else { "f64" },
         n_inputs: m,
         n_residuals: bank.residuals().len(),
@@ -544,7 +536,6 @@ fn context(
         c_rows: table(c_rows, &lit),
         d_rows: table(d_rows, &lit),
         uses: {
-            let lines = step_lines(bank, target, &upper);
             let (a, b, c, d) = match target {
                 Target::C => (
                     format!(" {upper}_A["),
@@ -562,7 +553,7 @@ fn context(
                 d: used(&d),
             }
         },
-        step_lines: step_lines(bank, target, &upper),
+        step_lines: lines.clone(),
     })
 }
 

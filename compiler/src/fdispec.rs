@@ -45,6 +45,22 @@ pub enum Discretization {
     Design,
 }
 
+impl Discretization {
+    /// How the bank got to discrete time, for reports and file headers.
+    pub fn describe(self) -> String {
+        match self {
+            Discretization::Zoh => "zero-order hold of the verified continuous filters".into(),
+            Discretization::Tustin { prewarp: None } => {
+                "Tustin of the verified continuous filters".into()
+            }
+            Discretization::Tustin { prewarp: Some(w) } => {
+                format!("Tustin of the verified continuous filters, prewarped at {w} rad/s")
+            }
+            Discretization::Design => "designed and verified on the sampled plant".into(),
+        }
+    }
+}
+
 /// The residual evaluation of Varga's `FDSystem` (FaultDetectionTools):
 /// `re ← γ·re + |r|`, then `θ = α·|r| + β·re`; residual i fires when
 /// `θ_i ≥ τ_i` for `persistence` consecutive samples.
