@@ -260,17 +260,15 @@ fn c_compilers() -> Vec<&'static str> {
     v
 }
 
-/// Build the C sources with `cc` (double, or float with `-D<P>_USE_FLOAT`), run the trace.
-fn run_c(dir: &Path, bank: &FilterBank, cc: &str, float: bool, tr: &[Vec<f64>]) -> Vec<Printed> {
+/// The generated C and the harness built with `cc` and the strict flags
+/// (plus `extra`, e.g. `-D<P>_USE_FLOAT` or `-g`): the executable.
+fn build_c(dir: &Path, bank: &FilterBank, cc: &str, name: &str, extra: &[String]) -> PathBuf {
     let prefix = write_files(dir, bank, Target::C, false);
     std::fs::write(dir.join("main.c"), c_harness(bank, &prefix)).unwrap();
-    let exe = dir.join(format!("{cc}{}", if float { "_float" } else { "" }));
-    let mut cmd = Command::new(cc);
-    cmd.args(C_FLAGS);
-    if float {
-        cmd.arg(format!("-D{}_USE_FLOAT", prefix.to_ascii_uppercase()));
-    }
-    let out = cmd
+    let exe = dir.join(name);
+    let out = Command::new(cc)
+        .args(C_FLAGS)
+        .args(extra)
         .arg(dir.join(format!("{prefix}.c")))
         .arg(dir.join("main.c"))
         .arg("-o")
@@ -282,6 +280,24 @@ fn run_c(dir: &Path, bank: &FilterBank, cc: &str, float: bool, tr: &[Vec<f64>]) 
         "{cc} rejected the generated C of `{}`:\n{}",
         bank.name(),
         String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+/// Build the C sources with `cc` (double, or float with `-D<P>_USE_FLOAT`), run the trace.
+fn run_c(dir: &Path, bank: &FilterBank, cc: &str, float: bool, tr: &[Vec<f64>]) -> Vec<Printed> {
+    let prefix = fdic_compiler::codegen::snake(bank.name()).to_ascii_uppercase();
+    let extra: Vec<String> = if float {
+        vec![format!("-D{prefix}_USE_FLOAT")]
+    } else {
+        Vec::new()
+    };
+    let exe = build_c(
+        dir,
+        bank,
+        cc,
+        &format!("{cc}{}", if float { "_float" } else { "" }),
+        &extra,
     );
     parse_output(
         &run_with_input(&exe, &trace_text(tr), &[]),
@@ -617,23 +633,7 @@ fn generated_c_is_clean_under_valgrind() {
     let src = std::fs::read_to_string(root().join("models/ema.ema")).unwrap();
     let bank = bank_of(&src, "PaperDiscrete");
     let dir = scratch("valgrind");
-    let prefix = write_files(&dir, &bank, Target::C, false);
-    std::fs::write(dir.join("main.c"), c_harness(&bank, &prefix)).unwrap();
-    let exe = dir.join("vg");
-    let out = Command::new("gcc")
-        .args(C_FLAGS)
-        .arg("-g")
-        .arg(dir.join(format!("{prefix}.c")))
-        .arg(dir.join("main.c"))
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let exe = build_c(&dir, &bank, "gcc", "vg", &["-g".to_string()]);
     let tr = trace(&bank, 200, 3);
     let text = run_with_input(
         &exe,

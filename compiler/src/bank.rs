@@ -303,9 +303,16 @@ pub fn fnv1a64(text: &str) -> String {
     format!("{h:016x}")
 }
 
-/// The verified bank (see the module documentation).
+/// The verified bank (see the module documentation). Its one field is
+/// private: a bank comes only from [`FilterBank::build`] or
+/// [`FilterBank::from_json`], both of which verify.
 #[derive(Clone, Debug, Serialize)]
-pub struct FilterBank {
+#[serde(transparent)]
+pub struct FilterBank(BankData);
+
+/// A bank's contents, as stored (none trusted until verified).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct BankData {
     schema: String,
     name: String,
     model: String,
@@ -325,69 +332,50 @@ pub struct FilterBank {
     residuals: Vec<Residual>,
 }
 
-/// The stored form (every field, none trusted until re-verified).
-#[derive(Deserialize)]
-struct StoredBank {
-    schema: String,
-    name: String,
-    model: String,
-    operating_point: String,
-    inputs: Vec<BankInput>,
-    faults: Vec<String>,
-    sample_time: Option<f64>,
-    discretization: Option<Discretization>,
-    evaluation: Evaluation,
-    options: FdiOptions,
-    tolerances: String,
-    provenance: Provenance,
-    plant: StoredSystem,
-    unreduced: Option<(StoredSystem, f64)>,
-    residuals: Vec<Residual>,
-}
-
 impl FilterBank {
     pub fn name(&self) -> &str {
-        &self.name
+        &self.0.name
     }
     pub fn model(&self) -> &str {
-        &self.model
+        &self.0.model
     }
     pub fn operating_point(&self) -> &str {
-        &self.operating_point
+        &self.0.operating_point
     }
     pub fn inputs(&self) -> &[BankInput] {
-        &self.inputs
+        &self.0.inputs
     }
     pub fn faults(&self) -> &[String] {
-        &self.faults
+        &self.0.faults
     }
     pub fn sample_time(&self) -> Option<f64> {
-        self.sample_time
+        self.0.sample_time
     }
     pub fn discretization(&self) -> Option<Discretization> {
-        self.discretization
+        self.0.discretization
     }
     pub fn evaluation(&self) -> Evaluation {
-        self.evaluation
+        self.0.evaluation
     }
     pub fn tolerances(&self) -> &str {
-        &self.tolerances
+        &self.0.tolerances
     }
     pub fn provenance(&self) -> &Provenance {
-        &self.provenance
+        &self.0.provenance
     }
     pub fn residuals(&self) -> &[Residual] {
-        &self.residuals
+        &self.0.residuals
     }
     /// The synthesis model the filters were verified against.
     pub fn plant(&self) -> DescriptorSystem {
-        self.plant
+        self.0
+            .plant
             .system()
             .expect("the plant was checked when the bank was made")
     }
     /// Names of the bank's inputs, in order.
     pub fn input_names(&self) -> Vec<String> {
-        self.inputs.iter().map(|i| i.name.clone()).collect()
+        self.0.inputs.iter().map(|i| i.name.clone()).collect()
     }
 
     /// The bank of a pipeline outcome: every row verified, the filters
@@ -481,7 +469,7 @@ impl FilterBank {
                 discretization_error: derr,
             });
         }
-        Ok(FilterBank {
+        Ok(FilterBank(BankData {
             schema: BANK_SCHEMA.into(),
             name: p.name.clone(),
             model: p.model.clone(),
@@ -505,7 +493,7 @@ impl FilterBank {
                 .as_ref()
                 .map(|(s, b)| (StoredSystem::of(s), *b)),
             residuals,
-        })
+        }))
     }
 
     /// The bank as `fdic.bank/2` JSON (numbers in round-trip precision).
@@ -518,7 +506,7 @@ impl FilterBank {
     /// model with the stored options, every discretized filter against the
     /// discretization of its continuous filter.
     pub fn from_json(text: &str) -> Result<FilterBank, BankError> {
-        let b: StoredBank =
+        let b: BankData =
             serde_json::from_str(text).map_err(|e| BankError::Invalid(e.to_string()))?;
         if b.schema != BANK_SCHEMA {
             return Err(BankError::Invalid(format!(
@@ -614,23 +602,7 @@ impl FilterBank {
                 )));
             }
         }
-        Ok(FilterBank {
-            schema: b.schema,
-            name: b.name,
-            model: b.model,
-            operating_point: b.operating_point,
-            inputs: b.inputs,
-            faults: b.faults,
-            sample_time: b.sample_time,
-            discretization: b.discretization,
-            evaluation: b.evaluation,
-            options: b.options,
-            tolerances: b.tolerances,
-            provenance: b.provenance,
-            plant: b.plant,
-            unreduced: b.unreduced,
-            residuals: b.residuals,
-        })
+        Ok(FilterBank(b))
     }
 }
 
