@@ -877,39 +877,19 @@ fn compile_cli_from_a_bank_file_gives_the_same_sources() {
 /// 1e2) written as zero: the snapshot pins the generated code's structure
 /// and its coefficients to 1e-12, not the last bits of libm on the machine.
 fn rounded_literals(text: &str) -> String {
-    let b = text.as_bytes();
-    let mut out = String::new();
-    let mut i = 0;
-    while i < b.len() {
-        let start_ok = i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_');
-        if start_ok && b[i].is_ascii_digit() {
-            let mut j = i;
-            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
-                j += 1;
-            }
-            if j < b.len() && b[j] == b'e' && text[i..j].contains('.') {
-                let mut k = j + 1;
-                if k < b.len() && b[k] == b'-' {
-                    k += 1;
-                }
-                while k < b.len() && b[k].is_ascii_digit() {
-                    k += 1;
-                }
-                let x: f64 = text[i..k].parse().unwrap();
-                // Rounding-level entries (their sign is the machine's).
-                if x.abs() < 1e-13 {
-                    out.push_str("0.0e0");
-                } else {
-                    out.push_str(&format!("{x:.11e}"));
-                }
-                i = k;
-                continue;
-            }
+    common::map_scientific(text, false, |t| {
+        let (mantissa, _) = t.split_once('e')?;
+        if !mantissa.contains('.') {
+            return None;
         }
-        out.push(b[i] as char);
-        i += 1;
-    }
-    out
+        let x: f64 = t.parse().ok()?;
+        // Rounding-level entries (their sign is the machine's).
+        Some(if x.abs() < 1e-13 {
+            "0.0e0".into()
+        } else {
+            format!("{x:.11e}")
+        })
+    })
 }
 
 #[test]

@@ -8,36 +8,10 @@ mod common;
 /// Numbers in scientific notation with an exponent of −11 or below
 /// replaced by `<rounding>`.
 fn redact_rounding(text: &str) -> String {
-    let b = text.as_bytes();
-    let mut out = String::new();
-    let mut i = 0;
-    while i < b.len() {
-        let boundary = i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'.');
-        if boundary
-            && (b[i].is_ascii_digit()
-                || (b[i] == b'-' && i + 1 < b.len() && b[i + 1].is_ascii_digit()))
-        {
-            let mut j = i + 1;
-            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
-                j += 1;
-            }
-            if j + 2 < b.len() && b[j] == b'e' && b[j + 1] == b'-' && b[j + 2].is_ascii_digit() {
-                let mut k = j + 2;
-                while k < b.len() && b[k].is_ascii_digit() {
-                    k += 1;
-                }
-                let exp: i32 = text[j + 2..k].parse().unwrap_or(0);
-                if exp >= 11 {
-                    out.push_str("<rounding>");
-                    i = k;
-                    continue;
-                }
-            }
-        }
-        out.push(b[i] as char);
-        i += 1;
-    }
-    out
+    common::map_scientific(text, true, |t| {
+        let (_, exp) = t.split_once("e-")?;
+        (exp.parse::<i32>().ok()? >= 11).then(|| "<rounding>".to_string())
+    })
 }
 
 #[test]

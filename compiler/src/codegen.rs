@@ -193,15 +193,20 @@ pub fn field_names(names: &[String]) -> Vec<String> {
         if C_KEYWORDS.contains(&f.as_str()) || f.starts_with("__") {
             f.push('_');
         }
-        let base = f.clone();
-        let mut k = 2;
-        while out.contains(&f) {
-            f = format!("{base}_{k}");
-            k += 1;
-        }
-        out.push(f);
+        push_unique(&mut out, f);
     }
     out
+}
+
+/// `name` added to `out`, suffixed `_2`, `_3`, … until it is new there.
+fn push_unique(out: &mut Vec<String>, name: String) {
+    let mut f = name.clone();
+    let mut k = 2;
+    while out.contains(&f) {
+        f = format!("{name}_{k}");
+        k += 1;
+    }
+    out.push(f);
 }
 
 fn macro_names(names: &[String]) -> Vec<String> {
@@ -217,13 +222,7 @@ fn macro_names(names: &[String]) -> Vec<String> {
                 }
             })
             .collect();
-        let mut f = base.clone();
-        let mut k = 2;
-        while out.contains(&f) {
-            f = format!("{base}_{k}");
-            k += 1;
-        }
-        out.push(f);
+        push_unique(&mut out, base);
     }
     out
 }

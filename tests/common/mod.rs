@@ -33,3 +33,46 @@ pub fn example_files() -> Vec<String> {
     v.sort();
     v
 }
+
+/// `text` with every number in scientific notation (`[-]d[.d]e[-]d`, not
+/// inside a word) replaced by what `f` returns for it (`None`: kept). The
+/// leading minus belongs to the number when `signed`. Used by snapshot
+/// tests to round or redact machine-dependent digits.
+#[allow(dead_code)]
+pub fn map_scientific(text: &str, signed: bool, f: impl Fn(&str) -> Option<String>) -> String {
+    let c: Vec<char> = text.chars().collect();
+    let mut out = String::new();
+    let mut i = 0;
+    while i < c.len() {
+        let boundary =
+            i == 0 || !(c[i - 1].is_alphanumeric() || c[i - 1] == '_' || c[i - 1] == '.');
+        let sign = signed && c[i] == '-' && c.get(i + 1).is_some_and(char::is_ascii_digit);
+        if boundary && (c[i].is_ascii_digit() || sign) {
+            let mut j = i + 1;
+            while j < c.len() && (c[j].is_ascii_digit() || c[j] == '.') {
+                j += 1;
+            }
+            if j < c.len() && c[j] == 'e' {
+                let mut k = j + 1;
+                if k < c.len() && c[k] == '-' {
+                    k += 1;
+                }
+                let digits = k;
+                while k < c.len() && c[k].is_ascii_digit() {
+                    k += 1;
+                }
+                if k > digits {
+                    let token: String = c[i..k].iter().collect();
+                    if let Some(r) = f(&token) {
+                        out.push_str(&r);
+                        i = k;
+                        continue;
+                    }
+                }
+            }
+        }
+        out.push(c[i]);
+        i += 1;
+    }
+    out
+}
