@@ -8,32 +8,7 @@ fn source() -> String {
     std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/ema.ema")).unwrap()
 }
 
-/// Token boundaries: runs of identifier characters, numbers, or single symbols.
-fn tokens(src: &str) -> Vec<(usize, usize)> {
-    let b = src.as_bytes();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < b.len() {
-        let c = b[i];
-        if c.is_ascii_whitespace() {
-            i += 1;
-            continue;
-        }
-        let start = i;
-        if c.is_ascii_alphanumeric() || c == b'_' || c == b'.' {
-            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.') {
-                i += 1;
-            }
-        } else {
-            i += 1;
-            while i < b.len() && !src.is_char_boundary(i) {
-                i += 1;
-            }
-        }
-        out.push((start, i));
-    }
-    out
-}
+mod common;
 
 #[derive(Clone, Debug)]
 enum Mutation {
@@ -42,8 +17,10 @@ enum Mutation {
     Swap(usize, usize),
 }
 
-fn apply(src: &str, toks: &[(usize, usize)], muts: &[Mutation]) -> String {
-    let mut pieces: Vec<String> = toks.iter().map(|&(s, e)| src[s..e].to_string()).collect();
+/// The tokens (`common::tokens`: comments dropped, strings whole) mutated
+/// and joined on one line.
+fn apply(toks: &[String], muts: &[Mutation]) -> String {
+    let mut pieces: Vec<String> = toks.to_vec();
     for m in muts {
         let n = pieces.len();
         if n == 0 {
@@ -115,8 +92,8 @@ proptest! {
     #[test]
     fn mutated_ema_never_panics(muts in proptest::collection::vec(mutation(), 1..4)) {
         let src = source();
-        let toks = tokens(&src);
-        let text = apply(&src, &toks, &muts);
+        let toks = common::tokens(&src);
+        let text = apply(&toks, &muts);
         check_front_end(&text);
     }
 }

@@ -76,3 +76,53 @@ pub fn map_scientific(text: &str, signed: bool, f: impl Fn(&str) -> Option<Strin
     }
     out
 }
+
+/// Tokens of a source: identifiers and numbers (with their exponent
+/// signs), strings whole, single symbols; comments dropped (the mutated
+/// text is one line).
+#[allow(dead_code)]
+pub fn tokens(src: &str) -> Vec<String> {
+    let c: Vec<char> = src.chars().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < c.len() {
+        if c[i].is_whitespace() {
+            i += 1;
+        } else if c[i] == '/' && c.get(i + 1) == Some(&'/') {
+            while i < c.len() && c[i] != '\n' {
+                i += 1;
+            }
+        } else if c[i] == '/' && c.get(i + 1) == Some(&'*') {
+            i += 2;
+            while i + 1 < c.len() && !(c[i] == '*' && c[i + 1] == '/') {
+                i += 1;
+            }
+            i += 2;
+        } else if c[i] == '"' {
+            let start = i;
+            i += 1;
+            while i < c.len() && c[i] != '"' {
+                i += 1;
+            }
+            i += 1;
+            out.push(c[start..i.min(c.len())].iter().collect());
+        } else if c[i].is_alphanumeric() || c[i] == '_' || c[i] == '.' {
+            let start = i;
+            while i < c.len()
+                && (c[i].is_alphanumeric()
+                    || c[i] == '_'
+                    || c[i] == '.'
+                    || ((c[i] == '-' || c[i] == '+')
+                        && c[start].is_ascii_digit()
+                        && matches!(c[i - 1], 'e' | 'E')))
+            {
+                i += 1;
+            }
+            out.push(c[start..i].iter().collect());
+        } else {
+            out.push(c[i].to_string());
+            i += 1;
+        }
+    }
+    out
+}
