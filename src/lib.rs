@@ -5,7 +5,9 @@
 pub mod analyze;
 pub mod compile;
 pub mod fleet;
+pub mod plot;
 pub mod render;
+pub mod simulate;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use fdic_compiler::lower::{file_diagnostics, instance_users};
@@ -84,6 +86,33 @@ pub enum Command {
     Explain {
         /// The code, e.g. `E0301`; without one, the list of codes.
         code: Option<String>,
+    },
+    /// Simulate a scenario: the nonlinear model with its inputs and fault injections, the bank in the loop.
+    Simulate {
+        file: String,
+        #[arg(long)]
+        scenario: String,
+        /// Write the trajectories, the bank's sampled inputs, residuals and decisions as CSV.
+        #[arg(long)]
+        csv: Option<String>,
+        /// Plot inputs, outputs and residuals with thresholds and fault onsets (SVG).
+        #[arg(long)]
+        plot: Option<String>,
+    },
+    /// Run the bank of a specification on recorded signals (a CSV log with a column per bank input).
+    Replay {
+        file: String,
+        #[arg(long)]
+        spec: String,
+        /// The log: a header `t [s],NAME [unit],...` and one row per sample.
+        #[arg(long)]
+        csv: String,
+        /// Write the residuals, evaluations and decisions as CSV.
+        #[arg(long)]
+        out: Option<String>,
+        /// Plot the residuals with their thresholds (SVG).
+        #[arg(long)]
+        plot: Option<String>,
     },
     /// Generate C99 or Rust sources of a verified filter bank (state update, evaluation, decision logic).
     Compile {
@@ -184,6 +213,19 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             out: dir,
         } => analyze::synthesize(&file, &spec, &dir, out, err),
         Command::Explain { code } => explain(code.as_deref(), out, err),
+        Command::Simulate {
+            file,
+            scenario,
+            csv,
+            plot,
+        } => simulate::simulate_cmd(&file, &scenario, csv.as_deref(), plot.as_deref(), out, err),
+        Command::Replay {
+            file,
+            spec,
+            csv,
+            out: dest,
+            plot,
+        } => simulate::replay_cmd(&file, &spec, &csv, dest.as_deref(), plot.as_deref(), out, err),
         Command::Compile {
             file,
             spec,
@@ -449,6 +491,16 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
         }
         specs.push(json!({ "name": sp.name.name, "model": sp.model.name, "doc": sp.doc }));
     }
+    // Scenarios: resolved against their models.
+    let mut scenarios = Vec::new();
+    for sc in &file.scenarios {
+        if let Err(ds) = scenario_plan(&file, &sc.name.name, &file_diags) {
+            for d in &ds {
+                keep(d, &mut diags);
+            }
+        }
+        scenarios.push(json!({ "name": sc.name.name, "model": sc.model.name, "doc": sc.doc }));
+    }
     let ok = !diags.iter().any(Diagnostic::is_error);
     report(path, &src, &diags, err);
     match format {
@@ -458,7 +510,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 "ok": ok,
                 "models": blocks,
                 "fdi_specifications": specs,
-                "scenarios": [],
+                "scenarios": scenarios,
                 "diagnostics": diags,
             });
             print_json(out, &v);
@@ -469,7 +521,12 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 .iter()
                 .map(|s| format!("{} (for {})", s.name.name, s.model.name))
                 .collect();
-            let _ = write_check_text(out, path, &blocks, &names, &diags);
+            let scenario_names: Vec<String> = file
+                .scenarios
+                .iter()
+                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .collect();
+            let _ = write_check_text(out, path, &blocks, &names, &scenario_names, &diags);
         }
     }
     if ok {
@@ -484,6 +541,7 @@ fn write_check_text(
     path: &str,
     blocks: &[BlockSummary],
     specs: &[String],
+    scenarios: &[String],
     diags: &[Diagnostic],
 ) -> std::io::Result<()> {
     writeln!(out, "{path}: {} block(s)", blocks.len())?;
@@ -517,9 +575,36 @@ fn write_check_text(
     } else {
         writeln!(out, "fdi specifications: {}", specs.join(", "))?;
     }
-    writeln!(out, "scenarios: (none)")?;
+    if scenarios.is_empty() {
+        writeln!(out, "scenarios: (none)")?;
+    } else {
+        writeln!(out, "scenarios: {}", scenarios.join(", "))?;
+    }
     let ne = diags.iter().filter(|d| d.is_error()).count();
     writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)
+}
+
+/// The scenario `name` of `file`, resolved against its model.
+pub fn scenario_plan(
+    file: &fdic_grammar::ast::File,
+    name: &str,
+    file_diags: &[Diagnostic],
+) -> Result<(fdic_compiler::scenario::ScenarioPlan, fdic_compiler::model::FlatModel), Vec<Diagnostic>> {
+    let Some(sc) = file.scenario(name) else {
+        return Err(vec![fdic_compiler::scenario::unknown_scenario(file, name)]);
+    };
+    if file.block(&sc.model.name).is_none() {
+        let names: Vec<&str> = file.blocks.iter().map(|b| b.name.name.as_str()).collect();
+        return Err(vec![Diagnostic::error(
+            Code::UnknownModel,
+            sc.model.span,
+            format!("no model named `{}`", sc.model.name),
+        )
+        .suggest(&sc.model.name, names.iter().copied(), None)]);
+    }
+    let m = fdic_compiler::lower::lower_with(file, &sc.model.name, file_diags)?;
+    let plan = fdic_compiler::scenario::lower_scenario(file, name, &m)?;
+    Ok((plan, m))
 }
 
 /// Read, parse, lower and linearize `model` of `path`; diagnostics go to `err`.

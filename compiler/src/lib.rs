@@ -20,6 +20,7 @@ pub mod lower;
 pub mod model;
 pub mod numerics;
 pub mod pipeline;
+pub mod scenario;
 pub mod structure;
 pub mod units;
 

@@ -104,6 +104,8 @@ pub struct Lowerer<'a> {
     depth: usize,
     /// Blocks instanced so far, against [`MAX_INSTANCES`].
     instanced: usize,
+    /// Parameter values set from outside, by dotted path; removed when used.
+    set_parameters: HashMap<String, f64>,
 }
 
 /// The deepest chain of definitions referring to each other (`let a2 = a1;
@@ -297,6 +299,19 @@ pub fn lower_with(
     name: &str,
     file_diags: &[Diagnostic],
 ) -> Result<FlatModel, Vec<Diagnostic>> {
+    lower_with_parameters(file, name, file_diags, &HashMap::new())
+}
+
+/// [`lower_with`] with parameter values set from outside (SI values by
+/// dotted path, `dt.k2`; they take precedence over instance arguments), for
+/// Monte Carlo runs over parameter ranges. A path that names no parameter
+/// of the lowered model is E0108.
+pub fn lower_with_parameters(
+    file: &File,
+    name: &str,
+    file_diags: &[Diagnostic],
+    parameters: &HashMap<String, f64>,
+) -> Result<FlatModel, Vec<Diagnostic>> {
     let mut diags = file_diags.to_vec();
     let Some(block) = file.block(name) else {
         diags.push(Diagnostic::error(
@@ -328,9 +343,11 @@ pub fn lower_with(
             sample_time: None,
             transfer: None,
             linear: Default::default(),
+            parameters: vec![],
             warnings: vec![],
         },
         diags,
+        set_parameters: parameters.clone(),
         scopes: vec![],
         params: vec![],
         lazies: vec![],
@@ -342,6 +359,24 @@ pub fn lower_with(
     };
     lw.instantiate(block, String::new(), HashMap::new(), true);
     lw.finish_inputs();
+    lw.record_parameters();
+    let mut unused: Vec<String> = lw.set_parameters.keys().cloned().collect();
+    unused.sort();
+    for path in unused {
+        let known: Vec<String> = lw.m.parameters.iter().map(|(n, _)| n.clone()).collect();
+        let d = Diagnostic::error(
+            Code::UnknownOverride,
+            block.name.span,
+            format!("`{name}` has no parameter `{path}`"),
+        )
+        .label("the parameter set from outside is not in this model");
+        let d = d.suggest(
+            &path,
+            known.iter().map(|s| s.as_str()),
+            Some("parameters are named by their instance path, e.g. `dt.k2`".into()),
+        );
+        lw.diags.push(d);
+    }
     // Linear blocks are general descriptor systems (higher index allowed); the
     // index-1 structural check applies to equation models.
     if block.kind == BlockKind::Model && !lw.diags.iter().any(|d| d.is_error()) {
@@ -548,7 +583,13 @@ impl<'a> Lowerer<'a> {
             } = &s.kind
             {
                 let unit = self.resolve_unit(unit);
+                let prefix = self.scopes[scope].prefix.clone();
+                let set = self
+                    .set_parameters
+                    .remove(&format!("{prefix}{}", name.name))
+                    .map(|v| (v, DimInfo::Free, name.span));
                 let over = overrides.remove(&name.name);
+                let over = set.or(over);
                 let i = self.params.len();
                 self.params.push(ParamItem {
                     name: name.name.clone(),
@@ -1454,6 +1495,17 @@ impl<'a> Lowerer<'a> {
             d = d.hint(h);
         }
         self.err(d);
+    }
+
+    /// Every parameter's value by dotted path, into the model (forcing the
+    /// ones no expression used).
+    fn record_parameters(&mut self) {
+        for i in 0..self.params.len() {
+            let (v, _) = self.force_param(i);
+            let it = &self.params[i];
+            let path = format!("{}{}", self.scopes[it.scope].prefix, it.name);
+            self.m.parameters.push((path, v));
+        }
     }
 
     fn force_param(&mut self, i: usize) -> (f64, DimInfo) {

@@ -146,6 +146,8 @@ pub struct FlatModel {
     /// on the variables: the linearization reads their Jacobian rows from
     /// here instead of differentiating dense sums.
     pub linear: std::collections::HashMap<crate::expr::NodeId, Vec<(crate::expr::VarId, f64)>>,
+    /// Every parameter's SI value by dotted instance path (`dt.k2`).
+    pub parameters: Vec<(String, f64)>,
     pub warnings: Vec<fdic_grammar::Diagnostic>,
 }
 

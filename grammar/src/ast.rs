@@ -260,6 +260,7 @@ pub struct UnknownItem {
 pub struct File {
     pub blocks: Vec<Block>,
     pub specs: Vec<FdiSpec>,
+    pub scenarios: Vec<Scenario>,
     pub unknown: Vec<UnknownItem>,
 }
 
@@ -358,7 +359,63 @@ pub struct FdiSpec {
     pub span: Span,
 }
 
+/// A statement of a `scenario` block.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ScenarioItemKind {
+    /// `duration T;`
+    Duration(Expr),
+    /// `integrator rk4, step = 20 [us];` or `integrator rosenbrock, rtol = …;`
+    Integrator(Ident, Vec<(Ident, Expr)>),
+    /// `input NAME = expr;` (an expression of the time `t`).
+    Input(Path, Expr),
+    /// `fault NAME = kind(args) at T;`
+    Fault {
+        target: Path,
+        kind: Ident,
+        args: Vec<Expr>,
+        at: Expr,
+    },
+    /// `noise SIGNAL = σ;` (white, seeded, on what the monitor samples).
+    Noise(Path, Expr),
+    /// `quantization SIGNAL = q;`
+    Quantization(Path, Expr),
+    /// `monitor SPEC;`
+    Monitor(Ident),
+    /// `measure BANK_INPUT = model.signal;`
+    Measure(Ident, Path),
+    /// `uncertain PARAMETER = uniform(lo, hi) | relative(lo, hi);`
+    Uncertain(Path, Expr),
+    /// `seed N;`
+    Seed(Expr),
+    /// `start POINT;` (an operating point or trim of the model).
+    Start(Ident),
+    /// `output_step T;` (the spacing of the recorded trajectories).
+    OutputStep(Expr),
+    /// `extends BASE;`
+    Extends(Ident),
+    Unknown(Ident),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioItem {
+    pub kind: ScenarioItemKind,
+    pub span: Span,
+}
+
+/// `scenario NAME for MODEL "doc" { ... }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub name: Ident,
+    pub model: Ident,
+    pub doc: Option<String>,
+    pub items: Vec<ScenarioItem>,
+    pub span: Span,
+}
+
 impl File {
+    pub fn scenario(&self, name: &str) -> Option<&Scenario> {
+        self.scenarios.iter().find(|s| s.name.name == name)
+    }
     pub fn block(&self, name: &str) -> Option<&Block> {
         self.blocks.iter().find(|b| b.name.name == name)
     }

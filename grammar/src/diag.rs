@@ -34,7 +34,8 @@ pub enum Severity {
 /// Stable diagnostic codes. The number never changes meaning; new codes are added
 /// at the end of their range. `E00xx` syntax, `E01xx` names and declarations,
 /// `E02xx` units, `E03xx` structure of the equations, `E04xx` numbers and
-/// operating points, `E05xx` linear blocks and transfer functions.
+/// operating points, `E05xx` linear blocks and transfer functions, `E06xx` FDI specifications,
+/// `E07xx` scenarios.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 pub enum Code {
     /// Nesting or an expression deeper than the parser's documented limits.
@@ -123,6 +124,7 @@ pub enum Code {
     BadComposition,
     /// An FDI specification value that does not make sense (signature shape, pole, tolerance).
     BadSpecification,
+    BadScenario,
 }
 
 impl Code {
@@ -172,6 +174,7 @@ impl Code {
             BadComposition => "E0506",
             BadArgument => "E0507",
             BadSpecification => "E0601",
+            BadScenario => "E0701",
         }
     }
 }

@@ -34,7 +34,7 @@ pub struct Explanation {
 impl Code {
     /// Every code, in the order of their numbers (a new variant must be
     /// added here; [`explain`]'s exhaustive match asks for its entry).
-    pub const ALL: [Code; 42] = [
+    pub const ALL: [Code; 43] = [
         Code::Syntax,
         Code::UnknownKeyword,
         Code::TooDeep,
@@ -77,6 +77,7 @@ impl Code {
         Code::BadComposition,
         Code::BadArgument,
         Code::BadSpecification,
+        Code::BadScenario,
     ];
 
     /// The code written `E0301` (case-insensitive, with or without the `E`).
@@ -399,6 +400,13 @@ pub fn explain(code: Code) -> Explanation {
             "an FDI specification value that does not make sense",
             "A signature of the wrong shape, a pole outside the stability region, a tolerance or reduction tolerance out of range, a discretization without a sample time, a threshold that is not positive.",
             "model M {\n    input u : control;\n    input f : fault;\n    state x;\n    output y = x;\n    der(x) = -x + u + f;\n}\nfdi S for M \"s\" {\n    reduce balanced tol -1;\n}\n",
+            Check,
+            "Give the value in the range the message states.",
+        ),
+        BadScenario => e(
+            "a scenario value that does not make sense",
+            "A scenario without a duration, a negative duration or step, an unknown integrator or integrator option, a stuck or gain injection on a fault that is not a sensor fault, a seed that is not an integer, too many steps for the duration.",
+            "model M {\n    input u : control;\n    state x;\n    output y = x;\n    der(x) = -x + u;\n}\nscenario S for M {\n    duration -1 [s];\n}\n",
             Check,
             "Give the value in the range the message states.",
         ),

@@ -149,6 +149,7 @@ fn parse_file(src: &str) -> Result<File, Diagnostic> {
         match p.as_rule() {
             Rule::model_def | Rule::linear_def | Rule::transfer_def => out.blocks.push(block(p)),
             Rule::fdi_def => out.specs.push(fdi_spec(p)),
+            Rule::scenario_def => out.scenarios.push(scenario(p)),
             Rule::unknown_item => {
                 let span = span(&p);
                 let word = ident(p.into_inner().next().expect("unknown_item has a word"));
@@ -484,6 +485,95 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         _ => FdiItemKind::Unknown(ident(inner.remove(0))),
     };
     FdiItem { kind, span: sp }
+}
+
+fn scenario(p: Pair<Rule>) -> Scenario {
+    let sp = span(&p);
+    let mut idents = Vec::new();
+    let mut doc = None;
+    let mut items = Vec::new();
+    for c in p.into_inner() {
+        match c.as_rule() {
+            Rule::ident => idents.push(ident(c)),
+            Rule::doc => doc = Some(doc_of(c)),
+            Rule::kw_scenario | Rule::kw_for => {}
+            _ => items.push(scenario_item(c)),
+        }
+    }
+    let model = idents.pop().expect("grammar: scenario has a model name");
+    let name = idents.pop().expect("grammar: scenario has a name");
+    Scenario {
+        name,
+        model,
+        doc,
+        items,
+        span: sp,
+    }
+}
+
+fn scenario_item(p: Pair<Rule>) -> ScenarioItem {
+    let sp = span(&p);
+    let rule = p.as_rule();
+    // Keywords are rules of their own; keep the operands.
+    let inner: Vec<Pair<Rule>> = p
+        .into_inner()
+        .filter(|c| !format!("{:?}", c.as_rule()).starts_with("kw_"))
+        .collect();
+    let first_expr = |v: &[Pair<Rule>]| -> Expr {
+        expr(
+            v.iter()
+                .find(|c| c.as_rule() == Rule::expr)
+                .cloned()
+                .expect("grammar: scenario statement has an expression"),
+        )
+    };
+    let path_of = |c: &Pair<Rule>| path(c.clone());
+    let kind = match rule {
+        Rule::scn_duration => ScenarioItemKind::Duration(first_expr(&inner)),
+        Rule::scn_integrator => ScenarioItemKind::Integrator(
+            ident(inner[0].clone()),
+            inner[1..]
+                .iter()
+                .map(|c| {
+                    let mut it = c.clone().into_inner();
+                    let name = ident(it.next().expect("grammar: integrator option"));
+                    let value = expr(it.next().expect("grammar: integrator option value"));
+                    (name, value)
+                })
+                .collect(),
+        ),
+        Rule::scn_input => ScenarioItemKind::Input(path_of(&inner[0]), first_expr(&inner)),
+        Rule::scn_fault => {
+            let exprs: Vec<Expr> = inner
+                .iter()
+                .filter(|c| c.as_rule() == Rule::expr)
+                .cloned()
+                .map(expr)
+                .collect();
+            let (at, args) = exprs.split_last().expect("grammar: fault has `at`");
+            ScenarioItemKind::Fault {
+                target: path_of(&inner[0]),
+                kind: ident(inner[1].clone()),
+                args: args.to_vec(),
+                at: at.clone(),
+            }
+        }
+        Rule::scn_noise => ScenarioItemKind::Noise(path_of(&inner[0]), first_expr(&inner)),
+        Rule::scn_quantization => {
+            ScenarioItemKind::Quantization(path_of(&inner[0]), first_expr(&inner))
+        }
+        Rule::scn_monitor => ScenarioItemKind::Monitor(ident(inner[0].clone())),
+        Rule::scn_measure => {
+            ScenarioItemKind::Measure(ident(inner[0].clone()), path_of(&inner[1]))
+        }
+        Rule::scn_uncertain => ScenarioItemKind::Uncertain(path_of(&inner[0]), first_expr(&inner)),
+        Rule::scn_seed => ScenarioItemKind::Seed(first_expr(&inner)),
+        Rule::scn_start => ScenarioItemKind::Start(ident(inner[0].clone())),
+        Rule::scn_sample => ScenarioItemKind::OutputStep(first_expr(&inner)),
+        Rule::scn_extends => ScenarioItemKind::Extends(ident(inner[0].clone())),
+        _ => ScenarioItemKind::Unknown(ident(inner[0].clone())),
+    };
+    ScenarioItem { kind, span: sp }
 }
 
 fn compose(p: Pair<Rule>) -> Compose {

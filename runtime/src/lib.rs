@@ -8,6 +8,9 @@
 // it is the oracle of (the same sums in the same order).
 #![allow(clippy::needless_range_loop)]
 
+pub mod compiled;
+pub mod integrate;
 pub mod monitor;
+pub mod simulate;
 
 pub use monitor::{Decision, Monitor, StepOutput, StepStatus};

@@ -1,0 +1,512 @@
+//! A scenario run: the nonlinear model integrated from its starting point,
+//! inputs and fault injections as the scenario sets them, and the verified
+//! bank in the loop, stepped by [`Monitor`] (the reference semantics of the
+//! generated code) on the signals sampled at its sample time, with sensor
+//! noise and quantization applied to what it samples.
+//!
+//! The sample instants, the input breakpoints and the fault onsets are stop
+//! points of the integrator; between them it integrates the plant with the
+//! scenario's inputs evaluated continuously (the noise injection is drawn
+//! once per sample and held). The controller inside the model sees the
+//! faulty sensor signals (the faults are model inputs), and the noise only
+//! reaches the monitor.
+
+use crate::compiled::{CompiledModel, SolveFailure, Workspace};
+use crate::integrate::{Dynamics, Integrator, Method, Stats};
+use crate::monitor::{Decision, Monitor};
+use fdic_compiler::bank::FilterBank;
+use fdic_compiler::model::{FlatModel, Point};
+use fdic_compiler::scenario::{FaultKind, IntegratorSpec, ScenarioPlan};
+
+/// A seeded generator (SplitMix64) with Gaussian draws (Box–Muller):
+/// deterministic, no dependency.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform on `[0, 1)`.
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn gaussian(&mut self) -> f64 {
+        let u1 = 1.0 - self.uniform();
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// Where a sampled signal comes from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Output(usize),
+    State(usize),
+    Algebraic(usize),
+    Input(usize),
+}
+
+/// A recorded signal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Column {
+    pub name: String,
+    pub unit: Option<String>,
+    pub values: Vec<f64>,
+}
+
+/// What the bank did during a run, at every sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MonitorTrace {
+    pub bank: String,
+    pub residuals: Vec<String>,
+    pub faults: Vec<String>,
+    pub signature: Vec<Vec<bool>>,
+    pub thresholds: Vec<f64>,
+    pub time: Vec<f64>,
+    /// The bank's inputs as sampled (declared units), per sample.
+    pub inputs: Vec<(String, Option<String>)>,
+    pub sampled: Vec<Vec<f64>>,
+    pub r: Vec<Vec<f64>>,
+    pub theta: Vec<Vec<f64>>,
+    pub fired: Vec<Vec<bool>>,
+    pub decision: Vec<Decision>,
+}
+
+impl MonitorTrace {
+    fn new(bank: &FilterBank) -> MonitorTrace {
+        let res = bank.residuals();
+        MonitorTrace {
+            bank: bank.name().to_string(),
+            residuals: res.iter().map(|r| r.name.clone()).collect(),
+            faults: bank.faults().to_vec(),
+            signature: res.iter().map(|r| r.signature.clone()).collect(),
+            thresholds: res.iter().map(|r| r.threshold).collect(),
+            time: vec![],
+            inputs: bank
+                .inputs()
+                .iter()
+                .map(|i| (i.name.clone(), i.unit.clone()))
+                .collect(),
+            sampled: vec![],
+            r: vec![vec![]; res.len()],
+            theta: vec![vec![]; res.len()],
+            fired: vec![vec![]; res.len()],
+            decision: vec![],
+        }
+    }
+
+    /// Run the bank on recorded inputs (declared units, one row per sample).
+    pub fn replay(bank: &FilterBank, time: &[f64], rows: &[Vec<f64>]) -> Result<MonitorTrace, String> {
+        let mut mon = Monitor::new(bank)?;
+        let mut tr = MonitorTrace::new(bank);
+        for (t, w) in time.iter().zip(rows) {
+            tr.push(*t, w, &mut mon);
+        }
+        Ok(tr)
+    }
+
+    fn push(&mut self, t: f64, w: &[f64], mon: &mut Monitor) {
+        let out = mon.step(w);
+        self.time.push(t);
+        self.sampled.push(w.to_vec());
+        for i in 0..self.residuals.len() {
+            self.r[i].push(out.residuals[i]);
+            self.theta[i].push(out.theta[i]);
+            self.fired[i].push(out.fired[i]);
+        }
+        self.decision.push(out.decision);
+    }
+
+    /// The first time residual `i` fired at or after `from`.
+    pub fn first_fired(&self, i: usize, from: f64) -> Option<f64> {
+        self.time
+            .iter()
+            .zip(&self.fired[i])
+            .find(|(t, f)| **t >= from && **f)
+            .map(|(t, _)| *t)
+    }
+
+    /// The largest |r| of residual `i` over `[from, to)`.
+    pub fn peak(&self, i: usize, from: f64, to: f64) -> f64 {
+        self.time
+            .iter()
+            .zip(&self.r[i])
+            .filter(|(t, _)| **t >= from && **t < to)
+            .fold(0.0, |a, (_, r)| a.max(r.abs()))
+    }
+
+    /// The largest evaluation θ of residual `i` over `[from, to)`.
+    pub fn peak_theta(&self, i: usize, from: f64, to: f64) -> f64 {
+        self.time
+            .iter()
+            .zip(&self.theta[i])
+            .filter(|(t, _)| **t >= from && **t < to)
+            .fold(0.0, |a, (_, r)| a.max(*r))
+    }
+}
+
+/// The result of one run.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub scenario: String,
+    pub method: String,
+    /// Recorded trajectories; the first column is the time.
+    pub columns: Vec<Column>,
+    pub monitor: Option<MonitorTrace>,
+    pub stats: Stats,
+    /// Onsets of the injected faults: (fault, time).
+    pub onsets: Vec<(String, f64)>,
+    pub final_state: Vec<f64>,
+}
+
+/// The simulated plant: the compiled model with the scenario's inputs.
+struct Plant<'a> {
+    model: &'a CompiledModel,
+    plan: &'a ScenarioPlan,
+    ws: Workspace,
+    u0: Vec<f64>,
+    u: Vec<f64>,
+    y: Vec<f64>,
+    sw: Vec<f64>,
+    /// Per injection: the held value (stuck level or the current noise draw).
+    held: Vec<f64>,
+    failure: Option<SolveFailure>,
+}
+
+impl Plant<'_> {
+    /// The scenario's inputs at `t`, every fault at 0.
+    fn healthy_inputs(&mut self, t: f64) {
+        self.u.copy_from_slice(&self.u0);
+        for (_, i, f) in &self.plan.inputs {
+            self.u[*i] = f.eval(t);
+        }
+        for f in &self.plan.faults {
+            self.u[f.input] = 0.0;
+        }
+    }
+
+    /// The outputs without the faults at `(t, x)`, into `self.y`.
+    fn true_outputs(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
+        self.healthy_inputs(t);
+        self.solve(x)?;
+        let mut y = std::mem::take(&mut self.y);
+        let mut sw = std::mem::take(&mut self.sw);
+        self.model.observe(&mut self.ws, &mut y, &mut sw);
+        self.y = y;
+        self.sw = sw;
+        Ok(())
+    }
+
+    /// The inputs at `t` (faults included) for state `x`. Stuck and gain
+    /// injections act on the sensed output as the model computes it
+    /// without the faults (a solve with them at 0).
+    fn inputs(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
+        let needs_true = self.plan.faults.iter().any(|f| {
+            t >= f.onset && matches!(f.kind, FaultKind::Gain { .. } | FaultKind::Stuck)
+        });
+        if needs_true {
+            self.true_outputs(t, x)?;
+        } else {
+            self.healthy_inputs(t);
+        }
+        for (k, f) in self.plan.faults.iter().enumerate() {
+            if t < f.onset {
+                continue;
+            }
+            let dt = t - f.onset;
+            let sensed = || self.y[f.senses.expect("stuck and gain faults sense an output")];
+            self.u[f.input] = match f.kind {
+                FaultKind::Bias { value } => value,
+                FaultKind::Drift { rate } => rate * dt,
+                FaultKind::Stuck => self.held[k] - sensed(),
+                FaultKind::Noise { .. } => self.held[k],
+                FaultKind::Gain { gain } => (gain - 1.0) * sensed(),
+                FaultKind::Oscillation {
+                    amplitude,
+                    frequency,
+                } => amplitude * (std::f64::consts::TAU * frequency * dt).sin(),
+            };
+        }
+        Ok(())
+    }
+
+    fn solve(&mut self, x: &[f64]) -> Result<(), String> {
+        self.model.solve(x, &self.u, &mut self.ws).map_err(|e| {
+            let msg = e.to_string();
+            self.failure = Some(e);
+            msg
+        })
+    }
+}
+
+impl Dynamics for Plant<'_> {
+    fn dim(&self) -> usize {
+        self.model.nx()
+    }
+    fn nswitch(&self) -> usize {
+        self.model.nswitch()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+        self.inputs(t, x)?;
+        self.solve(x)?;
+        self.model.derivatives(&self.ws, dx);
+        Ok(())
+    }
+    fn jacobian(&mut self, t: f64, x: &[f64], _fx: &[f64], jac: &mut [f64]) -> Result<(), String> {
+        self.inputs(t, x)?;
+        self.solve(x)?;
+        if self.model.state_jacobian(&mut self.ws, jac) {
+            Ok(())
+        } else {
+            Err(format!(
+                "the model's Jacobian in the derivatives and algebraic variables is singular at t = {t} s"
+            ))
+        }
+    }
+    fn switches(&mut self, t: f64, x: &[f64], s: &mut [f64]) -> Result<(), String> {
+        self.inputs(t, x)?;
+        self.solve(x)?;
+        let mut y = std::mem::take(&mut self.y);
+        self.model.observe(&mut self.ws, &mut y, s);
+        self.y = y;
+        Ok(())
+    }
+}
+
+/// The starting point of a scenario: its `start` point, the model's first
+/// operating point or trim, or zero, solved on the nonlinear model.
+pub fn starting_point(m: &mut FlatModel, plan: &ScenarioPlan) -> Result<Point, String> {
+    let has_point = !m.operating_points.is_empty() || !m.trims.is_empty();
+    if plan.start.is_none() && !has_point {
+        return Ok(m.zero_point());
+    }
+    fdic_compiler::solve_point(m, plan.start.as_deref(), fdic_compiler::expr::Mode::Simulation)
+        .map(|p| p.point)
+        .map_err(|d| format!("the starting point: {}", d.message))
+}
+
+/// The default sample spacing without a monitor or an output step (1 ms).
+pub const DEFAULT_SAMPLE: f64 = 1e-3;
+
+/// Run `plan` on the compiled model from `start`, with `bank` in the loop
+/// (it must be discrete). `seed` selects the noise realization.
+pub fn run(
+    m: &FlatModel,
+    model: &CompiledModel,
+    plan: &ScenarioPlan,
+    start: &Point,
+    bank: Option<&FilterBank>,
+    seed: u64,
+) -> Result<Run, String> {
+    let mut rng = Rng::new(seed);
+    let ts = bank
+        .and_then(|b| b.sample_time())
+        .or(plan.output_step)
+        .unwrap_or(DEFAULT_SAMPLE);
+    let record_every = plan
+        .output_step
+        .map_or(1, |o| ((o / ts).round() as usize).max(1));
+    let mut monitor = match bank {
+        Some(b) => Some((Monitor::new(b)?, MonitorTrace::new(b))),
+        None => None,
+    };
+    // Where each bank input is measured.
+    let sources: Vec<(Source, f64, Option<f64>, Option<f64>)> = match bank {
+        None => vec![],
+        Some(b) => b
+            .inputs()
+            .iter()
+            .map(|bi| {
+                let signal = plan
+                    .measure
+                    .iter()
+                    .find(|(k, _)| *k == bi.name)
+                    .map_or(bi.name.as_str(), |(_, v)| v.as_str());
+                let src = find_source(m, signal).ok_or_else(|| {
+                    format!(
+                        "the bank's input `{}` is not a signal of `{}`; map it with `measure {} = <signal>;` in the scenario",
+                        bi.name, m.name, bi.name
+                    )
+                })?;
+                let noise = plan
+                    .noise
+                    .iter()
+                    .find(|(k, _)| k == signal || *k == bi.name)
+                    .map(|(_, s)| *s);
+                let quant = plan
+                    .quantization
+                    .iter()
+                    .find(|(k, _)| k == signal || *k == bi.name)
+                    .map(|(_, q)| *q);
+                Ok((src, bi.scale, noise, quant))
+            })
+            .collect::<Result<_, String>>()?,
+    };
+    let method = match plan.integrator {
+        IntegratorSpec::Rk4 { step } => Method::Rk4 { step },
+        IntegratorSpec::Rosenbrock {
+            rtol,
+            atol,
+            max_step,
+        } => Method::Rosenbrock {
+            rtol,
+            atol,
+            max_step,
+        },
+    };
+    let mut plant = Plant {
+        model,
+        plan,
+        ws: model.workspace(),
+        u0: start.u.clone(),
+        u: start.u.clone(),
+        y: vec![0.0; model.ny()],
+        sw: vec![0.0; model.nswitch()],
+        held: vec![0.0; plan.faults.len()],
+        failure: None,
+    };
+    // Algebraic variables start from the point's values (Newton's guess).
+    let mut integ = Integrator::new(method, 0.0, &start.x, model.nswitch());
+
+    let mut columns: Vec<Column> = vec![Column {
+        name: "t".into(),
+        unit: Some("s".into()),
+        values: vec![],
+    }];
+    let unit_of = |s: &fdic_compiler::model::Signal| (s.unit.clone(), s.scale);
+    let mut recorded: Vec<(Source, f64)> = Vec::new();
+    for (name, i, _) in &plan.inputs {
+        let (unit, scale) = unit_of(&m.inputs[*i].signal);
+        columns.push(Column { name: name.clone(), unit, values: vec![] });
+        recorded.push((Source::Input(*i), scale));
+    }
+    for f in &plan.faults {
+        let (unit, scale) = unit_of(&m.inputs[f.input].signal);
+        columns.push(Column { name: f.fault.clone(), unit, values: vec![] });
+        recorded.push((Source::Input(f.input), scale));
+    }
+    for (i, o) in m.outputs.iter().enumerate() {
+        let (unit, scale) = unit_of(&o.signal);
+        columns.push(Column { name: o.signal.name.clone(), unit, values: vec![] });
+        recorded.push((Source::Output(i), scale));
+    }
+    let n_samples = (plan.duration / ts).round() as usize;
+    let mut breaks = plan.breakpoints.iter().copied().peekable();
+    let mut values = Vec::new();
+    let mut xdot = vec![0.0; model.nx()];
+    let mut z = vec![0.0; model.nz()];
+    let mut y = vec![0.0; model.ny()];
+    let mut sw = vec![0.0; model.nswitch()];
+    for k in 0..=n_samples {
+        let t = k as f64 * ts;
+        if k > 0 {
+            while let Some(&b) = breaks.peek() {
+                if b < t - 1e-12 * ts {
+                    integ.advance(&mut plant, b)?;
+                    hold_faults(&mut plant, plan, b, &integ.x, &mut rng, true)?;
+                    breaks.next();
+                } else {
+                    break;
+                }
+            }
+            integ.advance(&mut plant, t)?;
+            // An onset at the sample itself takes effect from here.
+            if breaks.peek().is_some_and(|&b| (b - t).abs() <= 1e-12 * ts) {
+                hold_faults(&mut plant, plan, t, &integ.x, &mut rng, true)?;
+                breaks.next();
+            }
+        }
+        hold_faults(&mut plant, plan, t, &integ.x, &mut rng, false)?;
+        // The signals at the sample.
+        plant.inputs(t, &integ.x)?;
+        plant.solve(&integ.x)?;
+        model.derivatives(&plant.ws, &mut xdot);
+        model.algebraics(&plant.ws, &mut z);
+        model.observe(&mut plant.ws, &mut y, &mut sw);
+        let value = |s: Source| match s {
+            Source::Output(i) => y[i],
+            Source::State(i) => integ.x[i],
+            Source::Algebraic(i) => z[i],
+            Source::Input(i) => plant.u[i],
+        };
+        if let Some((mon, trace)) = monitor.as_mut() {
+            values.clear();
+            for &(src, scale, noise, quant) in &sources {
+                let mut v = value(src);
+                if let Some(s) = noise {
+                    v += s * rng.gaussian();
+                }
+                if let Some(q) = quant {
+                    v = (v / q).round() * q;
+                }
+                values.push(v / scale);
+            }
+            trace.push(t, &values, mon);
+        }
+        if k % record_every == 0 {
+            columns[0].values.push(t);
+            for (c, &(src, scale)) in recorded.iter().enumerate() {
+                columns[c + 1].values.push(value(src) / scale);
+            }
+        }
+    }
+    Ok(Run {
+        scenario: plan.name.clone(),
+        method: method.describe(),
+        columns,
+        monitor: monitor.map(|(_, t)| t),
+        stats: integ.stats,
+        onsets: plan.faults.iter().map(|f| (f.fault.clone(), f.onset)).collect(),
+        final_state: integ.x.clone(),
+    })
+}
+
+/// At a stop point `t`: freeze stuck sensors at their onset and draw the
+/// noise injections for the next sample period.
+fn hold_faults(
+    plant: &mut Plant<'_>,
+    plan: &ScenarioPlan,
+    t: f64,
+    x: &[f64],
+    rng: &mut Rng,
+    onset_only: bool,
+) -> Result<(), String> {
+    for (k, f) in plan.faults.iter().enumerate() {
+        match f.kind {
+            FaultKind::Stuck if (t - f.onset).abs() <= 1e-12 * t.max(1.0) => {
+                // Frozen at the true value at the onset.
+                plant.true_outputs(t, x)?;
+                plant.held[k] = plant.y[f.senses.expect("stuck faults sense an output")];
+            }
+            FaultKind::Noise { sigma } if !onset_only && t >= f.onset => {
+                plant.held[k] = sigma * rng.gaussian();
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+fn find_source(m: &FlatModel, name: &str) -> Option<Source> {
+    if let Some(i) = m.outputs.iter().position(|o| o.signal.name == name) {
+        return Some(Source::Output(i));
+    }
+    if let Some(i) = m.states.iter().position(|s| s.name == name) {
+        return Some(Source::State(i));
+    }
+    if let Some(i) = m.algebraics.iter().position(|s| s.name == name) {
+        return Some(Source::Algebraic(i));
+    }
+    m.inputs
+        .iter()
+        .position(|s| s.signal.name == name)
+        .map(Source::Input)
+}

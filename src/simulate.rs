@@ -1,0 +1,590 @@
+//! `fdic simulate`, `fdic replay` and `fdic validate`: the verified bank on
+//! the nonlinear model it came from, and on recorded data.
+
+use crate::analyze::{load, run_spec, write_all_or_none, AnalyzeOptions};
+use crate::compile::VERSION;
+use crate::plot::{Figure, Level, Panel, Series};
+use crate::{report, MODEL_ERROR, OK, USAGE};
+use fdic_compiler::bank::FilterBank;
+use fdic_compiler::model::FlatModel;
+use fdic_compiler::scenario::ScenarioPlan;
+use fdic_runtime::compiled::CompiledModel;
+use fdic_runtime::monitor::Decision;
+use fdic_runtime::simulate::{self, MonitorTrace, Run};
+use std::io::Write;
+use std::path::Path;
+
+/// A scenario ready to run: the plan, its model lowered and compiled, the
+/// starting point, the monitoring bank.
+pub struct Prepared {
+    pub plan: ScenarioPlan,
+    pub model: FlatModel,
+    pub compiled: CompiledModel,
+    pub start: fdic_compiler::model::Point,
+    pub bank: Option<FilterBank>,
+}
+
+/// Resolve, lower, compile and (with a monitor) synthesize. Errors are
+/// written; the exit code is returned.
+pub fn prepare(
+    path: &str,
+    src: &str,
+    file: &fdic_grammar::ast::File,
+    scenario: &str,
+    err: &mut dyn Write,
+) -> Result<Prepared, i32> {
+    let file_diags = fdic_compiler::lower::file_diagnostics(file);
+    let (plan, mut model) = crate::scenario_plan(file, scenario, &file_diags).map_err(|ds| {
+        report(path, src, &ds, err);
+        MODEL_ERROR
+    })?;
+    let compiled = CompiledModel::new(&model).map_err(|e| {
+        let _ = writeln!(err, "error: scenario `{scenario}`: {e}");
+        MODEL_ERROR
+    })?;
+    let start = simulate::starting_point(&mut model, &plan).map_err(|e| {
+        let _ = writeln!(err, "error: scenario `{scenario}`: {e}");
+        MODEL_ERROR
+    })?;
+    let bank = match &plan.monitor {
+        None => None,
+        Some(spec) => {
+            let outcome = run_spec(path, src, file, spec, AnalyzeOptions::default(), err)?;
+            let bank = FilterBank::build(&outcome, src, VERSION).map_err(|e| {
+                let _ = writeln!(err, "error: specification `{spec}`: {e}");
+                MODEL_ERROR
+            })?;
+            if bank.sample_time().is_none() {
+                let _ = writeln!(
+                    err,
+                    "error: scenario `{scenario}` is monitored by `{spec}`, a continuous bank\n  help: add `sample_time 1 [ms];` (and `discretize zoh;`) to the specification: the bank in the loop is the discrete one the generated code runs"
+                );
+                return Err(MODEL_ERROR);
+            }
+            Some(bank)
+        }
+    };
+    Ok(Prepared {
+        plan,
+        model,
+        compiled,
+        start,
+        bank,
+    })
+}
+
+impl Prepared {
+    pub fn run(&self, seed: u64) -> Result<Run, String> {
+        simulate::run(
+            &self.model,
+            &self.compiled,
+            &self.plan,
+            &self.start,
+            self.bank.as_ref(),
+            seed,
+        )
+    }
+}
+
+fn header(name: &str, unit: &Option<String>) -> String {
+    match unit {
+        Some(u) => format!("{name} [{u}]"),
+        None => name.to_string(),
+    }
+}
+
+/// The run as CSV: the time, the scenario's inputs and faults, the model
+/// outputs that are not bank inputs, the bank inputs as sampled (what a
+/// logger records; `fdic replay` reads these), then per residual `r`, `θ`
+/// and `fired`, and the decision code (0 none, j + 1 fault j, −1 unknown).
+/// Numbers are written to round trip.
+pub fn to_csv(run: &Run) -> String {
+    let mut s = String::new();
+    let bank_inputs: Vec<&str> = run
+        .monitor
+        .as_ref()
+        .map(|m| m.inputs.iter().map(|(n, _)| n.as_str()).collect())
+        .unwrap_or_default();
+    let keep: Vec<usize> = (0..run.columns.len())
+        .filter(|&c| !bank_inputs.contains(&run.columns[c].name.as_str()))
+        .collect();
+    let mut heads: Vec<String> = keep
+        .iter()
+        .map(|&c| header(&run.columns[c].name, &run.columns[c].unit))
+        .collect();
+    let rows = run.columns[0].values.len();
+    // Monitor samples at the recorded times (the recorded grid is the
+    // monitor's, possibly every k-th sample).
+    let mut at = Vec::new();
+    if let Some(m) = &run.monitor {
+        heads.extend(m.inputs.iter().map(|(n, u)| header(n, u)));
+        for r in &m.residuals {
+            heads.push(r.clone());
+        }
+        for r in &m.residuals {
+            heads.push(format!("theta.{r}"));
+        }
+        for r in &m.residuals {
+            heads.push(format!("fired.{r}"));
+        }
+        heads.push("decision".into());
+        let mut j = 0;
+        for i in 0..rows {
+            let t = run.columns[0].values[i];
+            while j + 1 < m.time.len() && m.time[j] < t - 1e-12 {
+                j += 1;
+            }
+            at.push(j);
+        }
+    }
+    s.push_str(&heads.join(","));
+    s.push('\n');
+    for i in 0..rows {
+        let mut cells: Vec<String> = keep
+            .iter()
+            .map(|&c| format!("{}", run.columns[c].values[i]))
+            .collect();
+        if let Some(m) = &run.monitor {
+            let j = at[i];
+            cells.extend(m.sampled[j].iter().map(|v| format!("{v}")));
+            cells.extend(m.r.iter().map(|r| format!("{}", r[j])));
+            cells.extend(m.theta.iter().map(|r| format!("{}", r[j])));
+            cells.extend(m.fired.iter().map(|r| format!("{}", u8::from(r[j]))));
+            cells.push(format!("{}", m.decision[j].code()));
+        }
+        s.push_str(&cells.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+fn decision_text(d: Decision, faults: &[String]) -> String {
+    match d {
+        Decision::NoFault => "no fault".into(),
+        Decision::Fault(j) => faults[j].clone(),
+        Decision::Unknown => "unknown combination".into(),
+    }
+}
+
+/// The plot of a run: inputs, outputs, residuals with thresholds and onsets.
+pub fn figure(run: &Run, title: &str) -> Figure {
+    let time = run.columns[0].values.clone();
+    let mut panels = Vec::new();
+    for c in &run.columns[1..] {
+        panels.push(Panel {
+            title: c.name.clone(),
+            unit: c.unit.clone().unwrap_or_default(),
+            series: vec![Series {
+                name: c.name.clone(),
+                y: c.values.clone(),
+            }],
+            levels: vec![],
+        });
+    }
+    let mut fig_time = time;
+    if let Some(m) = &run.monitor {
+        // Residual panels on the monitor's grid when it is the recorded one.
+        let same = m.time.len() == fig_time.len();
+        if !same {
+            fig_time = m.time.clone();
+            panels.clear();
+        }
+        for (i, r) in m.residuals.iter().enumerate() {
+            panels.push(Panel {
+                title: format!("residual {r}"),
+                unit: String::new(),
+                series: vec![Series {
+                    name: r.clone(),
+                    y: m.r[i].clone(),
+                }],
+                levels: vec![
+                    Level {
+                        name: format!("±threshold {}", m.thresholds[i]),
+                        value: m.thresholds[i],
+                    },
+                    Level {
+                        name: String::new(),
+                        value: -m.thresholds[i],
+                    },
+                ],
+            });
+        }
+    }
+    Figure {
+        title: title.to_string(),
+        time: fig_time,
+        panels,
+        markers: run
+            .onsets
+            .iter()
+            .map(|(f, t)| (format!("{f} onset"), *t))
+            .collect(),
+    }
+}
+
+/// The text summary of a run.
+pub fn summary(run: &Run, wall: f64) -> String {
+    let mut s = format!(
+        "scenario `{}`: {} s simulated in {wall:.2} s ({}; {} steps, {} right-hand sides, {} Jacobians, {} events located)\n",
+        run.scenario,
+        run.columns[0].values.last().copied().unwrap_or(0.0),
+        run.method,
+        run.stats.steps,
+        run.stats.rhs,
+        run.stats.jacobians,
+        run.stats.events
+    );
+    for (f, t) in &run.onsets {
+        s.push_str(&format!("  fault `{f}` injected at {t} s\n"));
+    }
+    if let Some(m) = &run.monitor {
+        let first = run
+            .onsets
+            .iter()
+            .map(|(_, t)| *t)
+            .fold(f64::INFINITY, f64::min);
+        s.push_str(&format!(
+            "  bank `{}` in the loop, {} samples\n",
+            m.bank,
+            m.time.len()
+        ));
+        s.push_str("  residual  threshold    peak |r| before fault  peak |r|     first fired\n");
+        for (i, r) in m.residuals.iter().enumerate() {
+            let end = m.time.last().copied().unwrap_or(0.0) + 1.0;
+            let fired = m
+                .first_fired(i, 0.0)
+                .map_or("never".to_string(), |t| format!("{t:.3} s"));
+            s.push_str(&format!(
+                "  {:<9} {:<12} {:<22} {:<12} {}\n",
+                r,
+                crate::fmt_num(m.thresholds[i]),
+                if first.is_finite() {
+                    crate::fmt_num(m.peak(i, 0.0, first))
+                } else {
+                    "-".into()
+                },
+                crate::fmt_num(m.peak(i, 0.0, end)),
+                fired
+            ));
+        }
+        let last = m.decision.last().copied().unwrap_or(Decision::NoFault);
+        s.push_str(&format!(
+            "  decision at the end: {}\n",
+            decision_text(last, &m.faults)
+        ));
+    }
+    s
+}
+
+/// `fdic simulate`.
+pub fn simulate_cmd(
+    path: &str,
+    scenario: &str,
+    csv: Option<&str>,
+    plot: Option<&str>,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    if let Some(p) = plot {
+        if !p.ends_with(".svg") {
+            let _ = writeln!(
+                err,
+                "error: `--plot {p}`: plots are written as SVG\n  help: name the file `*.svg` (browsers and most editors open it; convert with e.g. `rsvg-convert` for PNG)"
+            );
+            return USAGE;
+        }
+    }
+    let (src, ast) = match load(path, err) {
+        Ok(v) => v,
+        Err(c) => return c,
+    };
+    let prep = match prepare(path, &src, &ast, scenario, err) {
+        Ok(p) => p,
+        Err(c) => return c,
+    };
+    let clock = std::time::Instant::now();
+    let run = match prep.run(prep.plan.seed) {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = writeln!(err, "error: scenario `{scenario}`: {e}");
+            return MODEL_ERROR;
+        }
+    };
+    let wall = clock.elapsed().as_secs_f64();
+    let mut files: Vec<(&Path, String)> = Vec::new();
+    if let Some(c) = csv {
+        files.push((Path::new(c), to_csv(&run)));
+    }
+    if let Some(p) = plot {
+        let title = format!(
+            "{}: {}",
+            run.scenario,
+            prep.plan.doc.clone().unwrap_or_default()
+        );
+        files.push((Path::new(p), figure(&run, &title).to_svg()));
+    }
+    if let Err(e) = write_all_or_none(&files) {
+        let _ = writeln!(err, "error: {e}");
+        return USAGE;
+    }
+    if write!(out, "{}", summary(&run, wall)).is_err() {
+        return USAGE;
+    }
+    for (p, _) in &files {
+        if writeln!(out, "wrote {}", p.display()).is_err() {
+            return USAGE;
+        }
+    }
+    OK
+}
+
+/// A CSV log: header cells and numeric rows.
+pub struct Log {
+    pub heads: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// Read a CSV log (a header row, then numbers; `,` separated; empty lines
+/// skipped). Errors name the line and column.
+pub fn read_csv(path: &str, text: &str) -> Result<Log, String> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, head)) = lines.next() else {
+        return Err(format!("`{path}` is empty: expected a header row of signal names"));
+    };
+    let heads: Vec<String> = head.split(',').map(|h| h.trim().trim_matches('"').to_string()).collect();
+    let mut rows = Vec::new();
+    for (ln, l) in lines {
+        let cells: Vec<&str> = l.split(',').collect();
+        if cells.len() != heads.len() {
+            return Err(format!(
+                "{path}:{}: {} values, the header has {} columns",
+                ln + 1,
+                cells.len(),
+                heads.len()
+            ));
+        }
+        let mut row = Vec::with_capacity(cells.len());
+        let mut col = 1;
+        for c in cells {
+            let v: f64 = c.trim().parse().map_err(|_| {
+                format!(
+                    "{path}:{}:{col}: `{}` is not a number (column `{}`)",
+                    ln + 1,
+                    c.trim(),
+                    heads[row.len()]
+                )
+            })?;
+            row.push(v);
+            col += c.len() + 1;
+        }
+        rows.push(row);
+    }
+    Ok(Log { heads, rows })
+}
+
+/// A header cell `name [unit]` split.
+fn split_head(h: &str) -> (String, Option<String>) {
+    match h.find('[') {
+        Some(i) if h.ends_with(']') => (
+            h[..i].trim().to_string(),
+            Some(h[i + 1..h.len() - 1].trim().to_string()),
+        ),
+        _ => (h.trim().to_string(), None),
+    }
+}
+
+/// The bank's inputs from a log: each column matched by name, converted
+/// from the header's unit to the bank's declared one. Returns the times and
+/// the rows in the bank's input order.
+pub fn bank_rows(bank: &FilterBank, log: &Log, path: &str) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
+    let parsed: Vec<(String, Option<String>)> = log.heads.iter().map(|h| split_head(h)).collect();
+    let tcol = parsed
+        .iter()
+        .position(|(n, _)| n == "t" || n == "time")
+        .ok_or_else(|| format!("`{path}` has no time column (`t [s]` or `time`)"))?;
+    let tscale = match &parsed[tcol].1 {
+        Some(u) => unit_scale(u).map_err(|e| format!("`{path}`, column `t`: {e}"))?,
+        None => 1.0,
+    };
+    let mut map = Vec::new();
+    for bi in bank.inputs() {
+        let Some(c) = parsed.iter().position(|(n, _)| *n == bi.name) else {
+            let names: Vec<&str> = parsed.iter().map(|(n, _)| n.as_str()).collect();
+            return Err(format!(
+                "`{path}` has no column `{}` (a bank input); its columns are: {}",
+                bi.name,
+                names.join(", ")
+            ));
+        };
+        // Factor from the column's unit to the bank's declared unit.
+        let factor = match (&parsed[c].1, &bi.unit) {
+            (Some(u), Some(b)) if u == b => 1.0,
+            (Some(u), _) => {
+                let s = unit_scale(u).map_err(|e| format!("`{path}`, column `{}`: {e}", bi.name))?;
+                s / bi.scale
+            }
+            (None, _) => 1.0,
+        };
+        map.push((c, factor));
+    }
+    let mut time = Vec::with_capacity(log.rows.len());
+    let mut rows = Vec::with_capacity(log.rows.len());
+    for r in &log.rows {
+        time.push(r[tcol] * tscale);
+        rows.push(
+            map.iter()
+                .map(|&(c, f)| if f == 1.0 { r[c] } else { r[c] * f })
+                .collect(),
+        );
+    }
+    if let Some(ts) = bank.sample_time() {
+        if let Some(w) = time.windows(2).find(|w| ((w[1] - w[0]) - ts).abs() > 1e-6 * ts) {
+            return Err(format!(
+                "`{path}`: samples {} s apart at t = {} s; the bank runs at {ts} s (resample the log to the bank's sample time)",
+                w[1] - w[0],
+                w[0]
+            ));
+        }
+    }
+    Ok((time, rows))
+}
+
+fn unit_scale(u: &str) -> Result<f64, String> {
+    let src = format!("model M {{ parameter p [{u}] = 1; }}");
+    let file = fdic_grammar::parse(&src).map_err(|_| format!("`[{u}]` is not a unit"))?;
+    let Some(fdic_grammar::ast::StmtKind::Parameter { unit: Some(ue), .. }) =
+        file.blocks.first().and_then(|b| b.stmts.first()).map(|s| &s.kind)
+    else {
+        return Err(format!("`[{u}]` is not a unit"));
+    };
+    fdic_compiler::units::resolve(ue)
+        .map(|r| r.scale)
+        .map_err(|d| d.message)
+}
+
+/// The replay's CSV: the time, then per residual `r`, `θ`, `fired`, and the decision.
+pub fn trace_csv(tr: &MonitorTrace) -> String {
+    let mut s = String::from("t [s]");
+    for r in &tr.residuals {
+        s.push_str(&format!(",{r}"));
+    }
+    for r in &tr.residuals {
+        s.push_str(&format!(",theta.{r}"));
+    }
+    for r in &tr.residuals {
+        s.push_str(&format!(",fired.{r}"));
+    }
+    s.push_str(",decision\n");
+    for j in 0..tr.time.len() {
+        s.push_str(&format!("{}", tr.time[j]));
+        for r in &tr.r {
+            s.push_str(&format!(",{}", r[j]));
+        }
+        for r in &tr.theta {
+            s.push_str(&format!(",{}", r[j]));
+        }
+        for r in &tr.fired {
+            s.push_str(&format!(",{}", u8::from(r[j])));
+        }
+        s.push_str(&format!(",{}\n", tr.decision[j].code()));
+    }
+    s
+}
+
+/// `fdic replay`.
+pub fn replay_cmd(
+    path: &str,
+    spec: &str,
+    log_path: &str,
+    csv: Option<&str>,
+    plot: Option<&str>,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    let bank = match crate::compile::bank_of(&crate::compile::BankSource::Spec { file: path, spec }, err) {
+        Ok(b) => b,
+        Err(c) => return c,
+    };
+    if bank.sample_time().is_none() {
+        let _ = writeln!(err, "error: `{spec}` is a continuous bank\n  help: add `sample_time` to the specification; replay steps the discrete bank at the log's samples");
+        return MODEL_ERROR;
+    }
+    let Some(text) = crate::read(log_path, err) else {
+        return USAGE;
+    };
+    let log = match read_csv(log_path, &text) {
+        Ok(l) => l,
+        Err(e) => {
+            let _ = writeln!(err, "error: {e}");
+            return USAGE;
+        }
+    };
+    let (time, rows) = match bank_rows(&bank, &log, log_path) {
+        Ok(v) => v,
+        Err(e) => {
+            let _ = writeln!(err, "error: {e}");
+            return USAGE;
+        }
+    };
+    let tr = match MonitorTrace::replay(&bank, &time, &rows) {
+        Ok(t) => t,
+        Err(e) => {
+            let _ = writeln!(err, "error: {e}");
+            return MODEL_ERROR;
+        }
+    };
+    let mut files: Vec<(&Path, String)> = Vec::new();
+    if let Some(c) = csv {
+        files.push((Path::new(c), trace_csv(&tr)));
+    }
+    if let Some(p) = plot {
+        if !p.ends_with(".svg") {
+            let _ = writeln!(err, "error: `--plot {p}`: plots are written as SVG\n  help: name the file `*.svg`");
+            return USAGE;
+        }
+        let run = Run {
+            scenario: format!("replay of {log_path}"),
+            method: String::new(),
+            columns: vec![fdic_runtime::simulate::Column {
+                name: "t".into(),
+                unit: Some("s".into()),
+                values: tr.time.clone(),
+            }],
+            monitor: Some(tr.clone()),
+            stats: Default::default(),
+            onsets: vec![],
+            final_state: vec![],
+        };
+        files.push((Path::new(p), figure(&run, &format!("{spec} on {log_path}")).to_svg()));
+    }
+    if let Err(e) = write_all_or_none(&files) {
+        let _ = writeln!(err, "error: {e}");
+        return USAGE;
+    }
+    let mut s = format!(
+        "replay of `{log_path}` ({} samples) through bank `{}`\n",
+        tr.time.len(),
+        tr.bank
+    );
+    for (i, r) in tr.residuals.iter().enumerate() {
+        let fired = tr
+            .first_fired(i, f64::NEG_INFINITY)
+            .map_or("never fired".to_string(), |t| format!("first fired at {t} s"));
+        s.push_str(&format!(
+            "  {r}: peak |r| {}, threshold {}, {fired}\n",
+            crate::fmt_num(tr.peak(i, f64::NEG_INFINITY, f64::INFINITY)),
+            crate::fmt_num(tr.thresholds[i])
+        ));
+    }
+    let last = tr.decision.last().copied().unwrap_or(Decision::NoFault);
+    s.push_str(&format!("  decision at the end: {}\n", decision_text(last, &tr.faults)));
+    if write!(out, "{s}").is_err() {
+        return USAGE;
+    }
+    for (p, _) in &files {
+        if writeln!(out, "wrote {}", p.display()).is_err() {
+            return USAGE;
+        }
+    }
+    OK
+}
