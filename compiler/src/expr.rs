@@ -362,6 +362,47 @@ impl Arena {
         r
     }
 
+    /// `root` with variable `v` replaced by the constant `value` (folded
+    /// on construction). Iterative over the reachable nodes in id order
+    /// (children first), so deep expressions do not recurse.
+    pub fn substitute(&mut self, root: NodeId, v: VarId, value: f64) -> NodeId {
+        let mut need = vec![false; self.nodes.len()];
+        let mut stack = vec![root];
+        while let Some(id) = stack.pop() {
+            if std::mem::replace(&mut need[id as usize], true) {
+                continue;
+            }
+            children(self.op(id), &mut stack);
+        }
+        let mut map: FastMap<NodeId, NodeId> = FastMap::default();
+        for id in 0..=root {
+            if !need[id as usize] {
+                continue;
+            }
+            let m = |n: NodeId| map[&n];
+            let new = match self.op(id) {
+                Op::Const(_) => id,
+                Op::Var(w) if w == v => self.num(value),
+                Op::Var(_) => id,
+                Op::Add(a, b) => self.add(m(a), m(b)),
+                Op::Mul(a, b) => self.mul(m(a), m(b)),
+                Op::Div(a, b) => self.div(m(a), m(b)),
+                Op::Neg(a) => self.neg(m(a)),
+                Op::Pow(a, b) => self.pow(m(a), m(b)),
+                Op::F1(f, a) => self.f1(f, m(a)),
+                Op::F2(f, a, b) => self.f2(f, m(a), m(b)),
+                Op::Sat(x, l, h) => self.sat(m(x), m(l), m(h)),
+                Op::InRange(x, l, h) => self.in_range(m(x), m(l), m(h)),
+                Op::Table(t, x) => self.table(t, m(x)),
+                Op::TableSlope(t, x) => self.intern(Op::TableSlope(t, m(x))),
+                Op::Unmodeled(e) => self.unmodeled(m(e)),
+                Op::LinearAs(e, l) => self.linear_as(m(e), m(l)),
+            };
+            map.insert(id, new);
+        }
+        map[&root]
+    }
+
     /// The variables a node depends on, sorted and deduplicated.
     pub fn vars_of(&self, roots: &[NodeId]) -> Vec<VarId> {
         let mut seen = vec![false; self.nodes.len()];

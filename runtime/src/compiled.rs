@@ -40,6 +40,9 @@ enum Ins {
     InRange(u32, u32, u32),
     Table(u32, u32),
     TableSlope(u32, u32),
+    /// `vars[v] = −slot / c`: the solution of an affine equation `c·w + g = 0`
+    /// (`slot` holds `g`); its slot keeps the stored value.
+    Store(u32, u32, f64),
 }
 
 /// A straight-line program computing some roots from the variable values.
@@ -65,27 +68,45 @@ fn children(op: Op, out: &mut Vec<NodeId>) {
     }
 }
 
-impl Program {
-    /// Compile mode-resolved nodes (no `Unmodeled`/`LinearAs` left, see
-    /// [`Arena::view`]). Nodes are numbered children first, so ascending
-    /// node order is a topological order.
-    pub fn compile(arena: &Arena, roots: &[NodeId]) -> Program {
-        let mut need = vec![false; arena.len()];
-        let mut stack: Vec<NodeId> = roots.to_vec();
-        while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut need[id as usize], true) {
-                continue;
-            }
-            children(arena.op(id), &mut stack);
+/// Emits instructions for nodes on demand, children first, each once.
+struct Builder {
+    slot: HashMap<NodeId, u32>,
+    ins: Vec<Ins>,
+}
+
+impl Builder {
+    fn new() -> Self {
+        Builder {
+            slot: HashMap::new(),
+            ins: Vec::new(),
         }
-        let mut slot = vec![u32::MAX; arena.len()];
-        let mut ins = Vec::new();
-        for id in 0..arena.len() {
-            if !need[id] {
+    }
+
+    /// The slot of `root`, emitting what it needs (iterative post-order).
+    fn emit(&mut self, arena: &Arena, root: NodeId) -> u32 {
+        if let Some(&s) = self.slot.get(&root) {
+            return s;
+        }
+        let mut stack: Vec<(NodeId, bool)> = vec![(root, false)];
+        let mut kids = Vec::new();
+        while let Some((id, ready)) = stack.pop() {
+            if self.slot.contains_key(&id) {
                 continue;
             }
-            let s = |n: NodeId| slot[n as usize];
-            let i = match arena.op(id as NodeId) {
+            let op = arena.op(id);
+            if !ready {
+                stack.push((id, true));
+                kids.clear();
+                children(op, &mut kids);
+                for &k in &kids {
+                    if !self.slot.contains_key(&k) {
+                        stack.push((k, false));
+                    }
+                }
+                continue;
+            }
+            let s = |n: NodeId| self.slot[&n];
+            let i = match op {
                 Op::Const(b) => Ins::Const(f64::from_bits(b)),
                 Op::Var(v) => Ins::Var(v),
                 Op::Add(a, b) => Ins::Add(s(a), s(b)),
@@ -103,19 +124,29 @@ impl Program {
                 Op::InRange(x, l, h) => Ins::InRange(s(x), s(l), s(h)),
                 Op::Table(t, x) => Ins::Table(t, s(x)),
                 Op::TableSlope(t, x) => Ins::TableSlope(t, s(x)),
-                // Resolved by the view; kept total for a program over raw nodes.
-                Op::Unmodeled(e) => Ins::Add(s(e), s(e)),
-                Op::LinearAs(e, _) => Ins::Add(s(e), s(e)),
+                // Resolved by the view before compiling.
+                Op::Unmodeled(e) | Op::LinearAs(e, _) => Ins::Add(s(e), s(e)),
             };
-            slot[id] = ins.len() as u32;
-            ins.push(i);
+            self.slot.insert(id, self.ins.len() as u32);
+            self.ins.push(i);
         }
-        Program {
-            roots: roots.iter().map(|&r| slot[r as usize]).collect(),
-            ins,
-        }
+        self.slot[&root]
     }
 
+    /// Store `−g/c` into variable `v` (`g` already emitted).
+    fn store(&mut self, v: VarId, g: u32, c: f64) {
+        self.ins.push(Ins::Store(v, g, c));
+    }
+}
+
+impl Program {
+    /// Compile mode-resolved nodes (no `Unmodeled`/`LinearAs` left, see
+    /// [`Arena::view`]).
+    pub fn compile(arena: &Arena, roots: &[NodeId]) -> Program {
+        let mut b = Builder::new();
+        let roots = roots.iter().map(|&r| b.emit(arena, r)).collect();
+        Program { ins: b.ins, roots }
+    }
     /// Slots the program needs.
     pub fn len(&self) -> usize {
         self.ins.len()
@@ -127,8 +158,9 @@ impl Program {
         self.roots.len()
     }
 
-    /// Run the program: `slots` must hold at least [`Program::len`] values.
-    pub fn run(&self, tables: &[Table], vars: &[f64], slots: &mut [f64]) {
+    /// Run the program: `slots` must hold at least [`Program::len`]
+    /// values; `Store` instructions write into `vars`.
+    pub fn run(&self, tables: &[Table], vars: &mut [f64], slots: &mut [f64]) {
         for (k, ins) in self.ins.iter().enumerate() {
             let v = |i: u32| slots[i as usize];
             let x = match *ins {
@@ -147,6 +179,11 @@ impl Program {
                 Ins::InRange(x, l, h) => f64::from(u8::from(v(l) <= v(x) && v(x) <= v(h))),
                 Ins::Table(t, x) => tables[t as usize].eval(v(x)),
                 Ins::TableSlope(t, x) => tables[t as usize].slope(v(x)),
+                Ins::Store(var, g, c) => {
+                    let w = -v(g) / c;
+                    vars[var as usize] = w;
+                    w
+                }
             };
             slots[k] = x;
         }
@@ -159,21 +196,21 @@ impl Program {
     }
 }
 
-/// How a block of equations is solved for its unknowns.
-#[derive(Clone, Debug)]
-enum Solve {
-    /// One equation `c·w + g = 0` with a constant `c`: `w = −g/c`.
-    Affine(f64),
-    /// Newton's method on the block; roots after the residuals are the
-    /// Jacobian entries at `(row, column)` of the block.
-    Newton(Vec<(usize, usize)>),
-}
-
+/// A block of equations solved together by Newton's method; the program's
+/// roots are the residuals, then the Jacobian entries at `at` (row, column).
 #[derive(Clone, Debug)]
 struct Block {
     unknowns: Vec<VarId>,
     program: Program,
-    solve: Solve,
+    at: Vec<(usize, usize)>,
+}
+
+/// One step of the solve, in the block triangular order.
+#[derive(Clone, Debug)]
+enum Segment {
+    /// Consecutive affine blocks, each stored as soon as computed.
+    Explicit(Program),
+    Newton(Block),
 }
 
 /// Why the algebraic part could not be solved at some point.
@@ -212,7 +249,9 @@ pub struct CompiledModel {
     state_var: Vec<VarId>,
     alg_var: Vec<VarId>,
     input_var: Vec<VarId>,
-    blocks: Vec<Block>,
+    segments: Vec<Segment>,
+    nblocks: usize,
+    newton_blocks: usize,
     /// Outputs, then switching functions.
     observe: Program,
     nswitch: usize,
@@ -323,9 +362,27 @@ impl CompiledModel {
             .collect();
         let components = tarjan(&deps);
 
-        let mut blocks = Vec::with_capacity(components.len());
-        for comp in components {
+        // Runs of affine blocks become one program storing each unknown as
+        // soon as it is known (shared subexpressions computed once);
+        // Newton blocks are programs of their own.
+        let mut segments: Vec<Segment> = Vec::new();
+        let mut explicit: Option<Builder> = None;
+        let mut newton_blocks = 0;
+        for comp in &components {
             let unknowns: Vec<VarId> = comp.iter().map(|&i| unknown_vars[matched[i]]).collect();
+            if let ([i], [w]) = (comp.as_slice(), unknowns.as_slice()) {
+                let d = arena.diff(residuals[*i], *w);
+                if let Some(c) = arena.constant(d).filter(|c| *c != 0.0 && c.is_finite()) {
+                    let g = arena.substitute(residuals[*i], *w, 0.0);
+                    let b = explicit.get_or_insert_with(Builder::new);
+                    let slot = b.emit(&arena, g);
+                    b.store(*w, slot, c);
+                    continue;
+                }
+            }
+            if let Some(b) = explicit.take() {
+                segments.push(Segment::Explicit(Program { ins: b.ins, roots: vec![] }));
+            }
             let mut roots: Vec<NodeId> = comp.iter().map(|&i| residuals[i]).collect();
             let mut at = Vec::new();
             for (r, &i) in comp.iter().enumerate() {
@@ -337,22 +394,17 @@ impl CompiledModel {
                     }
                 }
             }
-            let solve = match (comp.len(), at.as_slice()) {
-                (1, [(0, 0)]) => match arena.constant(roots[1]) {
-                    Some(c) if c != 0.0 && c.is_finite() => {
-                        roots.truncate(1);
-                        Solve::Affine(c)
-                    }
-                    _ => Solve::Newton(at),
-                },
-                _ => Solve::Newton(at),
-            };
-            blocks.push(Block {
+            newton_blocks += 1;
+            segments.push(Segment::Newton(Block {
                 unknowns,
                 program: Program::compile(&arena, &roots),
-                solve,
-            });
+                at,
+            }));
         }
+        if let Some(b) = explicit.take() {
+            segments.push(Segment::Explicit(Program { ins: b.ins, roots: vec![] }));
+        }
+        let nblocks = components.len();
 
         // Switching functions of the piecewise functions.
         let switches = switching_functions(&mut arena, &residuals, &outputs);
@@ -384,7 +436,9 @@ impl CompiledModel {
             state_var: m.state_var.clone(),
             alg_var: m.alg_var.clone(),
             input_var: m.input_var.clone(),
-            blocks,
+            segments,
+            nblocks,
+            newton_blocks,
             observe: Program::compile(&arena, &observe_roots),
             nswitch: switches.len(),
             jacobian: Program::compile(&arena, &jac_roots),
@@ -411,23 +465,51 @@ impl CompiledModel {
     }
     /// Blocks of the triangular form, and how many are solved by Newton's method.
     pub fn block_counts(&self) -> (usize, usize) {
-        let newton = self
-            .blocks
+        (self.nblocks, self.newton_blocks)
+    }
+
+    /// Instruction counts: the solve's segments, outputs and switching
+    /// functions, the Jacobian.
+    pub fn describe_programs(&self) -> String {
+        let seg: Vec<String> = self
+            .segments
             .iter()
-            .filter(|b| matches!(b.solve, Solve::Newton(_)))
-            .count();
-        (self.blocks.len(), newton)
+            .map(|s| match s {
+                Segment::Explicit(p) => format!("explicit {}", p.len()),
+                Segment::Newton(b) => format!("newton({}) {}", b.unknowns.len(), b.program.len()),
+            })
+            .collect();
+        format!(
+            "solve: {}; observe {}; jacobian {}",
+            seg.join(", "),
+            self.observe.len(),
+            self.jacobian.len()
+        )
+    }
+
+    fn programs(&self) -> impl Iterator<Item = &Program> {
+        self.segments.iter().map(|s| match s {
+            Segment::Explicit(p) => p,
+            Segment::Newton(b) => &b.program,
+        })
     }
 
     pub fn workspace(&self) -> Workspace {
         let slots = self
-            .blocks
-            .iter()
-            .map(|b| b.program.len())
+            .programs()
+            .map(|p| p.len())
             .chain([self.observe.len(), self.jacobian.len()])
             .max()
             .unwrap_or(0);
-        let big = self.blocks.iter().map(|b| b.unknowns.len()).max().unwrap_or(0);
+        let big = self
+            .segments
+            .iter()
+            .map(|s| match s {
+                Segment::Explicit(_) => 0,
+                Segment::Newton(b) => b.unknowns.len(),
+            })
+            .max()
+            .unwrap_or(0);
         let n = self.nx() + self.nz();
         let big = big.max(n);
         Workspace {
@@ -448,25 +530,21 @@ impl CompiledModel {
         for (k, &v) in self.input_var.iter().enumerate() {
             ws.vars[v as usize] = u[k];
         }
-        for b in &self.blocks {
-            match &b.solve {
-                Solve::Affine(c) => {
-                    let v = b.unknowns[0] as usize;
-                    ws.vars[v] = 0.0;
-                    b.program.run(&self.tables, &ws.vars, &mut ws.slots);
-                    ws.vars[v] = -b.program.root(&ws.slots, 0) / c;
-                }
-                Solve::Newton(at) => self.newton(b, at, ws)?,
+        for seg in &self.segments {
+            match seg {
+                Segment::Explicit(p) => p.run(&self.tables, &mut ws.vars, &mut ws.slots),
+                Segment::Newton(b) => self.newton(b, ws)?,
             }
         }
         Ok(())
     }
 
-    fn newton(&self, b: &Block, at: &[(usize, usize)], ws: &mut Workspace) -> Result<(), SolveFailure> {
+    fn newton(&self, b: &Block, ws: &mut Workspace) -> Result<(), SolveFailure> {
+        let at = &b.at;
         let k = b.unknowns.len();
         let mut last = f64::INFINITY;
         for _ in 0..MAX_NEWTON_ITERATIONS {
-            b.program.run(&self.tables, &ws.vars, &mut ws.slots);
+            b.program.run(&self.tables, &mut ws.vars, &mut ws.slots);
             let mut res = 0.0f64;
             for r in 0..k {
                 let f = b.program.root(&ws.slots, r);
@@ -533,7 +611,7 @@ impl CompiledModel {
 
     /// Outputs and switching functions after [`CompiledModel::solve`].
     pub fn observe(&self, ws: &mut Workspace, y: &mut [f64], switches: &mut [f64]) {
-        self.observe.run(&self.tables, &ws.vars, &mut ws.slots);
+        self.observe.run(&self.tables, &mut ws.vars, &mut ws.slots);
         let ny = self.ny();
         for (i, v) in y.iter_mut().enumerate().take(ny) {
             *v = self.observe.root(&ws.slots, i);
@@ -547,7 +625,7 @@ impl CompiledModel {
     /// name, value)` for every structurally nonzero `∂F_i/∂v` with `v` a
     /// derivative, state or algebraic variable.
     pub fn jacobian(&self, ws: &mut Workspace) -> Vec<(usize, String, f64)> {
-        self.jacobian.run(&self.tables, &ws.vars, &mut ws.slots);
+        self.jacobian.run(&self.tables, &mut ws.vars, &mut ws.slots);
         self.jacobian_at
             .iter()
             .enumerate()
@@ -567,7 +645,7 @@ impl CompiledModel {
     pub fn state_jacobian(&self, ws: &mut Workspace, out: &mut [f64]) -> bool {
         let nx = self.nx();
         let n = nx + self.nz();
-        self.jacobian.run(&self.tables, &ws.vars, &mut ws.slots);
+        self.jacobian.run(&self.tables, &mut ws.vars, &mut ws.slots);
         let (jw, rest) = ws.jac.split_at_mut(n * n);
         let fx = &mut rest[..n * nx];
         jw.iter_mut().for_each(|v| *v = 0.0);

@@ -96,6 +96,11 @@ pub struct Integrator {
     pub event_tolerance: EventTolerance,
     /// Times of the located events.
     pub event_times: Vec<f64>,
+    /// A switching function that crossed less than this long ago crosses
+    /// again without being located (chattering on a sliding surface would
+    /// otherwise cost a location every step). RK4: ten steps; Rosenbrock: 10 µs.
+    pub chatter_window: f64,
+    last_event: Vec<f64>,
     /// The next step size of the adaptive method.
     h: f64,
     s_old: Vec<f64>,
@@ -136,6 +141,11 @@ impl Integrator {
             stats: Stats::default(),
             event_tolerance: DEFAULT_EVENT_TOLERANCE,
             event_times: Vec::new(),
+            chatter_window: match method {
+                Method::Rk4 { step } => 10.0 * step,
+                Method::Rosenbrock { .. } => 1e-5,
+            },
+            last_event: vec![f64::NEG_INFINITY; nswitch],
             h,
             s_old: vec![0.0; nswitch],
             s_new: vec![0.0; nswitch],
@@ -182,7 +192,11 @@ impl Integrator {
             let t_new = self.t + h_taken;
             if sys.nswitch() > 0 {
                 sys.switches(t_new, &self.buf.xn, &mut self.s_new)?;
-                if crossed(&self.s_old, &self.s_new) {
+                let fresh = (0..self.s_old.len()).any(|i| {
+                    sign_changed(self.s_old[i], self.s_new[i])
+                        && self.t - self.last_event[i] > self.chatter_window
+                });
+                if fresh {
                     self.locate(sys, h_taken)?;
                     continue;
                 }
@@ -200,10 +214,11 @@ impl Integrator {
     fn locate<D: Dynamics>(&mut self, sys: &mut D, h: f64) -> Result<(), String> {
         let (mut lo, mut hi) = (0.0f64, h);
         // The switching function that crossed first, by linear interpolation.
+        let (t, last, window) = (self.t, self.last_event.clone(), self.chatter_window);
         let pick = |s0: &[f64], s1: &[f64]| -> usize {
             let mut best = (f64::INFINITY, 0);
             for i in 0..s0.len() {
-                if sign_changed(s0[i], s1[i]) {
+                if sign_changed(s0[i], s1[i]) && t - last[i] > window {
                     let th = s0[i] / (s0[i] - s1[i]);
                     if th < best.0 {
                         best = (th, i);
@@ -229,7 +244,8 @@ impl Integrator {
             }
             self.fixed_step(sys, mid)?;
             sys.switches(self.t + mid, &self.buf.xn, &mut s)?;
-            if crossed(&self.s_old, &s) {
+            let any = (0..s.len()).any(|k| sign_changed(self.s_old[k], s[k]) && t - last[k] > window);
+            if any {
                 hi = mid;
                 g_hi = s[i];
                 if side == -1 {
@@ -253,6 +269,7 @@ impl Integrator {
         self.stats.steps += 1;
         self.stats.events += 1;
         self.event_times.push(self.t);
+        self.last_event[i] = self.t;
         if let Method::Rosenbrock { max_step, .. } = self.method {
             // Restart cautiously after the switch.
             self.h = (self.h * 0.5).min(max_step).max(1e-9);
@@ -412,9 +429,6 @@ fn sign_changed(a: f64, b: f64) -> bool {
     (a < 0.0 && b >= 0.0) || (a > 0.0 && b <= 0.0)
 }
 
-fn crossed(s0: &[f64], s1: &[f64]) -> bool {
-    s0.iter().zip(s1).any(|(&a, &b)| sign_changed(a, b))
-}
 
 #[cfg(test)]
 mod tests {

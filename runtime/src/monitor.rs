@@ -202,6 +202,50 @@ impl Monitor {
         };
     }
 
+    /// Start settled on a constant input: every filter state at its fixed
+    /// point `x = A x + B v` for the inputs `w` (declared units), as a
+    /// monitor switched on while the plant is in a steady state, instead of
+    /// at rest with the transient that zero states give. A filter with a
+    /// pole at 1 (no unique fixed point) stays at zero; `false` then, or
+    /// for a non-finite input.
+    pub fn settle(&mut self, w: &[f64]) -> bool {
+        assert_eq!(w.len(), self.scale.len(), "one value per bank input");
+        if w.iter().any(|x| !x.is_finite()) {
+            return false;
+        }
+        let v: Vec<f64> = (0..w.len())
+            .map(|k| self.scale[k] * (w[k] - self.offset[k]))
+            .collect();
+        let mut all = true;
+        for (i, f) in self.filters.iter().enumerate() {
+            let n = f.n;
+            if n == 0 {
+                continue;
+            }
+            // (I − A) x = B v, A and B v from the sums.
+            let mut m = vec![0.0; n * n];
+            let mut rhs = vec![0.0; n];
+            let zero = vec![0.0; n];
+            for l in 0..n {
+                rhs[l] = eval(&f.rows[l], &zero, &v);
+                let mut unit = vec![0.0; n];
+                for j in 0..n {
+                    unit[j] = 1.0;
+                    let a_lj = eval(&f.rows[l], &unit, &vec![0.0; v.len()]);
+                    unit[j] = 0.0;
+                    m[l * n + j] = f64::from(u8::from(l == j)) - a_lj;
+                }
+            }
+            let mut piv = vec![0; n];
+            if crate::compiled::lu_solve(&mut m, n, &mut piv, &mut rhs) && rhs.iter().all(|x| x.is_finite()) {
+                self.x[i].copy_from_slice(&rhs);
+            } else {
+                all = false;
+            }
+        }
+        all
+    }
+
     /// One sample: `w` holds the bank's inputs in declared units, in order.
     pub fn step(&mut self, w: &[f64]) -> StepOutput {
         assert_eq!(w.len(), self.scale.len(), "one value per bank input");

@@ -9,7 +9,9 @@
 //! scenario's inputs evaluated continuously (the noise injection is drawn
 //! once per sample and held). The controller inside the model sees the
 //! faulty sensor signals (the faults are model inputs), and the noise only
-//! reaches the monitor.
+//! reaches the monitor. The bank starts settled on the first sample
+//! ([`Monitor::settle`]): a monitor switched on with the plant at its
+//! starting point.
 
 use crate::compiled::{CompiledModel, SolveFailure, Workspace};
 use crate::integrate::{Dynamics, Integrator, Method, Stats};
@@ -179,18 +181,29 @@ struct Plant<'a> {
     /// Per injection: the held value (stuck level or the current noise draw).
     held: Vec<f64>,
     failure: Option<SolveFailure>,
+    u_healthy: Vec<f64>,
+    input_time: Option<f64>,
+    /// The (t, x) of the last full solve with the faults applied: the
+    /// switching functions at the end of a step and the first stage of the
+    /// next step are at the same point.
+    solved_at: Option<(f64, Vec<f64>)>,
 }
 
 impl Plant<'_> {
-    /// The scenario's inputs at `t`, every fault at 0.
+    /// The scenario's inputs at `t`, every fault at 0 (the time functions
+    /// are evaluated once per distinct `t`: RK4's middle stages share one).
     fn healthy_inputs(&mut self, t: f64) {
-        self.u.copy_from_slice(&self.u0);
-        for (_, i, f) in &self.plan.inputs {
-            self.u[*i] = f.eval(t);
+        if self.input_time != Some(t) {
+            self.u_healthy.copy_from_slice(&self.u0);
+            for (_, i, f) in &self.plan.inputs {
+                self.u_healthy[*i] = f.eval(t);
+            }
+            for f in &self.plan.faults {
+                self.u_healthy[f.input] = 0.0;
+            }
+            self.input_time = Some(t);
         }
-        for f in &self.plan.faults {
-            self.u[f.input] = 0.0;
-        }
+        self.u.copy_from_slice(&self.u_healthy);
     }
 
     /// The outputs without the faults at `(t, x)`, into `self.y`.
@@ -238,7 +251,28 @@ impl Plant<'_> {
         Ok(())
     }
 
+    /// Inputs and solve at `(t, x)`, unless that was the last point solved.
+    fn at(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
+        if let Some((t0, x0)) = &self.solved_at {
+            if *t0 == t && x0.as_slice() == x {
+                return Ok(());
+            }
+        }
+        self.solved_at = None;
+        self.inputs(t, x)?;
+        self.solve(x)?;
+        match &mut self.solved_at {
+            Some((t0, x0)) => {
+                *t0 = t;
+                x0.copy_from_slice(x);
+            }
+            None => self.solved_at = Some((t, x.to_vec())),
+        }
+        Ok(())
+    }
+
     fn solve(&mut self, x: &[f64]) -> Result<(), String> {
+        self.solved_at = None;
         self.model.solve(x, &self.u, &mut self.ws).map_err(|e| {
             let msg = e.to_string();
             self.failure = Some(e);
@@ -255,14 +289,12 @@ impl Dynamics for Plant<'_> {
         self.model.nswitch()
     }
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
-        self.inputs(t, x)?;
-        self.solve(x)?;
+        self.at(t, x)?;
         self.model.derivatives(&self.ws, dx);
         Ok(())
     }
     fn jacobian(&mut self, t: f64, x: &[f64], _fx: &[f64], jac: &mut [f64]) -> Result<(), String> {
-        self.inputs(t, x)?;
-        self.solve(x)?;
+        self.at(t, x)?;
         if self.model.state_jacobian(&mut self.ws, jac) {
             Ok(())
         } else {
@@ -272,8 +304,7 @@ impl Dynamics for Plant<'_> {
         }
     }
     fn switches(&mut self, t: f64, x: &[f64], s: &mut [f64]) -> Result<(), String> {
-        self.inputs(t, x)?;
-        self.solve(x)?;
+        self.at(t, x)?;
         let mut y = std::mem::take(&mut self.y);
         self.model.observe(&mut self.ws, &mut y, s);
         self.y = y;
@@ -372,6 +403,9 @@ pub fn run(
         sw: vec![0.0; model.nswitch()],
         held: vec![0.0; plan.faults.len()],
         failure: None,
+        u_healthy: start.u.clone(),
+        input_time: None,
+        solved_at: None,
     };
     // Algebraic variables start from the point's values (Newton's guess).
     let mut integ = Integrator::new(method, 0.0, &start.x, model.nswitch());
@@ -449,6 +483,9 @@ pub fn run(
                 }
                 values.push(v / scale);
             }
+            if k == 0 {
+                mon.settle(&values);
+            }
             trace.push(t, &values, mon);
         }
         if k % record_every == 0 {
@@ -479,6 +516,7 @@ fn hold_faults(
     rng: &mut Rng,
     onset_only: bool,
 ) -> Result<(), String> {
+    plant.solved_at = None;
     for (k, f) in plan.faults.iter().enumerate() {
         match f.kind {
             FaultKind::Stuck if (t - f.onset).abs() <= 1e-12 * t.max(1.0) => {

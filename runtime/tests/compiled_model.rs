@@ -41,3 +41,10 @@ fn benchmark_residuals_vanish_at_solved_points() {
         assert!(worst <= 1e-9 * scale, "trial {trial}: residual {worst:e} (scale {scale:e})");
     }
 }
+
+#[test]
+fn sizes() {
+    let m = load("EmaBenchmark");
+    let c = CompiledModel::new(&m).unwrap();
+    eprintln!("{}", c.describe_programs());
+}
