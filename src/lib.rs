@@ -8,6 +8,7 @@ pub mod fleet;
 pub mod plot;
 pub mod render;
 pub mod simulate;
+pub mod validate;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use fdic_compiler::lower::{file_diagnostics, instance_users};
@@ -98,6 +99,9 @@ pub enum Command {
         /// Plot inputs, outputs and residuals with thresholds and fault onsets (SVG).
         #[arg(long)]
         plot: Option<String>,
+        /// Run for this many seconds instead of the scenario's duration.
+        #[arg(long)]
+        duration: Option<f64>,
     },
     /// Run the bank of a specification on recorded signals (a CSV log with a column per bank input).
     Replay {
@@ -113,6 +117,26 @@ pub enum Command {
         /// Plot the residuals with their thresholds (SVG).
         #[arg(long)]
         plot: Option<String>,
+    },
+    /// Validate the bank of a specification on the scenarios that monitor it: thresholds from the fault-free runs, detection and isolation per fault, Monte Carlo.
+    Validate {
+        file: String,
+        #[arg(long)]
+        spec: String,
+        /// Runs per scenario: the nominal one, then parameters drawn in the scenario's `uncertain` ranges (and fresh noise).
+        #[arg(long, default_value_t = 1)]
+        runs: usize,
+        /// Thresholds are this times the largest fault-free evaluation θ.
+        #[arg(long, default_value_t = fdic_runtime::validate::DEFAULT_MARGIN)]
+        margin: f64,
+        /// Run every scenario for this many seconds instead of its duration.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Write the thresholds into the specification's `threshold` statement in FILE.
+        #[arg(long)]
+        write_thresholds: bool,
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
     },
     /// Generate C99 or Rust sources of a verified filter bank (state update, evaluation, decision logic).
     Compile {
@@ -218,7 +242,35 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             scenario,
             csv,
             plot,
-        } => simulate::simulate_cmd(&file, &scenario, csv.as_deref(), plot.as_deref(), out, err),
+            duration,
+        } => simulate::simulate_cmd(
+            &file,
+            &scenario,
+            duration,
+            csv.as_deref(),
+            plot.as_deref(),
+            out,
+            err,
+        ),
+        Command::Validate {
+            file,
+            spec,
+            runs,
+            margin,
+            duration,
+            write_thresholds,
+            format,
+        } => validate::validate_cmd(
+            &file,
+            &spec,
+            runs,
+            margin,
+            duration,
+            write_thresholds,
+            format,
+            out,
+            err,
+        ),
         Command::Replay {
             file,
             spec,

@@ -74,6 +74,12 @@ pub fn prepare(
 }
 
 impl Prepared {
+    /// Shorten (or lengthen) the run: a quick look at a long scenario.
+    pub fn set_duration(&mut self, duration: f64) {
+        self.plan.duration = duration;
+        self.plan.breakpoints.retain(|&t| t < duration);
+    }
+
     pub fn run(&self, seed: u64) -> Result<Run, String> {
         simulate::run(
             &self.model,
@@ -280,6 +286,7 @@ pub fn summary(run: &Run, wall: f64) -> String {
 pub fn simulate_cmd(
     path: &str,
     scenario: &str,
+    duration: Option<f64>,
     csv: Option<&str>,
     plot: Option<&str>,
     out: &mut dyn Write,
@@ -298,10 +305,17 @@ pub fn simulate_cmd(
         Ok(v) => v,
         Err(c) => return c,
     };
-    let prep = match prepare(path, &src, &ast, scenario, err) {
+    let mut prep = match prepare(path, &src, &ast, scenario, err) {
         Ok(p) => p,
         Err(c) => return c,
     };
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            let _ = writeln!(err, "error: `--duration` must be a positive number of seconds");
+            return USAGE;
+        }
+        prep.set_duration(d);
+    }
     let clock = std::time::Instant::now();
     let run = match prep.run(prep.plan.seed) {
         Ok(r) => r,

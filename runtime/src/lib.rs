@@ -12,5 +12,6 @@ pub mod compiled;
 pub mod integrate;
 pub mod monitor;
 pub mod simulate;
+pub mod validate;
 
 pub use monitor::{Decision, Monitor, StepOutput, StepStatus};

@@ -121,7 +121,8 @@ pub struct Monitor {
     alpha: f64,
     beta: f64,
     gamma: f64,
-    persistence: u32,
+    /// Consecutive samples above threshold before a residual fires.
+    pub persistence: u32,
     x: Vec<Vec<f64>>,
     re: Vec<f64>,
     count: Vec<u32>,
@@ -274,21 +275,28 @@ impl Monitor {
             let mag = if r < 0.0 { -r } else { r };
             self.re[i] = self.gamma * self.re[i] + mag;
             let theta = self.alpha * mag + self.beta * self.re[i];
-            if theta >= f.threshold {
-                if self.count[i] < self.persistence {
-                    self.count[i] += 1;
-                }
-            } else {
-                self.count[i] = 0;
-            }
             out.residuals[i] = r;
             out.theta[i] = theta;
-            out.fired[i] = self.count[i] >= self.persistence;
+            out.fired[i] = count_step(&mut self.count[i], theta, f.threshold, self.persistence);
         }
         out.decision = decide(&out.fired, &self.signature);
         self.last = out.clone();
         out
     }
+}
+
+/// The decision rule of one residual and sample: the count of consecutive
+/// samples with `θ ≥ τ` (capped at the persistence `P`); fired when it
+/// reaches `P`.
+pub fn count_step(count: &mut u32, theta: f64, threshold: f64, persistence: u32) -> bool {
+    if theta >= threshold {
+        if *count < persistence {
+            *count += 1;
+        }
+    } else {
+        *count = 0;
+    }
+    *count >= persistence
 }
 
 /// The isolation decision from the fired residuals and the signature matrix.

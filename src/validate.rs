@@ -1,0 +1,496 @@
+//! `fdic validate`: the bank of a specification on every scenario that
+//! monitors it, thresholds from the fault-free runs, a table per fault, and
+//! Monte Carlo runs over the scenarios' parameter ranges on every core.
+
+use crate::analyze::{load, write_all_or_none};
+use crate::simulate::prepare;
+use crate::{report, Format, MODEL_ERROR, OK, USAGE};
+use fdic_compiler::pipeline::fmt_num;
+use fdic_runtime::compiled::CompiledModel;
+use fdic_runtime::simulate::{self, Rng};
+use fdic_runtime::validate::{score, spread, thresholds_from, Outcome, Spread};
+use serde::Serialize;
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+#[derive(Serialize)]
+struct FaultRow {
+    scenario: String,
+    faults: Vec<String>,
+    runs: usize,
+    detected: usize,
+    isolated: usize,
+    missed: usize,
+    false_alarms: usize,
+    wrong_isolations: usize,
+    detection_time: Option<Spread>,
+    isolation_time: Option<Spread>,
+    /// Per residual: in how many runs it fired after the onset, and its
+    /// median first-firing time.
+    residual_fired: Vec<(usize, Option<f64>)>,
+}
+
+#[derive(Serialize)]
+struct Report {
+    bank: String,
+    residuals: Vec<String>,
+    faults: Vec<String>,
+    signature: Vec<Vec<bool>>,
+    margin: f64,
+    persistence: u32,
+    runs_per_scenario: usize,
+    fault_free: Vec<String>,
+    peak_theta: Vec<f64>,
+    thresholds: Vec<f64>,
+    previous_thresholds: Vec<f64>,
+    fault_free_false_alarms: usize,
+    fault_cases: Vec<FaultRow>,
+    outcomes: Vec<Outcome>,
+    threads: usize,
+    wall_seconds: f64,
+    runs_per_second: f64,
+}
+
+/// One simulation job: a scenario and a run index (0 is nominal).
+struct Job {
+    scenario: usize,
+    run: usize,
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn validate_cmd(
+    path: &str,
+    spec: &str,
+    runs: usize,
+    margin: f64,
+    duration: Option<f64>,
+    write_thresholds: bool,
+    format: Format,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> i32 {
+    if runs == 0 || !(margin.is_finite() && margin > 0.0) || duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
+        let _ = writeln!(
+            err,
+            "error: `--runs` must be at least 1, `--margin` and `--duration` positive\n  help: e.g. `--runs 100 --margin 1.5`"
+        );
+        return USAGE;
+    }
+    let (src, ast) = match load(path, err) {
+        Ok(v) => v,
+        Err(c) => return c,
+    };
+    if ast.spec(spec).is_none() {
+        let names: Vec<&str> = ast.specs.iter().map(|s| s.name.name.as_str()).collect();
+        let d = fdic_grammar::Diagnostic::error(
+            fdic_grammar::Code::UnknownModel,
+            Default::default(),
+            format!("no FDI specification named `{spec}`"),
+        )
+        .suggest(spec, names.iter().copied(), None);
+        report(path, &src, &[d], err);
+        return MODEL_ERROR;
+    }
+    let names: Vec<String> = ast
+        .scenarios
+        .iter()
+        .filter(|s| monitors(&ast, s, spec))
+        .map(|s| s.name.name.clone())
+        .collect();
+    if names.is_empty() {
+        let _ = writeln!(
+            err,
+            "error: no scenario monitors `{spec}`\n  help: add `monitor {spec};` to a fault-free scenario and to fault scenarios (`fault f = bias(...) at T;`)"
+        );
+        return MODEL_ERROR;
+    }
+    let mut prepared = Vec::new();
+    for n in &names {
+        match prepare(path, &src, &ast, n, err) {
+            Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
+                if let Some(d) = duration {
+                    p.set_duration(d);
+                }
+                prepared.push(p)
+            }
+            Ok(_) => {}
+            Err(c) => return c,
+        }
+    }
+    if !prepared.iter().any(|p| p.plan.faults.is_empty()) {
+        let _ = writeln!(
+            err,
+            "error: every scenario monitored by `{spec}` injects a fault: the thresholds come from fault-free runs\n  help: add a scenario without `fault` statements (it may `extends` a fault scenario's base)"
+        );
+        return MODEL_ERROR;
+    }
+    let bank = prepared[0]
+        .bank
+        .clone()
+        .expect("monitored scenarios have a bank");
+    let persistence = bank.evaluation().persistence;
+    let file_diags = fdic_compiler::lower::file_diagnostics(&ast);
+
+    let jobs: Vec<Job> = (0..prepared.len())
+        .flat_map(|s| (0..runs).map(move |r| Job { scenario: s, run: r }))
+        .collect();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len())
+        .max(1);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, Result<(simulate::Run, Vec<(String, f64)>), String>)>> =
+        Mutex::new(Vec::new());
+    let progress = std::io::stderr().is_terminal();
+    let clock = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(k) else { break };
+                let p = &prepared[job.scenario];
+                let r = run_job(&ast, &file_diags, p, job.run);
+                results.lock().expect("no panics while holding the lock").push((k, r));
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if progress {
+                    eprint!("\rvalidating: {d}/{} runs", jobs.len());
+                }
+            });
+        }
+    });
+    if progress {
+        eprintln!();
+    }
+    let wall = clock.elapsed().as_secs_f64();
+    let mut results = results.into_inner().expect("threads joined");
+    results.sort_by_key(|(k, _)| *k);
+    let mut runs_out = Vec::new();
+    for (k, r) in results {
+        match r {
+            Ok(v) => runs_out.push((k, v)),
+            Err(e) => {
+                let j = &jobs[k];
+                let _ = writeln!(
+                    err,
+                    "error: scenario `{}`, run {}: {e}",
+                    prepared[j.scenario].plan.name, j.run
+                );
+                return MODEL_ERROR;
+            }
+        }
+    }
+    // Thresholds from the fault-free runs.
+    let nres = bank.residuals().len();
+    let fault_free_peaks: Vec<Vec<f64>> = runs_out
+        .iter()
+        .filter(|(k, _)| prepared[jobs[*k].scenario].plan.faults.is_empty())
+        .map(|(_, (run, _))| {
+            let tr = run.monitor.as_ref().expect("monitored");
+            (0..nres).map(|i| tr.peak_theta(i, 0.0, f64::INFINITY)).collect()
+        })
+        .collect();
+    let previous: Vec<f64> = bank.residuals().iter().map(|r| r.threshold).collect();
+    let new_thresholds: Vec<f64> = thresholds_from(&fault_free_peaks, margin)
+        .into_iter()
+        .zip(&previous)
+        .map(|(t, p)| t.unwrap_or(*p))
+        .collect();
+    let peak_theta: Vec<f64> = (0..nres)
+        .map(|i| fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max))
+        .collect();
+    let outcomes: Vec<Outcome> = runs_out
+        .iter()
+        .map(|(k, (run, params))| {
+            let j = &jobs[*k];
+            let tr = run.monitor.as_ref().expect("monitored");
+            score(
+                tr,
+                &prepared[j.scenario].plan.name,
+                j.run,
+                params.clone(),
+                &run.onsets,
+                &new_thresholds,
+                persistence,
+            )
+        })
+        .collect();
+    let fault_free: Vec<String> = prepared
+        .iter()
+        .filter(|p| p.plan.faults.is_empty())
+        .map(|p| p.plan.name.clone())
+        .collect();
+    let fault_free_false_alarms = outcomes
+        .iter()
+        .filter(|o| o.faults.is_empty() && o.false_alarm)
+        .count();
+    let mut fault_cases = Vec::new();
+    for p in prepared.iter().filter(|p| !p.plan.faults.is_empty()) {
+        let os: Vec<&Outcome> = outcomes.iter().filter(|o| o.scenario == p.plan.name).collect();
+        let det: Vec<f64> = os.iter().filter_map(|o| o.detection_time).collect();
+        let iso: Vec<f64> = os.iter().filter_map(|o| o.isolation_time).collect();
+        fault_cases.push(FaultRow {
+            scenario: p.plan.name.clone(),
+            faults: p.plan.faults.iter().map(|f| f.fault.clone()).collect(),
+            runs: os.len(),
+            detected: det.len(),
+            isolated: iso.len(),
+            missed: os.len() - det.len(),
+            false_alarms: os.iter().filter(|o| o.false_alarm).count(),
+            wrong_isolations: os.iter().filter(|o| o.wrong_isolation).count(),
+            detection_time: spread(&det),
+            isolation_time: spread(&iso),
+            residual_fired: (0..nres)
+                .map(|i| {
+                    let t: Vec<f64> = os.iter().filter_map(|o| o.fired_after[i]).collect();
+                    (t.len(), spread(&t).map(|s| s.median))
+                })
+                .collect(),
+        });
+    }
+    let rep = Report {
+        bank: bank.name().to_string(),
+        residuals: bank.residuals().iter().map(|r| r.name.clone()).collect(),
+        faults: bank.faults().to_vec(),
+        signature: bank.residuals().iter().map(|r| r.signature.clone()).collect(),
+        margin,
+        persistence,
+        runs_per_scenario: runs,
+        fault_free,
+        peak_theta,
+        thresholds: new_thresholds.clone(),
+        previous_thresholds: previous,
+        fault_free_false_alarms,
+        fault_cases,
+        outcomes,
+        threads,
+        wall_seconds: wall,
+        runs_per_second: jobs.len() as f64 / wall.max(1e-9),
+    };
+    if write_thresholds {
+        match rewrite_thresholds(&src, &ast, spec, &new_thresholds) {
+            Ok(text) => {
+                if let Err(e) = write_all_or_none(&[(std::path::Path::new(path), text)]) {
+                    let _ = writeln!(err, "error: {e}");
+                    return USAGE;
+                }
+            }
+            Err(e) => {
+                let _ = writeln!(err, "error: {e}");
+                return USAGE;
+            }
+        }
+    }
+    let text = match format {
+        Format::Json => serde_json::to_string_pretty(&rep).expect("report serializes") + "\n",
+        Format::Text => render(&rep, write_thresholds.then_some(path)),
+    };
+    if out.write_all(text.as_bytes()).is_err() {
+        return USAGE;
+    }
+    let bad = rep.fault_free_false_alarms > 0
+        || rep
+            .fault_cases
+            .iter()
+            .any(|f| f.missed > 0 || f.false_alarms > 0 || f.wrong_isolations > 0);
+    if bad {
+        MODEL_ERROR
+    } else {
+        OK
+    }
+}
+
+/// Whether a scenario (or a base it extends) says `monitor SPEC;` last.
+fn monitors(ast: &fdic_grammar::ast::File, sc: &fdic_grammar::ast::Scenario, spec: &str) -> bool {
+    use fdic_grammar::ast::ScenarioItemKind as K;
+    let mut cur = Some(sc);
+    let mut seen = Vec::new();
+    while let Some(s) = cur {
+        if seen.contains(&s.name.name) {
+            return false;
+        }
+        seen.push(s.name.name.clone());
+        if let Some(m) = s.items.iter().rev().find_map(|i| match &i.kind {
+            K::Monitor(m) => Some(m.name.clone()),
+            _ => None,
+        }) {
+            return m == spec;
+        }
+        cur = s.items.iter().find_map(|i| match &i.kind {
+            K::Extends(b) => ast.scenario(&b.name),
+            _ => None,
+        });
+    }
+    false
+}
+
+/// Run `run` of a prepared scenario: run 0 nominal; others with the
+/// parameters drawn uniformly in the scenario's ranges and their own noise.
+fn run_job(
+    ast: &fdic_grammar::ast::File,
+    file_diags: &[fdic_grammar::Diagnostic],
+    p: &crate::simulate::Prepared,
+    run: usize,
+) -> Result<(simulate::Run, Vec<(String, f64)>), String> {
+    let seed = p.plan.seed.wrapping_add(run as u64);
+    if run == 0 || p.plan.uncertain.is_empty() {
+        return p.run(seed).map(|r| (r, vec![]));
+    }
+    let mut rng = Rng::new(seed.wrapping_mul(0x2545_F491_4F6C_DD1D));
+    let params: Vec<(String, f64)> = p
+        .plan
+        .uncertain
+        .iter()
+        .map(|u| (u.parameter.clone(), u.lo + (u.hi - u.lo) * rng.uniform()))
+        .collect();
+    let map = params.iter().cloned().collect();
+    let mut m = fdic_compiler::lower::lower_with_parameters(ast, &p.plan.model, file_diags, &map)
+        .map_err(|ds| {
+            ds.first()
+                .map_or("lowering failed".to_string(), |d| d.message.clone())
+        })?;
+    let compiled = CompiledModel::new(&m)?;
+    let start = simulate::starting_point(&mut m, &p.plan)?;
+    simulate::run(&m, &compiled, &p.plan, &start, p.bank.as_ref(), seed).map(|r| (r, params))
+}
+
+fn opt_time(t: Option<f64>) -> String {
+    t.map_or("-".to_string(), |t| format!("{t:.3}"))
+}
+
+fn render(r: &Report, wrote: Option<&str>) -> String {
+    let mut s = format!(
+        "validation of bank `{}` ({} residuals over {}), {} run(s) per scenario\n",
+        r.bank,
+        r.residuals.len(),
+        r.faults.join(", "),
+        r.runs_per_scenario
+    );
+    s.push_str(&format!(
+        "thresholds on the evaluation θ: {} × the largest θ over the fault-free runs ({}), persistence {}\n",
+        fmt_num(r.margin),
+        r.fault_free.join(", "),
+        r.persistence
+    ));
+    s.push_str("  residual  signature          fault-free peak θ  threshold    was\n");
+    for i in 0..r.residuals.len() {
+        let sig: Vec<&str> = r
+            .faults
+            .iter()
+            .zip(&r.signature[i])
+            .filter(|(_, &on)| on)
+            .map(|(f, _)| f.as_str())
+            .collect();
+        s.push_str(&format!(
+            "  {:<9} {:<18} {:<18} {:<12} {}\n",
+            r.residuals[i],
+            sig.join(", "),
+            fmt_num(r.peak_theta[i]),
+            fmt_num(r.thresholds[i]),
+            fmt_num(r.previous_thresholds[i])
+        ));
+    }
+    s.push_str(&format!(
+        "fault-free runs with a false alarm: {}\n",
+        r.fault_free_false_alarms
+    ));
+    s.push_str("fault scenarios (times after the onset, s: min / median / max):\n");
+    s.push_str("  scenario            fault   runs  detected  isolated  missed  false alarms  wrong isolations  detection             isolation\n");
+    for f in &r.fault_cases {
+        let sp = |x: &Option<Spread>| {
+            x.as_ref().map_or("-".to_string(), |x| {
+                format!("{:.3} / {:.3} / {:.3}", x.min, x.median, x.max)
+            })
+        };
+        s.push_str(&format!(
+            "  {:<19} {:<7} {:<5} {:<9} {:<9} {:<7} {:<13} {:<17} {:<21} {}\n",
+            f.scenario,
+            f.faults.join("+"),
+            f.runs,
+            f.detected,
+            f.isolated,
+            f.missed,
+            f.false_alarms,
+            f.wrong_isolations,
+            sp(&f.detection_time),
+            sp(&f.isolation_time)
+        ));
+    }
+    s.push_str("per fault and residual: runs in which the residual fired after the onset (median first firing, s)\n");
+    s.push_str(&format!(
+        "  {:<19} {}\n",
+        "scenario",
+        r.residuals
+            .iter()
+            .map(|n| format!("{n:<16}"))
+            .collect::<String>()
+    ));
+    for f in &r.fault_cases {
+        s.push_str(&format!(
+            "  {:<19} {}\n",
+            f.scenario,
+            f.residual_fired
+                .iter()
+                .map(|(n, t)| format!("{:<16}", format!("{n} ({})", opt_time(*t))))
+                .collect::<String>()
+        ));
+    }
+    s.push_str(&format!(
+        "{} runs in {:.1} s on {} thread(s): {:.2} runs/s\n",
+        r.outcomes.len(),
+        r.wall_seconds,
+        r.threads,
+        r.runs_per_second
+    ));
+    if let Some(p) = wrote {
+        s.push_str(&format!("wrote the thresholds into `{p}`\n"));
+    } else {
+        s.push_str(&format!(
+            "for `fdic compile`: threshold {};\n",
+            r.thresholds
+                .iter()
+                .map(|t| format!("{t:.6e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    s
+}
+
+/// The source with the specification's `threshold` statement replaced (or
+/// added before its closing brace).
+fn rewrite_thresholds(
+    src: &str,
+    ast: &fdic_grammar::ast::File,
+    spec: &str,
+    t: &[f64],
+) -> Result<String, String> {
+    let sp = ast.spec(spec).ok_or_else(|| format!("no specification `{spec}`"))?;
+    let stmt = format!(
+        "threshold {};",
+        t.iter()
+            .map(|v| format!("{v:.6e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let existing = sp
+        .items
+        .iter()
+        .find(|i| matches!(i.kind, fdic_grammar::ast::FdiItemKind::Threshold(_)));
+    let out = match existing {
+        Some(i) => format!("{}{}{}", &src[..i.span.start], stmt, &src[i.span.end..]),
+        None => {
+            let close = src[..sp.span.end]
+                .rfind('}')
+                .ok_or("the specification has no closing brace")?;
+            format!("{}    {stmt}\n{}", &src[..close], &src[close..])
+        }
+    };
+    // The rewritten file must still parse and name the same specification.
+    let check = fdic_grammar::parse(&out).map_err(|d| format!("rewriting the thresholds broke the file: {}", d.message))?;
+    if check.spec(spec).is_none() {
+        return Err("rewriting the thresholds lost the specification".into());
+    }
+    Ok(out)
+}
