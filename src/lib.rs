@@ -102,6 +102,9 @@ pub enum Command {
         /// Run for this many seconds instead of the scenario's duration.
         #[arg(long)]
         duration: Option<f64>,
+        /// Step over the switching events instead of locating them (as `events = 0`).
+        #[arg(long)]
+        no_events: bool,
     },
     /// Run the bank of a specification on recorded signals (a CSV log with a column per bank input).
     Replay {
@@ -243,12 +246,16 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             csv,
             plot,
             duration,
+            no_events,
         } => simulate::simulate_cmd(
             &file,
             &scenario,
-            duration,
-            csv.as_deref(),
-            plot.as_deref(),
+            simulate::SimulateOptions {
+                duration,
+                no_events,
+                csv: csv.as_deref(),
+                plot: plot.as_deref(),
+            },
             out,
             err,
         ),
@@ -277,7 +284,15 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             csv,
             out: dest,
             plot,
-        } => simulate::replay_cmd(&file, &spec, &csv, dest.as_deref(), plot.as_deref(), out, err),
+        } => simulate::replay_cmd(
+            &file,
+            &spec,
+            &csv,
+            dest.as_deref(),
+            plot.as_deref(),
+            out,
+            err,
+        ),
         Command::Compile {
             file,
             spec,
@@ -641,7 +656,13 @@ pub fn scenario_plan(
     file: &fdic_grammar::ast::File,
     name: &str,
     file_diags: &[Diagnostic],
-) -> Result<(fdic_compiler::scenario::ScenarioPlan, fdic_compiler::model::FlatModel), Vec<Diagnostic>> {
+) -> Result<
+    (
+        fdic_compiler::scenario::ScenarioPlan,
+        fdic_compiler::model::FlatModel,
+    ),
+    Vec<Diagnostic>,
+> {
     let Some(sc) = file.scenario(name) else {
         return Err(vec![fdic_compiler::scenario::unknown_scenario(file, name)]);
     };

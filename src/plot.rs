@@ -222,7 +222,13 @@ impl Figure {
                         pen = false;
                         continue;
                     }
-                    let _ = write!(d, "{}{:.1},{:.1} ", if pen { "L" } else { "M" }, xs(t), ys(v));
+                    let _ = write!(
+                        d,
+                        "{}{:.1},{:.1} ",
+                        if pen { "L" } else { "M" },
+                        xs(t),
+                        ys(v)
+                    );
                     pen = true;
                 }
                 let _ = writeln!(

@@ -145,13 +145,12 @@ pub fn to_csv(run: &Run) -> String {
     }
     s.push_str(&heads.join(","));
     s.push('\n');
-    for i in 0..rows {
+    for (i, j) in (0..rows).zip(at.iter().copied().chain(std::iter::repeat(0))) {
         let mut cells: Vec<String> = keep
             .iter()
             .map(|&c| format!("{}", run.columns[c].values[i]))
             .collect();
         if let Some(m) = &run.monitor {
-            let j = at[i];
             cells.extend(m.sampled[j].iter().map(|v| format!("{v}")));
             cells.extend(m.r.iter().map(|r| format!("{}", r[j])));
             cells.extend(m.theta.iter().map(|r| format!("{}", r[j])));
@@ -282,16 +281,28 @@ pub fn summary(run: &Run, wall: f64) -> String {
     s
 }
 
+/// The options of `fdic simulate`.
+pub struct SimulateOptions<'a> {
+    pub duration: Option<f64>,
+    pub no_events: bool,
+    pub csv: Option<&'a str>,
+    pub plot: Option<&'a str>,
+}
+
 /// `fdic simulate`.
 pub fn simulate_cmd(
     path: &str,
     scenario: &str,
-    duration: Option<f64>,
-    csv: Option<&str>,
-    plot: Option<&str>,
+    opts: SimulateOptions<'_>,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
+    let SimulateOptions {
+        duration,
+        no_events,
+        csv,
+        plot,
+    } = opts;
     if let Some(p) = plot {
         if !p.ends_with(".svg") {
             let _ = writeln!(
@@ -311,10 +322,16 @@ pub fn simulate_cmd(
     };
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
-            let _ = writeln!(err, "error: `--duration` must be a positive number of seconds");
+            let _ = writeln!(
+                err,
+                "error: `--duration` must be a positive number of seconds"
+            );
             return USAGE;
         }
         prep.set_duration(d);
+    }
+    if no_events {
+        prep.plan.locate_events = false;
     }
     let clock = std::time::Instant::now();
     let run = match prep.run(prep.plan.seed) {
@@ -361,11 +378,19 @@ pub struct Log {
 /// Read a CSV log (a header row, then numbers; `,` separated; empty lines
 /// skipped). Errors name the line and column.
 pub fn read_csv(path: &str, text: &str) -> Result<Log, String> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     let Some((_, head)) = lines.next() else {
-        return Err(format!("`{path}` is empty: expected a header row of signal names"));
+        return Err(format!(
+            "`{path}` is empty: expected a header row of signal names"
+        ));
     };
-    let heads: Vec<String> = head.split(',').map(|h| h.trim().trim_matches('"').to_string()).collect();
+    let heads: Vec<String> = head
+        .split(',')
+        .map(|h| h.trim().trim_matches('"').to_string())
+        .collect();
     let mut rows = Vec::new();
     for (ln, l) in lines {
         let cells: Vec<&str> = l.split(',').collect();
@@ -410,7 +435,11 @@ fn split_head(h: &str) -> (String, Option<String>) {
 /// The bank's inputs from a log: each column matched by name, converted
 /// from the header's unit to the bank's declared one. Returns the times and
 /// the rows in the bank's input order.
-pub fn bank_rows(bank: &FilterBank, log: &Log, path: &str) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
+pub fn bank_rows(
+    bank: &FilterBank,
+    log: &Log,
+    path: &str,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
     let parsed: Vec<(String, Option<String>)> = log.heads.iter().map(|h| split_head(h)).collect();
     let tcol = parsed
         .iter()
@@ -434,7 +463,8 @@ pub fn bank_rows(bank: &FilterBank, log: &Log, path: &str) -> Result<(Vec<f64>, 
         let factor = match (&parsed[c].1, &bi.unit) {
             (Some(u), Some(b)) if u == b => 1.0,
             (Some(u), _) => {
-                let s = unit_scale(u).map_err(|e| format!("`{path}`, column `{}`: {e}", bi.name))?;
+                let s =
+                    unit_scale(u).map_err(|e| format!("`{path}`, column `{}`: {e}", bi.name))?;
                 s / bi.scale
             }
             (None, _) => 1.0,
@@ -452,7 +482,10 @@ pub fn bank_rows(bank: &FilterBank, log: &Log, path: &str) -> Result<(Vec<f64>, 
         );
     }
     if let Some(ts) = bank.sample_time() {
-        if let Some(w) = time.windows(2).find(|w| ((w[1] - w[0]) - ts).abs() > 1e-6 * ts) {
+        if let Some(w) = time
+            .windows(2)
+            .find(|w| ((w[1] - w[0]) - ts).abs() > 1e-6 * ts)
+        {
             return Err(format!(
                 "`{path}`: samples {} s apart at t = {} s; the bank runs at {ts} s (resample the log to the bank's sample time)",
                 w[1] - w[0],
@@ -466,8 +499,11 @@ pub fn bank_rows(bank: &FilterBank, log: &Log, path: &str) -> Result<(Vec<f64>, 
 fn unit_scale(u: &str) -> Result<f64, String> {
     let src = format!("model M {{ parameter p [{u}] = 1; }}");
     let file = fdic_grammar::parse(&src).map_err(|_| format!("`[{u}]` is not a unit"))?;
-    let Some(fdic_grammar::ast::StmtKind::Parameter { unit: Some(ue), .. }) =
-        file.blocks.first().and_then(|b| b.stmts.first()).map(|s| &s.kind)
+    let Some(fdic_grammar::ast::StmtKind::Parameter { unit: Some(ue), .. }) = file
+        .blocks
+        .first()
+        .and_then(|b| b.stmts.first())
+        .map(|s| &s.kind)
     else {
         return Err(format!("`[{u}]` is not a unit"));
     };
@@ -515,7 +551,10 @@ pub fn replay_cmd(
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
-    let bank = match crate::compile::bank_of(&crate::compile::BankSource::Spec { file: path, spec }, err) {
+    let bank = match crate::compile::bank_of(
+        &crate::compile::BankSource::Spec { file: path, spec },
+        err,
+    ) {
         Ok(b) => b,
         Err(c) => return c,
     };
@@ -553,7 +592,10 @@ pub fn replay_cmd(
     }
     if let Some(p) = plot {
         if !p.ends_with(".svg") {
-            let _ = writeln!(err, "error: `--plot {p}`: plots are written as SVG\n  help: name the file `*.svg`");
+            let _ = writeln!(
+                err,
+                "error: `--plot {p}`: plots are written as SVG\n  help: name the file `*.svg`"
+            );
             return USAGE;
         }
         let run = Run {
@@ -568,8 +610,12 @@ pub fn replay_cmd(
             stats: Default::default(),
             onsets: vec![],
             final_state: vec![],
+            events: vec![],
         };
-        files.push((Path::new(p), figure(&run, &format!("{spec} on {log_path}")).to_svg()));
+        files.push((
+            Path::new(p),
+            figure(&run, &format!("{spec} on {log_path}")).to_svg(),
+        ));
     }
     if let Err(e) = write_all_or_none(&files) {
         let _ = writeln!(err, "error: {e}");
@@ -583,7 +629,9 @@ pub fn replay_cmd(
     for (i, r) in tr.residuals.iter().enumerate() {
         let fired = tr
             .first_fired(i, f64::NEG_INFINITY)
-            .map_or("never fired".to_string(), |t| format!("first fired at {t} s"));
+            .map_or("never fired".to_string(), |t| {
+                format!("first fired at {t} s")
+            });
         s.push_str(&format!(
             "  {r}: peak |r| {}, threshold {}, {fired}\n",
             crate::fmt_num(tr.peak(i, f64::NEG_INFINITY, f64::INFINITY)),
@@ -591,7 +639,10 @@ pub fn replay_cmd(
         ));
     }
     let last = tr.decision.last().copied().unwrap_or(Decision::NoFault);
-    s.push_str(&format!("  decision at the end: {}\n", decision_text(last, &tr.faults)));
+    s.push_str(&format!(
+        "  decision at the end: {}\n",
+        decision_text(last, &tr.faults)
+    ));
     if write!(out, "{s}").is_err() {
         return USAGE;
     }

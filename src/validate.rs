@@ -52,6 +52,9 @@ struct Report {
     runs_per_second: f64,
 }
 
+/// A run and the parameters it drew, or why it failed.
+type JobResult = Result<(simulate::Run, Vec<(String, f64)>), String>;
+
 /// One simulation job: a scenario and a run index (0 is nominal).
 struct Job {
     scenario: usize,
@@ -70,7 +73,10 @@ pub fn validate_cmd(
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
-    if runs == 0 || !(margin.is_finite() && margin > 0.0) || duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
+    if runs == 0
+        || !(margin.is_finite() && margin > 0.0)
+        || duration.is_some_and(|d| !(d.is_finite() && d > 0.0))
+    {
         let _ = writeln!(
             err,
             "error: `--runs` must be at least 1, `--margin` and `--duration` positive\n  help: e.g. `--runs 100 --margin 1.5`"
@@ -133,7 +139,12 @@ pub fn validate_cmd(
     let file_diags = fdic_compiler::lower::file_diagnostics(&ast);
 
     let jobs: Vec<Job> = (0..prepared.len())
-        .flat_map(|s| (0..runs).map(move |r| Job { scenario: s, run: r }))
+        .flat_map(|s| {
+            (0..runs).map(move |r| Job {
+                scenario: s,
+                run: r,
+            })
+        })
         .collect();
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
@@ -141,8 +152,7 @@ pub fn validate_cmd(
         .max(1);
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<(simulate::Run, Vec<(String, f64)>), String>)>> =
-        Mutex::new(Vec::new());
+    let results: Mutex<Vec<(usize, JobResult)>> = Mutex::new(Vec::new());
     let progress = std::io::stderr().is_terminal();
     let clock = std::time::Instant::now();
     std::thread::scope(|s| {
@@ -152,7 +162,10 @@ pub fn validate_cmd(
                 let Some(job) = jobs.get(k) else { break };
                 let p = &prepared[job.scenario];
                 let r = run_job(&ast, &file_diags, p, job.run);
-                results.lock().expect("no panics while holding the lock").push((k, r));
+                results
+                    .lock()
+                    .expect("no panics while holding the lock")
+                    .push((k, r));
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                 if progress {
                     eprint!("\rvalidating: {d}/{} runs", jobs.len());
@@ -188,7 +201,9 @@ pub fn validate_cmd(
         .filter(|(k, _)| prepared[jobs[*k].scenario].plan.faults.is_empty())
         .map(|(_, (run, _))| {
             let tr = run.monitor.as_ref().expect("monitored");
-            (0..nres).map(|i| tr.peak_theta(i, 0.0, f64::INFINITY)).collect()
+            (0..nres)
+                .map(|i| tr.peak_theta(i, 0.0, f64::INFINITY))
+                .collect()
         })
         .collect();
     let previous: Vec<f64> = bank.residuals().iter().map(|r| r.threshold).collect();
@@ -227,7 +242,10 @@ pub fn validate_cmd(
         .count();
     let mut fault_cases = Vec::new();
     for p in prepared.iter().filter(|p| !p.plan.faults.is_empty()) {
-        let os: Vec<&Outcome> = outcomes.iter().filter(|o| o.scenario == p.plan.name).collect();
+        let os: Vec<&Outcome> = outcomes
+            .iter()
+            .filter(|o| o.scenario == p.plan.name)
+            .collect();
         let det: Vec<f64> = os.iter().filter_map(|o| o.detection_time).collect();
         let iso: Vec<f64> = os.iter().filter_map(|o| o.isolation_time).collect();
         fault_cases.push(FaultRow {
@@ -253,7 +271,11 @@ pub fn validate_cmd(
         bank: bank.name().to_string(),
         residuals: bank.residuals().iter().map(|r| r.name.clone()).collect(),
         faults: bank.faults().to_vec(),
-        signature: bank.residuals().iter().map(|r| r.signature.clone()).collect(),
+        signature: bank
+            .residuals()
+            .iter()
+            .map(|r| r.signature.clone())
+            .collect(),
         margin,
         persistence,
         runs_per_scenario: runs,
@@ -332,7 +354,7 @@ fn run_job(
     file_diags: &[fdic_grammar::Diagnostic],
     p: &crate::simulate::Prepared,
     run: usize,
-) -> Result<(simulate::Run, Vec<(String, f64)>), String> {
+) -> JobResult {
     let seed = p.plan.seed.wrapping_add(run as u64);
     if run == 0 || p.plan.uncertain.is_empty() {
         return p.run(seed).map(|r| (r, vec![]));
@@ -347,9 +369,9 @@ fn run_job(
     let map = params.iter().cloned().collect();
     let mut m = fdic_compiler::lower::lower_with_parameters(ast, &p.plan.model, file_diags, &map)
         .map_err(|ds| {
-            ds.first()
-                .map_or("lowering failed".to_string(), |d| d.message.clone())
-        })?;
+        ds.first()
+            .map_or("lowering failed".to_string(), |d| d.message.clone())
+    })?;
     let compiled = CompiledModel::new(&m)?;
     let start = simulate::starting_point(&mut m, &p.plan)?;
     simulate::run(&m, &compiled, &p.plan, &start, p.bank.as_ref(), seed).map(|r| (r, params))
@@ -466,7 +488,9 @@ fn rewrite_thresholds(
     spec: &str,
     t: &[f64],
 ) -> Result<String, String> {
-    let sp = ast.spec(spec).ok_or_else(|| format!("no specification `{spec}`"))?;
+    let sp = ast
+        .spec(spec)
+        .ok_or_else(|| format!("no specification `{spec}`"))?;
     let stmt = format!(
         "threshold {};",
         t.iter()
@@ -488,7 +512,8 @@ fn rewrite_thresholds(
         }
     };
     // The rewritten file must still parse and name the same specification.
-    let check = fdic_grammar::parse(&out).map_err(|d| format!("rewriting the thresholds broke the file: {}", d.message))?;
+    let check = fdic_grammar::parse(&out)
+        .map_err(|d| format!("rewriting the thresholds broke the file: {}", d.message))?;
     if check.spec(spec).is_none() {
         return Err("rewriting the thresholds lost the specification".into());
     }

@@ -193,8 +193,13 @@ pub struct ScenarioPlan {
     pub seed: u64,
     /// The operating point or trim of the model to start from.
     pub start: Option<String>,
+    /// Initial state values set by the scenario (state index, SI value).
+    pub initial: Vec<(usize, f64)>,
     /// Times where an input changes abruptly (the integrator stops there).
     pub breakpoints: Vec<f64>,
+    /// Locate the zero crossings of the model's switching functions
+    /// (`integrator ..., events = 0` turns it off).
+    pub locate_events: bool,
 }
 
 /// The default fixed step (20 µs: RK4 resolves modes up to a few kHz).
@@ -244,7 +249,11 @@ fn constant(e: &Expr, what: &str) -> Result<(f64, D), Diagnostic> {
     }
     let v = f.eval(0.0);
     if !v.is_finite() {
-        return Err(bad(e.span, format!("{what} is not finite ({v})"), "write a finite constant"));
+        return Err(bad(
+            e.span,
+            format!("{what} is not finite ({v})"),
+            "write a finite constant",
+        ));
     }
     Ok((v, d))
 }
@@ -478,14 +487,22 @@ pub fn signal_names(m: &FlatModel) -> Vec<String> {
 }
 
 fn unknown_signal(span: Span, name: &str, what: &str, names: &[String]) -> Diagnostic {
-    Diagnostic::error(Code::UnknownName, span, format!("{what} `{name}` is not a signal of the model"))
-        .label("not an output, state, variable or input")
-        .suggest(name, names.iter().map(|s| s.as_str()), None)
+    Diagnostic::error(
+        Code::UnknownName,
+        span,
+        format!("{what} `{name}` is not a signal of the model"),
+    )
+    .label("not an output, state, variable or input")
+    .suggest(name, names.iter().map(|s| s.as_str()), None)
 }
 
 /// "No scenario named …", with the closest names.
 pub fn unknown_scenario(file: &File, name: &str) -> Diagnostic {
-    let names: Vec<&str> = file.scenarios.iter().map(|s| s.name.name.as_str()).collect();
+    let names: Vec<&str> = file
+        .scenarios
+        .iter()
+        .map(|s| s.name.name.as_str())
+        .collect();
     let list = if names.is_empty() {
         "(none)".to_string()
     } else {
@@ -496,11 +513,19 @@ pub fn unknown_scenario(file: &File, name: &str) -> Diagnostic {
         Span::default(),
         format!("no scenario named `{name}` in the file"),
     )
-    .suggest(name, names.iter().copied(), Some(format!("scenarios: {list}")))
+    .suggest(
+        name,
+        names.iter().copied(),
+        Some(format!("scenarios: {list}")),
+    )
 }
 
 /// Resolve the scenario `name` of `file` against its model (lowered by the caller).
-pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<ScenarioPlan, Vec<Diagnostic>> {
+pub fn lower_scenario(
+    file: &File,
+    name: &str,
+    m: &FlatModel,
+) -> Result<ScenarioPlan, Vec<Diagnostic>> {
     let Some(sc) = file.scenario(name) else {
         return Err(vec![unknown_scenario(file, name)]);
     };
@@ -510,7 +535,9 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
         model: sc.model.name.clone(),
         doc: sc.doc.clone(),
         duration: 0.0,
-        integrator: IntegratorSpec::Rk4 { step: DEFAULT_RK4_STEP },
+        integrator: IntegratorSpec::Rk4 {
+            step: DEFAULT_RK4_STEP,
+        },
         output_step: None,
         inputs: vec![],
         faults: vec![],
@@ -521,7 +548,9 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
         uncertain: vec![],
         seed: 1,
         start: None,
+        initial: vec![],
         breakpoints: vec![],
+        locate_events: true,
     };
     let items = scenario_items(file, sc)?;
     let signals = signal_names(m);
@@ -533,7 +562,11 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                 ScenarioItemKind::Duration(e) => {
                     let v = time_arg(e, "the duration")?;
                     if v <= 0.0 {
-                        return Err(bad(e.span, format!("the duration must be positive (got {v})"), "e.g. `duration 2 [s];`"));
+                        return Err(bad(
+                            e.span,
+                            format!("the duration must be positive (got {v})"),
+                            "e.g. `duration 2 [s];`",
+                        ));
                     }
                     plan.duration = v;
                     has_duration = true;
@@ -543,25 +576,55 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                         match opts.iter().find(|(k, _)| k.name == key) {
                             None => Ok(default),
                             Some((_, e)) => {
-                                let v = if time { time_arg(e, key)? } else { constant(e, key)?.0 };
-                                if v > 0.0 { Ok(v) } else {
-                                    Err(bad(e.span, format!("`{key}` must be positive (got {v})"), "give a positive value"))
+                                let v = if time {
+                                    time_arg(e, key)?
+                                } else {
+                                    constant(e, key)?.0
+                                };
+                                if v > 0.0 {
+                                    Ok(v)
+                                } else {
+                                    Err(bad(
+                                        e.span,
+                                        format!("`{key}` must be positive (got {v})"),
+                                        "give a positive value",
+                                    ))
                                 }
                             }
                         }
                     };
                     let allowed: &[&str] = match method.name.as_str() {
-                        "rk4" => &["step"],
-                        "rosenbrock" => &["rtol", "atol", "max_step"],
+                        "rk4" => &["step", "events"],
+                        "rosenbrock" => &["rtol", "atol", "max_step", "events"],
                         other => {
                             return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive, stiff: `rtol`, `atol`, `max_step`)"));
                         }
                     };
-                    if let Some((k, _)) = opts.iter().find(|(k, _)| !allowed.contains(&k.name.as_str())) {
-                        return Err(bad(k.span, format!("`{}` is not an option of `{}`", k.name, method.name), &format!("its options are: {}", allowed.join(", "))));
+                    if let Some((k, _)) = opts
+                        .iter()
+                        .find(|(k, _)| !allowed.contains(&k.name.as_str()))
+                    {
+                        return Err(bad(
+                            k.span,
+                            format!("`{}` is not an option of `{}`", k.name, method.name),
+                            &format!("its options are: {}", allowed.join(", ")),
+                        ));
+                    }
+                    if let Some((_, e)) = opts.iter().find(|(k, _)| k.name == "events") {
+                        let (v, _) = constant(e, "events")?;
+                        if v != 0.0 && v != 1.0 {
+                            return Err(bad(
+                                e.span,
+                                "`events` is 1 (locate the switching events) or 0 (step over them)",
+                                "e.g. `integrator rk4, step = 20 [us], events = 0;`",
+                            ));
+                        }
+                        plan.locate_events = v == 1.0;
                     }
                     plan.integrator = if method.name == "rk4" {
-                        IntegratorSpec::Rk4 { step: get("step", DEFAULT_RK4_STEP, true)? }
+                        IntegratorSpec::Rk4 {
+                            step: get("step", DEFAULT_RK4_STEP, true)?,
+                        }
                     } else {
                         IntegratorSpec::Rosenbrock {
                             rtol: get("rtol", 1e-6, false)?,
@@ -573,45 +636,108 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                 ScenarioItemKind::Input(p, e) => {
                     let n = p.dotted();
                     let Some(i) = input_index(&n) else {
-                        let names: Vec<&str> = m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
-                        return Err(Diagnostic::error(Code::UnknownName, p.span, format!("`{n}` is not an input of `{}`", m.name))
-                            .suggest(&n, names.iter().copied(), Some(format!("its inputs are: {}", names.join(", ")))));
+                        let names: Vec<&str> =
+                            m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
+                        return Err(Diagnostic::error(
+                            Code::UnknownName,
+                            p.span,
+                            format!("`{n}` is not an input of `{}`", m.name),
+                        )
+                        .suggest(
+                            &n,
+                            names.iter().copied(),
+                            Some(format!("its inputs are: {}", names.join(", "))),
+                        ));
                     };
                     if m.inputs[i].role == Role::Fault {
-                        return Err(bad(p.span, format!("`{n}` is a fault"), "inject faults with `fault NAME = bias(...) at T;`"));
+                        return Err(bad(
+                            p.span,
+                            format!("`{n}` is a fault"),
+                            "inject faults with `fault NAME = bias(...) at T;`",
+                        ));
                     }
                     let (f, d) = time_fn(e, &mut plan.breakpoints)?;
                     check_dim(d, m.inputs[i].signal.dim, e.span, &n)?;
                     plan.inputs.retain(|(k, _, _)| *k != n);
                     plan.inputs.push((n, i, f));
                 }
-                ScenarioItemKind::Fault { target, kind, args, at } => {
+                ScenarioItemKind::Fault {
+                    target,
+                    kind,
+                    args,
+                    at,
+                } => {
                     let n = target.dotted();
-                    let Some(i) = input_index(&n).filter(|&i| m.inputs[i].role == Role::Fault) else {
-                        let names: Vec<&str> = m.inputs.iter().filter(|i| i.role == Role::Fault).map(|i| i.signal.name.as_str()).collect();
-                        return Err(Diagnostic::error(Code::UnknownName, target.span, format!("`{n}` is not a fault of `{}`", m.name))
-                            .suggest(&n, names.iter().copied(), Some(format!("its faults are: {}", names.join(", ")))));
+                    let Some(i) = input_index(&n).filter(|&i| m.inputs[i].role == Role::Fault)
+                    else {
+                        let names: Vec<&str> = m
+                            .inputs
+                            .iter()
+                            .filter(|i| i.role == Role::Fault)
+                            .map(|i| i.signal.name.as_str())
+                            .collect();
+                        return Err(Diagnostic::error(
+                            Code::UnknownName,
+                            target.span,
+                            format!("`{n}` is not a fault of `{}`", m.name),
+                        )
+                        .suggest(
+                            &n,
+                            names.iter().copied(),
+                            Some(format!("its faults are: {}", names.join(", "))),
+                        ));
                     };
                     let onset = time_arg(at, "the onset")?;
                     if onset < 0.0 {
-                        return Err(bad(at.span, "the onset must not be negative", "e.g. `at 1 [s]`"));
+                        return Err(bad(
+                            at.span,
+                            "the onset must not be negative",
+                            "e.g. `at 1 [s]`",
+                        ));
                     }
                     let dim = m.inputs[i].signal.dim;
                     let argc = |k: usize| -> Result<(), Diagnostic> {
-                        if args.len() == k { Ok(()) } else {
-                            Err(Diagnostic::error(Code::Arity, kind.span, format!("`{}` takes {k} argument(s), got {}", kind.name, args.len())))
+                        if args.len() == k {
+                            Ok(())
+                        } else {
+                            Err(Diagnostic::error(
+                                Code::Arity,
+                                kind.span,
+                                format!(
+                                    "`{}` takes {k} argument(s), got {}",
+                                    kind.name,
+                                    args.len()
+                                ),
+                            ))
                         }
                     };
                     let amount = |k: usize, per_second: bool| -> Result<f64, Diagnostic> {
                         let (v, d) = constant(&args[k], "the amount")?;
-                        let d = if per_second { d.map(|x| x.mul(time_dim())) } else { d };
+                        let d = if per_second {
+                            d.map(|x| x.mul(time_dim()))
+                        } else {
+                            d
+                        };
                         check_dim(d, dim, args[k].span, &n)?;
                         Ok(v)
                     };
                     let fk = match kind.name.as_str() {
-                        "bias" => { argc(1)?; FaultKind::Bias { value: amount(0, false)? } }
-                        "drift" => { argc(1)?; FaultKind::Drift { rate: amount(0, true)? } }
-                        "stuck" => { argc(0)?; FaultKind::Stuck }
+                        "bias" => {
+                            argc(1)?;
+                            FaultKind::Bias {
+                                value: amount(0, false)?,
+                            }
+                        }
+                        "drift" => {
+                            argc(1)?;
+                            FaultKind::Drift {
+                                rate: amount(0, true)?,
+                            }
+                        }
+                        "stuck" => {
+                            argc(0)?;
+                            FaultKind::Stuck
+                        }
                         "gain" => {
                             argc(1)?;
                             let (g, d) = constant(&args[0], "the gain")?;
@@ -621,7 +747,13 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                         "noise" => {
                             argc(1)?;
                             let s = amount(0, false)?;
-                            if s < 0.0 { return Err(bad(args[0].span, "a standard deviation must not be negative", "e.g. `noise(0.5 [rad/s])`")); }
+                            if s < 0.0 {
+                                return Err(bad(
+                                    args[0].span,
+                                    "a standard deviation must not be negative",
+                                    "e.g. `noise(0.5 [rad/s])`",
+                                ));
+                            }
                             FaultKind::Noise { sigma: s }
                         }
                         "oscillation" => {
@@ -630,29 +762,51 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                             let (f, d) = constant(&args[1], "the frequency")?;
                             if let Some(d) = d {
                                 if d != Dim::NONE.div(time_dim()) {
-                                    return Err(Diagnostic::error(Code::UnitMismatch, args[1].span, format!("a frequency in `{d}`")).hint("write it in Hz"));
+                                    return Err(Diagnostic::error(
+                                        Code::UnitMismatch,
+                                        args[1].span,
+                                        format!("a frequency in `{d}`"),
+                                    )
+                                    .hint("write it in Hz"));
                                 }
                             }
                             let rad = matches!(&args[1].kind, ExprKind::Number { unit: Some(u), .. } if u.factors.iter().any(|(s, _, _)| s == "rad"));
                             let hz = if rad { f / std::f64::consts::TAU } else { f };
-                            if !(hz > 0.0) {
-                                return Err(bad(args[1].span, "the frequency must be positive", "e.g. `oscillation(1 [mm], 5 [Hz])`"));
+                            if hz.is_nan() || hz <= 0.0 {
+                                return Err(bad(
+                                    args[1].span,
+                                    "the frequency must be positive",
+                                    "e.g. `oscillation(1 [mm], 5 [Hz])`",
+                                ));
                             }
-                            FaultKind::Oscillation { amplitude: a, frequency: hz }
+                            FaultKind::Oscillation {
+                                amplitude: a,
+                                frequency: hz,
+                            }
                         }
                         other => {
                             let d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault injection `{other}`"))
-                                .suggest(other, ["bias", "drift", "stuck", "gain", "noise", "oscillation"].into_iter(), Some("injections: bias(v), drift(rate), stuck(), gain(g), noise(sigma), oscillation(amplitude, frequency)".into()));
+                                .suggest(other, ["bias", "drift", "stuck", "gain", "noise", "oscillation"], Some("injections: bias(v), drift(rate), stuck(), gain(g), noise(sigma), oscillation(amplitude, frequency)".into()));
                             return Err(d);
                         }
                     };
-                    let senses = m.inputs[i].senses.as_ref().and_then(|o| m.outputs.iter().position(|x| &x.signal.name == o));
+                    let senses = m.inputs[i]
+                        .senses
+                        .as_ref()
+                        .and_then(|o| m.outputs.iter().position(|x| &x.signal.name == o));
                     if matches!(fk, FaultKind::Stuck | FaultKind::Gain { .. }) && senses.is_none() {
                         return Err(bad(kind.span, format!("`{}` needs a sensor fault; `{n}` is not one", kind.name), "stuck and gain injections act on the sensed output; use bias, drift, noise or oscillation for this fault"));
                     }
                     plan.faults.retain(|f| f.fault != n);
                     plan.breakpoints.push(onset);
-                    plan.faults.push(Injection { fault: n, input: i, kind: fk, onset, senses, span: item.span });
+                    plan.faults.push(Injection {
+                        fault: n,
+                        input: i,
+                        kind: fk,
+                        onset,
+                        senses,
+                        span: item.span,
+                    });
                 }
                 ScenarioItemKind::Noise(p, e) | ScenarioItemKind::Quantization(p, e) => {
                     let n = p.dotted();
@@ -662,17 +816,33 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                     let (v, _) = constant(e, "the amount")?;
                     let noise = matches!(item.kind, ScenarioItemKind::Noise(..));
                     if v < 0.0 || (!noise && v == 0.0) {
-                        return Err(bad(e.span, format!("the amount must be {} (got {v})", if noise { "non-negative" } else { "positive" }), "e.g. `noise y_w = 0.5 [rad/s];`"));
+                        return Err(bad(
+                            e.span,
+                            format!(
+                                "the amount must be {} (got {v})",
+                                if noise { "non-negative" } else { "positive" }
+                            ),
+                            "e.g. `noise y_w = 0.5 [rad/s];`",
+                        ));
                     }
-                    let list = if noise { &mut plan.noise } else { &mut plan.quantization };
+                    let list = if noise {
+                        &mut plan.noise
+                    } else {
+                        &mut plan.quantization
+                    };
                     list.retain(|(k, _)| *k != n);
                     list.push((n, v));
                 }
                 ScenarioItemKind::Monitor(s) => {
                     if file.spec(&s.name).is_none() {
-                        let names: Vec<&str> = file.specs.iter().map(|s| s.name.name.as_str()).collect();
-                        return Err(Diagnostic::error(Code::UnknownModel, s.span, format!("no FDI specification named `{}`", s.name))
-                            .suggest(&s.name, names.iter().copied(), None));
+                        let names: Vec<&str> =
+                            file.specs.iter().map(|s| s.name.name.as_str()).collect();
+                        return Err(Diagnostic::error(
+                            Code::UnknownModel,
+                            s.span,
+                            format!("no FDI specification named `{}`", s.name),
+                        )
+                        .suggest(&s.name, names.iter().copied(), None));
                     }
                     plan.monitor = Some(s.name.clone());
                 }
@@ -687,52 +857,143 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
                 ScenarioItemKind::Uncertain(p, e) => {
                     let n = p.dotted();
                     let Some(&(_, nominal)) = m.parameters.iter().find(|(k, _)| *k == n) else {
-                        return Err(Diagnostic::error(Code::UnknownOverride, p.span, format!("`{}` has no parameter `{n}`", m.name))
-                            .suggest(&n, m.parameters.iter().map(|(k, _)| k.as_str()), Some("parameters are named by their instance path, e.g. `dt.k2`".into())));
+                        return Err(Diagnostic::error(
+                            Code::UnknownOverride,
+                            p.span,
+                            format!("`{}` has no parameter `{n}`", m.name),
+                        )
+                        .suggest(
+                            &n,
+                            m.parameters.iter().map(|(k, _)| k.as_str()),
+                            Some(
+                                "parameters are named by their instance path, e.g. `dt.k2`".into(),
+                            ),
+                        ));
                     };
                     let ExprKind::Call { func, args } = &e.kind else {
-                        return Err(bad(e.span, "expected `uniform(lo, hi)` or `relative(lo, hi)`", "e.g. `uncertain dt.k2 = relative(0.8, 1.3);`"));
+                        return Err(bad(
+                            e.span,
+                            "expected `uniform(lo, hi)` or `relative(lo, hi)`",
+                            "e.g. `uncertain dt.k2 = relative(0.8, 1.3);`",
+                        ));
                     };
                     if args.len() != 2 || !(func.name == "uniform" || func.name == "relative") {
                         return Err(bad(e.span, "expected `uniform(lo, hi)` or `relative(lo, hi)`", "`uniform` takes bounds in the parameter's unit, `relative` factors of its nominal value"));
                     }
                     let (a, _) = constant(&args[0], "the lower bound")?;
                     let (b, _) = constant(&args[1], "the upper bound")?;
-                    let (lo, hi) = if func.name == "relative" { (a * nominal, b * nominal) } else { (a, b) };
+                    let (lo, hi) = if func.name == "relative" {
+                        (a * nominal, b * nominal)
+                    } else {
+                        (a, b)
+                    };
                     let (lo, hi) = (lo.min(hi), lo.max(hi));
                     if a > b {
-                        return Err(bad(e.span, "the lower bound is above the upper bound", "write `(lo, hi)`"));
+                        return Err(bad(
+                            e.span,
+                            "the lower bound is above the upper bound",
+                            "write `(lo, hi)`",
+                        ));
                     }
                     plan.uncertain.retain(|u| u.parameter != n);
-                    plan.uncertain.push(Uncertain { parameter: n, nominal, lo, hi });
+                    plan.uncertain.push(Uncertain {
+                        parameter: n,
+                        nominal,
+                        lo,
+                        hi,
+                    });
                 }
                 ScenarioItemKind::Seed(e) => {
                     let (v, _) = constant(e, "the seed")?;
                     if v < 0.0 || v != v.trunc() || v > 2f64.powi(53) {
-                        return Err(bad(e.span, "the seed must be a non-negative integer", "e.g. `seed 42;`"));
+                        return Err(bad(
+                            e.span,
+                            "the seed must be a non-negative integer",
+                            "e.g. `seed 42;`",
+                        ));
                     }
                     plan.seed = v as u64;
                 }
                 ScenarioItemKind::Start(p) => {
-                    let known = m.operating_points.iter().map(|o| o.name.clone()).chain(m.trims.iter().map(|t| t.name.clone())).collect::<Vec<_>>();
+                    let known = m
+                        .operating_points
+                        .iter()
+                        .map(|o| o.name.clone())
+                        .chain(m.trims.iter().map(|t| t.name.clone()))
+                        .collect::<Vec<_>>();
                     if !known.contains(&p.name) {
-                        return Err(Diagnostic::error(Code::UnknownName, p.span, format!("`{}` has no operating point or trim `{}`", m.name, p.name))
-                            .suggest(&p.name, known.iter().map(|s| s.as_str()), None));
+                        return Err(Diagnostic::error(
+                            Code::UnknownName,
+                            p.span,
+                            format!("`{}` has no operating point or trim `{}`", m.name, p.name),
+                        )
+                        .suggest(
+                            &p.name,
+                            known.iter().map(|s| s.as_str()),
+                            None,
+                        ));
                     }
                     plan.start = Some(p.name.clone());
                 }
                 ScenarioItemKind::OutputStep(e) => {
                     let v = time_arg(e, "the output step")?;
                     if v <= 0.0 {
-                        return Err(bad(e.span, "the output step must be positive", "e.g. `output_step 1 [ms];`"));
+                        return Err(bad(
+                            e.span,
+                            "the output step must be positive",
+                            "e.g. `output_step 1 [ms];`",
+                        ));
                     }
                     plan.output_step = Some(v);
                 }
                 ScenarioItemKind::Extends(_) => {}
+                ScenarioItemKind::Initial(p, e) => {
+                    let n = p.dotted();
+                    let Some(i) = m.states.iter().position(|s| s.name == n) else {
+                        let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
+                        return Err(Diagnostic::error(
+                            Code::UnknownName,
+                            p.span,
+                            format!("`{n}` is not a state of `{}`", m.name),
+                        )
+                        .suggest(
+                            &n,
+                            names.iter().copied(),
+                            Some(format!("its states are: {}", names.join(", "))),
+                        ));
+                    };
+                    let (v, d) = constant(e, "the initial value")?;
+                    check_dim(d, m.states[i].dim, e.span, &n)?;
+                    plan.initial.retain(|(k, _)| *k != i);
+                    plan.initial.push((i, v));
+                }
                 ScenarioItemKind::Unknown(w) => {
-                    let words = ["extends", "duration", "integrator", "input", "fault", "noise", "quantization", "monitor", "measure", "uncertain", "seed", "start", "output_step"];
-                    return Err(Diagnostic::error(Code::UnknownKeyword, w.span, format!("`{}` is not a scenario statement", w.name))
-                        .suggest(&w.name, words.into_iter(), Some(format!("scenario statements: {}", words.join(", ")))));
+                    let words = [
+                        "extends",
+                        "initial",
+                        "duration",
+                        "integrator",
+                        "input",
+                        "fault",
+                        "noise",
+                        "quantization",
+                        "monitor",
+                        "measure",
+                        "uncertain",
+                        "seed",
+                        "start",
+                        "output_step",
+                    ];
+                    return Err(Diagnostic::error(
+                        Code::UnknownKeyword,
+                        w.span,
+                        format!("`{}` is not a scenario statement", w.name),
+                    )
+                    .suggest(
+                        &w.name,
+                        words,
+                        Some(format!("scenario statements: {}", words.join(", "))),
+                    ));
                 }
             }
             Ok(())
@@ -742,9 +1003,16 @@ pub fn lower_scenario(file: &File, name: &str, m: &FlatModel) -> Result<Scenario
         }
     }
     if !has_duration && diags.is_empty() {
-        diags.push(bad(sc.name.span, format!("scenario `{name}` has no duration"), "add `duration 2 [s];`"));
+        diags.push(bad(
+            sc.name.span,
+            format!("scenario `{name}` has no duration"),
+            "add `duration 2 [s];`",
+        ));
     }
-    if let Some(d) = (diags.is_empty()).then(|| check_step(&plan, sc.name.span)).flatten() {
+    if let Some(d) = (diags.is_empty())
+        .then(|| check_step(&plan, sc.name.span))
+        .flatten()
+    {
         diags.push(d);
     }
     if !diags.is_empty() {
@@ -770,17 +1038,39 @@ fn scenario_items(
         _ => None,
     }) {
         let Some(b) = file.scenario(&base) else {
-            let names: Vec<&str> = file.scenarios.iter().map(|s| s.name.name.as_str()).collect();
-            return Err(vec![Diagnostic::error(Code::UnknownName, span, format!("no scenario named `{base}` to extend"))
-                .suggest(&base, names.iter().copied(), None)]);
+            let names: Vec<&str> = file
+                .scenarios
+                .iter()
+                .map(|s| s.name.name.as_str())
+                .collect();
+            return Err(vec![Diagnostic::error(
+                Code::UnknownName,
+                span,
+                format!("no scenario named `{base}` to extend"),
+            )
+            .suggest(&base, names.iter().copied(), None)]);
         };
         if chain.iter().any(|c| c.name.name == base) {
-            return Err(vec![Diagnostic::error(Code::BadScenario, span, format!("scenario `{}` extends itself through `{base}`", sc.name.name))
-                .hint("remove the cycle of `extends`")]);
+            return Err(vec![Diagnostic::error(
+                Code::BadScenario,
+                span,
+                format!(
+                    "scenario `{}` extends itself through `{base}`",
+                    sc.name.name
+                ),
+            )
+            .hint("remove the cycle of `extends`")]);
         }
         if b.model.name != sc.model.name {
-            return Err(vec![Diagnostic::error(Code::BadScenario, span, format!("`{base}` is a scenario for `{}`, not `{}`", b.model.name, sc.model.name))
-                .hint("a scenario extends scenarios of the same model")]);
+            return Err(vec![Diagnostic::error(
+                Code::BadScenario,
+                span,
+                format!(
+                    "`{base}` is a scenario for `{}`, not `{}`",
+                    b.model.name, sc.model.name
+                ),
+            )
+            .hint("a scenario extends scenarios of the same model")]);
         }
         chain.push(b);
         cur = b;
@@ -793,13 +1083,18 @@ fn scenario_items(
                 ScenarioItemKind::Input(p, _) => p.dotted(),
                 ScenarioItemKind::Fault { target, .. } => target.dotted(),
                 ScenarioItemKind::Extends(_) => "extends".to_string(),
+                ScenarioItemKind::Initial(p, _) => format!("initial {}", p.dotted()),
                 _ => continue,
             };
             if let Some((_, first)) = seen.iter().find(|(k, _)| *k == key) {
                 diags.push(
-                    Diagnostic::error(Code::Duplicate, i.span, format!("`{key}` is set twice in scenario `{}`", s.name.name))
-                        .label("set again here")
-                        .related(*first, "first set here"),
+                    Diagnostic::error(
+                        Code::Duplicate,
+                        i.span,
+                        format!("`{key}` is set twice in scenario `{}`", s.name.name),
+                    )
+                    .label("set again here")
+                    .related(*first, "first set here"),
                 );
             } else {
                 seen.push((key, i.span));
@@ -809,7 +1104,11 @@ fn scenario_items(
     if !diags.is_empty() {
         return Err(diags);
     }
-    Ok(chain.iter().rev().flat_map(|s| s.items.iter().cloned()).collect())
+    Ok(chain
+        .iter()
+        .rev()
+        .flat_map(|s| s.items.iter().cloned())
+        .collect())
 }
 
 /// The most steps a run may take (a step far too small for the duration
@@ -824,7 +1123,10 @@ fn check_step(plan: &ScenarioPlan, span: Span) -> Option<Diagnostic> {
     (plan.duration / step > MAX_STEPS).then(|| {
         bad(
             span,
-            format!("{} s at steps of {step:e} s is more than {MAX_STEPS:e} steps", plan.duration),
+            format!(
+                "{} s at steps of {step:e} s is more than {MAX_STEPS:e} steps",
+                plan.duration
+            ),
             "use a larger step or the adaptive `rosenbrock` integrator",
         )
     })

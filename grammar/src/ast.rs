@@ -393,6 +393,8 @@ pub enum ScenarioItemKind {
     OutputStep(Expr),
     /// `extends BASE;`
     Extends(Ident),
+    /// `initial STATE = value;`
+    Initial(Path, Expr),
     Unknown(Ident),
 }
 

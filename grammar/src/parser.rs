@@ -563,14 +563,13 @@ fn scenario_item(p: Pair<Rule>) -> ScenarioItem {
             ScenarioItemKind::Quantization(path_of(&inner[0]), first_expr(&inner))
         }
         Rule::scn_monitor => ScenarioItemKind::Monitor(ident(inner[0].clone())),
-        Rule::scn_measure => {
-            ScenarioItemKind::Measure(ident(inner[0].clone()), path_of(&inner[1]))
-        }
+        Rule::scn_measure => ScenarioItemKind::Measure(ident(inner[0].clone()), path_of(&inner[1])),
         Rule::scn_uncertain => ScenarioItemKind::Uncertain(path_of(&inner[0]), first_expr(&inner)),
         Rule::scn_seed => ScenarioItemKind::Seed(first_expr(&inner)),
         Rule::scn_start => ScenarioItemKind::Start(ident(inner[0].clone())),
         Rule::scn_sample => ScenarioItemKind::OutputStep(first_expr(&inner)),
         Rule::scn_extends => ScenarioItemKind::Extends(ident(inner[0].clone())),
+        Rule::scn_initial => ScenarioItemKind::Initial(path_of(&inner[0]), first_expr(&inner)),
         _ => ScenarioItemKind::Unknown(ident(inner[0].clone())),
     };
     ScenarioItem { kind, span: sp }

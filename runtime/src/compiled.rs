@@ -114,7 +114,7 @@ impl Builder {
                 Op::Div(a, b) => Ins::Div(s(a), s(b)),
                 Op::Neg(a) => Ins::Neg(s(a)),
                 Op::Pow(a, b) => match arena.constant(b) {
-                    Some(e) if e == 2.0 => Ins::Square(s(a)),
+                    Some(2.0) => Ins::Square(s(a)),
                     Some(e) if e == e.round() && e.abs() < 64.0 => Ins::PowI(s(a), e as i32),
                     _ => Ins::Pow(s(a), s(b)),
                 },
@@ -381,7 +381,10 @@ impl CompiledModel {
                 }
             }
             if let Some(b) = explicit.take() {
-                segments.push(Segment::Explicit(Program { ins: b.ins, roots: vec![] }));
+                segments.push(Segment::Explicit(Program {
+                    ins: b.ins,
+                    roots: vec![],
+                }));
             }
             let mut roots: Vec<NodeId> = comp.iter().map(|&i| residuals[i]).collect();
             let mut at = Vec::new();
@@ -402,7 +405,10 @@ impl CompiledModel {
             }));
         }
         if let Some(b) = explicit.take() {
-            segments.push(Segment::Explicit(Program { ins: b.ins, roots: vec![] }));
+            segments.push(Segment::Explicit(Program {
+                ins: b.ins,
+                roots: vec![],
+            }));
         }
         let nblocks = components.len();
 
@@ -576,11 +582,7 @@ impl CompiledModel {
             }
         }
         Err(SolveFailure {
-            unknowns: b
-                .unknowns
-                .iter()
-                .map(|&v| self.var_label(v))
-                .collect(),
+            unknowns: b.unknowns.iter().map(|&v| self.var_label(v)).collect(),
             residual: last,
         })
     }

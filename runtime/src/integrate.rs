@@ -45,14 +45,8 @@ pub trait Dynamics {
 /// The integration method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Method {
-    Rk4 {
-        step: f64,
-    },
-    Rosenbrock {
-        rtol: f64,
-        atol: f64,
-        max_step: f64,
-    },
+    Rk4 { step: f64 },
+    Rosenbrock { rtol: f64, atol: f64, max_step: f64 },
 }
 
 impl Method {
@@ -244,7 +238,8 @@ impl Integrator {
             }
             self.fixed_step(sys, mid)?;
             sys.switches(self.t + mid, &self.buf.xn, &mut s)?;
-            let any = (0..s.len()).any(|k| sign_changed(self.s_old[k], s[k]) && t - last[k] > window);
+            let any =
+                (0..s.len()).any(|k| sign_changed(self.s_old[k], s[k]) && t - last[k] > window);
             if any {
                 hi = mid;
                 g_hi = s[i];
@@ -261,10 +256,19 @@ impl Integrator {
                 side = 1;
             }
         }
-        // Stop just past the crossing.
-        self.fixed_step(sys, hi)?;
-        sys.switches(self.t + hi, &self.buf.xn, &mut self.s_old)?;
-        self.t += hi;
+        // Up to the crossing on the old side (every stage of this step sees
+        // the old piece), then across it in a step of at most the
+        // tolerance: the stages of a step ending on the far side would mix
+        // the two pieces, an error of the step times the jump.
+        if lo > 0.0 {
+            self.fixed_step(sys, lo)?;
+            self.t += lo;
+            std::mem::swap(&mut self.x, &mut self.buf.xn);
+            self.stats.steps += 1;
+        }
+        self.fixed_step(sys, hi - lo)?;
+        sys.switches(self.t + (hi - lo), &self.buf.xn, &mut self.s_old)?;
+        self.t += hi - lo;
         std::mem::swap(&mut self.x, &mut self.buf.xn);
         self.stats.steps += 1;
         self.stats.events += 1;
@@ -401,8 +405,8 @@ impl Integrator {
         sys.rhs(t + h, &b.xn, &mut b.k4)?;
         self.stats.rhs += 1;
         for i in 0..n {
-            b.k3[i] = b.k4[i] - e32 * (b.k2[i] - b.f1[i]) - 2.0 * (b.k1[i] - b.f0[i])
-                + h * d * b.ft[i];
+            b.k3[i] =
+                b.k4[i] - e32 * (b.k2[i] - b.f1[i]) - 2.0 * (b.k1[i] - b.f0[i]) + h * d * b.ft[i];
         }
         crate::compiled::lu_apply(&b.w, n, &b.piv, &mut b.k3);
         let mut err = 0.0f64;
@@ -428,7 +432,6 @@ fn check_finite(x: &[f64], t: f64) -> Result<(), String> {
 fn sign_changed(a: f64, b: f64) -> bool {
     (a < 0.0 && b >= 0.0) || (a > 0.0 && b <= 0.0)
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -238,7 +238,9 @@ impl Monitor {
                 }
             }
             let mut piv = vec![0; n];
-            if crate::compiled::lu_solve(&mut m, n, &mut piv, &mut rhs) && rhs.iter().all(|x| x.is_finite()) {
+            if crate::compiled::lu_solve(&mut m, n, &mut piv, &mut rhs)
+                && rhs.iter().all(|x| x.is_finite())
+            {
                 self.x[i].copy_from_slice(&rhs);
             } else {
                 all = false;

@@ -105,10 +105,18 @@ impl MonitorTrace {
         }
     }
 
-    /// Run the bank on recorded inputs (declared units, one row per sample).
-    pub fn replay(bank: &FilterBank, time: &[f64], rows: &[Vec<f64>]) -> Result<MonitorTrace, String> {
+    /// Run the bank on recorded inputs (declared units, one row per
+    /// sample), started settled on the first row as in a simulation.
+    pub fn replay(
+        bank: &FilterBank,
+        time: &[f64],
+        rows: &[Vec<f64>],
+    ) -> Result<MonitorTrace, String> {
         let mut mon = Monitor::new(bank)?;
         let mut tr = MonitorTrace::new(bank);
+        if let Some(first) = rows.first() {
+            mon.settle(first);
+        }
         for (t, w) in time.iter().zip(rows) {
             tr.push(*t, w, &mut mon);
         }
@@ -167,6 +175,8 @@ pub struct Run {
     /// Onsets of the injected faults: (fault, time).
     pub onsets: Vec<(String, f64)>,
     pub final_state: Vec<f64>,
+    /// Times of the located switching events.
+    pub events: Vec<f64>,
 }
 
 /// The simulated plant: the compiled model with the scenario's inputs.
@@ -222,9 +232,10 @@ impl Plant<'_> {
     /// injections act on the sensed output as the model computes it
     /// without the faults (a solve with them at 0).
     fn inputs(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
-        let needs_true = self.plan.faults.iter().any(|f| {
-            t >= f.onset && matches!(f.kind, FaultKind::Gain { .. } | FaultKind::Stuck)
-        });
+        let needs_true =
+            self.plan.faults.iter().any(|f| {
+                t >= f.onset && matches!(f.kind, FaultKind::Gain { .. } | FaultKind::Stuck)
+            });
         if needs_true {
             self.true_outputs(t, x)?;
         } else {
@@ -286,7 +297,11 @@ impl Dynamics for Plant<'_> {
         self.model.nx()
     }
     fn nswitch(&self) -> usize {
-        self.model.nswitch()
+        if self.plan.locate_events {
+            self.model.nswitch()
+        } else {
+            0
+        }
     }
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
         self.at(t, x)?;
@@ -316,12 +331,21 @@ impl Dynamics for Plant<'_> {
 /// operating point or trim, or zero, solved on the nonlinear model.
 pub fn starting_point(m: &mut FlatModel, plan: &ScenarioPlan) -> Result<Point, String> {
     let has_point = !m.operating_points.is_empty() || !m.trims.is_empty();
-    if plan.start.is_none() && !has_point {
-        return Ok(m.zero_point());
-    }
-    fdic_compiler::solve_point(m, plan.start.as_deref(), fdic_compiler::expr::Mode::Simulation)
+    let mut p = if plan.start.is_none() && !has_point {
+        m.zero_point()
+    } else {
+        fdic_compiler::solve_point(
+            m,
+            plan.start.as_deref(),
+            fdic_compiler::expr::Mode::Simulation,
+        )
         .map(|p| p.point)
-        .map_err(|d| format!("the starting point: {}", d.message))
+        .map_err(|d| format!("the starting point: {}", d.message))?
+    };
+    for &(i, v) in &plan.initial {
+        p.x[i] = v;
+    }
+    Ok(p)
 }
 
 /// The default sample spacing without a monitor or an output step (1 ms).
@@ -408,7 +432,7 @@ pub fn run(
         solved_at: None,
     };
     // Algebraic variables start from the point's values (Newton's guess).
-    let mut integ = Integrator::new(method, 0.0, &start.x, model.nswitch());
+    let mut integ = Integrator::new(method, 0.0, &start.x, plant.nswitch());
 
     let mut columns: Vec<Column> = vec![Column {
         name: "t".into(),
@@ -419,17 +443,29 @@ pub fn run(
     let mut recorded: Vec<(Source, f64)> = Vec::new();
     for (name, i, _) in &plan.inputs {
         let (unit, scale) = unit_of(&m.inputs[*i].signal);
-        columns.push(Column { name: name.clone(), unit, values: vec![] });
+        columns.push(Column {
+            name: name.clone(),
+            unit,
+            values: vec![],
+        });
         recorded.push((Source::Input(*i), scale));
     }
     for f in &plan.faults {
         let (unit, scale) = unit_of(&m.inputs[f.input].signal);
-        columns.push(Column { name: f.fault.clone(), unit, values: vec![] });
+        columns.push(Column {
+            name: f.fault.clone(),
+            unit,
+            values: vec![],
+        });
         recorded.push((Source::Input(f.input), scale));
     }
     for (i, o) in m.outputs.iter().enumerate() {
         let (unit, scale) = unit_of(&o.signal);
-        columns.push(Column { name: o.signal.name.clone(), unit, values: vec![] });
+        columns.push(Column {
+            name: o.signal.name.clone(),
+            unit,
+            values: vec![],
+        });
         recorded.push((Source::Output(i), scale));
     }
     let n_samples = (plan.duration / ts).round() as usize;
@@ -501,8 +537,13 @@ pub fn run(
         columns,
         monitor: monitor.map(|(_, t)| t),
         stats: integ.stats,
-        onsets: plan.faults.iter().map(|f| (f.fault.clone(), f.onset)).collect(),
+        onsets: plan
+            .faults
+            .iter()
+            .map(|f| (f.fault.clone(), f.onset))
+            .collect(),
         final_state: integ.x.clone(),
+        events: integ.event_times.clone(),
     })
 }
 

@@ -234,6 +234,9 @@ mod tests {
         // r2 alone above its threshold after the onset names f2: wrong.
         let o = score(&tr, "S", 0, vec![], &inj, &[10.0, 1.0], 1);
         assert!(o.wrong_isolation && o.detection_time.is_none());
-        assert_eq!(thresholds_from(&[vec![1.0, 0.0], vec![2.0, 0.0]], 1.5), vec![Some(3.0), None]);
+        assert_eq!(
+            thresholds_from(&[vec![1.0, 0.0], vec![2.0, 0.0]], 1.5),
+            vec![Some(3.0), None]
+        );
     }
 }

@@ -7,7 +7,8 @@ use fdic_compiler::model::Point;
 use fdic_runtime::compiled::CompiledModel;
 
 fn load(name: &str) -> fdic_compiler::model::FlatModel {
-    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/ema.ema")).unwrap();
+    let src =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/ema.ema")).unwrap();
     let file = fdic_grammar::parser::parse(&src).unwrap();
     fdic_compiler::lower(&file, name).unwrap()
 }
@@ -24,21 +25,33 @@ fn benchmark_residuals_vanish_at_solved_points() {
     for trial in 0..20 {
         let x: Vec<f64> = (0..c.nx())
             .map(|_| {
-                rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                rng = rng
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e-3
             })
             .collect();
-        let u: Vec<f64> = (0..c.nu()).map(|i| if i == 0 { 1e-3 * trial as f64 } else { 10.0 }).collect();
+        let u: Vec<f64> = (0..c.nu())
+            .map(|i| if i == 0 { 1e-3 * trial as f64 } else { 10.0 })
+            .collect();
         c.solve(&x, &u, &mut ws).unwrap();
         let mut xdot = vec![0.0; c.nx()];
         let mut z = vec![0.0; c.nz()];
         c.derivatives(&ws, &mut xdot);
         c.algebraics(&ws, &mut z);
-        let p = Point { xdot: xdot.clone(), x: x.clone(), z, u: u.clone() };
+        let p = Point {
+            xdot: xdot.clone(),
+            x: x.clone(),
+            z,
+            u: u.clone(),
+        };
         let (f, _) = m.evaluate(Mode::Simulation, &p);
         let scale = 1.0 + xdot.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let worst = f.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(worst <= 1e-9 * scale, "trial {trial}: residual {worst:e} (scale {scale:e})");
+        assert!(
+            worst <= 1e-9 * scale,
+            "trial {trial}: residual {worst:e} (scale {scale:e})"
+        );
     }
 }
 

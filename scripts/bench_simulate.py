@@ -1,0 +1,240 @@
+#!/usr/bin/env python3
+"""Side-by-side timing of the nonlinear EMA benchmark with the bank in the loop.
+
+Three runs of the same model (`EmaBenchmark`, scenario `Manoeuvre` of
+models/ema.ema), the same fixed step (RK4, 20 us) and the same bank
+(`PaperFast`, 10 kHz):
+
+  fdic         `fdic simulate models/ema.ema --scenario Manoeuvre`
+               (event location off, as in the two peers: --no-events)
+  handwritten  `examples/ema_handwritten.rs`: the right-hand side written
+               by hand in Rust, the same integrator and monitor
+  scipy        this script: the right-hand side in Python, integrated by
+               scipy.integrate.solve_ivp (RK45 held at the same 20 us step),
+               the bank's filters applied to the 10 kHz samples
+
+Before comparing times it checks that the three agree: the residuals' peaks
+to 1e-6 relative between fdic and the hand-written Rust (the same
+arithmetic), to 1e-3 with scipy (another integrator).
+
+Usage: python3 scripts/bench_simulate.py [--duration S] [--runs N] [--scipy-duration S]
+Needs scipy (pip install scipy) for the scipy column; prints medians.
+"""
+import argparse
+import json
+import math
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run(cmd):
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed:\n{p.stdout}{p.stderr}")
+    return wall, p.stdout
+
+
+def fdic_peaks(out):
+    peaks = []
+    for line in out.splitlines():
+        m = re.match(r"\s+(r\d+)\s+\S+\s+\S+\s+(\S+)\s", line)
+        if m:
+            peaks.append(float(m.group(2)))
+    return peaks
+
+
+def handwritten_peaks(out):
+    m = re.search(r"peaks \|r\| ([^;]+);", out)
+    return [float(x) for x in m.group(1).split()]
+
+
+# ---- the model in Python, equation for equation as in models/ema.ema ----
+PI = math.pi
+N1, N2 = 2.5, 2.0
+N3 = 2 * PI / 5e-3
+STAGES = [
+    dict(j=5.0e-5 / N1**2, c=2.0e4 / N1**2, d=2.0 / N1**2, df=1e-3 / N1**2, n=N1, b=1.0e-3 * N1, ef=0.98, eb=0.98),
+    dict(j=(2.0e-4 + 2.4e-4) / N2**2, c=5.0e4 / N2**2, d=5.0 / N2**2, df=3e-3 / N2**2, n=N2, b=2.0e-3 * N2, ef=0.98, eb=0.98),
+    dict(j=2.0 / N3**2, c=2.0e8 / N3**2, d=4.0e3 / N3**2, df=5e-3, n=N3, b=10e-6 * N3, ef=0.90, eb=0.85),
+]
+
+
+def deadzone(x, w):
+    h = 0.5 * w
+    return x - h if x > h else (x + h if x < -h else 0.0)
+
+
+def sign(x):
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+def sat(x, lim):
+    return max(-lim, min(lim, x))
+
+
+def spring(s, phi_in, w_in, phi, w):
+    return s["c"] * deadzone(phi_in - phi, s["b"]) + s["d"] * (w_in - w)
+
+
+def accel(s, m, w, m_next):
+    tau = m_next / s["n"]
+    driving = 0.5 * (1 + sign(w * tau))
+    loss = ((1 / s["ef"] - 1) * driving + (1 - s["eb"]) * (1 - driving)) * abs(tau) * math.tanh(w / 0.2)
+    return (m - s["df"] * w - tau - loss) / s["j"]
+
+
+def smooth(t, t0, w):
+    if t <= t0:
+        return 0.0
+    if t >= t0 + w:
+        return 1.0
+    return 0.5 * (1 - math.cos(PI * (t - t0) / w))
+
+
+def x_ref(t):
+    return (15e-3 * smooth(t, 2, 0.6) - 30e-3 * smooth(t, 6, 1.2) + 15e-3 * smooth(t, 10, 0.6)
+            + 10e-3 * math.sin(PI * (t - 12)) * (smooth(t, 12, 1) - smooth(t, 19, 1)))
+
+
+def m_hinge(t):
+    return (-200 * smooth(t, 0, 0.5) + 120 * math.sin(2 * PI * 0.3 * t)
+            + 80 * math.sin(2 * PI * 1.1 * t + 1) + 40 * math.sin(2 * PI * 2.7 * t + 2))
+
+
+def controller(t, x):
+    phi_m, w_m, i_m = x[0], x[1], x[2]
+    x_a = x[7] / N3
+    r = 1 / (N1 * N2 * N3)
+    w_ref = sat(24 * (x_ref(t) - x_a) / r, 420)
+    e_w = w_ref - w_m
+    i_ref = sat(1.22 * e_w + x[13], 75)
+    e_i = i_ref - i_m
+    u = sat(2.51 * e_i + x[14], 250)
+    return x_a, e_w, e_i, u
+
+
+def rhs(t, x):
+    phi_m, w_m, i_m, p1, w1, p2, w2, p3, w3, x_h, v_h, phi_s, w_s = x[:13]
+    x_a, e_w, e_i, u = controller(t, x)
+    l = math.sqrt(0.075**2 - x_a**2)
+    f_act = 1.0e8 * (x_a - l * phi_s + x_h)
+    g1, g2, sc = STAGES
+    m1 = spring(g1, phi_m, w_m, p1, w1)
+    m2 = spring(g2, p1 / N1, w1 / N1, p2, w2)
+    m3 = spring(sc, p2 / N2, w2 / N2, p3, w3)
+    k_u = 0.14 * (1 - 0.08 * (i_m / 75) ** 2)
+    t_f = (0.08 + 0.04 * math.exp(-(w_m / 2) ** 2)) * math.tanh(w_m / 0.2)
+    return [
+        w_m,
+        (-2.0e-4 * w_m + k_u * i_m + 0.05 * math.sin(24 * phi_m) - t_f - m1) / 5.0e-4,
+        (-w_m * k_u - 0.12 * i_m + u) / 0.5e-3,
+        w1, accel(g1, m1, w1, m2),
+        w2, accel(g2, m2, w2, m3),
+        w3, accel(sc, m3, w3, f_act),
+        v_h, -(2.0e4 * v_h + 1.0e8 * x_h + f_act) / 10,
+        w_s, (-6.5e3 * phi_s + m_hinge(t) - 100 * w_s + f_act * l) / 4,
+        95.8 * e_w,
+        603 * e_i,
+    ]
+
+
+def scipy_run(duration, bank):
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    ts = bank["sample_time"]
+    t_eval = np.arange(0, round(duration / ts) + 1) * ts
+    t0 = time.perf_counter()
+    sol = solve_ivp(rhs, (0, duration), [0.0] * 15, method="RK45", t_eval=t_eval,
+                    first_step=20e-6, max_step=20e-6, rtol=1e10, atol=1e10)
+    if not sol.success:
+        sys.exit(f"solve_ivp: {sol.message}")
+    # The bank on the samples: v = scale (w - offset), x+ = A x + B v, r = C x + D v,
+    # started settled (x = (I - A)^-1 B v0) as the runtime does.
+    names = [i["name"] for i in bank["inputs"]]
+    scale = np.array([i["scale"] for i in bank["inputs"]])
+    offset = np.array([i["offset"] for i in bank["inputs"]])
+    peaks = []
+    samples = []
+    for k in range(sol.t.size):
+        t, x = sol.t[k], sol.y[:, k]
+        x_a, _, _, u = controller(t, x)
+        sig = {"y_phi": x[0], "y_w": x[1], "y_I": x[2], "y_x": x_a, "U": u}
+        samples.append([sig[n] for n in names])
+    w = np.array(samples) / scale
+    v = scale * (w - offset)
+    m = v.shape[1]
+    for res in bank["residuals"]:
+        f = res["filter"]
+        n = len(f["a"])
+        a = np.array(f["a"], dtype=float).reshape(n, n)
+        b = np.array(f["b"], dtype=float).reshape(n, m)
+        c = np.array(f["c"], dtype=float).reshape(1, n)
+        d = np.array(f["d"], dtype=float).reshape(1, m)
+        xs = np.linalg.solve(np.eye(n) - a, b @ v[0]) if n else np.zeros(0)
+        peak = 0.0
+        for k in range(v.shape[0]):
+            r = float((c @ xs + d @ v[k])[0])
+            peak = max(peak, abs(r))
+            xs = a @ xs + b @ v[k]
+        peaks.append(peak)
+    return time.perf_counter() - t0, peaks
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
+    ap.add_argument("--runs", type=int, default=3, help="runs of fdic and of the hand-written Rust (median)")
+    ap.add_argument("--scipy-duration", type=float, default=None,
+                    help="simulated seconds for scipy (default: --duration); its time is scaled to --duration")
+    args = ap.parse_args()
+    run(["cargo", "build", "--release", "--quiet", "--bin", "fdic", "--example", "ema_handwritten"])
+    fdic = os.path.join(ROOT, "target", "release", "fdic")
+    hand = os.path.join(ROOT, "target", "release", "examples", "ema_handwritten")
+    d = str(args.duration)
+    tf, th = [], []
+    for _ in range(args.runs):
+        w, out_f = run([fdic, "simulate", "models/ema.ema", "--scenario", "Manoeuvre", "--duration", d, "--no-events"])
+        tf.append(w)
+        w, out_h = run([hand, d])
+        th.append(w)
+    pf, ph = fdic_peaks(out_f), handwritten_peaks(out_h)
+    for a, b in zip(pf, ph):
+        if abs(a - b) > 1e-6 * max(abs(a), abs(b)) + 1e-12:
+            sys.exit(f"fdic and the hand-written Rust disagree: peaks {pf} against {ph}")
+    print(f"EMA benchmark, {args.duration} s simulated, RK4 at 20 us, bank PaperFast at 10 kHz in the loop")
+    print(f"  peaks |r| (fdic): {pf}  (hand-written Rust agrees to 1e-6)")
+    mf, mh = statistics.median(tf), statistics.median(th)
+    print(f"  fdic simulate        {mf:8.3f} s  (median of {args.runs}, whole process)")
+    print(f"  hand-written Rust    {mh:8.3f} s  (median of {args.runs}, whole process; fdic / hand-written = {mf / mh:.2f})")
+    try:
+        import scipy  # noqa: F401
+    except ImportError:
+        print("  scipy: not installed (pip install scipy)")
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        run([fdic, "synthesize", "models/ema.ema", "--spec", "PaperFast", "--out", tmp])
+        with open(os.path.join(tmp, "PaperFast.bank.json")) as f:
+            bank = json.load(f)
+    sd = args.scipy_duration or args.duration
+    ws, ps = scipy_run(sd, bank)
+    scaled = ws * args.duration / sd
+    note = "" if sd == args.duration else f", {sd} s run scaled by {args.duration / sd:g}"
+    if sd == args.duration:
+        for a, b in zip(pf, ps):
+            if abs(a - b) > 1e-3 * max(abs(a), abs(b)) + 1e-12:
+                print(f"  warning: scipy's peaks {ps} differ from fdic's {pf} by more than 1e-3")
+    print(f"  scipy solve_ivp      {scaled:8.3f} s  (one run{note}; scipy / fdic = {scaled / mf:.1f})")
+
+
+if __name__ == "__main__":
+    main()
