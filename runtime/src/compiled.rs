@@ -481,7 +481,15 @@ impl CompiledModel {
             .segments
             .iter()
             .map(|s| match s {
-                Segment::Explicit(p) => format!("explicit {}", p.len()),
+                Segment::Explicit(p) => {
+                    let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
+                    for i in &p.ins {
+                        let k = format!("{i:?}");
+                        let k = k.split('(').next().unwrap_or("").to_string();
+                        *kinds.entry(k).or_default() += 1;
+                    }
+                    format!("explicit {} {kinds:?}", p.len())
+                }
                 Segment::Newton(b) => format!("newton({}) {}", b.unknowns.len(), b.program.len()),
             })
             .collect();
