@@ -250,7 +250,7 @@ fn main() {
         it.stats.steps,
         peaks
             .iter()
-            .map(|p| format!("{p:.6e}"))
+            .map(|p| format!("{p:.15e}"))
             .collect::<Vec<_>>()
             .join(" "),
         it.x[7] / sys.0.n3

@@ -105,19 +105,22 @@ impl TimeFn {
                     TimeFunc::Pulse => f64::from(u8::from(t >= a(0) && t < a(0) + a(1))),
                 }
             }
-            TimeFn::Table(ts, vs) => {
-                let n = ts.len();
-                if t <= ts[0] {
-                    return vs[0];
-                }
-                if t >= ts[n - 1] {
-                    return vs[n - 1];
-                }
-                let k = ts.partition_point(|&x| x <= t).clamp(1, n - 1) - 1;
-                vs[k] + (t - ts[k]) * (vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k])
-            }
+            TimeFn::Table(ts, vs) => table_value(ts, vs, t),
         }
     }
+}
+
+/// Piecewise-linear interpolation in `(ts, vs)` at `t`, held at the ends.
+pub fn table_value(ts: &[f64], vs: &[f64], t: f64) -> f64 {
+    let n = ts.len();
+    if t <= ts[0] {
+        return vs[0];
+    }
+    if t >= ts[n - 1] {
+        return vs[n - 1];
+    }
+    let k = ts.partition_point(|&x| x <= t).clamp(1, n - 1) - 1;
+    vs[k] + (t - ts[k]) * (vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k])
 }
 
 /// How the simulator integrates.
@@ -315,7 +318,7 @@ pub fn time_fn(e: &Expr, breaks: &mut Vec<f64>) -> Result<(TimeFn, D), Diagnosti
                 p.span,
                 format!("unknown name `{}` in a scenario expression", p.dotted()),
             )
-            .hint("scenario expressions use the time `t`, `pi`, numbers with units and the functions step, ramp, smoothstep, pulse, table, sin, cos, exp, sqrt, abs, tanh, min, max"))
+            .hint("scenario expressions use the time `t`, `pi`, numbers with units and the functions step, ramp, smoothstep, pulse, interp, sin, cos, exp, sqrt, abs, tanh, min, max"))
         }
         ExprKind::Neg(a) => {
             let (f, d) = time_fn(a, breaks)?;
@@ -353,10 +356,10 @@ pub fn time_fn(e: &Expr, breaks: &mut Vec<f64>) -> Result<(TimeFn, D), Diagnosti
             };
             (TimeFn::Bin(*op, Box::new(fa), Box::new(fb)), d)
         }
-        ExprKind::Call { func, args } if func.name == "table" => {
+        ExprKind::Call { func, args } if func.name == "interp" => {
             let rows = |a: &Expr| -> Result<(Vec<f64>, D), Diagnostic> {
                 let ExprKind::Matrix(rows) = &a.kind else {
-                    return Err(bad(a.span, "expected a list `[v0, v1, ...]`", "e.g. `table([0, 1, 2] [s], [0, 5, 5] [mm])` is not valid; write units on each entry: `table([0, 1 [s], 2 [s]], [0, 5 [mm], 5 [mm]])`"));
+                    return Err(bad(a.span, "expected a list `[v0, v1, ...]`", "e.g. units go on each entry: `interp([0, 1 [s], 2 [s]], [0, 5 [mm], 5 [mm]])`"));
                 };
                 let mut out = Vec::new();
                 let mut dim = None;
@@ -371,15 +374,15 @@ pub fn time_fn(e: &Expr, breaks: &mut Vec<f64>) -> Result<(TimeFn, D), Diagnosti
                 return Err(Diagnostic::error(
                     Code::Arity,
                     func.span,
-                    format!("`table` takes 2 arguments (times, values), got {}", args.len()),
+                    format!("`interp` takes 2 arguments (times, values), got {}", args.len()),
                 )
-                .hint("write `table([t0, t1, ...], [v0, v1, ...])`"));
+                .hint("write `interp([t0, t1, ...], [v0, v1, ...])`"));
             }
             let (ts, dt) = rows(&args[0])?;
             let (vs, dv) = rows(&args[1])?;
             if let Some(d) = dt {
                 if d != time_dim() {
-                    return Err(bad(args[0].span, "the first list of `table` holds times", "write seconds"));
+                    return Err(bad(args[0].span, "the first list of `interp` holds times", "write seconds"));
                 }
             }
             if ts.len() != vs.len() || ts.len() < 2 {
@@ -410,8 +413,8 @@ pub fn time_fn(e: &Expr, breaks: &mut Vec<f64>) -> Result<(TimeFn, D), Diagnosti
                 );
                 d = d.suggest(
                     &func.name,
-                    FUNCS.iter().map(|(n, _, _)| *n).chain(["table"]),
-                    Some("functions of time: step, ramp, smoothstep, pulse, table; and sin, cos, exp, sqrt, abs, tanh, min, max".into()),
+                    FUNCS.iter().map(|(n, _, _)| *n).chain(["interp"]),
+                    Some("functions of time: step, ramp, smoothstep, pulse, interp; and sin, cos, exp, sqrt, abs, tanh, min, max".into()),
                 );
                 return Err(d);
             };

@@ -22,12 +22,15 @@ use fdic_compiler::expr::{eval_f1, eval_f2, Arena, Mode, NodeId, Op, Table, VarI
 use fdic_compiler::model::{FlatModel, VarKind};
 use std::collections::HashMap;
 
-/// One instruction: instruction `k` writes slot `k`.
+/// One instruction: instruction `k` of a program writes slot `base + k`.
+/// A workspace's slots hold the model's constants (set once), then the
+/// variables (states, inputs, derivatives, algebraic variables), then the
+/// programs' results: operands name slots, so constants and variables cost
+/// no instruction.
 #[derive(Clone, Copy, Debug)]
 enum Ins {
-    Const(f64),
-    Var(u32),
     Add(u32, u32),
+    Sub(u32, u32),
     Mul(u32, u32),
     Div(u32, u32),
     Neg(u32),
@@ -40,9 +43,33 @@ enum Ins {
     InRange(u32, u32, u32),
     Table(u32, u32),
     TableSlope(u32, u32),
-    /// `vars[v] = −slot / c`: the solution of an affine equation `c·w + g = 0`
-    /// (`slot` holds `g`); its slot keeps the stored value.
+    /// `slot[v] = −slot[g] / c`: the solution of an affine equation
+    /// `c·w + g = 0` into the variable's slot `v`.
     Store(u32, u32, f64),
+}
+
+/// An operand while building: a constant of the pool (tagged) or an
+/// instruction of the program.
+const CONST_TAG: u32 = 1 << 31;
+/// A variable operand (tagged with its `VarId`).
+const VAR_TAG: u32 = 1 << 30;
+
+/// The constants of all programs of a model, each once.
+#[derive(Default)]
+struct ConstPool {
+    values: Vec<f64>,
+    index: HashMap<u64, u32>,
+}
+
+impl ConstPool {
+    fn operand(&mut self, v: f64) -> u32 {
+        let n = self.values.len() as u32;
+        let i = *self.index.entry(v.to_bits()).or_insert(n);
+        if i == n {
+            self.values.push(v);
+        }
+        i | CONST_TAG
+    }
 }
 
 /// A straight-line program computing some roots from the variable values.
@@ -50,6 +77,8 @@ enum Ins {
 pub struct Program {
     ins: Vec<Ins>,
     roots: Vec<u32>,
+    /// Slots below this hold the constants.
+    base: u32,
 }
 
 fn children(op: Op, out: &mut Vec<NodeId>) {
@@ -68,6 +97,19 @@ fn children(op: Op, out: &mut Vec<NodeId>) {
     }
 }
 
+/// `a + (−b)` and `(−a) + b` as subtractions (the residual form `lhs − rhs`
+/// is full of them): the operands the instruction reads.
+fn as_sub(arena: &Arena, op: Op) -> Option<(NodeId, NodeId)> {
+    match op {
+        Op::Add(a, b) => match (arena.op(a), arena.op(b)) {
+            (_, Op::Neg(y)) => Some((a, y)),
+            (Op::Neg(x), _) => Some((b, x)),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
 /// Emits instructions for nodes on demand, children first, each once.
 struct Builder {
     slot: HashMap<NodeId, u32>,
@@ -82,8 +124,8 @@ impl Builder {
         }
     }
 
-    /// The slot of `root`, emitting what it needs (iterative post-order).
-    fn emit(&mut self, arena: &Arena, root: NodeId) -> u32 {
+    /// The operand of `root`, emitting what it needs (iterative post-order).
+    fn emit(&mut self, arena: &Arena, pool: &mut ConstPool, root: NodeId) -> u32 {
         if let Some(&s) = self.slot.get(&root) {
             return s;
         }
@@ -94,10 +136,22 @@ impl Builder {
                 continue;
             }
             let op = arena.op(id);
+            if let Op::Const(b) = op {
+                let c = pool.operand(f64::from_bits(b));
+                self.slot.insert(id, c);
+                continue;
+            }
+            if let Op::Var(v) = op {
+                self.slot.insert(id, v | VAR_TAG);
+                continue;
+            }
             if !ready {
                 stack.push((id, true));
                 kids.clear();
-                children(op, &mut kids);
+                match as_sub(arena, op) {
+                    Some((a, b)) => kids.extend([a, b]),
+                    None => children(op, &mut kids),
+                }
                 for &k in &kids {
                     if !self.slot.contains_key(&k) {
                         stack.push((k, false));
@@ -106,26 +160,31 @@ impl Builder {
                 continue;
             }
             let s = |n: NodeId| self.slot[&n];
-            let i = match op {
-                Op::Const(b) => Ins::Const(f64::from_bits(b)),
-                Op::Var(v) => Ins::Var(v),
-                Op::Add(a, b) => Ins::Add(s(a), s(b)),
-                Op::Mul(a, b) => Ins::Mul(s(a), s(b)),
-                Op::Div(a, b) => Ins::Div(s(a), s(b)),
-                Op::Neg(a) => Ins::Neg(s(a)),
-                Op::Pow(a, b) => match arena.constant(b) {
-                    Some(2.0) => Ins::Square(s(a)),
-                    Some(e) if e == e.round() && e.abs() < 64.0 => Ins::PowI(s(a), e as i32),
-                    _ => Ins::Pow(s(a), s(b)),
-                },
-                Op::F1(f, a) => Ins::F1(f, s(a)),
-                Op::F2(f, a, b) => Ins::F2(f, s(a), s(b)),
-                Op::Sat(x, l, h) => Ins::Sat(s(x), s(l), s(h)),
-                Op::InRange(x, l, h) => Ins::InRange(s(x), s(l), s(h)),
-                Op::Table(t, x) => Ins::Table(t, s(x)),
-                Op::TableSlope(t, x) => Ins::TableSlope(t, s(x)),
-                // Resolved by the view before compiling.
-                Op::Unmodeled(e) | Op::LinearAs(e, _) => Ins::Add(s(e), s(e)),
+            let i = if let Some((a, b)) = as_sub(arena, op) {
+                Ins::Sub(s(a), s(b))
+            } else {
+                match op {
+                    Op::Const(_) | Op::Var(_) => {
+                        unreachable!("constants and variables are operands")
+                    }
+                    Op::Add(a, b) => Ins::Add(s(a), s(b)),
+                    Op::Mul(a, b) => Ins::Mul(s(a), s(b)),
+                    Op::Div(a, b) => Ins::Div(s(a), s(b)),
+                    Op::Neg(a) => Ins::Neg(s(a)),
+                    Op::Pow(a, b) => match arena.constant(b) {
+                        Some(2.0) => Ins::Square(s(a)),
+                        Some(e) if e == e.round() && e.abs() < 64.0 => Ins::PowI(s(a), e as i32),
+                        _ => Ins::Pow(s(a), s(b)),
+                    },
+                    Op::F1(f, a) => Ins::F1(f, s(a)),
+                    Op::F2(f, a, b) => Ins::F2(f, s(a), s(b)),
+                    Op::Sat(x, l, h) => Ins::Sat(s(x), s(l), s(h)),
+                    Op::InRange(x, l, h) => Ins::InRange(s(x), s(l), s(h)),
+                    Op::Table(t, x) => Ins::Table(t, s(x)),
+                    Op::TableSlope(t, x) => Ins::TableSlope(t, s(x)),
+                    // Resolved by the view before compiling.
+                    Op::Unmodeled(e) | Op::LinearAs(e, _) => Ins::Add(s(e), s(e)),
+                }
             };
             self.slot.insert(id, self.ins.len() as u32);
             self.ins.push(i);
@@ -135,19 +194,68 @@ impl Builder {
 
     /// Store `−g/c` into variable `v` (`g` already emitted).
     fn store(&mut self, v: VarId, g: u32, c: f64) {
-        self.ins.push(Ins::Store(v, g, c));
+        self.ins.push(Ins::Store(v | VAR_TAG, g, c));
+    }
+
+    fn finish(self, roots: Vec<u32>) -> Program {
+        Program {
+            ins: self.ins,
+            roots,
+            base: 0,
+        }
     }
 }
 
 impl Program {
     /// Compile mode-resolved nodes (no `Unmodeled`/`LinearAs` left, see
     /// [`Arena::view`]).
-    pub fn compile(arena: &Arena, roots: &[NodeId]) -> Program {
+    fn compile(arena: &Arena, pool: &mut ConstPool, roots: &[NodeId]) -> Program {
         let mut b = Builder::new();
-        let roots = roots.iter().map(|&r| b.emit(arena, r)).collect();
-        Program { ins: b.ins, roots }
+        let roots = roots.iter().map(|&r| b.emit(arena, pool, r)).collect();
+        b.finish(roots)
     }
-    /// Slots the program needs.
+
+    /// Final slot numbers: constants, then variables, then results.
+    fn relocate(&mut self, nconst: u32, nvars: u32) {
+        let r = |o: &mut u32| {
+            *o = if *o & CONST_TAG != 0 {
+                *o & !CONST_TAG
+            } else if *o & VAR_TAG != 0 {
+                nconst + (*o & !VAR_TAG)
+            } else {
+                *o + nconst + nvars
+            }
+        };
+        for i in &mut self.ins {
+            match i {
+                Ins::Neg(a)
+                | Ins::Square(a)
+                | Ins::PowI(a, _)
+                | Ins::F1(_, a)
+                | Ins::Table(_, a)
+                | Ins::TableSlope(_, a) => r(a),
+                Ins::Add(a, b)
+                | Ins::Sub(a, b)
+                | Ins::Mul(a, b)
+                | Ins::Div(a, b)
+                | Ins::Pow(a, b)
+                | Ins::F2(_, a, b)
+                | Ins::Store(a, b, _) => {
+                    r(a);
+                    r(b)
+                }
+                Ins::Sat(a, b, c) | Ins::InRange(a, b, c) => {
+                    r(a);
+                    r(b);
+                    r(c)
+                }
+            }
+        }
+        self.roots.iter_mut().for_each(r);
+        self.base = nconst + nvars;
+    }
+
+    /// Instructions of the program (the slots it writes above the constants).
     pub fn len(&self) -> usize {
         self.ins.len()
     }
@@ -158,15 +266,15 @@ impl Program {
         self.roots.len()
     }
 
-    /// Run the program: `slots` must hold at least [`Program::len`]
-    /// values; `Store` instructions write into `vars`.
-    pub fn run(&self, tables: &[Table], vars: &mut [f64], slots: &mut [f64]) {
+    /// Run the program on a workspace's slots (constants, variables, room
+    /// for [`Program::len`] results); `Store` instructions write variables.
+    pub fn run(&self, tables: &[Table], slots: &mut [f64]) {
+        let base = self.base as usize;
         for (k, ins) in self.ins.iter().enumerate() {
             let v = |i: u32| slots[i as usize];
             let x = match *ins {
-                Ins::Const(c) => c,
-                Ins::Var(i) => vars[i as usize],
                 Ins::Add(a, b) => v(a) + v(b),
+                Ins::Sub(a, b) => v(a) - v(b),
                 Ins::Mul(a, b) => v(a) * v(b),
                 Ins::Div(a, b) => v(a) / v(b),
                 Ins::Neg(a) => -v(a),
@@ -181,11 +289,11 @@ impl Program {
                 Ins::TableSlope(t, x) => tables[t as usize].slope(v(x)),
                 Ins::Store(var, g, c) => {
                     let w = -v(g) / c;
-                    vars[var as usize] = w;
+                    slots[var as usize] = w;
                     w
                 }
             };
-            slots[k] = x;
+            slots[base + k] = x;
         }
     }
 
@@ -244,6 +352,8 @@ pub struct CompiledModel {
     pub input_names: Vec<String>,
     pub output_names: Vec<String>,
     tables: Vec<Table>,
+    /// The constants of every program, in the first slots of a workspace.
+    constants: Vec<f64>,
     nvars: usize,
     der_var: Vec<VarId>,
     state_var: Vec<VarId>,
@@ -271,10 +381,11 @@ enum Column {
 /// Buffers of one simulation (one per thread).
 #[derive(Clone, Debug)]
 pub struct Workspace {
-    /// Variable values indexed by `VarId`; after [`CompiledModel::solve`]
-    /// they hold the solved `ẋ` and `z`.
-    pub vars: Vec<f64>,
+    /// Constants, then the variables by `VarId` (after
+    /// [`CompiledModel::solve`] they hold the solved `ẋ` and `z`), then
+    /// results.
     slots: Vec<f64>,
+    var_base: usize,
     jac: Vec<f64>,
     delta: Vec<f64>,
     piv: Vec<usize>,
@@ -365,6 +476,7 @@ impl CompiledModel {
         // Runs of affine blocks become one program storing each unknown as
         // soon as it is known (shared subexpressions computed once);
         // Newton blocks are programs of their own.
+        let mut pool = ConstPool::default();
         let mut segments: Vec<Segment> = Vec::new();
         let mut explicit: Option<Builder> = None;
         let mut newton_blocks = 0;
@@ -375,16 +487,13 @@ impl CompiledModel {
                 if let Some(c) = arena.constant(d).filter(|c| *c != 0.0 && c.is_finite()) {
                     let g = arena.substitute(residuals[*i], *w, 0.0);
                     let b = explicit.get_or_insert_with(Builder::new);
-                    let slot = b.emit(&arena, g);
+                    let slot = b.emit(&arena, &mut pool, g);
                     b.store(*w, slot, c);
                     continue;
                 }
             }
             if let Some(b) = explicit.take() {
-                segments.push(Segment::Explicit(Program {
-                    ins: b.ins,
-                    roots: vec![],
-                }));
+                segments.push(Segment::Explicit(b.finish(vec![])));
             }
             let mut roots: Vec<NodeId> = comp.iter().map(|&i| residuals[i]).collect();
             let mut at = Vec::new();
@@ -400,15 +509,12 @@ impl CompiledModel {
             newton_blocks += 1;
             segments.push(Segment::Newton(Block {
                 unknowns,
-                program: Program::compile(&arena, &roots),
+                program: Program::compile(&arena, &mut pool, &roots),
                 at,
             }));
         }
         if let Some(b) = explicit.take() {
-            segments.push(Segment::Explicit(Program {
-                ins: b.ins,
-                roots: vec![],
-            }));
+            segments.push(Segment::Explicit(b.finish(vec![])));
         }
         let nblocks = components.len();
 
@@ -430,7 +536,20 @@ impl CompiledModel {
                 }
             }
         }
+        let mut observe = Program::compile(&arena, &mut pool, &observe_roots);
+        let mut jacobian = Program::compile(&arena, &mut pool, &jac_roots);
+        let nconst = pool.values.len() as u32;
+        let nvars = m.vars.len() as u32;
+        for seg in &mut segments {
+            match seg {
+                Segment::Explicit(p) => p.relocate(nconst, nvars),
+                Segment::Newton(b) => b.program.relocate(nconst, nvars),
+            }
+        }
+        observe.relocate(nconst, nvars);
+        jacobian.relocate(nconst, nvars);
         Ok(CompiledModel {
+            constants: pool.values,
             name: m.name.clone(),
             state_names: m.states.iter().map(|s| s.name.clone()).collect(),
             algebraic_names: m.algebraics.iter().map(|s| s.name.clone()).collect(),
@@ -445,9 +564,9 @@ impl CompiledModel {
             segments,
             nblocks,
             newton_blocks,
-            observe: Program::compile(&arena, &observe_roots),
+            observe,
             nswitch: switches.len(),
-            jacobian: Program::compile(&arena, &jac_roots),
+            jacobian,
             jacobian_at,
             column,
         })
@@ -526,9 +645,11 @@ impl CompiledModel {
             .unwrap_or(0);
         let n = self.nx() + self.nz();
         let big = big.max(n);
+        let mut all = self.constants.clone();
+        all.resize(self.constants.len() + self.nvars + slots, 0.0);
         Workspace {
-            vars: vec![0.0; self.nvars],
-            slots: vec![0.0; slots],
+            var_base: self.constants.len(),
+            slots: all,
             jac: vec![0.0; big * big.max(1) + n * self.nx()],
             delta: vec![0.0; big.max(n * self.nx().max(1))],
             piv: vec![0; big],
@@ -539,14 +660,14 @@ impl CompiledModel {
     /// are in `ws.vars` (the previous values are Newton's starting point).
     pub fn solve(&self, x: &[f64], u: &[f64], ws: &mut Workspace) -> Result<(), SolveFailure> {
         for (k, &v) in self.state_var.iter().enumerate() {
-            ws.vars[v as usize] = x[k];
+            ws.slots[ws.var_base + v as usize] = x[k];
         }
         for (k, &v) in self.input_var.iter().enumerate() {
-            ws.vars[v as usize] = u[k];
+            ws.slots[ws.var_base + v as usize] = u[k];
         }
         for seg in &self.segments {
             match seg {
-                Segment::Explicit(p) => p.run(&self.tables, &mut ws.vars, &mut ws.slots),
+                Segment::Explicit(p) => p.run(&self.tables, &mut ws.slots),
                 Segment::Newton(b) => self.newton(b, ws)?,
             }
         }
@@ -558,7 +679,7 @@ impl CompiledModel {
         let k = b.unknowns.len();
         let mut last = f64::INFINITY;
         for _ in 0..MAX_NEWTON_ITERATIONS {
-            b.program.run(&self.tables, &mut ws.vars, &mut ws.slots);
+            b.program.run(&self.tables, &mut ws.slots);
             let mut res = 0.0f64;
             for r in 0..k {
                 let f = b.program.root(&ws.slots, r);
@@ -581,9 +702,9 @@ impl CompiledModel {
             let mut size = 0.0f64;
             for (c, &v) in b.unknowns.iter().enumerate() {
                 let v = v as usize;
-                ws.vars[v] += ws.delta[c];
+                ws.slots[ws.var_base + v] += ws.delta[c];
                 step = step.max(ws.delta[c].abs());
-                size = size.max(ws.vars[v].abs());
+                size = size.max(ws.slots[ws.var_base + v].abs());
             }
             if step <= 1e-12 * (1.0 + size) || res == 0.0 {
                 return Ok(());
@@ -608,20 +729,20 @@ impl CompiledModel {
     /// `ẋ` after [`CompiledModel::solve`].
     pub fn derivatives(&self, ws: &Workspace, xdot: &mut [f64]) {
         for (k, &v) in self.der_var.iter().enumerate() {
-            xdot[k] = ws.vars[v as usize];
+            xdot[k] = ws.slots[ws.var_base + v as usize];
         }
     }
 
     /// `z` after [`CompiledModel::solve`].
     pub fn algebraics(&self, ws: &Workspace, z: &mut [f64]) {
         for (k, &v) in self.alg_var.iter().enumerate() {
-            z[k] = ws.vars[v as usize];
+            z[k] = ws.slots[ws.var_base + v as usize];
         }
     }
 
     /// Outputs and switching functions after [`CompiledModel::solve`].
     pub fn observe(&self, ws: &mut Workspace, y: &mut [f64], switches: &mut [f64]) {
-        self.observe.run(&self.tables, &mut ws.vars, &mut ws.slots);
+        self.observe.run(&self.tables, &mut ws.slots);
         let ny = self.ny();
         for (i, v) in y.iter_mut().enumerate().take(ny) {
             *v = self.observe.root(&ws.slots, i);
@@ -635,7 +756,7 @@ impl CompiledModel {
     /// name, value)` for every structurally nonzero `∂F_i/∂v` with `v` a
     /// derivative, state or algebraic variable.
     pub fn jacobian(&self, ws: &mut Workspace) -> Vec<(usize, String, f64)> {
-        self.jacobian.run(&self.tables, &mut ws.vars, &mut ws.slots);
+        self.jacobian.run(&self.tables, &mut ws.slots);
         self.jacobian_at
             .iter()
             .enumerate()
@@ -655,7 +776,7 @@ impl CompiledModel {
     pub fn state_jacobian(&self, ws: &mut Workspace, out: &mut [f64]) -> bool {
         let nx = self.nx();
         let n = nx + self.nz();
-        self.jacobian.run(&self.tables, &mut ws.vars, &mut ws.slots);
+        self.jacobian.run(&self.tables, &mut ws.slots);
         let (jw, rest) = ws.jac.split_at_mut(n * n);
         let fx = &mut rest[..n * nx];
         jw.iter_mut().for_each(|v| *v = 0.0);

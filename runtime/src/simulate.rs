@@ -18,7 +18,7 @@ use crate::integrate::{Dynamics, Integrator, Method, Stats};
 use crate::monitor::{Decision, Monitor};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::model::{FlatModel, Point};
-use fdic_compiler::scenario::{FaultKind, IntegratorSpec, ScenarioPlan};
+use fdic_compiler::scenario::{FaultKind, IntegratorSpec, ScenarioPlan, TimeFn, TimeFunc};
 
 /// A seeded generator (SplitMix64) with Gaussian draws (Box–Muller):
 /// deterministic, no dependency.
@@ -193,6 +193,8 @@ struct Plant<'a> {
     failure: Option<SolveFailure>,
     u_healthy: Vec<f64>,
     input_time: Option<f64>,
+    input_fns: Vec<TimeProgram>,
+    eval_stack: Vec<f64>,
     /// The (t, x) of the last full solve with the faults applied: the
     /// switching functions at the end of a step and the first stage of the
     /// next step are at the same point.
@@ -205,8 +207,8 @@ impl Plant<'_> {
     fn healthy_inputs(&mut self, t: f64) {
         if self.input_time != Some(t) {
             self.u_healthy.copy_from_slice(&self.u0);
-            for (_, i, f) in &self.plan.inputs {
-                self.u_healthy[*i] = f.eval(t);
+            for (k, (_, i, _)) in self.plan.inputs.iter().enumerate() {
+                self.u_healthy[*i] = self.input_fns[k].eval(t, &mut self.eval_stack);
             }
             for f in &self.plan.faults {
                 self.u_healthy[f.input] = 0.0;
@@ -429,6 +431,12 @@ pub fn run(
         failure: None,
         u_healthy: start.u.clone(),
         input_time: None,
+        input_fns: plan
+            .inputs
+            .iter()
+            .map(|(_, _, f)| TimeProgram::new(f))
+            .collect(),
+        eval_stack: Vec::with_capacity(32),
         solved_at: None,
     };
     // Algebraic variables start from the point's values (Newton's guess).
@@ -588,4 +596,170 @@ fn find_source(m: &FlatModel, name: &str) -> Option<Source> {
         .iter()
         .position(|s| s.signal.name == name)
         .map(Source::Input)
+}
+
+/// A scenario's function of time as a postfix program (the tree of
+/// [`TimeFn`] walked once, constant arguments of the step functions
+/// folded in): evaluated at every stage of the integrator.
+#[derive(Clone, Debug)]
+pub struct TimeProgram {
+    code: Vec<TimeOp>,
+}
+
+#[derive(Clone, Debug)]
+enum TimeOp {
+    Const(f64),
+    Time,
+    Neg,
+    Bin(fdic_grammar::ast::BinOp),
+    Call(TimeFunc),
+    Step(f64),
+    Ramp(f64),
+    Smoothstep(f64, f64),
+    Pulse(f64, f64),
+    Table(Vec<f64>, Vec<f64>),
+}
+
+impl TimeProgram {
+    pub fn new(f: &TimeFn) -> TimeProgram {
+        let mut code = Vec::new();
+        // Post-order without recursion: (node, children done).
+        let mut stack: Vec<(&TimeFn, bool)> = vec![(f, false)];
+        while let Some((n, done)) = stack.pop() {
+            let konst = |a: &TimeFn| match a {
+                TimeFn::Const(c) => Some(*c),
+                _ => None,
+            };
+            match n {
+                TimeFn::Const(c) => code.push(TimeOp::Const(*c)),
+                TimeFn::Time => code.push(TimeOp::Time),
+                TimeFn::Table(ts, vs) => code.push(TimeOp::Table(ts.clone(), vs.clone())),
+                TimeFn::Call(g, args)
+                    if matches!(
+                        g,
+                        TimeFunc::Step | TimeFunc::Ramp | TimeFunc::Smoothstep | TimeFunc::Pulse
+                    ) && args.iter().all(|a| konst(a).is_some()) =>
+                {
+                    let a: Vec<f64> = args.iter().filter_map(konst).collect();
+                    code.push(match g {
+                        TimeFunc::Step => TimeOp::Step(a[0]),
+                        TimeFunc::Ramp => TimeOp::Ramp(a[0]),
+                        TimeFunc::Smoothstep => TimeOp::Smoothstep(a[0], a[1]),
+                        _ => TimeOp::Pulse(a[0], a[1]),
+                    });
+                }
+                _ if done => code.push(match n {
+                    TimeFn::Neg(_) => TimeOp::Neg,
+                    TimeFn::Bin(op, _, _) => TimeOp::Bin(*op),
+                    TimeFn::Call(g, _) => TimeOp::Call(*g),
+                    _ => unreachable!("leaves are handled above"),
+                }),
+                TimeFn::Neg(a) => {
+                    stack.push((n, true));
+                    stack.push((a, false));
+                }
+                TimeFn::Bin(_, a, b) => {
+                    stack.push((n, true));
+                    stack.push((b, false));
+                    stack.push((a, false));
+                }
+                TimeFn::Call(_, args) => {
+                    stack.push((n, true));
+                    for a in args.iter().rev() {
+                        stack.push((a, false));
+                    }
+                }
+            }
+        }
+        TimeProgram { code }
+    }
+
+    /// The value at `t` (`stack` is scratch space, reused).
+    pub fn eval(&self, t: f64, stack: &mut Vec<f64>) -> f64 {
+        use fdic_grammar::ast::BinOp;
+        stack.clear();
+        for op in &self.code {
+            let v = match op {
+                TimeOp::Const(c) => *c,
+                TimeOp::Time => t,
+                TimeOp::Neg => -stack.pop().unwrap_or(f64::NAN),
+                TimeOp::Bin(b) => {
+                    let y = stack.pop().unwrap_or(f64::NAN);
+                    let x = stack.pop().unwrap_or(f64::NAN);
+                    match b {
+                        BinOp::Add => x + y,
+                        BinOp::Sub => x - y,
+                        BinOp::Mul => x * y,
+                        BinOp::Div => x / y,
+                        BinOp::Pow => x.powf(y),
+                    }
+                }
+                TimeOp::Call(g) => {
+                    let two = matches!(g, TimeFunc::Min | TimeFunc::Max);
+                    let y = stack.pop().unwrap_or(f64::NAN);
+                    let x = if two {
+                        stack.pop().unwrap_or(f64::NAN)
+                    } else {
+                        y
+                    };
+                    match g {
+                        TimeFunc::Sin => y.sin(),
+                        TimeFunc::Cos => y.cos(),
+                        TimeFunc::Exp => y.exp(),
+                        TimeFunc::Sqrt => y.sqrt(),
+                        TimeFunc::Abs => y.abs(),
+                        TimeFunc::Tanh => y.tanh(),
+                        TimeFunc::Min => x.min(y),
+                        TimeFunc::Max => x.max(y),
+                        // Step functions with computed arguments: the tree's rule.
+                        _ => f64::NAN,
+                    }
+                }
+                TimeOp::Step(t0) => f64::from(u8::from(t >= *t0)),
+                TimeOp::Ramp(t0) => (t - t0).max(0.0),
+                TimeOp::Smoothstep(t0, w) => {
+                    if t <= *t0 {
+                        0.0
+                    } else if t >= t0 + w {
+                        1.0
+                    } else {
+                        0.5 * (1.0 - (std::f64::consts::PI * (t - t0) / w).cos())
+                    }
+                }
+                TimeOp::Pulse(t0, w) => f64::from(u8::from(t >= *t0 && t < t0 + w)),
+                TimeOp::Table(ts, vs) => fdic_compiler::scenario::table_value(ts, vs, t),
+            };
+            stack.push(v);
+        }
+        stack.pop().unwrap_or(f64::NAN)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The postfix program gives the tree's values, bit for bit.
+    #[test]
+    fn time_programs_match_the_tree() {
+        let src = "model M { input u : control; state x; der(x) = -x + u; }
+            scenario S for M { duration 30 [s];
+              input u = 15 [mm]*smoothstep(2 [s], 0.6 [s]) - ramp(1 [s])*3 [m/s] + step(4 [s])*2 [m]
+                + pulse(5 [s], 1 [s])*1 [m] + max(sin(2*pi*0.3*t/1 [s]), -0.5)*1 [m] - (t/1 [s])^2*1 [m]
+                + interp([0, 1 [s], 3 [s]], [0, 2 [m], -1 [m]]) + abs(cos(t/1 [s]))*exp(-t/10 [s])*1 [m]; }";
+        let file = fdic_grammar::parse(src).unwrap();
+        let m = fdic_compiler::lower(&file, "M").unwrap();
+        let plan = fdic_compiler::scenario::lower_scenario(&file, "S", &m).unwrap();
+        let f = &plan.inputs[0].2;
+        let p = TimeProgram::new(f);
+        let mut stack = Vec::new();
+        for k in 0..3000 {
+            let t = k as f64 * 0.01;
+            assert_eq!(
+                p.eval(t, &mut stack).to_bits(),
+                f.eval(t).to_bits(),
+                "t = {t}"
+            );
+        }
+    }
 }
