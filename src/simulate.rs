@@ -202,16 +202,22 @@ pub fn figure(run: &Run, title: &str) -> Figure {
                     name: r.clone(),
                     y: m.r[i].clone(),
                 }],
-                levels: vec![
-                    Level {
-                        name: format!("±threshold {}", m.thresholds[i]),
-                        value: m.thresholds[i],
-                    },
-                    Level {
-                        name: String::new(),
-                        value: -m.thresholds[i],
-                    },
-                ],
+                levels: vec![],
+            });
+            panels.push(Panel {
+                title: format!("evaluation θ of {r} against its threshold"),
+                unit: String::new(),
+                series: vec![Series {
+                    name: format!("θ {r}"),
+                    y: m.theta[i].clone(),
+                }],
+                levels: vec![Level {
+                    name: format!(
+                        "threshold {}",
+                        fdic_compiler::pipeline::fmt_num(m.thresholds[i])
+                    ),
+                    value: m.thresholds[i],
+                }],
             });
         }
     }

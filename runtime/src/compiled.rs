@@ -77,8 +77,10 @@ impl ConstPool {
 pub struct Program {
     ins: Vec<Ins>,
     roots: Vec<u32>,
-    /// Slots below this hold the constants.
+    /// Slots below this hold the constants and the variables.
     base: u32,
+    /// One past the largest variable slot a `Store` writes.
+    var_end: u32,
 }
 
 fn children(op: Op, out: &mut Vec<NodeId>) {
@@ -202,6 +204,7 @@ impl Builder {
             ins: self.ins,
             roots,
             base: 0,
+            var_end: 0,
         }
     }
 }
@@ -253,6 +256,34 @@ impl Program {
         }
         self.roots.iter_mut().for_each(r);
         self.base = nconst + nvars;
+        // Every operand names a constant, a variable or an earlier result
+        // (what makes the unchecked reads of `run` sound).
+        for (k, i) in self.ins.iter().enumerate() {
+            let limit = self.base + k as u32;
+            let ok = |o: u32| o < limit;
+            let fine = match *i {
+                Ins::Neg(a)
+                | Ins::Square(a)
+                | Ins::PowI(a, _)
+                | Ins::F1(_, a)
+                | Ins::Table(_, a)
+                | Ins::TableSlope(_, a) => ok(a),
+                Ins::Add(a, b)
+                | Ins::Sub(a, b)
+                | Ins::Mul(a, b)
+                | Ins::Div(a, b)
+                | Ins::Pow(a, b)
+                | Ins::F2(_, a, b) => ok(a) && ok(b),
+                Ins::Store(v, g, _) => v >= nconst && v < self.base && ok(g),
+                Ins::Sat(a, b, c) | Ins::InRange(a, b, c) => ok(a) && ok(b) && ok(c),
+            };
+            assert!(fine, "instruction {k} reads a slot it may not");
+        }
+        self.var_end = self.base;
+        assert!(self
+            .roots
+            .iter()
+            .all(|&r| r < self.base + self.ins.len() as u32));
     }
 
     /// Instructions of the program (the slots it writes above the constants).
@@ -270,8 +301,15 @@ impl Program {
     /// for [`Program::len`] results); `Store` instructions write variables.
     pub fn run(&self, tables: &[Table], slots: &mut [f64]) {
         let base = self.base as usize;
+        assert!(
+            slots.len() >= base + self.ins.len() && slots.len() >= self.var_end as usize,
+            "a workspace of this model"
+        );
         for (k, ins) in self.ins.iter().enumerate() {
-            let v = |i: u32| slots[i as usize];
+            // SAFETY: `relocate` checked that every operand of instruction
+            // k is below `base + k` and every stored variable below
+            // `var_end`, and the assertion above that `slots` covers both.
+            let v = |i: u32| unsafe { *slots.get_unchecked(i as usize) };
             let x = match *ins {
                 Ins::Add(a, b) => v(a) + v(b),
                 Ins::Sub(a, b) => v(a) - v(b),
@@ -289,11 +327,13 @@ impl Program {
                 Ins::TableSlope(t, x) => tables[t as usize].slope(v(x)),
                 Ins::Store(var, g, c) => {
                     let w = -v(g) / c;
-                    slots[var as usize] = w;
+                    // SAFETY: as above.
+                    unsafe { *slots.get_unchecked_mut(var as usize) = w };
                     w
                 }
             };
-            slots[base + k] = x;
+            // SAFETY: as above.
+            unsafe { *slots.get_unchecked_mut(base + k) = x };
         }
     }
 

@@ -604,6 +604,8 @@ fn find_source(m: &FlatModel, name: &str) -> Option<Source> {
 #[derive(Clone, Debug)]
 pub struct TimeProgram {
     code: Vec<TimeOp>,
+    /// The stack depth evaluation needs.
+    depth: usize,
 }
 
 #[derive(Clone, Debug)]
@@ -671,21 +673,45 @@ impl TimeProgram {
                 }
             }
         }
-        TimeProgram { code }
+        // The stack depth the program needs.
+        let (mut sp, mut depth) = (0usize, 1usize);
+        for op in &code {
+            match op {
+                TimeOp::Neg => {}
+                TimeOp::Bin(_) => sp -= 1,
+                TimeOp::Call(g) if matches!(g, TimeFunc::Min | TimeFunc::Max) => sp -= 1,
+                TimeOp::Call(_) => {}
+                _ => {
+                    sp += 1;
+                    depth = depth.max(sp);
+                }
+            }
+        }
+        TimeProgram { code, depth }
     }
 
     /// The value at `t` (`stack` is scratch space, reused).
     pub fn eval(&self, t: f64, stack: &mut Vec<f64>) -> f64 {
+        if stack.len() < self.depth {
+            stack.resize(self.depth, 0.0);
+        }
+        self.eval_on(t, &mut stack[..self.depth])
+    }
+
+    fn eval_on(&self, t: f64, st: &mut [f64]) -> f64 {
         use fdic_grammar::ast::BinOp;
-        stack.clear();
+        let mut sp = 0usize;
         for op in &self.code {
             let v = match op {
                 TimeOp::Const(c) => *c,
                 TimeOp::Time => t,
-                TimeOp::Neg => -stack.pop().unwrap_or(f64::NAN),
+                TimeOp::Neg => {
+                    sp -= 1;
+                    -st[sp]
+                }
                 TimeOp::Bin(b) => {
-                    let y = stack.pop().unwrap_or(f64::NAN);
-                    let x = stack.pop().unwrap_or(f64::NAN);
+                    sp -= 2;
+                    let (x, y) = (st[sp], st[sp + 1]);
                     match b {
                         BinOp::Add => x + y,
                         BinOp::Sub => x - y,
@@ -696,9 +722,11 @@ impl TimeProgram {
                 }
                 TimeOp::Call(g) => {
                     let two = matches!(g, TimeFunc::Min | TimeFunc::Max);
-                    let y = stack.pop().unwrap_or(f64::NAN);
+                    sp -= 1;
+                    let y = st[sp];
                     let x = if two {
-                        stack.pop().unwrap_or(f64::NAN)
+                        sp -= 1;
+                        st[sp]
                     } else {
                         y
                     };
@@ -711,7 +739,8 @@ impl TimeProgram {
                         TimeFunc::Tanh => y.tanh(),
                         TimeFunc::Min => x.min(y),
                         TimeFunc::Max => x.max(y),
-                        // Step functions with computed arguments: the tree's rule.
+                        // Step functions always have constant arguments
+                        // (folded into their own operations).
                         _ => f64::NAN,
                     }
                 }
@@ -729,9 +758,10 @@ impl TimeProgram {
                 TimeOp::Pulse(t0, w) => f64::from(u8::from(t >= *t0 && t < t0 + w)),
                 TimeOp::Table(ts, vs) => fdic_compiler::scenario::table_value(ts, vs, t),
             };
-            stack.push(v);
+            st[sp] = v;
+            sp += 1;
         }
-        stack.pop().unwrap_or(f64::NAN)
+        st[0]
     }
 }
 
