@@ -651,7 +651,8 @@ pub struct Tape {
     roots: Vec<NodeId>,
 }
 
-fn children(op: Op, out: &mut Vec<NodeId>) {
+/// The operands of a node, pushed onto `out`.
+pub fn children(op: Op, out: &mut Vec<NodeId>) {
     match op {
         Op::Const(_) | Op::Var(_) => {}
         Op::Neg(a) | Op::F1(_, a) | Op::Table(_, a) | Op::TableSlope(_, a) | Op::Unmodeled(a) => {

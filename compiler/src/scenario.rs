@@ -92,21 +92,23 @@ impl TimeFn {
                     TimeFunc::Max => a(0).max(a(1)),
                     TimeFunc::Step => f64::from(u8::from(t >= a(0))),
                     TimeFunc::Ramp => (t - a(0)).max(0.0),
-                    TimeFunc::Smoothstep => {
-                        let (t0, w) = (a(0), a(1));
-                        if t <= t0 {
-                            0.0
-                        } else if t >= t0 + w {
-                            1.0
-                        } else {
-                            0.5 * (1.0 - (std::f64::consts::PI * (t - t0) / w).cos())
-                        }
-                    }
+                    TimeFunc::Smoothstep => smoothstep(t, a(0), a(1)),
                     TimeFunc::Pulse => f64::from(u8::from(t >= a(0) && t < a(0) + a(1))),
                 }
             }
             TimeFn::Table(ts, vs) => table_value(ts, vs, t),
         }
+    }
+}
+
+/// A raised cosine from 0 at `t0` to 1 at `t0 + w`.
+pub fn smoothstep(t: f64, t0: f64, w: f64) -> f64 {
+    if t <= t0 {
+        0.0
+    } else if t >= t0 + w {
+        1.0
+    } else {
+        0.5 * (1.0 - (std::f64::consts::PI * (t - t0) / w).cos())
     }
 }
 

@@ -352,7 +352,13 @@ fn path(p: Pair<Rule>) -> Path {
     }
 }
 
-fn fdi_spec(p: Pair<Rule>) -> FdiSpec {
+/// The parts of `KEYWORD NAME for MODEL "doc" { items }` (FDI
+/// specifications and scenarios): name, model, doc, items, span.
+fn for_block<T>(
+    p: Pair<Rule>,
+    what: &str,
+    item: fn(Pair<Rule>) -> T,
+) -> (Ident, Ident, Option<String>, Vec<T>, Span) {
     let sp = span(&p);
     let mut idents = Vec::new();
     let mut doc = None;
@@ -361,18 +367,27 @@ fn fdi_spec(p: Pair<Rule>) -> FdiSpec {
         match c.as_rule() {
             Rule::ident => idents.push(ident(c)),
             Rule::doc => doc = Some(doc_of(c)),
-            Rule::kw_fdi | Rule::kw_for => {}
-            _ => items.push(fdi_item(c)),
+            Rule::kw_fdi | Rule::kw_scenario | Rule::kw_for => {}
+            _ => items.push(item(c)),
         }
     }
-    let model = idents.pop().expect("grammar: fdi has a model name");
-    let name = idents.pop().expect("grammar: fdi has a name");
+    let model = idents
+        .pop()
+        .unwrap_or_else(|| panic!("grammar: {what} has a model name"));
+    let name = idents
+        .pop()
+        .unwrap_or_else(|| panic!("grammar: {what} has a name"));
+    (name, model, doc, items, sp)
+}
+
+fn fdi_spec(p: Pair<Rule>) -> FdiSpec {
+    let (name, model, doc, items, span) = for_block(p, "fdi", fdi_item);
     FdiSpec {
         name,
         model,
         doc,
         items,
-        span: sp,
+        span,
     }
 }
 
@@ -488,26 +503,13 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
 }
 
 fn scenario(p: Pair<Rule>) -> Scenario {
-    let sp = span(&p);
-    let mut idents = Vec::new();
-    let mut doc = None;
-    let mut items = Vec::new();
-    for c in p.into_inner() {
-        match c.as_rule() {
-            Rule::ident => idents.push(ident(c)),
-            Rule::doc => doc = Some(doc_of(c)),
-            Rule::kw_scenario | Rule::kw_for => {}
-            _ => items.push(scenario_item(c)),
-        }
-    }
-    let model = idents.pop().expect("grammar: scenario has a model name");
-    let name = idents.pop().expect("grammar: scenario has a name");
+    let (name, model, doc, items, span) = for_block(p, "scenario", scenario_item);
     Scenario {
         name,
         model,
         doc,
         items,
-        span: sp,
+        span,
     }
 }
 

@@ -18,7 +18,9 @@
 //! functions (`sat`, `deadzone`, `sign`, `abs`, `min`/`max`, tables), whose
 //! zero crossings the integrators locate as events.
 
-use fdic_compiler::expr::{eval_f1, eval_f2, Arena, Mode, NodeId, Op, Table, VarId, F1, F2};
+use fdic_compiler::expr::{
+    children, eval_f1, eval_f2, Arena, Mode, NodeId, Op, Table, VarId, F1, F2,
+};
 use fdic_compiler::model::{FlatModel, VarKind};
 use std::collections::HashMap;
 
@@ -81,22 +83,6 @@ pub struct Program {
     base: u32,
     /// One past the largest variable slot a `Store` writes.
     var_end: u32,
-}
-
-fn children(op: Op, out: &mut Vec<NodeId>) {
-    match op {
-        Op::Const(_) | Op::Var(_) => {}
-        Op::Neg(a) | Op::F1(_, a) | Op::Table(_, a) | Op::TableSlope(_, a) | Op::Unmodeled(a) => {
-            out.push(a)
-        }
-        Op::Add(a, b)
-        | Op::Mul(a, b)
-        | Op::Div(a, b)
-        | Op::Pow(a, b)
-        | Op::F2(_, a, b)
-        | Op::LinearAs(a, b) => out.extend([a, b]),
-        Op::Sat(a, b, c) | Op::InRange(a, b, c) => out.extend([a, b, c]),
-    }
 }
 
 /// `a + (−b)` and `(−a) + b` as subtractions (the residual form `lhs − rhs`

@@ -679,7 +679,7 @@ impl TimeProgram {
             match op {
                 TimeOp::Neg => {}
                 TimeOp::Bin(_) => sp -= 1,
-                TimeOp::Call(g) if matches!(g, TimeFunc::Min | TimeFunc::Max) => sp -= 1,
+                TimeOp::Call(TimeFunc::Min | TimeFunc::Max) => sp -= 1,
                 TimeOp::Call(_) => {}
                 _ => {
                     sp += 1;
@@ -746,15 +746,7 @@ impl TimeProgram {
                 }
                 TimeOp::Step(t0) => f64::from(u8::from(t >= *t0)),
                 TimeOp::Ramp(t0) => (t - t0).max(0.0),
-                TimeOp::Smoothstep(t0, w) => {
-                    if t <= *t0 {
-                        0.0
-                    } else if t >= t0 + w {
-                        1.0
-                    } else {
-                        0.5 * (1.0 - (std::f64::consts::PI * (t - t0) / w).cos())
-                    }
-                }
+                TimeOp::Smoothstep(t0, w) => fdic_compiler::scenario::smoothstep(t, *t0, *w),
                 TimeOp::Pulse(t0, w) => f64::from(u8::from(t >= *t0 && t < t0 + w)),
                 TimeOp::Table(ts, vs) => fdic_compiler::scenario::table_value(ts, vs, t),
             };
