@@ -56,8 +56,7 @@ fn benchmark_residuals_vanish_at_solved_points() {
 }
 
 /// The state Jacobian `∂ẋ/∂x` from the symbolic Jacobian of `F` agrees
-/// with central differences of the solved derivatives to 1e-4 (the
-/// differences' own error on entries up to 1e8; away from the
+/// with central differences of the solved derivatives to 1e-5 (away from the
 /// switching surfaces), and the model compiles to a triangular solve
 /// with no algebraic loop.
 #[test]
@@ -86,7 +85,8 @@ fn state_jacobian_matches_differences() {
     };
     let mut worst = 0.0f64;
     for j in 0..nx {
-        let h = 1e-7 * (1.0 + x[j].abs());
+        // ε^(1/3): the step that balances truncation and rounding.
+        let h = 6e-6 * (1.0 + x[j].abs());
         let (mut xp, mut xm) = (x.clone(), x.clone());
         xp[j] += h;
         xm[j] -= h;
@@ -97,7 +97,7 @@ fn state_jacobian_matches_differences() {
             worst = worst.max((fd - jac[i * nx + j]).abs() / scale);
         }
     }
-    assert!(worst < 1e-4, "worst relative difference {worst:e}");
+    assert!(worst < 1e-5, "worst relative difference {worst:e}");
 }
 
 fn lower_src(src: &str, name: &str) -> fdic_compiler::model::FlatModel {
