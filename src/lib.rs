@@ -742,16 +742,31 @@ fn linearize(
     };
     match format {
         Format::Json => {
-            let v = json!({
-                "schema": "fdic.linearization/1",
-                "model": lin.model,
-                "operating_point": lin.operating_point,
-                "rank_E": lin.rank_e,
-                "dynamic_states": lin.rank_e,
-                "algebraic_variables": m.nz(),
-                "system": lin.system,
-            });
-            print_json(out, &v);
+            // Serialized straight from the system (a `json!` value tree of
+            // a 3,000-state model's matrices took most of a gigabyte).
+            #[derive(Serialize)]
+            struct Out<'a> {
+                algebraic_variables: usize,
+                dynamic_states: usize,
+                model: &'a str,
+                operating_point: &'a fdic_compiler::linearize::SolvedPoint,
+                #[serde(rename = "rank_E")]
+                rank_e: usize,
+                schema: &'static str,
+                system: &'a DescriptorSystem,
+            }
+            print_json(
+                out,
+                &Out {
+                    schema: "fdic.linearization/1",
+                    model: &lin.model,
+                    operating_point: &lin.operating_point,
+                    rank_e: lin.rank_e,
+                    dynamic_states: lin.rank_e,
+                    algebraic_variables: m.nz(),
+                    system: &lin.system,
+                },
+            );
         }
         Format::Text => {
             let _ = write!(out, "{}", render_linearization(&lin, &m));
@@ -771,11 +786,41 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
+/// Matrices with more entries than this are listed by their nonzeros
+/// when fewer than a tenth are nonzero.
+pub const SPARSE_TEXT_ENTRIES: usize = 10_000;
+
 fn matrix_text(name: &str, m: &faer::Mat<f64>, rows: &[String], cols: &[String]) -> String {
     let mut s = format!("{name} ({}x{}):\n", m.nrows(), m.ncols());
     if m.nrows() == 0 || m.ncols() == 0 {
         s.push_str("  (empty)\n");
         return s;
+    }
+    let entries = m.nrows() * m.ncols();
+    if entries > SPARSE_TEXT_ENTRIES {
+        let nonzeros = (0..m.nrows())
+            .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
+            .filter(|&(i, j)| m[(i, j)] != 0.0)
+            .count();
+        if nonzeros * 10 < entries {
+            // A large sparse matrix: its nonzeros by row (a dense table
+            // of a 3,000-state model would be 9 million cells).
+            s = format!(
+                "{name} ({}x{}, {nonzeros} nonzero entries, by row):\n",
+                m.nrows(),
+                m.ncols()
+            );
+            for i in 0..m.nrows() {
+                let row: Vec<String> = (0..m.ncols())
+                    .filter(|&j| m[(i, j)] != 0.0)
+                    .map(|j| format!("{} {}", cols[j], fmt_num(m[(i, j)])))
+                    .collect();
+                if !row.is_empty() {
+                    s.push_str(&format!("  {}: {}\n", rows[i], row.join(", ")));
+                }
+            }
+            return s;
+        }
     }
     let cells: Vec<Vec<String>> = (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| fmt_num(m[(i, j)])).collect())
@@ -1024,12 +1069,14 @@ pub fn render_inspection(
 }
 
 /// Write `v` as pretty JSON and a newline (the `--format json` output of every command).
+/// Write `v` as pretty JSON, streamed (a large model's matrices are not
+/// built into one string first).
 pub(crate) fn print_json(out: &mut dyn Write, v: &impl serde::Serialize) {
-    let _ = writeln!(
-        out,
-        "{}",
-        serde_json::to_string_pretty(v).unwrap_or_default()
-    );
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, out);
+    if serde_json::to_writer_pretty(&mut w, v).is_ok() {
+        let _ = writeln!(w);
+    }
+    let _ = w.flush();
 }
 
 /// `fdic explain [CODE]`.

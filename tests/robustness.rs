@@ -713,3 +713,54 @@ fn report_figures_are_readable() {
     assert!(text.contains("order 0 (ok, limit 0)"), "{text}");
     assert!(!text.contains("1.0e0"), "{text}");
 }
+
+/// A sparse ring of `n` states: `der(x_i) = -2 x_i + sin(x_{i-1})`.
+fn ring(n: usize) -> String {
+    let mut s = String::from("model Ring {\n    input u : control;\n    state ");
+    s.push_str(
+        &(0..n)
+            .map(|i| format!("x{i}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    s.push_str(";\n    output y = x0;\n");
+    for i in 0..n {
+        let prev = (i + n - 1) % n;
+        let u = if i == 0 { " + u" } else { "" };
+        s.push_str(&format!("    der(x{i}) = -2*x{i} + sin(x{prev}){u};\n"));
+    }
+    s.push_str("}\n");
+    s
+}
+
+/// A 3,000-state sparse model linearizes with its matrices listed by
+/// nonzeros in text (it was 119 MB of dense tables, 13 s and 1 GB), the
+/// rank of its E counted without an SVD; the JSON (dense by its schema)
+/// of a 300-state ring has every row.
+#[test]
+fn a_large_sparse_model_linearizes_compactly() {
+    let path = temp("ring3000.ema", &ring(3000));
+    let (code, out, err) = run(&["linearize", path.to_str().unwrap(), "--model", "Ring"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.len() < 1 << 20, "{} bytes of text", out.len());
+    assert!(
+        out.contains("A (3000x3000, 6000 nonzero entries, by row):"),
+        "{}",
+        &out[..500.min(out.len())]
+    );
+    assert!(out.contains("3000 dynamic = rank E"));
+    assert!(out.contains("  eq1: x0 -2, x2999 1\n"));
+    let path = temp("ring300.ema", &ring(300));
+    let (code, out, _) = run(&[
+        "linearize",
+        path.to_str().unwrap(),
+        "--model",
+        "Ring",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["rank_E"], 300);
+    assert_eq!(v["system"]["A"].as_array().unwrap().len(), 300);
+}

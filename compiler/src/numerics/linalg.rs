@@ -51,7 +51,35 @@ fn power_of_two_scaled(m: MatRef<'_, f64>) -> (f64, Mat<f64>) {
 
 /// Numerical rank: the number of singular values above `tol`.
 pub fn rank(m: MatRef<'_, f64>, tol: f64) -> usize {
+    if let Some(nonzeros) = monomial_entries(m) {
+        // At most one nonzero per row and column: the singular values are
+        // the magnitudes of the nonzeros, exactly (an ODE's E is of this
+        // form; its SVD would cost O(n³) for nothing).
+        return nonzeros.iter().filter(|&&s| s > tol).count();
+    }
     singular_values(m).iter().filter(|&&s| s > tol).count()
+}
+
+/// The magnitudes of the nonzeros of `m` when each row and each column
+/// has at most one (a permuted diagonal), else `None`. One pass.
+fn monomial_entries(m: MatRef<'_, f64>) -> Option<Vec<f64>> {
+    let mut col_used = vec![false; m.ncols()];
+    let mut out = Vec::new();
+    for i in 0..m.nrows() {
+        let mut found = false;
+        for j in 0..m.ncols() {
+            let v = m[(i, j)];
+            if v != 0.0 {
+                if found || col_used[j] || !v.is_finite() {
+                    return None;
+                }
+                found = true;
+                col_used[j] = true;
+                out.push(v.abs());
+            }
+        }
+    }
+    Some(out)
 }
 
 /// Full SVD `M = U Σ Vᵀ`, with singular values sorted decreasingly.
@@ -300,4 +328,30 @@ fn complete(q1: &Mat<f64>) -> Mat<f64> {
     }
     let q = full.as_ref().qr().compute_Q();
     Mat::from_fn(n, n, |i, j| if j < k { q1[(i, j)] } else { q[(i, j)] })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rank of a permuted diagonal (counted) agrees with the SVD's.
+    #[test]
+    fn monomial_rank_agrees_with_the_svd() {
+        let mut m = Mat::<f64>::zeros(5, 4);
+        m[(0, 2)] = 3.0;
+        m[(2, 0)] = -1e-12;
+        m[(3, 1)] = 0.5;
+        m[(4, 3)] = 2.0;
+        assert!(monomial_entries(m.as_ref()).is_some());
+        for tol in [0.0, 1e-13, 1e-11, 1.0, 2.5, 4.0] {
+            let svd = singular_values(m.as_ref())
+                .iter()
+                .filter(|&&s| s > tol)
+                .count();
+            assert_eq!(rank(m.as_ref(), tol), svd, "tol {tol}");
+        }
+        m[(1, 2)] = 1.0;
+        assert!(monomial_entries(m.as_ref()).is_none());
+        assert_eq!(rank(m.as_ref(), 1e-10), 4);
+    }
 }
