@@ -121,7 +121,7 @@ def main():
     argparse.ArgumentParser(description="Regenerate docs/schemas from fdic's outputs on every shipped model.").parse_args()
     subprocess.run(["cargo", "build", "--release", "-q"], cwd=ROOT, check=True)
     os.makedirs(OUT, exist_ok=True)
-    checks, lins, insps, analyses, banks1, banks2 = [], [], [], [], [], []
+    checks, lins, insps, analyses, banks1, banks2, sparse = [], [], [], [], [], [], []
     for f, c in models():
         checks.append(c)
         a = fdic("analyze", f, "--format", "json")
@@ -132,6 +132,9 @@ def main():
             lj = fdic("linearize", f, "--model", name, "--format", "json")
             if lj:
                 lins.append(json.loads(lj))
+            sj = fdic("linearize", f, "--model", name, "--format", "json", "--sparse")
+            if sj:
+                sparse.append(json.loads(sj))
             ij = fdic("inspect", f, "--model", name, "--format", "json")
             if ij:
                 insps.append(json.loads(ij))
@@ -161,6 +164,8 @@ def main():
         analyses.append(json.loads(fdic("analyze", p, "--format", "json")))
     write("check", "fdic check --format json", checks)
     write("linearization", "fdic linearize --format json (fdic.linearization/1)", lins)
+    write("linearization-sparse",
+          "fdic linearize --format json --sparse (fdic.linearization.sparse/1)", sparse)
     write("inspection", "fdic inspect --format json (fdic.inspection/1)", insps)
     write("analysis", "fdic analyze --format json (a list of fdic.analysis/1)", analyses)
     write("bank1", "fdic synthesize: SPEC.json (fdic.bank/1)", banks1)

@@ -53,7 +53,14 @@ pub enum Command {
         format: Format,
     },
     /// Linearize a model at an operating point: the descriptor matrices with signal names.
-    Linearize(ModelAt),
+    Linearize {
+        #[command(flatten)]
+        at: ModelAt,
+        /// JSON matrices as nonzero triplets `{rows, cols, entries: [[i, j, v], ...]}`
+        /// (schema `fdic.linearization.sparse/1`), for large sparse models.
+        #[arg(long)]
+        sparse: bool,
+    },
     /// Analyze an FDI specification: achievable signatures, feasibility, the verified filter bank.
     Analyze {
         file: String,
@@ -207,7 +214,15 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
     };
     match cli.command {
         Command::Check { file, format } => check(&file, format, out, err),
-        Command::Linearize(a) => linearize(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
+        Command::Linearize { at: a, sparse } => linearize(
+            &a.file,
+            &a.model,
+            a.at.as_deref(),
+            a.format,
+            sparse,
+            out,
+            err,
+        ),
         Command::Inspect(a) => inspect(&a.file, &a.model, a.at.as_deref(), a.format, out, err),
         Command::Analyze {
             file,
@@ -733,6 +748,7 @@ fn linearize(
     model: &str,
     at: Option<&str>,
     format: Format,
+    sparse: bool,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
@@ -742,6 +758,7 @@ fn linearize(
     };
     match format {
         Format::Json => {
+            use fdic_compiler::numerics::descriptor::{MatrixLayout, SystemJson};
             // Serialized straight from the system (a `json!` value tree of
             // a 3,000-state model's matrices took most of a gigabyte).
             #[derive(Serialize)]
@@ -753,18 +770,26 @@ fn linearize(
                 #[serde(rename = "rank_E")]
                 rank_e: usize,
                 schema: &'static str,
-                system: &'a DescriptorSystem,
+                system: SystemJson<'a>,
             }
+            let (schema, layout) = if sparse {
+                ("fdic.linearization.sparse/1", MatrixLayout::Sparse)
+            } else {
+                ("fdic.linearization/1", MatrixLayout::Dense)
+            };
             print_json(
                 out,
                 &Out {
-                    schema: "fdic.linearization/1",
+                    schema,
                     model: &lin.model,
                     operating_point: &lin.operating_point,
                     rank_e: lin.rank_e,
                     dynamic_states: lin.rank_e,
                     algebraic_variables: m.nz(),
-                    system: &lin.system,
+                    system: SystemJson {
+                        system: &lin.system,
+                        layout,
+                    },
                 },
             );
         }

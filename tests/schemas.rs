@@ -120,6 +120,37 @@ fn every_json_output_matches_its_schema() {
             if let Some(l) = json(&["linearize", f, "--model", name, "--format", "json"]) {
                 assert_valid("linearization", &format!("{f} {name}"), &l);
                 n_lin += 1;
+                let s = json(&[
+                    "linearize",
+                    f,
+                    "--model",
+                    name,
+                    "--format",
+                    "json",
+                    "--sparse",
+                ])
+                .unwrap();
+                assert_valid("linearization-sparse", &format!("{f} {name} --sparse"), &s);
+                assert_eq!(s["schema"], "fdic.linearization.sparse/1");
+                // The triplets are the dense matrices' nonzeros.
+                for m in ["E", "A", "B", "C", "D"] {
+                    let dense = l["system"][m].as_array().unwrap();
+                    let mut count = 0;
+                    for (i, row) in dense.iter().enumerate() {
+                        for (j, v) in row.as_array().unwrap().iter().enumerate() {
+                            if v.as_f64() != Some(0.0) {
+                                count += 1;
+                                let found = s["system"][m]["entries"]
+                                    .as_array()
+                                    .unwrap()
+                                    .iter()
+                                    .any(|e| e[0] == i && e[1] == j && e[2] == *v);
+                                assert!(found, "{f} {name} {m}[{i}][{j}]");
+                            }
+                        }
+                    }
+                    assert_eq!(s["system"][m]["entries"].as_array().unwrap().len(), count);
+                }
             }
             if let Some(i) = json(&["inspect", f, "--model", name, "--format", "json"]) {
                 assert_valid("inspection", &format!("{f} {name}"), &i);

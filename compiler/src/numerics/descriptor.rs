@@ -148,34 +148,111 @@ impl DescriptorSystem {
     }
 }
 
-fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
+/// How a system's matrices are written in JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MatrixLayout {
+    /// An array of rows (`fdic.linearization/1`).
+    Dense,
+    /// `{ rows, cols, entries: [[i, j, value], ...] }` over the nonzeros
+    /// (`fdic.linearization.sparse/1`), for large sparse models.
+    Sparse,
 }
 
-impl Serialize for DescriptorSystem {
+/// A matrix written in a layout, streamed (no copy of its rows).
+struct MatrixJson<'a>(&'a Mat<f64>, MatrixLayout);
+
+struct RowJson<'a>(&'a Mat<f64>, usize);
+
+impl Serialize for RowJson<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = s.serialize_seq(Some(self.0.ncols()))?;
+        for j in 0..self.0.ncols() {
+            seq.serialize_element(&self.0[(self.1, j)])?;
+        }
+        seq.end()
+    }
+}
+
+impl Serialize for MatrixJson<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::{SerializeSeq, SerializeStruct};
+        let m = self.0;
+        match self.1 {
+            MatrixLayout::Dense => {
+                let mut seq = s.serialize_seq(Some(m.nrows()))?;
+                for i in 0..m.nrows() {
+                    seq.serialize_element(&RowJson(m, i))?;
+                }
+                seq.end()
+            }
+            MatrixLayout::Sparse => {
+                struct Entries<'a>(&'a Mat<f64>);
+                impl Serialize for Entries<'_> {
+                    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                        let m = self.0;
+                        let mut seq = s.serialize_seq(None)?;
+                        for i in 0..m.nrows() {
+                            for j in 0..m.ncols() {
+                                let v = m[(i, j)];
+                                if v != 0.0 {
+                                    seq.serialize_element(&(i, j, v))?;
+                                }
+                            }
+                        }
+                        seq.end()
+                    }
+                }
+                let mut st = s.serialize_struct("SparseMatrix", 3)?;
+                st.serialize_field("rows", &m.nrows())?;
+                st.serialize_field("cols", &m.ncols())?;
+                st.serialize_field("entries", &Entries(m))?;
+                st.end()
+            }
+        }
+    }
+}
+
+/// A system serialized with its matrices in a layout.
+pub struct SystemJson<'a> {
+    pub system: &'a DescriptorSystem,
+    pub layout: MatrixLayout,
+}
+
+impl Serialize for SystemJson<'_> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
+        let sys = self.system;
+        let l = self.layout;
         let mut st = s.serialize_struct("DescriptorSystem", 11)?;
         st.serialize_field(
             "time",
-            if self.ts.is_some() {
+            if sys.ts.is_some() {
                 "discrete"
             } else {
                 "continuous"
             },
         )?;
-        st.serialize_field("sample_time", &self.ts)?;
-        st.serialize_field("states", &self.state_names)?;
-        st.serialize_field("inputs", &self.input_names)?;
-        st.serialize_field("outputs", &self.output_names)?;
-        st.serialize_field("input_groups", &self.groups)?;
-        st.serialize_field("E", &rows(&self.e_matrix()))?;
-        st.serialize_field("A", &rows(&self.a))?;
-        st.serialize_field("B", &rows(&self.b))?;
-        st.serialize_field("C", &rows(&self.c))?;
-        st.serialize_field("D", &rows(&self.d))?;
+        st.serialize_field("sample_time", &sys.ts)?;
+        st.serialize_field("states", &sys.state_names)?;
+        st.serialize_field("inputs", &sys.input_names)?;
+        st.serialize_field("outputs", &sys.output_names)?;
+        st.serialize_field("input_groups", &sys.groups)?;
+        st.serialize_field("E", &MatrixJson(&sys.e_matrix(), l))?;
+        st.serialize_field("A", &MatrixJson(&sys.a, l))?;
+        st.serialize_field("B", &MatrixJson(&sys.b, l))?;
+        st.serialize_field("C", &MatrixJson(&sys.c, l))?;
+        st.serialize_field("D", &MatrixJson(&sys.d, l))?;
         st.end()
+    }
+}
+
+impl Serialize for DescriptorSystem {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        SystemJson {
+            system: self,
+            layout: MatrixLayout::Dense,
+        }
+        .serialize(s)
     }
 }

@@ -350,8 +350,10 @@ mod tests {
                 .count();
             assert_eq!(rank(m.as_ref(), tol), svd, "tol {tol}");
         }
+        // Two nonzeros in one column: the SVD decides (rank 3 above 1e-10:
+        // column 2 once, and 0.5 and 2; the 1e-12 is below).
         m[(1, 2)] = 1.0;
         assert!(monomial_entries(m.as_ref()).is_none());
-        assert_eq!(rank(m.as_ref(), 1e-10), 4);
+        assert_eq!(rank(m.as_ref(), 1e-10), 3);
     }
 }
