@@ -190,21 +190,28 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
             seen.insert(&b.name.name, b.name.span);
         }
     }
-    let mut specs: HashMap<&str, Span> = HashMap::new();
-    for sp in &file.specs {
-        if let Some(first) = specs.get(sp.name.name.as_str()) {
-            d.push(
-                Diagnostic::error(
-                    Code::Duplicate,
-                    sp.name.span,
-                    format!("specification `{}` is defined twice", sp.name.name),
-                )
-                .label("second definition")
-                .related(*first, "first defined here")
-                .hint("rename one of the specifications"),
-            );
-        } else {
-            specs.insert(&sp.name.name, sp.name.span);
+    let spec_names = file.specs.iter().map(|s| &s.name);
+    let scenario_names = file.scenarios.iter().map(|s| &s.name);
+    for (what, names) in [
+        ("specification", spec_names.collect::<Vec<_>>()),
+        ("scenario", scenario_names.collect::<Vec<_>>()),
+    ] {
+        let mut seen: HashMap<&str, Span> = HashMap::new();
+        for n in names {
+            if let Some(first) = seen.get(n.name.as_str()) {
+                d.push(
+                    Diagnostic::error(
+                        Code::Duplicate,
+                        n.span,
+                        format!("{what} `{}` is defined twice", n.name),
+                    )
+                    .label("second definition")
+                    .related(*first, "first defined here")
+                    .hint(format!("rename one of the {what}s")),
+                );
+            } else {
+                seen.insert(&n.name, n.span);
+            }
         }
     }
     // Instance cycles among blocks (a component cycle has no root to lower).
