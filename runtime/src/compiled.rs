@@ -21,7 +21,7 @@
 use fdic_compiler::expr::{
     children, eval_f1, eval_f2, Arena, Mode, NodeId, Op, Table, VarId, F1, F2,
 };
-use fdic_compiler::model::{FlatModel, VarKind};
+use fdic_compiler::model::FlatModel;
 use std::collections::HashMap;
 
 /// One instruction: instruction `k` of a program writes slot `base + k`.
@@ -1059,21 +1059,6 @@ pub fn lu_solve(a: &mut [f64], n: usize, piv: &mut [usize], b: &mut [f64]) -> bo
     }
     lu_apply(a, n, piv, b);
     true
-}
-
-/// Names of the variables of a model by kind, for mapping scenario names.
-pub fn variable_index(m: &FlatModel) -> HashMap<String, VarKind> {
-    let mut out = HashMap::new();
-    for (i, s) in m.states.iter().enumerate() {
-        out.insert(s.name.clone(), VarKind::State(i));
-    }
-    for (i, s) in m.algebraics.iter().enumerate() {
-        out.insert(s.name.clone(), VarKind::Algebraic(i));
-    }
-    for (i, s) in m.inputs.iter().enumerate() {
-        out.insert(s.signal.name.clone(), VarKind::Input(i));
-    }
-    out
 }
 
 #[cfg(test)]
