@@ -98,6 +98,27 @@ fn as_sub(arena: &Arena, op: Op) -> Option<(NodeId, NodeId)> {
     }
 }
 
+/// The operand slots of an instruction (a store's variable included).
+fn operands(i: &mut Ins) -> Vec<&mut u32> {
+    match i {
+        Ins::Neg(a)
+        | Ins::Square(a)
+        | Ins::PowI(a, _)
+        | Ins::F1(_, a)
+        | Ins::Table(_, a)
+        | Ins::TableSlope(_, a) => vec![a],
+        Ins::Add(a, b)
+        | Ins::Sub(a, b)
+        | Ins::Mul(a, b)
+        | Ins::Div(a, b)
+        | Ins::Pow(a, b)
+        | Ins::F2(_, a, b) => vec![a, b],
+        // The variable is checked as a store target, not as a read.
+        Ins::Store(_, g, _) => vec![g],
+        Ins::Sat(a, b, c) | Ins::InRange(a, b, c) => vec![a, b, c],
+    }
+}
+
 /// Emits instructions for nodes on demand, children first, each once.
 struct Builder {
     slot: HashMap<NodeId, u32>,
@@ -216,54 +237,29 @@ impl Program {
             }
         };
         for i in &mut self.ins {
-            match i {
-                Ins::Neg(a)
-                | Ins::Square(a)
-                | Ins::PowI(a, _)
-                | Ins::F1(_, a)
-                | Ins::Table(_, a)
-                | Ins::TableSlope(_, a) => r(a),
-                Ins::Add(a, b)
-                | Ins::Sub(a, b)
-                | Ins::Mul(a, b)
-                | Ins::Div(a, b)
-                | Ins::Pow(a, b)
-                | Ins::F2(_, a, b)
-                | Ins::Store(a, b, _) => {
-                    r(a);
-                    r(b)
-                }
-                Ins::Sat(a, b, c) | Ins::InRange(a, b, c) => {
-                    r(a);
-                    r(b);
-                    r(c)
-                }
+            if let Ins::Store(v, _, _) = i {
+                r(v);
+            }
+            for o in operands(i) {
+                r(o);
             }
         }
         self.roots.iter_mut().for_each(r);
         self.base = nconst + nvars;
-        // Every operand names a constant, a variable or an earlier result
-        // (what makes the unchecked reads of `run` sound).
-        for (k, i) in self.ins.iter().enumerate() {
+        // Every operand names a constant, a variable or an earlier result,
+        // and a store names a variable (what makes the unchecked slot
+        // accesses of `run` sound).
+        for (k, i) in self.ins.iter_mut().enumerate() {
             let limit = self.base + k as u32;
-            let ok = |o: u32| o < limit;
-            let fine = match *i {
-                Ins::Neg(a)
-                | Ins::Square(a)
-                | Ins::PowI(a, _)
-                | Ins::F1(_, a)
-                | Ins::Table(_, a)
-                | Ins::TableSlope(_, a) => ok(a),
-                Ins::Add(a, b)
-                | Ins::Sub(a, b)
-                | Ins::Mul(a, b)
-                | Ins::Div(a, b)
-                | Ins::Pow(a, b)
-                | Ins::F2(_, a, b) => ok(a) && ok(b),
-                Ins::Store(v, g, _) => v >= nconst && v < self.base && ok(g),
-                Ins::Sat(a, b, c) | Ins::InRange(a, b, c) => ok(a) && ok(b) && ok(c),
-            };
-            assert!(fine, "instruction {k} reads a slot it may not");
+            if let Ins::Store(v, _, _) = *i {
+                assert!(
+                    v >= nconst && v < self.base,
+                    "instruction {k} stores outside the variables"
+                );
+            }
+            for o in operands(i) {
+                assert!(*o < limit, "instruction {k} reads a slot it may not");
+            }
         }
         self.var_end = self.base;
         assert!(self

@@ -51,14 +51,18 @@ pub enum Method {
 
 impl Method {
     pub fn describe(&self) -> String {
+        use fdic_compiler::pipeline::fmt_num;
         match *self {
-            Method::Rk4 { step } => format!("fixed-step RK4, step {step:e} s"),
+            Method::Rk4 { step } => format!("fixed-step RK4, step {} s", fmt_num(step)),
             Method::Rosenbrock {
                 rtol,
                 atol,
                 max_step,
             } => format!(
-                "adaptive Rosenbrock 2(3) (L-stable), rtol {rtol:e}, atol {atol:e}, max step {max_step:e} s"
+                "adaptive Rosenbrock 2(3) (L-stable), rtol {}, atol {}, max step {} s",
+                fmt_num(rtol),
+                fmt_num(atol),
+                fmt_num(max_step)
             ),
         }
     }
