@@ -491,6 +491,26 @@ pub fn signal_names(m: &FlatModel) -> Vec<String> {
         .collect()
 }
 
+/// "`n` is not a KIND of MODEL", with the closest names and the list.
+fn not_one_of(
+    span: Span,
+    n: &str,
+    (article, kind): (&str, &str),
+    model: &str,
+    names: &[&str],
+) -> Diagnostic {
+    Diagnostic::error(
+        Code::UnknownName,
+        span,
+        format!("`{n}` is not {article} {kind} of `{model}`"),
+    )
+    .suggest(
+        n,
+        names.iter().copied(),
+        Some(format!("its {kind}s are: {}", names.join(", "))),
+    )
+}
+
 fn unknown_signal(span: Span, name: &str, what: &str, names: &[String]) -> Diagnostic {
     Diagnostic::error(
         Code::UnknownName,
@@ -643,16 +663,7 @@ pub fn lower_scenario(
                     let Some(i) = input_index(&n) else {
                         let names: Vec<&str> =
                             m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            p.span,
-                            format!("`{n}` is not an input of `{}`", m.name),
-                        )
-                        .suggest(
-                            &n,
-                            names.iter().copied(),
-                            Some(format!("its inputs are: {}", names.join(", "))),
-                        ));
+                        return Err(not_one_of(p.span, &n, ("an", "input"), &m.name, &names));
                     };
                     if m.inputs[i].role == Role::Fault {
                         return Err(bad(
@@ -681,16 +692,7 @@ pub fn lower_scenario(
                             .filter(|i| i.role == Role::Fault)
                             .map(|i| i.signal.name.as_str())
                             .collect();
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            target.span,
-                            format!("`{n}` is not a fault of `{}`", m.name),
-                        )
-                        .suggest(
-                            &n,
-                            names.iter().copied(),
-                            Some(format!("its faults are: {}", names.join(", "))),
-                        ));
+                        return Err(not_one_of(target.span, &n, ("a", "fault"), &m.name, &names));
                     };
                     let onset = time_arg(at, "the onset")?;
                     if onset < 0.0 {
@@ -956,16 +958,7 @@ pub fn lower_scenario(
                     let n = p.dotted();
                     let Some(i) = m.states.iter().position(|s| s.name == n) else {
                         let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            p.span,
-                            format!("`{n}` is not a state of `{}`", m.name),
-                        )
-                        .suggest(
-                            &n,
-                            names.iter().copied(),
-                            Some(format!("its states are: {}", names.join(", "))),
-                        ));
+                        return Err(not_one_of(p.span, &n, ("a", "state"), &m.name, &names));
                     };
                     let (v, d) = constant(e, "the initial value")?;
                     check_dim(d, m.states[i].dim, e.span, &n)?;

@@ -222,11 +222,7 @@ impl Plant<'_> {
     fn true_outputs(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
         self.healthy_inputs(t);
         self.solve(x)?;
-        let mut y = std::mem::take(&mut self.y);
-        let mut sw = std::mem::take(&mut self.sw);
-        self.model.observe(&mut self.ws, &mut y, &mut sw);
-        self.y = y;
-        self.sw = sw;
+        self.model.observe(&mut self.ws, &mut self.y, &mut self.sw);
         Ok(())
     }
 
@@ -322,9 +318,7 @@ impl Dynamics for Plant<'_> {
     }
     fn switches(&mut self, t: f64, x: &[f64], s: &mut [f64]) -> Result<(), String> {
         self.at(t, x)?;
-        let mut y = std::mem::take(&mut self.y);
-        self.model.observe(&mut self.ws, &mut y, s);
-        self.y = y;
+        self.model.observe(&mut self.ws, &mut self.y, s);
         Ok(())
     }
 }
@@ -479,7 +473,6 @@ pub fn run(
     let n_samples = (plan.duration / ts).round() as usize;
     let mut breaks = plan.breakpoints.iter().copied().peekable();
     let mut values = Vec::new();
-    let mut xdot = vec![0.0; model.nx()];
     let mut z = vec![0.0; model.nz()];
     let mut y = vec![0.0; model.ny()];
     let mut sw = vec![0.0; model.nswitch()];
@@ -504,9 +497,9 @@ pub fn run(
         }
         hold_faults(&mut plant, plan, t, &integ.x, &mut rng, false)?;
         // The signals at the sample.
-        plant.inputs(t, &integ.x)?;
-        plant.solve(&integ.x)?;
-        model.derivatives(&plant.ws, &mut xdot);
+        // The point the integrator stopped at was just solved (the
+        // switching functions after its last step): reused.
+        plant.at(t, &integ.x)?;
         model.algebraics(&plant.ws, &mut z);
         model.observe(&mut plant.ws, &mut y, &mut sw);
         let value = |s: Source| match s {
