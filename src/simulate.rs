@@ -33,6 +33,19 @@ pub fn prepare(
     scenario: &str,
     err: &mut dyn Write,
 ) -> Result<Prepared, i32> {
+    prepare_with(path, src, file, scenario, &mut Vec::new(), err)
+}
+
+/// [`prepare`] with the banks synthesized so far (by specification name),
+/// so that scenarios monitored by one specification share one synthesis.
+pub fn prepare_with(
+    path: &str,
+    src: &str,
+    file: &fdic_grammar::ast::File,
+    scenario: &str,
+    banks: &mut Vec<(String, FilterBank)>,
+    err: &mut dyn Write,
+) -> Result<Prepared, i32> {
     let file_diags = fdic_compiler::lower::file_diagnostics(file);
     let (plan, mut model) = crate::scenario_plan(file, scenario, &file_diags).map_err(|ds| {
         report(path, src, &ds, err);
@@ -48,21 +61,25 @@ pub fn prepare(
     })?;
     let bank = match &plan.monitor {
         None => None,
-        Some(spec) => {
-            let outcome = run_spec(path, src, file, spec, AnalyzeOptions::default(), err)?;
-            let bank = FilterBank::build(&outcome, src, VERSION).map_err(|e| {
-                let _ = writeln!(err, "error: specification `{spec}`: {e}");
-                MODEL_ERROR
-            })?;
-            if bank.sample_time().is_none() {
-                let _ = writeln!(
-                    err,
-                    "error: scenario `{scenario}` is monitored by `{spec}`, a continuous bank\n  help: add `sample_time 1 [ms];` (and `discretize zoh;`) to the specification: the bank in the loop is the discrete one the generated code runs"
-                );
-                return Err(MODEL_ERROR);
+        Some(spec) => match banks.iter().find(|(n, _)| n == spec) {
+            Some((_, b)) => Some(b.clone()),
+            None => {
+                let outcome = run_spec(path, src, file, spec, AnalyzeOptions::default(), err)?;
+                let bank = FilterBank::build(&outcome, src, VERSION).map_err(|e| {
+                    let _ = writeln!(err, "error: specification `{spec}`: {e}");
+                    MODEL_ERROR
+                })?;
+                if bank.sample_time().is_none() {
+                    let _ = writeln!(
+                        err,
+                        "error: scenario `{scenario}` is monitored by `{spec}`, a continuous bank\n  help: add `sample_time 1 [ms];` (and `discretize zoh;`) to the specification: the bank in the loop is the discrete one the generated code runs"
+                    );
+                    return Err(MODEL_ERROR);
+                }
+                banks.push((spec.clone(), bank.clone()));
+                Some(bank)
             }
-            Some(bank)
-        }
+        },
     };
     Ok(Prepared {
         plan,

@@ -3,7 +3,7 @@
 //! Monte Carlo runs over the scenarios' parameter ranges on every core.
 
 use crate::analyze::{load, write_all_or_none};
-use crate::simulate::prepare;
+use crate::simulate::prepare_with;
 use crate::{report, Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::pipeline::fmt_num;
 use fdic_runtime::compiled::CompiledModel;
@@ -112,8 +112,9 @@ pub fn validate_cmd(
         return MODEL_ERROR;
     }
     let mut prepared = Vec::new();
+    let mut banks = Vec::new();
     for n in &names {
-        match prepare(path, &src, &ast, n, err) {
+        match prepare_with(path, &src, &ast, n, &mut banks, err) {
             Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
                 if let Some(d) = duration {
                     p.set_duration(d);
