@@ -347,10 +347,74 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             ));
         }
     }
+    if r.bank.iter().any(|f| f.tuning.is_some()) {
+        render_tuning(&mut s, r, md);
+    }
     if let Some(iso) = &r.isolability {
         render_isolability(&mut s, iso, md);
     }
     s
+}
+
+/// The tuning section: per row, the set and grid, the solver's status, and
+/// before/after the worst-case leakage, the smallest fault gain and their
+/// ratio.
+fn render_tuning(s: &mut String, r: &AnalysisReport, md: bool) {
+    let first = r.bank.iter().find_map(|f| f.tuning.as_ref());
+    let Some(t0) = first else { return };
+    let head = format!(
+        "robust tuning over {} ({} models, {} frequencies from {} to {} rad/s)",
+        t0.set,
+        t0.members,
+        t0.frequencies,
+        fmt_num(t0.range.0),
+        fmt_num(t0.range.1)
+    );
+    if md {
+        s.push_str(&format!("\n## {head}\n\n"));
+        s.push_str("| row | space dim | solver | leakage before → after | least fault gain before → after | ratio before → after | reduction | note |\n|---|---|---|---|---|---|---|---|\n");
+    } else {
+        s.push_str(&format!("{head}\n"));
+    }
+    for f in &r.bank {
+        let Some(t) = &f.tuning else { continue };
+        let arrow = |a: f64, b: Option<f64>| match b {
+            Some(b) => format!("{} → {}", fmt_num(a), fmt_num(b)),
+            None => fmt_num(a),
+        };
+        let after = t.after.as_ref().filter(|_| t.applied);
+        let leak = arrow(t.before.leakage, after.map(|a| a.leakage));
+        let gain = arrow(t.before.least_fault_gain, after.map(|a| a.least_fault_gain));
+        let ratio = arrow(t.before.ratio, after.map(|a| a.ratio));
+        let red = t
+            .reduction()
+            .filter(|_| t.applied)
+            .map_or("-".into(), |x| format!("{:.1} %", (100.0 * x).max(0.0)));
+        let note = t.note.clone().unwrap_or_else(|| {
+            format!(
+                "worst at {} rad/s on {}",
+                fmt_num(after.unwrap_or(&t.before).worst_frequency),
+                after.unwrap_or(&t.before).worst_member
+            )
+        });
+        if md {
+            s.push_str(&md_row(&[
+                f.row.to_string(),
+                t.dimension.to_string(),
+                t.status.clone(),
+                leak,
+                gain,
+                ratio,
+                red,
+                note,
+            ]));
+        } else {
+            s.push_str(&format!(
+                "  row {} {}: space of dimension {}, solver {}\n    leakage {leak}; least fault gain {gain}\n    leakage/gain {ratio} (reduction {red}); {note}\n",
+                f.row, f.signature, t.dimension, t.status
+            ));
+        }
+    }
 }
 
 /// The isolability section: the achieved signature matrix with fault names,

@@ -583,6 +583,22 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
         }
         scenarios.push(json!({ "name": sc.name.name, "model": sc.model.name, "doc": sc.doc }));
     }
+    // Model sets: resolved against their models (members drawn).
+    let mut model_sets = Vec::new();
+    for ms in &file.modelsets {
+        let resolved = fdic_compiler::lower::lower_with(&file, &ms.model.name, &file_diags)
+            .and_then(|m| fdic_compiler::modelset::lower_modelset(&file, &ms.name.name, &m));
+        let members = match resolved {
+            Ok(plan) => Some(plan.members.len()),
+            Err(ds) => {
+                for d in &ds {
+                    keep(d, &mut diags);
+                }
+                None
+            }
+        };
+        model_sets.push(json!({ "name": ms.name.name, "model": ms.model.name, "doc": ms.doc, "members": members }));
+    }
     let ok = !diags.iter().any(Diagnostic::is_error);
     report(path, &src, &diags, err);
     match format {
@@ -593,6 +609,7 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 "models": blocks,
                 "fdi_specifications": specs,
                 "scenarios": scenarios,
+                "model_sets": model_sets,
                 "diagnostics": diags,
             });
             print_json(out, &v);
@@ -608,7 +625,18 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
                 .iter()
                 .map(|s| format!("{} (for {})", s.name.name, s.model.name))
                 .collect();
-            let _ = write_check_text(out, path, &blocks, &names, &scenario_names, &diags);
+            let set_names: Vec<String> = file
+                .modelsets
+                .iter()
+                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .collect();
+            let _ = write_check_text(
+                out,
+                path,
+                &blocks,
+                &[&names, &scenario_names, &set_names],
+                &diags,
+            );
         }
     }
     if ok {
@@ -622,10 +650,10 @@ fn write_check_text(
     out: &mut dyn Write,
     path: &str,
     blocks: &[BlockSummary],
-    specs: &[String],
-    scenarios: &[String],
+    lists: &[&[String]; 3],
     diags: &[Diagnostic],
 ) -> std::io::Result<()> {
+    let [specs, scenarios, sets] = *lists;
     writeln!(out, "{path}: {} block(s)", blocks.len())?;
     for b in blocks {
         let (kind, name) = (b.kind, &b.name);
@@ -661,6 +689,9 @@ fn write_check_text(
         writeln!(out, "scenarios: (none)")?;
     } else {
         writeln!(out, "scenarios: {}", scenarios.join(", "))?;
+    }
+    if !sets.is_empty() {
+        writeln!(out, "model sets: {}", sets.join(", "))?;
     }
     let ne = diags.iter().filter(|d| d.is_error()).count();
     writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)

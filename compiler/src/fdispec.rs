@@ -87,6 +87,23 @@ impl Default for Evaluation {
 /// Varga's default threshold τ (every residual).
 pub const DEFAULT_THRESHOLD: f64 = 1.0;
 
+/// `tune over SET, ...;`: robust tuning of every filter's free combination.
+#[derive(Clone, Debug)]
+pub struct TuneReq {
+    /// The model set.
+    pub set: Ident,
+    /// Points of the logarithmic frequency grid (default 100).
+    pub frequencies: usize,
+    /// The grid's ends in rad/s (default: the row's design range, a decade
+    /// beyond it on each side).
+    pub from: Option<f64>,
+    pub to: Option<f64>,
+    pub span: fdic_grammar::Span,
+}
+
+/// Default number of frequencies of the tuning grid.
+pub const DEFAULT_TUNE_FREQUENCIES: usize = 100;
+
 /// A lowered FDI specification.
 #[derive(Clone, Debug)]
 pub struct FdiProblem {
@@ -117,6 +134,10 @@ pub struct FdiProblem {
     pub thresholds: Vec<f64>,
     pub threshold_span: Option<fdic_grammar::Span>,
     pub evaluation: Evaluation,
+    pub tune: Option<TuneReq>,
+    /// `weight INPUT = value;`: the expected size of an input in the
+    /// leakage the tuning minimizes (SI, with the unit given, if any).
+    pub weights: Vec<(Ident, f64, Option<crate::units::Dim>)>,
 }
 
 impl FdiProblem {
@@ -462,6 +483,8 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         thresholds: Vec::new(),
         threshold_span: None,
         evaluation: Evaluation::default(),
+        tune: None,
+        weights: Vec::new(),
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
     let mut seen: Vec<(&'static str, fdic_grammar::Span)> = Vec::new();
@@ -759,8 +782,101 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         ));
                     }
                 }
+                FdiItemKind::Tune(set, params) => {
+                    once("tune", item.span, &mut diags);
+                    let mut t = TuneReq {
+                        set: set.clone(),
+                        frequencies: DEFAULT_TUNE_FREQUENCIES,
+                        from: None,
+                        to: None,
+                        span: item.span,
+                    };
+                    for (name, e) in params {
+                        match name.name.as_str() {
+                            "frequencies" => {
+                                let v = number(e, false)?;
+                                if !(v >= 2.0 && v.fract() == 0.0 && v <= 100_000.0) {
+                                    return Err(Diagnostic::error(
+                                        Code::BadModelSet,
+                                        e.span,
+                                        format!("the number of frequencies is a whole number from 2 to 100000 (got {v})"),
+                                    )
+                                    .hint("e.g. `tune over Envelope, frequencies = 100;`"));
+                                }
+                                t.frequencies = v as usize;
+                            }
+                            "from" | "to" => {
+                                let (v, _) = frequency(e, "a frequency of the tuning grid")?;
+                                if v <= 0.0 {
+                                    return Err(Diagnostic::error(
+                                        Code::BadModelSet,
+                                        e.span,
+                                        "the tuning grid's frequencies are positive",
+                                    )
+                                    .hint("e.g. `from = 0.1 [rad/s], to = 1 [kHz]`"));
+                                }
+                                if name.name == "from" {
+                                    t.from = Some(v);
+                                } else {
+                                    t.to = Some(v);
+                                }
+                            }
+                            _ => {
+                                return Err(Diagnostic::error(
+                                    Code::BadModelSet,
+                                    name.span,
+                                    format!("unknown tuning option `{}`", name.name),
+                                )
+                                .suggest(
+                                    &name.name,
+                                    ["frequencies", "from", "to"],
+                                    Some(
+                                        "`tune over SET, frequencies = N, from = W1, to = W2;`"
+                                            .into(),
+                                    ),
+                                ))
+                            }
+                        }
+                    }
+                    if let (Some(a), Some(b)) = (t.from, t.to) {
+                        if a >= b {
+                            return Err(Diagnostic::error(
+                                Code::BadModelSet,
+                                item.span,
+                                "the tuning grid's `from` is not below its `to`",
+                            )
+                            .hint("e.g. `from = 0.1 [rad/s], to = 1e3 [rad/s]`"));
+                        }
+                    }
+                    p.tune = Some(t);
+                }
+                FdiItemKind::Weight(name, e) => {
+                    if p.weights.iter().any(|(n, _, _)| n.name == name.name) {
+                        return Err(Diagnostic::error(
+                            Code::Duplicate,
+                            name.span,
+                            format!("the weight of `{}` is given twice", name.name),
+                        ));
+                    }
+                    let v = number(e, false)?;
+                    if v <= 0.0 || v.is_nan() {
+                        return Err(Diagnostic::error(
+                            Code::BadModelSet,
+                            e.span,
+                            "a weight is the input's expected size, positive",
+                        )
+                        .hint("e.g. `weight U = 40 [V];`"));
+                    }
+                    let dim = match &e.kind {
+                        ExprKind::Number { unit: Some(u), .. } => Some(resolve(u)?.dim),
+                        _ => None,
+                    };
+                    p.weights.push((name.clone(), v, dim));
+                }
                 FdiItemKind::Unknown(w) => {
                     let words = [
+                        "tune",
+                        "weight",
                         "at",
                         "measured",
                         "known",

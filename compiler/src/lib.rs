@@ -18,10 +18,13 @@ pub mod fdispec;
 pub mod linearize;
 pub mod lower;
 pub mod model;
+pub mod modelset;
 pub mod numerics;
 pub mod pipeline;
+pub mod rng;
 pub mod scenario;
 pub mod structure;
+pub mod tune;
 pub mod units;
 
 pub use linearize::{linearize, solve_point, Linearization};

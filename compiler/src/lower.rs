@@ -192,9 +192,11 @@ pub fn file_diagnostics(file: &File) -> Vec<Diagnostic> {
     }
     let spec_names = file.specs.iter().map(|s| &s.name);
     let scenario_names = file.scenarios.iter().map(|s| &s.name);
+    let set_names = file.modelsets.iter().map(|s| &s.name);
     for (what, names) in [
         ("specification", spec_names.collect::<Vec<_>>()),
         ("scenario", scenario_names.collect::<Vec<_>>()),
+        ("model set", set_names.collect::<Vec<_>>()),
     ] {
         let mut seen: HashMap<&str, Span> = HashMap::new();
         for n in names {

@@ -6,7 +6,6 @@
 
 use crate::fdi::genspec::{fdichkspec, fdigenspec};
 use crate::fdi::oracle;
-use crate::fdi::synthesis::efdisyn;
 use crate::fdi::verify::{verify, verify_reduced, Check};
 use crate::fdi::{fmt_signature, FdiOptions};
 use crate::fdispec::{lower_spec, synthesis_model, FdiProblem, ReduceReq, SignatureReq};
@@ -194,6 +193,9 @@ pub struct FilterReport {
     /// of the row with (near) zero DC gain (the residual is blind to a
     /// bias of it), a filter pole far slower than the plant.
     pub warnings: Vec<String>,
+    /// The robust tuning of the free combination (`tune over SET`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tuning: Option<crate::fdi::tuning::TuneReport>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
 }
@@ -482,6 +484,143 @@ pub struct Outcome {
     pub spec_source: String,
 }
 
+/// The members of the specification's model set, each lowered with its
+/// parameters, linearized at the specification's operating point (a trim is
+/// solved again for the member) and cut to the synthesis model's inputs and
+/// outputs (`unreduced`: the model before a reduction — members are never
+/// reduced, the tuning sees the plant as written); weights per input.
+fn tuning_set(
+    file: &fdic_grammar::ast::File,
+    p: &FdiProblem,
+    t: &crate::fdispec::TuneReq,
+    nominal: &crate::model::FlatModel,
+    sys: &DescriptorSystem,
+    unreduced: Option<&DescriptorSystem>,
+) -> Result<crate::fdi::tuning::TuningSet, PipelineError> {
+    use fdic_grammar::{Code, Diagnostic};
+    use PipelineError::{Diagnostics, Failed};
+    let set = file.modelset(&t.set.name).ok_or_else(|| {
+        let names: Vec<&str> = file.modelsets.iter().map(|s| s.name.name.as_str()).collect();
+        Diagnostics(vec![Diagnostic::error(
+            Code::UnknownName,
+            t.set.span,
+            format!("no model set named `{}`", t.set.name),
+        )
+        .suggest(
+            &t.set.name,
+            names.iter().copied(),
+            Some(if names.is_empty() {
+                "define one: `modelset NAME for MODEL { uncertain k = relative(0.9, 1.1); samples 20; }`".into()
+            } else {
+                format!("the file defines: {}", names.join(", "))
+            }),
+        )])
+    })?;
+    if set.model.name != p.model {
+        return Err(Diagnostics(vec![Diagnostic::error(
+            Code::BadModelSet,
+            t.set.span,
+            format!(
+                "model set `{}` is a set of `{}`, the specification is for `{}`",
+                set.name.name, set.model.name, p.model
+            ),
+        )
+        .related(set.model.span, "the set's model")
+        .hint("tune over a set of the specification's own model")]));
+    }
+    let plan =
+        crate::modelset::lower_modelset(file, &set.name.name, nominal).map_err(Diagnostics)?;
+    // Weights per input of the synthesis model, units checked.
+    let mut weights = vec![1.0; sys.ninputs()];
+    for (name, v, dim) in &p.weights {
+        let Some(j) = sys.input_names.iter().position(|n| *n == name.name) else {
+            return Err(Diagnostics(vec![Diagnostic::error(
+                Code::UnknownName,
+                name.span,
+                format!(
+                    "`{}` is not an input of specification `{}`",
+                    name.name, p.name
+                ),
+            )
+            .suggest(
+                &name.name,
+                sys.input_names.iter().map(String::as_str),
+                Some(format!("inputs: {}", sys.input_names.join(", "))),
+            )]));
+        };
+        if let (Some(d), Some(inp)) = (
+            dim,
+            nominal.inputs.iter().find(|i| i.signal.name == name.name),
+        ) {
+            if let Some(want) = inp.signal.dim {
+                if *d != want {
+                    return Err(Diagnostics(vec![Diagnostic::error(
+                        Code::UnitMismatch,
+                        name.span,
+                        format!("`{}` is in `{want}`, its weight in `{d}`", name.name),
+                    )
+                    .hint("a weight is the input's expected size, in the input's unit")]));
+                }
+            }
+        }
+        weights[j] = *v;
+    }
+    let reference = unreduced.unwrap_or(sys);
+    let mut members = Vec::with_capacity(plan.members.len());
+    for mem in &plan.members {
+        let values: std::collections::HashMap<String, f64> =
+            mem.parameters.iter().cloned().collect();
+        let mut mm = crate::lower::lower_with_parameters(file, &p.model, &[], &values)
+            .map_err(Diagnostics)?;
+        let lin = crate::linearize(&mut mm, p.at.as_deref()).map_err(|d| {
+            Failed(format!(
+                "model set `{}`, member `{}`: {}",
+                plan.name, mem.name, d.message
+            ))
+        })?;
+        let mut g = synthesis_model(p, &lin.system).map_err(Diagnostics)?;
+        if let (Some(ts), None) = (sys.ts, g.ts) {
+            g = crate::numerics::discretize::c2d(
+                &g,
+                ts,
+                crate::numerics::discretize::Method::Zoh,
+                &p.options.tol,
+            )
+            .map(|mut d| {
+                d.input_names = g.input_names.clone();
+                d.output_names = g.output_names.clone();
+                d.groups = g.groups;
+                d
+            })
+            .map_err(|e| {
+                Failed(format!(
+                    "model set `{}`, member `{}`: sampling failed: {e}",
+                    plan.name, mem.name
+                ))
+            })?;
+        }
+        if g.input_names != reference.input_names || g.output_names != reference.output_names {
+            return Err(Failed(format!(
+                "model set `{}`, member `{}`: its synthesis model has other inputs or outputs than the nominal",
+                plan.name, mem.name
+            )));
+        }
+        members.push((mem.name.clone(), g));
+    }
+    Ok(crate::fdi::tuning::TuningSet {
+        set: plan.name.clone(),
+        members,
+        range: match (t.from, t.to) {
+            (Some(a), Some(b)) => Some((a, b)),
+            (Some(a), None) => Some((a, a * 1e4)),
+            (None, Some(b)) => Some((b * 1e-4, b)),
+            (None, None) => None,
+        },
+        frequencies: t.frequencies,
+        weights,
+    })
+}
+
 /// Run one specification of `file` end to end.
 pub fn run(
     src: &str,
@@ -622,10 +761,21 @@ pub fn run(
         .collect();
     let plant_poles = crate::numerics::pencil::system_poles(&sys, &opts.tol).finite_eigenvalues;
     // `signature check`: the rows' analysis only, no filter.
+    let tuning = match &p.tune {
+        Some(t) if !p.check => Some(tuning_set(
+            file,
+            &p,
+            t,
+            &m,
+            &sys,
+            full_model.as_ref().map(|f| &f.0),
+        )?),
+        _ => None,
+    };
     let synthesized = if p.check {
         Vec::new()
     } else {
-        efdisyn(&sys, &rows, &opts)
+        crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
     };
     let bank: Vec<FilterReport> = synthesized
         .into_iter()
@@ -650,6 +800,7 @@ pub fn run(
                 fault_to_noise_gap: None,
                 fault_gains: None,
                 warnings: Vec::new(),
+                tuning: None,
                 q: None,
             },
             Ok(f) => {
@@ -670,7 +821,14 @@ pub fn run(
                 );
                 let g = dc_gain_entries(&rf, &opts.tol);
                 let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
-                let warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
+                let mut warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
+                if let Some(note) = f
+                    .tuning
+                    .as_ref()
+                    .and_then(|t| (!t.applied).then(|| t.note.clone()).flatten())
+                {
+                    warnings.push(format!("tuning: {note}"));
+                }
                 let dc = Some(gains);
                 let ok = v.passed();
                 FilterReport {
@@ -692,6 +850,7 @@ pub fn run(
                     fault_to_noise_gap: v.fault_to_noise_gap,
                     fault_gains: Some(v.fault_gains.clone()),
                     warnings,
+                    tuning: f.tuning.clone(),
                     q: ok.then(|| f.q.clone()),
                 }
             }

@@ -242,6 +242,70 @@ fn dimensionless(d: D, span: Span, what: &str) -> Result<(), Diagnostic> {
     }
 }
 
+/// `PARAMETER = uniform(lo, hi) | relative(lo, hi)` (scenarios' Monte
+/// Carlo ranges, model sets): the range in SI, checked against the model's
+/// parameters (`relative` takes factors of the nominal value).
+pub fn parameter_range(
+    m: &FlatModel,
+    p: &fdic_grammar::ast::Path,
+    e: &Expr,
+) -> Result<Uncertain, Diagnostic> {
+    let n = p.dotted();
+    let Some(&(_, nominal)) = m.parameters.iter().find(|(k, _)| *k == n) else {
+        return Err(unknown_parameter(m, p));
+    };
+    let ExprKind::Call { func, args } = &e.kind else {
+        return Err(bad(
+            e.span,
+            "expected `uniform(lo, hi)` or `relative(lo, hi)`",
+            "e.g. `uncertain dt.k2 = relative(0.8, 1.3);`",
+        ));
+    };
+    if args.len() != 2 || !(func.name == "uniform" || func.name == "relative") {
+        return Err(bad(e.span, "expected `uniform(lo, hi)` or `relative(lo, hi)`", "`uniform` takes bounds in the parameter's unit, `relative` factors of its nominal value"));
+    }
+    let (a, _) = constant(&args[0], "the lower bound")?;
+    let (b, _) = constant(&args[1], "the upper bound")?;
+    if a > b {
+        return Err(bad(
+            e.span,
+            "the lower bound is above the upper bound",
+            "write `(lo, hi)`",
+        ));
+    }
+    let (lo, hi) = if func.name == "relative" {
+        (a * nominal, b * nominal)
+    } else {
+        (a, b)
+    };
+    Ok(Uncertain {
+        parameter: n,
+        nominal,
+        lo: lo.min(hi),
+        hi: lo.max(hi),
+    })
+}
+
+/// "`M` has no parameter `p`", with the closest parameter names.
+pub fn unknown_parameter(m: &FlatModel, p: &fdic_grammar::ast::Path) -> Diagnostic {
+    let n = p.dotted();
+    Diagnostic::error(
+        Code::UnknownOverride,
+        p.span,
+        format!("`{}` has no parameter `{n}`", m.name),
+    )
+    .suggest(
+        &n,
+        m.parameters.iter().map(|(k, _)| k.as_str()),
+        Some("parameters are named by their instance path, e.g. `dt.k2`".into()),
+    )
+}
+
+/// A constant with its unit, in SI (`None` for a bare number).
+pub fn constant_value(e: &Expr, what: &str) -> Result<(f64, Option<Dim>), Diagnostic> {
+    constant(e, what)
+}
+
 /// A constant of a time expression (onset times, table entries), in SI.
 fn constant(e: &Expr, what: &str) -> Result<(f64, D), Diagnostic> {
     let (f, d) = time_fn(e, &mut Vec::new())?;
@@ -862,53 +926,9 @@ pub fn lower_scenario(
                     plan.measure.push((b.name.clone(), n));
                 }
                 ScenarioItemKind::Uncertain(p, e) => {
-                    let n = p.dotted();
-                    let Some(&(_, nominal)) = m.parameters.iter().find(|(k, _)| *k == n) else {
-                        return Err(Diagnostic::error(
-                            Code::UnknownOverride,
-                            p.span,
-                            format!("`{}` has no parameter `{n}`", m.name),
-                        )
-                        .suggest(
-                            &n,
-                            m.parameters.iter().map(|(k, _)| k.as_str()),
-                            Some(
-                                "parameters are named by their instance path, e.g. `dt.k2`".into(),
-                            ),
-                        ));
-                    };
-                    let ExprKind::Call { func, args } = &e.kind else {
-                        return Err(bad(
-                            e.span,
-                            "expected `uniform(lo, hi)` or `relative(lo, hi)`",
-                            "e.g. `uncertain dt.k2 = relative(0.8, 1.3);`",
-                        ));
-                    };
-                    if args.len() != 2 || !(func.name == "uniform" || func.name == "relative") {
-                        return Err(bad(e.span, "expected `uniform(lo, hi)` or `relative(lo, hi)`", "`uniform` takes bounds in the parameter's unit, `relative` factors of its nominal value"));
-                    }
-                    let (a, _) = constant(&args[0], "the lower bound")?;
-                    let (b, _) = constant(&args[1], "the upper bound")?;
-                    let (lo, hi) = if func.name == "relative" {
-                        (a * nominal, b * nominal)
-                    } else {
-                        (a, b)
-                    };
-                    let (lo, hi) = (lo.min(hi), lo.max(hi));
-                    if a > b {
-                        return Err(bad(
-                            e.span,
-                            "the lower bound is above the upper bound",
-                            "write `(lo, hi)`",
-                        ));
-                    }
-                    plan.uncertain.retain(|u| u.parameter != n);
-                    plan.uncertain.push(Uncertain {
-                        parameter: n,
-                        nominal,
-                        lo,
-                        hi,
-                    });
+                    let u = parameter_range(m, p, e)?;
+                    plan.uncertain.retain(|x| x.parameter != u.parameter);
+                    plan.uncertain.push(u);
                 }
                 ScenarioItemKind::Seed(e) => {
                     let (v, _) = constant(e, "the seed")?;

@@ -261,6 +261,7 @@ pub struct File {
     pub blocks: Vec<Block>,
     pub specs: Vec<FdiSpec>,
     pub scenarios: Vec<Scenario>,
+    pub modelsets: Vec<ModelSet>,
     pub unknown: Vec<UnknownItem>,
 }
 
@@ -339,6 +340,11 @@ pub enum FdiItemKind {
     Persistence(Expr),
     /// `evaluation alpha = a, beta = b, gamma = g;`.
     Evaluation(Vec<(Ident, Expr)>),
+    /// `tune over SET, name = value, ...;`: robust tuning of the free
+    /// combination over the model set `SET`.
+    Tune(Ident, Vec<(Ident, Expr)>),
+    /// `weight INPUT = value;`: the input's expected size in the leakage.
+    Weight(Ident, Expr),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }
@@ -414,7 +420,48 @@ pub struct Scenario {
     pub span: Span,
 }
 
+/// A statement of a `modelset` block.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelSetItemKind {
+    /// `uncertain PARAMETER = uniform(lo, hi) | relative(lo, hi);`
+    Uncertain(Path, Expr),
+    /// `samples N;`: seeded random draws within the ranges.
+    Samples(Expr),
+    /// `grid N;`: `N` points per range (every combination).
+    Grid(Expr),
+    /// `seed N;`
+    Seed(Expr),
+    /// `variant NAME "doc" { PARAMETER = value; ... }`.
+    Variant {
+        name: Ident,
+        doc: Option<String>,
+        values: Vec<(Path, Expr)>,
+        /// Statements of the variant that are not assignments.
+        unknown: Vec<Ident>,
+    },
+    Unknown(Ident),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelSetItem {
+    pub kind: ModelSetItemKind,
+    pub span: Span,
+}
+
+/// `modelset NAME for MODEL "doc" { ... }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelSet {
+    pub name: Ident,
+    pub model: Ident,
+    pub doc: Option<String>,
+    pub items: Vec<ModelSetItem>,
+    pub span: Span,
+}
+
 impl File {
+    pub fn modelset(&self, name: &str) -> Option<&ModelSet> {
+        self.modelsets.iter().find(|s| s.name.name == name)
+    }
     pub fn scenario(&self, name: &str) -> Option<&Scenario> {
         self.scenarios.iter().find(|s| s.name.name == name)
     }

@@ -125,6 +125,8 @@ pub enum Code {
     /// An FDI specification value that does not make sense (signature shape, pole, tolerance).
     BadSpecification,
     BadScenario,
+    /// A model set or a tuning request that does not make sense.
+    BadModelSet,
 }
 
 impl Code {
@@ -175,6 +177,7 @@ impl Code {
             BadArgument => "E0507",
             BadSpecification => "E0601",
             BadScenario => "E0701",
+            BadModelSet => "E0702",
         }
     }
 }

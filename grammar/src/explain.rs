@@ -34,7 +34,7 @@ pub struct Explanation {
 impl Code {
     /// Every code, in the order of their numbers (a new variant must be
     /// added here; [`explain`]'s exhaustive match asks for its entry).
-    pub const ALL: [Code; 43] = [
+    pub const ALL: [Code; 44] = [
         Code::Syntax,
         Code::UnknownKeyword,
         Code::TooDeep,
@@ -78,6 +78,7 @@ impl Code {
         Code::BadArgument,
         Code::BadSpecification,
         Code::BadScenario,
+        Code::BadModelSet,
     ];
 
     /// The code written `E0301` (case-insensitive, with or without the `E`).
@@ -409,6 +410,13 @@ pub fn explain(code: Code) -> Explanation {
             "model M {\n    input u : control;\n    state x;\n    output y = x;\n    der(x) = -x + u;\n}\nscenario S for M {\n    duration -1 [s];\n}\n",
             Check,
             "Give the value in the range the message states.",
+        ),
+        BadModelSet => e(
+            "a model set or tuning request that does not make sense",
+            "A model set with `samples` or `grid` but no `uncertain` range, a sample or grid count that is not a positive whole number, a grid of more than 10000 models, a variant that sets something other than a parameter, a `tune` statement naming a model set of another model or an unknown option, a weight that is not positive.",
+            "model M {\n    parameter a = 1;\n    input u : control;\n    state x;\n    output y = x;\n    der(x) = -a*x + u;\n}\nmodelset S for M {\n    samples 0;\n}\n",
+            Check,
+            "Give the value in the range the message states; `fdic explain E0702` lists the statements of a model set.",
         ),
     }
 }

@@ -150,6 +150,7 @@ fn parse_file(src: &str) -> Result<File, Diagnostic> {
             Rule::model_def | Rule::linear_def | Rule::transfer_def => out.blocks.push(block(p)),
             Rule::fdi_def => out.specs.push(fdi_spec(p)),
             Rule::scenario_def => out.scenarios.push(scenario(p)),
+            Rule::modelset_def => out.modelsets.push(modelset(p)),
             Rule::unknown_item => {
                 let span = span(&p);
                 let word = ident(p.into_inner().next().expect("unknown_item has a word"));
@@ -367,7 +368,7 @@ fn for_block<T>(
         match c.as_rule() {
             Rule::ident => idents.push(ident(c)),
             Rule::doc => doc = Some(doc_of(c)),
-            Rule::kw_fdi | Rule::kw_scenario | Rule::kw_for => {}
+            Rule::kw_fdi | Rule::kw_scenario | Rule::kw_modelset | Rule::kw_for => {}
             _ => items.push(item(c)),
         }
     }
@@ -497,9 +498,98 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
                 })
                 .collect(),
         ),
+        Rule::fdi_tune => {
+            let set = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();
+            FdiItemKind::Tune(
+                ident(set.expect("grammar: tune over SET")),
+                inner
+                    .iter()
+                    .filter(|c| c.as_rule() == Rule::eval_param)
+                    .cloned()
+                    .map(named_value)
+                    .collect(),
+            )
+        }
+        Rule::fdi_weight => {
+            let name = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();
+            FdiItemKind::Weight(
+                ident(name.expect("grammar: weight NAME")),
+                exprs(&inner).remove(0),
+            )
+        }
         _ => FdiItemKind::Unknown(ident(inner.remove(0))),
     };
     FdiItem { kind, span: sp }
+}
+
+/// `name = value` (an `eval_param`).
+fn named_value(c: Pair<Rule>) -> (Ident, Expr) {
+    let mut it = c.into_inner();
+    let name = ident(it.next().expect("grammar: parameter name"));
+    let value = expr(it.next().expect("grammar: parameter value"));
+    (name, value)
+}
+
+fn modelset(p: Pair<Rule>) -> ModelSet {
+    let (name, model, doc, items, span) = for_block(p, "modelset", modelset_item);
+    ModelSet {
+        name,
+        model,
+        doc,
+        items,
+        span,
+    }
+}
+
+fn modelset_item(p: Pair<Rule>) -> ModelSetItem {
+    let sp = span(&p);
+    let rule = p.as_rule();
+    let inner: Vec<Pair<Rule>> = p
+        .into_inner()
+        .filter(|c| !format!("{:?}", c.as_rule()).starts_with("kw_"))
+        .collect();
+    let first_expr = |v: &[Pair<Rule>]| {
+        v.iter()
+            .find(|c| c.as_rule() == Rule::expr)
+            .cloned()
+            .map(expr)
+            .expect("grammar: model set statement has an expression")
+    };
+    let path_of = |c: &Pair<Rule>| path(c.clone());
+    let kind = match rule {
+        Rule::scn_uncertain => ModelSetItemKind::Uncertain(path_of(&inner[0]), first_expr(&inner)),
+        Rule::ms_samples => ModelSetItemKind::Samples(first_expr(&inner)),
+        Rule::ms_grid => ModelSetItemKind::Grid(first_expr(&inner)),
+        Rule::scn_seed => ModelSetItemKind::Seed(first_expr(&inner)),
+        Rule::ms_variant => {
+            let mut name = None;
+            let mut doc = None;
+            let mut values = Vec::new();
+            let mut unknown = Vec::new();
+            for c in inner {
+                match c.as_rule() {
+                    Rule::ident => name = Some(ident(c)),
+                    Rule::doc => doc = Some(doc_of(c)),
+                    Rule::assign => {
+                        let v: Vec<Pair<Rule>> = c.into_inner().collect();
+                        values.push((path(v[0].clone()), expr(v[1].clone())));
+                    }
+                    Rule::unknown_stmt => {
+                        unknown.push(ident(c.into_inner().next().expect("grammar: a word")))
+                    }
+                    _ => {}
+                }
+            }
+            ModelSetItemKind::Variant {
+                name: name.expect("grammar: variant NAME"),
+                doc,
+                values,
+                unknown,
+            }
+        }
+        _ => ModelSetItemKind::Unknown(ident(inner[0].clone())),
+    };
+    ModelSetItem { kind, span: sp }
 }
 
 fn scenario(p: Pair<Rule>) -> Scenario {

@@ -20,32 +20,7 @@ use fdic_compiler::bank::FilterBank;
 use fdic_compiler::model::{FlatModel, Point};
 use fdic_compiler::scenario::{FaultKind, IntegratorSpec, ScenarioPlan, TimeFn, TimeFunc};
 
-/// A seeded generator (SplitMix64) with Gaussian draws (Box–Muller):
-/// deterministic, no dependency.
-#[derive(Clone, Debug)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform on `[0, 1)`.
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn gaussian(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
+pub use fdic_compiler::rng::Rng;
 
 /// Where a sampled signal comes from.
 #[derive(Clone, Copy, Debug)]

@@ -16,6 +16,7 @@ pub mod oracle;
 pub mod row;
 pub mod spec;
 pub mod synthesis;
+pub mod tuning;
 pub mod verify;
 
 use crate::numerics::{DescriptorSystem, InputGroups, Tolerances};

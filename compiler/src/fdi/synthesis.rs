@@ -55,6 +55,8 @@ pub struct Filter {
     /// The normalization applied: "dc-gain" or "hinf-minus", and the factor.
     pub normalization: String,
     pub scale: f64,
+    /// The robust tuning of the free combination, when asked.
+    pub tuning: Option<super::tuning::TuneReport>,
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
@@ -152,7 +154,12 @@ fn names(list: &[String]) -> String {
 
 /// The filter of one row of the model `sys` (whole model, no restriction):
 /// the steps of the module docs. Its structure is over every fault of `sys`.
-fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result<Filter, NumError> {
+fn row_filter(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    opts: &FdiOptions,
+    tuning: Option<&super::tuning::TuningSet>,
+) -> Result<Filter, NumError> {
     let (pb, an) = analyze_row(sys, row, opts, Until::LeastOrder)?;
     let [_, _, f, w, _] = group_ranges(&sys.groups);
     let fault_names: Vec<String> = f
@@ -191,6 +198,21 @@ fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result
     };
     let k = design.space.poles.len();
     let targets = target_poles(k, &design.space.poles, opts, pb.ts);
+    // Robust tuning of the free combination (between the design and its
+    // realization with the placed poles).
+    let (design, tune_report) = match tuning {
+        Some(set) => {
+            let (element, rep) = super::tuning::tune_row(sys, row, &pb, &design, &targets, set);
+            (
+                super::least_order::Design {
+                    space: design.space.clone(),
+                    element,
+                },
+                Some(rep),
+            )
+        }
+        None => (design, None),
+    };
     let pe = pb.pe();
     let qs = realize_with_poles(&design.element, &design.space.poles, pe, &targets, pb.ts)?;
     // Undo the output scaling: the filter reads S·[y; u].
@@ -236,7 +258,28 @@ fn row_filter(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Result
     let q = crate::numerics::ops::balance_states(&q);
     let r = series(&ge_fw, &q)?;
     let structure = super::spec::filter_weak_structure(&q, sys, opts);
+    // The tuned filter as realized must have the figure the program
+    // predicted (an independent evaluation of its state-space form); else
+    // the untuned filter, with a note.
+    if let (Some(set), Some(rep)) = (tuning, tune_report.as_ref()) {
+        if let Some(after) = rep.after.as_ref().filter(|_| rep.applied) {
+            let realized = super::tuning::realized_ratio(&q, sys, row, set, rep);
+            let tol = super::tuning::TIE_ALLOWANCE * (after.ratio + rep.before.ratio);
+            if (realized - after.ratio).abs() > tol || realized.is_nan() {
+                let mut f = row_filter(sys, row, opts, None)?;
+                let mut rep = rep.clone();
+                rep.applied = false;
+                rep.note = Some(format!(
+                    "the realized tuned filter has ratio {realized:.6e}, not the predicted {:.6e}: the untuned least-order filter is kept",
+                    after.ratio
+                ));
+                f.tuning = Some(rep);
+                return Ok(f);
+            }
+        }
+    }
     Ok(Filter {
+        tuning: tune_report,
         order: q.order(),
         least_order: an.least_order.unwrap_or(k),
         poles: targets,
@@ -361,6 +404,17 @@ pub fn efdisyn(
     spec: &[Vec<bool>],
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
+    efdisyn_tuned(sys, spec, opts, None)
+}
+
+/// [`efdisyn`] with every row's free combination tuned over a model set
+/// ([`super::tuning`]).
+pub fn efdisyn_tuned(
+    sys: &DescriptorSystem,
+    spec: &[Vec<bool>],
+    opts: &FdiOptions,
+    tuning: Option<&super::tuning::TuningSet>,
+) -> Vec<Result<Filter, NumError>> {
     let pruner = super::RowPruner::new(sys);
     spec.iter()
         .enumerate()
@@ -375,9 +429,11 @@ pub fn efdisyn(
                 )));
             }
             match super::Restriction::for_row(&pruner, row) {
-                None => row_filter(sys, row, opts).map_err(label),
+                None => row_filter(sys, row, opts, tuning).map_err(label),
                 Some(rs) => {
-                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts).map_err(label)?;
+                    let part_set = tuning.map(|t| t.restricted(&rs.part));
+                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts, part_set.as_ref())
+                        .map_err(label)?;
                     Ok(embed_filter(sys, &rs, flt))
                 }
             }

@@ -1,0 +1,206 @@
+//! The robust tuning program: a second-order cone program solved by
+//! Clarabel (interior point, pure Rust).
+//!
+//! Over coordinates `c ∈ Rⁿ` of a linear space of filters,
+//!
+//! ```text
+//!   minimize  t
+//!   subject to  ‖L_i c‖₂ ≤ t      for every cone i (a model of the set at a frequency:
+//!                                  the real and imaginary parts of the residual's
+//!                                  weighted response to what must not reach it, stacked)
+//!               g_j · c ≥ 1       for every gain constraint j (a fault's DC gain, or the
+//!                                  component of its gain at a band frequency along the
+//!                                  untuned filter's phase: a convex restriction of |R_f| ≥ 1)
+//! ```
+//!
+//! In Clarabel's form `min qᵀx` s.t. `A x + s = b`, `s ∈ K` with
+//! `x = [c; t]`: the gain rows `−g_j·c + s = −1` in the nonnegative cone,
+//! then one second-order cone `(t, L_i c)` per `i`. The solver's status is
+//! passed on: only `Solved` counts as a solution.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use faer::Mat;
+
+/// The program of the module docs.
+#[derive(Clone, Debug, Default)]
+pub struct Program {
+    /// Number of coordinates `n`.
+    pub n: usize,
+    /// One `rows × n` block per cone.
+    pub cones: Vec<Mat<f64>>,
+    /// Gain constraints `g · c ≥ 1`.
+    pub gains: Vec<Vec<f64>>,
+}
+
+/// What the solver returned.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    pub c: Vec<f64>,
+    /// The optimal worst-case cone norm.
+    pub t: f64,
+    /// Clarabel's status, e.g. `Solved`, `PrimalInfeasible`, `AlmostSolved`.
+    pub status: String,
+    pub solved: bool,
+    pub iterations: u32,
+}
+
+impl Program {
+    /// `max_i ‖L_i c‖₂`.
+    pub fn worst(&self, c: &[f64]) -> f64 {
+        self.cones
+            .iter()
+            .map(|l| {
+                (0..l.nrows())
+                    .map(|r| {
+                        let v: f64 = (0..self.n).map(|k| l[(r, k)] * c[k]).sum();
+                        v * v
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// `min_j g_j · c`.
+    pub fn least_gain(&self, c: &[f64]) -> f64 {
+        self.gains
+            .iter()
+            .map(|g| g.iter().zip(c).map(|(a, b)| a * b).sum::<f64>())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Solve with Clarabel (deterministic: no randomness, no time limit).
+    pub fn solve(&self) -> Solution {
+        self.solve_with(None)
+    }
+
+    /// The second stage: among the combinations whose every cone norm is
+    /// at most `bound` (the optimum, with a relative allowance), the one of
+    /// least `‖c‖₂` — the smallest filter of (near-)optimal leakage, where
+    /// the optimum is not unique. `t` is then `‖c‖₂`.
+    pub fn solve_least_norm(&self, bound: f64) -> Solution {
+        self.solve_with(Some(bound))
+    }
+
+    fn solve_with(&self, bound: Option<f64>) -> Solution {
+        let n = self.n;
+        let ng = self.gains.len();
+        let norm_rows = if bound.is_some() { n + 1 } else { 0 };
+        let rows: usize = ng + norm_rows + self.cones.iter().map(|l| l.nrows() + 1).sum::<usize>();
+        // Column-major triplets of A (m × (n+1)), b.
+        let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n + 1];
+        let mut b = vec![0.0; rows];
+        for (j, g) in self.gains.iter().enumerate() {
+            for (k, &v) in g.iter().enumerate() {
+                if v != 0.0 {
+                    cols[k].push((j, -v));
+                }
+            }
+            b[j] = -1.0;
+        }
+        let mut r0 = ng;
+        let mut cones: Vec<SupportedConeT<f64>> = Vec::with_capacity(self.cones.len() + 1);
+        if ng > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(ng));
+        }
+        if bound.is_some() {
+            // (s, c) in a cone: ‖c‖₂ ≤ s.
+            cols[n].push((r0, -1.0));
+            for (k, col) in cols.iter_mut().enumerate().take(n) {
+                col.push((r0 + 1 + k, -1.0));
+            }
+            cones.push(SupportedConeT::SecondOrderConeT(n + 1));
+            r0 += n + 1;
+        }
+        for l in &self.cones {
+            match bound {
+                Some(t) => b[r0] = t,
+                None => cols[n].push((r0, -1.0)),
+            }
+            for r in 0..l.nrows() {
+                for (k, col) in cols.iter_mut().enumerate().take(n) {
+                    let v = l[(r, k)];
+                    if v != 0.0 {
+                        col.push((r0 + 1 + r, -v));
+                    }
+                }
+            }
+            cones.push(SupportedConeT::SecondOrderConeT(l.nrows() + 1));
+            r0 += l.nrows() + 1;
+        }
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        for col in &cols {
+            for &(r, v) in col {
+                rowval.push(r);
+                nzval.push(v);
+            }
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(rows, n + 1, colptr, rowval, nzval);
+        let p = CscMatrix::zeros((n + 1, n + 1));
+        let mut q = vec![0.0; n + 1];
+        q[n] = 1.0;
+        let settings = DefaultSettings {
+            verbose: false,
+            ..DefaultSettings::default()
+        };
+        let failed = |status: String| Solution {
+            c: vec![0.0; n],
+            t: f64::NAN,
+            status,
+            solved: false,
+            iterations: 0,
+        };
+        let mut solver = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
+            Ok(s) => s,
+            Err(e) => return failed(format!("rejected by the solver: {e}")),
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        let solved = sol.status == SolverStatus::Solved;
+        Solution {
+            c: sol.x[..n].to_vec(),
+            t: sol.x[n],
+            status: format!("{:?}", sol.status),
+            solved,
+            iterations: sol.iterations,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// min max(|c₀ − c₁|, |c₀ + c₁ − 2|)… a program whose optimum is known:
+    /// minimize ‖(c₀, c₁)‖ subject to c₀ + c₁ ≥ 1 gives c = (½, ½), t = 1/√2.
+    #[test]
+    fn least_norm_point_of_a_half_plane() {
+        let pr = Program {
+            n: 2,
+            cones: vec![Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 })],
+            gains: vec![vec![1.0, 1.0]],
+        };
+        let s = pr.solve();
+        assert!(s.solved, "{}", s.status);
+        assert!((s.t - 0.5f64.sqrt()).abs() < 1e-7, "{}", s.t);
+        assert!((s.c[0] - 0.5).abs() < 1e-6 && (s.c[1] - 0.5).abs() < 1e-6);
+        assert!((pr.worst(&s.c) - s.t).abs() < 1e-6);
+    }
+
+    /// Contradictory gain constraints are reported infeasible, not solved.
+    #[test]
+    fn infeasible_gains_are_not_a_solution() {
+        let pr = Program {
+            n: 1,
+            cones: vec![Mat::from_fn(1, 1, |_, _| 1.0)],
+            gains: vec![vec![1.0], vec![-1.0]],
+        };
+        let s = pr.solve();
+        assert!(!s.solved);
+        assert!(s.status.contains("Infeasible"), "{}", s.status);
+    }
+}
