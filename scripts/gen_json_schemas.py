@@ -152,6 +152,7 @@ def main():
     bad = ["model M {\n    parameter gain = 2;\n    state x;\n    der(x) = -gian*x;\n}\n",
            "model M {\n    parameter k = ;\n}\n",
            "model M {\n    state x;\n    der(x) = -x;\n}\nscenario S for M {\n    duration -1 [s];\n}\n",
+           "model M {\n    parameter a = 1;\n    state x;\n    der(x) = -a*x;\n}\nmodelset S for M {\n    samples 0;\n}\n",
            "model A {\n    state x;\n    der(x) = -x;\n}\nmodel B {\n    state y;\n    der(y) = -y;\n    operating_point op {\n        y = 1;\n        y = 2;\n    }\n}\n"]
     with tempfile.TemporaryDirectory() as d:
         for k, text in enumerate(bad):
