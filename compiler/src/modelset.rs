@@ -11,7 +11,9 @@
 
 use crate::model::FlatModel;
 use crate::rng::Rng;
-use crate::scenario::{constant_value, parameter_range, unknown_parameter, Uncertain};
+use crate::scenario::{
+    constant_value, parameter_range, unknown_parameter, unknown_statement, Uncertain,
+};
 use fdic_grammar::ast::{File, ModelSetItemKind};
 use fdic_grammar::{Code, Diagnostic, Span};
 use serde::Serialize;
@@ -165,15 +167,11 @@ pub fn lower_modelset(
                 }
                 ModelSetItemKind::Unknown(w) => {
                     let words = ["uncertain", "samples", "grid", "seed", "variant"];
-                    return Err(Diagnostic::error(
-                        Code::UnknownKeyword,
-                        w.span,
-                        format!("`{}` is not a statement of a model set", w.name),
-                    )
-                    .suggest(
-                        &w.name,
-                        words,
-                        Some(format!("model set statements: {}", words.join(", "))),
+                    return Err(unknown_statement(
+                        w,
+                        "a statement of a model set",
+                        "model set statements",
+                        &words,
                     ));
                 }
             }

@@ -484,6 +484,22 @@ pub struct Outcome {
     pub spec_source: String,
 }
 
+/// `g` sampled with a zero-order hold at `ts`, names and groups kept.
+fn zoh_sampled(
+    g: &DescriptorSystem,
+    ts: f64,
+    tol: &crate::numerics::Tolerances,
+) -> Result<DescriptorSystem, crate::numerics::error::NumError> {
+    crate::numerics::discretize::c2d(g, ts, crate::numerics::discretize::Method::Zoh, tol).map(
+        |mut d| {
+            d.input_names = g.input_names.clone();
+            d.output_names = g.output_names.clone();
+            d.groups = g.groups;
+            d
+        },
+    )
+}
+
 /// The members of the specification's model set, each lowered with its
 /// parameters, linearized at the specification's operating point (a trim is
 /// solved again for the member) and cut to the synthesis model's inputs and
@@ -580,19 +596,7 @@ fn tuning_set(
         })?;
         let mut g = synthesis_model(p, &lin.system).map_err(Diagnostics)?;
         if let (Some(ts), None) = (sys.ts, g.ts) {
-            g = crate::numerics::discretize::c2d(
-                &g,
-                ts,
-                crate::numerics::discretize::Method::Zoh,
-                &p.options.tol,
-            )
-            .map(|mut d| {
-                d.input_names = g.input_names.clone();
-                d.output_names = g.output_names.clone();
-                d.groups = g.groups;
-                d
-            })
-            .map_err(|e| {
+            g = zoh_sampled(&g, ts, &p.options.tol).map_err(|e| {
                 Failed(format!(
                     "model set `{}`, member `{}`: sampling failed: {e}",
                     plan.name, mem.name
@@ -675,19 +679,7 @@ pub fn run(
             }
         } else if p.discretization == crate::fdispec::Discretization::Design {
             let sample = |g: &DescriptorSystem| {
-                crate::numerics::discretize::c2d(
-                    g,
-                    ts,
-                    crate::numerics::discretize::Method::Zoh,
-                    &opts.tol,
-                )
-                .map(|mut d| {
-                    d.input_names = g.input_names.clone();
-                    d.output_names = g.output_names.clone();
-                    d.groups = g.groups;
-                    d
-                })
-                .map_err(|e| {
+                zoh_sampled(g, ts, &opts.tol).map_err(|e| {
                     Failed(format!(
                         "specification `{name}`: sampling the plant (design discrete) failed: {e}"
                     ))

@@ -286,6 +286,25 @@ pub fn parameter_range(
     })
 }
 
+/// "`w` is not WHAT", with the closest of `words` (the block's statements).
+pub fn unknown_statement(
+    w: &fdic_grammar::ast::Ident,
+    what: &str,
+    listed: &str,
+    words: &[&str],
+) -> Diagnostic {
+    Diagnostic::error(
+        Code::UnknownKeyword,
+        w.span,
+        format!("`{}` is not {what}", w.name),
+    )
+    .suggest(
+        &w.name,
+        words.iter().copied(),
+        Some(format!("{listed}: {}", words.join(", "))),
+    )
+}
+
 /// "`M` has no parameter `p`", with the closest parameter names.
 pub fn unknown_parameter(m: &FlatModel, p: &fdic_grammar::ast::Path) -> Diagnostic {
     let n = p.dotted();
@@ -1002,15 +1021,11 @@ pub fn lower_scenario(
                         "start",
                         "output_step",
                     ];
-                    return Err(Diagnostic::error(
-                        Code::UnknownKeyword,
-                        w.span,
-                        format!("`{}` is not a scenario statement", w.name),
-                    )
-                    .suggest(
-                        &w.name,
-                        words,
-                        Some(format!("scenario statements: {}", words.join(", "))),
+                    return Err(unknown_statement(
+                        w,
+                        "a scenario statement",
+                        "scenario statements",
+                        &words,
                     ));
                 }
             }
