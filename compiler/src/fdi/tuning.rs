@@ -288,10 +288,15 @@ fn sample(
         .map(|(_, g)| super::extended(g))
         .collect();
     let nominal_ext = super::extended(sys);
+    // Each member's DC column per fault (entries: one decomposition each).
+    let member_dc: Vec<Vec<Option<Vec<Vec<C64>>>>> = exts
+        .iter()
+        .map(|e| fault_cols.iter().map(|&j| dc_column(e, j)).collect())
+        .collect();
     // Reference frequency and phase per fault, from the untuned nominal filter.
     let mut refs = Vec::new();
     let mut phase = Vec::new();
-    for &j in &fault_cols {
+    for (jf, &j) in fault_cols.iter().enumerate() {
         let peak = freqs
             .iter()
             .zip(&at)
@@ -306,7 +311,7 @@ fn sample(
                     a
                 }
             });
-        let dc_all = exts.iter().all(|e| dc_column(e, j).is_some());
+        let dc_all = member_dc.iter().all(|m| m[jf].is_some());
         let dc = dc_column(&nominal_ext, j)
             .filter(|_| dc_all)
             .map(|g| combine(&through(&at_dc, &g, 0), c0));
@@ -325,9 +330,19 @@ fn sample(
             }
         }
     }
+    // The basis responses at each fault's reference frequency (`None`: DC).
+    let at_ref: Vec<Option<(C64, Vec<Vec<C64>>)>> = refs
+        .iter()
+        .map(|&w| {
+            (w != 0.0).then(|| {
+                let z = frequency_point(w, pb.ts);
+                (z, basis_at(pb, &space.basis, mus, targets, z))
+            })
+        })
+        .collect();
     let mut leak = Vec::with_capacity(exts.len());
     let mut fault = Vec::with_capacity(exts.len());
-    for ext in &exts {
+    for (m, ext) in exts.iter().enumerate() {
         leak.push(
             freqs
                 .iter()
@@ -351,18 +366,16 @@ fn sample(
         fault.push(
             fault_cols
                 .iter()
-                .zip(&refs)
-                .map(|(&j, &w)| {
-                    if w == 0.0 {
-                        let g = dc_column(ext, j).expect("checked finite");
-                        through(&at_dc, &g, 0)
-                    } else {
-                        let q = basis_at(pb, &space.basis, mus, targets, frequency_point(w, pb.ts));
-                        match ext.eval(frequency_point(w, pb.ts)) {
-                            Some(g) if finite(&g) => through(&q, &g, j),
-                            _ => vec![C64::ZERO; q.len()],
-                        }
+                .enumerate()
+                .map(|(jf, &j)| match &at_ref[jf] {
+                    None => {
+                        let g = member_dc[m][jf].as_ref().expect("checked finite");
+                        through(&at_dc, g, 0)
                     }
+                    Some((z, q)) => match ext.eval(*z) {
+                        Some(g) if finite(&g) => through(q, &g, j),
+                        _ => vec![C64::ZERO; q.len()],
+                    },
                 })
                 .collect(),
         );
