@@ -530,6 +530,24 @@ fn named_value(c: Pair<Rule>) -> (Ident, Expr) {
     (name, value)
 }
 
+/// A statement's operands: its children without the keywords (which are
+/// rules of their own).
+fn operands(p: Pair<Rule>) -> Vec<Pair<Rule>> {
+    p.into_inner()
+        .filter(|c| !format!("{:?}", c.as_rule()).starts_with("kw_"))
+        .collect()
+}
+
+/// The first expression among a statement's operands.
+fn first_expr(v: &[Pair<Rule>], block: &str) -> Expr {
+    expr(
+        v.iter()
+            .find(|c| c.as_rule() == Rule::expr)
+            .cloned()
+            .unwrap_or_else(|| panic!("grammar: {block} statement has an expression")),
+    )
+}
+
 fn modelset(p: Pair<Rule>) -> ModelSet {
     let (name, model, doc, items, span) = for_block(p, "modelset", modelset_item);
     ModelSet {
@@ -544,17 +562,8 @@ fn modelset(p: Pair<Rule>) -> ModelSet {
 fn modelset_item(p: Pair<Rule>) -> ModelSetItem {
     let sp = span(&p);
     let rule = p.as_rule();
-    let inner: Vec<Pair<Rule>> = p
-        .into_inner()
-        .filter(|c| !format!("{:?}", c.as_rule()).starts_with("kw_"))
-        .collect();
-    let first_expr = |v: &[Pair<Rule>]| {
-        v.iter()
-            .find(|c| c.as_rule() == Rule::expr)
-            .cloned()
-            .map(expr)
-            .expect("grammar: model set statement has an expression")
-    };
+    let inner = operands(p);
+    let first_expr = |v: &[Pair<Rule>]| first_expr(v, "model set");
     let path_of = |c: &Pair<Rule>| path(c.clone());
     let kind = match rule {
         Rule::scn_uncertain => ModelSetItemKind::Uncertain(path_of(&inner[0]), first_expr(&inner)),
@@ -606,19 +615,8 @@ fn scenario(p: Pair<Rule>) -> Scenario {
 fn scenario_item(p: Pair<Rule>) -> ScenarioItem {
     let sp = span(&p);
     let rule = p.as_rule();
-    // Keywords are rules of their own; keep the operands.
-    let inner: Vec<Pair<Rule>> = p
-        .into_inner()
-        .filter(|c| !format!("{:?}", c.as_rule()).starts_with("kw_"))
-        .collect();
-    let first_expr = |v: &[Pair<Rule>]| -> Expr {
-        expr(
-            v.iter()
-                .find(|c| c.as_rule() == Rule::expr)
-                .cloned()
-                .expect("grammar: scenario statement has an expression"),
-        )
-    };
+    let inner = operands(p);
+    let first_expr = |v: &[Pair<Rule>]| first_expr(v, "scenario");
     let path_of = |c: &Pair<Rule>| path(c.clone());
     let kind = match rule {
         Rule::scn_duration => ScenarioItemKind::Duration(first_expr(&inner)),
