@@ -324,6 +324,26 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 .collect::<Vec<_>>()
                 .join(", ")
         });
+        // The fault-to-noise gap where the specification has noise.
+        let gap = f.fault_to_noise_gap.map_or(String::new(), |g| {
+            let approx = f.approximate.as_ref().map_or(String::new(), |a| {
+                format!(
+                    " (approximate synthesis: ‖R_w‖∞ = 1{})",
+                    if a.nonstandard {
+                        format!(
+                            ", non-standard, {} boundary and {} infinite zeros at {}",
+                            a.moved_zeros,
+                            a.infinite_zeros,
+                            fmt_num(a.sdeg)
+                        )
+                    } else {
+                        String::new()
+                    }
+                )
+            });
+            let g = f.approximate.as_ref().map_or(g, |a| a.gap);
+            format!("; fault-to-noise gap {}{approx}", fmt_num(g))
+        });
         if md {
             let cells = [
                 f.row.to_string(),
@@ -332,12 +352,12 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 order,
                 poles,
                 dc,
-                sc,
+                format!("{sc}{gap}"),
                 detail,
             ];
             s.push_str(&md_row(&cells));
         } else {
-            s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, detail));
+            s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
         }
         for w in &f.warnings {
             s.push_str(&format!(

@@ -850,6 +850,10 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     }
                     p.tune = Some(t);
                 }
+                FdiItemKind::Approximate => {
+                    once("approximate", item.span, &mut diags);
+                    p.options.approximate = true;
+                }
                 FdiItemKind::Weight(name, e) => {
                     if p.weights.iter().any(|(n, _, _)| n.name == name.name) {
                         return Err(Diagnostic::error(
@@ -877,6 +881,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     let words = [
                         "tune",
                         "weight",
+                        "approximate",
                         "at",
                         "measured",
                         "known",

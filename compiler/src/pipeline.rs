@@ -196,6 +196,9 @@ pub struct FilterReport {
     /// The robust tuning of the free combination (`tune over SET`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tuning: Option<crate::fdi::tuning::TuneReport>,
+    /// The approximate step (`approximate;`): the gap with `‖R_w‖∞ = 1`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub approximate: Option<crate::fdi::approximate::ApproxReport>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
 }
@@ -793,12 +796,14 @@ pub fn run(
                 fault_gains: None,
                 warnings: Vec::new(),
                 tuning: None,
+                approximate: None,
                 q: None,
             },
             Ok(f) => {
                 // The order limit comes from the analysis (fdichkspec), not
                 // from the synthesis run.
-                let limit = chk[i].least_order.unwrap_or(0);
+                let limit = chk[i].least_order.unwrap_or(0)
+                    + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
                 let v = match &full_model {
                     Some((full, bound)) => {
                         verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
@@ -843,6 +848,7 @@ pub fn run(
                     fault_gains: Some(v.fault_gains.clone()),
                     warnings,
                     tuning: f.tuning.clone(),
+                    approximate: f.approximate.clone(),
                     q: ok.then(|| f.q.clone()),
                 }
             }

@@ -345,6 +345,8 @@ pub enum FdiItemKind {
     Tune(Ident, Vec<(Ident, Expr)>),
     /// `weight INPUT = value;`: the input's expected size in the leakage.
     Weight(Ident, Expr),
+    /// `approximate;`: the noise response made co-inner (Varga's AFDP).
+    Approximate,
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }

@@ -510,6 +510,7 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
                     .collect(),
             )
         }
+        Rule::fdi_approximate => FdiItemKind::Approximate,
         Rule::fdi_weight => {
             let name = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();
             FdiItemKind::Weight(

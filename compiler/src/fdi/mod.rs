@@ -9,6 +9,7 @@
 //! Reference: Varga, *Solving Fault Diagnosis Problems* (2017), chapter 5;
 //! FaultDetectionTools.jl.
 
+pub mod approximate;
 pub mod freq;
 pub mod genspec;
 pub mod least_order;
@@ -46,6 +47,11 @@ pub struct FdiOptions {
     /// beyond it are cancelled by the filter (they become constraints of
     /// the least-order search). Default `−√ε` / `1 − √ε`, on `Q` alone.
     pub smarg: Option<f64>,
+    /// Approximate synthesis (Varga's AFDP): the noise response of each
+    /// filter made co-inner, maximizing the fault-to-noise gap
+    /// ([`approximate`]).
+    #[serde(default)]
+    pub approximate: bool,
 }
 
 /// The relative tolerance of the FDI analyses: structural decisions on
@@ -69,6 +75,7 @@ impl Default for FdiOptions {
             poles: Vec::new(),
             sdeg: None,
             smarg: None,
+            approximate: false,
         }
     }
 }

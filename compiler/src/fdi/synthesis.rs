@@ -57,6 +57,8 @@ pub struct Filter {
     pub scale: f64,
     /// The robust tuning of the free combination, when asked.
     pub tuning: Option<super::tuning::TuneReport>,
+    /// The approximate (noise) step, when asked and the noise reaches the residual.
+    pub approximate: Option<super::approximate::ApproxReport>,
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
@@ -255,7 +257,36 @@ fn row_filter(
     // A realization of balanced sizes (the normalization and the unscaling
     // act on B, C, D only): what the minimality check and every later rank
     // decision see.
-    let q = crate::numerics::ops::balance_states(&q);
+    let mut q = crate::numerics::ops::balance_states(&q);
+    let (mut poles, mut normalization, mut scale) = (targets, normalization, scale);
+    // Approximate synthesis: the noise response made co-inner (maximal
+    // fault-to-noise gap), scaled to ‖R_w‖∞ = 1.
+    let mut approx = None;
+    if opts.approximate && !w.is_empty() {
+        let wsel = |g: &DescriptorSystem, cols: &[usize], groups| select_inputs(g, cols, groups);
+        let wcols: Vec<usize> = (f.len()..f.len() + w.len()).collect();
+        let ge_w = wsel(&ge_fw, &wcols, InputGroups::default());
+        if let Some((qa, mut rep)) =
+            super::approximate::whiten(&q, &series(&ge_w, &q)?, opts.sdeg, &opts.tol)?
+        {
+            let (nw, _) = crate::numerics::norms::hinf_norm(&series(&ge_w, &qa)?, None, &opts.tol)?;
+            let mut qa = qa;
+            qa.c = &qa.c * (1.0 / nw);
+            qa.d = &qa.d * (1.0 / nw);
+            q = crate::numerics::ops::balance_states(&qa);
+            let mut least = f64::INFINITY;
+            for &j in &row_cols {
+                let col = wsel(&ge_fw, &[j], InputGroups::default());
+                least = least
+                    .min(crate::numerics::norms::hinf_norm(&series(&col, &q)?, None, &opts.tol)?.0);
+            }
+            rep.gap = least;
+            poles = crate::numerics::pencil::system_poles(&q, &opts.tol).finite_eigenvalues;
+            normalization = "noise-hinf".into();
+            scale /= nw;
+            approx = Some(rep);
+        }
+    }
     let r = series(&ge_fw, &q)?;
     let structure = super::spec::filter_weak_structure(&q, sys, opts);
     // The tuned filter as realized must have the figure the program
@@ -280,9 +311,10 @@ fn row_filter(
     }
     Ok(Filter {
         tuning: tune_report,
+        approximate: approx,
         order: q.order(),
         least_order: an.least_order.unwrap_or(k),
-        poles: targets,
+        poles,
         structure,
         q,
         r,

@@ -493,7 +493,13 @@ fn verify_whole(
     } else {
         let wcols: Vec<usize> = w.clone().collect();
         let nw = super::freq::peak(&freqs, |wv| col_gain(&wcols, wv));
-        Some(if nw > 0.0 { mn / nw } else { f64::INFINITY })
+        // A noise response at rounding level of the fault responses is
+        // structurally zero: the gap is infinite.
+        Some(if nw > 1e-12 * mx {
+            mn / nw
+        } else {
+            f64::INFINITY
+        })
     };
     let v = Verification {
         checks,

@@ -1,0 +1,140 @@
+//! Approximate synthesis (`approximate;`, Varga's AFDP/AFDIP): the
+//! fault-to-noise gaps, poles and structures of Varga's cases with known
+//! answers, and the co-inner noise response checked on the emitted filters.
+
+use fdic_compiler::numerics::complex::C64;
+
+const SRC: &str = include_str!("../models/examples/afdp_cases.ema");
+
+struct Row {
+    gap: f64,
+    poles: Vec<C64>,
+    /// max and min over a frequency grid of |R_w(jω)| of the emitted filter.
+    noise_range: (f64, f64),
+}
+
+fn run(spec: &str) -> Vec<Row> {
+    let file = fdic_grammar::parse(SRC).expect("parses");
+    let out = fdic_compiler::pipeline::run(SRC, &file, spec, Default::default()).expect("runs");
+    let sys = &out.system;
+    let ext = fdic_compiler::fdi::extended(sys);
+    let [_, _, _, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+    out.report
+        .bank
+        .iter()
+        .map(|f| {
+            assert_eq!(
+                f.status.as_str(),
+                "verified",
+                "{spec} row {}: {:?}",
+                f.row,
+                f.error
+            );
+            let q = f.q.as_ref().expect("verified filter");
+            // |R_w(jω)| from Q and the plant, independently of the synthesis.
+            let mut range = (0.0f64, f64::INFINITY);
+            for k in 0..200 {
+                let om = 1e-3 * 10f64.powf(k as f64 * 7.0 / 199.0);
+                let z = C64::new(0.0, om);
+                let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
+                let n2: f64 = w
+                    .clone()
+                    .map(|j| {
+                        (0..qv[0].len())
+                            .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
+                            .abs()
+                            .powi(2)
+                    })
+                    .sum();
+                range = (range.0.max(n2.sqrt()), range.1.min(n2.sqrt()));
+            }
+            Row {
+                gap: f
+                    .approximate
+                    .as_ref()
+                    .map_or(f.fault_to_noise_gap.unwrap(), |a| a.gap),
+                poles: f.poles.clone(),
+                noise_range: range,
+            }
+        })
+        .collect()
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * b.abs().max(1.0)
+}
+
+fn real_poles(r: &Row) -> Vec<f64> {
+    let mut p: Vec<f64> = r.poles.iter().map(|z| z.re).collect();
+    p.sort_by(f64::total_cmp);
+    p
+}
+
+/// Varga's afdsyn tests, non-standard cases: low-pass noise (zero at
+/// infinity) with sdeg = −3 gives the gap 3 and the pole −3, with
+/// `‖R_w‖∞ = 1`; high-pass noise (zero at 0) with sdeg = −0.3 gives 1/0.3
+/// and the pole −0.3; two faults, low-pass noise: 3.
+#[test]
+fn scalar_nonstandard_gaps() {
+    let r = run("LowPassGap");
+    assert!(close(r[0].gap, 3.0, 1e-6), "{}", r[0].gap);
+    assert!(close(real_poles(&r[0])[0], -3.0, 1e-9));
+    assert!(
+        close(r[0].noise_range.0, 1.0, 1e-3),
+        "{:?}",
+        r[0].noise_range
+    );
+    let r = run("HighPassGap");
+    assert!(close(r[0].gap, 1.0 / 0.3, 1e-6), "{}", r[0].gap);
+    assert!(close(real_poles(&r[0])[0], -0.3, 1e-9));
+    assert!(r[0].noise_range.0 <= 1.0 + 1e-9);
+    let r = run("TwoFaultsGap");
+    assert!(close(r[0].gap, 3.0, 1e-6), "{}", r[0].gap);
+}
+
+/// Book Ex. 5.11c (AFDIP, SFDI = I2, smarg = sdeg = −3): gaps [3, ∞].
+#[test]
+fn ex5_11c_bank_gaps() {
+    let r = run("Ex5_11c");
+    assert!(close(r[0].gap, 3.0, 1e-6), "{}", r[0].gap);
+    assert!(r[1].gap.is_infinite(), "{}", r[1].gap);
+    assert!(real_poles(&r[0]).iter().all(|&p| p <= -3.0 + 1e-9));
+}
+
+/// The FDI Tools guide's Example 11 (modified Ex. 5.3, non-minimum-phase
+/// noise): gaps 1.5, ∞, 1; filter 1 has poles −1, −2 and filter 3 the
+/// pole −1, as printed. The noise is standard (feedthrough), so the noise
+/// response of the emitted filters is all-pass: |R_w(jω)| = 1 at every
+/// frequency (co-inner), checked from Q and the plant.
+#[test]
+fn ex5_3_afdip_gaps_and_coinner_noise() {
+    let r = run("Ex5_3Afdip");
+    assert!(close(r[0].gap, 1.5, 1e-6), "{}", r[0].gap);
+    assert!(r[1].gap.is_infinite(), "{}", r[1].gap);
+    assert!(close(r[2].gap, 1.0, 1e-6), "{}", r[2].gap);
+    let p0 = real_poles(&r[0]);
+    assert!(
+        close(p0[0], -2.0, 1e-6) && close(p0[1], -1.0, 1e-6),
+        "{p0:?}"
+    );
+    assert!(close(real_poles(&r[2])[0], -1.0, 1e-6));
+    for k in [0, 2] {
+        let (hi, lo) = r[k].noise_range;
+        assert!(
+            close(hi, 1.0, 1e-9) && close(lo, 1.0, 1e-9),
+            "row {k}: {hi} {lo}"
+        );
+    }
+}
+
+/// The guide's Example 8 (AFDP on the same plant): the printed filter has
+/// the pole −1, `R_w = (s−1)/(s+1)` and column norms [3, 2, 3], so the gap
+/// is 2.
+#[test]
+fn ex5_3_afdp_gap() {
+    let r = run("Ex5_3Afdp");
+    assert!(close(r[0].gap, 2.0, 1e-6), "{}", r[0].gap);
+    assert!(close(real_poles(&r[0])[0], -1.0, 1e-6));
+    let (hi, lo) = r[0].noise_range;
+    assert!(close(hi, 1.0, 1e-9) && close(lo, 1.0, 1e-9));
+}
