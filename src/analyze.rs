@@ -359,6 +359,17 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         } else {
             s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
         }
+        if let Some(m) = &f.matching {
+            s.push_str(&format!(
+                "{}matching (row {}): R_f = m(s)·[{}], m(0) = {}, peak |m| = {}, matching error {}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.m_dc),
+                fmt_num(m.m_peak),
+                fmt_num(m.error)
+            ));
+        }
         for w in &f.warnings {
             s.push_str(&format!(
                 "{}warning (row {}): {w}\n",

@@ -135,6 +135,10 @@ pub struct FdiProblem {
     pub threshold_span: Option<fdic_grammar::Span>,
     pub evaluation: Evaluation,
     pub tune: Option<TuneReq>,
+    /// `match M_r;`: exact model matching of the constant reference `M_r`
+    /// (the signature is its support; each residual's fault response is a
+    /// scalar transfer function times its row).
+    pub matching: Option<Vec<Vec<f64>>>,
     /// `weight INPUT = value;`: the expected size of an input in the
     /// leakage the tuning minimizes (SI, with the unit given, if any).
     pub weights: Vec<(Ident, f64, Option<crate::units::Dim>)>,
@@ -484,6 +488,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         threshold_span: None,
         evaluation: Evaluation::default(),
         tune: None,
+        matching: None,
         weights: Vec::new(),
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
@@ -850,6 +855,41 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     }
                     p.tune = Some(t);
                 }
+                FdiItemKind::Match(e) => {
+                    once("signature", item.span, &mut diags);
+                    let ExprKind::Matrix(rows) = &e.kind else {
+                        unreachable!("grammar: match matrix")
+                    };
+                    let mut m = Vec::new();
+                    for row in rows {
+                        let r = row
+                            .iter()
+                            .map(|x| number(x, false))
+                            .collect::<Result<Vec<f64>, _>>()?;
+                        if r.iter().all(|&v| v == 0.0) {
+                            return Err(bad(
+                                e.span,
+                                "a row of the reference is zero",
+                                "every residual must see some fault",
+                            ));
+                        }
+                        m.push(r);
+                    }
+                    let w = m.first().map_or(0, |r| r.len());
+                    if m.iter().any(|r| r.len() != w) {
+                        return Err(bad(
+                            e.span,
+                            "the rows of the reference have different lengths",
+                            "one column per fault, in the order of `faults`",
+                        ));
+                    }
+                    p.signature = SignatureReq::Matrix(
+                        m.iter()
+                            .map(|r| r.iter().map(|&v| v != 0.0).collect())
+                            .collect(),
+                    );
+                    p.matching = Some(m);
+                }
                 FdiItemKind::Approximate => {
                     once("approximate", item.span, &mut diags);
                     p.options.approximate = true;
@@ -882,6 +922,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         "tune",
                         "weight",
                         "approximate",
+                        "match",
                         "at",
                         "measured",
                         "known",

@@ -199,6 +199,9 @@ pub struct FilterReport {
     /// The approximate step (`approximate;`): the gap with `‖R_w‖∞ = 1`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub approximate: Option<crate::fdi::approximate::ApproxReport>,
+    /// Exact model matching (`match M_r;`): the achieved entry of `M`, the matching error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub matching: Option<crate::fdi::synthesis::MatchReport>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
 }
@@ -769,6 +772,13 @@ pub fn run(
     };
     let synthesized = if p.check {
         Vec::new()
+    } else if let Some(mr) = &p.matching {
+        if p.tune.is_some() {
+            return Err(Failed(format!(
+                "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
+            )));
+        }
+        crate::fdi::synthesis::emmsyn(&sys, mr, &opts)
     } else {
         crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
     };
@@ -797,13 +807,21 @@ pub fn run(
                 warnings: Vec::new(),
                 tuning: None,
                 approximate: None,
+                matching: None,
                 q: None,
             },
             Ok(f) => {
                 // The order limit comes from the analysis (fdichkspec), not
                 // from the synthesis run.
-                let limit = chk[i].least_order.unwrap_or(0)
-                    + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
+                // (A matched residual's least order is its own row
+                // problem's, found by the synthesis: the support row of
+                // the analysis decouples less.)
+                let least = if f.matching.is_some() {
+                    f.least_order
+                } else {
+                    chk[i].least_order.unwrap_or(0)
+                };
+                let limit = least + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
                 let v = match &full_model {
                     Some((full, bound)) => {
                         verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
@@ -849,6 +867,7 @@ pub fn run(
                     warnings,
                     tuning: f.tuning.clone(),
                     approximate: f.approximate.clone(),
+                    matching: f.matching.clone(),
                     q: ok.then(|| f.q.clone()),
                 }
             }

@@ -347,6 +347,8 @@ pub enum FdiItemKind {
     Weight(Ident, Expr),
     /// `approximate;`: the noise response made co-inner (Varga's AFDP).
     Approximate,
+    /// `match [..];`: exact model matching of a constant reference.
+    Match(Expr),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }

@@ -59,6 +59,8 @@ pub struct Filter {
     pub tuning: Option<super::tuning::TuneReport>,
     /// The approximate (noise) step, when asked and the noise reaches the residual.
     pub approximate: Option<super::approximate::ApproxReport>,
+    /// Exact model matching (`match M_r;`): the achieved entry of `M`.
+    pub matching: Option<MatchReport>,
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
@@ -312,6 +314,7 @@ fn row_filter(
     Ok(Filter {
         tuning: tune_report,
         approximate: approx,
+        matching: None,
         order: q.order(),
         least_order: an.least_order.unwrap_or(k),
         poles,
@@ -524,4 +527,179 @@ fn embed_filter(sys: &DescriptorSystem, rs: &super::Restriction, flt: Filter) ->
         structure,
         ..flt
     }
+}
+
+/// What exact model matching achieved for one residual.
+#[derive(Clone, Debug, Serialize)]
+pub struct MatchReport {
+    /// The residual's row of `M_r`.
+    pub reference: Vec<f64>,
+    /// `max_ω ‖R_f(jω) − m(jω) M_r,i‖ / max_ω ‖R_f(jω)‖` on the
+    /// verification's grid, `m = R_f M_r,iᵀ / ‖M_r,i‖²` (the achieved
+    /// diagonal entry of `M`): zero to rounding for an exact match.
+    pub error: f64,
+    /// `m(0)` and `max_ω |m(jω)|`.
+    pub m_dc: f64,
+    pub m_peak: f64,
+}
+
+/// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
+fn null_basis(m: &[f64]) -> Vec<Vec<f64>> {
+    let n2: f64 = m.iter().map(|x| x * x).sum();
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for k in 0..m.len() {
+        let mut v: Vec<f64> = (0..m.len())
+            .map(|i| if i == k { 1.0 } else { 0.0 })
+            .collect();
+        let c = m[k] / n2;
+        for (x, &mi) in v.iter_mut().zip(m) {
+            *x -= c * mi;
+        }
+        for b in &out {
+            let d: f64 = v.iter().zip(b).map(|(a, b)| a * b).sum();
+            for (x, &bi) in v.iter_mut().zip(b) {
+                *x -= d * bi;
+            }
+        }
+        let nv = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if nv > 1e-8 {
+            out.push(v.into_iter().map(|x| x / nv).collect());
+        }
+    }
+    out
+}
+
+/// Exact model matching of a constant reference `M_r` (Varga's EMMP,
+/// Procedure EMMS with `M_r` constant, book §5.6): residual `i` decouples
+/// the controls and disturbances and has the fault response
+/// `R_f,i = m_i(s) M_r,i` with a scalar `m_i` (the diagonal of `M`). For a
+/// row `M_r,i`, `R_f,i` is a multiple of it exactly when `R_f,i v = 0` for
+/// every `v` with `M_r,i v = 0`: the fault directions `G_f v` join the
+/// disturbances and `G_f M_r,iᵀ` is the one fault, an exact detection
+/// problem solved by [`efdisyn`] (least order, poles, verification as
+/// every filter). The filter is then re-expressed on `sys`: its internal
+/// form and structure over the model's own faults, and the matching error.
+pub fn emmsyn(
+    sys: &DescriptorSystem,
+    mr: &[Vec<f64>],
+    opts: &FdiOptions,
+) -> Vec<Result<Filter, NumError>> {
+    let [u, d, f, w, a] = group_ranges(&sys.groups);
+    let ext = extended(sys);
+    let ext_std = crate::numerics::gss2ss(&ext, &opts.tol).unwrap_or_else(|_| ext.clone());
+    let fw: Vec<usize> = f.clone().chain(w.clone()).collect();
+    let ge_fw = select_inputs(
+        &ext_std,
+        &fw,
+        InputGroups {
+            faults: f.len(),
+            noise: w.len(),
+            ..Default::default()
+        },
+    );
+    let freqs = super::freq::grid(sys, opts);
+    mr.iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let n2: f64 = m.iter().map(|x| x * x).sum();
+            let mut dirs: Vec<(String, Vec<f64>)> = null_basis(m)
+                .into_iter()
+                .enumerate()
+                .map(|(k, v)| (format!("M_r row {} null direction {}", i + 1, k + 1), v))
+                .collect();
+            dirs.push((
+                format!("M_r row {}·f", i + 1),
+                m.iter().map(|x| x / n2).collect(),
+            ));
+            // The model with the fault combinations as inputs.
+            let combine = |mat: &faer::Mat<f64>, v: &[f64]| -> Vec<f64> {
+                (0..mat.nrows())
+                    .map(|r| {
+                        v.iter()
+                            .enumerate()
+                            .map(|(k, &c)| c * mat[(r, f.start + k)])
+                            .sum()
+                    })
+                    .collect()
+            };
+            let keep: Vec<usize> = u.clone().chain(d.clone()).collect();
+            let rest: Vec<usize> = w.clone().chain(a.clone()).collect();
+            let ncols = keep.len() + dirs.len() + rest.len();
+            let mut s = sys.clone();
+            let mut names = Vec::with_capacity(ncols);
+            let mut bcols: Vec<Vec<f64>> = Vec::with_capacity(ncols);
+            let mut dcols: Vec<Vec<f64>> = Vec::with_capacity(ncols);
+            let col = |mat: &faer::Mat<f64>, j: usize| {
+                (0..mat.nrows()).map(|r| mat[(r, j)]).collect::<Vec<f64>>()
+            };
+            for &j in &keep {
+                names.push(sys.input_names[j].clone());
+                bcols.push(col(&sys.b, j));
+                dcols.push(col(&sys.d, j));
+            }
+            for (name, v) in &dirs {
+                names.push(name.clone());
+                bcols.push(combine(&sys.b, v));
+                dcols.push(combine(&sys.d, v));
+            }
+            for &j in &rest {
+                names.push(sys.input_names[j].clone());
+                bcols.push(col(&sys.b, j));
+                dcols.push(col(&sys.d, j));
+            }
+            s.b = faer::Mat::from_fn(sys.order(), ncols, |r, c| bcols[c][r]);
+            s.d = faer::Mat::from_fn(sys.noutputs(), ncols, |r, c| dcols[c][r]);
+            s.input_names = names;
+            s.groups = InputGroups {
+                controls: u.len(),
+                disturbances: d.len() + dirs.len() - 1,
+                faults: 1,
+                noise: w.len(),
+                aux: a.len(),
+            };
+            let mut flt = efdisyn(&s, &[vec![true]], opts)
+                .pop()
+                .expect("one row")
+                .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))?;
+            // On the model's own faults.
+            flt.r = series(&ge_fw, &flt.q)?;
+            flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+            let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
+            for &om in &freqs {
+                let Some(v) = flt.r.eval(frequency_point(om, sys.ts)) else {
+                    continue;
+                };
+                let rf = &v[0][..f.len()];
+                let mi = rf
+                    .iter()
+                    .zip(m)
+                    .fold(C64::ZERO, |acc, (&x, &c)| acc + x * (c / n2));
+                let e2: f64 = rf
+                    .iter()
+                    .zip(m)
+                    .map(|(&x, &c)| (x - mi * c).abs().powi(2))
+                    .sum();
+                let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
+                err = err.max(e2.sqrt());
+                peak = peak.max(r2.sqrt());
+                mpeak = mpeak.max(mi.abs());
+            }
+            let dc = crate::numerics::ops::dc_gain_entries(
+                &select_inputs(
+                    &flt.r,
+                    &(0..f.len()).collect::<Vec<_>>(),
+                    InputGroups::default(),
+                ),
+                &opts.tol,
+            );
+            let m_dc = (0..f.len()).map(|j| dc[(0, j)] * m[j] / n2).sum();
+            flt.matching = Some(MatchReport {
+                reference: m.clone(),
+                error: if peak > 0.0 { err / peak } else { f64::NAN },
+                m_dc,
+                m_peak: mpeak,
+            });
+            Ok(flt)
+        })
+        .collect()
 }

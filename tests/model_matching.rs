@@ -1,0 +1,92 @@
+//! Exact model matching of a constant reference (`match M_r;`, Varga's
+//! EMMP): the book's Ex. 5.12c (triplex sensors) and Ex. 5.13, checked on
+//! the emitted filters against the plant, independently of the synthesis.
+
+use fdic_compiler::numerics::complex::C64;
+
+/// `(filter order, poles, R_f(jω) per ω)` for each residual of `spec`.
+fn run(path: &str, extra: &str, spec: &str) -> Vec<(usize, Vec<C64>, Vec<Vec<C64>>)> {
+    let src = std::fs::read_to_string(path).unwrap() + extra;
+    let file = fdic_grammar::parse(&src).expect("parses");
+    let out = fdic_compiler::pipeline::run(&src, &file, spec, Default::default()).expect("runs");
+    let sys = &out.system;
+    let ext = fdic_compiler::fdi::extended(sys);
+    let [_, _, f, _, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+    out.report
+        .bank
+        .iter()
+        .map(|r| {
+            assert_eq!(
+                r.status.as_str(),
+                "verified",
+                "{spec} row {}: {:?}",
+                r.row,
+                r.error
+            );
+            let m = r.matching.as_ref().expect("a matching report");
+            assert!(m.error < 1e-10, "matching error {}", m.error);
+            let q = r.q.as_ref().unwrap();
+            let resp = [0.0, 1.0, 100.0]
+                .iter()
+                .map(|&w| {
+                    let z = C64::new(0.0, w);
+                    // At ω = 0 a point just off it (the plant has no pole there, but keep it general).
+                    let z = if w == 0.0 { C64::new(0.0, 1e-9) } else { z };
+                    let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
+                    f.clone()
+                        .map(|j| (0..qv[0].len()).fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j]))
+                        .collect()
+                })
+                .collect();
+            (r.order.unwrap(), r.poles.clone(), resp)
+        })
+        .collect()
+}
+
+/// Ex. 5.12c: `R_f = M_r` by static filters (order 0), each row a multiple of its row of `M_r`.
+#[test]
+fn triplex_reference_is_matched_by_static_filters() {
+    let mr = [[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]];
+    let rows = run("models/examples/triplex_sensors.ema", "", "TriplexMatch");
+    for (i, (order, _, resp)) in rows.iter().enumerate() {
+        assert_eq!(*order, 0);
+        for rf in resp {
+            let k = mr[i].iter().position(|&x| x != 0.0).unwrap();
+            let c = rf[k] * (1.0 / mr[i][k]);
+            for j in 0..3 {
+                assert!((rf[j] - c * mr[i][j]).abs() < 1e-12 * c.abs());
+            }
+        }
+    }
+}
+
+/// Ex. 5.13 (`M_r = I2`, sdeg = −1): the guide prints
+/// `M = diag(s/(s+1), 1/(s+1))` with first-order rows: `|m₁|` rises as
+/// `ω/√(1+ω²)`, `|m₂|` falls as `1/√(1+ω²)`, each residual blind to the
+/// other fault. A mixed reference `[1, 1]` gives equal fault responses.
+#[test]
+fn ex5_13_diagonal_reference() {
+    let rows = run("models/examples/ex5_13_emmp.ema", "", "Ex5_13Match");
+    let mag = |z: C64| z.abs();
+    let (o1, p1, r1) = &rows[0];
+    let (o2, p2, r2) = &rows[1];
+    assert_eq!((*o1, *o2), (1, 1));
+    assert!((p1[0].re + 1.0).abs() < 1e-9 && (p2[0].re + 1.0).abs() < 1e-9);
+    // Row 1 sees f1 only, with |m₁(jω)| ∝ ω/√(1+ω²).
+    assert!(mag(r1[0][1]) < 1e-12 * mag(r1[2][0]));
+    let ratio = mag(r1[1][0]) / mag(r1[2][0]);
+    let want = (1.0 / 2f64.sqrt()) / (100.0 / 10001f64.sqrt());
+    assert!((ratio - want).abs() < 1e-9, "{ratio} vs {want}");
+    assert!(mag(r1[0][0]) < 1e-6 * mag(r1[2][0]), "m1 vanishes at DC");
+    // Row 2 sees f2 only, with |m₂(jω)| ∝ 1/√(1+ω²).
+    assert!(mag(r2[1][0]) < 1e-12 * mag(r2[0][1]));
+    let ratio = mag(r2[1][1]) / mag(r2[0][1]);
+    assert!((ratio - 1.0 / 2f64.sqrt()).abs() < 1e-9, "{ratio}");
+    // A mixed reference: both faults through the same m(s).
+    let extra = "\nfdi Mixed for Ex5_13 { match [1, 1]; stability_degree -1; }\n";
+    let rows = run("models/examples/ex5_13_emmp.ema", extra, "Mixed");
+    let peak = rows[0].2.iter().map(|rf| rf[0].abs()).fold(0.0, f64::max);
+    for rf in &rows[0].2 {
+        assert!((rf[0] - rf[1]).abs() <= 1e-10 * peak, "{rf:?}");
+    }
+}
