@@ -359,7 +359,16 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         } else {
             s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
         }
-        if let Some(m) = &f.matching {
+        if let Some(m) = f.matching.as_ref().filter(|m| m.grid_gamma.is_some()) {
+            s.push_str(&format!(
+                "{}approximate matching (row {}): ‖[R_f − M_r,i, R_w]‖∞ = {} for M_r,i = [{}] (grid optimum {})\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                fmt_num(m.error),
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
+            ));
+        } else if let Some(m) = &f.matching {
             s.push_str(&format!(
                 "{}matching (row {}): R_f = m(s)·[{}], m(0) = {}, peak |m| = {}, matching error {}\n",
                 if md { "\n" } else { "    " },

@@ -138,3 +138,36 @@ fn ex5_3_afdp_gap() {
     let (hi, lo) = r[0].noise_range;
     assert!(close(hi, 1.0, 1e-9) && close(lo, 1.0, 1e-9));
 }
+
+/// The User's Guide Example 14 (AMMP, `M_r = I2`, noise): the optimum is
+/// `γ = √2/2`, which no stable filter beats: at DC the first residual's
+/// error is `(g₀ − 1, 0, g₀)` for some `g₀`, of norm at least `1/√2`. The
+/// reported H∞ norm of the realized error system agrees with the grid
+/// program's optimum, and the second residual matches its fault (the
+/// finite basis leaves a small error).
+#[test]
+fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
+    let file = fdic_grammar::parse(SRC).expect("parses");
+    let out =
+        fdic_compiler::pipeline::run(SRC, &file, "Ex5_5Ammp", Default::default()).expect("runs");
+    let opt = 0.5f64.sqrt();
+    let m1 = out.report.bank[0].matching.as_ref().unwrap();
+    assert_eq!(out.report.bank[0].status.as_str(), "verified");
+    assert!(
+        m1.error >= opt * (1.0 - 1e-6),
+        "{} below the optimum",
+        m1.error
+    );
+    assert!(m1.error <= opt * (1.0 + 1e-3), "{}", m1.error);
+    let grid = m1.grid_gamma.unwrap();
+    assert!(
+        (grid - m1.error).abs() <= 1e-3 * m1.error,
+        "{grid} vs {}",
+        m1.error
+    );
+    let m2 = out.report.bank[1].matching.as_ref().unwrap();
+    assert!(m2.error < 1e-2, "{}", m2.error);
+    // The first residual is blind to f2: the optimum does not use it.
+    let dc = out.report.bank[0].dc_gains.as_ref().unwrap();
+    assert!(dc[1].abs() < 1e-6 * dc[0].abs(), "{dc:?}");
+}

@@ -778,7 +778,11 @@ pub fn run(
                 "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
             )));
         }
-        crate::fdi::synthesis::emmsyn(&sys, mr, &opts)
+        if opts.approximate {
+            crate::fdi::matching::ammsyn(&sys, mr, &opts)
+        } else {
+            crate::fdi::synthesis::emmsyn(&sys, mr, &opts)
+        }
     } else {
         crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
     };
@@ -821,12 +825,21 @@ pub fn run(
                 } else {
                     chk[i].least_order.unwrap_or(0)
                 };
-                let limit = least + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
+                let mut limit = least + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
+                // Approximate matching: its order is the space it searched,
+                // its structure the one it achieved (no structure is exact).
+                let approximate_match = f.matching.as_ref().is_some_and(|m| m.grid_gamma.is_some());
+                let row: &[bool] = if approximate_match {
+                    limit = f.order;
+                    &f.structure
+                } else {
+                    &rows[i]
+                };
                 let v = match &full_model {
                     Some((full, bound)) => {
-                        verify_reduced(full, &sys, *bound, &f.q, &rows[i], limit, &opts)
+                        verify_reduced(full, &sys, *bound, &f.q, row, limit, &opts)
                     }
-                    None => verify(&sys, &f.q, &rows[i], limit, &opts),
+                    None => verify(&sys, &f.q, row, limit, &opts),
                 };
                 // The filter's R: every fault of the model, then the noise.
                 let rf = crate::fdi::select_inputs(

@@ -31,6 +31,9 @@ pub struct Program {
     pub cones: Vec<Mat<f64>>,
     /// Gain constraints `g · c ≥ 1`.
     pub gains: Vec<Vec<f64>>,
+    /// Per cone, an offset `o_i` (empty: none): the cone is `‖L_i c − o_i‖₂ ≤ t`
+    /// (model matching: the reference's values).
+    pub offsets: Vec<Vec<f64>>,
 }
 
 /// What the solver returned.
@@ -46,14 +49,16 @@ pub struct Solution {
 }
 
 impl Program {
-    /// `max_i ‖L_i c‖₂`.
+    /// `max_i ‖L_i c − o_i‖₂`.
     pub fn worst(&self, c: &[f64]) -> f64 {
         self.cones
             .iter()
-            .map(|l| {
+            .enumerate()
+            .map(|(ci, l)| {
                 (0..l.nrows())
                     .map(|r| {
-                        let v: f64 = (0..self.n).map(|k| l[(r, k)] * c[k]).sum();
+                        let o = self.offsets.get(ci).map_or(0.0, |o| o[r]);
+                        let v: f64 = (0..self.n).map(|k| l[(r, k)] * c[k]).sum::<f64>() - o;
                         v * v
                     })
                     .sum::<f64>()
@@ -113,10 +118,15 @@ impl Program {
             cones.push(SupportedConeT::SecondOrderConeT(n + 1));
             r0 += n + 1;
         }
-        for l in &self.cones {
+        for (ci, l) in self.cones.iter().enumerate() {
             match bound {
                 Some(t) => b[r0] = t,
                 None => cols[n].push((r0, -1.0)),
+            }
+            if let Some(o) = self.offsets.get(ci) {
+                for (r, &v) in o.iter().enumerate() {
+                    b[r0 + 1 + r] = -v;
+                }
             }
             for r in 0..l.nrows() {
                 for (k, col) in cols.iter_mut().enumerate().take(n) {
@@ -183,12 +193,33 @@ mod tests {
             n: 2,
             cones: vec![Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 })],
             gains: vec![vec![1.0, 1.0]],
+            offsets: Vec::new(),
         };
         let s = pr.solve();
         assert!(s.solved, "{}", s.status);
         assert!((s.t - 0.5f64.sqrt()).abs() < 1e-7, "{}", s.t);
         assert!((s.c[0] - 0.5).abs() < 1e-6 && (s.c[1] - 0.5).abs() < 1e-6);
         assert!((pr.worst(&s.c) - s.t).abs() < 1e-6);
+    }
+
+    /// An offset cone: min ‖c − (3, 4)‖ has the value 0 at c = (3, 4); with
+    /// c₀ + c₁ ≥ 10 the optimum is the projection (4.5, 5.5), t = 1.5·√2.
+    #[test]
+    fn offset_cones_are_distances_to_a_point() {
+        let pr = Program {
+            n: 2,
+            cones: vec![Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 })],
+            gains: vec![vec![0.1, 0.1]],
+            offsets: vec![vec![3.0, 4.0]],
+        };
+        let s = pr.solve();
+        assert!(s.solved, "{}", s.status);
+        assert!((s.t - 1.5 * 2f64.sqrt()).abs() < 1e-7, "{}", s.t);
+        assert!(
+            (s.c[0] - 4.5).abs() < 1e-6 && (s.c[1] - 5.5).abs() < 1e-6,
+            "{:?}",
+            s.c
+        );
     }
 
     /// Contradictory gain constraints are reported infeasible, not solved.
@@ -198,6 +229,7 @@ mod tests {
             n: 1,
             cones: vec![Mat::from_fn(1, 1, |_, _| 1.0)],
             gains: vec![vec![1.0], vec![-1.0]],
+            offsets: Vec::new(),
         };
         let s = pr.solve();
         assert!(!s.solved);

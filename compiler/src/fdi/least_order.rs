@@ -143,6 +143,10 @@ pub enum Until {
     LeastOrder,
     /// Continue until every minimal index is known.
     AllIndices,
+    /// Continue to `k` design points (past the least order and the
+    /// indices): the space `V_k` is returned as the design's space
+    /// (approximate model matching optimizes over it).
+    Order(usize),
 }
 
 use super::row::vdc;
@@ -624,7 +628,10 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         rtol,
     };
     let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
-    let kmax = pb.g.order() + extra + 1;
+    let kmax = match until {
+        Until::Order(k) => k,
+        _ => pb.g.order() + extra + 1,
+    };
     // The left minimal indices by the staircase of the system pencil
     // (Varga's `glnull` degrees) bound `dim V_k`. The degree-k conditions
     // lose rank separation as k grows (a dense 32-state plant has filters
@@ -726,6 +733,20 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         let saturated = count >= pb.q;
         if saturated {
             out.complete = true;
+        }
+        if let Until::Order(kk) = until {
+            if k == kk {
+                // (The element is the space's first direction: the caller
+                // chooses its own combination.)
+                out.design = (dim > 0).then(|| Design {
+                    element: (0..space.basis.nrows())
+                        .map(|i| space.basis[(i, 0)])
+                        .collect(),
+                    space: space.clone(),
+                });
+                break;
+            }
+            continue;
         }
         if saturated || (out.least_order.is_some() && until == Until::LeastOrder) {
             break;

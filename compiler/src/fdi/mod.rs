@@ -13,6 +13,7 @@ pub mod approximate;
 pub mod freq;
 pub mod genspec;
 pub mod least_order;
+pub mod matching;
 pub mod oracle;
 pub mod row;
 pub mod spec;

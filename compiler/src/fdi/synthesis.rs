@@ -538,9 +538,12 @@ pub struct MatchReport {
     /// verification's grid, `m = R_f M_r,iᵀ / ‖M_r,i‖²` (the achieved
     /// diagonal entry of `M`): zero to rounding for an exact match.
     pub error: f64,
-    /// `m(0)` and `max_ω |m(jω)|`.
+    /// `m(0)` and `max_ω |m(jω)|` (approximate matching: `M = I`, both 1).
     pub m_dc: f64,
     pub m_peak: f64,
+    /// Approximate matching: the optimum of the grid program; `error` is
+    /// then the H∞ norm of `[R_f − M_r,i, R_w]` of the realized filter.
+    pub grid_gamma: Option<f64>,
 }
 
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
@@ -698,6 +701,7 @@ pub fn emmsyn(
                 error: if peak > 0.0 { err / peak } else { f64::NAN },
                 m_dc,
                 m_peak: mpeak,
+                grid_gamma: None,
             });
             Ok(flt)
         })

@@ -442,7 +442,12 @@ fn program(d: &Data, n: usize) -> Program {
             gains.push(x.iter().map(|&v| (u * v).re).collect());
         }
     }
-    Program { n, cones, gains }
+    Program {
+        n,
+        cones,
+        gains,
+        offsets: Vec::new(),
+    }
 }
 
 /// Tune the design of one row (see the module docs): the element to
