@@ -171,3 +171,37 @@ fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
     let dc = out.report.bank[0].dc_gains.as_ref().unwrap();
     assert!(dc[1].abs() < 1e-6 * dc[0].abs(), "{dc:?}");
 }
+
+/// Book Ex. 5.14 (scalar H∞ AMMP, `M_r = 1/(s+3)`, a dynamic reference):
+/// every filter is a scalar `h(s)` on `y`, and at each frequency the least
+/// error of `[h G_f − M_r, h G_w]` over all complex `h` is
+/// `|M_r||G_w| / √(|G_f|² + |G_w|²)` — a lower bound of the H∞ optimum,
+/// computed here from the transfer functions. The tuned filter's
+/// realized error is at the bound (within 1 %) and never below it, and
+/// agrees with the grid program's optimum.
+#[test]
+fn ex5_14_dynamic_reference_meets_the_pointwise_bound() {
+    let file = fdic_grammar::parse(SRC).expect("parses");
+    let out =
+        fdic_compiler::pipeline::run(SRC, &file, "Ex5_14Ammp", Default::default()).expect("runs");
+    let f = &out.report.bank[0];
+    assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
+    let m = f.matching.as_ref().unwrap();
+    let bound = (0..200_001)
+        .map(|k| {
+            let w = 1e-4 * 10f64.powf(k as f64 * 9.0 / 200_000.0);
+            let s = C64::new(0.0, w);
+            let inv = |z: C64| (C64::ONE / z).abs();
+            let (a, b, r) = (
+                inv(s + C64::real(1.0)),
+                inv(s + C64::real(2.0)),
+                inv(s + C64::real(3.0)),
+            );
+            r * b / (a * a + b * b).sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(m.error >= bound * (1.0 - 1e-6), "{} below {bound}", m.error);
+    assert!(m.error <= bound * 1.01, "{} against {bound}", m.error);
+    let grid = m.grid_gamma.unwrap();
+    assert!((grid - m.error).abs() <= 1e-3 * m.error);
+}

@@ -139,6 +139,8 @@ pub struct FdiProblem {
     /// (the signature is its support; each residual's fault response is a
     /// scalar transfer function times its row).
     pub matching: Option<Vec<Vec<f64>>>,
+    /// `match BLOCK;`: a dynamic reference (approximate matching only).
+    pub matching_block: Option<Ident>,
     /// `weight INPUT = value;`: the expected size of an input in the
     /// leakage the tuning minimizes (SI, with the unit given, if any).
     pub weights: Vec<(Ident, f64, Option<crate::units::Dim>)>,
@@ -489,6 +491,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         evaluation: Evaluation::default(),
         tune: None,
         matching: None,
+        matching_block: None,
         weights: Vec::new(),
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
@@ -889,6 +892,18 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                             .collect(),
                     );
                     p.matching = Some(m);
+                }
+                FdiItemKind::MatchBlock(b) => {
+                    once("signature", item.span, &mut diags);
+                    if file.block(&b.name).is_none() {
+                        return Err(Diagnostic::error(
+                            Code::UnknownName,
+                            b.span,
+                            format!("no block named `{}` for the reference", b.name),
+                        )
+                        .hint("write the reference as a `transfer` or `linear` block whose inputs are the faults"));
+                    }
+                    p.matching_block = Some(b.clone());
                 }
                 FdiItemKind::Approximate => {
                     once("approximate", item.span, &mut diags);

@@ -490,6 +490,54 @@ pub struct Outcome {
     pub spec_source: String,
 }
 
+/// The rows of a dynamic reference `match BLOCK;`: the block lowered and
+/// linearized, one system per output, its inputs the model's faults.
+fn reference_rows(
+    file: &fdic_grammar::ast::File,
+    p: &FdiProblem,
+    b: &fdic_grammar::ast::Ident,
+    mf: usize,
+) -> Result<Vec<DescriptorSystem>, PipelineError> {
+    use fdic_grammar::{Code, Diagnostic};
+    use PipelineError::Diagnostics;
+    let bad = |msg: String, hint: &str| {
+        Diagnostics(vec![
+            Diagnostic::error(Code::BadSpecification, b.span, msg).hint(hint)
+        ])
+    };
+    if !p.options.approximate {
+        return Err(bad(
+            format!(
+                "the reference `{}` is dynamic: it is matched approximately",
+                b.name
+            ),
+            "add `approximate;` (exact matching takes a constant matrix, `match [1, 0; 0, 1];`)",
+        ));
+    }
+    let mut m = crate::lower(file, &b.name).map_err(Diagnostics)?;
+    let lin = crate::linearize(&mut m, None).map_err(|d| Diagnostics(vec![d]))?;
+    let g = lin.system;
+    if g.ninputs() != mf {
+        return Err(bad(
+            format!(
+                "the reference `{}` has {} inputs for {mf} faults",
+                b.name,
+                g.ninputs()
+            ),
+            "one input per fault, in the order of `faults`",
+        ));
+    }
+    if g.ts.is_some() {
+        return Err(bad(
+            format!("the reference `{}` is discrete-time", b.name),
+            "give a continuous-time reference",
+        ));
+    }
+    Ok((0..g.noutputs())
+        .map(|i| crate::fdi::select_outputs(&g, &[i]))
+        .collect())
+}
+
 /// `g` sampled with a zero-order hold at `ts`, names and groups kept.
 fn zoh_sampled(
     g: &DescriptorSystem,
@@ -718,7 +766,28 @@ pub fn run(
             }
         }
     };
+    // `match BLOCK;`: the reference's rows, and the signature their supports.
+    let reference_rows: Option<Vec<DescriptorSystem>> = match &p.matching_block {
+        None => None,
+        Some(b) => Some(reference_rows(file, &p, b, mf)?),
+    };
     let rows: Vec<Vec<bool>> = match &p.signature {
+        _ if reference_rows.is_some() => reference_rows
+            .iter()
+            .flatten()
+            .map(|r| {
+                let pts = [C64::new(0.0, 1.234_567), C64::new(0.765_432, 0.0)];
+                let vals: Vec<Vec<f64>> = pts
+                    .iter()
+                    .filter_map(|&z| r.eval(z))
+                    .map(|v| v[0].iter().map(|x| x.abs()).collect())
+                    .collect();
+                let top = vals.iter().flatten().copied().fold(0.0, f64::max);
+                (0..mf)
+                    .map(|j| vals.iter().any(|v| v[j] > 1e-12 * top))
+                    .collect()
+            })
+            .collect(),
         SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
         SignatureReq::Achievable => achievable.clone(),
         SignatureReq::Matrix(m) => m.clone(),
@@ -772,6 +841,13 @@ pub fn run(
     };
     let synthesized = if p.check {
         Vec::new()
+    } else if let Some(refs) = &reference_rows {
+        if p.tune.is_some() {
+            return Err(Failed(format!(
+                "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
+            )));
+        }
+        crate::fdi::matching::ammsyn(&sys, refs, &opts)
     } else if let Some(mr) = &p.matching {
         if p.tune.is_some() {
             return Err(Failed(format!(
@@ -779,7 +855,11 @@ pub fn run(
             )));
         }
         if opts.approximate {
-            crate::fdi::matching::ammsyn(&sys, mr, &opts)
+            let rows: Vec<DescriptorSystem> = mr
+                .iter()
+                .map(|r| crate::fdi::matching::constant_reference(r))
+                .collect();
+            crate::fdi::matching::ammsyn(&sys, &rows, &opts)
         } else {
             crate::fdi::synthesis::emmsyn(&sys, mr, &opts)
         }

@@ -347,8 +347,10 @@ pub enum FdiItemKind {
     Weight(Ident, Expr),
     /// `approximate;`: the noise response made co-inner (Varga's AFDP).
     Approximate,
-    /// `match [..];`: exact model matching of a constant reference.
+    /// `match [..];`: model matching of a constant reference.
     Match(Expr),
+    /// `match BLOCK;`: model matching of a dynamic reference (a block whose inputs are the faults).
+    MatchBlock(Ident),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }

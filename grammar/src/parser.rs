@@ -513,10 +513,14 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         Rule::fdi_approximate => FdiItemKind::Approximate,
         Rule::fdi_match => {
             let c = inner.pop().expect("grammar: match matrix");
-            FdiItemKind::Match(Expr {
-                span: span(&c),
-                kind: matrix_kind(c),
-            })
+            if c.as_rule() == Rule::ident {
+                FdiItemKind::MatchBlock(ident(c))
+            } else {
+                FdiItemKind::Match(Expr {
+                    span: span(&c),
+                    kind: matrix_kind(c),
+                })
+            }
         }
         Rule::fdi_weight => {
             let name = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();

@@ -36,10 +36,22 @@ use faer::Mat;
 /// The design points beyond the least order that the matching may use.
 pub const EXTRA_ORDER: usize = 4;
 
-/// One residual per row of `mr` (see the module docs).
+/// A constant row of `M_r` as a static system (one output, one input per fault).
+pub fn constant_reference(row: &[f64]) -> DescriptorSystem {
+    DescriptorSystem::standard(
+        Mat::zeros(0, 0),
+        Mat::zeros(0, row.len()),
+        Mat::zeros(1, 0),
+        Mat::from_fn(1, row.len(), |_, j| row[j]),
+    )
+}
+
+/// One residual per row of `mr` (see the module docs): each row a system
+/// with one output and one input per fault of `sys` (a constant row:
+/// [`constant_reference`]).
 pub fn ammsyn(
     sys: &DescriptorSystem,
-    mr: &[Vec<f64>],
+    mr: &[DescriptorSystem],
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
     let mf = sys.groups.faults;
@@ -56,9 +68,17 @@ pub fn ammsyn(
 fn row(
     sys: &DescriptorSystem,
     all: &[bool],
-    mri: &[f64],
+    reference: &DescriptorSystem,
     opts: &FdiOptions,
 ) -> Result<Filter, NumError> {
+    if reference.noutputs() != 1 || reference.ninputs() != sys.groups.faults {
+        return Err(NumError::Dimension(format!(
+            "a row of the reference has {} outputs and {} inputs, the model {} faults",
+            reference.noutputs(),
+            reference.ninputs(),
+            sys.groups.faults
+        )));
+    }
     let model = row_model(sys, all).ok_or_else(|| NumError::Undefined("no faults".into()))?;
     let pb = RowProblem::new(&model, opts)?;
     let least = search(&pb, opts, Until::LeastOrder)?
@@ -89,12 +109,15 @@ fn row(
     let mut offsets = Vec::new();
     for &om in &freqs {
         let z = frequency_point(om, pb.ts);
-        let Some(g) = ext.eval(z) else { continue };
-        if !g
-            .iter()
-            .flatten()
-            .all(|x| x.re.is_finite() && x.im.is_finite())
-        {
+        let (Some(g), Some(mv)) = (ext.eval(z), reference.eval(z)) else {
+            continue;
+        };
+        let finite = |v: &[Vec<C64>]| {
+            v.iter()
+                .flatten()
+                .all(|x| x.re.is_finite() && x.im.is_finite())
+        };
+        if !finite(&g) || !finite(&mv) {
             continue;
         }
         // Responses of the basis elements to each fault and noise input.
@@ -127,12 +150,10 @@ fn row(
         }));
         offsets.push(
             (0..2 * fw.len())
-                .map(|r| {
-                    if r % 2 == 0 && r / 2 < f.len() {
-                        mri[r / 2]
-                    } else {
-                        0.0
-                    }
+                .map(|r| match (r / 2 < f.len(), r % 2) {
+                    (true, 0) => mv[0][r / 2].re,
+                    (true, _) => mv[0][r / 2].im,
+                    _ => 0.0,
                 })
                 .collect(),
         );
@@ -179,11 +200,29 @@ fn row(
     );
     let r = series(&ge_fw, &q)?;
     // The error system [R_f − M_r,i, R_w] and its H∞ norm.
-    let mut err = r.clone();
-    for j in 0..f.len() {
-        err.d[(0, j)] -= mri[j];
-    }
+    let mut neg = reference.clone();
+    neg.b = Mat::from_fn(neg.order(), fw.len(), |i, j| {
+        if j < f.len() {
+            neg.b[(i, j)]
+        } else {
+            0.0
+        }
+    });
+    neg.d = Mat::from_fn(1, fw.len(), |_, j| {
+        if j < f.len() {
+            -reference.d[(0, j)]
+        } else {
+            0.0
+        }
+    });
+    neg.c = &neg.c * -1.0;
+    neg.ts = r.ts;
+    neg.input_names = r.input_names.clone();
+    neg.output_names = r.output_names.clone();
+    neg.groups = r.groups;
+    let err = crate::numerics::ops::parallel(&r, &neg)?;
     let (gamma, _) = crate::numerics::norms::hinf_norm(&err, None, &opts.tol)?;
+    let dc = crate::numerics::ops::dc_gain_entries(reference, &opts.tol);
     let structure = super::spec::filter_weak_structure(&q, sys, opts);
     let poles = crate::numerics::pencil::system_poles(&q, &opts.tol).finite_eigenvalues;
     Ok(Filter {
@@ -199,7 +238,7 @@ fn row(
         tuning: None,
         approximate: None,
         matching: Some(MatchReport {
-            reference: mri.to_vec(),
+            reference: (0..f.len()).map(|j| dc[(0, j)]).collect(),
             error: gamma,
             m_dc: 1.0,
             m_peak: 1.0,
