@@ -217,6 +217,21 @@ fn signature_check_analyses_without_synthesis() {
         );
         for (fs, cs) in f.as_array().unwrap().iter().zip(c.as_array().unwrap()) {
             assert_eq!(fs["requested"], cs["requested"], "{path} {}", fs["spec"]);
+            // A specification without a `signature` statement (model
+            // matching, `match M_r;`) has nothing the rewrite turns into a check.
+            let name = fs["spec"].as_str().unwrap();
+            let block = src
+                .split("\nfdi ")
+                .find(|b| b.starts_with(&format!("{name} ")))
+                .unwrap_or_default();
+            if !block
+                .split('}')
+                .next()
+                .unwrap_or_default()
+                .contains("signature ")
+            {
+                continue;
+            }
             assert_eq!(cs["check"], true);
             assert_eq!(fs["check"], false);
             assert!(cs["bank"].as_array().unwrap().is_empty());

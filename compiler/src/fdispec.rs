@@ -869,6 +869,17 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                             .iter()
                             .map(|x| number(x, false))
                             .collect::<Result<Vec<f64>, _>>()?;
+                        if let Some((x, v)) = row
+                            .iter()
+                            .zip(&r)
+                            .find(|(_, v)| v.abs() > 1e100 || (**v != 0.0 && v.abs() < 1e-100))
+                        {
+                            return Err(bad(
+                                x.span,
+                                format!("the reference entry {v:e} is out of range"),
+                                "entries of M_r are 0 or between 1e-100 and 1e100 in size",
+                            ));
+                        }
                         if r.iter().all(|&v| v == 0.0) {
                             return Err(bad(
                                 e.span,

@@ -604,6 +604,16 @@ pub fn emmsyn(
     mr.iter()
         .enumerate()
         .map(|(i, m)| {
+            // The row's scale is the matched m_i's: normalized to its
+            // largest entry (a row of subnormal entries would square to 0).
+            let top = m.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            if !(top.is_finite() && top > 0.0) {
+                return Err(NumError::Undefined(format!(
+                    "row {} of M_r is zero or not finite",
+                    i + 1
+                )));
+            }
+            let m: &Vec<f64> = &m.iter().map(|x| x / top).collect();
             let n2: f64 = m.iter().map(|x| x * x).sum();
             let mut dirs: Vec<(String, Vec<f64>)> = null_basis(m)
                 .into_iter()
