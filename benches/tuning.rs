@@ -52,6 +52,7 @@ fn setup() -> (
         range: None,
         frequencies: 100,
         weights,
+        peaks: false,
     };
     (sys, p.options, set)
 }

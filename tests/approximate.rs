@@ -205,3 +205,20 @@ fn ex5_14_dynamic_reference_meets_the_pointwise_bound() {
     let grid = m.grid_gamma.unwrap();
     assert!((grid - m.error).abs() <= 1e-3 * m.error);
 }
+
+/// Book Ex. 5.6c (second call): one least-order residual for both faults,
+/// smarg = sdeg = −3. Varga asserts the filter's pole −3; with the
+/// combination chosen for the gap the gap is 3 (the source: "the choice of
+/// HDesign preserves the achieved gap of 3"), which is the most any
+/// combination gets: f1 is seen only with the noise, through
+/// `(s+1)/(s+2)` against `1/(s+2)`, a ratio of 3 at the placed pole. The
+/// canonical combination of the least-order search gets less.
+#[test]
+fn ex5_6c_combination_chosen_for_the_gap() {
+    let r = run("Ex5_6c");
+    assert!(close(r[0].gap, 3.0, 1e-6), "{}", r[0].gap);
+    assert_eq!(r[0].poles.len(), 1);
+    assert!(close(real_poles(&r[0])[0], -3.0, 1e-9));
+    let c = run("Ex5_6cCanonical");
+    assert!(c[0].gap < r[0].gap, "{} vs {}", c[0].gap, r[0].gap);
+}

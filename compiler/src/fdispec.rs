@@ -916,9 +916,10 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     }
                     p.matching_block = Some(b.clone());
                 }
-                FdiItemKind::Approximate => {
+                FdiItemKind::Approximate(optimal) => {
                     once("approximate", item.span, &mut diags);
                     p.options.approximate = true;
+                    p.options.approximate_optimal = *optimal;
                 }
                 FdiItemKind::Weight(name, e) => {
                     if p.weights.iter().any(|(n, _, _)| n.name == name.name) {

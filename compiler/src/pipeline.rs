@@ -676,6 +676,7 @@ fn tuning_set(
         },
         frequencies: t.frequencies,
         weights,
+        peaks: false,
     })
 }
 

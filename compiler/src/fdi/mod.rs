@@ -53,6 +53,11 @@ pub struct FdiOptions {
     /// ([`approximate`]).
     #[serde(default)]
     pub approximate: bool,
+    /// `approximate optimal;`: before that, the free combination of the
+    /// least-order design chosen to minimize the noise's peak against each
+    /// fault's ([`tuning`] over the nominal model).
+    #[serde(default)]
+    pub approximate_optimal: bool,
 }
 
 /// The relative tolerance of the FDI analyses: structural decisions on
@@ -77,6 +82,7 @@ impl Default for FdiOptions {
             sdeg: None,
             smarg: None,
             approximate: false,
+            approximate_optimal: false,
         }
     }
 }

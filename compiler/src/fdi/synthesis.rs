@@ -202,6 +202,26 @@ fn row_filter(
     };
     let k = design.space.poles.len();
     let targets = target_poles(k, &design.space.poles, opts, pb.ts);
+    // `approximate optimal;`: the free combination chosen for the gap — the
+    // tuning program over the nominal model alone, whose leakage is then
+    // the noise, with each fault's gain at its peak frequency at least 1.
+    let gap_set;
+    let tuning = match tuning {
+        None if opts.approximate_optimal && !w.is_empty() => {
+            gap_set = super::tuning::TuningSet {
+                set:
+                    "the nominal model (approximate optimal: the noise's peak against each fault's)"
+                        .into(),
+                members: vec![("nominal".into(), sys.clone())],
+                range: None,
+                frequencies: 200,
+                weights: vec![1.0; sys.ninputs()],
+                peaks: true,
+            };
+            Some(&gap_set)
+        }
+        t => t,
+    };
     // Robust tuning of the free combination (between the design and its
     // realization with the placed poles).
     let (design, tune_report) = match tuning {
@@ -260,6 +280,13 @@ fn row_filter(
     // act on B, C, D only): what the minimality check and every later rank
     // decision see.
     let mut q = crate::numerics::ops::balance_states(&q);
+    // The tuned filter's figure, from its realization (checked below).
+    let realized = match (tuning, tune_report.as_ref()) {
+        (Some(set), Some(rep)) if rep.applied => {
+            Some(super::tuning::realized_ratio(&q, sys, row, set, rep))
+        }
+        _ => None,
+    };
     let (mut poles, mut normalization, mut scale) = (targets, normalization, scale);
     // Approximate synthesis: the noise response made co-inner (maximal
     // fault-to-noise gap), scaled to ‖R_w‖∞ = 1.
@@ -294,12 +321,16 @@ fn row_filter(
     // The tuned filter as realized must have the figure the program
     // predicted (an independent evaluation of its state-space form); else
     // the untuned filter, with a note.
-    if let (Some(set), Some(rep)) = (tuning, tune_report.as_ref()) {
-        if let Some(after) = rep.after.as_ref().filter(|_| rep.applied) {
-            let realized = super::tuning::realized_ratio(&q, sys, row, set, rep);
+    if let (Some(realized), Some(rep)) = (realized, tune_report.as_ref()) {
+        if let Some(after) = rep.after.as_ref() {
             let tol = super::tuning::TIE_ALLOWANCE * (after.ratio + rep.before.ratio);
             if (realized - after.ratio).abs() > tol || realized.is_nan() {
-                let mut f = row_filter(sys, row, opts, None)?;
+                // (Untuned: neither the set nor the gap's own program.)
+                let untuned = FdiOptions {
+                    approximate_optimal: false,
+                    ..opts.clone()
+                };
+                let mut f = row_filter(sys, row, &untuned, None)?;
                 let mut rep = rep.clone();
                 rep.applied = false;
                 rep.note = Some(format!(

@@ -69,6 +69,9 @@ pub struct TuningSet {
     pub frequencies: usize,
     /// The expected size of each input of the model (1 where not given).
     pub weights: Vec<f64>,
+    /// Gain constraints at each fault's peak frequency (not at DC): the
+    /// convex restriction of "‖R_fj‖∞ ≥ 1" (approximate synthesis).
+    pub peaks: bool,
 }
 
 impl TuningSet {
@@ -106,6 +109,7 @@ impl TuningSet {
             range: self.range,
             frequencies: self.frequencies,
             weights: part.inputs.iter().map(|&j| self.weights[j]).collect(),
+            peaks: self.peaks,
         }
     }
 }
@@ -268,7 +272,9 @@ fn sample(
         .map(|t| crate::numerics::region::pole_frequency(*t, pb.ts))
         .filter(|w| w.is_finite() && *w > 0.0)
         .fold(pb.range.0, f64::min);
-    let (lo, hi) = set.range.unwrap_or((slowest / 100.0, pb.range.1 * 10.0));
+    // (For peak gains, four decades above: a fault's peak may be at infinity.)
+    let top = if set.peaks { 1e4 } else { 10.0 };
+    let (lo, hi) = set.range.unwrap_or((slowest / 100.0, pb.range.1 * top));
     let mut hi = hi;
     if let Some(ts) = pb.ts {
         hi = hi.min(0.99 * std::f64::consts::PI / ts);
@@ -316,7 +322,7 @@ fn sample(
             .filter(|_| dc_all)
             .map(|g| combine(&through(&at_dc, &g, 0), c0));
         match dc {
-            Some(h) if h.abs() >= 1e-3 * peak.1.abs() && h.abs() > 0.0 => {
+            Some(h) if !set.peaks && h.abs() >= 1e-3 * peak.1.abs() && h.abs() > 0.0 => {
                 refs.push(0.0);
                 phase.push(h * (1.0 / h.abs()));
             }
