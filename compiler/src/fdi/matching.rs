@@ -23,7 +23,7 @@
 use super::least_order::{search, Until};
 use super::row::RowProblem;
 use super::synthesis::{row_model, Filter, MatchReport};
-use super::{extended, group_ranges, select_inputs, FdiOptions};
+use super::{extended, group_ranges, FdiOptions};
 use crate::numerics::annihilator::{eval_element, realize_with_poles};
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
@@ -188,16 +188,7 @@ fn row(
         ..Default::default()
     };
     let q = crate::numerics::ops::balance_states(&q);
-    let ext_std = crate::numerics::gss2ss(&ext, &opts.tol).unwrap_or_else(|_| ext.clone());
-    let ge_fw = select_inputs(
-        &ext_std,
-        &fw,
-        InputGroups {
-            faults: f.len(),
-            noise: w.len(),
-            ..Default::default()
-        },
-    );
+    let ge_fw = super::synthesis::fault_noise_channels(sys, opts);
     let r = series(&ge_fw, &q)?;
     // The error system [R_f − M_r,i, R_w] and its H∞ norm.
     let mut neg = reference.clone();

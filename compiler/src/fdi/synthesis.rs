@@ -151,6 +151,26 @@ pub fn target_poles(k: usize, defaults: &[f64], opts: &FdiOptions, ts: Option<f6
     out
 }
 
+/// `[G_f G_w; 0 0]`: the channels from every fault and noise input of
+/// `sys` to `[y; u]` (from the standard form when the model is proper: a
+/// series connection with a stiff descriptor plant has a pencil whose
+/// regularity rounding can hide). `Q` times it is the internal form `R`.
+pub fn fault_noise_channels(sys: &DescriptorSystem, opts: &FdiOptions) -> DescriptorSystem {
+    let [_, _, f, w, _] = group_ranges(&sys.groups);
+    let ext = extended(sys);
+    let ext_std = crate::numerics::gss2ss(&ext, &opts.tol).unwrap_or(ext);
+    let fw: Vec<usize> = f.clone().chain(w.clone()).collect();
+    select_inputs(
+        &ext_std,
+        &fw,
+        InputGroups {
+            faults: f.len(),
+            noise: w.len(),
+            ..Default::default()
+        },
+    )
+}
+
 /// A readable list of fault names.
 fn names(list: &[String]) -> String {
     list.join(", ")
@@ -259,17 +279,7 @@ fn row_filter(
     // (from the standard form when the model is proper: a series connection
     // with a stiff descriptor plant has a pencil whose regularity rounding
     // can hide).
-    let fw: Vec<usize> = f.clone().chain(w.clone()).collect();
-    let ext_std = crate::numerics::gss2ss(&ext, &opts.tol).unwrap_or_else(|_| ext.clone());
-    let ge_fw = select_inputs(
-        &ext_std,
-        &fw,
-        InputGroups {
-            faults: f.len(),
-            noise: w.len(),
-            ..Default::default()
-        },
-    );
+    let ge_fw = fault_noise_channels(sys, opts);
     // Normalization (on the unnormalized filter's responses).
     let row_cols: Vec<usize> = (0..f.len()).filter(|&j| row[j]).collect();
     let (normalization, scale) =
@@ -619,18 +629,7 @@ pub fn emmsyn(
     opts: &FdiOptions,
 ) -> Vec<Result<Filter, NumError>> {
     let [u, d, f, w, a] = group_ranges(&sys.groups);
-    let ext = extended(sys);
-    let ext_std = crate::numerics::gss2ss(&ext, &opts.tol).unwrap_or_else(|_| ext.clone());
-    let fw: Vec<usize> = f.clone().chain(w.clone()).collect();
-    let ge_fw = select_inputs(
-        &ext_std,
-        &fw,
-        InputGroups {
-            faults: f.len(),
-            noise: w.len(),
-            ..Default::default()
-        },
-    );
+    let ge_fw = fault_noise_channels(sys, opts);
     let freqs = super::freq::grid(sys, opts);
     mr.iter()
         .enumerate()
