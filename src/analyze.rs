@@ -329,7 +329,14 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             let approx = f.approximate.as_ref().map_or(String::new(), |a| {
                 format!(
                     " (approximate synthesis: ‖R_w‖∞ = 1{})",
-                    if a.nonstandard {
+                    if a.nonstandard && a.method.as_deref() != Some("stabilize") {
+                        format!(
+                            ", non-standard, {} boundary and {} infinite zeros, {}",
+                            a.moved_zeros,
+                            a.infinite_zeros,
+                            a.method.as_deref().unwrap_or("")
+                        )
+                    } else if a.nonstandard {
                         format!(
                             ", non-standard, {} boundary and {} infinite zeros at {}",
                             a.moved_zeros,

@@ -11,6 +11,8 @@ struct Row {
     poles: Vec<C64>,
     /// max and min over a frequency grid of |R_w(jω)| of the emitted filter.
     noise_range: (f64, f64),
+    /// The least over the faults of max |R_fj(jω)| on the grid (emitted filter).
+    fault_peak: f64,
 }
 
 fn run(spec: &str) -> Vec<Row> {
@@ -18,7 +20,7 @@ fn run(spec: &str) -> Vec<Row> {
     let out = fdic_compiler::pipeline::run(SRC, &file, spec, Default::default()).expect("runs");
     let sys = &out.system;
     let ext = fdic_compiler::fdi::extended(sys);
-    let [_, _, _, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+    let [_, _, fr, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
     out.report
         .bank
         .iter()
@@ -33,20 +35,28 @@ fn run(spec: &str) -> Vec<Row> {
             let q = f.q.as_ref().expect("verified filter");
             // |R_w(jω)| from Q and the plant, independently of the synthesis.
             let mut range = (0.0f64, f64::INFINITY);
-            for k in 0..200 {
-                let om = 1e-3 * 10f64.powf(k as f64 * 7.0 / 199.0);
+            let sig: Vec<bool> = f
+                .signature
+                .chars()
+                .filter(|c| *c == '0' || *c == '1')
+                .map(|c| c == '1')
+                .collect();
+            let faults: Vec<usize> = fr.clone().filter(|&j| sig[j - fr.start]).collect();
+            let mut peaks = vec![0.0f64; faults.len()];
+            for k in 0..2000 {
+                let om = 1e-3 * 10f64.powf(k as f64 * 8.0 / 1999.0);
                 let z = C64::new(0.0, om);
                 let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
-                let n2: f64 = w
-                    .clone()
-                    .map(|j| {
-                        (0..qv[0].len())
-                            .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
-                            .abs()
-                            .powi(2)
-                    })
-                    .sum();
+                let at = |j: usize| {
+                    (0..qv[0].len())
+                        .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
+                        .abs()
+                };
+                let n2: f64 = w.clone().map(|j| at(j).powi(2)).sum();
                 range = (range.0.max(n2.sqrt()), range.1.min(n2.sqrt()));
+                for (p, &j) in peaks.iter_mut().zip(&faults) {
+                    *p = p.max(at(j));
+                }
             }
             Row {
                 gap: f
@@ -55,6 +65,7 @@ fn run(spec: &str) -> Vec<Row> {
                     .map_or(f.fault_to_noise_gap.unwrap(), |a| a.gap),
                 poles: f.poles.clone(),
                 noise_range: range,
+                fault_peak: peaks.iter().copied().fold(f64::INFINITY, f64::min),
             }
         })
         .collect()
@@ -221,4 +232,109 @@ fn ex5_6c_combination_chosen_for_the_gap() {
     assert!(close(real_poles(&r[0])[0], -3.0, 1e-9));
     let c = run("Ex5_6cCanonical");
     assert!(c[0].gap < r[0].gap, "{} vs {}", c[0].gap, r[0].gap);
+}
+
+/// The other remedies of non-standard problems (Varga's `nonstd` 2–5,
+/// afdsyn tests "10a"/"10b"): the regularized designs have the pole −gap
+/// with the gap `√(1 + 4ε²)/ε`; Wiener–Hopf leaves a static filter; the
+/// zero shift δ = −0.1 sends the zero at infinity to the pole 1/δ = −10 and
+/// the zero at 0 to −0.1. Every gap is also measured on the emitted filter
+/// (its fault peak over its noise peak on a grid, Varga's `fdif2ngap`).
+#[test]
+fn nonstandard_remedies() {
+    let consistent = |r: &Row| {
+        let measured = r.fault_peak / r.noise_range.0;
+        assert!(close(measured, r.gap, 1e-3), "{measured} vs {}", r.gap);
+        assert!(close(r.noise_range.0, 1.0, 1e-3), "{:?}", r.noise_range);
+    };
+    let a = 1.36f64.sqrt() / 0.3;
+    for spec in ["LowPassRegularized", "LowPassWienerHopfRegularized"] {
+        let r = run(spec);
+        assert!(close(r[0].gap, a, 1e-6), "{spec}: {}", r[0].gap);
+        assert_eq!(real_poles(&r[0]).len(), 1);
+        assert!(
+            close(real_poles(&r[0])[0], -a, 1e-6),
+            "{spec}: {:?}",
+            r[0].poles
+        );
+        consistent(&r[0]);
+    }
+    let r = run("LowPassWienerHopf");
+    assert!(r[0].poles.is_empty(), "{:?}", r[0].poles);
+    assert!(close(r[0].gap, 2.0, 1e-6), "{}", r[0].gap);
+    consistent(&r[0]);
+    let r = run("LowPassShifted");
+    assert_eq!(real_poles(&r[0]).len(), 1);
+    assert!(close(real_poles(&r[0])[0], -10.0, 1e-9), "{:?}", r[0].poles);
+    consistent(&r[0]);
+    let r = run("HighPassShifted");
+    assert_eq!(real_poles(&r[0]).len(), 1);
+    assert!(close(real_poles(&r[0])[0], -0.1, 1e-9), "{:?}", r[0].poles);
+    assert!(r[0].noise_range.0 <= 1.0 + 1e-9);
+}
+
+/// Book Ex. 5.7 (case "4d"): the Ex. 5.6c problem regularized with
+/// ε = 0.2: the filter's fastest pole is at minus the gap.
+#[test]
+fn ex5_7_regularized_pole_is_the_gap() {
+    let r = run("Ex5_7");
+    let fastest = -real_poles(&r[0])[0];
+    assert!(close(fastest, r[0].gap, 1e-6), "{fastest} vs {}", r[0].gap);
+    consistent_gap(&r[0]);
+}
+
+fn consistent_gap(r: &Row) {
+    let measured = r.fault_peak / r.noise_range.0;
+    assert!(close(measured, r.gap, 1e-3), "{measured} vs {}", r.gap);
+}
+
+/// The options of `approximate` are checked: an unknown method (with the
+/// closest one), an option of another method, values out of range.
+#[test]
+fn approximate_options_are_checked() {
+    let cases = [
+        (
+            "nonstandard = regularise",
+            "unknown non-standard method",
+            "regularize",
+        ),
+        (
+            "epsilon = 0.1",
+            "`epsilon` is the regularization",
+            "nonstandard = regularize",
+        ),
+        (
+            "nonstandard = regularize, epsilon = -1",
+            "is positive",
+            "noise floor",
+        ),
+        (
+            "nonstandard = wiener_hopf_shift, zero_shift = 0.1",
+            "negative",
+            "zero_shift = -0.1",
+        ),
+        (
+            "zero_shift = -0.1",
+            "`zero_shift` is the shift",
+            "wiener_hopf_shift",
+        ),
+        (
+            "epsilom = 0.1",
+            "unknown option of `approximate`",
+            "epsilon",
+        ),
+    ];
+    for (opts, msg, hint) in cases {
+        let src = format!("{SRC}\nfdi Bad for LowPass {{ signature [1]; approximate, {opts}; }}\n");
+        let file = fdic_grammar::parse(&src).expect("parses");
+        match fdic_compiler::pipeline::run(&src, &file, "Bad", Default::default()) {
+            Err(fdic_compiler::pipeline::PipelineError::Diagnostics(d)) => {
+                let text = format!("{} {:?}", d[0].message, d[0].hint);
+                assert!(text.contains(msg), "{opts}: {text}");
+                assert!(text.contains(hint), "{opts}: {text}");
+            }
+            Err(_) => panic!("{opts}: not a diagnostic"),
+            Ok(_) => panic!("{opts}: accepted"),
+        }
+    }
 }

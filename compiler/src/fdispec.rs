@@ -5,6 +5,7 @@
 //! and tolerance overrides. Names are checked against the linearized model,
 //! with did-you-mean hints.
 
+use crate::fdi::approximate::Nonstandard;
 use crate::fdi::FdiOptions;
 use crate::numerics::complex::C64;
 use crate::numerics::{DescriptorSystem, InputGroups, RankMethod};
@@ -200,6 +201,112 @@ fn duration(e: &Expr, what: &str) -> Result<f64, Diagnostic> {
 pub struct ValueAt {
     pub span: fdic_grammar::Span,
     pub unit: bool,
+}
+
+/// The options of `approximate`: how a non-standard problem is made
+/// standard (`nonstandard = stabilize | regularize | wiener_hopf |
+/// wiener_hopf_shift | wiener_hopf_regularize`), the regularization
+/// `epsilon` (relative to the row's fault gain, default 0.1) and the zero
+/// shift `zero_shift` (a stability degree, default −0.05).
+fn approximate_options(params: &[(Ident, Expr)]) -> Result<Nonstandard, Diagnostic> {
+    const METHODS: [&str; 5] = [
+        "stabilize",
+        "regularize",
+        "wiener_hopf",
+        "wiener_hopf_shift",
+        "wiener_hopf_regularize",
+    ];
+    let (mut method, mut epsilon, mut shift) = (None, None, None);
+    for (name, e) in params {
+        match name.name.as_str() {
+            "nonstandard" => {
+                let word = match &e.kind {
+                    ExprKind::Name(path) if path.parts.len() == 1 => path.parts[0].clone(),
+                    _ => {
+                        return Err(bad(
+                            e.span,
+                            "the non-standard method is a word",
+                            "one of `stabilize`, `regularize`, `wiener_hopf`, `wiener_hopf_shift`, `wiener_hopf_regularize`",
+                        ))
+                    }
+                };
+                if !METHODS.contains(&word.name.as_str()) {
+                    return Err(Diagnostic::error(
+                        Code::BadSpecification,
+                        word.span,
+                        format!("unknown non-standard method `{}`", word.name),
+                    )
+                    .suggest(
+                        &word.name,
+                        METHODS,
+                        Some("`approximate, nonstandard = regularize, epsilon = 0.1;`".into()),
+                    ));
+                }
+                method = Some((word.name.clone(), word.span));
+            }
+            "epsilon" => {
+                let v = number(e, false)?;
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(bad(
+                        e.span,
+                        format!("the regularization `epsilon` is positive (got {v})"),
+                        "a noise floor relative to the fault gain, e.g. `epsilon = 0.1`",
+                    ));
+                }
+                epsilon = Some((v, e.span));
+            }
+            "zero_shift" => {
+                let v = number(e, false)?;
+                if !(v < 0.0 && v.is_finite()) {
+                    return Err(bad(
+                        e.span,
+                        format!("the zero shift is a stability degree, negative (got {v})"),
+                        "e.g. `zero_shift = -0.1`: boundary zeros go to −0.1 ± jω, zeros at infinity to −1/0.1",
+                    ));
+                }
+                shift = Some((v, e.span));
+            }
+            _ => {
+                return Err(Diagnostic::error(
+                    Code::BadSpecification,
+                    name.span,
+                    format!("unknown option of `approximate`: `{}`", name.name),
+                )
+                .suggest(
+                    &name.name,
+                    ["nonstandard", "epsilon", "zero_shift"],
+                    Some("`approximate [optimal] [, nonstandard = METHOD] [, epsilon = ε] [, zero_shift = δ];`".into()),
+                ))
+            }
+        }
+    }
+    let word = method.as_ref().map(|(w, _)| w.as_str());
+    let eps = epsilon.map_or(0.1, |(v, _)| v);
+    let delta = shift.map_or(-0.05, |(v, _)| v);
+    if let (Some((_, span)), false) = (
+        epsilon,
+        matches!(word, Some("regularize" | "wiener_hopf_regularize")),
+    ) {
+        return Err(bad(
+            span,
+            "`epsilon` is the regularization of `nonstandard = regularize` or `wiener_hopf_regularize`",
+            "add `nonstandard = regularize` or remove `epsilon`",
+        ));
+    }
+    if let (Some((_, span)), false) = (shift, word == Some("wiener_hopf_shift")) {
+        return Err(bad(
+            span,
+            "`zero_shift` is the shift of `nonstandard = wiener_hopf_shift`",
+            "add `nonstandard = wiener_hopf_shift` or remove `zero_shift`",
+        ));
+    }
+    Ok(match word {
+        None | Some("stabilize") => Nonstandard::Stabilize,
+        Some("regularize") => Nonstandard::Regularize { epsilon: eps },
+        Some("wiener_hopf") => Nonstandard::WienerHopf,
+        Some("wiener_hopf_shift") => Nonstandard::WienerHopfShift { zero_shift: delta },
+        _ => Nonstandard::WienerHopfRegularize { epsilon: eps },
+    })
 }
 
 fn bad(span: fdic_grammar::Span, msg: impl Into<String>, hint: &str) -> Diagnostic {
@@ -916,10 +1023,11 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     }
                     p.matching_block = Some(b.clone());
                 }
-                FdiItemKind::Approximate(optimal) => {
+                FdiItemKind::Approximate(optimal, params) => {
                     once("approximate", item.span, &mut diags);
                     p.options.approximate = true;
                     p.options.approximate_optimal = *optimal;
+                    p.options.nonstandard = approximate_options(params)?;
                 }
                 FdiItemKind::Weight(name, e) => {
                     if p.weights.iter().any(|(n, _, _)| n.name == name.name) {

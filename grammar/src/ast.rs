@@ -345,9 +345,10 @@ pub enum FdiItemKind {
     Tune(Ident, Vec<(Ident, Expr)>),
     /// `weight INPUT = value;`: the input's expected size in the leakage.
     Weight(Ident, Expr),
-    /// `approximate [optimal];`: the noise response made co-inner (Varga's
-    /// AFDP); `optimal`: the free combination chosen for the gap first.
-    Approximate(bool),
+    /// `approximate [optimal] [, name = value]*;`: the noise response made
+    /// co-inner (Varga's AFDP); `optimal`: the free combination chosen for
+    /// the gap first; options (`nonstandard = regularize`, `epsilon = 0.3`).
+    Approximate(bool, Vec<(Ident, Expr)>),
     /// `match [..];`: model matching of a constant reference.
     Match(Expr),
     /// `match BLOCK;`: model matching of a dynamic reference (a block whose inputs are the faults).

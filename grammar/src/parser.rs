@@ -510,9 +510,15 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
                     .collect(),
             )
         }
-        Rule::fdi_approximate => {
-            FdiItemKind::Approximate(inner.iter().any(|c| c.as_rule() == Rule::approx_optimal))
-        }
+        Rule::fdi_approximate => FdiItemKind::Approximate(
+            inner.iter().any(|c| c.as_rule() == Rule::approx_optimal),
+            inner
+                .iter()
+                .filter(|c| c.as_rule() == Rule::eval_param)
+                .cloned()
+                .map(named_value)
+                .collect(),
+        ),
         Rule::fdi_match => {
             let c = inner.pop().expect("grammar: match matrix");
             if c.as_rule() == Rule::ident {

@@ -11,21 +11,75 @@
 //! `h(s) Q₁` (Varga, Lemma 5.6). `r_o⁻¹ = Π (s − p_i) / Π (s − z_i)` over
 //! the poles `p_i` of `R_w` and the stable zeros `z_i` of `R_w R_w~`.
 //!
-//! Non-standard problems (Varga's `nonstd = 1`): where `R_w` has zeros on
-//! the boundary — on the imaginary axis or at infinity (no feedthrough) —
-//! `r_o` is quasi-co-outer and `r_o⁻¹` would be unstable or improper. Each
-//! boundary zero is replaced by a zero at the stability degree (`sdeg`,
-//! default −0.05; `jω₀` goes to `sdeg + jω₀`), each zero at infinity by one
-//! at `sdeg`: the gap then depends on `sdeg` (case "10a" of Varga's tests:
-//! `R_f = (s+1)/(s+2)`, `R_w = 1/(s+2)`, `sdeg = −3` give the gap 3 and the
-//! pole −3). Finally `Q` is scaled so that `‖R_w‖∞ = 1`.
+//! Non-standard problems: where `R_w` has zeros on the boundary — on the
+//! imaginary axis or at infinity (no feedthrough) — `r_o` is
+//! quasi-co-outer and `r_o⁻¹` would be unstable or improper. Varga's five
+//! remedies (`nonstd`, book §5.3 and `afdsyn`), as [`Nonstandard`]:
+//!
+//! 1. `stabilize` (default): each boundary zero `jω₀` of `r_o` becomes
+//!    `sdeg + jω₀` in `r_o⁻¹`, each zero at infinity a pole at `sdeg`
+//!    (default −0.05): the gap then depends on `sdeg` (case "10a" of
+//!    Varga's tests: `R_f = (s+1)/(s+2)`, `R_w = 1/(s+2)`, `sdeg = −3` give
+//!    the gap 3 and the pole −3);
+//! 2. `regularize`: `r_o` replaced by the co-outer factor of `[r_o, εβ]`
+//!    (`β` the row's fault gain `‖R_f‖∞−` before the step, so that `ε` is a
+//!    noise floor relative to it and the design does not depend on units);
+//! 3. `wiener_hopf`: `r_o = r_oe r_ouz` with `r_ouz` holding the boundary
+//!    and infinite zeros (and the poles), `r_oe = Π (1 − s/z)` the strictly
+//!    stable ones; only `r_oe` is inverted;
+//! 4. `wiener_hopf_shift`: besides, `r_ouz(φ(s))⁻¹` inverted, with the
+//!    bilinear map `φ = a/b`, `a = s − δ` where there are boundary zeros
+//!    (they go to `δ + jω₀`; else `a = s`), `b = 1 − δs` where there are
+//!    zeros at infinity (they go to `1/δ`; else `b = 1`), `δ` the zero
+//!    shift (default −0.05). (Varga's `afdsyn` maps by `1/(1 − δs)` when
+//!    there are only zeros at infinity, which sends DC to infinity; `s/(1 −
+//!    δs)` keeps DC: the same pole `1/δ`, and on case 10a the gap 10.97
+//!    against 1.33);
+//! 5. `wiener_hopf_regularize`: besides, `r_ouz` regularized as in 2.
+//!
+//! Finally `Q` is scaled so that `‖R_w‖∞ = 1`.
 
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
 use crate::numerics::ops::series;
 use crate::numerics::{DescriptorSystem, Tolerances};
 use faer::Mat;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// How a non-standard problem is made standard (Varga's `nonstd` 1–5;
+/// see the module documentation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "method", rename_all = "snake_case")]
+pub enum Nonstandard {
+    /// Boundary and infinite zeros of `r_o` moved to the stability degree.
+    #[default]
+    Stabilize,
+    /// `r_o` ← co-outer factor of `[r_o, εβ]`.
+    Regularize { epsilon: f64 },
+    /// Only the strictly stable zeros of `r_o` inverted.
+    WienerHopf,
+    /// The boundary and infinite zeros' factor shifted by `δ` and inverted.
+    WienerHopfShift { zero_shift: f64 },
+    /// The boundary and infinite zeros' factor regularized by `εβ` and inverted.
+    WienerHopfRegularize { epsilon: f64 },
+}
+
+impl Nonstandard {
+    /// The method as the report names it.
+    pub fn describe(&self) -> String {
+        match self {
+            Nonstandard::Stabilize => "stabilize".into(),
+            Nonstandard::Regularize { epsilon } => format!("regularize, ε = {epsilon}"),
+            Nonstandard::WienerHopf => "wiener_hopf".into(),
+            Nonstandard::WienerHopfShift { zero_shift } => {
+                format!("wiener_hopf_shift, δ = {zero_shift}")
+            }
+            Nonstandard::WienerHopfRegularize { epsilon } => {
+                format!("wiener_hopf_regularize, ε = {epsilon}")
+            }
+        }
+    }
+}
 
 /// What the approximate step did to one filter.
 #[derive(Clone, Debug, Serialize)]
@@ -39,8 +93,10 @@ pub struct ApproxReport {
     /// Boundary zeros moved to the stability degree, and zeros at infinity.
     pub moved_zeros: usize,
     pub infinite_zeros: usize,
-    /// The stability degree used for them.
+    /// The stability degree used for them (`stabilize`).
     pub sdeg: f64,
+    /// The method of a non-standard problem (`None` for a standard one).
+    pub method: Option<String>,
 }
 
 /// The relative distance to the imaginary axis under which a zero of
@@ -50,22 +106,99 @@ pub const BOUNDARY_TOL: f64 = 1e-6;
 /// The real polynomial with roots `r` (closed under conjugation), highest
 /// coefficient first, monic.
 fn poly(r: &[C64]) -> Vec<f64> {
+    linear_product(&r.iter().map(|&z| (C64::ONE, -z)).collect::<Vec<_>>())
+}
+
+/// `Π (a_k s + b_k)` (a conjugation-closed set of factors), highest
+/// coefficient first, with the real parts kept.
+fn linear_product(factors: &[(C64, C64)]) -> Vec<f64> {
     let mut c = vec![C64::ONE];
-    for &z in r {
+    for &(a, b) in factors {
         let mut next = vec![C64::ZERO; c.len() + 1];
-        for (i, &a) in c.iter().enumerate() {
-            next[i] = next[i] + a;
-            next[i + 1] = next[i + 1] - a * z;
+        for (i, &x) in c.iter().enumerate() {
+            next[i] = next[i] + x * a;
+            next[i + 1] = next[i + 1] + x * b;
         }
         c = next;
     }
     c.into_iter().map(|z| z.re).collect()
 }
 
-/// `num/den` (equal degrees, monic) as a SISO state space (observer form).
-fn biproper(num: &[f64], den: &[f64]) -> DescriptorSystem {
+/// Polynomial product (highest coefficient first).
+fn pmul(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut c = vec![0.0; a.len() + b.len() - 1];
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            c[i + j] += x * y;
+        }
+    }
+    c
+}
+
+/// `p(−s)`.
+fn mirror(p: &[f64]) -> Vec<f64> {
+    let n = p.len() - 1;
+    p.iter()
+        .enumerate()
+        .map(|(i, &c)| if (n - i) % 2 == 1 { -c } else { c })
+        .collect()
+}
+
+/// `a·p + b·q` (aligned at the constant term).
+fn pcombine(a: f64, p: &[f64], b: f64, q: &[f64]) -> Vec<f64> {
+    let n = p.len().max(q.len());
+    let at = |v: &[f64], i: usize| {
+        if i + v.len() >= n {
+            v[i + v.len() - n]
+        } else {
+            0.0
+        }
+    };
+    (0..n).map(|i| a * at(p, i) + b * at(q, i)).collect()
+}
+
+/// The roots of `p` (companion eigenvalues).
+fn roots(p: &[f64], tol: &Tolerances) -> Vec<C64> {
+    let k = p.iter().position(|&c| c != 0.0).unwrap_or(p.len());
+    let p = &p[k..];
+    let n = p.len().saturating_sub(1);
+    if n == 0 {
+        return Vec::new();
+    }
+    let comp = Mat::from_fn(n, n, |i, j| {
+        if i == 0 {
+            -p[j + 1] / p[0]
+        } else if i == j + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let sys =
+        DescriptorSystem::standard(comp, Mat::zeros(n, 1), Mat::zeros(1, n), Mat::zeros(1, 1));
+    crate::numerics::pencil::system_poles(&sys, tol).finite_eigenvalues
+}
+
+/// The stable spectral factor's roots of the para-Hermitian `p` (even,
+/// positive on the imaginary axis, degree `2n`): its `n` roots of least
+/// real part.
+fn stable_half(p: &[f64], n: usize, tol: &Tolerances) -> Vec<C64> {
+    let mut r = roots(p, tol);
+    r.sort_by(|a, b| a.re.total_cmp(&b.re));
+    r.truncate(n);
+    r
+}
+
+/// `num/den` (`deg num ≤ deg den`) as a SISO state space (observer form).
+fn rational(num: &[f64], den: &[f64]) -> DescriptorSystem {
+    let k = den.iter().position(|&c| c != 0.0).unwrap_or(0);
+    let lead = den[k];
+    let den: Vec<f64> = den[k..].iter().map(|c| c / lead).collect();
     let n = den.len() - 1;
-    // h = 1 + (num − den)/den; observer canonical form of the strictly proper part.
+    let num: Vec<f64> = pcombine(1.0 / lead, num, 0.0, &den);
+    let num = &num[num.len() - (n + 1)..];
+    let d0 = num[0];
+    // h = d0 + (num − d0·den)/den; observer canonical form of the strictly proper part.
     let a = Mat::from_fn(n, n, |i, j| {
         if j == 0 {
             -den[i + 1]
@@ -75,9 +208,9 @@ fn biproper(num: &[f64], den: &[f64]) -> DescriptorSystem {
             0.0
         }
     });
-    let b = Mat::from_fn(n, 1, |i, _| num[i + 1] - den[i + 1]);
+    let b = Mat::from_fn(n, 1, |i, _| num[i + 1] - d0 * den[i + 1]);
     let c = Mat::from_fn(1, n, |_, j| if j == 0 { 1.0 } else { 0.0 });
-    let d = Mat::from_fn(1, 1, |_, _| 1.0);
+    let d = Mat::from_fn(1, 1, |_, _| d0);
     DescriptorSystem::standard(a, b, c, d)
 }
 
@@ -98,12 +231,15 @@ fn density_zeros(g: &DescriptorSystem, tol: &Tolerances) -> Vec<C64> {
 
 /// The approximate step for the filter `q` (inputs `[y; u]`) whose noise
 /// response is `rw = Q [G_w; 0]`: `r_o⁻¹ Q` (minimal; the caller scales it
-/// to `‖R_w‖∞ = 1` and measures the gap) and the report. `Ok(None)` when the
-/// noise does not reach the residual (the gap is infinite as it is).
+/// to `‖R_w‖∞ = 1` and measures the gap) and the report. `fault_gain` is
+/// the row's `‖R_f‖∞−` (the reference of the regularization). `Ok(None)`
+/// when the noise does not reach the residual (the gap is infinite as it is).
 pub fn whiten(
     q: &DescriptorSystem,
     rw: &DescriptorSystem,
+    method: Nonstandard,
     sdeg: Option<f64>,
+    fault_gain: f64,
     tol: &Tolerances,
 ) -> Result<Option<(DescriptorSystem, ApproxReport)>, NumError> {
     if q.ts.is_some() {
@@ -111,7 +247,7 @@ pub fn whiten(
             "approximate synthesis is built for continuous-time filters; design continuous and discretize".into(),
         ));
     }
-    let (nw, _) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
+    let (nw, peak) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
     let (nq, _) = crate::numerics::norms::hinf_norm(q, None, tol)?;
     if nw <= 1e-12 * nq || nw.is_nan() {
         return Ok(None);
@@ -136,14 +272,14 @@ pub fn whiten(
             stable.push(z);
         }
     }
-    // Boundary zeros of g g~ are double: one of each pair, moved to sdeg.
+    // Boundary zeros of g g~ are double: one of each pair (on the axis).
     boundary.sort_by(|a, b| a.im.total_cmp(&b.im).then(a.re.total_cmp(&b.re)));
-    let moved: Vec<C64> = boundary
+    let on_axis: Vec<C64> = boundary
         .iter()
         .step_by(2)
         .map(|z| {
             C64::new(
-                sdeg,
+                0.0,
                 if z.im.abs() <= BOUNDARY_TOL * scale {
                     0.0
                 } else {
@@ -152,17 +288,97 @@ pub fn whiten(
             )
         })
         .collect();
-    let finite = stable.len() + moved.len();
+    let finite = stable.len() + on_axis.len();
     if finite > n {
         return Err(NumError::Undefined(format!(
             "the spectral factorization of R_w found {finite} zeros for an order-{n} noise response"
         )));
     }
     let infinite = n - finite;
-    let mut den_roots: Vec<C64> = stable.clone();
-    den_roots.extend(moved.iter().copied());
-    den_roots.extend(std::iter::repeat_n(C64::real(sdeg), infinite));
-    let h = biproper(&poly(&poles), &poly(&den_roots));
+    let nonstandard = !on_axis.is_empty() || infinite > 0;
+    // r_o = k·N/D: D over the poles, N over the stable and boundary zeros.
+    let d_poly = poly(&poles);
+    let mut n_roots = stable.clone();
+    n_roots.extend(on_axis.iter().copied());
+    let n_poly = poly(&n_roots);
+    let k = match peak {
+        Some(w) => {
+            let s = C64::new(0.0, w);
+            let at = |p: &[f64]| {
+                p.iter()
+                    .fold(C64::ZERO, |acc, &c| acc * s + C64::real(c))
+                    .abs()
+            };
+            nw * at(&d_poly) / at(&n_poly)
+        }
+        None => nw,
+    };
+    let e = match method {
+        Nonstandard::Regularize { epsilon } | Nonstandard::WienerHopfRegularize { epsilon } => {
+            epsilon * fault_gain
+        }
+        _ => 0.0,
+    };
+    // r_oe = Π (1 − s/z) over the strictly stable zeros; r_ouz = k' M / D.
+    let wh_gain = stable.iter().fold(C64::ONE, |acc, &z| acc * (-z)).re;
+    let m_poly = poly(&on_axis);
+    // The factor h = r_o⁻¹ as made standard: (numerator, denominator).
+    let (num, den) = if !nonstandard {
+        (d_poly.clone(), n_poly.clone())
+    } else {
+        match method {
+            Nonstandard::Stabilize => {
+                let mut r = stable.clone();
+                r.extend(on_axis.iter().map(|z| C64::new(sdeg, z.im)));
+                r.extend(std::iter::repeat_n(C64::real(sdeg), infinite));
+                (d_poly.clone(), poly(&r))
+            }
+            Nonstandard::Regularize { .. } => {
+                let p = pcombine(
+                    k * k,
+                    &pmul(&n_poly, &mirror(&n_poly)),
+                    e * e,
+                    &pmul(&d_poly, &mirror(&d_poly)),
+                );
+                (d_poly.clone(), poly(&stable_half(&p, n, tol)))
+            }
+            Nonstandard::WienerHopf => (vec![1.0], poly(&stable)),
+            Nonstandard::WienerHopfShift { zero_shift: delta } => {
+                // φ(s) = a(s)/b(s), a = s − δ (boundary zeros), b = 1 − δs (infinite zeros).
+                let (a1, a0) = (
+                    C64::ONE,
+                    C64::real(if on_axis.is_empty() { 0.0 } else { -delta }),
+                );
+                let (b1, b0) = (C64::real(if infinite > 0 { -delta } else { 0.0 }), C64::ONE);
+                let lin = |z: C64| (a1 - z * b1, a0 - z * b0);
+                let num = linear_product(&poles.iter().map(|&p| lin(p)).collect::<Vec<_>>());
+                let mut den_f: Vec<(C64, C64)> = stable.iter().map(|&z| (C64::ONE, -z)).collect();
+                den_f.extend(on_axis.iter().map(|&z| lin(z)));
+                den_f.extend(std::iter::repeat_n((b1, b0), n - on_axis.len()));
+                (num, linear_product(&den_f))
+            }
+            Nonstandard::WienerHopfRegularize { .. } => {
+                let kp = k * wh_gain;
+                let p = pcombine(
+                    kp * kp,
+                    &pmul(&m_poly, &mirror(&m_poly)),
+                    e * e,
+                    &pmul(&d_poly, &mirror(&d_poly)),
+                );
+                let me = poly(&stable_half(&p, n, tol));
+                (d_poly.clone(), pmul(&poly(&stable), &me))
+            }
+        }
+    };
+    if !(k.is_finite() && e.is_finite())
+        || num.iter().chain(&den).any(|c| !c.is_finite())
+        || den.iter().all(|&c| c == 0.0)
+    {
+        return Err(NumError::Undefined(format!(
+            "the factor of the noise response is not finite (gain {k:e}, regularization {e:e}, fault gain {fault_gain:e}): the residual's fault or noise response is unbounded"
+        )));
+    }
+    let h = rational(&num, &den);
     let qh = crate::numerics::gminreal(&series(q, &h)?, tol)?;
     let mut qh = crate::numerics::gss2ss(&qh, tol)?;
     qh.input_names = q.input_names.clone();
@@ -171,11 +387,51 @@ pub fn whiten(
         qh,
         ApproxReport {
             gap: f64::NAN,
-            factor_degree: n,
-            nonstandard: !moved.is_empty() || infinite > 0,
-            moved_zeros: moved.len(),
+            factor_degree: h.order(),
+            nonstandard,
+            moved_zeros: on_axis.len(),
             infinite_zeros: infinite,
             sdeg,
+            method: nonstandard.then(|| method.describe()),
         },
     )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polynomial_helpers() {
+        // (s+1)(s+2) = s² + 3s + 2; its mirror s² − 3s + 2.
+        let p = poly(&[C64::real(-1.0), C64::real(-2.0)]);
+        assert_eq!(p, vec![1.0, 3.0, 2.0]);
+        assert_eq!(mirror(&p), vec![1.0, -3.0, 2.0]);
+        assert_eq!(
+            pcombine(1.0, &[1.0, 0.0], 2.0, &[1.0, 0.0, 1.0]),
+            vec![2.0, 1.0, 2.0]
+        );
+        let mut r = roots(&p, &Tolerances::default());
+        r.sort_by(|a, b| a.re.total_cmp(&b.re));
+        assert!((r[0].re + 2.0).abs() < 1e-12 && (r[1].re + 1.0).abs() < 1e-12);
+        // 1/(s+2) + 0.3² regularized: 0.09(4 − s²) + 1 has the stable root −√(1.36)/0.3.
+        let q = pcombine(1.0, &[1.0], 0.09, &pmul(&[1.0, 2.0], &mirror(&[1.0, 2.0])));
+        let h = stable_half(&q, 1, &Tolerances::default());
+        assert!((h[0].re + 1.36f64.sqrt() / 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rational_realizes_the_fraction() {
+        // (2s + 3)/(s² + 3s + 2) at s = j.
+        let h = rational(&[2.0, 3.0], &[1.0, 3.0, 2.0]);
+        let s = C64::new(0.0, 1.0);
+        let v = h.eval(s).unwrap()[0][0];
+        let want =
+            (C64::real(2.0) * s + C64::real(3.0)) / (s * s + C64::real(3.0) * s + C64::real(2.0));
+        assert!((v - want).abs() < 1e-12);
+        // A constant.
+        let c = rational(&[4.0], &[2.0]);
+        assert_eq!(c.order(), 0);
+        assert!((c.d[(0, 0)] - 2.0).abs() < 1e-15);
+    }
 }

@@ -58,6 +58,10 @@ pub struct FdiOptions {
     /// fault's ([`tuning`] over the nominal model).
     #[serde(default)]
     pub approximate_optimal: bool,
+    /// How a non-standard approximate problem (noise zeros on the
+    /// imaginary axis or at infinity) is made standard (Varga's `nonstd`).
+    #[serde(default)]
+    pub nonstandard: approximate::Nonstandard,
 }
 
 /// The relative tolerance of the FDI analyses: structural decisions on
@@ -83,6 +87,7 @@ impl Default for FdiOptions {
             smarg: None,
             approximate: false,
             approximate_optimal: false,
+            nonstandard: approximate::Nonstandard::Stabilize,
         }
     }
 }

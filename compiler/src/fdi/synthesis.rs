@@ -305,21 +305,29 @@ fn row_filter(
         let wsel = |g: &DescriptorSystem, cols: &[usize], groups| select_inputs(g, cols, groups);
         let wcols: Vec<usize> = (f.len()..f.len() + w.len()).collect();
         let ge_w = wsel(&ge_fw, &wcols, InputGroups::default());
-        if let Some((qa, mut rep)) =
-            super::approximate::whiten(&q, &series(&ge_w, &q)?, opts.sdeg, &opts.tol)?
-        {
+        let fault_gain = |q: &DescriptorSystem| -> Result<f64, NumError> {
+            let mut least = f64::INFINITY;
+            for &j in &row_cols {
+                let col = wsel(&ge_fw, &[j], InputGroups::default());
+                least = least
+                    .min(crate::numerics::norms::hinf_norm(&series(&col, q)?, None, &opts.tol)?.0);
+            }
+            Ok(least)
+        };
+        if let Some((qa, mut rep)) = super::approximate::whiten(
+            &q,
+            &series(&ge_w, &q)?,
+            opts.nonstandard,
+            opts.sdeg,
+            fault_gain(&q)?,
+            &opts.tol,
+        )? {
             let (nw, _) = crate::numerics::norms::hinf_norm(&series(&ge_w, &qa)?, None, &opts.tol)?;
             let mut qa = qa;
             qa.c = &qa.c * (1.0 / nw);
             qa.d = &qa.d * (1.0 / nw);
             q = crate::numerics::ops::balance_states(&qa);
-            let mut least = f64::INFINITY;
-            for &j in &row_cols {
-                let col = wsel(&ge_fw, &[j], InputGroups::default());
-                least = least
-                    .min(crate::numerics::norms::hinf_norm(&series(&col, &q)?, None, &opts.tol)?.0);
-            }
-            rep.gap = least;
+            rep.gap = fault_gain(&q)?;
             poles = crate::numerics::pencil::system_poles(&q, &opts.tol).finite_eigenvalues;
             normalization = "noise-hinf".into();
             scale /= nw;
