@@ -367,12 +367,35 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
         }
         if let Some(m) = f.matching.as_ref().filter(|m| m.grid_gamma.is_some()) {
+            let h2 = m.norm == Some(fdic_compiler::fdi::matching::MatchNorm::H2);
+            let discrete = f.q.as_ref().is_some_and(|q| q.ts.is_some());
+            let (mi, update) = match &m.update {
+                Some(u) => (
+                    "M_i ",
+                    format!(
+                        ", updated by M_i = ({}){}",
+                        if discrete {
+                            format!("{}/(z − {})", fmt_num(1.0 - u.pole), fmt_num(u.pole))
+                        } else {
+                            format!("{}/(s + {})", fmt_num(-u.pole), fmt_num(-u.pole))
+                        },
+                        if u.order > 1 {
+                            format!("^{}", u.order)
+                        } else {
+                            String::new()
+                        }
+                    ),
+                ),
+                None => ("", String::new()),
+            };
             s.push_str(&format!(
-                "{}approximate matching (row {}): ‖[R_f − M_r,i, R_w]‖∞ = {} for M_r,i = [{}] (grid optimum {})\n",
+                "{}approximate matching (row {}): ‖[R_f − {mi}M_r,i, R_w]‖{} = {} for M_r,i = [{}]{update} ({} {})\n",
                 if md { "\n" } else { "    " },
                 f.row,
+                if h2 { "₂" } else { "∞" },
                 fmt_num(m.error),
                 m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                if h2 { "optimum over the space" } else { "grid optimum" },
                 fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
             ));
         } else if let Some(m) = &f.matching {

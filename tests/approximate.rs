@@ -338,3 +338,199 @@ fn approximate_options_are_checked() {
         }
     }
 }
+
+/// Book Ex. 5.15 (H2 matching of `M_r = 1/(s+3)`, `G_f = 1/(s+1)`,
+/// `G_w = 1/(s+2)`): the optimum over every stable filter, by Wiener–Hopf
+/// in closed form (independent of the synthesis): with `G = [G_f G_w] = φ
+/// G_i` (`φ = √2 (s + √2.5)/((s+1)(s+2))`, `G_i` co-inner) the error is
+/// `‖T‖₂² − ‖[T G_i~]₊‖₂²`, and the stable part of `T G_i~` is `A/(s+3)`,
+/// `A = 5/(√2 (3 + √2.5))`: `γ* = √((1 − A²)/6) = 0.2596114`. The space of
+/// the synthesis reaches it to 1e-3; the realized error's H2 norm,
+/// integrated here from the emitted filter, is the program's optimum.
+#[test]
+fn ex5_15_h2_matching_meets_the_wiener_hopf_optimum() {
+    let file = fdic_grammar::parse(SRC).expect("parses");
+    let out =
+        fdic_compiler::pipeline::run(SRC, &file, "Ex5_15Ammp", Default::default()).expect("runs");
+    let f = &out.report.bank[0];
+    assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
+    let m = f.matching.as_ref().unwrap();
+    let a = 5.0 / (2f64.sqrt() * (3.0 + 2.5f64.sqrt()));
+    let optimum = ((1.0 - a * a) / 6.0).sqrt();
+    assert!(
+        m.error >= optimum * (1.0 - 1e-9),
+        "{} below {optimum}",
+        m.error
+    );
+    assert!(
+        m.error <= optimum * (1.0 + 1e-3),
+        "{} against {optimum}",
+        m.error
+    );
+    assert!((m.grid_gamma.unwrap() - m.error).abs() <= 1e-6 * m.error);
+    assert!(
+        m.update.is_none(),
+        "a strictly proper reference needs no update"
+    );
+    // ‖E‖₂² = (1/π) ∫₀^∞ (|Q G_f − M_r|² + |Q G_w|²) dω, Q from the filter.
+    let q = f.q.as_ref().unwrap();
+    let e2 = |w: f64| {
+        let s = C64::new(0.0, w);
+        let qv = q.eval(s).unwrap()[0][0];
+        let inv = |p: f64| C64::ONE / (s + C64::real(p));
+        (qv * inv(1.0) - inv(3.0)).abs().powi(2) + (qv * inv(2.0)).abs().powi(2)
+    };
+    assert!(integrate_h2(e2).sqrt() - m.error < 1e-4 * m.error);
+    assert!((integrate_h2(e2).sqrt() - m.error).abs() < 1e-4 * m.error);
+}
+
+/// `(1/π) ∫₀^∞ g(ω) dω` (trapezoid on [0, 10] and a log grid to 1e7, the
+/// tail `∝ 1/ω²` added).
+fn integrate_h2(g: impl Fn(f64) -> f64) -> f64 {
+    let mut total = 0.0;
+    let n = 100_000;
+    let mut prev = (0.0, g(0.0));
+    for k in 1..=n {
+        let w = 10.0 * k as f64 / n as f64;
+        let v = g(w);
+        total += 0.5 * (v + prev.1) * (w - prev.0);
+        prev = (w, v);
+    }
+    for k in 1..=n {
+        let w = 10.0 * 10f64.powf(6.0 * k as f64 / n as f64);
+        let v = g(w);
+        total += 0.5 * (v + prev.1) * (w - prev.0);
+        prev = (w, v);
+    }
+    (total + prev.1 * prev.0) / std::f64::consts::PI
+}
+
+const EX5_16: &str = include_str!("../models/examples/ex5_16_ammp.ema");
+
+/// `‖T (I − H⁺H)‖`: the distance of the row `t` from the row space of `h`
+/// (a lower bound of the matching error at that frequency over every
+/// filter that decouples the controls, `R = Q_y [G_f G_w]`).
+fn distance_to_rows(h: &[Vec<C64>], t: &[C64]) -> f64 {
+    // Gram–Schmidt on the rows of h (complex, conjugate inner product).
+    let mut basis: Vec<Vec<C64>> = Vec::new();
+    for r in h {
+        let mut v = r.clone();
+        for b in &basis {
+            let dot = v
+                .iter()
+                .zip(b)
+                .fold(C64::ZERO, |a, (x, y)| a + *x * C64::new(y.re, -y.im));
+            for (x, y) in v.iter_mut().zip(b) {
+                *x = *x - dot * *y;
+            }
+        }
+        let n = v.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+        if n > 1e-12 {
+            basis.push(v.iter().map(|x| *x * (1.0 / n)).collect());
+        }
+    }
+    let mut r = t.to_vec();
+    for b in &basis {
+        let dot = r
+            .iter()
+            .zip(b)
+            .fold(C64::ZERO, |a, (x, y)| a + *x * C64::new(y.re, -y.im));
+        for (x, y) in r.iter_mut().zip(b) {
+            *x = *x - dot * *y;
+        }
+    }
+    r.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt()
+}
+
+/// Book Ex. 5.16 / 5.17 (case 9, two actuator faults, uncertainty as
+/// noise). H∞ with `M_r = I2`: the fault channels have relative degree 1
+/// (`C B_f ≠ 0`, `D_f = 0`), so each row's reference is updated by Varga's
+/// factor `10/(s+10)` (stability degree −10); H2 with `M_r = 10/(s+10) I2`
+/// needs none. For each row, the error computed here from the emitted
+/// filter and the plant (a frequency sweep for H∞, the integral for H2) is
+/// the reported norm, which is above the pointwise lower bound (the
+/// distance of the target from the plant's row space at each frequency)
+/// and below the trivial filter's error.
+#[test]
+fn ex5_16_ex5_17_case9_matching() {
+    use fdic_compiler::numerics::DescriptorSystem;
+    let file = fdic_grammar::parse(EX5_16).expect("parses");
+    for (spec, h2) in [("Ex5_16Ammp", false), ("Ex5_17Ammp", true)] {
+        let out =
+            fdic_compiler::pipeline::run(EX5_16, &file, spec, Default::default()).expect("runs");
+        let sys: &DescriptorSystem = &out.system;
+        let ext = fdic_compiler::fdi::extended(sys);
+        let [_, _, fr, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+        let cols: Vec<usize> = fr.clone().chain(w.clone()).collect();
+        for (i, f) in out.report.bank.iter().enumerate() {
+            assert_eq!(f.status.as_str(), "verified", "{spec} {i}: {:?}", f.error);
+            let m = f.matching.as_ref().unwrap();
+            match (&m.update, h2) {
+                (Some(u), false) => assert!(u.order == 1 && u.pole == -10.0, "{u:?}"),
+                (None, true) => {}
+                (u, _) => panic!("{spec} row {i}: update {u:?}"),
+            }
+            let q = f.q.as_ref().unwrap();
+            // The target row at s: 10/(s+10) on fault i (both specs).
+            let (mut sweep, mut bound) = (0.0f64, 0.0f64);
+            let e2 = |om: f64| -> (f64, f64) {
+                let s = C64::new(0.0, om);
+                let (qv, gv) = (q.eval(s).unwrap(), ext.eval(s).unwrap());
+                let target: Vec<C64> = (0..cols.len())
+                    .map(|k| {
+                        if k == i {
+                            C64::real(10.0) / (s + C64::real(10.0))
+                        } else {
+                            C64::ZERO
+                        }
+                    })
+                    .collect();
+                let e: f64 = cols
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &j)| {
+                        let r = (0..qv[0].len()).fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j]);
+                        (r - target[k]).abs().powi(2)
+                    })
+                    .sum();
+                // H = [G_f G_w] of the measured outputs (rows y1, y2).
+                let h: Vec<Vec<C64>> = (0..2)
+                    .map(|r| cols.iter().map(|&j| gv[r][j]).collect())
+                    .collect();
+                (e, distance_to_rows(&h, &target).powi(2))
+            };
+            if h2 {
+                let err = integrate_h2(|om| e2(om).0).sqrt();
+                let lb = integrate_h2(|om| e2(om).1).sqrt();
+                assert!(
+                    (err - m.error).abs() <= 1e-4 * m.error,
+                    "{spec} {i}: {err} vs {}",
+                    m.error
+                );
+                assert!(m.error >= lb, "{spec} {i}: {} below {lb}", m.error);
+                // The zero filter's error: ‖10/(s+10)‖₂ = √5.
+                assert!(m.error < 5f64.sqrt(), "{spec} {i}: {}", m.error);
+            } else {
+                for k in 0..4000 {
+                    let om = 1e-4 * 10f64.powf(k as f64 * 9.0 / 3999.0);
+                    let (e, b) = e2(om);
+                    sweep = sweep.max(e.sqrt());
+                    bound = bound.max(b.sqrt());
+                }
+                assert!(
+                    sweep <= m.error * (1.0 + 1e-6),
+                    "{spec} {i}: {sweep} above {}",
+                    m.error
+                );
+                assert!(
+                    sweep >= m.error * (1.0 - 1e-3),
+                    "{spec} {i}: {sweep} vs {}",
+                    m.error
+                );
+                assert!(m.error >= bound, "{spec} {i}: {} below {bound}", m.error);
+                assert!(m.error < 1.0, "{spec} {i}: {}", m.error);
+            }
+            assert!((m.grid_gamma.unwrap() - m.error).abs() <= 1e-3 * m.error);
+        }
+    }
+}

@@ -438,8 +438,11 @@ fn every_model_specification_compiles_and_matches() {
                 Ok(bank) => {
                     for r in bank.residuals() {
                         if let Some(e) = &r.discretization_error {
+                            // DC is kept exactly up to rounding, amplified by the
+                            // condition of I − A_d (about 1/(|λ_min| T): 1700 for
+                            // a pole at −0.59 sampled at 1 ms).
                             assert!(
-                                e.dc <= 1e-12,
+                                e.dc <= 1e-10,
                                 "{name} {}: DC gains differ by {:.2e}",
                                 r.name,
                                 e.dc

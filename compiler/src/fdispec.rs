@@ -6,6 +6,7 @@
 //! with did-you-mean hints.
 
 use crate::fdi::approximate::Nonstandard;
+use crate::fdi::matching::MatchNorm;
 use crate::fdi::FdiOptions;
 use crate::numerics::complex::C64;
 use crate::numerics::{DescriptorSystem, InputGroups, RankMethod};
@@ -208,7 +209,7 @@ pub struct ValueAt {
 /// wiener_hopf_shift | wiener_hopf_regularize`), the regularization
 /// `epsilon` (relative to the row's fault gain, default 0.1) and the zero
 /// shift `zero_shift` (a stability degree, default −0.05).
-fn approximate_options(params: &[(Ident, Expr)]) -> Result<Nonstandard, Diagnostic> {
+fn approximate_options(params: &[(Ident, Expr)]) -> Result<(Nonstandard, MatchNorm), Diagnostic> {
     const METHODS: [&str; 5] = [
         "stabilize",
         "regularize",
@@ -217,8 +218,26 @@ fn approximate_options(params: &[(Ident, Expr)]) -> Result<Nonstandard, Diagnost
         "wiener_hopf_regularize",
     ];
     let (mut method, mut epsilon, mut shift) = (None, None, None);
+    let mut norm = MatchNorm::Hinf;
     for (name, e) in params {
         match name.name.as_str() {
+            "norm" => {
+                norm = match &e.kind {
+                    ExprKind::Name(path) if path.parts.len() == 1 && path.parts[0].name == "h2" => {
+                        MatchNorm::H2
+                    }
+                    ExprKind::Name(path) if path.parts.len() == 1 && path.parts[0].name == "hinf" => {
+                        MatchNorm::Hinf
+                    }
+                    _ => {
+                        return Err(bad(
+                            e.span,
+                            "the norm of approximate matching is `hinf` or `h2`",
+                            "e.g. `approximate, norm = h2;` with a `match` statement",
+                        ))
+                    }
+                };
+            }
             "nonstandard" => {
                 let word = match &e.kind {
                     ExprKind::Name(path) if path.parts.len() == 1 => path.parts[0].clone(),
@@ -274,8 +293,8 @@ fn approximate_options(params: &[(Ident, Expr)]) -> Result<Nonstandard, Diagnost
                 )
                 .suggest(
                     &name.name,
-                    ["nonstandard", "epsilon", "zero_shift"],
-                    Some("`approximate [optimal] [, nonstandard = METHOD] [, epsilon = ε] [, zero_shift = δ];`".into()),
+                    ["nonstandard", "epsilon", "zero_shift", "norm"],
+                    Some("`approximate [optimal] [, nonstandard = METHOD] [, epsilon = ε] [, zero_shift = δ] [, norm = h2];`".into()),
                 ))
             }
         }
@@ -300,13 +319,14 @@ fn approximate_options(params: &[(Ident, Expr)]) -> Result<Nonstandard, Diagnost
             "add `nonstandard = wiener_hopf_shift` or remove `zero_shift`",
         ));
     }
-    Ok(match word {
+    let method = match word {
         None | Some("stabilize") => Nonstandard::Stabilize,
         Some("regularize") => Nonstandard::Regularize { epsilon: eps },
         Some("wiener_hopf") => Nonstandard::WienerHopf,
         Some("wiener_hopf_shift") => Nonstandard::WienerHopfShift { zero_shift: delta },
         _ => Nonstandard::WienerHopfRegularize { epsilon: eps },
-    })
+    };
+    Ok((method, norm))
 }
 
 fn bad(span: fdic_grammar::Span, msg: impl Into<String>, hint: &str) -> Diagnostic {
@@ -602,6 +622,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         weights: Vec::new(),
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
+    let mut approximate_span: Option<fdic_grammar::Span> = None;
     let mut seen: Vec<(&'static str, fdic_grammar::Span)> = Vec::new();
     let mut once = |key: &'static str, span: fdic_grammar::Span, diags: &mut Vec<Diagnostic>| {
         if let Some((_, first)) = seen.iter().find(|(k, _)| *k == key) {
@@ -1027,7 +1048,8 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     once("approximate", item.span, &mut diags);
                     p.options.approximate = true;
                     p.options.approximate_optimal = *optimal;
-                    p.options.nonstandard = approximate_options(params)?;
+                    (p.options.nonstandard, p.options.matching_norm) = approximate_options(params)?;
+                    approximate_span = Some(item.span);
                 }
                 FdiItemKind::Weight(name, e) => {
                     if p.weights.iter().any(|(n, _, _)| n.name == name.name) {
@@ -1095,6 +1117,18 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         if let Err(d) = r {
             diags.push(d);
         }
+    }
+    if let (Some(at), MatchNorm::H2, None, None) = (
+        approximate_span,
+        p.options.matching_norm,
+        &p.matching,
+        &p.matching_block,
+    ) {
+        diags.push(bad(
+            at,
+            "`norm = h2` is the norm of approximate model matching",
+            "add a reference (`match [1, 0; 0, 1];` or `match BLOCK;`), or remove `norm = h2`",
+        ));
     }
     if let (Some(at), None) = (discretize_at, p.sample_time) {
         diags.push(bad(

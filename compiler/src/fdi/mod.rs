@@ -62,6 +62,9 @@ pub struct FdiOptions {
     /// imaginary axis or at infinity) is made standard (Varga's `nonstd`).
     #[serde(default)]
     pub nonstandard: approximate::Nonstandard,
+    /// The norm of approximate model matching (`approximate, norm = h2;`).
+    #[serde(default)]
+    pub matching_norm: matching::MatchNorm,
 }
 
 /// The relative tolerance of the FDI analyses: structural decisions on
@@ -88,6 +91,7 @@ impl Default for FdiOptions {
             approximate: false,
             approximate_optimal: false,
             nonstandard: approximate::Nonstandard::Stabilize,
+            matching_norm: matching::MatchNorm::Hinf,
         }
     }
 }

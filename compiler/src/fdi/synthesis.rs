@@ -590,9 +590,16 @@ pub struct MatchReport {
     /// `m(0)` and `max_ω |m(jω)|` (approximate matching: `M = I`, both 1).
     pub m_dc: f64,
     pub m_peak: f64,
-    /// Approximate matching: the optimum of the grid program; `error` is
-    /// then the H∞ norm of `[R_f − M_r,i, R_w]` of the realized filter.
+    /// Approximate matching: the optimum of the program (the H∞ grid's or
+    /// the exact H2); `error` is then the norm of `[R_f − M M_r,i, R_w]` of
+    /// the realized filter.
     pub grid_gamma: Option<f64>,
+    /// Approximate matching: the norm minimized.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub norm: Option<super::matching::MatchNorm>,
+    /// Approximate matching: Varga's updating factor of the row, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub update: Option<super::matching::UpdateFactor>,
 }
 
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
@@ -750,6 +757,8 @@ pub fn emmsyn(
                 m_dc,
                 m_peak: mpeak,
                 grid_gamma: None,
+                norm: None,
+                update: None,
             });
             Ok(flt)
         })
