@@ -322,3 +322,72 @@ fn model_set_and_tuning_errors() {
         assert!(err.contains(msg), "{stmt}: {err}");
     }
 }
+
+/// The tuning confirmed on nonlinear Monte Carlo runs (the redundant-sensor
+/// EMA: its back-EMF constant falls with the current, the parameters are
+/// drawn in the envelope per run, the residuals run sampled at 1 kHz): the
+/// tuned residual (fault weights = the paper's bias sizes) leaks far less
+/// in the fault-free runs and detects every bias in every run, where the
+/// untuned one, its threshold set the same way, misses the 2 mm position
+/// bias in every run.
+#[test]
+fn tuning_confirmed_on_nonlinear_monte_carlo_runs() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/examples/ema_redundant.ema"
+    );
+    let validate = |spec: &str| -> Value {
+        let (code, out, err) = run(&[
+            "validate", path, "--spec", spec, "--runs", "5", "--format", "json",
+        ]);
+        // (Exit code 1: a fault was missed in some run.)
+        assert!(code == 0 || code == 1, "{spec}: {err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let (untuned, tuned) = (validate("DetectSampled"), validate("DetectTunedSampled"));
+    let peak = |v: &Value| v["peak_theta"][0].as_f64().unwrap();
+    assert!(
+        peak(&untuned) > 30.0 * peak(&tuned),
+        "fault-free peaks {} and {}",
+        peak(&untuned),
+        peak(&tuned)
+    );
+    let cases = |v: &Value| -> Vec<(String, u64, u64)> {
+        v["fault_cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["faults"][0].as_str().unwrap().to_string(),
+                    c["runs"].as_u64().unwrap(),
+                    c["detected"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let t = cases(&tuned);
+    assert_eq!(t.len(), 3);
+    for (fault, runs, detected) in &t {
+        assert_eq!((runs, detected), (&5, &5), "tuned, {fault}");
+    }
+    assert_eq!(
+        run(&[
+            "validate",
+            path,
+            "--spec",
+            "DetectTunedSampled",
+            "--runs",
+            "2"
+        ])
+        .0,
+        0
+    );
+    let u = cases(&untuned);
+    let position = u.iter().find(|c| c.0 == "f_x").unwrap();
+    assert_eq!(
+        position.2, 0,
+        "the untuned residual sees the 2 mm bias: {u:?}"
+    );
+    assert!(tuned["fault_free_false_alarms"].as_u64() == Some(0));
+}

@@ -38,7 +38,10 @@
 //!
 //! The figure of merit, before and after, is the worst-case leakage over
 //! the smallest fault gain (`|R_fj⁽ᵐ⁾(jω_j)|` over members and faults):
-//! independent of the filter's scale.
+//! independent of the filter's scale. A fault's weight (`weight f = 2 [mm];`)
+//! is the size to detect: its gain is then the response to that size, in
+//! the constraint and in the figure (without weights, faults in different
+//! units — rad/s, A, m — count one unit each).
 
 use super::row::RowProblem;
 use crate::numerics::annihilator::eval_element;
@@ -373,15 +376,19 @@ fn sample(
             fault_cols
                 .iter()
                 .enumerate()
-                .map(|(jf, &j)| match &at_ref[jf] {
-                    None => {
-                        let g = member_dc[m][jf].as_ref().expect("checked finite");
-                        through(&at_dc, g, 0)
-                    }
-                    Some((z, q)) => match ext.eval(*z) {
-                        Some(g) if finite(&g) => through(q, &g, j),
-                        _ => vec![C64::ZERO; q.len()],
-                    },
+                .map(|(jf, &j)| {
+                    let r = match &at_ref[jf] {
+                        None => {
+                            let g = member_dc[m][jf].as_ref().expect("checked finite");
+                            through(&at_dc, g, 0)
+                        }
+                        Some((z, q)) => match ext.eval(*z) {
+                            Some(g) if finite(&g) => through(q, &g, j),
+                            _ => vec![C64::ZERO; q.len()],
+                        },
+                    };
+                    // A fault's weight: the size to detect.
+                    r.into_iter().map(|x| x * set.weights[j]).collect()
                 })
                 .collect(),
         );
@@ -577,7 +584,7 @@ pub fn realized_ratio(
                 ext.eval(z).map(|g| (g, j))
             };
             if let (Some(qv), Some((gv, col))) = (q.eval(z), gv) {
-                least = least.min(through(&qv, &gv, col)[0].abs());
+                least = least.min(through(&qv, &gv, col)[0].abs() * set.weights[j]);
             }
         }
     }
