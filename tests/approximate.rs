@@ -534,3 +534,64 @@ fn ex5_16_ex5_17_case9_matching() {
         }
     }
 }
+
+/// Another realization of the Ex. 5.16 plant (`x̃ = T x`, `T = [2 1 0; 0 1
+/// −1; 1 0 3]`) gives the same matching errors and updating factors, in
+/// both norms: the synthesis depends on the transfer matrix only.
+#[test]
+fn ex5_16_matching_is_realization_independent() {
+    let other = r#"
+linear Ex5_16T "Ex5_16 in the coordinates T x" {
+    input u1, u2 : control;
+    input f1 : fault;
+    input f2 : fault;
+    input w1, w2 : noise;
+    output y1, y2;
+    A = [ -0.98, 0.48, 0.36; -0.24, 0.34, 0.48; 0.18, -1.98, -1.16 ];
+    B = [ 3, 2, 3, 2, 0, 0.25; 1, -1, 1, -1, -0.25, 0.25; 1, 4, 1, 4, 0.75, 0 ];
+    C = [ -0.4, 1.4, 0.8; 0.4, 0.6, 0.2 ];
+}
+fdi HinfT for Ex5_16T { match [1, 0; 0, 1]; approximate; stability_degree -10; }
+fdi H2T for Ex5_16T { match Ex5_17Ref; approximate, norm = h2; stability_degree -10; }
+"#;
+    let src = format!("{EX5_16}\n{other}");
+    let file = fdic_grammar::parse(&src).expect("parses");
+    let errors = |spec: &str| -> Vec<(f64, f64, Option<usize>)> {
+        let out =
+            fdic_compiler::pipeline::run(&src, &file, spec, Default::default()).expect("runs");
+        out.report
+            .bank
+            .iter()
+            .map(|f| {
+                let m = f.matching.as_ref().expect("matching");
+                (
+                    m.grid_gamma.unwrap(),
+                    m.error,
+                    m.update.as_ref().map(|u| u.order),
+                )
+            })
+            .collect()
+    };
+    // H2 (linear algebra): the optimum and the realized norm to 1e-8. H∞:
+    // to 1e-4 (the cone program stops at its tolerances, about 1e-5 on this
+    // optimum: tighter tolerances are not reached).
+    for (a, b, tol) in [("Ex5_16Ammp", "HinfT", 1e-4), ("Ex5_17Ammp", "H2T", 1e-8)] {
+        let (x, y) = (errors(a), errors(b));
+        assert_eq!(x.len(), y.len());
+        for (p, q) in x.iter().zip(&y) {
+            assert_eq!(p.2, q.2, "{a} / {b}: updates");
+            assert!(
+                (p.0 - q.0).abs() <= tol * p.0,
+                "{a} / {b}: optimum {} vs {}",
+                p.0,
+                q.0
+            );
+            assert!(
+                (p.1 - q.1).abs() <= tol * p.1,
+                "{a} / {b}: {} vs {}",
+                p.1,
+                q.1
+            );
+        }
+    }
+}
