@@ -595,3 +595,48 @@ fdi H2T for Ex5_16T { match Ex5_17Ref; approximate, norm = h2; stability_degree 
         }
     }
 }
+
+/// Discrete-time approximate synthesis (`design discrete;`): on the
+/// sampled plant, the emitted filter's noise response is co-inner on the
+/// unit circle (|R_w(e^{jωT})| = 1 at every frequency to 1e-8, computed
+/// from the filter and the sampled plant), and the reported gap is its
+/// fault peak over its noise peak.
+#[test]
+fn discrete_designs_have_coinner_noise() {
+    let file = fdic_grammar::parse(SRC).expect("parses");
+    for spec in ["LowPassDiscrete", "Ex5_3AfdpDiscrete"] {
+        let out = fdic_compiler::pipeline::run(SRC, &file, spec, Default::default()).expect("runs");
+        let sys = &out.system;
+        let ts = sys.ts.expect("the sampled plant");
+        let ext = fdic_compiler::fdi::extended(sys);
+        let [_, _, fr, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+        let f = &out.report.bank[0];
+        assert_eq!(f.status.as_str(), "verified", "{spec}: {:?}", f.error);
+        let q = f.q.as_ref().unwrap();
+        assert_eq!(q.ts, Some(ts));
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        let mut peaks = vec![0.0f64; fr.len()];
+        for k in 0..4000 {
+            let om = (k as f64 + 0.5) / 4000.0 * std::f64::consts::PI / ts;
+            let z = C64::new((om * ts).cos(), (om * ts).sin());
+            let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
+            let at = |j: usize| (0..qv[0].len()).fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j]);
+            let n = w.clone().map(|j| at(j).abs().powi(2)).sum::<f64>().sqrt();
+            lo = lo.min(n);
+            hi = hi.max(n);
+            for (p, j) in peaks.iter_mut().zip(fr.clone()) {
+                *p = p.max(at(j).abs());
+            }
+        }
+        assert!(
+            (hi - 1.0).abs() < 1e-8 && (lo - 1.0).abs() < 1e-8,
+            "{spec}: |R_w| in [{lo}, {hi}]"
+        );
+        let gap = f.approximate.as_ref().unwrap().gap;
+        let measured = peaks.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(
+            (measured - gap).abs() <= 1e-3 * gap,
+            "{spec}: {measured} vs {gap}"
+        );
+    }
+}

@@ -276,11 +276,11 @@ fn approximate_options(params: &[(Ident, Expr)]) -> Result<(Nonstandard, MatchNo
             }
             "zero_shift" => {
                 let v = number(e, false)?;
-                if !(v < 0.0 && v.is_finite()) {
+                if !(v != 0.0 && v.is_finite()) {
                     return Err(bad(
                         e.span,
-                        format!("the zero shift is a stability degree, negative (got {v})"),
-                        "e.g. `zero_shift = -0.1`: boundary zeros go to −0.1 ± jω, zeros at infinity to −1/0.1",
+                        format!("the zero shift is a stability degree (got {v})"),
+                        "e.g. `zero_shift = -0.1` (a modulus below 1 with `design discrete;`)",
                     ));
                 }
                 shift = Some((v, e.span));
@@ -1129,6 +1129,28 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
             "`norm = h2` is the norm of approximate model matching",
             "add a reference (`match [1, 0; 0, 1];` or `match BLOCK;`), or remove `norm = h2`",
         ));
+    }
+    // The zero shift is a real part (continuous design) or a modulus
+    // (`design discrete;`).
+    if let (Some(at), Nonstandard::WienerHopfShift { zero_shift: d }) =
+        (approximate_span, p.options.nonstandard)
+    {
+        let discrete = p.discretization == Discretization::Design;
+        if discrete && !(0.0 < d && d < 1.0) {
+            diags.push(bad(
+                at,
+                format!(
+                    "the zero shift of a discrete design is a modulus between 0 and 1 (got {d})"
+                ),
+                "e.g. `zero_shift = 0.9`: zeros on the unit circle go to modulus 0.9",
+            ));
+        } else if !discrete && d >= 0.0 {
+            diags.push(bad(
+                at,
+                format!("the zero shift of a continuous design is a stability degree, negative (got {d})"),
+                "e.g. `zero_shift = -0.1`: boundary zeros go to −0.1 ± jω, zeros at infinity to −1/0.1",
+            ));
+        }
     }
     if let (Some(at), None) = (discretize_at, p.sample_time) {
         diags.push(bad(

@@ -214,6 +214,64 @@ fn rational(num: &[f64], den: &[f64]) -> DescriptorSystem {
     DescriptorSystem::standard(a, b, c, d)
 }
 
+/// The bilinear image `G(z = (α + s)/(α − s))` of a stable discrete
+/// standard system: `A_s = α (I + A)⁻¹ (A − I)`, `B_s = B`,
+/// `C_s = 2α C (I + A)⁻²`, `D_s = D − C (I + A)⁻¹ B`.
+fn bilinear_to_s(g: &DescriptorSystem, alpha: f64) -> Result<DescriptorSystem, NumError> {
+    use faer::linalg::solvers::Solve;
+    let n = g.order();
+    let ipa = Mat::<f64>::identity(n, n) + &g.a;
+    let lu = ipa.as_ref().full_piv_lu();
+    let a_mi = &g.a - Mat::<f64>::identity(n, n);
+    let a = lu.solve(a_mi.as_ref()) * alpha;
+    // C (I + A)⁻¹ = ((I + A)⁻ᵀ Cᵀ)ᵀ.
+    let lut = ipa.transpose().to_owned();
+    let lut = lut.as_ref().full_piv_lu();
+    let c1 = lut.solve(g.c.transpose()).transpose().to_owned();
+    let c2 = lut.solve(c1.transpose()).transpose().to_owned();
+    let d = &g.d - &c1 * &g.b;
+    let c = c2 * (2.0 * alpha);
+    if [&a, &c, &d]
+        .iter()
+        .any(|m| (0..m.nrows()).any(|i| (0..m.ncols()).any(|j| !m[(i, j)].is_finite())))
+    {
+        return Err(NumError::Undefined(
+            "the noise response has a pole at z = −1: no bilinear image".into(),
+        ));
+    }
+    let mut s = DescriptorSystem::standard(a, g.b.clone(), c, d);
+    s.input_names = g.input_names.clone();
+    s.output_names = g.output_names.clone();
+    Ok(s)
+}
+
+/// `h(s)` with `s = α (z − 1)/(z + 1)` for `h = num/den` (`deg num ≤ deg
+/// den`): each root `r` gives the factor `(α − r) z − (α + r)`, and a
+/// numerator of lower degree the factors `(z + 1)`.
+fn bilinear_to_z(num: &[f64], den: &[f64], alpha: f64, tol: &Tolerances) -> (Vec<f64>, Vec<f64>) {
+    let trim = |p: &[f64]| -> Vec<f64> {
+        let k = p
+            .iter()
+            .position(|&c| c != 0.0)
+            .unwrap_or(p.len().saturating_sub(1));
+        p[k..].to_vec()
+    };
+    let (num, den) = (trim(num), trim(den));
+    let map = |p: &[f64], degree: usize| -> Vec<f64> {
+        let mut f: Vec<(C64, C64)> = roots(p, tol)
+            .into_iter()
+            .map(|r| (C64::real(alpha) - r, -(C64::real(alpha) + r)))
+            .collect();
+        f.extend(std::iter::repeat_n(
+            (C64::ONE, C64::ONE),
+            degree - (p.len() - 1),
+        ));
+        linear_product(&f).into_iter().map(|c| c * p[0]).collect()
+    };
+    let n = den.len() - 1;
+    (map(&num, n), map(&den, n))
+}
+
 /// The zeros of `g g~` for a stable row `g` (its spectral density):
 /// finite zeros of the series realization.
 fn density_zeros(g: &DescriptorSystem, tol: &Tolerances) -> Vec<C64> {
@@ -242,25 +300,49 @@ pub fn whiten(
     fault_gain: f64,
     tol: &Tolerances,
 ) -> Result<Option<(DescriptorSystem, ApproxReport)>, NumError> {
-    if q.ts.is_some() {
-        return Err(NumError::Undefined(
-            "approximate synthesis is built for continuous-time filters; design continuous and discretize".into(),
-        ));
-    }
-    let (nw, peak) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
+    let (nw, _) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
     let (nq, _) = crate::numerics::norms::hinf_norm(q, None, tol)?;
     if nw <= 1e-12 * nq || nw.is_nan() {
         return Ok(None);
     }
     let rw = crate::numerics::gss2ss(&crate::numerics::gminreal(rw, tol)?, tol)?;
-    let n = rw.order();
-    let poles = crate::numerics::pencil::system_poles(&rw, tol).finite_eigenvalues;
-    if poles.iter().any(|p| p.re >= 0.0) {
+    if crate::numerics::pencil::system_poles(&rw, tol)
+        .finite_eigenvalues
+        .iter()
+        .any(|p| {
+            if rw.ts.is_some() {
+                p.abs() >= 1.0
+            } else {
+                p.re >= 0.0
+            }
+        })
+    {
         return Err(NumError::Undefined(
             "the noise response of the decoupling filter is not stable: approximate synthesis needs a stable R_w".into(),
         ));
     }
-    let sdeg = sdeg.unwrap_or(-0.05);
+    // Discrete time: the factorization of the bilinear image
+    // (z = (α + s)/(α − s), α = 2/T, which maps the unit circle onto the
+    // imaginary axis: H∞ norms, co-inner factors and gaps are the same),
+    // the factor mapped back. Moduli (sdeg, the zero shift) map to the
+    // real points α(ρ − 1)/(ρ + 1).
+    let alpha = q.ts.map(|t| 2.0 / t);
+    let to_s = |rho: f64| alpha.map_or(rho, |a| a * (rho - 1.0) / (rho + 1.0));
+    let report_sdeg = sdeg.unwrap_or(if alpha.is_some() { 0.95 } else { -0.05 });
+    let sdeg = to_s(report_sdeg);
+    let method_s = match method {
+        Nonstandard::WienerHopfShift { zero_shift } => Nonstandard::WienerHopfShift {
+            zero_shift: to_s(zero_shift),
+        },
+        m => m,
+    };
+    let rw = match alpha {
+        Some(a) => bilinear_to_s(&rw, a)?,
+        None => rw,
+    };
+    let (nw, peak) = crate::numerics::norms::hinf_norm(&rw, None, tol)?;
+    let n = rw.order();
+    let poles = crate::numerics::pencil::system_poles(&rw, tol).finite_eigenvalues;
     let zeros = density_zeros(&rw, tol);
     let scale = poles.iter().map(|p| p.abs()).fold(1.0, f64::max);
     let mut stable: Vec<C64> = Vec::new();
@@ -326,7 +408,7 @@ pub fn whiten(
     let (num, den) = if !nonstandard {
         (d_poly.clone(), n_poly.clone())
     } else {
-        match method {
+        match method_s {
             Nonstandard::Stabilize => {
                 let mut r = stable.clone();
                 r.extend(on_axis.iter().map(|z| C64::new(sdeg, z.im)));
@@ -378,7 +460,15 @@ pub fn whiten(
             "the factor of the noise response is not finite (gain {k:e}, regularization {e:e}, fault gain {fault_gain:e}): the residual's fault or noise response is unbounded"
         )));
     }
-    let h = rational(&num, &den);
+    let h = match alpha {
+        None => rational(&num, &den),
+        Some(a) => {
+            let (nz, dz) = bilinear_to_z(&num, &den, a, tol);
+            let mut h = rational(&nz, &dz);
+            h.ts = q.ts;
+            h
+        }
+    };
     let qh = crate::numerics::gminreal(&series(q, &h)?, tol)?;
     let mut qh = crate::numerics::gss2ss(&qh, tol)?;
     qh.input_names = q.input_names.clone();
@@ -391,7 +481,7 @@ pub fn whiten(
             nonstandard,
             moved_zeros: on_axis.len(),
             infinite_zeros: infinite,
-            sdeg,
+            sdeg: report_sdeg,
             method: nonstandard.then(|| method.describe()),
         },
     )))
