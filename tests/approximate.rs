@@ -640,3 +640,41 @@ fn discrete_designs_have_coinner_noise() {
         );
     }
 }
+
+/// The infima over every stable proper filter of the case 9 problems (row
+/// 1, row 2; target `10/(s+10) e_i`), from `scripts/ammp_oracle.py`
+/// (an independent semi-analytic solution, cross-checked by a Laguerre
+/// expansion): H∞ (Ex. 5.16 with the updating factor) and H2 (Ex. 5.17).
+const AMMP_ORACLE_HINF: [f64; 2] = [0.199375934658, 0.41566071513];
+const AMMP_ORACLE_H2: [f64; 2] = [0.476661254753, 1.01041919093];
+
+/// The synthesis searches a finite space of filters: its errors are upper
+/// bounds of the infima, never below them; on case 9 they are within 30 %
+/// (measured: 21–23 %, the space's poles beyond the stability degree −10
+/// and four design points above the least order).
+#[test]
+fn case9_errors_are_above_the_independent_infima() {
+    let file = fdic_grammar::parse(EX5_16).expect("parses");
+    for (spec, oracle) in [
+        ("Ex5_16Ammp", AMMP_ORACLE_HINF),
+        ("Ex5_17Ammp", AMMP_ORACLE_H2),
+    ] {
+        let out =
+            fdic_compiler::pipeline::run(EX5_16, &file, spec, Default::default()).expect("runs");
+        for (f, inf) in out.report.bank.iter().zip(oracle) {
+            let m = f.matching.as_ref().unwrap();
+            assert!(
+                m.error >= inf * (1.0 - 1e-9),
+                "{spec} row {}: {} below the infimum {inf}",
+                f.row,
+                m.error
+            );
+            assert!(
+                m.error <= inf * 1.3,
+                "{spec} row {}: {} against the infimum {inf}",
+                f.row,
+                m.error
+            );
+        }
+    }
+}
