@@ -502,22 +502,12 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
             let set = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();
             FdiItemKind::Tune(
                 ident(set.expect("grammar: tune over SET")),
-                inner
-                    .iter()
-                    .filter(|c| c.as_rule() == Rule::eval_param)
-                    .cloned()
-                    .map(named_value)
-                    .collect(),
+                named_values(&inner),
             )
         }
         Rule::fdi_approximate => FdiItemKind::Approximate(
             inner.iter().any(|c| c.as_rule() == Rule::approx_optimal),
-            inner
-                .iter()
-                .filter(|c| c.as_rule() == Rule::eval_param)
-                .cloned()
-                .map(named_value)
-                .collect(),
+            named_values(&inner),
         ),
         Rule::fdi_match => {
             let c = inner.pop().expect("grammar: match matrix");
@@ -540,6 +530,16 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         _ => FdiItemKind::Unknown(ident(inner.remove(0))),
     };
     FdiItem { kind, span: sp }
+}
+
+/// The `name = value` parameters among a statement's parts.
+fn named_values(inner: &[Pair<'_, Rule>]) -> Vec<(Ident, Expr)> {
+    inner
+        .iter()
+        .filter(|c| c.as_rule() == Rule::eval_param)
+        .cloned()
+        .map(named_value)
+        .collect()
 }
 
 /// `name = value` (an `eval_param`).
