@@ -438,9 +438,11 @@ fn every_model_specification_compiles_and_matches() {
                 Ok(bank) => {
                     for r in bank.residuals() {
                         if let Some(e) = &r.discretization_error {
-                            // DC is kept exactly up to rounding, amplified by the
-                            // condition of I − A_d (about 1/(|λ_min| T): 1700 for
-                            // a pole at −0.59 sampled at 1 ms).
+                            // DC is kept exactly up to rounding: the rounding of
+                            // evaluating Q_d(1) = C_d (I − A_d)⁻¹ B_d + D_d grows with
+                            // the realization's conditioning (1.6e-12 and 1.7e-12
+                            // measured on the order-4/5 matching filters); a method
+                            // that moved DC would be off by the discretization error.
                             assert!(
                                 e.dc <= 1e-10,
                                 "{name} {}: DC gains differ by {:.2e}",

@@ -1,7 +1,8 @@
-//! Approximate model matching of a constant reference (`match M_r;` with
-//! `approximate;`, Varga's AMMP, book §5.7, with the updating factor
-//! `M = I`): residual `i` decouples the controls and disturbances and
-//! minimizes the H∞ norm of its matching error `[R_f,i − M_r,i, R_w,i]`.
+//! Approximate model matching (`match M_r;` or `match BLOCK;` with
+//! `approximate;`, Varga's AMMP, book §5.7): residual `i` decouples the
+//! controls and disturbances and minimizes the H∞ norm of its matching
+//! error `[R_f,i − M_i M_r,i, R_w,i]` (`M_i` Varga's updating factor, below;
+//! 1 where the reference can be followed).
 //!
 //! The filters are those of the space `V_K` of decoupling filters with poles
 //! at `K` design points ([`super::least_order`], `K` = the least order plus

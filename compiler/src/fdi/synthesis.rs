@@ -587,7 +587,8 @@ pub struct MatchReport {
     /// verification's grid, `m = R_f M_r,iᵀ / ‖M_r,i‖²` (the achieved
     /// diagonal entry of `M`): zero to rounding for an exact match.
     pub error: f64,
-    /// `m(0)` and `max_ω |m(jω)|` (approximate matching: `M = I`, both 1).
+    /// `m(0)` and `max_ω |m(jω)|` (approximate matching: both 1, the
+    /// updating factor, if any, in `update`).
     pub m_dc: f64,
     pub m_peak: f64,
     /// Approximate matching: the optimum of the program (the H∞ grid's or
