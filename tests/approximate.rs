@@ -6,6 +6,12 @@ use fdic_compiler::numerics::complex::C64;
 
 const SRC: &str = include_str!("../models/examples/afdp_cases.ema");
 
+/// The pipeline's outcome for the specification `spec` of `src`.
+fn outcome(src: &str, spec: &str) -> fdic_compiler::pipeline::Outcome {
+    let file = fdic_grammar::parse(src).expect("parses");
+    fdic_compiler::pipeline::run(src, &file, spec, Default::default()).expect("runs")
+}
+
 struct Row {
     gap: f64,
     poles: Vec<C64>,
@@ -16,8 +22,7 @@ struct Row {
 }
 
 fn run(spec: &str) -> Vec<Row> {
-    let file = fdic_grammar::parse(SRC).expect("parses");
-    let out = fdic_compiler::pipeline::run(SRC, &file, spec, Default::default()).expect("runs");
+    let out = outcome(SRC, spec);
     let sys = &out.system;
     let ext = fdic_compiler::fdi::extended(sys);
     let [_, _, fr, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
@@ -158,9 +163,7 @@ fn ex5_3_afdp_gap() {
 /// finite basis leaves a small error).
 #[test]
 fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
-    let file = fdic_grammar::parse(SRC).expect("parses");
-    let out =
-        fdic_compiler::pipeline::run(SRC, &file, "Ex5_5Ammp", Default::default()).expect("runs");
+    let out = outcome(SRC, "Ex5_5Ammp");
     let opt = 0.5f64.sqrt();
     let m1 = out.report.bank[0].matching.as_ref().unwrap();
     assert_eq!(out.report.bank[0].status.as_str(), "verified");
@@ -192,9 +195,7 @@ fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
 /// agrees with the grid program's optimum.
 #[test]
 fn ex5_14_dynamic_reference_meets_the_pointwise_bound() {
-    let file = fdic_grammar::parse(SRC).expect("parses");
-    let out =
-        fdic_compiler::pipeline::run(SRC, &file, "Ex5_14Ammp", Default::default()).expect("runs");
+    let out = outcome(SRC, "Ex5_14Ammp");
     let f = &out.report.bank[0];
     assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
     let m = f.matching.as_ref().unwrap();
@@ -349,9 +350,7 @@ fn approximate_options_are_checked() {
 /// integrated here from the emitted filter, is the program's optimum.
 #[test]
 fn ex5_15_h2_matching_meets_the_wiener_hopf_optimum() {
-    let file = fdic_grammar::parse(SRC).expect("parses");
-    let out =
-        fdic_compiler::pipeline::run(SRC, &file, "Ex5_15Ammp", Default::default()).expect("runs");
+    let out = outcome(SRC, "Ex5_15Ammp");
     let f = &out.report.bank[0];
     assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
     let m = f.matching.as_ref().unwrap();
@@ -454,10 +453,8 @@ fn distance_to_rows(h: &[Vec<C64>], t: &[C64]) -> f64 {
 #[test]
 fn ex5_16_ex5_17_case9_matching() {
     use fdic_compiler::numerics::DescriptorSystem;
-    let file = fdic_grammar::parse(EX5_16).expect("parses");
     for (spec, h2) in [("Ex5_16Ammp", false), ("Ex5_17Ammp", true)] {
-        let out =
-            fdic_compiler::pipeline::run(EX5_16, &file, spec, Default::default()).expect("runs");
+        let out = outcome(EX5_16, spec);
         let sys: &DescriptorSystem = &out.system;
         let ext = fdic_compiler::fdi::extended(sys);
         let [_, _, fr, w, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
@@ -555,10 +552,8 @@ fdi HinfT for Ex5_16T { match [1, 0; 0, 1]; approximate; stability_degree -10; }
 fdi H2T for Ex5_16T { match Ex5_17Ref; approximate, norm = h2; stability_degree -10; }
 "#;
     let src = format!("{EX5_16}\n{other}");
-    let file = fdic_grammar::parse(&src).expect("parses");
     let errors = |spec: &str| -> Vec<(f64, f64, Option<usize>)> {
-        let out =
-            fdic_compiler::pipeline::run(&src, &file, spec, Default::default()).expect("runs");
+        let out = outcome(&src, spec);
         out.report
             .bank
             .iter()
@@ -603,9 +598,8 @@ fdi H2T for Ex5_16T { match Ex5_17Ref; approximate, norm = h2; stability_degree 
 /// fault peak over its noise peak.
 #[test]
 fn discrete_designs_have_coinner_noise() {
-    let file = fdic_grammar::parse(SRC).expect("parses");
     for spec in ["LowPassDiscrete", "Ex5_3AfdpDiscrete"] {
-        let out = fdic_compiler::pipeline::run(SRC, &file, spec, Default::default()).expect("runs");
+        let out = outcome(SRC, spec);
         let sys = &out.system;
         let ts = sys.ts.expect("the sampled plant");
         let ext = fdic_compiler::fdi::extended(sys);
@@ -654,13 +648,11 @@ const AMMP_ORACLE_H2: [f64; 2] = [0.476661254753, 1.01041919093];
 /// and four design points above the least order).
 #[test]
 fn case9_errors_are_above_the_independent_infima() {
-    let file = fdic_grammar::parse(EX5_16).expect("parses");
     for (spec, oracle) in [
         ("Ex5_16Ammp", AMMP_ORACLE_HINF),
         ("Ex5_17Ammp", AMMP_ORACLE_H2),
     ] {
-        let out =
-            fdic_compiler::pipeline::run(EX5_16, &file, spec, Default::default()).expect("runs");
+        let out = outcome(EX5_16, spec);
         for (f, inf) in out.report.bank.iter().zip(oracle) {
             let m = f.matching.as_ref().unwrap();
             assert!(

@@ -290,7 +290,8 @@ fn density_zeros(g: &DescriptorSystem, tol: &Tolerances) -> Vec<C64> {
 /// The approximate step for the filter `q` (inputs `[y; u]`) whose noise
 /// response is `rw = Q [G_w; 0]`: `r_o⁻¹ Q` (minimal; the caller scales it
 /// to `‖R_w‖∞ = 1` and measures the gap) and the report. `fault_gain` is
-/// the row's `‖R_f‖∞−` (the reference of the regularization). `Ok(None)`
+/// the row's `‖R_f‖∞−` (the reference of the regularization; read only by
+/// the regularizing methods). `Ok(None)`
 /// when the noise does not reach the residual (the gap is infinite as it is).
 pub fn whiten(
     q: &DescriptorSystem,
@@ -300,7 +301,7 @@ pub fn whiten(
     fault_gain: f64,
     tol: &Tolerances,
 ) -> Result<Option<(DescriptorSystem, ApproxReport)>, NumError> {
-    let (nw, _) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
+    let (nw, peak) = crate::numerics::norms::hinf_norm(rw, None, tol)?;
     let (nq, _) = crate::numerics::norms::hinf_norm(q, None, tol)?;
     if nw <= 1e-12 * nq || nw.is_nan() {
         return Ok(None);
@@ -340,7 +341,11 @@ pub fn whiten(
         Some(a) => bilinear_to_s(&rw, a)?,
         None => rw,
     };
-    let (nw, peak) = crate::numerics::norms::hinf_norm(&rw, None, tol)?;
+    // (The image's peak is at another frequency; the norm is the same.)
+    let peak = match alpha {
+        Some(_) => crate::numerics::norms::hinf_norm(&rw, None, tol)?.1,
+        None => peak,
+    };
     let n = rw.order();
     let poles = crate::numerics::pencil::system_poles(&rw, tol).finite_eigenvalues;
     let zeros = density_zeros(&rw, tol);

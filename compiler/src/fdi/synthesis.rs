@@ -314,12 +314,22 @@ fn row_filter(
             }
             Ok(least)
         };
+        let regularized = matches!(
+            opts.nonstandard,
+            super::approximate::Nonstandard::Regularize { .. }
+                | super::approximate::Nonstandard::WienerHopfRegularize { .. }
+        );
+        let beta = if regularized {
+            fault_gain(&q)?
+        } else {
+            f64::NAN
+        };
         if let Some((qa, mut rep)) = super::approximate::whiten(
             &q,
             &series(&ge_w, &q)?,
             opts.nonstandard,
             opts.sdeg,
-            fault_gain(&q)?,
+            beta,
             &opts.tol,
         )? {
             let (nw, _) = crate::numerics::norms::hinf_norm(&series(&ge_w, &qa)?, None, &opts.tol)?;
