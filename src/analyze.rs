@@ -409,6 +409,19 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 fmt_num(m.error)
             ));
         }
+        if let Some(c) = &f.combination {
+            s.push_str(&format!(
+                "{}combination (row {}): r = [{}] (y − G_u u), a filter of order {}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                c.row
+                    .iter()
+                    .map(|&x| fmt_num(x))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                c.order
+            ));
+        }
         for w in &f.warnings {
             s.push_str(&format!(
                 "{}warning (row {}): {w}\n",

@@ -238,6 +238,9 @@ fn certify_checks_every_requested_row_with_the_oracle() {
         .collect();
     files.sort();
     files.push("models/ema.ema".into());
+    // (Rows outside what the oracle decides — an explicit stability margin
+    // whose cancellations it does not impose, strong detection at a pole —
+    // say why, and do not count.)
     let (mut decided, mut rows) = (0, 0);
     for f in &files {
         let (code, out, err) = run(&["analyze", f, "--certify", "--format", "json"]);
@@ -245,9 +248,13 @@ fn certify_checks_every_requested_row_with_the_oracle() {
         let v: Value = serde_json::from_str(&out).unwrap();
         for spec in v.as_array().unwrap() {
             for row in spec["requested"].as_array().unwrap() {
-                rows += 1;
                 let c = &row["certificate"];
                 assert!(c.is_object(), "{f}: no certificate in {row}");
+                if c["outside"].is_string() {
+                    assert_eq!(c["conclusive"], false, "{f}: {row}");
+                    continue;
+                }
+                rows += 1;
                 if c["conclusive"] == true {
                     decided += 1;
                     assert_eq!(c["agrees"], true, "{f}: {row}");

@@ -146,6 +146,9 @@ pub struct FdiProblem {
     /// `weight INPUT = value;`: the expected size of an input in the
     /// leakage the tuning minimizes (SI, with the unit given, if any).
     pub weights: Vec<(Ident, f64, Option<crate::units::Dim>)>,
+    /// Where `combine H;` was written (its rows are in
+    /// `options.combination`).
+    pub combination_span: Option<fdic_grammar::Span>,
 }
 
 impl FdiProblem {
@@ -157,6 +160,119 @@ impl FdiProblem {
             _ => self.thresholds.get(i).copied().unwrap_or(DEFAULT_THRESHOLD),
         }
     }
+}
+
+/// `combine H;` against the synthesis model: one entry per measured output,
+/// one row per residual, and nothing to decouple but the known inputs (the
+/// basis `[I, −G_u]` the combination acts on annihilates those alone).
+fn combination_checks(
+    p: &FdiProblem,
+    at: fdic_grammar::Span,
+    outs: &[usize],
+    dist: &[usize],
+    lin: &DescriptorSystem,
+    faults: &[usize],
+) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
+    let h = &p.options.combination;
+    let names: Vec<&str> = outs.iter().map(|&i| lin.output_names[i].as_str()).collect();
+    if h[0].len() != outs.len() {
+        diags.push(bad(
+            at,
+            format!(
+                "the combination has {} columns for {} measured outputs",
+                h[0].len(),
+                outs.len()
+            ),
+            &format!("one column per measured output: {}", names.join(", ")),
+        ));
+    }
+    if !dist.is_empty() {
+        let d: Vec<&str> = dist.iter().map(|&i| lin.input_names[i].as_str()).collect();
+        diags.push(bad(
+            at,
+            format!(
+                "a combination of the output estimation errors y − G_u u does not decouple the disturbances ({})",
+                d.join(", ")
+            ),
+            "remove `combine` (the least-order search decouples them), or declare them as noise",
+        ));
+    }
+    // The residuals' rows: a reference's (approximate matching decouples
+    // no fault), else the signature's, each of which must see every fault.
+    let rows: Option<Vec<Vec<bool>>> = match (&p.matching, &p.signature) {
+        (Some(m), _) => Some(vec![vec![true; faults.len()]; m.len()]),
+        (None, _) if p.matching_block.is_some() => None,
+        (None, SignatureReq::Matrix(m)) => Some(m.clone()),
+        (None, SignatureReq::Identity) => Some(
+            (0..faults.len())
+                .map(|i| (0..faults.len()).map(|j| i == j).collect())
+                .collect(),
+        ),
+        (None, SignatureReq::Achievable) => Some(vec![vec![false]]),
+    };
+    if let Some(rows) = rows {
+        if rows.iter().any(|r| r.iter().any(|&b| !b)) {
+            diags.push(bad(
+                at,
+                "a combination of y − G_u u sees every fault: it cannot decouple the faults a signature row excludes",
+                "give a signature whose rows detect every fault (`signature [1, 1];`), or remove `combine`",
+            ));
+        } else if rows.len() != h.len() {
+            diags.push(bad(
+                at,
+                format!(
+                    "the combination has {} rows for {} residuals",
+                    h.len(),
+                    rows.len()
+                ),
+                "one row per residual of the specification",
+            ));
+        }
+    }
+    diags
+}
+
+/// The rows of `combine H;`: plain numbers, rows of one length, none zero.
+fn combination_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
+    let ExprKind::Matrix(rows) = &e.kind else {
+        unreachable!("grammar: combine matrix")
+    };
+    let mut out = Vec::new();
+    for row in rows {
+        let r = row
+            .iter()
+            .map(|x| number(x, false))
+            .collect::<Result<Vec<f64>, _>>()?;
+        if let Some((x, v)) = row
+            .iter()
+            .zip(&r)
+            .find(|(_, v)| !v.is_finite() || v.abs() > 1e100)
+        {
+            return Err(bad(
+                x.span,
+                format!("the combination entry {v:e} is out of range"),
+                "entries of the combination are plain numbers below 1e100 in size",
+            ));
+        }
+        if r.iter().all(|&v| v == 0.0) {
+            return Err(bad(
+                e.span,
+                "a row of the combination is zero",
+                "each row combines the measured outputs' estimation errors into one residual",
+            ));
+        }
+        out.push(r);
+    }
+    let w = out.first().map_or(0, |r| r.len());
+    if out.iter().any(|r| r.len() != w) {
+        return Err(bad(
+            e.span,
+            "the rows of the combination have different lengths",
+            "one column per measured output, in the order of `measured`",
+        ));
+    }
+    Ok(out)
 }
 
 /// A duration in seconds: a plain number (seconds) or one with a unit of time.
@@ -620,6 +736,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         matching: None,
         matching_block: None,
         weights: Vec::new(),
+        combination_span: None,
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
     let mut approximate_span: Option<fdic_grammar::Span> = None;
@@ -1044,6 +1161,11 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     }
                     p.matching_block = Some(b.clone());
                 }
+                FdiItemKind::Combine(e) => {
+                    once("combine", item.span, &mut diags);
+                    p.options.combination = combination_rows(e)?;
+                    p.combination_span = Some(e.span);
+                }
                 FdiItemKind::Approximate(optimal, params) => {
                     once("approximate", item.span, &mut diags);
                     p.options.approximate = true;
@@ -1080,6 +1202,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         "weight",
                         "approximate",
                         "match",
+                        "combine",
                         "at",
                         "measured",
                         "known",
@@ -1129,6 +1252,29 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
             "`norm = h2` is the norm of approximate model matching",
             "add a reference (`match [1, 0; 0, 1];` or `match BLOCK;`), or remove `norm = h2`",
         ));
+    }
+    if let Some(at) = p.combination_span {
+        let conflict = if p.options.approximate_optimal {
+            Some((
+                "`approximate optimal` chooses the combination for the gap, `combine` fixes it",
+                "remove one of them",
+            ))
+        } else if p.tune.is_some() {
+            Some((
+                "a fixed combination leaves nothing to tune",
+                "remove `combine` to tune the least-order filter's free combination, or `tune`",
+            ))
+        } else if (p.matching.is_some() || p.matching_block.is_some()) && !p.options.approximate {
+            Some((
+                "exact model matching chooses the combination itself",
+                "add `approximate;` (the best match over the combination's filters), or remove `combine`",
+            ))
+        } else {
+            None
+        };
+        if let Some((msg, hint)) = conflict {
+            diags.push(bad(at, msg, hint));
+        }
     }
     // The zero shift is a real part (continuous design) or a modulus
     // (`design discrete;`).
@@ -1281,6 +1427,9 @@ pub fn synthesis_model(
                 ),
             ));
         }
+    }
+    if let Some(at) = p.combination_span {
+        diags.extend(combination_checks(p, at, &outs, &dist, lin, &faults));
     }
     if !diags.is_empty() {
         return Err(diags);

@@ -134,6 +134,9 @@ pub struct Certificate {
     #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
     pub detect_margin: f64,
     pub agrees: bool,
+    /// Why the row is outside what the oracle decides, when it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outside: Option<String>,
 }
 
 /// A row's outcome: a filter that passed verification, one that failed it
@@ -202,6 +205,9 @@ pub struct FilterReport {
     /// Exact model matching (`match M_r;`): the achieved entry of `M`, the matching error.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub matching: Option<crate::fdi::synthesis::MatchReport>,
+    /// `combine H;`: the residual's row `h` of `h (y − G_u u)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub combination: Option<crate::fdi::combination::CombinationReport>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
 }
@@ -823,6 +829,7 @@ pub fn run(
                     degrees: o.degrees,
                     conclusive: decided,
                     rank_margin: o.margin,
+                    outside: o.outside,
                 }
             }),
         })
@@ -893,6 +900,7 @@ pub fn run(
                 tuning: None,
                 approximate: None,
                 matching: None,
+                combination: None,
                 q: None,
             },
             Ok(f) => {
@@ -906,7 +914,9 @@ pub fn run(
                 } else {
                     chk[i].least_order.unwrap_or(0)
                 };
-                let mut limit = least + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
+                // A combination's filter has the combination's order.
+                let base = f.combination.as_ref().map_or(least, |c| c.order);
+                let mut limit = base + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
                 // Approximate matching: its order is the space it searched,
                 // its structure the one it achieved (no structure is exact).
                 let approximate_match = f.matching.as_ref().is_some_and(|m| m.grid_gamma.is_some());
@@ -962,6 +972,7 @@ pub fn run(
                     tuning: f.tuning.clone(),
                     approximate: f.approximate.clone(),
                     matching: f.matching.clone(),
+                    combination: f.combination.clone(),
                     q: ok.then(|| f.q.clone()),
                 }
             }

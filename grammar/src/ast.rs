@@ -353,6 +353,9 @@ pub enum FdiItemKind {
     Match(Expr),
     /// `match BLOCK;`: model matching of a dynamic reference (a block whose inputs are the faults).
     MatchBlock(Ident),
+    /// `combine [..];`: each residual a fixed combination `h (y − G_u u)` of
+    /// the output estimation errors (one row per residual).
+    Combine(Expr),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
 }

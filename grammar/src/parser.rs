@@ -520,6 +520,13 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
                 })
             }
         }
+        Rule::fdi_combine => {
+            let c = inner.pop().expect("grammar: combine matrix");
+            FdiItemKind::Combine(Expr {
+                span: span(&c),
+                kind: matrix_kind(c),
+            })
+        }
         Rule::fdi_weight => {
             let name = inner.iter().find(|c| c.as_rule() == Rule::ident).cloned();
             FdiItemKind::Weight(

@@ -268,8 +268,14 @@ pub fn ammsyn(
     mr.iter()
         .enumerate()
         .map(|(i, m)| {
-            row(sys, &all, m, opts)
-                .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))
+            row(
+                sys,
+                &all,
+                m,
+                opts,
+                opts.combination.get(i).map(Vec::as_slice),
+            )
+            .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))
         })
         .collect()
 }
@@ -279,6 +285,7 @@ fn row(
     all: &[bool],
     reference: &DescriptorSystem,
     opts: &FdiOptions,
+    combination: Option<&[f64]>,
 ) -> Result<Filter, NumError> {
     if reference.noutputs() != 1 || reference.ninputs() != sys.groups.faults {
         return Err(NumError::Dimension(format!(
@@ -302,13 +309,28 @@ fn row(
     let least = search(&pb, opts, Until::LeastOrder)?
         .least_order
         .ok_or_else(|| NumError::Undefined("no decoupling filter sees the faults".into()))?;
-    let k = least + EXTRA_ORDER;
-    let an = search(&pb, opts, Until::Order(k))?;
-    let design = an
-        .design
-        .clone()
-        .ok_or_else(|| NumError::Undefined("the space of decoupling filters is empty".into()))?;
-    let space = &design.space;
+    // The space: V_K, or with a combination `q Q_h` (`q` of order
+    // EXTRA_ORDER over the points beyond the combination's own).
+    let (an, space, combined) = match combination {
+        Some(h) => {
+            let cmb = super::combination::Combination::new(&model, h, opts)?;
+            let (mus, an) = super::combination::points(&pb, opts, cmb.order() + EXTRA_ORDER)?;
+            let space = cmb.matching_space(&mus, &pb.out_scale)?;
+            let report = super::combination::CombinationReport {
+                row: h.to_vec(),
+                order: mus.len(),
+            };
+            (an, space, Some(report))
+        }
+        None => {
+            let an = search(&pb, opts, Until::Order(least + EXTRA_ORDER))?;
+            let space = an.design.as_ref().map(|d| d.space.clone()).ok_or_else(|| {
+                NumError::Undefined("the space of decoupling filters is empty".into())
+            })?;
+            (an, space, None)
+        }
+    };
+    let space = &space;
     let pe = pb.pe();
     let mus = &space.poles;
     let [_, _, f, w, _] = group_ranges(&sys.groups);
@@ -396,6 +418,7 @@ fn row(
         scale: 1.0,
         tuning: None,
         approximate: None,
+        combination: combined,
         matching: Some(MatchReport {
             reference: (0..f.len()).map(|j| dc[(0, j)]).collect(),
             error: gamma,

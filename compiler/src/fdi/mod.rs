@@ -10,6 +10,7 @@
 //! FaultDetectionTools.jl.
 
 pub mod approximate;
+pub mod combination;
 pub mod freq;
 pub mod genspec;
 pub mod least_order;
@@ -65,6 +66,13 @@ pub struct FdiOptions {
     /// The norm of approximate model matching (`approximate, norm = h2;`).
     #[serde(default)]
     pub matching_norm: matching::MatchNorm,
+    /// `combine H;`: residual `i` is the fixed combination
+    /// `Hᵢ (y − G_u u)` of the output estimation errors (Varga's design
+    /// matrix on the basis `[I, −G_u]`), its poles placed
+    /// ([`synthesis::combination_design`]); empty: the least-order search
+    /// chooses the combination.
+    #[serde(default)]
+    pub combination: Vec<Vec<f64>>,
 }
 
 /// The relative tolerance of the FDI analyses: structural decisions on
@@ -92,6 +100,7 @@ impl Default for FdiOptions {
             approximate_optimal: false,
             nonstandard: approximate::Nonstandard::Stabilize,
             matching_norm: matching::MatchNorm::Hinf,
+            combination: Vec::new(),
         }
     }
 }

@@ -55,6 +55,9 @@ pub struct OracleRow {
     /// `false` when the oracle cannot decide (strong detection at a pole of
     /// the fault channel).
     pub conclusive: bool,
+    /// Why the row is outside what the oracle decides, when it is (a
+    /// constraint it does not impose, a point where it cannot measure).
+    pub outside: Option<String>,
 }
 
 /// The margins below which the oracle's verdict is not taken as decided:
@@ -336,6 +339,9 @@ pub fn least_order(
         let poles = crate::numerics::pencil::system_poles(&gf, &opts.tol).finite_eigenvalues;
         if poles.iter().any(|&z| !region.contains(z, 0.0)) {
             best.conclusive = false;
+            best.outside = Some(
+                "an explicit stability margin with fault-channel poles beyond it (the cancellation it asks for is not imposed by the oracle)".into(),
+            );
         }
     }
     best
@@ -380,6 +386,7 @@ fn search(pl: &RowPlant, sys: &DescriptorSystem, opts: &FdiOptions, kmax: usize)
         margin: f64::INFINITY,
         detect_margin: f64::INFINITY,
         conclusive: true,
+        outside: None,
     };
     let mut prev_dim = 0;
     let mut prev_count = 0;
@@ -407,6 +414,8 @@ fn search(pl: &RowPlant, sys: &DescriptorSystem, opts: &FdiOptions, kmax: usize)
                 let mut r = match measure(pl, &basis, k, j, &weak_points, None) {
                     None => {
                         out.conclusive = false;
+                        out.outside =
+                            Some("a fault channel not measurable at the oracle's points".into());
                         0.0
                     }
                     Some(v) => v / opts.fd_tol,
@@ -415,6 +424,8 @@ fn search(pl: &RowPlant, sys: &DescriptorSystem, opts: &FdiOptions, kmax: usize)
                     match measure(pl, &basis, k, j, &[z], Some(typical)) {
                         None => {
                             out.conclusive = false;
+                            out.outside =
+                                Some("strong detection at a pole of the fault channel".into());
                             r = 0.0;
                         }
                         Some(v) => r = r.min(v / opts.fd_gain_tol),

@@ -61,6 +61,8 @@ pub struct Filter {
     pub approximate: Option<super::approximate::ApproxReport>,
     /// Exact model matching (`match M_r;`): the achieved entry of `M`.
     pub matching: Option<MatchReport>,
+    /// `combine H;`: the residual's row of the combination and its order.
+    pub combination: Option<super::combination::CombinationReport>,
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
@@ -113,41 +115,52 @@ pub fn analyze_row(
 /// them beyond the stability degree (when given; else beyond the stability
 /// margin) moved to the stability degree.
 pub fn target_poles(k: usize, defaults: &[f64], opts: &FdiOptions, ts: Option<f64>) -> Vec<C64> {
+    let d: Vec<C64> = defaults.iter().map(|&m| C64::real(m)).collect();
+    placed_poles(k, &d, opts, ts)
+}
+
+/// [`target_poles`] with defaults that may be complex (closed under
+/// conjugation: the poles of a combination's own filter).
+pub fn placed_poles(k: usize, defaults: &[C64], opts: &FdiOptions, ts: Option<f64>) -> Vec<C64> {
     let discrete = ts.is_some();
     // The poles the filter gets lie within the stability degree when one
     // is given, else within the stability margin; the others go to `sdeg`.
     let sdeg = opts.sdeg.unwrap_or(if discrete { 0.95 } else { -0.05 });
     let region = Region::new(discrete, opts.sdeg.or(opts.smarg));
     let mut out: Vec<C64> = Vec::with_capacity(k);
-    let mut it = opts.poles.iter().peekable();
-    while out.len() < k {
-        let Some(&z) = it.next() else { break };
-        if z.im == 0.0 {
-            out.push(z);
-        } else if z.im > 0.0 || it.peek().is_none() {
-            if out.len() + 2 <= k {
-                out.push(z);
-                out.push(C64::new(z.re, -z.im));
-                // Skip the conjugate if it is listed next.
-                if it.peek().is_some_and(|w| w.re == z.re && w.im == -z.im) {
-                    it.next();
-                }
+    // Real poles one by one, a pair (upper member listed, or a lone member)
+    // as both members while two places are left, else its real part.
+    let take = |out: &mut Vec<C64>, list: &mut dyn Iterator<Item = C64>, project: bool| {
+        let mut it = list.peekable();
+        let place = |z: C64| {
+            if !project || region.contains(z, 0.0) {
+                z
             } else {
-                out.push(C64::real(z.re));
+                region.project(z, sdeg)
+            }
+        };
+        while out.len() < k {
+            let Some(z) = it.next() else { break };
+            if z.im == 0.0 {
+                out.push(place(z));
+            } else if z.im > 0.0 || it.peek().is_none() {
+                if out.len() + 2 <= k {
+                    let zp = place(C64::new(z.re, z.im.abs()));
+                    out.push(zp);
+                    out.push(C64::new(zp.re, -zp.im));
+                    // Skip the conjugate if it is listed next.
+                    if it.peek().is_some_and(|w| w.re == z.re && w.im == -z.im) {
+                        it.next();
+                    }
+                } else {
+                    out.push(place(C64::real(z.re)));
+                }
             }
         }
-    }
-    for &mu in defaults.iter().skip(out.len()) {
-        if out.len() >= k {
-            break;
-        }
-        let z = C64::real(mu);
-        out.push(if region.contains(z, 0.0) {
-            z
-        } else {
-            region.project(z, sdeg)
-        });
-    }
+    };
+    take(&mut out, &mut opts.poles.iter().copied(), false);
+    let skip = out.len();
+    take(&mut out, &mut defaults.iter().copied().skip(skip), true);
     out
 }
 
@@ -178,11 +191,15 @@ fn names(list: &[String]) -> String {
 
 /// The filter of one row of the model `sys` (whole model, no restriction):
 /// the steps of the module docs. Its structure is over every fault of `sys`.
+///
+/// With a combination `h` (`combine H;`) the design is `h [I, −G_u]` with
+/// its own poles ([`super::combination`]) instead of the search's.
 fn row_filter(
     sys: &DescriptorSystem,
     row: &[bool],
     opts: &FdiOptions,
     tuning: Option<&super::tuning::TuningSet>,
+    combination: Option<&[f64]>,
 ) -> Result<Filter, NumError> {
     let (pb, an) = analyze_row(sys, row, opts, Until::LeastOrder)?;
     let [_, _, f, w, _] = group_ranges(&sys.groups);
@@ -191,7 +208,23 @@ fn row_filter(
         .filter(|&j| row[j - f.start])
         .map(|j| sys.input_names[j].clone())
         .collect();
-    let Some(design) = an.design.clone() else {
+    let combined = match combination {
+        Some(h) => {
+            let model = row_model(sys, row)
+                .ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
+            let cmb = super::combination::Combination::new(&model, h, opts)?;
+            let (mus, _) = super::combination::points(&pb, opts, cmb.order())?;
+            let design = cmb.design(&mus, &pb.out_scale)?;
+            let targets = placed_poles(cmb.order(), &cmb.poles, opts, pb.ts);
+            Some((design, targets))
+        }
+        None => None,
+    };
+    let Some(design) = combined
+        .as_ref()
+        .map(|c| c.0.clone())
+        .or_else(|| an.design.clone())
+    else {
         if pb.q == 0 {
             return Err(NumError::Undefined(
                 "no residual exists: the controls, disturbances and decoupled faults use up every measured output (the left nullspace of [G_u G_d; I 0] is empty)".into(),
@@ -221,12 +254,17 @@ fn row_filter(
         }));
     };
     let k = design.space.poles.len();
-    let targets = target_poles(k, &design.space.poles, opts, pb.ts);
+    let targets = match &combined {
+        Some((_, t)) => t.clone(),
+        None => target_poles(k, &design.space.poles, opts, pb.ts),
+    };
     // `approximate optimal;`: the free combination chosen for the gap — the
     // tuning program over the nominal model alone, whose leakage is then
     // the noise, with each fault's gain at its peak frequency at least 1.
     let gap_set;
     let tuning = match tuning {
+        // (A combination leaves nothing free.)
+        _ if combined.is_some() => None,
         None if opts.approximate_optimal && !w.is_empty() => {
             gap_set = super::tuning::TuningSet {
                 set:
@@ -279,6 +317,26 @@ fn row_filter(
     // (from the standard form when the model is proper: a series connection
     // with a stiff descriptor plant has a pencil whose regularity rounding
     // can hide).
+    // A combination blind to a fault of its row (checked before the
+    // normalization, which would divide by its zero gain).
+    if let Some(h) = combination {
+        let seen = super::spec::filter_weak_structure(&q, sys, opts);
+        let unseen: Vec<String> = f
+            .clone()
+            .filter(|&j| row[j - f.start] && !seen[j - f.start])
+            .map(|j| sys.input_names[j].clone())
+            .collect();
+        if !unseen.is_empty() {
+            return Err(NumError::Undefined(format!(
+                "the combination [{}] does not see {}",
+                h.iter()
+                    .map(|x| format!("{x}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                names(&unseen)
+            )));
+        }
+    }
     let ge_fw = fault_noise_channels(sys, opts);
     // Normalization (on the unnormalized filter's responses).
     let row_cols: Vec<usize> = (0..f.len()).filter(|&j| row[j]).collect();
@@ -358,7 +416,7 @@ fn row_filter(
                     approximate_optimal: false,
                     ..opts.clone()
                 };
-                let mut f = row_filter(sys, row, &untuned, None)?;
+                let mut f = row_filter(sys, row, &untuned, None, None)?;
                 let mut rep = rep.clone();
                 rep.applied = false;
                 rep.note = Some(format!(
@@ -374,6 +432,10 @@ fn row_filter(
         tuning: tune_report,
         approximate: approx,
         matching: None,
+        combination: combination.map(|h| super::combination::CombinationReport {
+            row: h.to_vec(),
+            order: k,
+        }),
         order: q.order(),
         least_order: an.least_order.unwrap_or(k),
         poles,
@@ -522,11 +584,22 @@ pub fn efdisyn_tuned(
                     i + 1
                 )));
             }
+            if !opts.combination.is_empty() {
+                // (On the whole model: the combination reads every output.)
+                let h = opts.combination.get(i).ok_or_else(|| {
+                    label(NumError::Dimension(format!(
+                        "the combination has {} rows for {} residuals",
+                        opts.combination.len(),
+                        spec.len()
+                    )))
+                })?;
+                return row_filter(sys, row, opts, None, Some(h)).map_err(label);
+            }
             match super::Restriction::for_row(&pruner, row) {
-                None => row_filter(sys, row, opts, tuning).map_err(label),
+                None => row_filter(sys, row, opts, tuning, None).map_err(label),
                 Some(rs) => {
                     let part_set = tuning.map(|t| t.restricted(&rs.part));
-                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts, part_set.as_ref())
+                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts, part_set.as_ref(), None)
                         .map_err(label)?;
                     Ok(embed_filter(sys, &rs, flt))
                 }
