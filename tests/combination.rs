@@ -320,3 +320,102 @@ fn combination_misuse_is_diagnosed() {
     let e = f.error.as_deref().unwrap_or("");
     assert!(e.contains("does not see f2"), "{e}");
 }
+
+const OSC: &str = r#"
+transfer Osc (s) {
+    input u : control;
+    input f1 : fault;
+    input f2 : fault;
+    input w : noise;
+    output y1, y2;
+    G = [ 1/(s^2+0.4*s+4), 1, 0, 1/(s+1); (s+1)/(s^2+2*s+5), 0, 1, 0 ];
+}
+fdi Own for Osc { signature [1, 1]; combine [1, 2]; }
+fdi Placed for Osc { signature [1, 1]; combine [1, 2]; stability_degree -3; poles -5; }
+fdi Matched for Osc { match [1, 0; 0, 1]; approximate; combine [1, 0; 0, 1]; }
+"#;
+
+/// A combination whose filter has complex poles (two lightly damped
+/// modes): with no request it keeps them (order 4, the McMillan degree of
+/// `[1, 2] G_u`); a requested pole replaces one of them and the stability
+/// degree moves the rest (a pair stays a pair, or becomes its real part
+/// where one place is left), and the filter is still the combination.
+#[test]
+fn complex_poles_of_a_combination() {
+    let out = outcome(OSC, "Own");
+    let f = verified(&out);
+    assert_eq!(f.order, Some(4));
+    let want = [C64::new(-1.0, 2.0), C64::new(-0.2, 3.96f64.sqrt())];
+    for z in &want {
+        assert!(
+            f.poles.iter().any(|p| (*p - *z).abs() < 1e-8),
+            "{z:?} not among {:?}",
+            f.poles
+        );
+    }
+    let out = outcome(OSC, "Placed");
+    let f = verified(&out);
+    assert_eq!(f.order, Some(4));
+    assert!(
+        f.poles
+            .iter()
+            .any(|p| (p.re + 5.0).abs() < 1e-9 && p.im == 0.0),
+        "{:?}",
+        f.poles
+    );
+    assert!(f.poles.iter().all(|p| p.re <= -3.0 + 1e-9), "{:?}", f.poles);
+    for z in points().into_iter().skip(1) {
+        let (q, _) = q_and_r(&out, f, z);
+        let g1 = C64::ONE / (z * z + C64::real(0.4) * z + C64::real(4.0));
+        let g2 = (z + C64::ONE) / (z * z + C64::real(2.0) * z + C64::real(5.0));
+        assert!(
+            (q[1] - q[0] * C64::real(2.0)).abs() <= 1e-8 * q[0].abs(),
+            "{q:?}"
+        );
+        let want = C64::ZERO - q[0] * (g1 + g2 * C64::real(2.0));
+        assert!((q[2] - want).abs() <= 1e-8 * q[0].abs(), "{q:?}");
+    }
+}
+
+/// Approximate matching whose cone program ends at reduced accuracy
+/// (`AlmostSolved` on this plant's first row): the filter is kept, the
+/// report warns, and the error of the realized filter (swept here) is the
+/// reported one, within 1e-3 of the program's optimum and above the
+/// pointwise bound `|g| / √(1 + |g|²)` at DC, `g = 1/(s+1)` (f1 and the
+/// noise enter `y1` together): 1/√2.
+#[test]
+fn matching_at_reduced_accuracy_is_kept_and_said() {
+    let out = outcome(OSC, "Matched");
+    let f = verified(&out);
+    let m = f.matching.as_ref().unwrap();
+    if m.solver.is_some() {
+        assert!(
+            f.warnings.iter().any(|w| w.contains("reduced accuracy")),
+            "{:?}",
+            f.warnings
+        );
+    }
+    let mut swept = 0.0f64;
+    for k in 0..20_001 {
+        let om = if k == 0 {
+            0.0
+        } else {
+            1e-3 * 10f64.powf(k as f64 * 8.0 / 20_000.0)
+        };
+        let (_, r) = q_and_r(&out, f, C64::new(0.0, om));
+        let e = ((r[0] - C64::ONE).abs().powi(2) + r[1].abs().powi(2) + r[2].abs().powi(2)).sqrt();
+        swept = swept.max(e);
+    }
+    assert!(
+        (swept - m.error).abs() <= 1e-4 * m.error,
+        "{swept} vs {}",
+        m.error
+    );
+    let grid = m.grid_gamma.unwrap();
+    assert!(
+        (grid - m.error).abs() <= 1e-3 * m.error,
+        "{grid} vs {}",
+        m.error
+    );
+    assert!(m.error >= 0.5f64.sqrt() * (1.0 - 1e-6), "{}", m.error);
+}

@@ -948,6 +948,11 @@ pub fn run(
                 {
                     warnings.push(format!("tuning: {note}"));
                 }
+                if let Some(st) = f.matching.as_ref().and_then(|m| m.solver.as_ref()) {
+                    warnings.push(format!(
+                        "matching: the cone program stopped at reduced accuracy ({st}); the error reported is the realized filter's"
+                    ));
+                }
                 let dc = Some(gains);
                 let ok = v.passed();
                 FilterReport {

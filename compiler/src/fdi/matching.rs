@@ -364,12 +364,15 @@ fn row(
         None => reference.clone(),
     };
     let reference = &reference;
-    let (coords, program_gamma) = match opts.matching_norm {
-        MatchNorm::H2 => h2_program(
-            &channels,
-            &on_fault_and_noise(reference, fw.len()),
-            &opts.tol,
-        )?,
+    let (coords, program_gamma, solver) = match opts.matching_norm {
+        MatchNorm::H2 => {
+            let (c, g) = h2_program(
+                &channels,
+                &on_fault_and_noise(reference, fw.len()),
+                &opts.tol,
+            )?;
+            (c, g, None)
+        }
         MatchNorm::Hinf => hinf_program(&pb, plant_range, space, &ext, &fw, f.len(), reference)?,
     };
     let element = space.element(&coords);
@@ -425,6 +428,7 @@ fn row(
             m_dc: 1.0,
             m_peak: 1.0,
             grid_gamma: Some(program_gamma),
+            solver,
             norm: Some(opts.matching_norm),
             update,
         }),
@@ -441,7 +445,7 @@ fn hinf_program(
     fw: &[usize],
     nf: usize,
     reference: &DescriptorSystem,
-) -> Result<(Vec<f64>, f64), NumError> {
+) -> Result<(Vec<f64>, f64, Option<String>), NumError> {
     let (n, pe) = (space.dim(), pb.pe());
     let mus = &space.poles;
     // The grid: DC and 200 points two decades beyond the plant's range
@@ -514,11 +518,16 @@ fn hinf_program(
         offsets,
     };
     let sol = pr.solve();
-    if !sol.solved {
+    // A solve stopped at reduced accuracy still gives a decoupling filter
+    // (every element of the space decouples); its error is measured on the
+    // realized filter, and the report says how the solve ended.
+    let usable =
+        sol.status == "AlmostSolved" && sol.t.is_finite() && sol.c.iter().all(|x| x.is_finite());
+    if !sol.solved && !usable {
         return Err(NumError::Undefined(format!(
             "the matching program was not solved ({})",
             sol.status
         )));
     }
-    Ok((sol.c, sol.t))
+    Ok((sol.c, sol.t, (!sol.solved).then_some(sol.status)))
 }

@@ -143,7 +143,8 @@ pub fn placed_poles(k: usize, defaults: &[C64], opts: &FdiOptions, ts: Option<f6
             let Some(z) = it.next() else { break };
             if z.im == 0.0 {
                 out.push(place(z));
-            } else if z.im > 0.0 || it.peek().is_none() {
+            } else if z.im > 0.0 || !it.peek().is_some_and(|w| w.re == z.re && w.im == -z.im) {
+                // (An upper member, or a lone one: its pair.)
                 if out.len() + 2 <= k {
                     let zp = place(C64::new(z.re, z.im.abs()));
                     out.push(zp);
@@ -159,8 +160,12 @@ pub fn placed_poles(k: usize, defaults: &[C64], opts: &FdiOptions, ts: Option<f6
         }
     };
     take(&mut out, &mut opts.poles.iter().copied(), false);
+    // The requested poles replace the first defaults (real ones first: a
+    // pair cut in two by the count is kept whole while it fits).
     let skip = out.len();
-    take(&mut out, &mut defaults.iter().copied().skip(skip), true);
+    let mut ordered: Vec<C64> = defaults.iter().copied().filter(|z| z.im == 0.0).collect();
+    ordered.extend(defaults.iter().copied().filter(|z| z.im != 0.0));
+    take(&mut out, &mut ordered.into_iter().skip(skip), true);
     out
 }
 
@@ -684,6 +689,11 @@ pub struct MatchReport {
     /// Approximate matching: Varga's updating factor of the row, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub update: Option<super::matching::UpdateFactor>,
+    /// Approximate matching: how the cone program ended when not `Solved`
+    /// (`AlmostSolved`: reduced accuracy, the filter kept and its error
+    /// measured on its realization).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<String>,
 }
 
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
@@ -843,6 +853,7 @@ pub fn emmsyn(
                 grid_gamma: None,
                 norm: None,
                 update: None,
+                solver: None,
             });
             Ok(flt)
         })
