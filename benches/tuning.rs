@@ -53,6 +53,7 @@ fn setup() -> (
         frequencies: 100,
         weights,
         peaks: false,
+        extra_order: 0,
     };
     (sys, p.options, set)
 }

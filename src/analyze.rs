@@ -399,8 +399,13 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
             ));
         } else if let Some(m) = &f.matching {
+            // (A dynamic reference: its row's DC gains, and the space named.)
+            let (row, via) = match &m.basis {
+                Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
+                None => ("", String::new()),
+            };
             s.push_str(&format!(
-                "{}matching (row {}): R_f = m(s)·[{}], m(0) = {}, peak |m| = {}, matching error {}\n",
+                "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, m(0) = {}, peak |m| = {}, matching error {}\n",
                 if md { "\n" } else { "    " },
                 f.row,
                 m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),

@@ -159,8 +159,7 @@ fn ex5_3_afdp_gap() {
 /// `γ = √2/2`, which no stable filter beats: at DC the first residual's
 /// error is `(g₀ − 1, 0, g₀)` for some `g₀`, of norm at least `1/√2`. The
 /// reported H∞ norm of the realized error system agrees with the grid
-/// program's optimum, and the second residual matches its fault (the
-/// finite basis leaves a small error).
+/// program's optimum, and the second residual matches its fault.
 #[test]
 fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
     let out = outcome(SRC, "Ex5_5Ammp");
@@ -179,8 +178,10 @@ fn ex5_5_approximate_matching_reaches_the_printed_optimum() {
         "{grid} vs {}",
         m1.error
     );
+    // (Measured 1.0e-6: the product space matches it; the design points'
+    // space alone left about 1e-3.)
     let m2 = out.report.bank[1].matching.as_ref().unwrap();
-    assert!(m2.error < 1e-2, "{}", m2.error);
+    assert!(m2.error < 1e-5, "{}", m2.error);
     // The first residual is blind to f2: the optimum does not use it.
     let dc = out.report.bank[0].dc_gains.as_ref().unwrap();
     assert!(dc[1].abs() < 1e-6 * dc[0].abs(), "{dc:?}");
@@ -642,15 +643,18 @@ fn discrete_designs_have_coinner_noise() {
 const AMMP_ORACLE_HINF: [f64; 2] = [0.199375934658, 0.41566071513];
 const AMMP_ORACLE_H2: [f64; 2] = [0.476661254753, 1.01041919093];
 
-/// The synthesis searches a finite space of filters: its errors are upper
-/// bounds of the infima, never below them; on case 9 they are within 30 %
-/// (measured: 21–23 %, the space's poles beyond the stability degree −10
-/// and four design points above the least order).
+/// The synthesis searches finite spaces of filters: its errors are upper
+/// bounds of the infima, never below them. On case 9 the product space
+/// (the space spanning the nullspace times eight orthonormal functions,
+/// every pole beyond the stability degree −10) is within 1 % of the H∞
+/// infima and 5 % of the H2 ones (measured 2026-12-17: +0.25 % and
+/// +0.001 %; +3.1 % and +3.7 %; the design points' space alone gave
+/// 19–23 %).
 #[test]
 fn case9_errors_are_above_the_independent_infima() {
-    for (spec, oracle) in [
-        ("Ex5_16Ammp", AMMP_ORACLE_HINF),
-        ("Ex5_17Ammp", AMMP_ORACLE_H2),
+    for (spec, oracle, within) in [
+        ("Ex5_16Ammp", AMMP_ORACLE_HINF, 1.01),
+        ("Ex5_17Ammp", AMMP_ORACLE_H2, 1.05),
     ] {
         let out = outcome(EX5_16, spec);
         for (f, inf) in out.report.bank.iter().zip(oracle) {
@@ -662,7 +666,7 @@ fn case9_errors_are_above_the_independent_infima() {
                 m.error
             );
             assert!(
-                m.error <= inf * 1.3,
+                m.error <= inf * within,
                 "{spec} row {}: {} against the infimum {inf}",
                 f.row,
                 m.error

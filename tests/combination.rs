@@ -268,8 +268,8 @@ fdi Detect for Integrating { signature [1, 1]; combine [1, -1]; stability_degree
 }
 
 /// A misused combination is an error with a hint: the wrong number of
-/// columns or rows, disturbances or excluded faults to decouple, a zero
-/// row, a conflict with `approximate optimal`, `tune` or exact matching,
+/// columns or rows, disturbances to decouple, achievable signatures, a
+/// zero row, a conflict with `approximate optimal`, `tune` or exact matching,
 /// and a combination blind to a fault of its residual.
 #[test]
 fn combination_misuse_is_diagnosed() {
@@ -283,8 +283,8 @@ fn combination_misuse_is_diagnosed() {
             "2 rows for 1 residuals",
         ),
         (
-            "signature [1, 0; 0, 1]; combine [1, 0; 0, 1];",
-            "cannot decouple the faults",
+            "signature achievable; combine [1, 0];",
+            "not known before the analysis",
         ),
         (
             "signature [1, 1]; combine [0, 0];",
@@ -418,4 +418,54 @@ fn matching_at_reduced_accuracy_is_kept_and_said() {
         m.error
     );
     assert!(m.error >= 0.5f64.sqrt() * (1.0 - 1e-6), "{}", m.error);
+}
+
+/// Case "4c" (Ex. 5.9, `nullspace = false`, `rdim = 2`, `HDesign = [1 0]`,
+/// poles −2, −3, smarg = sdeg = −2) as two residuals, the components of
+/// Varga's residual vector: Varga asserts the structure `[S; S2] =
+/// [1 0; 0 1]` and the gap as measured. The first component is
+/// `y1 − G_u1 u` (it reads neither `y2` nor, through it, f2), made co-inner
+/// against the noise: its gap is the stability degree's 2 (the scalar
+/// problem of case 10a); the second is `y2 − G_u2 u`, which the noise does
+/// not reach (gap ∞). A combination that sees a fault its row excludes is
+/// an error naming it.
+#[test]
+fn case_4c_residual_components() {
+    let out = outcome(SRC, "Ex5_9");
+    assert_eq!(out.report.bank.len(), 2);
+    for (i, f) in out.report.bank.iter().enumerate() {
+        assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
+        let gains = f.fault_gains.as_ref().unwrap();
+        assert!(
+            gains[i] > 0.1 && gains[1 - i] < 1e-9,
+            "row {}: {gains:?}",
+            i + 1
+        );
+        for z in points().into_iter().skip(1) {
+            let (q, r) = q_and_r(&out, f, z);
+            let (g1, g2) = gu(z);
+            let g = if i == 0 { g1 } else { g2 };
+            assert!(q[1 - i].abs() <= 1e-12 * q[i].abs(), "row {}: {q:?}", i + 1);
+            assert!(
+                (q[2] + q[i] * g).abs() <= 1e-8 * q[i].abs(),
+                "row {}: {q:?}",
+                i + 1
+            );
+            if i == 1 {
+                assert!(
+                    r[2].abs() <= 1e-12 * r[1].abs(),
+                    "noise reaches row 2: {r:?}"
+                );
+            }
+        }
+    }
+    let gap = out.report.bank[0].approximate.as_ref().unwrap().gap;
+    assert!((gap - 2.0).abs() < 1e-6, "{gap}");
+    assert!(out.report.bank[1]
+        .fault_to_noise_gap
+        .is_none_or(|g| g.is_infinite()));
+    let src = format!("{SRC}\nfdi Sees for Ex5_5 {{ signature [1, 0]; combine [1, 1]; }}\n");
+    let out = outcome(&src, "Sees");
+    let e = out.report.bank[0].error.as_deref().unwrap_or("");
+    assert!(e.contains("sees f2, which the row excludes"), "{e}");
 }

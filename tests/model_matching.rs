@@ -90,3 +90,99 @@ fn ex5_13_diagonal_reference() {
         assert!((rf[0] - rf[1]).abs() <= 1e-10 * peak, "{rf:?}");
     }
 }
+
+/// `R_f(z)` and `R_u(z)` of every residual of `spec` at `z`, from the
+/// emitted filter and the plant.
+fn responses_at(out: &fdic_compiler::pipeline::Outcome, z: C64) -> Vec<(Vec<C64>, Vec<C64>)> {
+    let sys = &out.system;
+    let ext = fdic_compiler::fdi::extended(sys);
+    let [u, _, f, _, _] = fdic_compiler::fdi::group_ranges(&sys.groups);
+    let gv = ext.eval(z).unwrap();
+    out.report
+        .bank
+        .iter()
+        .map(|r| {
+            let qv = r.q.as_ref().expect("verified").eval(z).unwrap();
+            let at = |j: usize| (0..qv[0].len()).fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j]);
+            (f.clone().map(at).collect(), u.clone().map(at).collect())
+        })
+        .collect()
+}
+
+/// Exact matching of a dynamic reference (`match BLOCK;` without
+/// `approximate`): on Ex. 5.13 with `M_r(s) = [1/(s+1), 2/(s+3); 0,
+/// 1/(s+1)]`, every residual is verified, decouples the controls, and its
+/// fault response is parallel to its row of `M_r(jω)` at every frequency
+/// (`|R_f1 M_r2 − R_f2 M_r1| ≈ 0`, computed from the emitted filter and
+/// the plant's transfer functions). The first row couples the faults with
+/// different dynamics, so its residual has a higher order than the
+/// constant row's (3 against 1). The metamorphic check: the row times a
+/// stable scalar, `(s+2)/(s+5)`, is the same direction, and gives the same
+/// orders and an exact match too.
+#[test]
+fn dynamic_reference_is_matched_exactly() {
+    let path = "models/examples/ex5_13_emmp.ema";
+    let scaled = r#"
+transfer Ex5_13RefScaled (s) {
+    input f1, f2 : fault;
+    output r1, r2;
+    G = [ (s+2)/((s+1)*(s+5)), 2*(s+2)/((s+3)*(s+5));
+          0,                    1/(s+1) ];
+}
+fdi Scaled for Ex5_13 { match Ex5_13RefScaled; stability_degree -1; }
+"#;
+    let src = std::fs::read_to_string(path).unwrap() + scaled;
+    let file = fdic_grammar::parse(&src).expect("parses");
+    let mr = |s: C64| -> [[C64; 2]; 2] {
+        let one = C64::ONE;
+        [
+            [one / (s + one), C64::real(2.0) / (s + C64::real(3.0))],
+            [C64::ZERO, one / (s + one)],
+        ]
+    };
+    let mut orders = Vec::new();
+    for spec in ["Ex5_13Dynamic", "Scaled"] {
+        let out =
+            fdic_compiler::pipeline::run(&src, &file, spec, Default::default()).expect("runs");
+        for r in &out.report.bank {
+            assert_eq!(
+                r.status.as_str(),
+                "verified",
+                "{spec} row {}: {:?}",
+                r.row,
+                r.error
+            );
+            let m = r.matching.as_ref().unwrap();
+            assert!(
+                m.error < 1e-10,
+                "{spec} row {}: matching error {}",
+                r.row,
+                m.error
+            );
+        }
+        orders.push(
+            out.report
+                .bank
+                .iter()
+                .map(|r| r.order.unwrap())
+                .collect::<Vec<_>>(),
+        );
+        for w in [0.05, 0.7, 3.0, 40.0] {
+            let z = C64::new(0.0, w);
+            let m = mr(z);
+            for (i, (rf, ru)) in responses_at(&out, z).into_iter().enumerate() {
+                let size = rf.iter().map(|x| x.abs()).fold(0.0, f64::max);
+                assert!(size > 1e-6, "{spec} row {} blind at {w}", i + 1);
+                let cross = (rf[0] * m[i][1] - rf[1] * m[i][0]).abs();
+                let scale = size * (m[i][0].abs() + m[i][1].abs());
+                assert!(cross <= 1e-9 * scale, "{spec} row {} at {w}: {rf:?}", i + 1);
+                assert!(
+                    ru.iter().all(|x| x.abs() <= 1e-9 * size.max(1.0)),
+                    "{spec}: {ru:?}"
+                );
+            }
+        }
+    }
+    assert_eq!(orders[0], vec![3, 1]);
+    assert_eq!(orders[0], orders[1]);
+}

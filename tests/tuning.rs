@@ -391,3 +391,76 @@ fn tuning_confirmed_on_nonlinear_monte_carlo_runs() {
     );
     assert!(tuned["fault_free_false_alarms"].as_u64() == Some(0));
 }
+
+/// `tune over SET, extra_order = 1;`: the program runs over the decoupling
+/// filters one order above the least (a space that holds the least-order
+/// filters with the same placed poles: its first points are theirs), and
+/// starts from the untuned least-order filter, so its "before" is that
+/// filter's figure and its result is never worse than the least-order
+/// tuning's. On the EMA the leakage near DC bounds every order alike and
+/// the least-order filter is kept, saying why; on the redundant variant the
+/// larger program ends `AlmostSolved` and the untuned least-order filter is
+/// kept (verified, at the least order), never the larger space's first
+/// direction.
+#[test]
+fn tuning_above_the_least_order() {
+    let spec = |model: &str, set: &str, measured: &str| {
+        format!(
+            "\nfdi TunedExtra for {model} {{ at held; {measured} known U; disturbances M_L3; faults f_w, f_I, f_x; signature [1, 1, 1]; poles -10; tune over {set}, frequencies = 100, extra_order = 1; weight U = 40 [V]; weight M_L3 = 10 [N*m]; }}\n"
+        )
+    };
+    for (file, model, set, measured) in [
+        (
+            "models/ema.ema",
+            "EmaRigid",
+            "RigidEnvelope",
+            "measured y_phi, y_w, y_I, y_x;",
+        ),
+        (
+            "models/examples/ema_redundant.ema",
+            "EmaRigidDual",
+            "Envelope",
+            "",
+        ),
+    ] {
+        let src = std::fs::read_to_string(file).unwrap() + &spec(model, set, measured);
+        let p = temp("extra", &src);
+        let (code, v, err) = analyze(p.to_str().unwrap(), "TunedExtra");
+        assert_eq!(code, 0, "{file}: {err}");
+        let (_, base, _) = analyze(file, "DetectTuned");
+        let (f, b) = (&v["bank"][0], &base["bank"][0]);
+        assert_eq!(f["status"], "verified", "{file}: {f}");
+        let (order, least) = (
+            f["order"].as_u64().unwrap(),
+            f["least_order"].as_u64().unwrap(),
+        );
+        assert!(order <= least + 1, "{file}: order {order}");
+        let (t, tb) = (&f["tuning"], &b["tuning"]);
+        assert!(
+            t["dimension"].as_u64() > tb["dimension"].as_u64(),
+            "{file}: {t}"
+        );
+        let ratio = |x: &Value| x["ratio"].as_f64().unwrap();
+        let (before, base_before) = (ratio(&t["before"]), ratio(&tb["before"]));
+        assert!(
+            (before - base_before).abs() <= 1e-6 * base_before,
+            "{file}: {before} vs {base_before}"
+        );
+        let base_after = ratio(&tb["after"]);
+        if t["applied"].as_bool().unwrap() {
+            assert!(
+                ratio(&t["after"]) <= base_after * (1.0 + 1e-6),
+                "{file}: {t}"
+            );
+        } else {
+            assert_eq!(order, least, "{file}");
+            assert!(
+                t["note"]
+                    .as_str()
+                    .is_some_and(|n| n.contains("least-order filter is kept")),
+                "{file}: {t}"
+            );
+        }
+        let _ = std::fs::remove_file(p);
+    }
+}

@@ -100,6 +100,9 @@ pub struct TuneReq {
     /// beyond it on each side).
     pub from: Option<f64>,
     pub to: Option<f64>,
+    /// `extra_order = N`: the tuning may raise each filter's order by up to
+    /// `N` above the least (default 0: the least-order filters only).
+    pub extra_order: usize,
     pub span: fdic_grammar::Span,
 }
 
@@ -199,7 +202,8 @@ fn combination_checks(
         ));
     }
     // The residuals' rows: a reference's (approximate matching decouples
-    // no fault), else the signature's, each of which must see every fault.
+    // no fault), else the signature's (a combination decouples no fault:
+    // the synthesis checks that it sees exactly the row's).
     let rows: Option<Vec<Vec<bool>>> = match (&p.matching, &p.signature) {
         (Some(m), _) => Some(vec![vec![true; faults.len()]; m.len()]),
         (None, _) if p.matching_block.is_some() => None,
@@ -209,16 +213,17 @@ fn combination_checks(
                 .map(|i| (0..faults.len()).map(|j| i == j).collect())
                 .collect(),
         ),
-        (None, SignatureReq::Achievable) => Some(vec![vec![false]]),
-    };
-    if let Some(rows) = rows {
-        if rows.iter().any(|r| r.iter().any(|&b| !b)) {
+        (None, SignatureReq::Achievable) => {
             diags.push(bad(
                 at,
-                "a combination of y − G_u u sees every fault: it cannot decouple the faults a signature row excludes",
-                "give a signature whose rows detect every fault (`signature [1, 1];`), or remove `combine`",
+                "the achievable signatures are not known before the analysis: a combination needs the residuals' rows",
+                "give the signature (`signature [1, 0; 0, 1];`), one combination row per residual",
             ));
-        } else if rows.len() != h.len() {
+            None
+        }
+    };
+    if let Some(rows) = rows {
+        if rows.len() != h.len() {
             diags.push(bad(
                 at,
                 format!(
@@ -1042,6 +1047,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         frequencies: DEFAULT_TUNE_FREQUENCIES,
                         from: None,
                         to: None,
+                        extra_order: 0,
                         span: item.span,
                     };
                     for (name, e) in params {
@@ -1057,6 +1063,18 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                                     .hint("e.g. `tune over Envelope, frequencies = 100;`"));
                                 }
                                 t.frequencies = v as usize;
+                            }
+                            "extra_order" => {
+                                let v = number(e, false)?;
+                                if !(v >= 0.0 && v.fract() == 0.0 && v <= 20.0) {
+                                    return Err(Diagnostic::error(
+                                        Code::BadModelSet,
+                                        e.span,
+                                        format!("the extra order is a whole number from 0 to 20 (got {v})"),
+                                    )
+                                    .hint("e.g. `tune over Envelope, extra_order = 1;`: filters up to one order above the least"));
+                                }
+                                t.extra_order = v as usize;
                             }
                             "from" | "to" => {
                                 let (v, _) = frequency(e, "a frequency of the tuning grid")?;
@@ -1082,9 +1100,9 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                                 )
                                 .suggest(
                                     &name.name,
-                                    ["frequencies", "from", "to"],
+                                    ["frequencies", "from", "to", "extra_order"],
                                     Some(
-                                        "`tune over SET, frequencies = N, from = W1, to = W2;`"
+                                        "`tune over SET, frequencies = N, from = W1, to = W2, extra_order = K;`"
                                             .into(),
                                     ),
                                 ))

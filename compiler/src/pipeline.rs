@@ -500,7 +500,6 @@ pub struct Outcome {
 /// linearized, one system per output, its inputs the model's faults.
 fn reference_rows(
     file: &fdic_grammar::ast::File,
-    p: &FdiProblem,
     b: &fdic_grammar::ast::Ident,
     mf: usize,
 ) -> Result<Vec<DescriptorSystem>, PipelineError> {
@@ -511,15 +510,6 @@ fn reference_rows(
             Diagnostic::error(Code::BadSpecification, b.span, msg).hint(hint)
         ])
     };
-    if !p.options.approximate {
-        return Err(bad(
-            format!(
-                "the reference `{}` is dynamic: it is matched approximately",
-                b.name
-            ),
-            "add `approximate;` (exact matching takes a constant matrix, `match [1, 0; 0, 1];`)",
-        ));
-    }
     let mut m = crate::lower(file, &b.name).map_err(Diagnostics)?;
     let lin = crate::linearize(&mut m, None).map_err(|d| Diagnostics(vec![d]))?;
     let g = lin.system;
@@ -683,6 +673,7 @@ fn tuning_set(
         frequencies: t.frequencies,
         weights,
         peaks: false,
+        extra_order: t.extra_order,
     })
 }
 
@@ -774,9 +765,23 @@ pub fn run(
         }
     };
     // `match BLOCK;`: the reference's rows, and the signature their supports.
+    // (A discrete design matches the reference sampled as the plant is.)
     let reference_rows: Option<Vec<DescriptorSystem>> = match &p.matching_block {
         None => None,
-        Some(b) => Some(reference_rows(file, &p, b, mf)?),
+        Some(b) => Some(
+            reference_rows(file, b, mf)?
+                .into_iter()
+                .map(|r| match (sys.ts, r.ts) {
+                    (Some(ts), None) => zoh_sampled(&r, ts, &opts.tol).map_err(|e| {
+                        Failed(format!(
+                            "specification `{name}`: sampling the reference `{}` failed: {e}",
+                            b.name
+                        ))
+                    }),
+                    _ => Ok(r),
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
     };
     let rows: Vec<Vec<bool>> = match &p.signature {
         _ if reference_rows.is_some() => reference_rows
@@ -855,7 +860,12 @@ pub fn run(
                 "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
             )));
         }
-        crate::fdi::matching::ammsyn(&sys, refs, &opts)
+        if opts.approximate {
+            crate::fdi::matching::ammsyn(&sys, refs, &opts)
+        } else {
+            let block = p.matching_block.as_ref().map_or("M_r", |b| b.name.as_str());
+            crate::fdi::dynamic_matching::emmsyn_dynamic(&sys, refs, block, &opts)
+        }
     } else if let Some(mr) = &p.matching {
         if p.tune.is_some() {
             return Err(Failed(format!(
@@ -915,7 +925,10 @@ pub fn run(
                     chk[i].least_order.unwrap_or(0)
                 };
                 // A combination's filter has the combination's order.
-                let base = f.combination.as_ref().map_or(least, |c| c.order);
+                // A combination's filter has the combination's order; a tuned
+                // one may rise by the tuning's extra order.
+                let extra = p.tune.as_ref().map_or(0, |t| t.extra_order);
+                let base = f.combination.as_ref().map_or(least + extra, |c| c.order);
                 let mut limit = base + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
                 // Approximate matching: its order is the space it searched,
                 // its structure the one it achieved (no structure is exact).

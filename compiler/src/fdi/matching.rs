@@ -16,6 +16,23 @@
 //! the report gives the grid's optimum and the H∞ norm of the realized
 //! filter's error system (computed on its state-space form).
 //!
+//! The product space (continuous time): the space `V_ε` of the largest
+//! minimal index (whose elements span the nullspace; with `combine`, the
+//! combination) times Takenaka–Malmquist functions `1, φ₀ … φ₇`
+//! (orthonormal in H2, real poles geometric from the design points'
+//! range, kept apart from the design points). (`V_K` times the functions
+//! was tried: its filters' realizations cancel, their errors depend on the
+//! realization of the plant.) A product of a decoupling row and a scalar decouples
+//! exactly, so the space grows without the partial fractions of more
+//! design points (which lose exact decoupling to rounding). The program
+//! runs on an orthonormal basis of the products' span; the filter is
+//! realized with order `K + 8` and exact poles ([`product_filter`]), and
+//! its decoupling refined by a projection with its poles fixed
+//! ([`refine_decoupling`]). It replaces the design points' filter when its
+//! realized error is smaller by [`PRODUCT_GAIN`] and it decouples within
+//! half the verification's limit. On Ex. 5.16 this moves the errors from
+//! 21 % and 23 % above the independent infima to 0.25 % and 0.001 %.
+//!
 //! `approximate, norm = h2;` minimizes the H2 norm instead, exactly over
 //! `V_K`: with the basis' error channels and the reference stacked in one
 //! realization `(A, B, C, D)` and `P` its controllability Gramian
@@ -311,7 +328,9 @@ fn row(
         .ok_or_else(|| NumError::Undefined("no decoupling filter sees the faults".into()))?;
     // The space: V_K, or with a combination `q Q_h` (`q` of order
     // EXTRA_ORDER over the points beyond the combination's own).
-    let (an, space, combined) = match combination {
+    // The product space's factor (below): the combination itself, or the
+    // space of the largest minimal index (which spans the nullspace).
+    let (an, space, combined, base) = match combination {
         Some(h) => {
             let cmb = super::combination::Combination::new(&model, h, opts)?;
             let (mus, an) = super::combination::points(&pb, opts, cmb.order() + EXTRA_ORDER)?;
@@ -320,14 +339,28 @@ fn row(
                 row: h.to_vec(),
                 order: mus.len(),
             };
-            (an, space, Some(report))
+            let base = cmb
+                .design(&mus[..cmb.order()], &pb.out_scale)
+                .ok()
+                .map(|d| d.space);
+            (an, space, Some(report), base)
         }
         None => {
             let an = search(&pb, opts, Until::Order(least + EXTRA_ORDER))?;
             let space = an.design.as_ref().map(|d| d.space.clone()).ok_or_else(|| {
                 NumError::Undefined("the space of decoupling filters is empty".into())
             })?;
-            (an, space, None)
+            let top = search(&pb, opts, Until::AllIndices)?
+                .degrees
+                .iter()
+                .copied()
+                .max()
+                .unwrap_or(least)
+                .max(least);
+            let base = search(&pb, opts, Until::Order(top))
+                .ok()
+                .and_then(|a| a.design.map(|d| d.space));
+            (an, space, None, base)
         }
     };
     let space = &space;
@@ -385,27 +418,52 @@ fn row(
         }
         q.d[(0, c)] *= sc;
     }
-    let mut q = crate::numerics::gss2ss(&crate::numerics::gminreal(&q, &opts.tol)?, &opts.tol)?;
-    q.input_names = ext.output_names.clone();
-    q.groups = InputGroups {
-        controls: pe,
-        ..Default::default()
+    let measure = |q: &DescriptorSystem, reduce: bool| {
+        measured(q, &ext, &ge_fw, reference, fw.len(), opts, reduce)
     };
-    let q = crate::numerics::ops::balance_states(&q);
-    let r = series(&ge_fw, &q)?;
-    // The error system [R_f − M_r,i, R_w] and its norm.
-    let mut neg = on_fault_and_noise(reference, fw.len());
-    neg.c = &neg.c * -1.0;
-    neg.d = &neg.d * -1.0;
-    neg.ts = r.ts;
-    neg.input_names = r.input_names.clone();
-    neg.output_names = r.output_names.clone();
-    neg.groups = r.groups;
-    let err = crate::numerics::ops::parallel(&r, &neg)?;
-    let gamma = match opts.matching_norm {
-        MatchNorm::Hinf => crate::numerics::norms::hinf_norm(&err, None, &opts.tol)?.0,
-        MatchNorm::H2 => crate::numerics::norms::h2_norm(&err, &opts.tol)?,
-    };
+    let (mut q, mut r, mut gamma) = measure(&q, true)?;
+    let (mut program_gamma, mut solver, mut basis) = (
+        program_gamma,
+        solver,
+        format!("V_{} ({} design points)", mus.len(), mus.len()),
+    );
+    // The product space (continuous time): the space that spans the
+    // nullspace (or the combination) times the orthonormal functions; its
+    // filter wins when its realized error is smaller by PRODUCT_GAIN and it
+    // decouples within half the verification's limit.
+    for factor in base.iter().filter(|_| pb.ts.is_none()) {
+        let Some((qp, rp, g, gp, sp, label)) = product_candidate(
+            factor,
+            &pb,
+            plant_range,
+            &ge_fw,
+            reference,
+            f.len(),
+            opts,
+            &measure,
+        ) else {
+            continue;
+        };
+        // Refined (on its minimal realization, then measured as it is) only
+        // when it leaks: the projection moves the filter off the optimum.
+        let limit = 0.5 * super::verify::DECOUPLING_LIMIT;
+        let leak_of = |q: &DescriptorSystem| -> Result<f64, NumError> {
+            Ok(super::verify::decoupling_residual(sys, q, &series(&ext, q)?, opts).0)
+        };
+        let (qp, rp, g, leak) = match leak_of(&qp)? {
+            leak if leak <= limit => (qp, rp, g, leak),
+            _ => {
+                let Ok((qr, rr, gr)) = measure(&refine_decoupling(&qp, sys, opts), false) else {
+                    continue;
+                };
+                let leak = leak_of(&qr)?;
+                (qr, rr, gr, leak)
+            }
+        };
+        if g < gamma * (1.0 - PRODUCT_GAIN) && leak <= limit {
+            (q, r, gamma, program_gamma, solver, basis) = (qp, rp, g, gp, sp, label);
+        }
+    }
     let dc = crate::numerics::ops::dc_gain_entries(reference, &opts.tol);
     let structure = super::spec::filter_weak_structure(&q, sys, opts);
     let poles = crate::numerics::pencil::system_poles(&q, &opts.tol).finite_eigenvalues;
@@ -429,10 +487,560 @@ fn row(
             m_peak: 1.0,
             grid_gamma: Some(program_gamma),
             solver,
+            basis: Some(basis),
             norm: Some(opts.matching_norm),
             update,
         }),
     })
+}
+
+/// The number of orthonormal functions of the product space.
+pub const ORTHONORMAL_TERMS: usize = 8;
+/// A product space's filter (of higher order) replaces the space's own
+/// only when its error is smaller by this fraction.
+pub const PRODUCT_GAIN: f64 = 1e-3;
+/// The relative distance kept between the functions' poles and the design
+/// points (close poles make the filter's partial fractions cancel).
+const SEPARATION: f64 = 0.05;
+
+/// A realized filter (inputs unscaled): minimal, standard, balanced, named;
+/// its internal form `R` and the norm of its error `[R_f − M_r,i, R_w]`.
+fn measured(
+    q: &DescriptorSystem,
+    ext: &DescriptorSystem,
+    ge_fw: &DescriptorSystem,
+    reference: &DescriptorSystem,
+    mfw: usize,
+    opts: &FdiOptions,
+    reduce: bool,
+) -> Result<(DescriptorSystem, DescriptorSystem, f64), NumError> {
+    let pe = ext.noutputs();
+    let mut q = if reduce {
+        crate::numerics::gss2ss(&crate::numerics::gminreal(q, &opts.tol)?, &opts.tol)?
+    } else {
+        q.clone()
+    };
+    q.input_names = ext.output_names.clone();
+    q.groups = InputGroups {
+        controls: pe,
+        ..Default::default()
+    };
+    let q = crate::numerics::ops::balance_states(&q);
+    let r = series(ge_fw, &q)?;
+    let mut neg = on_fault_and_noise(reference, mfw);
+    neg.c = &neg.c * -1.0;
+    neg.d = &neg.d * -1.0;
+    neg.ts = r.ts;
+    neg.input_names = r.input_names.clone();
+    neg.output_names = r.output_names.clone();
+    neg.groups = r.groups;
+    let err = crate::numerics::ops::parallel(&r, &neg)?;
+    let gamma = match opts.matching_norm {
+        MatchNorm::Hinf => crate::numerics::norms::hinf_norm(&err, None, &opts.tol)?.0,
+        MatchNorm::H2 => crate::numerics::norms::h2_norm(&err, &opts.tol)?,
+    };
+    Ok((q, r, gamma))
+}
+
+/// `m` real poles `−a₀ … −a_{m−1}`, increasing geometrically from the
+/// design range's low end (which a stability degree has moved beyond it)
+/// by the ratio that spans the range (at least 1.251), those within a
+/// relative [`SEPARATION`] of a design point `mus` skipped (the filter's
+/// realization needs the design points apart from the functions' poles).
+fn orthonormal_poles(range: (f64, f64), m: usize, mus: &[f64]) -> Vec<f64> {
+    // (The search's design points lie in [lo/2, 2 hi].)
+    let (lo, hi) = (range.0.max(1e-12) / 2.0, 2.0 * range.1.max(range.0));
+    // (At least 1.251, not 1.25: no pole on a tie of the printed digits.)
+    let ratio = (hi / lo).powf(1.0 / (m.max(2) - 1) as f64).max(1.251);
+    let mut out = Vec::with_capacity(m);
+    let mut a = lo;
+    while out.len() < m {
+        if !mus.iter().any(|&mu| (mu + a).abs() <= SEPARATION * a) {
+            out.push(a);
+        }
+        a *= ratio;
+    }
+    out
+}
+
+/// `φ_m(z)` of [`orthonormal_network`]:
+/// `√(2a_m) Π_{l<m} (z − a_l) / Π_{l≤m} (z + a_l)`.
+fn orthonormal_value(a: &[f64], m: usize, z: C64) -> C64 {
+    let num = (0..m).fold(C64::real((2.0 * a[m]).sqrt()), |acc, l| {
+        acc * (z - C64::real(a[l]))
+    });
+    (0..=m).fold(num, |acc, l| acc / (z + C64::real(a[l])))
+}
+
+/// The filter `Σ_k f_k B̃_k` of product coordinates `coords` (`f₀ = 1`,
+/// `f_{j+1} = φ_j`, `B̃_k = Σ_e θ_{e,k} B_e` in `space`, scaled
+/// coordinates) in a realization of order `K + m` with exact poles: with
+/// `B̃_k = D̃_k + Σᵢ R̃_{k,i}/(s − μᵢ)`,
+///
+/// `Q = D̃₀ + Σᵢ ρᵢ/(s − μᵢ) + Σ_j τ_j φ_j`,  `ρᵢ = Σ_k f_k(μᵢ) R̃_{k,i}`,
+///
+/// the rest strictly proper with poles at the `−a_j` alone: the transposed
+/// chain of [`orthonormal_network`] with an input matrix in closed form
+/// (below). The design points are diagonal states (no partial fractions
+/// between close poles, no fitting).
+fn product_filter(
+    space: &crate::numerics::annihilator::Annihilators,
+    coords: &[f64],
+    a: &[f64],
+    pe: usize,
+) -> DescriptorSystem {
+    let (ne, m, mus) = (space.dim(), a.len(), &space.poles);
+    let k = mus.len();
+    let parts: Vec<Vec<f64>> = (0..=m)
+        .map(|f| {
+            let th: Vec<f64> = (0..ne).map(|e| coords[e * (m + 1) + f]).collect();
+            space.element(&th)
+        })
+        .collect();
+    let f_at = |f: usize, z: C64| {
+        if f == 0 {
+            C64::ONE
+        } else {
+            orthonormal_value(a, f - 1, z)
+        }
+    };
+    let d0 = &parts[0][..pe];
+    let mut rho = vec![vec![0.0; pe]; k];
+    for (i, &mu) in mus.iter().enumerate() {
+        for (f, part) in parts.iter().enumerate() {
+            let w = f_at(f, C64::real(mu)).re;
+            for c in 0..pe {
+                rho[i][c] += w * part[(i + 1) * pe + c];
+            }
+        }
+    }
+    // The functions' part, exactly: with φ_j = c_j (sI − A)⁻¹ b (the chain),
+    // `(φ_j(s) − φ_j(μ))/(s − μ) = −c_j (sI − A)⁻¹ (μI − A)⁻¹ b`, so in the
+    // transposed chain `bᵀ (sI − Aᵀ)⁻¹ B_T` the input matrix is
+    // `B_T = Σ_j c_jᵀ D̃_{j+1} − Σ_{i,j} (μᵢI − Aᵀ)⁻¹ c_jᵀ R̃_{j+1,i}`.
+    let net = orthonormal_network(a);
+    let ct = Mat::from_fn(m, m, |r, j| net.c[(j + 1, r)]);
+    let mut bt = Mat::from_fn(m, pe, |r, c| {
+        (0..m).map(|j| ct[(r, j)] * parts[j + 1][c]).sum()
+    });
+    for (i, &mu) in mus.iter().enumerate() {
+        let shifted = Mat::from_fn(m, m, |r, j| {
+            f64::from(u8::from(r == j)) * mu - net.a[(j, r)]
+        });
+        let x = faer::linalg::solvers::Solve::solve(&shifted.full_piv_lu(), &ct);
+        for r in 0..m {
+            for c in 0..pe {
+                let v: f64 = (0..m)
+                    .map(|j| x[(r, j)] * parts[j + 1][(i + 1) * pe + c])
+                    .sum();
+                bt[(r, c)] -= v;
+            }
+        }
+    }
+    let nn = k + m;
+    let am = Mat::from_fn(nn, nn, |i, j| match (i < k, j < k) {
+        (true, true) if i == j => mus[i],
+        (false, false) => net.a[(j - k, i - k)],
+        _ => 0.0,
+    });
+    let bm = Mat::from_fn(
+        nn,
+        pe,
+        |i, c| {
+            if i < k {
+                rho[i][c]
+            } else {
+                bt[(i - k, c)]
+            }
+        },
+    );
+    let cm = Mat::from_fn(1, nn, |_, j| if j < k { 1.0 } else { net.b[(j - k, 0)] });
+    let dm = Mat::from_fn(1, pe, |_, c| d0[c]);
+    let mut q = DescriptorSystem::standard(am, bm, cm, dm);
+    q.output_names = vec!["r".into()];
+    q
+}
+
+/// The Takenaka–Malmquist functions of the real poles `−aᵢ`,
+/// `φ₀ = √(2a₀)/(s + a₀)`, `φᵢ = φᵢ₋₁ √(aᵢ/aᵢ₋₁) (s − aᵢ₋₁)/(s + aᵢ)`
+/// (orthonormal in H2), with the constant `1` first: one input, outputs
+/// `[1, φ₀, …, φ_{m−1}]`. The states are the functions' outputs
+/// (`xᵢ = φᵢ v`, so the controllability Gramian is `I`):
+/// `ẋᵢ = −aᵢ xᵢ + κᵢ (ẋᵢ₋₁ − aᵢ₋₁ xᵢ₋₁)`, `κᵢ = √(aᵢ/aᵢ₋₁)`, a lower
+/// triangular `A` with entries of the size of the poles.
+fn orthonormal_network(a: &[f64]) -> DescriptorSystem {
+    let m = a.len();
+    let mut am = Mat::<f64>::zeros(m, m);
+    let mut b = Mat::<f64>::zeros(m, 1);
+    for i in 0..m {
+        if i == 0 {
+            b[(0, 0)] = (2.0 * a[0]).sqrt();
+        } else {
+            let kappa = (a[i] / a[i - 1]).sqrt();
+            for j in 0..i {
+                am[(i, j)] = kappa * am[(i - 1, j)];
+            }
+            am[(i, i - 1)] -= kappa * a[i - 1];
+            b[(i, 0)] = kappa * b[(i - 1, 0)];
+        }
+        am[(i, i)] = -a[i];
+    }
+    let cm = Mat::from_fn(m + 1, m, |r, j| f64::from(u8::from(r == j + 1)));
+    let d = Mat::from_fn(m + 1, 1, |i, _| if i == 0 { 1.0 } else { 0.0 });
+    DescriptorSystem::standard(am, b, cm, d)
+}
+
+/// The product space's elements as one system (inputs `[y; u]` unscaled):
+/// output `e (m + 1) + j` is basis element `e` of `space` times function `j`
+/// of [`orthonormal_network`]. Each element decouples exactly as its factor
+/// from `space` does (a scalar factor), so the space grows without the
+/// partial fractions of more design points.
+fn product_elements(
+    space: &crate::numerics::annihilator::Annihilators,
+    out_scale: &[f64],
+    poles: &[f64],
+) -> DescriptorSystem {
+    let basis = basis_system(space, out_scale, None);
+    let net = orthonormal_network(poles);
+    let (ne, m) = (space.dim(), poles.len());
+    let (nb, nn) = (basis.order(), net.order());
+    let n = nb + ne * nn;
+    let pe = basis.ninputs();
+    // States: the basis', then one chain per element driven by its output.
+    let a = Mat::from_fn(n, n, |i, j| {
+        if i < nb {
+            if j < nb {
+                basis.a[(i, j)]
+            } else {
+                0.0
+            }
+        } else {
+            let (e, r) = ((i - nb) / nn, (i - nb) % nn);
+            if j < nb {
+                net.b[(r, 0)] * basis.c[(e, j)]
+            } else if (j - nb) / nn == e {
+                net.a[(r, (j - nb) % nn)]
+            } else {
+                0.0
+            }
+        }
+    });
+    let b = Mat::from_fn(n, pe, |i, c| {
+        if i < nb {
+            basis.b[(i, c)]
+        } else {
+            let (e, r) = ((i - nb) / nn, (i - nb) % nn);
+            net.b[(r, 0)] * basis.d[(e, c)]
+        }
+    });
+    let c = Mat::from_fn(ne * (m + 1), n, |o, j| {
+        let (e, k) = (o / (m + 1), o % (m + 1));
+        if j < nb {
+            net.d[(k, 0)] * basis.c[(e, j)]
+        } else if (j - nb) / nn == e {
+            net.c[(k, (j - nb) % nn)]
+        } else {
+            0.0
+        }
+    });
+    let d = Mat::from_fn(ne * (m + 1), pe, |o, cc| {
+        let (e, k) = (o / (m + 1), o % (m + 1));
+        net.d[(k, 0)] * basis.d[(e, cc)]
+    });
+    DescriptorSystem::standard(a, b, c, d)
+}
+
+/// The best filter over the product space `factor` × the orthonormal
+/// functions: its realization, internal form, realized error, the program's
+/// optimum and status, and a description of the space (`None` when the
+/// program or the realization fails).
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn product_candidate(
+    factor: &crate::numerics::annihilator::Annihilators,
+    pb: &RowProblem,
+    plant_range: (f64, f64),
+    ge_fw: &DescriptorSystem,
+    reference: &DescriptorSystem,
+    nf: usize,
+    opts: &FdiOptions,
+    measure: &dyn Fn(
+        &DescriptorSystem,
+        bool,
+    ) -> Result<(DescriptorSystem, DescriptorSystem, f64), NumError>,
+) -> Option<(
+    DescriptorSystem,
+    DescriptorSystem,
+    f64,
+    f64,
+    Option<String>,
+    String,
+)> {
+    let pe = pb.pe();
+    let poles = orthonormal_poles(pb.range, ORTHONORMAL_TERMS, &factor.poles);
+    let all = product_elements(factor, &pb.out_scale, &poles);
+    // The products are redundant (a product of two partial fractions is a
+    // sum of them): the program runs on an orthonormal basis of their span,
+    // sampled on the imaginary axis.
+    let span = span_basis(&all, &poles);
+    let mut elements = all.clone();
+    elements.c = span.transpose() * &all.c;
+    elements.d = span.transpose() * &all.d;
+    let channels = series(ge_fw, &elements).ok()?;
+    let mfw = ge_fw.ninputs();
+    let (cr, gp, sp) = match opts.matching_norm {
+        MatchNorm::H2 => h2_program(&channels, &on_fault_and_noise(reference, mfw), &opts.tol)
+            .map(|(c, g)| (c, g, None)),
+        MatchNorm::Hinf => hinf_program_on(&hinf_grid(pb, plant_range), &channels, nf, reference),
+    }
+    .ok()?;
+    let cp: Vec<f64> = (0..span.nrows())
+        .map(|i| (0..cr.len()).map(|j| span[(i, j)] * cr[j]).sum())
+        .collect();
+    // (The filter over the design points and the functions' poles: a
+    // realization of order K + m with exact poles, not a reduction of the
+    // product realization.)
+    let mut qp = product_filter(factor, &cp, &poles, pe);
+    for c in 0..pe {
+        let sc = pb.out_scale[c];
+        for r in 0..qp.order() {
+            qp.b[(r, c)] *= sc;
+        }
+        qp.d[(0, c)] *= sc;
+    }
+    let (qp, rp, g) = measure(&qp, true).ok()?;
+    let label = format!(
+        "V_{} ({} elements) times {} orthonormal functions (poles {})",
+        factor.poles.len(),
+        factor.dim(),
+        poles.len(),
+        poles
+            .iter()
+            .map(|a| format!("{:.4}", -a))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Some((qp, rp, g, gp, sp, label))
+}
+
+/// The decoupling filter nearest `q` with the same poles and `C`: `Q(s) =
+/// D + C (sI − A)⁻¹ B` is linear in `(B, D)`, and `Q [G_u G_d; I 0] = 0` at
+/// the verification's frequencies (and at as many real points) is a linear
+/// system `M x = 0` in `x = (D, B)`, each equation scaled by the sizes of
+/// its terms (the verification's relative measure); `x` is projected on
+/// its nullspace (`x − M⁺ M x`). A filter assembled from many elements
+/// carries their rounding as a leak of the decoupled inputs of about
+/// `1e-8` of its size where it is small; the projection removes it, and
+/// moves the filter by as much.
+fn refine_decoupling(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> DescriptorSystem {
+    let [u, d, _, _, _] = group_ranges(&sys.groups);
+    let ge = extended(sys);
+    let cols: Vec<usize> = (u.start..d.end).collect();
+    let (n, pe) = (q.order(), q.ninputs());
+    if cols.is_empty() || ge.noutputs() != pe {
+        return q.clone();
+    }
+    let plant = crate::numerics::pencil::system_poles(sys, &opts.tol).finite_eigenvalues;
+    let filter = crate::numerics::pencil::system_poles(q, &opts.tol).finite_eigenvalues;
+    let mut points: Vec<C64> = super::freq::grid(sys, opts)
+        .into_iter()
+        .map(|w| frequency_point(w, sys.ts))
+        .collect();
+    let reals: Vec<C64> = points
+        .iter()
+        .map(|z| C64::real(z.abs().max(1e-3)))
+        .collect();
+    points.extend(reals);
+    let clear = |z: C64, poles: &[C64]| {
+        poles
+            .iter()
+            .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
+    };
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for z in points
+        .into_iter()
+        .filter(|&z| clear(z, &plant) && clear(z, &filter))
+    {
+        let Some(g) = ge.eval(z) else { continue };
+        // w = C (zI − A)⁻¹ (one row): (zI − A)ᵀ wᵀ = Cᵀ.
+        let mt: Vec<Vec<C64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let e = if i == j { z } else { C64::ZERO };
+                        e - C64::real(q.a[(j, i)])
+                    })
+                    .collect()
+            })
+            .collect();
+        let rhs: Vec<Vec<C64>> = (0..n).map(|i| vec![C64::real(q.c[(0, i)])]).collect();
+        let Some(wt) = crate::numerics::complex::solve_complex(mt, rhs) else {
+            continue;
+        };
+        let w: Vec<C64> = wt.iter().map(|r| r[0]).collect();
+        let wn = w.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt() + 1.0;
+        for &j in &cols {
+            let gn = (0..pe).map(|c| g[c][j].abs().powi(2)).sum::<f64>().sqrt();
+            if !(gn > 0.0 && gn.is_finite()) {
+                continue;
+            }
+            let scale = 1.0 / (gn * wn);
+            // Unknowns: D_c (pe), then B_{i,c} (row-major over i).
+            let coef: Vec<C64> = (0..pe)
+                .map(|c| g[c][j])
+                .chain(
+                    (0..n)
+                        .flat_map(|i| (0..pe).map(move |c| (i, c)))
+                        .map(|(i, c)| w[i] * g[c][j]),
+                )
+                .collect();
+            rows.push(coef.iter().map(|x| x.re * scale).collect());
+            rows.push(coef.iter().map(|x| x.im * scale).collect());
+        }
+    }
+    let nx = (n + 1) * pe;
+    if rows.is_empty() {
+        return q.clone();
+    }
+    let mm = Mat::from_fn(rows.len(), nx, |i, j| rows[i][j]);
+    let x = Mat::from_fn(nx, 1, |j, _| {
+        if j < pe {
+            q.d[(0, j)]
+        } else {
+            q.b[((j - pe) / pe, (j - pe) % pe)]
+        }
+    });
+    let mx = &mm * &x;
+    let dx = crate::numerics::linalg::lstsq_min_norm(mm.as_ref(), mx.as_ref(), 1e-13);
+    let mut out = q.clone();
+    for j in 0..nx {
+        let v = x[(j, 0)] - dx[(j, 0)];
+        if j < pe {
+            out.d[(0, j)] = v;
+        } else {
+            out.b[((j - pe) / pe, (j - pe) % pe)] = v;
+        }
+    }
+    out
+}
+
+/// An orthonormal basis (columns, in the coordinates of `all`'s outputs) of
+/// the span of the functions `all` realizes: the right singular vectors of
+/// their values on the imaginary axis (DC, and a logarithmic grid two
+/// decades around the poles `a`) above `1e-10 σ₁`.
+fn span_basis(all: &DescriptorSystem, a: &[f64]) -> Mat<f64> {
+    let (ne, pe) = (all.noutputs(), all.ninputs());
+    let lo = a.iter().copied().fold(f64::INFINITY, f64::min) / 100.0;
+    let hi = a.iter().copied().fold(0.0, f64::max) * 100.0;
+    let n = 4 * ne + 16;
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for j in 0..=n {
+        let om = if j == 0 {
+            0.0
+        } else {
+            lo * (hi / lo).powf((j - 1) as f64 / (n - 1) as f64)
+        };
+        let Some(v) = all.eval(C64::new(0.0, om)) else {
+            continue;
+        };
+        for c in 0..pe {
+            rows.push((0..ne).map(|e| v[e][c].re).collect());
+            rows.push((0..ne).map(|e| v[e][c].im).collect());
+        }
+    }
+    let m = Mat::from_fn(rows.len(), ne, |i, j| rows[i][j]);
+    let Ok(svd) = m.thin_svd() else {
+        return Mat::from_fn(ne, ne, |i, j| f64::from(u8::from(i == j)));
+    };
+    let (sv, v) = (svd.S().column_vector(), svd.V());
+    let s1 = (0..sv.nrows()).map(|i| sv[i]).fold(0.0, f64::max);
+    let keep: Vec<usize> = (0..sv.nrows()).filter(|&i| sv[i] > 1e-8 * s1).collect();
+    Mat::from_fn(ne, keep.len(), |i, j| v[(i, keep[j])])
+}
+
+/// The H∞ grid of the module docs: DC, 200 points two decades beyond the
+/// plant's range (and the design points' when a stability degree moved
+/// them), and one far above it.
+fn hinf_grid(pb: &RowProblem, range: (f64, f64)) -> Vec<f64> {
+    let (lo, hi) = (range.0 / 100.0, range.1.max(pb.range.1) * 100.0);
+    let mut freqs = vec![0.0];
+    freqs.extend((0..200).map(|j| lo * (hi / lo).powf(j as f64 / 199.0)));
+    freqs.push(hi * 1e4);
+    if let Some(ts) = pb.ts {
+        freqs.retain(|&om| om < std::f64::consts::PI / ts);
+    }
+    freqs
+}
+
+/// The H∞ program over the elements of `channels` (one output per element,
+/// inputs the faults then the noise): the coordinates minimizing the grid
+/// peak of `‖Σ θ_e channels_e − [M_r,i, 0]‖`, that peak, and the solver's
+/// status when not `Solved`.
+fn hinf_program_on(
+    freqs: &[f64],
+    channels: &DescriptorSystem,
+    nf: usize,
+    reference: &DescriptorSystem,
+) -> Result<(Vec<f64>, f64, Option<String>), NumError> {
+    let (n, mfw) = (channels.noutputs(), channels.ninputs());
+    let mut cones = Vec::new();
+    let mut offsets = Vec::new();
+    for &om in freqs {
+        let z = frequency_point(om, channels.ts);
+        let (Some(g), Some(mv)) = (channels.eval(z), reference.eval(z)) else {
+            continue;
+        };
+        let finite = |v: &[Vec<C64>]| {
+            v.iter()
+                .flatten()
+                .all(|x| x.re.is_finite() && x.im.is_finite())
+        };
+        if !finite(&g) || !finite(&mv) {
+            continue;
+        }
+        cones.push(Mat::from_fn(2 * mfw, n, |r, kk| {
+            let x = g[kk][r / 2];
+            if r % 2 == 0 {
+                x.re
+            } else {
+                x.im
+            }
+        }));
+        offsets.push(
+            (0..2 * mfw)
+                .map(|r| match (r / 2 < nf, r % 2) {
+                    (true, 0) => mv[0][r / 2].re,
+                    (true, _) => mv[0][r / 2].im,
+                    _ => 0.0,
+                })
+                .collect(),
+        );
+    }
+    solve_matching(Program {
+        n,
+        cones,
+        gains: Vec::new(),
+        offsets,
+    })
+}
+
+/// The cone program's solution; a solve that ended `AlmostSolved` is kept
+/// (every element decouples; the realized filter's error is measured), with
+/// its status.
+fn solve_matching(pr: Program) -> Result<(Vec<f64>, f64, Option<String>), NumError> {
+    let sol = pr.solve();
+    let usable =
+        sol.status == "AlmostSolved" && sol.t.is_finite() && sol.c.iter().all(|x| x.is_finite());
+    if !sol.solved && !usable {
+        return Err(NumError::Undefined(format!(
+            "the matching program was not solved ({})",
+            sol.status
+        )));
+    }
+    Ok((sol.c, sol.t, (!sol.solved).then_some(sol.status)))
 }
 
 /// The H∞ program of the module docs: the coordinates minimizing the peak
@@ -448,16 +1056,7 @@ fn hinf_program(
 ) -> Result<(Vec<f64>, f64, Option<String>), NumError> {
     let (n, pe) = (space.dim(), pb.pe());
     let mus = &space.poles;
-    // The grid: DC and 200 points two decades beyond the plant's range
-    // (and the design points' when a stability degree moved them).
-    let (lo, hi) = (range.0 / 100.0, range.1.max(pb.range.1) * 100.0);
-    let mut freqs = vec![0.0];
-    freqs.extend((0..200).map(|j| lo * (hi / lo).powf(j as f64 / 199.0)));
-    // and a point far above it, for the behaviour at infinity.
-    freqs.push(hi * 1e4);
-    if let Some(ts) = pb.ts {
-        freqs.retain(|&om| om < std::f64::consts::PI / ts);
-    }
+    let freqs = hinf_grid(pb, range);
     let mut cones = Vec::new();
     let mut offsets = Vec::new();
     for &om in &freqs {
@@ -511,23 +1110,95 @@ fn hinf_program(
                 .collect(),
         );
     }
-    let pr = Program {
+    solve_matching(Program {
         n,
         cones,
         gains: Vec::new(),
         offsets,
-    };
-    let sol = pr.solve();
-    // A solve stopped at reduced accuracy still gives a decoupling filter
-    // (every element of the space decouples); its error is measured on the
-    // realized filter, and the report says how the solve ended.
-    let usable =
-        sol.status == "AlmostSolved" && sol.t.is_finite() && sol.c.iter().all(|x| x.is_finite());
-    if !sol.solved && !usable {
-        return Err(NumError::Undefined(format!(
-            "the matching program was not solved ({})",
-            sol.status
-        )));
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The functions are orthonormal in H2: the network's controllability
+    /// Gramian (its states are the functions' outputs) is the identity, and
+    /// its outputs are the closed forms `φ_m`.
+    #[test]
+    fn orthonormal_functions() {
+        let a = [0.7, 1.3, 2.9, 3.0, 11.0, 40.0];
+        let net = orthonormal_network(&a);
+        let bb = &net.b * net.b.transpose();
+        let p = crate::numerics::equations::lyap(net.a.as_ref(), bb.as_ref()).unwrap();
+        for i in 0..a.len() {
+            for j in 0..a.len() {
+                let want = f64::from(u8::from(i == j));
+                assert!(
+                    (p[(i, j)] - want).abs() < 1e-12,
+                    "P[{i},{j}] = {}",
+                    p[(i, j)]
+                );
+            }
+        }
+        let z = C64::new(0.4, 2.5);
+        let v = net.eval(z).unwrap();
+        assert!((v[0][0] - C64::ONE).abs() < 1e-15);
+        for m in 0..a.len() {
+            let w = orthonormal_value(&a, m, z);
+            assert!((v[m + 1][0] - w).abs() < 1e-13 * w.abs().max(1.0), "φ_{m}");
+        }
     }
-    Ok((sol.c, sol.t, (!sol.solved).then_some(sol.status)))
+
+    /// The filter of product coordinates (order `K + m`, exact poles) is
+    /// the combination of the product elements it stands for, at points
+    /// off the axis too, to rounding relative to the row's size.
+    #[test]
+    fn product_filter_is_the_combination() {
+        // A small space by hand: two points, three elements on pe = 2 inputs.
+        let mus = vec![-1.5, -4.0];
+        let (pe, k) = (2, mus.len());
+        let cols: Vec<Vec<f64>> = vec![
+            vec![1.0, 0.0, 0.5, -1.0, 0.0, 2.0],
+            vec![0.0, 1.0, -0.3, 0.2, 1.0, 0.0],
+            vec![0.2, 0.1, 0.0, 0.0, -0.7, 0.4],
+        ];
+        let basis = crate::numerics::annihilator::orthonormal_columns(&cols, (k + 1) * pe);
+        let space = crate::numerics::annihilator::Annihilators {
+            poles: mus.clone(),
+            p: pe,
+            basis,
+            sigma: Vec::new(),
+            rank: 0,
+            threshold: 0.0,
+        };
+        let a = orthonormal_poles((2.0, 10.0), 5, &mus);
+        assert!(a
+            .iter()
+            .all(|&x| mus.iter().all(|&m| (m + x).abs() > SEPARATION * x)));
+        let all = product_elements(&space, &[1.0, 1.0], &a);
+        let coords: Vec<f64> = (0..all.noutputs())
+            .map(|i| ((i * 7 % 5) as f64 - 2.0) * 0.3)
+            .collect();
+        let q = product_filter(&space, &coords, &a, pe);
+        assert_eq!(q.order(), k + a.len());
+        for z in [
+            C64::new(0.0, 0.0),
+            C64::new(0.0, 3.0),
+            C64::new(2.0, -1.0),
+            C64::new(0.0, 50.0),
+        ] {
+            let e = all.eval(z).unwrap();
+            let v = q.eval(z).unwrap();
+            let size: f64 = (0..pe).map(|c| v[0][c].abs().powi(2)).sum::<f64>().sqrt();
+            for c in 0..pe {
+                let want = (0..coords.len()).fold(C64::ZERO, |acc, i| acc + e[i][c] * coords[i]);
+                assert!(
+                    (v[0][c] - want).abs() <= 1e-12 * size.max(1.0),
+                    "at {z:?}: {:?} vs {want:?}",
+                    v[0][c]
+                );
+            }
+        }
+    }
 }

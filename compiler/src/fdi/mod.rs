@@ -11,6 +11,7 @@
 
 pub mod approximate;
 pub mod combination;
+pub mod dynamic_matching;
 pub mod freq;
 pub mod genspec;
 pub mod least_order;

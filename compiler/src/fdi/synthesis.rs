@@ -215,7 +215,10 @@ fn row_filter(
         .collect();
     let combined = match combination {
         Some(h) => {
-            let model = row_model(sys, row)
+            // (Its G_u and disturbances are the model's: a combination
+            // decouples no fault, the structure check below sees which.)
+            let all = vec![true; row.len()];
+            let model = row_model(sys, &all)
                 .ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
             let cmb = super::combination::Combination::new(&model, h, opts)?;
             let (mus, _) = super::combination::points(&pb, opts, cmb.order())?;
@@ -280,25 +283,55 @@ fn row_filter(
                 frequencies: 200,
                 weights: vec![1.0; sys.ninputs()],
                 peaks: true,
+                extra_order: 0,
             };
             Some(&gap_set)
         }
         t => t,
     };
+    // `extra_order = N`: the tuning's space is the decoupling filters of
+    // the least order plus N (the search's points extended: the least-order
+    // filters are among them), their poles placed as any filter's (the
+    // requested ones first, then the design points).
+    let least_design = (design.clone(), targets.clone());
+    let (design, targets) = match tuning.map_or(0, |t| t.extra_order) {
+        n if n > 0 && combined.is_none() => {
+            let higher = search(&pb, opts, Until::Order(k + n))?.design;
+            match higher {
+                Some(mut d)
+                    if d.space.dim() > design.space.dim()
+                        && d.space.poles[..k] == design.space.poles[..] =>
+                {
+                    // The untuned least-order filter as the start: its
+                    // residues stay, those at the extra points are 0
+                    // (`N/φ_k = N Π(λ − μ_j) / φ_{k+n}`).
+                    let mut e = design.element.clone();
+                    e.resize(d.element.len(), 0.0);
+                    d.element = e;
+                    let t = target_poles(k + n, &d.space.poles, opts, pb.ts);
+                    (d, t)
+                }
+                _ => (design, targets),
+            }
+        }
+        _ => (design, targets),
+    };
     // Robust tuning of the free combination (between the design and its
     // realization with the placed poles).
-    let (design, tune_report) = match tuning {
-        Some(set) => {
-            let (element, rep) = super::tuning::tune_row(sys, row, &pb, &design, &targets, set);
-            (
+    let (design, targets, tune_report) = match tuning {
+        // (Not applied: the least-order filter, whatever space was searched.)
+        Some(set) => match super::tuning::tune_row(sys, row, &pb, &design, &targets, set) {
+            (_, rep) if !rep.applied => (least_design.0, least_design.1, Some(rep)),
+            (element, rep) => (
                 super::least_order::Design {
                     space: design.space.clone(),
                     element,
                 },
+                targets,
                 Some(rep),
-            )
-        }
-        None => (design, None),
+            ),
+        },
+        None => (design, targets, None),
     };
     let pe = pb.pe();
     let qs = realize_with_poles(&design.element, &design.space.poles, pe, &targets, pb.ts)?;
@@ -331,14 +364,26 @@ fn row_filter(
             .filter(|&j| row[j - f.start] && !seen[j - f.start])
             .map(|j| sys.input_names[j].clone())
             .collect();
+        let seen_excluded: Vec<String> = f
+            .clone()
+            .filter(|&j| !row[j - f.start] && seen[j - f.start])
+            .map(|j| sys.input_names[j].clone())
+            .collect();
+        let hs = h
+            .iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ");
         if !unseen.is_empty() {
             return Err(NumError::Undefined(format!(
-                "the combination [{}] does not see {}",
-                h.iter()
-                    .map(|x| format!("{x}"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                "the combination [{hs}] does not see {}",
                 names(&unseen)
+            )));
+        }
+        if !seen_excluded.is_empty() {
+            return Err(NumError::Undefined(format!(
+                "the combination [{hs}] sees {}, which the row excludes (a combination of y − G_u u decouples no fault)",
+                names(&seen_excluded)
             )));
         }
     }
@@ -694,6 +739,9 @@ pub struct MatchReport {
     /// measured on its realization).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub solver: Option<String>,
+    /// Approximate matching: the space the filter was chosen in.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub basis: Option<String>,
 }
 
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
@@ -854,6 +902,7 @@ pub fn emmsyn(
                 norm: None,
                 update: None,
                 solver: None,
+                basis: None,
             });
             Ok(flt)
         })

@@ -75,6 +75,10 @@ pub struct TuningSet {
     /// Gain constraints at each fault's peak frequency (not at DC): the
     /// convex restriction of "‖R_fj‖∞ ≥ 1" (approximate synthesis).
     pub peaks: bool,
+    /// How far above the least order the tuned filter may go: the program
+    /// runs over the decoupling filters of that order (a space containing
+    /// the least-order one's elements).
+    pub extra_order: usize,
 }
 
 impl TuningSet {
@@ -113,6 +117,7 @@ impl TuningSet {
             frequencies: self.frequencies,
             weights: part.inputs.iter().map(|&j| self.weights[j]).collect(),
             peaks: self.peaks,
+            extra_order: self.extra_order,
         }
     }
 }

@@ -239,7 +239,7 @@ fn structure_check(achieved: &[bool], requested: &[bool]) -> Check {
 }
 
 /// `max_ω ‖[R_u R_d](jω)‖₂ / (‖Q‖_F ‖G_e‖_F)` on the grid, and where.
-fn decoupling_residual(
+pub(crate) fn decoupling_residual(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,
     r: &DescriptorSystem,

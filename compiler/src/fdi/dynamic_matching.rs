@@ -1,0 +1,291 @@
+//! Exact model matching of a dynamic reference (`match BLOCK;` without
+//! `approximate`, Varga's EMMP with `M_r(s)`): residual `i` decouples the
+//! controls and disturbances and has the fault response
+//! `R_f,i(s) = m_i(s) M_r,i(s)`, a scalar transfer function times the
+//! reference row (the diagonal of Varga's `M`).
+//!
+//! Method: `R_f,i` is parallel to `M_r,i(s)` exactly when it annihilates
+//! the right nullspace of `M_r,i(s)`, spanned (where the pivot entry
+//! `m_p ≠ 0`, the entry of largest size) by the rational directions
+//! `n_j(s) = m_p(s) e_j − m_j(s) e_p`, `j ≠ p`. Those directions join the
+//! disturbances: the plant's fault inputs are driven through the prefilter
+//! `f = Σ_j n_j(s) d'_j + e_p f_p` (a realization of the reference's columns
+//! per direction), so the row is an exact problem on the augmented plant —
+//! least order, poles and verification as any other — and the remaining
+//! fault input `f_p` is the one the residual sees. Constant references are
+//! the special case `emmsyn` handles with constant directions.
+
+use super::synthesis::{efdisyn, fault_noise_channels, Filter, MatchReport};
+use super::{group_ranges, FdiOptions};
+use crate::numerics::complex::C64;
+use crate::numerics::error::NumError;
+use crate::numerics::ops::series;
+use crate::numerics::region::frequency_point;
+use crate::numerics::{DescriptorSystem, InputGroups};
+use faer::Mat;
+
+/// One residual per reference row (each a system with one output and one
+/// input per fault of `sys`); `block` names the reference in the report.
+pub fn emmsyn_dynamic(
+    sys: &DescriptorSystem,
+    refs: &[DescriptorSystem],
+    block: &str,
+    opts: &FdiOptions,
+) -> Vec<Result<Filter, NumError>> {
+    refs.iter()
+        .enumerate()
+        .map(|(i, m)| {
+            row(sys, m, block, i, opts)
+                .map_err(|e| NumError::Undefined(format!("matching row {} of {block}: {e}", i + 1)))
+        })
+        .collect()
+}
+
+/// The prefilter's fault part for the reference row `m` (`1 × mf`) and the
+/// pivot `p`: inputs `[d'_1 … d'_{mf−1}, f_p]`, outputs the plant's `mf`
+/// fault inputs; one copy of the reference per direction (its pivot column
+/// into `f_j`) and one for `f_p` (minus the other columns, plus `f_p`).
+fn direction_prefilter(m: &DescriptorSystem, p: usize) -> DescriptorSystem {
+    let mf = m.ninputs();
+    let others: Vec<usize> = (0..mf).filter(|&j| j != p).collect();
+    let (nr, nd) = (m.order(), others.len());
+    let n = nr * (nd + 1);
+    let e = m.e.as_ref();
+    let block = |i: usize| i / nr.max(1);
+    let a = Mat::from_fn(n, n, |r, c| {
+        if nr > 0 && block(r) == block(c) {
+            m.a[(r % nr, c % nr)]
+        } else {
+            0.0
+        }
+    });
+    let e_full = e.map(|e| {
+        Mat::from_fn(n, n, |r, c| {
+            if nr > 0 && block(r) == block(c) {
+                e[(r % nr, c % nr)]
+            } else {
+                0.0
+            }
+        })
+    });
+    // Inputs: d'_k (k < nd), then f_p.
+    let b = Mat::from_fn(n, nd + 1, |r, c| {
+        let (blk, i) = (block(r), r % nr.max(1));
+        if c == nd {
+            0.0
+        } else if blk == c {
+            m.b[(i, p)]
+        } else if blk == nd {
+            m.b[(i, others[c])]
+        } else {
+            0.0
+        }
+    });
+    // Outputs: the plant's fault inputs in order.
+    let c = Mat::from_fn(mf, n, |o, s| {
+        let (blk, i) = (block(s), s % nr.max(1));
+        if o == p {
+            if blk == nd {
+                -m.c[(0, i)]
+            } else {
+                0.0
+            }
+        } else {
+            let k = others
+                .iter()
+                .position(|&j| j == o)
+                .expect("an other column");
+            if blk == k {
+                m.c[(0, i)]
+            } else {
+                0.0
+            }
+        }
+    });
+    let d = Mat::from_fn(mf, nd + 1, |o, cc| {
+        if o == p {
+            if cc == nd {
+                1.0
+            } else {
+                -m.d[(0, others[cc])]
+            }
+        } else {
+            let k = others
+                .iter()
+                .position(|&j| j == o)
+                .expect("an other column");
+            if cc == k {
+                m.d[(0, p)]
+            } else {
+                0.0
+            }
+        }
+    });
+    let mut out = DescriptorSystem::standard(a, b, c, d);
+    out.e = e_full;
+    out.ts = m.ts;
+    out
+}
+
+fn row(
+    sys: &DescriptorSystem,
+    m: &DescriptorSystem,
+    block: &str,
+    i: usize,
+    opts: &FdiOptions,
+) -> Result<Filter, NumError> {
+    let [u, d, f, w, a] = group_ranges(&sys.groups);
+    let mf = f.len();
+    if m.noutputs() != 1 || m.ninputs() != mf {
+        return Err(NumError::Dimension(format!(
+            "a row of the reference has {} outputs and {} inputs, the model {mf} faults",
+            m.noutputs(),
+            m.ninputs()
+        )));
+    }
+    // The pivot: the entry of largest size at two probe points.
+    let probes = [C64::new(0.0, 1.234_567), C64::new(0.765_432, 0.0)];
+    let size: Vec<f64> = (0..mf)
+        .map(|j| {
+            probes
+                .iter()
+                .filter_map(|&z| m.eval(z))
+                .map(|v| v[0][j].abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let p = (0..mf)
+        .max_by(|&x, &y| size[x].total_cmp(&size[y]))
+        .filter(|&j| size[j] > 0.0 && size[j].is_finite())
+        .ok_or_else(|| NumError::Undefined("the reference row is zero".into()))?;
+    // The augmented plant: [u, d, d', f_p, w, a] through the prefilter.
+    let pre_f = direction_prefilter(m, p);
+    let (nu, nd, nw, na) = (u.len(), d.len(), w.len(), a.len());
+    let nin = nu + nd + mf + nw + na;
+    let (npf, nfo) = (pre_f.order(), pre_f.ninputs());
+    let pass = |j: usize| -> Option<usize> {
+        // Plant input j fed straight through from prefilter input…
+        if j < nu + nd {
+            Some(j)
+        } else if j >= f.end {
+            Some(j - f.end + nu + nd + nfo)
+        } else {
+            None
+        }
+    };
+    let nin_pre = nu + nd + nfo + nw + na;
+    let mut phi = DescriptorSystem::standard(
+        pre_f.a.clone(),
+        Mat::from_fn(npf, nin_pre, |r, c| {
+            if c >= nu + nd && c < nu + nd + nfo {
+                pre_f.b[(r, c - nu - nd)]
+            } else {
+                0.0
+            }
+        }),
+        Mat::from_fn(nin, npf, |o, s| {
+            if f.contains(&o) {
+                pre_f.c[(o - f.start, s)]
+            } else {
+                0.0
+            }
+        }),
+        Mat::from_fn(nin, nin_pre, |o, c| {
+            if f.contains(&o) {
+                if c >= nu + nd && c < nu + nd + nfo {
+                    pre_f.d[(o - f.start, c - nu - nd)]
+                } else {
+                    0.0
+                }
+            } else if pass(o) == Some(c) {
+                1.0
+            } else {
+                0.0
+            }
+        }),
+    );
+    phi.e = pre_f.e.clone();
+    phi.ts = sys.ts;
+    phi.input_names = (0..nin_pre).map(|k| format!("v{k}")).collect();
+    phi.output_names = sys.input_names.clone();
+    let mut aug = series(&phi, sys)?;
+    let mut names: Vec<String> = sys.input_names[..nu + nd].to_vec();
+    names.extend((1..nfo).map(|k| format!("{block} row {} null direction {k}", i + 1)));
+    names.push(sys.input_names[f.start + p].clone());
+    names.extend(sys.input_names[f.end..].iter().cloned());
+    aug.input_names = names;
+    aug.output_names = sys.output_names.clone();
+    aug.groups = InputGroups {
+        controls: nu,
+        disturbances: nd + nfo - 1,
+        faults: 1,
+        noise: nw,
+        aux: na,
+    };
+    let mut flt = efdisyn(&aug, &[vec![true]], opts).pop().expect("one row")?;
+    // On the model's own faults.
+    let ge_fw = fault_noise_channels(sys, opts);
+    flt.r = series(&ge_fw, &flt.q)?;
+    flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+    // m(jω) = R_f M_rᴴ / ‖M_r‖² and the error of R_f against m M_r.
+    let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
+    for om in super::freq::grid(sys, opts) {
+        let z = frequency_point(om, sys.ts);
+        let (Some(v), Some(mv)) = (flt.r.eval(z), m.eval(z)) else {
+            continue;
+        };
+        let rf = &v[0][..mf];
+        let mrow = &mv[0];
+        let n2: f64 = mrow.iter().map(|x| x.abs().powi(2)).sum();
+        if !(n2 > 0.0 && n2.is_finite()) {
+            continue;
+        }
+        let mi = rf
+            .iter()
+            .zip(mrow)
+            .fold(C64::ZERO, |acc, (&x, &c)| acc + x * C64::new(c.re, -c.im))
+            * (1.0 / n2);
+        let e2: f64 = rf
+            .iter()
+            .zip(mrow)
+            .map(|(&x, &c)| (x - mi * c).abs().powi(2))
+            .sum();
+        let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
+        err = err.max(e2.sqrt());
+        peak = peak.max(r2.sqrt());
+        mpeak = mpeak.max(mi.abs());
+    }
+    let at0 = |g: &DescriptorSystem| g.eval(frequency_point(0.0, sys.ts));
+    let m_dc = match (at0(&flt.r), at0(m)) {
+        (Some(v), Some(mv)) => {
+            let n2: f64 = mv[0].iter().map(|x| x.abs().powi(2)).sum();
+            if n2 > 0.0 {
+                (v[0][..mf]
+                    .iter()
+                    .zip(&mv[0])
+                    .fold(C64::ZERO, |acc, (&x, &c)| acc + x * C64::new(c.re, -c.im))
+                    * (1.0 / n2))
+                    .re
+            } else {
+                f64::NAN
+            }
+        }
+        _ => f64::NAN,
+    };
+    let dc = crate::numerics::ops::dc_gain_entries(m, &opts.tol);
+    flt.matching = Some(MatchReport {
+        reference: (0..mf).map(|j| dc[(0, j)]).collect(),
+        error: if peak > 0.0 { err / peak } else { f64::NAN },
+        m_dc,
+        m_peak: mpeak,
+        grid_gamma: None,
+        norm: None,
+        update: None,
+        solver: None,
+        basis: Some(format!(
+            "exact, the reference {block} row {} (dynamic)",
+            i + 1
+        )),
+    });
+    Ok(flt)
+}
