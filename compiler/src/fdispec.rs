@@ -238,10 +238,19 @@ fn combination_checks(
     diags
 }
 
-/// The rows of `combine H;`: plain numbers, rows of one length, none zero.
-fn combination_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
+/// The rows of a matrix of plain numbers (`combine H;`, `match M_r;`):
+/// entries `in_range`, no zero row, rows of one length; the messages say
+/// what the matrix is (`what`) and its columns (`columns`).
+fn number_rows(
+    e: &Expr,
+    what: &str,
+    in_range: fn(f64) -> bool,
+    range_hint: &str,
+    zero_hint: &str,
+    columns: &str,
+) -> Result<Vec<Vec<f64>>, Diagnostic> {
     let ExprKind::Matrix(rows) = &e.kind else {
-        unreachable!("grammar: combine matrix")
+        unreachable!("grammar: a matrix")
     };
     let mut out = Vec::new();
     for row in rows {
@@ -249,22 +258,18 @@ fn combination_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
             .iter()
             .map(|x| number(x, false))
             .collect::<Result<Vec<f64>, _>>()?;
-        if let Some((x, v)) = row
-            .iter()
-            .zip(&r)
-            .find(|(_, v)| !v.is_finite() || v.abs() > 1e100)
-        {
+        if let Some((x, v)) = row.iter().zip(&r).find(|(_, v)| !in_range(**v)) {
             return Err(bad(
                 x.span,
-                format!("the combination entry {v:e} is out of range"),
-                "entries of the combination are plain numbers below 1e100 in size",
+                format!("the {what} entry {v:e} is out of range"),
+                range_hint,
             ));
         }
         if r.iter().all(|&v| v == 0.0) {
             return Err(bad(
                 e.span,
-                "a row of the combination is zero",
-                "each row combines the measured outputs' estimation errors into one residual",
+                format!("a row of the {what} is zero"),
+                zero_hint,
             ));
         }
         out.push(r);
@@ -273,11 +278,24 @@ fn combination_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
     if out.iter().any(|r| r.len() != w) {
         return Err(bad(
             e.span,
-            "the rows of the combination have different lengths",
-            "one column per measured output, in the order of `measured`",
+            format!("the rows of the {what} have different lengths"),
+            columns,
         ));
     }
     Ok(out)
+}
+
+/// The rows of `combine H;`: plain numbers below 1e100, rows of one
+/// length, none zero.
+fn combination_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
+    number_rows(
+        e,
+        "combination",
+        |v| v.is_finite() && v.abs() <= 1e100,
+        "entries of the combination are plain numbers below 1e100 in size",
+        "each row combines the measured outputs' estimation errors into one residual",
+        "one column per measured output, in the order of `measured`",
+    )
 }
 
 /// A duration in seconds: a plain number (seconds) or one with a unit of time.
@@ -1123,43 +1141,14 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                 }
                 FdiItemKind::Match(e) => {
                     once("signature", item.span, &mut diags);
-                    let ExprKind::Matrix(rows) = &e.kind else {
-                        unreachable!("grammar: match matrix")
-                    };
-                    let mut m = Vec::new();
-                    for row in rows {
-                        let r = row
-                            .iter()
-                            .map(|x| number(x, false))
-                            .collect::<Result<Vec<f64>, _>>()?;
-                        if let Some((x, v)) = row
-                            .iter()
-                            .zip(&r)
-                            .find(|(_, v)| v.abs() > 1e100 || (**v != 0.0 && v.abs() < 1e-100))
-                        {
-                            return Err(bad(
-                                x.span,
-                                format!("the reference entry {v:e} is out of range"),
-                                "entries of M_r are 0 or between 1e-100 and 1e100 in size",
-                            ));
-                        }
-                        if r.iter().all(|&v| v == 0.0) {
-                            return Err(bad(
-                                e.span,
-                                "a row of the reference is zero",
-                                "every residual must see some fault",
-                            ));
-                        }
-                        m.push(r);
-                    }
-                    let w = m.first().map_or(0, |r| r.len());
-                    if m.iter().any(|r| r.len() != w) {
-                        return Err(bad(
-                            e.span,
-                            "the rows of the reference have different lengths",
-                            "one column per fault, in the order of `faults`",
-                        ));
-                    }
+                    let m = number_rows(
+                        e,
+                        "reference",
+                        |v| v.abs() <= 1e100 && (v == 0.0 || v.abs() >= 1e-100),
+                        "entries of M_r are 0 or between 1e-100 and 1e100 in size",
+                        "every residual must see some fault",
+                        "one column per fault, in the order of `faults`",
+                    )?;
                     p.signature = SignatureReq::Matrix(
                         m.iter()
                             .map(|r| r.iter().map(|&v| v != 0.0).collect())
