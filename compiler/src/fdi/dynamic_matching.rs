@@ -15,7 +15,7 @@
 //! fault input `f_p` is the one the residual sees. Constant references are
 //! the special case `emmsyn` handles with constant directions.
 
-use super::synthesis::{efdisyn, fault_noise_channels, Filter, MatchReport};
+use super::synthesis::{efdisyn, fault_noise_channels, match_at, Filter, MatchReport};
 use super::{group_ranges, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
@@ -235,41 +235,17 @@ fn row(
             continue;
         };
         let rf = &v[0][..mf];
-        let mrow = &mv[0];
-        let n2: f64 = mrow.iter().map(|x| x.abs().powi(2)).sum();
-        if !(n2 > 0.0 && n2.is_finite()) {
+        let Some((mi, e)) = match_at(rf, &mv[0]) else {
             continue;
-        }
-        let mi = rf
-            .iter()
-            .zip(mrow)
-            .fold(C64::ZERO, |acc, (&x, &c)| acc + x * C64::new(c.re, -c.im))
-            * (1.0 / n2);
-        let e2: f64 = rf
-            .iter()
-            .zip(mrow)
-            .map(|(&x, &c)| (x - mi * c).abs().powi(2))
-            .sum();
+        };
         let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
-        err = err.max(e2.sqrt());
+        err = err.max(e);
         peak = peak.max(r2.sqrt());
         mpeak = mpeak.max(mi.abs());
     }
     let at0 = |g: &DescriptorSystem| g.eval(frequency_point(0.0, sys.ts));
     let m_dc = match (at0(&flt.r), at0(m)) {
-        (Some(v), Some(mv)) => {
-            let n2: f64 = mv[0].iter().map(|x| x.abs().powi(2)).sum();
-            if n2 > 0.0 {
-                (v[0][..mf]
-                    .iter()
-                    .zip(&mv[0])
-                    .fold(C64::ZERO, |acc, (&x, &c)| acc + x * C64::new(c.re, -c.im))
-                    * (1.0 / n2))
-                    .re
-            } else {
-                f64::NAN
-            }
-        }
+        (Some(v), Some(mv)) => match_at(&v[0][..mf], &mv[0]).map_or(f64::NAN, |(x, _)| x.re),
         _ => f64::NAN,
     };
     let dc = crate::numerics::ops::dc_gain_entries(m, &opts.tol);

@@ -985,7 +985,7 @@ fn hinf_program_on(
     nf: usize,
     reference: &DescriptorSystem,
 ) -> Result<(Vec<f64>, f64, Option<String>), NumError> {
-    let (n, mfw) = (channels.noutputs(), channels.ninputs());
+    let n = channels.noutputs();
     let mut cones = Vec::new();
     let mut offsets = Vec::new();
     for &om in freqs {
@@ -1001,23 +1001,9 @@ fn hinf_program_on(
         if !finite(&g) || !finite(&mv) {
             continue;
         }
-        cones.push(Mat::from_fn(2 * mfw, n, |r, kk| {
-            let x = g[kk][r / 2];
-            if r % 2 == 0 {
-                x.re
-            } else {
-                x.im
-            }
-        }));
-        offsets.push(
-            (0..2 * mfw)
-                .map(|r| match (r / 2 < nf, r % 2) {
-                    (true, 0) => mv[0][r / 2].re,
-                    (true, _) => mv[0][r / 2].im,
-                    _ => 0.0,
-                })
-                .collect(),
-        );
+        let (cone, offset) = frequency_cone(&g, &mv[0], nf);
+        cones.push(cone);
+        offsets.push(offset);
     }
     solve_matching(Program {
         n,
@@ -1025,6 +1011,20 @@ fn hinf_program_on(
         gains: Vec::new(),
         offsets,
     })
+}
+
+/// One frequency's cone of the H∞ program: the elements' responses
+/// `resp[e][j]` to the faults then the noise, real and imaginary parts
+/// stacked (one column per element), and the offset, the reference row
+/// `mr` on the `nf` faults (zero on the noise).
+fn frequency_cone(resp: &[Vec<C64>], mr: &[C64], nf: usize) -> (Mat<f64>, Vec<f64>) {
+    let mfw = resp.first().map_or(0, |r| r.len());
+    let part = |x: C64, r: usize| if r.is_multiple_of(2) { x.re } else { x.im };
+    let cone = Mat::from_fn(2 * mfw, resp.len(), |r, e| part(resp[e][r / 2], r));
+    let offset = (0..2 * mfw)
+        .map(|r| if r / 2 < nf { part(mr[r / 2], r) } else { 0.0 })
+        .collect();
+    (cone, offset)
 }
 
 /// The cone program's solution; a solve that ended `AlmostSolved` is kept
@@ -1092,23 +1092,9 @@ fn hinf_program(
                     .collect()
             })
             .collect();
-        cones.push(Mat::from_fn(2 * fw.len(), n, |r, kk| {
-            let x = resp[kk][r / 2];
-            if r % 2 == 0 {
-                x.re
-            } else {
-                x.im
-            }
-        }));
-        offsets.push(
-            (0..2 * fw.len())
-                .map(|r| match (r / 2 < nf, r % 2) {
-                    (true, 0) => mv[0][r / 2].re,
-                    (true, _) => mv[0][r / 2].im,
-                    _ => 0.0,
-                })
-                .collect(),
-        );
+        let (cone, offset) = frequency_cone(&resp, &mv[0], nf);
+        cones.push(cone);
+        offsets.push(offset);
     }
     solve_matching(Program {
         n,

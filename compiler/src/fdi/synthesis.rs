@@ -711,6 +711,27 @@ fn embed_filter(sys: &DescriptorSystem, rs: &super::Restriction, flt: Filter) ->
     }
 }
 
+/// The scalar `m` that best matches `R_f = m M_r` at one point
+/// (`m = R_f M_rᴴ / ‖M_r‖²`) and the error `‖R_f − m M_r‖`; `None` where
+/// the reference row vanishes or is not finite.
+pub(crate) fn match_at(rf: &[C64], mr: &[C64]) -> Option<(C64, f64)> {
+    let n2: f64 = mr.iter().map(|x| x.abs().powi(2)).sum();
+    if !(n2 > 0.0 && n2.is_finite()) {
+        return None;
+    }
+    let m = rf
+        .iter()
+        .zip(mr)
+        .fold(C64::ZERO, |acc, (&x, &c)| acc + x * C64::new(c.re, -c.im))
+        * (1.0 / n2);
+    let e2: f64 = rf
+        .iter()
+        .zip(mr)
+        .map(|(&x, &c)| (x - m * c).abs().powi(2))
+        .sum();
+    Some((m, e2.sqrt()))
+}
+
 /// What exact model matching achieved for one residual.
 #[derive(Clone, Debug, Serialize)]
 pub struct MatchReport {
@@ -870,17 +891,12 @@ pub fn emmsyn(
                     continue;
                 };
                 let rf = &v[0][..f.len()];
-                let mi = rf
-                    .iter()
-                    .zip(m)
-                    .fold(C64::ZERO, |acc, (&x, &c)| acc + x * (c / n2));
-                let e2: f64 = rf
-                    .iter()
-                    .zip(m)
-                    .map(|(&x, &c)| (x - mi * c).abs().powi(2))
-                    .sum();
+                let mr: Vec<C64> = m.iter().map(|&c| C64::real(c)).collect();
+                let Some((mi, e)) = match_at(rf, &mr) else {
+                    continue;
+                };
                 let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
-                err = err.max(e2.sqrt());
+                err = err.max(e);
                 peak = peak.max(r2.sqrt());
                 mpeak = mpeak.max(mi.abs());
             }
