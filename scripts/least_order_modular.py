@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Independent oracle: left minimal indices and least order of FDI rows of
-benches/models/random32_8faults.ema, by exact linear algebra over Z_p (two primes, different
-evaluation points each; every decimal literal of the model taken as an exact rational).
+benches/models/random32_8faults.ema (or any `linear` block given with --model), by exact linear
+algebra over Z_p (two primes, different evaluation points each; every decimal literal of the
+model taken as an exact rational).
 
 The definitions are those of scripts/least_order_reference.py (polynomial rows N of degree <= k
 with N M_S = 0, imposed at k + n + 2 points; least order the first k at which every fault of the
@@ -11,6 +12,14 @@ Written by an independent checker, without fdic's code.
 
 Run: python3 scripts/least_order_modular.py > compiler/tests/fixtures/random32_oracle.json
      (about 20 s; numpy for the vectorized modular arithmetic)
+     python3 scripts/least_order_modular.py --model benches/models/flight22.ema --mu 22 --md 3 \
+         --strong-dc --signatures 11000000,00110000 > compiler/tests/fixtures/flight22_oracle.json
+
+--strong-dc adds strong detection at s = 0 for faults whose columns are copies of control
+columns (actuator faults): there R_fj = Q_y G_uj = -Q_uj, so R_fj(0) is the value at 0 of the
+u_j entry of N (the coefficient N_0), finite whatever poles G has at 0; a row is strongly met
+when some element of degree k has every such entry nonzero at 0 (a generic element: each fault
+alone cuts the space).
 """
 import json
 import re
@@ -184,7 +193,7 @@ class PlantMod:
         return self.pts[:J]
 
 
-def analyse_row(PL, row, mu=1, md=1, kmax=40):
+def analyse_row(PL, row, mu=1, md=1, kmax=40, strong_dc=None):
     F = PL.F
     p_out = PL.p_out
     pu = p_out + mu
@@ -221,10 +230,16 @@ def analyse_row(PL, row, mu=1, md=1, kmax=40):
             # row for column c: coefficient of N_i[r] is s^i * Ms[r, c]; unknown index i*pu + r
             blk = F.mul(pw[None, :, None], Ms.T[:, None, :]).reshape(len(dec), nunk)
             blocks.append(blk)
-            if least is None:
+            if least is None and strong_dc is None:
                 for c in det_f:
                     v = Gfe(G, c)
                     fault_rows[c].append(F.mul(pw[:, None], v[None, :]).reshape(nunk))
+        if least is None and strong_dc is not None:
+            # R_fj(0) = -N_0[p_out + u(j)]: one linear functional of the unknowns.
+            for c in det_f:
+                v = np.zeros(nunk, dtype=np.uint64)
+                v[p_out + strong_dc[c - mu - md]] = 1
+                fault_rows[c] = [v]
         Mx = np.vstack(blocks)
         rk, piv = echelon(F, Mx)
         dim = nunk - rk
@@ -281,15 +296,31 @@ def gen2():
 
 
 def main():
-    mats = parse(MODEL)
+    mats = parse(ARGS.model or MODEL)
     print("shapes", {k: (len(v), len(v[0])) for k, v in mats.items()}, file=sys.stderr)
-    assert len(mats["A"]) == 32 and all(len(r) == 32 for r in mats["A"])
-    assert len(mats["B"]) == 32 and all(len(r) == 10 for r in mats["B"])
-    assert len(mats["C"]) == 8 and all(len(r) == 32 for r in mats["C"])
-    assert len(mats["D"]) == 8 and all(len(r) == 10 for r in mats["D"])
+    if not ARGS.model:
+        assert len(mats["A"]) == 32 and all(len(r) == 32 for r in mats["A"])
+        assert len(mats["B"]) == 32 and all(len(r) == 10 for r in mats["B"])
+        assert len(mats["C"]) == 8 and all(len(r) == 32 for r in mats["C"])
+        assert len(mats["D"]) == 8 and all(len(r) == 10 for r in mats["D"])
+    mu, md = ARGS.mu, ARGS.md
+    mf = len(mats["B"][0]) - mu - md
     rows = ROWS
     if ARGS.rows:
         rows = [ROWS[int(i)] for i in ARGS.rows.split(",")]
+    if ARGS.signatures:
+        rows = [[int(ch) for ch in sg] for sg in ARGS.signatures.split(",")]
+        assert all(len(r) == mf for r in rows), "a signature has one entry per fault"
+    strong_dc = None
+    if ARGS.strong_dc:
+        # The control column each fault column copies (exactly, B and D).
+        strong_dc = []
+        for j in range(mf):
+            col = mu + md + j
+            same = [k for k in range(mu)
+                    if all(r[k] == r[col] for r in mats["B"]) and all(r[k] == r[col] for r in mats["D"])]
+            assert same, f"fault {j + 1} is not an actuator fault (no control column equals its column)"
+            strong_dc.append(same[0])
     configs = [(P61, gen1, "2^61-1, points j/2, -j/3"), (2147483629, gen2, "2147483629, points (2j+1)/5, -(2j-1)/7")]
     results = {}
     timing = {}
@@ -298,7 +329,7 @@ def main():
         PL = PlantMod(mats, Field(p), g())
         for row in rows:
             t1 = time.time()
-            r = analyse_row(PL, row)
+            r = analyse_row(PL, row, mu=mu, md=md, kmax=ARGS.kmax, strong_dc=strong_dc)
             results.setdefault(tuple(row), []).append(r)
             print(f"p={p} row {''.join(map(str, row))}: q={r['q']} deg={r['degrees']} lo={r['least_order']} "
                   f"dims={r['dims']} ({time.time() - t1:.1f}s)", file=sys.stderr, flush=True)
@@ -311,7 +342,9 @@ def main():
         agree_all &= agree
         o = dict(row=list(row), q=a["q"], degrees=a["degrees"], least_order=a["least_order"], dims=a["dims"],
                  method="exact linear algebra over Z_p: p1=2^61-1 (points j/2,-j/3) and p2=2147483629 "
-                        "(points (2j+1)/5,-(2j-1)/7), J=k+34 points, decimals as exact rationals; "
+                        f"(points (2j+1)/5,-(2j-1)/7), J=k+n+2 points, decimals as exact rationals"
+                        + ("; strong detection at s = 0 (actuator faults: N_0 on u_j)" if strong_dc else "")
+                        + "; "
                         + ("both primes agree" if agree else "PRIMES DISAGREE"))
         if not agree:
             o["p2_result"] = b
@@ -329,5 +362,11 @@ if __name__ == "__main__":
 
     _p = argparse.ArgumentParser(description="Exact least orders of FDI rows over Z_p (two primes).")
     _p.add_argument("rows", nargs="?", default="", help="comma-separated row indices (default all)")
+    _p.add_argument("--model", default="", help="a .ema file with one linear block (default the random32 model)")
+    _p.add_argument("--mu", type=int, default=1, help="number of controls (first inputs)")
+    _p.add_argument("--md", type=int, default=1, help="number of disturbances (next inputs)")
+    _p.add_argument("--signatures", default="", help="comma-separated rows as bit strings, e.g. 1100,0011")
+    _p.add_argument("--strong-dc", action="store_true", help="strong detection at s = 0 (actuator faults)")
+    _p.add_argument("--kmax", type=int, default=40, help="largest degree searched")
     ARGS = _p.parse_args()
     main()

@@ -568,10 +568,11 @@ fdi H2T for Ex5_16T { match Ex5_17Ref; approximate, norm = h2; stability_degree 
             })
             .collect()
     };
-    // H2 (linear algebra): the optimum and the realized norm to 1e-8. H∞:
+    // H2 (linear algebra): the optimum and the realized norm to 1e-7 (the
+    // space's basis is computed to about 1e-8 in each realization). H∞:
     // to 1e-4 (the cone program stops at its tolerances, about 1e-5 on this
     // optimum: tighter tolerances are not reached).
-    for (a, b, tol) in [("Ex5_16Ammp", "HinfT", 1e-4), ("Ex5_17Ammp", "H2T", 1e-8)] {
+    for (a, b, tol) in [("Ex5_16Ammp", "HinfT", 1e-4), ("Ex5_17Ammp", "H2T", 1e-7)] {
         let (x, y) = (errors(a), errors(b));
         assert_eq!(x.len(), y.len());
         for (p, q) in x.iter().zip(&y) {

@@ -427,6 +427,7 @@ impl FilterBank {
             let q = f.q.as_ref().expect("verified rows carry their filter");
             let q = crate::numerics::gss2ss(q, &p.options.tol)
                 .map_err(|e| BankError::Discretization(format!("row {}: {e}", f.row)))?;
+            let q = balanced_coordinates(&q);
             let row = outcome.rows[i].clone();
             let (filter, continuous, derr) = match (discretization, q.ts) {
                 (Some(Discretization::Zoh), None) | (Some(Discretization::Tustin { .. }), None) => {
@@ -641,6 +642,28 @@ fn bank_inputs(o: &Outcome) -> Vec<BankInput> {
 }
 
 /// `(Uᵀ A U, Uᵀ B, C U, D)` with `A = U S Uᵀ` the real Schur form.
+/// A stable continuous filter in balanced coordinates (equal, diagonal
+/// gramians: every state as reachable as it is observable), the
+/// realization whose finite-precision evaluation is the least sensitive
+/// and which does not depend on the realization synthesis produced; any
+/// other filter (or one whose balancing loses the order) as it is.
+fn balanced_coordinates(q: &DescriptorSystem) -> DescriptorSystem {
+    use crate::numerics::reduction::{balanced_truncation, OrderChoice};
+    if q.ts.is_some() || q.order() == 0 || q.e.is_some() {
+        return q.clone();
+    }
+    match balanced_truncation(q, OrderChoice::Order(q.order()), &Default::default()) {
+        Ok(r) if r.sys.order() == q.order() && r.unstable_order == 0 && r.sys.e.is_none() => {
+            let mut out = r.sys;
+            out.input_names = q.input_names.clone();
+            out.output_names = q.output_names.clone();
+            out.groups = q.groups;
+            out
+        }
+        _ => q.clone(),
+    }
+}
+
 fn schur_realization(q: &DescriptorSystem) -> DescriptorSystem {
     if q.order() == 0 {
         return q.clone();

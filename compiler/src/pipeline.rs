@@ -355,7 +355,8 @@ pub struct AnalyzeOptions {
     pub achievable: bool,
 }
 
-/// A DC gain below this fraction of the row's largest is a blind spot.
+/// A DC gain below this fraction of the same fault's peak gain over the
+/// band of the filter's and the plant's dynamics is a blind spot.
 pub const BLIND_DC_RATIO: f64 = 1e-6;
 /// A filter pole slower than this fraction of the plant's slowest nonzero
 /// pole is flagged.
@@ -366,19 +367,50 @@ fn filter_warnings(
     sys: &DescriptorSystem,
     row: &[bool],
     gains: &[f64],
+    rf: &DescriptorSystem,
     poles: &[C64],
     plant_poles: &[C64],
 ) -> Vec<String> {
     let mut out = Vec::new();
     let faults = &sys.input_names[sys.groups.ranges()[2].1.clone()];
     let seen: Vec<usize> = (0..row.len()).filter(|&j| row[j]).collect();
-    let top = seen
+    // Each fault against its own peak gain (a comparison with the other
+    // faults' gains would depend on their units) over the band of the
+    // dynamics: three decades below the slowest and one above the fastest
+    // pole of the filter and the plant (an improper or high-pass channel
+    // grows beyond it without bound).
+    let mags: Vec<f64> = poles
         .iter()
-        .map(|&j| gains[j].abs())
-        .filter(|g| g.is_finite())
-        .fold(0.0, f64::max);
+        .chain(plant_poles)
+        .map(|z| match sys.ts {
+            // |ln z| / T: the continuous pole a discrete one samples.
+            Some(t) => (z.abs().ln().powi(2) + z.im.atan2(z.re).powi(2)).sqrt() / t,
+            None => z.abs(),
+        })
+        .filter(|&x| x.is_finite() && x > 0.0)
+        .collect();
+    let hi = 10.0 * mags.iter().copied().fold(1.0, f64::max);
+    let lo = 1e-3 * mags.iter().copied().fold(hi / 10.0, f64::min);
+    let mut band: Vec<f64> = (0..60)
+        .map(|k| lo * (hi / lo).powf(f64::from(k) / 59.0))
+        .collect();
+    if let Some(t) = sys.ts {
+        band.retain(|&w| w < std::f64::consts::PI / t);
+    }
+    let peaks: Vec<f64> = (0..rf.ninputs())
+        .map(|j| {
+            band.iter()
+                .filter_map(|&w| {
+                    rf.eval(crate::numerics::region::frequency_point(w, sys.ts))
+                        .map(|v| v[0][j].abs())
+                })
+                .filter(|x| x.is_finite())
+                .fold(0.0, f64::max)
+        })
+        .collect();
     for &j in &seen {
         let g = gains[j].abs();
+        let top = peaks.get(j).copied().unwrap_or(0.0);
         if g.is_finite() && (top == 0.0 || g <= BLIND_DC_RATIO * top) {
             out.push(format!(
                 "DC gain {:.1e} to `{}`: the residual is blind to a constant bias of this fault (it sees only its changes)",
@@ -939,11 +971,66 @@ pub fn run(
                 } else {
                     &rows[i]
                 };
-                let v = match &full_model {
-                    Some((full, bound)) => {
-                        verify_reduced(full, &sys, *bound, &f.q, row, limit, &opts)
+                let check = |q: &DescriptorSystem, limit: usize| match &full_model {
+                    Some((full, bound)) => verify_reduced(full, &sys, *bound, q, row, limit, &opts),
+                    None => verify(&sys, q, row, limit, &opts),
+                };
+                let v = check(&f.q, limit);
+                // Repair before reject: a stability or margin failure (of Q or
+                // of its internal form) moves the offending poles by a left
+                // coprime factor and verifies again (`fdi::repair`).
+                let only_stability = !v.passed()
+                    && v.failures().len()
+                        == v.checks
+                            .iter()
+                            .filter(|c| {
+                                !c.passed
+                                    && matches!(
+                                        c.kind,
+                                        crate::fdi::verify::CheckKind::Stability
+                                            | crate::fdi::verify::CheckKind::InternalStability
+                                    )
+                            })
+                            .count();
+                let mut repair_note = None;
+                let (f, v) = if only_stability && f.matching.is_none() {
+                    match crate::fdi::repair::repaired(&f, sys.ts, &opts) {
+                        Ok(Some((g, rep))) => {
+                            let v2 = check(&g.q, limit + rep.added_order);
+                            let moved = rep
+                                .moved
+                                .iter()
+                                .map(|z| fmt_pole_short(*z))
+                                .collect::<Vec<_>>()
+                                .join(", ");
+                            if v2.passed() {
+                                repair_note = Some(format!(
+                                    "repaired: the poles {moved} (outside the stability region) moved to {} by a left coprime factor{}",
+                                    fmt_num(rep.to),
+                                    if rep.added_order > 0 {
+                                        format!(" (order +{}: poles of R from the plant cancelled)", rep.added_order)
+                                    } else {
+                                        String::new()
+                                    }
+                                ));
+                                (g, v2)
+                            } else {
+                                repair_note = Some(format!(
+                                    "no repair: moving the poles {moved} to {} fails verification too ({})",
+                                    fmt_num(rep.to),
+                                    v2.failures().join("; ")
+                                ));
+                                (f, v)
+                            }
+                        }
+                        Ok(None) => (f, v),
+                        Err(e) => {
+                            repair_note = Some(format!("no repair: {e}"));
+                            (f, v)
+                        }
                     }
-                    None => verify(&sys, &f.q, row, limit, &opts),
+                } else {
+                    (f, v)
                 };
                 // The filter's R: every fault of the model, then the noise.
                 let rf = crate::fdi::select_inputs(
@@ -953,7 +1040,17 @@ pub fn run(
                 );
                 let g = dc_gain_entries(&rf, &opts.tol);
                 let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
-                let mut warnings = filter_warnings(&sys, &rows[i], &gains, &f.poles, &plant_poles);
+                let mut warnings = filter_warnings(
+                    &sys,
+                    &rows[i],
+                    &gains,
+                    &rf,
+                    &f.poles,
+                    &plant_poles,
+                );
+                if let Some(note) = repair_note {
+                    warnings.push(note);
+                }
                 if let Some(note) = f
                     .tuning
                     .as_ref()

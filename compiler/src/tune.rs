@@ -88,7 +88,56 @@ impl Program {
         self.solve_with(Some(bound))
     }
 
+    /// The program's columns scaled by powers of two to unit size (over the
+    /// cones and the gains): coordinates whose filters differ by decades
+    /// in what they do (a basis in canonical coordinates of a plant whose
+    /// faults are in units decades apart) make an interior-point method
+    /// stop short of `Solved`. The solution is scaled back; the norm of the
+    /// least-norm stage is the original coordinates'.
+    fn column_scales(&self) -> Vec<f64> {
+        (0..self.n)
+            .map(|k| {
+                let top = self
+                    .cones
+                    .iter()
+                    .flat_map(|l| (0..l.nrows()).map(move |r| l[(r, k)].abs()))
+                    .chain(self.gains.iter().map(|g| g[k].abs()))
+                    .fold(0.0, f64::max);
+                if top > 0.0 && top.is_finite() {
+                    2f64.powi(-(top.log2().round() as i32))
+                } else {
+                    1.0
+                }
+            })
+            .collect()
+    }
+
     fn solve_with(&self, bound: Option<f64>) -> Solution {
+        let d = self.column_scales();
+        let scaled = Program {
+            n: self.n,
+            cones: self
+                .cones
+                .iter()
+                .map(|l| Mat::from_fn(l.nrows(), l.ncols(), |r, k| l[(r, k)] * d[k]))
+                .collect(),
+            gains: self
+                .gains
+                .iter()
+                .map(|g| g.iter().zip(&d).map(|(a, b)| a * b).collect())
+                .collect(),
+            offsets: self.offsets.clone(),
+        };
+        let mut sol = scaled.solve_scaled(bound, &d);
+        for (x, s) in sol.c.iter_mut().zip(&d) {
+            *x *= s;
+        }
+        sol
+    }
+
+    /// [`Self::solve_with`] on a program whose coordinates are `c = D c'`
+    /// (`d` the diagonal): the least-norm stage bounds `‖D c'‖`.
+    fn solve_scaled(&self, bound: Option<f64>, d: &[f64]) -> Solution {
         let n = self.n;
         let ng = self.gains.len();
         let norm_rows = if bound.is_some() { n + 1 } else { 0 };
@@ -113,7 +162,7 @@ impl Program {
             // (s, c) in a cone: ‖c‖₂ ≤ s.
             cols[n].push((r0, -1.0));
             for (k, col) in cols.iter_mut().enumerate().take(n) {
-                col.push((r0 + 1 + k, -1.0));
+                col.push((r0 + 1 + k, -d[k]));
             }
             cones.push(SupportedConeT::SecondOrderConeT(n + 1));
             r0 += n + 1;

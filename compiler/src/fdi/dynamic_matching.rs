@@ -225,7 +225,7 @@ fn row(
     let mut flt = efdisyn(&aug, &[vec![true]], opts).pop().expect("one row")?;
     // On the model's own faults.
     let ge_fw = fault_noise_channels(sys, opts);
-    flt.r = series(&ge_fw, &flt.q)?;
+    flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
     flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
     // m(jω) = R_f M_rᴴ / ‖M_r‖² and the error of R_f against m M_r.
     let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);

@@ -137,8 +137,7 @@ pub fn weak_signatures(
     let range = super::row::design_range(&ext, opts);
     let pts = super::row::test_points(&ext, range, opts);
     let sampled = super::row::sample(&ext, &pts);
-    let rs = sampled.output_scaling();
-    let cs = sampled.input_scaling();
+    let (rs, cs) = sampled.canonical_scaling(nud);
     let ext = super::row::scaled(&ext, &rs, &cs);
     let vals: Vec<faer::Mat<f64>> = pts.iter().filter_map(|&x| value_at(&ext, x)).collect();
     let zero: Vec<bool> = (0..mf).map(|j| sampled.zero_cols[nud + j]).collect();

@@ -162,11 +162,16 @@ struct Search<'a> {
     gf0_at: Vec<Mat<f64>>,
     next: usize,
     rtol: f64,
+    eq_pieces: Vec<crate::numerics::annihilator::Piece>,
 }
 
 impl<'a> Search<'a> {
     fn pieces(&self) -> &[crate::numerics::annihilator::Piece] {
         &self.pb.pieces
+    }
+    /// The pieces in the coordinates of the equilibrated minimal realization.
+    fn eq_pieces(&self) -> &[crate::numerics::annihilator::Piece] {
+        &self.eq_pieces
     }
 
     /// Accept the next design point of the sequence (points on a pole of a
@@ -193,7 +198,7 @@ impl<'a> Search<'a> {
             // of the minimal realization: such a point is skipped.
             let pd = match (&self.head, &self.pb.g_min) {
                 (Some(_), Some(gm)) => {
-                    match PoleData::new(gm, self.pieces(), self.pb.q, mu, 1e-6) {
+                    match PoleData::new(gm, self.eq_pieces(), self.pb.q, mu, 1e-6) {
                         Some(pd) => Some(pd),
                         None => {
                             refused += 1;
@@ -226,7 +231,7 @@ impl<'a> Search<'a> {
     /// minimal realization kept a spurious mode (its conditions then
     /// over-constrain); the resolvent one when evaluation rounding hid a
     /// null vector from the samples.
-    fn space(&self) -> Annihilators {
+    fn space(&self, want: Option<usize>) -> Annihilators {
         let k = self.poles.len();
         let jn = 2 * (k + self.pb.g.order() + 4);
         let smp = sampled::space(
@@ -236,10 +241,19 @@ impl<'a> Search<'a> {
             &self.poles,
             &self.pb.check,
             self.rtol,
+            want,
         );
         match (&self.head, &self.pb.g_min) {
             (Some(head), Some(gm)) if self.data.len() == k => {
-                let res = resolvent::space(gm, head, &self.data, &self.pb.check, self.rtol);
+                let res = resolvent::space(
+                    gm,
+                    head,
+                    &self.data,
+                    &self.pb.check,
+                    self.rtol,
+                    &self.pb.g_min_out,
+                    want,
+                );
                 if res.dim() >= smp.dim() {
                     res
                 } else {
@@ -264,7 +278,15 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 /// Weak measure `κ_j` per fault over the space (module docs).
-fn weak_kappa(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
+///
+/// `rank`: the dimension of the values `Q(s_t)` of the space's elements at
+/// a point, when the minimal indices are known — `#{εᵢ ≤ k}`, the number of
+/// rows of a minimal basis the space draws on (a minimal basis has full row
+/// rank at every point, and the polynomial multiples of a row add no value
+/// direction). The projection is onto that many dominant directions: the
+/// values of a space of dimension `Σ (k − εᵢ + 1)` span only those, and the
+/// others are rounding, whose normalized directions would see anything.
+fn weak_kappa(space: &Annihilators, pb: &RowProblem, rank: Option<usize>) -> Vec<f64> {
     let (d, p, mf) = (space.dim(), pb.pe(), pb.nfaults());
     let mut kap = vec![0.0f64; mf];
     for (t, &x) in pb.test_points.iter().enumerate() {
@@ -277,7 +299,10 @@ fn weak_kappa(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
         // Orthonormal basis of the row space of Y.
         let (u, s) = crate::numerics::linalg::left_svd(y.transpose());
         let s1 = s.first().copied().unwrap_or(0.0);
-        let r = s.iter().filter(|&&v| v > 1e-12 * s1 && v > 0.0).count();
+        let mut r = s.iter().filter(|&&v| v > 1e-12 * s1 && v > 0.0).count();
+        if let Some(rk) = rank {
+            r = r.min(rk);
+        }
         let gf = &pb.gf_at[t];
         for j in 0..mf {
             if pb.fault_zero[j] {
@@ -391,6 +416,159 @@ fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f
     }
 }
 
+/// The element whose smallest relative fault sensitivity (the weak measure
+/// of [`element_kappa`]) is largest, approximately: [`value_weighted`] with
+/// every fault's response at every real test point, normalized by the
+/// channel's size there, set to the sign of the dominant direction's
+/// response, then the targets of the faults seen least raised by the ratio
+/// of the largest measure to theirs, five times.
+fn balanced_element(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
+    let (d, p, mf) = (space.dim(), pb.pe(), pb.nfaults());
+    let cols: Vec<Vec<f64>> = (0..d)
+        .map(|e| {
+            (0..space.basis.nrows())
+                .map(|i| space.basis[(i, e)])
+                .collect()
+        })
+        .collect();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut fault_of: Vec<usize> = Vec::new();
+    for (t, &x) in pb.test_points.iter().enumerate() {
+        let qs: Vec<Vec<f64>> = cols.iter().map(|v| q_at(v, &space.poles, p, x)).collect();
+        for j in 0..mf {
+            if pb.fault_zero[j] {
+                continue;
+            }
+            let gn = (0..p)
+                .map(|i| pb.gf_at[t][(i, j)].powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if gn == 0.0 {
+                continue;
+            }
+            rows.push(
+                qs.iter()
+                    .map(|q| (0..p).map(|i| q[i] * pb.gf_at[t][(i, j)]).sum::<f64>() / gn)
+                    .collect(),
+            );
+            fault_of.push(j);
+        }
+    }
+    if rows.is_empty() || d == 0 {
+        return vec![0.0; d];
+    }
+    let stacked = Mat::from_fn(rows.len(), d, |i, j| rows[i][j]);
+    let (v, _) = crate::numerics::linalg::left_svd(stacked.transpose());
+    let v1: Vec<f64> = (0..d).map(|j| v[(j, 0)]).collect();
+    let sign: Vec<f64> = rows
+        .iter()
+        .map(|r| {
+            let x: f64 = r.iter().zip(&v1).map(|(a, b)| a * b).sum();
+            if x < 0.0 {
+                -1.0
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let mut weight = vec![1.0; mf];
+    let mut best: (f64, Vec<f64>) = (f64::NEG_INFINITY, vec![0.0; d]);
+    for _ in 0..6 {
+        let targets: Vec<f64> = sign
+            .iter()
+            .zip(&fault_of)
+            .map(|(s, &j)| s * weight[j])
+            .collect();
+        let c = value_weighted(space, pb, &rows, &targets);
+        let kap = element_kappa(&space.element(&c), &space.poles, pb);
+        let seen: Vec<f64> = (0..mf)
+            .filter(|&j| !pb.fault_zero[j])
+            .map(|j| kap[j])
+            .collect();
+        let lo = seen.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = seen.iter().copied().fold(0.0, f64::max);
+        if lo > best.0 {
+            best = (lo, c);
+        }
+        if lo.is_nan() || lo <= 0.0 || hi <= 1.5 * lo {
+            break;
+        }
+        for j in 0..mf {
+            if !pb.fault_zero[j] && kap[j] > 0.0 {
+                weight[j] *= (hi / kap[j]).sqrt();
+            }
+        }
+    }
+    best.1
+}
+
+/// `argmin ‖W c‖² + δ‖c‖²` subject to `M c = t` (in the least-squares
+/// sense): `W` stacks the values `Q(s_t)` of the basis at the real test
+/// points (and, for strong detection, at the test frequencies), `δ` a
+/// regularization of `10⁻¹⁰` relative (the values of a space of dimension
+/// above the value rank do not determine every coordinate).
+fn value_weighted(space: &Annihilators, pb: &RowProblem, m: &[Vec<f64>], t: &[f64]) -> Vec<f64> {
+    let (d, p) = (space.dim(), pb.pe());
+    if m.is_empty() || d == 0 {
+        return vec![0.0; d];
+    }
+    let cols: Vec<Vec<f64>> = (0..d)
+        .map(|e| {
+            (0..space.basis.nrows())
+                .map(|i| space.basis[(i, e)])
+                .collect()
+        })
+        .collect();
+    let mut w_rows: Vec<Vec<f64>> = Vec::new();
+    let mut pts: Vec<C64> = pb.test_points.iter().map(|&x| C64::real(x)).collect();
+    if let Some(sd) = &pb.strong {
+        pts.extend(sd.points.iter().copied());
+    }
+    for z in pts {
+        let vals: Vec<Vec<C64>> = cols
+            .iter()
+            .map(|v| crate::numerics::annihilator::eval_element(v, &space.poles, p, z))
+            .collect();
+        for i in 0..p {
+            w_rows.push(vals.iter().map(|q| q[i].re).collect());
+            if z.im != 0.0 {
+                w_rows.push(vals.iter().map(|q| q[i].im).collect());
+            }
+        }
+    }
+    let wn = w_rows
+        .iter()
+        .flatten()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    let mn = m
+        .iter()
+        .flatten()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    // The constraints weighted 1e4 above the values, the regularization 1e-5 below.
+    let (cw, rw) = (1e4 / mn, 1e-5);
+    let nr = m.len() + w_rows.len() + d;
+    let a = Mat::from_fn(nr, d, |i, j| {
+        if i < m.len() {
+            cw * m[i][j]
+        } else if i < m.len() + w_rows.len() {
+            w_rows[i - m.len()][j] / wn
+        } else if i - m.len() - w_rows.len() == j {
+            rw
+        } else {
+            0.0
+        }
+    });
+    let b = Mat::from_fn(nr, 1, |i, _| if i < m.len() { cw * t[i] } else { 0.0 });
+    let x = crate::numerics::linalg::lstsq_min_norm(a.as_ref(), b.as_ref(), 1e-14);
+    (0..d).map(|j| x[(j, 0)]).collect()
+}
+
 /// Minimum-norm least-squares solution of `M c = t` (rows of `M` given).
 fn lstsq(m: &[Vec<f64>], t: &[f64], d: usize) -> Vec<f64> {
     if m.is_empty() || d == 0 {
@@ -400,6 +578,31 @@ fn lstsq(m: &[Vec<f64>], t: &[f64], d: usize) -> Vec<f64> {
     let b = Mat::from_fn(m.len(), 1, |i, _| t[i]);
     let x = crate::numerics::linalg::lstsq_min_norm(a.as_ref(), b.as_ref(), 1e-10);
     (0..d).map(|j| x[(j, 0)]).collect()
+}
+
+/// The space with a basis orthonormal in the coordinates whose rows have
+/// unit size over every channel, faults included (`v_e = v / w` per
+/// output, `w` = [`RowProblem::element_weight`]), its vectors given in the
+/// problem's coordinates: the canonical element (minimum norm) and the
+/// fallbacks are chosen in those coordinates, as before the canonical
+/// scaling left the faults out of the outputs' sizes (the filter is then
+/// Varga's on his examples), while every decision is taken in the
+/// problem's unit-invariant coordinates. `None` when the weights are 1.
+fn element_basis(space: &Annihilators, w: &[f64]) -> Option<Annihilators> {
+    let (len, d) = (space.basis.nrows(), space.dim());
+    let p = space.p.max(1);
+    if d == 0 || w.iter().all(|&x| x == 1.0) {
+        return None;
+    }
+    let m = Mat::from_fn(len, d, |i, k| space.basis[(i, k)] / w[i % p]);
+    let (u, sv) = crate::numerics::linalg::left_svd(m.as_ref());
+    let r = sv.iter().filter(|&&x| x > 1e-12 * sv[0]).count();
+    if r < d {
+        return None;
+    }
+    let mut out = space.clone();
+    out.basis = Mat::from_fn(len, d, |i, k| u[(i, k)] * w[i % p]);
+    Some(out)
 }
 
 /// The weak measure of one element per fault.
@@ -524,6 +727,8 @@ fn select(
     gf0_at: &[Mat<f64>],
     opts: &FdiOptions,
 ) -> Option<Vec<f64>> {
+    let reweighted = element_basis(space, &pb.element_weight);
+    let space = reweighted.as_ref().unwrap_or(space);
     let d = space.dim();
     let (p, mf) = (pb.pe(), pb.nfaults());
     let col = |e: usize| -> Vec<f64> {
@@ -578,46 +783,127 @@ fn select(
         }
     }
     let (rows, targets) = canonical_targets(&resp_rows, d);
-    let mut candidates = vec![lstsq(&rows, &targets, d)];
-    // Deterministic pseudo-random fallbacks (a fixed linear congruential sequence).
-    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
-    for _ in 0..8 {
-        candidates.push(
-            (0..d)
-                .map(|_| {
-                    state = state
-                        .wrapping_mul(6364136223846793005)
-                        .wrapping_add(1442695040888963407);
-                    ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-                })
-                .collect(),
-        );
-    }
+    // The candidates that are properties of the space (the same element
+    // from every basis of it, so from every realization of the plant):
+    // the least-squares solution, then the same responses with the
+    // filter's size measured by its values at the points rather than by its
+    // coordinates — every response at its target while the values are as
+    // small as they can be, the largest relative sensitivity (the measure
+    // the row is judged by). Where the faults are seen only by a direction
+    // of small values (a high-degree basis row beside low-degree ones that
+    // see none of them), the coordinate-minimal combination is mostly
+    // low-degree rows and sees them below FDtol.
+    let canonical = [lstsq(&rows, &targets, d), balanced_element(space, pb)];
+    // The first that meets the row with margin (every measure at least
+    // `HEALTHY` times its threshold) is taken; otherwise the better of the
+    // two that meet it (a filter that sees a fault only at its threshold is
+    // a poor residual where a better one exists).
     let mut best: Option<(f64, Vec<f64>)> = None;
-    for c in candidates {
+    for c in canonical {
         if norm(&c) == 0.0 {
             continue;
         }
-        let v = space.element(&c);
+        let v = snapped(space.element(&c));
         let sc = element_score(&v, space, pb, gf0_at, opts);
-        if sc >= 1.0 {
-            return Some(v);
+        if sc >= HEALTHY {
+            return Some(signed(v, space, pb));
         }
-        if best.as_ref().is_none_or(|b| sc > b.0) {
+        if sc >= 1.0 && best.as_ref().is_none_or(|b| sc > b.0) {
             best = Some((sc, v));
+        }
+    }
+    if let Some((_, v)) = best {
+        return Some(signed(v, space, pb));
+    }
+    // Neither meets the row: deterministic pseudo-random combinations (a
+    // fixed linear congruential sequence), the first that does.
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    for _ in 0..8 {
+        let c: Vec<f64> = (0..d)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+            })
+            .collect();
+        let v = snapped(space.element(&c));
+        if element_score(&v, space, pb, gf0_at, opts) >= 1.0 {
+            return Some(signed(v, space, pb));
         }
     }
     None
 }
 
+/// The element with its sign fixed by the transfer function: the first
+/// fault response (test points in order, faults in order) of at least
+/// `1e-2` of the largest is positive. (The sign of an element is otherwise
+/// the sign of a basis, which another realization of the plant may flip;
+/// positive column scalings keep the sign of every response, so which one
+/// is the largest is not asked.)
+fn signed(mut v: Vec<f64>, space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
+    let p = pb.pe();
+    let mut resp = Vec::new();
+    for (t, &x) in pb.test_points.iter().enumerate() {
+        let Some(gf) = pb.gf_at.get(t) else { continue };
+        let q = q_at(&v, &space.poles, p, x);
+        for j in 0..gf.ncols() {
+            resp.push((0..p).map(|i| q[i] * gf[(i, j)]).sum::<f64>());
+        }
+    }
+    let top = resp.iter().fold(0.0f64, |a, r| a.max(r.abs()));
+    if resp
+        .iter()
+        .find(|r| r.abs() >= 1e-2 * top)
+        .is_some_and(|&r| r < 0.0)
+    {
+        for x in &mut v {
+            *x = -*x;
+        }
+    }
+    v
+}
+
+/// An element with its coordinates below `1e-14` of the largest set to
+/// zero: the rounding of a change of basis in what is exactly zero (an
+/// output the filter does not read; verification checks the part of the
+/// model a filter reads, found from its exact zeros).
+fn snapped(mut v: Vec<f64>) -> Vec<f64> {
+    let top = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    for x in &mut v {
+        if x.abs() <= 1e-14 * top {
+            *x = 0.0;
+        }
+    }
+    v
+}
+
+/// A candidate element whose every measure is this many times its
+/// threshold is taken at once ([`select`]).
+pub const HEALTHY: f64 = 100.0;
+
 /// The search of the module docs.
 pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAnalysis, NumError> {
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
     let pieces = &pb.pieces;
+    // The pieces' outputs in the coordinates of the equilibrated minimal realization.
+    let eq_pieces: Vec<crate::numerics::annihilator::Piece> = pieces
+        .iter()
+        .map(|pc| {
+            let mut pc = pc.clone();
+            for i in 0..pc.c.nrows() {
+                let f = pb.g_min_out.get(i).copied().unwrap_or(1.0);
+                for j in 0..pc.c.ncols() {
+                    pc.c[(i, j)] *= f;
+                }
+            }
+            pc
+        })
+        .collect();
     let head = pb
         .g_min
         .as_ref()
-        .map(|gm| HeadRows::new(gm, pieces, rtol, opts.tol.atol_abcd));
+        .map(|gm| HeadRows::new(gm, &eq_pieces, rtol, opts.tol.atol_abcd));
     let mut s = Search {
         pb,
         poles: Vec::new(),
@@ -626,42 +912,45 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         gf0_at: Vec::new(),
         next: 0,
         rtol,
+        eq_pieces,
     };
     let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
     let kmax = match until {
         Until::Order(k) => k,
         _ => pb.g.order() + extra + 1,
     };
-    // The left minimal indices by the staircase of the system pencil
-    // (Varga's `glnull` degrees) bound `dim V_k`. The degree-k conditions
-    // lose rank separation as k grows (a dense 32-state plant has filters
-    // of order 15 that decouple to 1e-9 where the least exact order is 29):
-    // directions beyond the bound are near-decouplers let in by rounding,
-    // and the space is cut to the bound. The bound is trusted outright when
-    // the realization as given is minimal and its staircase agrees with the
-    // minimal realization's, or when the minimal realization stays minimal
-    // at a loose tolerance. Otherwise (a non-minimal realization reduced
-    // numerically, where a mode kept by rounding can perturb a decoupling
-    // zero into a larger index) directions are cut only when every one cut
-    // decouples worse than `SPURIOUS_FLOOR` at the check points: genuine
-    // annihilators computed with rounding do better.
-    let indices = |g: &crate::numerics::DescriptorSystem| {
-        crate::numerics::pencil::system_zeros(g, &opts.tol).left_indices
+    // The left minimal indices by the staircase of the system pencil of a
+    // minimal realization, equilibrated ([`super::row::left_minimal_indices`];
+    // Varga's `glnull` degrees), give `dim V_k` for every k: directions
+    // beyond it are near-decouplers let in by rounding (a dense 32-state
+    // plant has filters of order 15 that decouple to 1e-9 where the least
+    // exact order is 29), and the space is cut to it. The same staircase on
+    // `[g, g_j]` gives the least degree at which each fault becomes visible
+    // ([`super::row::visibility_degree`]): no space of lower degree is asked
+    // to see it, whatever its computed values suggest.
+    let structure = super::row::left_minimal_indices(&pb.g, Some(pb.q), opts);
+    // Without a structure that passes (a realization whose staircase is
+    // inconsistent at every tolerance), the indices of the minimal
+    // realization at the tolerance in force bound the spaces only where the
+    // directions cut decouple worse than `SPURIOUS_FLOOR`.
+    let bound: Option<(Vec<usize>, bool)> = match &structure {
+        Some((ix, _)) => Some((ix.clone(), true)),
+        None => pb.g_min.as_ref().and_then(|gm| {
+            let (eq, _) = crate::numerics::ops::equilibrate_pencil(gm);
+            let ix = crate::numerics::pencil::system_zeros(&eq, &opts.tol).left_indices;
+            (ix.len() == pb.q).then_some((ix, false))
+        }),
     };
-    let bound: Option<(Vec<usize>, bool)> = pb.g_min.as_ref().and_then(|gm| {
-        let ix = indices(gm);
-        if ix.len() != pb.q {
-            return None;
-        }
-        // Or: the minimal realization stays minimal at a loose tolerance
-        // (no weakly controllable or observable mode that rounding kept).
-        let robust = || {
-            let mut loose = opts.tol;
-            loose.rtol = Some(ROBUST_MINIMAL_RTOL);
-            crate::numerics::gminreal(gm, &loose).is_ok_and(|m| m.order() == gm.order())
-        };
-        let trusted = (gm.order() == pb.g.order() && ix == indices(&pb.g)) || robust();
-        Some((ix, trusted))
+    let visible_from: Option<Vec<Option<usize>>> = structure.as_ref().map(|(ix, rt)| {
+        (0..pb.nfaults())
+            .map(|j| {
+                if pb.fault_zero[j] {
+                    return None;
+                }
+                super::row::left_minimal_indices_at(&pb.with_fault(j), opts, *rt)
+                    .and_then(|ixj| super::row::visibility_degree(ix, &ixj))
+            })
+            .collect()
     });
     let mut out = RowAnalysis {
         q: pb.q,
@@ -681,7 +970,15 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         if k > 0 {
             s.push_point()?;
         }
-        let mut space = s.space();
+        // With the minimal indices known and no constraint pieces, the
+        // space has exactly their dimension: its smallest singular
+        // directions, whatever a threshold says (a null vector of a badly
+        // scaled problem can sit above it).
+        let want = bound
+            .as_ref()
+            .filter(|(_, trusted)| *trusted && pb.pieces.is_empty())
+            .map(|(ix, _)| super::row::space_dim(ix, k));
+        let mut space = s.space(want);
         if let Some((ix, trusted)) = &bound {
             let allowed: usize = ix.iter().filter(|&&e| e <= k).map(|&e| k - e + 1).sum();
             let floor = if *trusted { 0.0 } else { SPURIOUS_FLOOR };
@@ -710,7 +1007,20 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
             out.rank_gap = out.rank_gap.min(above / below.max(f64::MIN_POSITIVE));
         }
         if dim > 0 && out.least_order.is_none() {
-            out.kappa = weak_kappa(&space, pb);
+            let value_rank = bound
+                .as_ref()
+                .filter(|(_, trusted)| *trusted)
+                .map(|(ix, _)| ix.iter().filter(|&&e| e <= k).count());
+            out.kappa = weak_kappa(&space, pb, value_rank);
+            // A fault counts as seen at degree k only where the staircase
+            // says some filter of that degree sees it.
+            if let Some(vis) = &visible_from {
+                for (kap, v) in out.kappa.iter_mut().zip(vis) {
+                    if v.is_none_or(|d| d > k) {
+                        *kap = kap.min(0.0);
+                    }
+                }
+            }
             let weak_ok = out.kappa.iter().all(|&x| x >= opts.fd_tol);
             let strong_ok = match &pb.strong {
                 None => true,

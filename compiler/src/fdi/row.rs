@@ -13,11 +13,12 @@
 //! 3. Test points: three real points in the right half plane (`ω·{0.29,
 //!    1.7, 6.3}`, `ω = √(lo·hi)`; `e^{ωTs}` in discrete time), moved off any
 //!    pole.
-//! 4. Canonical scaling: every output of `G_e = [G; I 0]` (measured outputs
-//!    and known inputs) and every input column is scaled by a power of two so
-//!    that its values at the test points have unit size: a change of units
-//!    of a signal is undone up to a factor of √2, and structural decisions
-//!    do not depend on units.
+//! 4. Canonical scaling ([`Sampled::canonical_scaling`]): the outputs of
+//!    `G_e = [G; I 0]` (measured outputs and known inputs) and the controls
+//!    are scaled by powers of two to unit size over the plant's channels at
+//!    the test points, then every column: a change of units of a signal is
+//!    undone up to a factor of √2, a fault's units touch nothing but its
+//!    own column, and structural decisions do not depend on units.
 //! 5. `g`: the scaled `[G_u G_d G_f₀; I 0 0]` — the system the residual
 //!    must annihilate — with its values at sample points spread two decades
 //!    beyond the design range (for the sampled conditions of
@@ -57,9 +58,12 @@ pub struct RowProblem {
     /// The scaled `[G_u G_d G_f₀; I 0 0]` as given (its values enter the
     /// sampled conditions).
     pub g: DescriptorSystem,
-    /// A minimal realization of it, states equilibrated (for the resolvent
-    /// conditions; `None` when it could not be formed).
+    /// A minimal realization of it, its system pencil equilibrated (for
+    /// the resolvent conditions and the staircase; `None` when it could not
+    /// be formed): its outputs are `diag(g_min_out)` times those of `g`
+    /// (its inputs are scaled too, which no annihilator sees).
     pub g_min: Option<DescriptorSystem>,
+    pub g_min_out: Vec<f64>,
     /// Its values at the sample points of the annihilator conditions.
     pub samples: crate::numerics::annihilator::Samples,
     /// The scaled `[G_f₁; 0]` (one column per fault the row must see).
@@ -69,6 +73,11 @@ pub struct RowProblem {
     pub ts: Option<f64>,
     /// The problem's outputs are `diag(out_scale)·[y; u]`.
     pub out_scale: Vec<f64>,
+    /// Per output of `g`: the ratio of the scale that makes its row unit
+    /// size over every channel (faults included) to `out_scale` — the
+    /// weights of the canonical element's norm (see
+    /// [`super::least_order`]).
+    pub element_weight: Vec<f64>,
     /// The fault columns of `gf` are the row's faults times these factors.
     pub fault_scale: Vec<f64>,
     /// Faults whose channel is zero to rounding (never seen).
@@ -78,7 +87,7 @@ pub struct RowProblem {
     /// Real test points (step 3).
     pub test_points: Vec<f64>,
     /// `g` at the test points (for the check of every annihilator).
-    pub check: Vec<(C64, Vec<Vec<C64>>)>,
+    pub check: Vec<crate::numerics::annihilator::CheckPoint>,
     /// `gf` at the test points.
     pub gf_at: Vec<Mat<f64>>,
     pub strong: Option<StrongData>,
@@ -219,7 +228,7 @@ pub fn significant_poles(sys: &DescriptorSystem, poles: &[C64]) -> Vec<C64> {
 /// transfer matrix went with them.
 fn validated_minreal(
     g: &DescriptorSystem,
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[crate::numerics::annihilator::CheckPoint],
     opts: &FdiOptions,
 ) -> Option<DescriptorSystem> {
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
@@ -231,18 +240,30 @@ fn validated_minreal(
         }
         let mut t = opts.tol;
         t.rtol = Some(loose);
-        let Ok(m) = gminreal(g, &t) else { continue };
+        let Ok(m) = gminreal(g, &t) else {
+            continue;
+        };
         if m.order() >= best.order() {
             continue;
         }
-        let same = check.iter().all(|(z, gz)| {
+        // Column by column (a channel of small size must not go unseen).
+        let same = check.iter().all(|(z, gz, _)| {
             let Some(mz) = m.eval(*z) else { return false };
-            let (mut diff, mut size) = (0.0, 0.0);
-            for (a, b) in mz.iter().flatten().zip(gz.iter().flatten()) {
-                diff += (*a - *b).abs().powi(2);
-                size += b.abs().powi(2);
-            }
-            diff.sqrt() <= 1e-9 * size.sqrt()
+            let total: f64 = gz
+                .iter()
+                .flatten()
+                .map(|b| b.abs().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let ncols = gz.first().map_or(0, |r| r.len());
+            (0..ncols).all(|j| {
+                let (mut diff, mut size) = (0.0, 0.0);
+                for (mr, gr) in mz.iter().zip(gz) {
+                    diff += (mr[j] - gr[j]).abs().powi(2);
+                    size += gr[j].abs().powi(2);
+                }
+                diff.sqrt() <= 1e-9 * size.sqrt() + 1e-15 * total
+            })
         });
         if same && !check.is_empty() {
             best = m;
@@ -342,27 +363,46 @@ pub fn sample(sys: &DescriptorSystem, points: &[f64]) -> Sampled {
 }
 
 impl Sampled {
-    /// Per-output power-of-two factors making the rows unit size (1 for a zero row).
-    pub fn output_scaling(&self) -> Vec<f64> {
-        let p = self.zero_rows.len();
-        (0..p)
+    /// The canonical scaling: powers of two for the rows (outputs) and the
+    /// columns (inputs). Each output row to unit size over the plant's
+    /// channels alone — the first `plant` columns, `[G_u G_d; I 0]` — at
+    /// every point; then each column to unit size. A row's factor depends
+    /// on its own values only (a part of the model with fewer outputs
+    /// scales the others alike), a change of units of an output is undone
+    /// (to the rounding of the factors to powers of two), and a fault's
+    /// units enter nothing but its own column: a position fault in metres
+    /// beside velocity and current faults scales no output (with the fault
+    /// columns in the rows' sizes, as before, it scaled the position output
+    /// by its own 1 and made the other faults invisible to every residual).
+    /// An output whose plant part is rounding beside its fault part (one
+    /// that only faults reach) is scaled by its whole row. Zero rows and
+    /// columns get 1.
+    pub fn canonical_scaling(&self, plant: usize) -> (Vec<f64>, Vec<f64>) {
+        let (p, m) = (self.zero_rows.len(), self.zero_cols.len());
+        let plant = plant.min(m);
+        let size = |i: usize, cols: std::ops::Range<usize>, c: &[f64]| -> f64 {
+            self.values
+                .iter()
+                .map(|v| {
+                    cols.clone()
+                        .map(|j| (v[(i, j)] * c[j]).powi(2))
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+                .sqrt()
+        };
+        let ones = vec![1.0; m];
+        let r: Vec<f64> = (0..p)
             .map(|i| {
                 if self.zero_rows[i] {
                     return 1.0;
                 }
-                let sq: f64 = self
-                    .values
-                    .iter()
-                    .map(|v| (0..v.ncols()).map(|j| v[(i, j)].powi(2)).sum::<f64>())
-                    .sum();
-                inv_pow2(sq.sqrt())
+                let pl = size(i, 0..plant, &ones);
+                let all = size(i, 0..m, &ones);
+                inv_pow2(if pl > 1e-10 * all { pl } else { all })
             })
-            .collect()
-    }
-    /// Per-input factors making the columns unit size (1 for a zero column).
-    pub fn input_scaling(&self) -> Vec<f64> {
-        let m = self.zero_cols.len();
-        (0..m)
+            .collect();
+        let c: Vec<f64> = (0..m)
             .map(|j| {
                 if self.zero_cols[j] {
                     return 1.0;
@@ -370,17 +410,13 @@ impl Sampled {
                 let sq: f64 = self
                     .values
                     .iter()
-                    .map(|v| (0..v.nrows()).map(|i| v[(i, j)].powi(2)).sum::<f64>())
+                    .map(|v| (0..p).map(|i| (r[i] * v[(i, j)]).powi(2)).sum::<f64>())
                     .sum();
                 inv_pow2(sq.sqrt())
             })
-            .collect()
+            .collect();
+        (r, c)
     }
-}
-
-/// Per-output power-of-two scaling making the rows of `sys` at `points` unit size.
-pub fn output_scaling(sys: &DescriptorSystem, points: &[f64]) -> Vec<f64> {
-    sample(sys, points).output_scaling()
 }
 
 /// `diag(rows)·sys·diag(cols)`.
@@ -423,8 +459,13 @@ impl RowProblem {
         let range = design_range(&ext, opts);
         let pts = test_points(&ext, range, opts);
         let sampled = sample(&ext, &pts);
-        let out_scale = sampled.output_scaling();
-        let in_scale = sampled.input_scaling();
+        let (out_scale, in_scale) = sampled.canonical_scaling(u.len() + d.len());
+        let (all_scale, _) = sampled.canonical_scaling(cols.len());
+        let element_weight: Vec<f64> = all_scale
+            .iter()
+            .zip(&out_scale)
+            .map(|(a, b)| a / b)
+            .collect();
         let ext_s = scaled(&ext, &out_scale, &in_scale);
         let (mu, md, mf) = (u.len(), d.len(), f.len());
         // Decoupled inputs whose channel is zero to rounding are no
@@ -438,9 +479,14 @@ impl RowProblem {
                 ..Default::default()
             },
         );
-        // What the residual must annihilate, as given (no minimal
-        // realization: only its values enter).
+        // What the residual must annihilate, as given (only its values
+        // enter; its states are shared with `gf`). Near a mode that cancels
+        // in its transfer matrix, or far above a strictly proper channel's
+        // corner, a value is a cancellation of larger terms: the checks
+        // allow each column its rounding level there
+        // ([`crate::numerics::annihilator::CheckPoint`]).
         let g = g_raw;
+        let g_eval = &g;
         let fcols: Vec<usize> = (mu + md..mu + md + mf).collect();
         let gf = select_inputs(
             &ext_s,
@@ -455,7 +501,7 @@ impl RowProblem {
         // Sample points: real, log-spaced over two decades beyond the design
         // range in van der Corput order (every prefix spread), moved off the
         // poles of g; enough for any order the search reaches.
-        let g_poles = system_poles(&g, &opts.tol).finite_eigenvalues;
+        let g_poles = system_poles(g_eval, &opts.tol).finite_eigenvalues;
         let npool = 6 * g.order() + 48;
         let (a, b) = ((range.0 / 100.0).ln(), (range.1 * 100.0).ln());
         let mut points = Vec::with_capacity(npool);
@@ -470,7 +516,7 @@ impl RowProblem {
             {
                 continue;
             }
-            if let Some(v) = value_at(&g, x) {
+            if let Some(v) = value_at(g_eval, x) {
                 points.push(x);
                 values.push(v);
             }
@@ -493,11 +539,11 @@ impl RowProblem {
                     .iter()
                     .all(|&p| (z - p).abs() > 1e-3 * p.abs().max(z.abs()))
             });
-        let check: Vec<(C64, Vec<Vec<C64>>)> = pts
+        let check: Vec<crate::numerics::annihilator::CheckPoint> = pts
             .iter()
             .map(|&x| C64::real(x))
             .chain(grid_points)
-            .filter_map(|z| Some((z, g.eval(z)?)))
+            .filter_map(|z| crate::numerics::annihilator::check_point(g_eval, z))
             .collect();
         let gf_at = pts
             .iter()
@@ -505,9 +551,15 @@ impl RowProblem {
             .collect();
         // With an explicit stability margin, the internal form's poles
         // (those of the fault channels the filter does not cancel) must lie
-        // inside it too: the poles beyond it become constraint pieces.
+        // inside it too: the poles beyond it become constraint pieces. A
+        // pole on the margin to the spread of a computed multiple pole
+        // (`CLUSTER_RADIUS`: a double pole at the margin comes out as a pair
+        // `√ε` either side) is on it, as verification judges it; a filter
+        // that keeps a pole just beyond is repaired after synthesis
+        // ([`super::repair`]).
         let region = crate::numerics::region::Region::new(sys.ts.is_some(), opts.smarg);
-        let beyond = |z: C64| opts.smarg.is_some() && !region.contains(z, 0.0);
+        let beyond =
+            |z: C64| opts.smarg.is_some() && !region.contains(z, super::verify::CLUSTER_RADIUS);
         let (strong, pieces) = if opts.fd_freq.is_empty() {
             let pieces = match cancelled_part(&gf, opts, beyond)? {
                 Some((bad, _)) => vec![Piece::of(&bad)],
@@ -519,15 +571,19 @@ impl RowProblem {
             let pieces = sd.pieces.clone();
             (Some(sd), pieces)
         };
-        let g_min =
-            validated_minreal(&g, &check, opts).map(|m| crate::numerics::ops::equilibrate(&m));
+        let (g_min, g_min_out) = match validated_minreal(&g, &check, opts) {
+            Some(m) => (Some(crate::numerics::ops::equilibrate(&m)), vec![1.0; pe]),
+            None => (None, vec![1.0; pe]),
+        };
         Ok(RowProblem {
             g,
             g_min,
+            g_min_out,
             gf,
             samples,
             q,
             ts: sys.ts,
+            element_weight,
             out_scale,
             fault_scale: in_scale[mu + md..mu + md + mf].to_vec(),
             fault_zero: sampled.zero_cols[mu + md..mu + md + mf].to_vec(),
@@ -547,6 +603,208 @@ impl RowProblem {
     pub fn nfaults(&self) -> usize {
         self.gf.ninputs()
     }
+
+    /// `[g, g_fj]`: what the residual annihilates with fault `j` (of the
+    /// row's faults) decoupled too, on `g`'s realization (`g` and `gf`
+    /// share their states).
+    pub fn with_fault(&self, j: usize) -> DescriptorSystem {
+        let mut s = self.g.clone();
+        let (n, m) = (s.order(), s.ninputs());
+        s.b = Mat::from_fn(n, m + 1, |i, c| {
+            if c < m {
+                self.g.b[(i, c)]
+            } else {
+                self.gf.b[(i, j)]
+            }
+        });
+        s.d = Mat::from_fn(s.noutputs(), m + 1, |i, c| {
+            if c < m {
+                self.g.d[(i, c)]
+            } else {
+                self.gf.d[(i, j)]
+            }
+        });
+        s.input_names.push(self.gf.input_names[j].clone());
+        s.groups = InputGroups {
+            controls: m + 1,
+            ..Default::default()
+        };
+        s
+    }
+}
+
+/// A minimal realization of `g` that keeps its transfer matrix: of those
+/// at the tolerance in force, `1e-8` and `1e-6` ([`gminreal`]), the one of
+/// least order whose transfer matrix equals `g`'s
+/// ([`crate::numerics::realization::same_transfer`]). Modes that rounding
+/// leaves weakly controllable or observable (an uncontrollable mode added
+/// next to a pole of the plant, in random coordinates) survive the tight
+/// tolerance and, kept, raise the minimal indices of the system pencil.
+/// The flag says whether the order is certain: no looser tolerance gave a
+/// smaller order that changes the transfer matrix (a mode that is neither
+/// clearly removable nor clearly part of it).
+pub fn minimal(g: &DescriptorSystem, opts: &FdiOptions) -> Option<(DescriptorSystem, bool)> {
+    let r0 = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+    let mut best = gminreal(g, &opts.tol).ok()?;
+    let mut certain = true;
+    for loose in [1e-8, 1e-6] {
+        if loose <= r0 {
+            continue;
+        }
+        let mut t = opts.tol;
+        t.rtol = Some(loose);
+        let Ok(m) = gminreal(g, &t) else { continue };
+        if m.order() < best.order() {
+            if crate::numerics::realization::same_transfer(&m, g) {
+                best = m;
+            } else {
+                certain = false;
+            }
+        }
+    }
+    Some((best, certain))
+}
+
+/// The left minimal indices of a system's transfer matrix, ascending, and
+/// the relative tolerance of the staircase that decided them: the
+/// Kronecker indices of the system pencil of a minimal realization
+/// ([`gminreal`]), the staircase run on the equilibrated pencil
+/// ([`crate::numerics::ops::equilibrate_pencil`]), so that neither a
+/// non-minimal realization (an uncontrollable mode that the outputs see
+/// raises the indices of the pencil: its rows must cancel it) nor the
+/// units of the signals move them.
+///
+/// The staircase runs at the tolerance in force and at each decade above
+/// it up to `1e-6`. A minimal realization computed from a non-minimal one
+/// carries its rounding (on a 32-state flight model reduced to its 22
+/// states, a finite zero merged into a minimal index at `1e-10` and stood
+/// apart from `1e-8` on, where the 22-state model as published gives the
+/// same structure at every tolerance from `1e-10`), so each structure found
+/// is put to a test: the left nullspace basis it defines
+/// ([`crate::numerics::nullspace::glnull`] at that tolerance `r`) must
+/// annihilate the system to `max(1e-10, 10 r)` of `‖N(z)‖ ‖G(z)‖` at three
+/// test points (and have `q` rows, when the normal rank is known from the
+/// samples), and the one of least degree sum among those that do
+/// is the minimal basis (a basis of the same space of larger degree sum is
+/// not minimal; a rank decision that erred the other way leaves a "basis"
+/// that does not annihilate). Ties go to the tightest tolerance. `None`
+/// when no minimal realization could be formed, when its order is not
+/// certain ([`minimal`]), or when no structure passes: the caller then
+/// decides from the annihilator spaces alone.
+pub fn left_minimal_indices(
+    g: &DescriptorSystem,
+    q: Option<usize>,
+    opts: &FdiOptions,
+) -> Option<(Vec<usize>, f64)> {
+    let (min, certain) = minimal(g, opts)?;
+    if !certain {
+        return None;
+    }
+    let (eq, _) = crate::numerics::ops::equilibrate_pencil(&min);
+    let r0 = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
+    let tol_at = |r: f64| {
+        let mut t = opts.tol;
+        t.rtol = Some(r);
+        t
+    };
+    let mut grid = vec![r0];
+    let mut r = r0 * 10.0;
+    while r <= 1.0000001e-6 {
+        grid.push(r);
+        r *= 10.0;
+    }
+    let found: Vec<Vec<usize>> = grid
+        .iter()
+        .map(|&r| crate::numerics::pencil::system_zeros(&eq, &tol_at(r)).left_indices)
+        .collect();
+    let scale = eq.a.nrows().max(1) as f64;
+    let pts = [
+        C64::new(0.31 * scale.sqrt(), 0.9),
+        C64::new(0.07, 2.3),
+        C64::new(1.7, -0.4),
+    ];
+    // (A basis computed with the rank decisions of tolerance `r` is exact
+    // to about `r`: the bar is `max(1e-10, 10 r)`.)
+    let annihilates = |r: f64| -> bool {
+        let bar = (10.0 * r).max(1e-10);
+        let Ok(nl) = crate::numerics::nullspace::glnull(&eq, 0, &tol_at(r)) else {
+            return false;
+        };
+        pts.iter().all(|&z| {
+            let (Some(nz), Some(gz)) = (nl.sys.eval(z), eq.eval(z)) else {
+                return false;
+            };
+            let gn = gz
+                .iter()
+                .flatten()
+                .map(|x| x.abs().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            nz.iter().all(|nr| {
+                let nn = nr.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+                let m = gz.first().map_or(0, |r| r.len());
+                (0..m).all(|j| {
+                    let v = nr
+                        .iter()
+                        .zip(&gz)
+                        .fold(C64::ZERO, |acc, (a, grow)| acc + *a * grow[j]);
+                    v.abs() <= bar * nn * gn
+                })
+            })
+        })
+    };
+    let mut best: Option<(usize, usize)> = None; // (degree sum, grid index)
+    for (w, ix) in found.iter().enumerate() {
+        if found[..w].contains(ix) || q.is_some_and(|q| ix.len() != q) {
+            continue;
+        }
+        let sum: usize = ix.iter().sum();
+        // A minimal basis has degree sum at most the McMillan degree.
+        if sum > eq.order() || best.is_some_and(|(s, _)| sum >= s) {
+            continue;
+        }
+        if annihilates(grid[w]) {
+            best = Some((sum, w));
+        }
+    }
+    best.map(|(_, w)| (found[w].clone(), grid[w]))
+}
+
+/// The left minimal indices of `g` at the relative tolerance `rtol`
+/// (the staircase of [`left_minimal_indices`] at one tolerance).
+pub fn left_minimal_indices_at(
+    g: &DescriptorSystem,
+    opts: &FdiOptions,
+    rtol: f64,
+) -> Option<Vec<usize>> {
+    let (min, _) = minimal(g, opts)?;
+    let (eq, _) = crate::numerics::ops::equilibrate_pencil(&min);
+    let mut t = opts.tol;
+    t.rtol = Some(rtol);
+    Some(crate::numerics::pencil::system_zeros(&eq, &t).left_indices)
+}
+
+/// `dim V_k` for the left minimal indices `ix`: `Σ_{εᵢ ≤ k} (k − εᵢ + 1)`.
+pub fn space_dim(ix: &[usize], k: usize) -> usize {
+    ix.iter().filter(|&&e| e <= k).map(|&e| k - e + 1).sum()
+}
+
+/// The least degree at which a fault becomes visible to the residuals that
+/// decouple `g` (weakly), from two staircases: with `ε` the left minimal
+/// indices of `g` and `ε'` those of `[g, g_j]`, the decoupling filters of
+/// degree `≤ k` that are blind to fault `j` are `V'_k ⊆ V_k`, so fault `j`
+/// is seen by some filter of degree `k` exactly when
+/// `dim V'_k < dim V_k`; `None` when it is never seen (`[g, g_j]` has the
+/// normal rank of `g`: `g_j` lies in its range). A structural decision on
+/// equilibrated minimal realizations, independent of the filters' own
+/// computed values (where a filter of degree `k` that nearly decouples can
+/// look as if it saw the fault).
+pub fn visibility_degree(ix: &[usize], ix_j: &[usize]) -> Option<usize> {
+    if ix_j.len() >= ix.len() {
+        return None;
+    }
+    let top = ix.iter().copied().max().unwrap_or(0);
+    (0..=top).find(|&k| space_dim(ix_j, k) < space_dim(ix, k))
 }
 
 /// `gf = gf₀ + gf_r` with `gf₀` (strictly proper) holding the poles of a

@@ -278,7 +278,7 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
     let range = super::row::design_range(&ext, opts);
     let points = super::row::test_points(&ext, range, opts);
     let sampled = super::row::sample(&ext, &points);
-    let out_scale = sampled.output_scaling();
+    let (out_scale, _) = sampled.canonical_scaling(u.len() + d.len());
     let fc: Vec<usize> = (u.len() + d.len()..cols.len()).collect();
     let zero = fc.iter().map(|&j| sampled.zero_cols[j]).collect();
     let gf = select_inputs(
@@ -354,8 +354,7 @@ pub fn filter_strong_gains(
     opts: &FdiOptions,
 ) -> Result<Vec<Option<Vec<f64>>>, NumError> {
     let v = fault_view(sys, opts);
-    let rf = crate::numerics::ops::series(&v.gf, q)?;
-    let rf = crate::numerics::gminreal(&rf, &opts.tol)?;
+    let rf = super::internal::internal_form(&v.gf, q, opts)?;
     Ok(freqs
         .iter()
         .map(|&w| {

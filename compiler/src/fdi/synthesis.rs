@@ -42,7 +42,8 @@ pub struct Filter {
     /// `Q`: inputs are the measured outputs then the known inputs.
     pub q: DescriptorSystem,
     /// `R = Q [G_f G_w; 0 0]`: the response to every fault of the model,
-    /// then to every noise input (a series realization, not minimal).
+    /// then to every noise input, on its own minimal realization
+    /// ([`super::internal::internal_form`]).
     pub r: DescriptorSystem,
     pub order: usize,
     /// The least order of a filter for this row (the search's result).
@@ -390,8 +391,14 @@ fn row_filter(
     let ge_fw = fault_noise_channels(sys, opts);
     // Normalization (on the unnormalized filter's responses).
     let row_cols: Vec<usize> = (0..f.len()).filter(|&j| row[j]).collect();
-    let (normalization, scale) =
-        normalization(&pb, &design, &targets, &series(&ge_fw, &q)?, &row_cols)?;
+    let (normalization, scale) = normalization(
+        &pb,
+        &design,
+        &targets,
+        &super::internal::internal_form(&ge_fw, &q, opts)?,
+        &row_cols,
+        opts,
+    )?;
     q.c = &q.c * scale;
     q.d = &q.d * scale;
     // A realization of balanced sizes (the normalization and the unscaling
@@ -452,7 +459,7 @@ fn row_filter(
             approx = Some(rep);
         }
     }
-    let r = series(&ge_fw, &q)?;
+    let r = super::internal::internal_form(&ge_fw, &q, opts)?;
     let structure = super::spec::filter_weak_structure(&q, sys, opts);
     // The tuned filter as realized must have the figure the program
     // predicted (an independent evaluation of its state-space form); else
@@ -506,6 +513,7 @@ fn normalization(
     targets: &[C64],
     r: &DescriptorSystem,
     row_cols: &[usize],
+    opts: &FdiOptions,
 ) -> Result<(String, f64), NumError> {
     // DC gains through the design's own fault responses (they are exact even
     // where a fault channel has a pole at 0 that the filter cancels), carried
@@ -549,9 +557,12 @@ fn normalization(
     // (an unbounded gain there: its peak is then the grid's lowest point).
     let (lo, hi) = pb.range;
     // ω = 0 belongs to the grid when every row fault's DC gain is finite.
+    // (The integrators of R counted at the tolerance in force: on its
+    // minimal realization a plant integrator that the filter keeps comes out
+    // at 1e-13, not 0.)
     let dc = crate::numerics::ops::dc_gain_entries(
         &select_inputs(r, row_cols, InputGroups::default()),
-        &Default::default(),
+        &opts.tol,
     );
     let finite_dc = (0..dc.ncols()).all(|j| dc[(0, j)].is_finite());
     let mut freqs = if finite_dc { vec![0.0] } else { Vec::new() };
@@ -883,7 +894,7 @@ pub fn emmsyn(
                 .expect("one row")
                 .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))?;
             // On the model's own faults.
-            flt.r = series(&ge_fw, &flt.q)?;
+            flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
             flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
             let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
             for &om in &freqs {

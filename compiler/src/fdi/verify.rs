@@ -167,7 +167,16 @@ pub fn verify(
             ..Default::default()
         },
     );
-    let (mut v, achieved) = verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
+    let (mut v, _) = verify_whole(&rs.sys, &qs, &rs.row(sys, requested), order_limit, opts);
+    // The structure is decided on the whole model: the measure of a fault
+    // is the part of its output direction the filter sees, which the part's
+    // fewer outputs would distort (a fault column that is zero on the part
+    // up to rounding looks whole there when the part has one output).
+    let achieved = Achieved {
+        weak: filter_weak_structure(q, sys, opts),
+        strong: (!opts.fd_freq.is_empty())
+            .then(|| filter_strong_structure(q, sys, &opts.fd_freq, opts).unwrap_or_default()),
+    };
     let pos = rs.fault_positions(sys);
     let mf = sys.groups.faults;
     // Gains over the model's faults: zero outside the part.
@@ -176,14 +185,6 @@ pub fn verify(
         gains[j] = v.fault_gains.get(k).copied().unwrap_or(0.0);
     }
     v.fault_gains = gains;
-    // Over the model's faults: zero outside the part.
-    let over_model = |part: &[bool]| -> Vec<bool> {
-        let mut a = vec![false; mf];
-        for (k, &j) in pos.iter().enumerate() {
-            a[j] = part.get(k).copied().unwrap_or(false);
-        }
-        a
-    };
     for c in &mut v.checks {
         match c.kind {
             CheckKind::Structure | CheckKind::WeakStructure => {
@@ -193,7 +194,7 @@ pub fn verify(
                     &achieved.weak
                 };
                 let detail_tail = c.detail.split_once(" (strong").map(|(_, t)| format!(" (strong{t}"));
-                let mut nc = structure_check(&over_model(part), requested);
+                let mut nc = structure_check(part, requested);
                 nc.kind = c.kind;
                 nc.name = c.kind.name();
                 if let Some(t) = detail_tail {
@@ -284,15 +285,22 @@ pub(crate) fn decoupling_residual(
 /// of radius about `ε^{1/k}` (a double plant pole on the margin, `(s+3)²`
 /// with `smarg = −3`, comes out at `−3 ± 6e-6`), and the mean is as
 /// accurate as a simple eigenvalue.
-fn cluster_means(poles: &[C64]) -> Vec<C64> {
+pub(crate) fn cluster_means(poles: &[C64]) -> Vec<C64> {
+    // Single linkage: a pole within the radius of any member joins.
     let mut left: Vec<C64> = poles.to_vec();
     let mut out = Vec::new();
     while let Some(z) = left.pop() {
-        let near = |w: &C64| (*w - z).abs() <= CLUSTER_RADIUS * z.abs().max(1.0);
-        let group: Vec<C64> = std::iter::once(z)
-            .chain(left.iter().copied().filter(near))
-            .collect();
-        left.retain(|w| !near(w));
+        let mut group = vec![z];
+        let mut k = 0;
+        while k < group.len() {
+            let g = group[k];
+            let (near, far): (Vec<C64>, Vec<C64>) = left
+                .iter()
+                .partition(|w| (**w - g).abs() <= CLUSTER_RADIUS * g.abs().max(1.0));
+            group.extend(near);
+            left = far;
+            k += 1;
+        }
         let n = group.len() as f64;
         let sum = group.iter().fold(C64::ZERO, |a, &b| a + b);
         out.push(sum * (1.0 / n));
@@ -301,8 +309,11 @@ fn cluster_means(poles: &[C64]) -> Vec<C64> {
 }
 
 /// The relative radius of a cluster of computed eigenvalues taken for one
-/// multiple eigenvalue (triple ones spread by about `ε^{1/3} ≈ 6e-6`).
-pub const CLUSTER_RADIUS: f64 = 1e-5;
+/// multiple eigenvalue: a triple pole of a non-normal realization spreads
+/// by `κ ε^{1/3}` (`1e-5` relative seen on a filter whose pole meets a
+/// double pole of the plant). The cluster's mean (exact to rounding: the
+/// trace of its block) is the pole judged.
+pub const CLUSTER_RADIUS: f64 = 1e-4;
 
 fn near_pole(z: C64, poles: &[C64]) -> bool {
     poles
@@ -396,19 +407,22 @@ fn verify_whole(
             "largest pole real part".into()
         },
     ));
-    // With an explicit stability margin, the internal form too: the poles of
-    // R = Q [G_f G_w; 0] (those its transfer matrix has: a plant pole the
-    // filter cancels leaves a term of rounding size) inside the margin.
+    // The internal form over the faults and noise, on its own minimal
+    // realization ([`super::internal::internal_form`]): the plant's modes
+    // that the filter cancels are not among its poles, and its values at a
+    // plant pole are finite where the filter's zeros cancel it.
+    let fw_cols: Vec<usize> = f.clone().chain(w.clone()).collect();
+    let rfw = super::internal::internal_form(
+        &select_inputs(&ge, &fw_cols, InputGroups::default()),
+        q,
+        opts,
+    )
+    .unwrap_or_else(|_| select_inputs(&r, &fw_cols, InputGroups::default()));
+    // With an explicit stability margin, the internal form too: the poles
+    // of R = Q [G_f G_w; 0] inside the margin.
     if opts.smarg.is_some() {
-        let cols: Vec<usize> = f.clone().chain(w.clone()).collect();
-        let rfw = select_inputs(&r, &cols, InputGroups::default());
-        // The poles from the series realization itself (block triangular:
-        // each block's eigenvalues as accurate as the block's, the filter's
-        // placed poles exactly where they were placed), those of R's
-        // transfer matrix picked by their residues; a minimal realization
-        // would move them by its tolerance.
         let all = crate::numerics::pencil::system_poles(&rfw, &opts.tol).finite_eigenvalues;
-        let present = cluster_means(&super::row::significant_poles(&rfw, &all));
+        let present = cluster_means(&all);
         let worst = present
             .iter()
             .map(|&z| region.measure(z))
@@ -419,12 +433,13 @@ fn verify_whole(
             worst,
             region.margin,
             format!(
-                "largest pole {} of the internal form R = Q [G_f G_w; 0]",
+                "largest pole {} of the internal form R = Q [G_f G_w; 0] (its minimal realization, order {})",
                 if region.discrete {
                     "modulus"
                 } else {
                     "real part"
-                }
+                },
+                rfw.order()
             ),
         ));
     }
@@ -453,15 +468,12 @@ fn verify_whole(
         "order of Q against the least order".into(),
     ));
     // Sensitivity condition and gap (informational), from the frequency
-    // response of R = Q [G; I 0]: a state-space norm would need a minimal
-    // realization of that series connection, whose plant poles cancel only
-    // to rounding (on the EMA its staircase keeps 16 of 27 states, or
-    // drops all of them, where 7 is right).
+    // response of the minimal internal form (a pole of R itself on a grid
+    // point, an integrator it keeps: just beside it).
     let freqs = super::freq::grid(sys, opts);
     let at_w = |wv: f64| -> Option<Vec<Vec<C64>>> {
-        // A plant pole on the point (the EMA's integrator at 0): just beside it.
-        r.eval(frequency_point(wv, sys.ts)).or_else(|| {
-            r.eval(frequency_point(
+        rfw.eval(frequency_point(wv, sys.ts)).or_else(|| {
+            rfw.eval(frequency_point(
                 wv * (1.0 + 1e-6) + 1e-6 * freqs.get(1).copied().unwrap_or(1.0),
                 sys.ts,
             ))
@@ -478,7 +490,7 @@ fn verify_whole(
         })
     };
     let fault_gains: Vec<f64> = (0..mf)
-        .map(|j| super::freq::peak(&freqs, |wv| col_gain(&[f.start + j], wv)))
+        .map(|j| super::freq::peak(&freqs, |wv| col_gain(&[j], wv)))
         .collect();
     let norms: Vec<f64> = (0..mf)
         .filter(|&j| requested.get(j).copied().unwrap_or(false))
@@ -491,7 +503,7 @@ fn verify_whole(
     let fault_to_noise_gap = if w.is_empty() {
         None
     } else {
-        let wcols: Vec<usize> = w.clone().collect();
+        let wcols: Vec<usize> = (mf..mf + w.len()).collect();
         let nw = super::freq::peak(&freqs, |wv| col_gain(&wcols, wv));
         // A noise response at rounding level of the fault responses is
         // structurally zero: the gap is infinite.

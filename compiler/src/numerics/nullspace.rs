@@ -133,3 +133,175 @@ pub fn glnull(
         p,
     })
 }
+
+/// A simple minimal basis: one system per row, row `i` of McMillan degree
+/// `degrees[i]` (ascending), the rows together a minimal basis of the same
+/// left nullspace (Varga's `glnull(…; simple = true)`).
+#[derive(Clone, Debug)]
+pub struct SimpleBasis {
+    /// `1 × p` standard systems of orders `degrees`.
+    pub rows: Vec<DescriptorSystem>,
+    pub degrees: Vec<usize>,
+    /// The largest condition of the covers' non-orthogonal steps and feedback norms.
+    pub tcond: f64,
+}
+
+/// A simple basis from a minimal proper basis ([`glnull`]; Varga, "On
+/// computing nullspace bases – a fault detection perspective", IFAC 2008).
+///
+/// The basis `N = C(λI − A)⁻¹B + D` (standard form, `(A, C)` observable,
+/// its observability indices the left minimal indices `εᵢ`) is first given
+/// output coordinates ordered by degree: in the controllability staircase
+/// of the dual pair `(Aᵀ, Cᵀ)` the output directions of degree at most `i`
+/// are the null space of `M_i = A_{i+1,i} ⋯ A_{21} G₁` (the products of the
+/// staircase's subdiagonal blocks, which no output injection changes); the
+/// ranks are not decided here but read off the known indices
+/// (`rank M_i = #{εⱼ > i}`). Each row of the rotated basis is then reduced
+/// to its own degree by a minimum dynamic cover with the other rows
+/// ([`super::cover::glmcover1`]: `X₁ + Y X₂`, a row of the same nullspace).
+/// An error when a cover does not reach the expected order.
+pub fn simple_basis(n: &LeftNullspace, tol: &Tolerances) -> Result<SimpleBasis, NumError> {
+    use super::linalg::left_svd;
+    let s = super::gss2ss(&n.sys, tol)?;
+    let q = s.noutputs();
+    let nn = s.order();
+    let mut degrees = n.degrees.clone();
+    degrees.sort_unstable();
+    if degrees.len() != q || degrees.iter().sum::<usize>() != nn {
+        return Err(NumError::IllConditioned(format!(
+            "a basis of order {nn} with {q} rows does not have the degrees {degrees:?}"
+        )));
+    }
+    // Output directions (rows of T), grouped by degree: the orthonormal
+    // complement of the degree-(i−1) directions in null(M_i).
+    let count_above = |i: usize| degrees.iter().filter(|&&e| e > i).count();
+    let mut t_rows: Vec<Vec<f64>> = Vec::new();
+    let push_new = |vs: &Mat<f64>, want: usize, t_rows: &mut Vec<Vec<f64>>| {
+        // Columns of vs: an orthonormal basis of a space containing the
+        // rows found so far; add `want` new directions orthogonal to them.
+        let mut added = 0;
+        for c in 0..vs.ncols() {
+            if added == want {
+                break;
+            }
+            let mut v: Vec<f64> = (0..q).map(|i| vs[(i, c)]).collect();
+            for _ in 0..2 {
+                for r in t_rows.iter() {
+                    let d: f64 = v.iter().zip(r).map(|(a, b)| a * b).sum();
+                    for (x, y) in v.iter_mut().zip(r) {
+                        *x -= d * y;
+                    }
+                }
+            }
+            let nv = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if nv > 1e-6 {
+                t_rows.push(v.iter().map(|x| x / nv).collect());
+                added += 1;
+            }
+        }
+        added == want
+    };
+    // Degree 0: the left null space of C (rank C = #{ε > 0}).
+    let r1 = count_above(0);
+    let ct = s.c.transpose().to_owned(); // nn × q: G of the dual
+    {
+        // null(G₁) = null(C^T) in R^q: right singular vectors of C^T beyond r1.
+        let (u, _) = left_svd(s.c.as_ref()); // left singular vectors of C (q × q)
+        let null0 = Mat::from_fn(q, q - r1, |i, j| u[(i, r1 + j)]);
+        if !push_new(&null0, q - r1, &mut t_rows) {
+            return Err(NumError::IllConditioned(
+                "degree-0 rows of the basis".into(),
+            ));
+        }
+    }
+    // The dual staircase: Q₁ᵀ G = [G₁; 0], then the subdiagonal blocks.
+    let mut level_map = Mat::<f64>::zeros(0, q); // M_i (r_{i+1} × q)
+    if r1 > 0 {
+        let (u, _) = left_svd(ct.as_ref()); // nn × nn, first r1 columns span range(G)
+        let g1 = u.transpose() * &ct; // first r1 rows: G₁
+        let f = u.transpose() * s.a.transpose() * &u;
+        let mut m_i = g1.submatrix(0, 0, r1, q).to_owned(); // G₁ (r1 × q)
+                                                            // Current block: states r0..r0+rk of the transformed F.
+        let mut f = f;
+        let (mut r0, mut rk) = (0usize, r1);
+        let top = degrees.iter().copied().max().unwrap_or(0);
+        for i in 1..=top {
+            let rest = nn - r0 - rk;
+            let want_rank = count_above(i);
+            let sub = f.submatrix(r0 + rk, r0, rest, rk).to_owned(); // F_{i+1,i}
+                                                                     // Row compression of the subdiagonal block to its known rank.
+            let (u2, _) = left_svd(sub.as_ref());
+            let mut big = Mat::<f64>::identity(nn, nn);
+            big.submatrix_mut(r0 + rk, r0 + rk, rest, rest)
+                .copy_from(&u2);
+            f = big.transpose() * &f * &big;
+            let blk = f.submatrix(r0 + rk, r0, want_rank, rk).to_owned();
+            m_i = &blk * &m_i; // r_{i+1} × q
+            level_map = m_i.clone();
+            // Directions of degree i: null(M_i) beyond those found.
+            let (uu, _) = left_svd(m_i.transpose()); // q × q: first want_rank span the row space
+            let null_i = Mat::from_fn(q, q - want_rank, |a, b| uu[(a, want_rank + b)]);
+            let new = degrees.iter().filter(|&&e| e == i).count();
+            if !push_new(&null_i, new, &mut t_rows) {
+                return Err(NumError::IllConditioned(format!(
+                    "degree-{i} rows of the basis"
+                )));
+            }
+            r0 += rk;
+            rk = want_rank;
+            if rk == 0 {
+                break;
+            }
+        }
+    }
+    let _ = level_map;
+    if t_rows.len() != q {
+        return Err(NumError::IllConditioned(
+            "the degree ordering of the basis rows is incomplete".into(),
+        ));
+    }
+    let t = Mat::from_fn(q, q, |i, j| t_rows[i][j]);
+    let mut rot = s.clone();
+    rot.c = &t * &s.c;
+    rot.d = &t * &s.d;
+    let mut rows = Vec::with_capacity(q);
+    let mut tcond: f64 = 1.0;
+    for i in 0..q {
+        let want = degrees[i];
+        let row = if want == 0 {
+            let mut r = rot.clone();
+            r.a = Mat::zeros(0, 0);
+            r.b = Mat::zeros(0, rot.ninputs());
+            r.c = Mat::zeros(1, 0);
+            r.d = rot.d.submatrix(i, 0, 1, rot.ninputs()).to_owned();
+            r.state_names.clear();
+            r.output_names = vec![format!("r{}", i + 1)];
+            r
+        } else {
+            let order: Vec<usize> = std::iter::once(i)
+                .chain((0..q).filter(|&j| j != i))
+                .collect();
+            let mut perm = rot.clone();
+            perm.c = Mat::from_fn(q, nn, |a, b| rot.c[(order[a], b)]);
+            perm.d = Mat::from_fn(q, rot.ninputs(), |a, b| rot.d[(order[a], b)]);
+            perm.output_names = order.iter().map(|&j| format!("r{}", j + 1)).collect();
+            let cov = super::cover::glmcover1(&perm, 1, tol)?;
+            tcond = tcond.max(cov.tcond).max(cov.fnorm);
+            let x = super::gss2ss(&cov.x, tol)?;
+            if x.order() != want {
+                return Err(NumError::IllConditioned(format!(
+                    "the cover of basis row {} has order {} for degree {want}",
+                    i + 1,
+                    x.order()
+                )));
+            }
+            x
+        };
+        rows.push(row);
+    }
+    Ok(SimpleBasis {
+        rows,
+        degrees,
+        tcond,
+    })
+}

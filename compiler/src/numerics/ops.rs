@@ -431,6 +431,182 @@ pub fn equilibrate(g: &DescriptorSystem) -> DescriptorSystem {
     s
 }
 
+/// The diagonal scalings of [`equilibrate_pencil`]: the system is
+/// `(D_l A D_r, D_l E D_r, D_l B D_u, D_y C D_r, D_y D D_u)`.
+#[derive(Clone, Debug)]
+pub struct PencilScaling {
+    pub equations: Vec<f64>,
+    pub states: Vec<f64>,
+    pub inputs: Vec<f64>,
+    pub outputs: Vec<f64>,
+}
+
+/// The whole system pencil `[A − λE, B; C, D]` equilibrated by powers of
+/// two (no rounding), at most 30 sweeps: for a descriptor system Ruiz's
+/// iteration on the rows (equations) and columns (states); for a standard
+/// one a state similarity (Osborne's balancing of the rows of `[A B]`
+/// against the columns of `[A; C]`, so `E = I` stays); then every output
+/// row of `[C D]` and input column of `[B; D]` to unit size. Unlike [`equilibrate`],
+/// inputs and outputs are scaled too: a model whose signals span decades
+/// (units) has a system pencil whose rank decisions at a relative tolerance
+/// depend on those units, and the Kronecker structure of the system pencil
+/// (zeros, minimal indices) does not change under these scalings. On a
+/// 22-state flight model with signals over six decades, the left minimal
+/// indices came out right at relative tolerances from 1e-12 to 1e-6 after
+/// this, and right only at 1e-10 (or 1e-8, by row) before.
+/// The transfer function becomes `D_y G D_u`.
+pub fn equilibrate_pencil(g: &DescriptorSystem) -> (DescriptorSystem, PencilScaling) {
+    let n = g.order();
+    let (m, p) = (g.ninputs(), g.noutputs());
+    let mut s = g.clone();
+    let standard = g.e.is_none();
+    let mut e = g.e_matrix();
+    let mut sc = PencilScaling {
+        equations: vec![1.0; n],
+        states: vec![1.0; n],
+        inputs: vec![1.0; m],
+        outputs: vec![1.0; p],
+    };
+    let pow2 = |x: f64| {
+        if x > 0.0 && x.is_finite() {
+            2f64.powi(x.log2().round() as i32)
+        } else {
+            1.0
+        }
+    };
+    // Entries at rounding level of the whole pencil count as zero: scaling
+    // them up to the size of the others would turn a mode that rounding
+    // left weakly observable (an entry of 1e-17 beside ones of 1) into a
+    // genuinely observable one.
+    let big = [&s.a, &e, &s.b, &s.c, &s.d]
+        .iter()
+        .flat_map(|m| {
+            (0..m.nrows()).flat_map(move |i| (0..m.ncols()).map(move |j| m[(i, j)].abs()))
+        })
+        .fold(0.0, f64::max);
+    let floor = 1e-13 * big;
+    let sig = move |x: f64| if x.abs() > floor { x.abs() } else { 0.0 };
+    // Scale equation (row) i of [A E B] by f.
+    fn row_eq(s: &mut DescriptorSystem, e: &mut Mat<f64>, i: usize, f: f64) {
+        for j in 0..s.order() {
+            s.a[(i, j)] *= f;
+            e[(i, j)] *= f;
+        }
+        for j in 0..s.ninputs() {
+            s.b[(i, j)] *= f;
+        }
+    }
+    // Scale state (column) j of [A; E; C] by f.
+    fn col_state(s: &mut DescriptorSystem, e: &mut Mat<f64>, j: usize, f: f64) {
+        for i in 0..s.order() {
+            s.a[(i, j)] *= f;
+            e[(i, j)] *= f;
+        }
+        for i in 0..s.noutputs() {
+            s.c[(i, j)] *= f;
+        }
+    }
+    for _ in 0..30 {
+        let mut changed = false;
+        if standard {
+            // A state similarity x = T x̃ keeps E = I: row i of [A B] over
+            // t_i, column i of [A; C] times t_i, balancing their
+            // off-diagonal sizes (Osborne).
+            for i in 0..n {
+                let r = (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| sig(s.a[(i, j)]))
+                    .chain((0..m).map(|j| sig(s.b[(i, j)])))
+                    .fold(0.0, f64::max);
+                let c = (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| sig(s.a[(j, i)]))
+                    .chain((0..p).map(|j| sig(s.c[(j, i)])))
+                    .fold(0.0, f64::max);
+                if r == 0.0 || c == 0.0 {
+                    continue;
+                }
+                let t = pow2((r / c).sqrt());
+                if t == 1.0 {
+                    continue;
+                }
+                changed = true;
+                sc.states[i] *= t;
+                sc.equations[i] /= t;
+                row_eq(&mut s, &mut e, i, 1.0 / t);
+                col_state(&mut s, &mut e, i, t);
+            }
+        } else {
+            for i in 0..n {
+                let r = (0..n)
+                    .map(|j| sig(s.a[(i, j)]).max(sig(e[(i, j)])))
+                    .chain((0..m).map(|j| sig(s.b[(i, j)])))
+                    .fold(0.0, f64::max);
+                let f = pow2(1.0 / r.sqrt());
+                if f != 1.0 {
+                    changed = true;
+                    sc.equations[i] *= f;
+                    row_eq(&mut s, &mut e, i, f);
+                }
+            }
+            for j in 0..n {
+                let c = (0..n)
+                    .map(|i| sig(s.a[(i, j)]).max(sig(e[(i, j)])))
+                    .chain((0..p).map(|i| sig(s.c[(i, j)])))
+                    .fold(0.0, f64::max);
+                let f = pow2(1.0 / c.sqrt());
+                if f != 1.0 {
+                    changed = true;
+                    sc.states[j] *= f;
+                    col_state(&mut s, &mut e, j, f);
+                }
+            }
+        }
+        // Outputs: rows of [C D]; inputs: columns of [B; D].
+        for i in 0..p {
+            let r = (0..n)
+                .map(|j| sig(s.c[(i, j)]))
+                .chain((0..m).map(|j| sig(s.d[(i, j)])))
+                .fold(0.0, f64::max);
+            let f = pow2(1.0 / r);
+            if f != 1.0 {
+                changed = true;
+                sc.outputs[i] *= f;
+                for j in 0..n {
+                    s.c[(i, j)] *= f;
+                }
+                for j in 0..m {
+                    s.d[(i, j)] *= f;
+                }
+            }
+        }
+        for j in 0..m {
+            let c = (0..n)
+                .map(|i| sig(s.b[(i, j)]))
+                .chain((0..p).map(|i| sig(s.d[(i, j)])))
+                .fold(0.0, f64::max);
+            let f = pow2(1.0 / c);
+            if f != 1.0 {
+                changed = true;
+                sc.inputs[j] *= f;
+                for i in 0..n {
+                    s.b[(i, j)] *= f;
+                }
+                for i in 0..p {
+                    s.d[(i, j)] *= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    if !standard {
+        s.e = Some(e);
+    }
+    (s, sc)
+}
+
 /// Balance the states of a standard system by a diagonal similarity
 /// (powers of two, so no rounding): Osborne's iteration on the rows of
 /// `[A B]` against the columns of `[A; C]`, off-diagonal parts only. The
@@ -572,8 +748,11 @@ fn dc_entry(min: &DescriptorSystem, tol: &Tolerances) -> f64 {
         .collect();
     dist.sort_by(f64::total_cmp);
     let top = dist.last().copied().unwrap_or(0.0).max(1.0);
-    // A pole the QZ puts at the point that the staircase did not count.
-    count = count.max(dist.iter().filter(|&&d| d <= 1e-12 * top).count());
+    // A pole the QZ puts at the point that the staircase did not count:
+    // within 1e-8 of the largest pole's distance (an integrator of a
+    // realization reduced from a non-minimal one comes out at 1e-9; the
+    // design range treats the same as computed zeros).
+    count = count.max(dist.iter().filter(|&&d| d <= 1e-8 * top).count());
     if count == 0 {
         if let Some(v) = at(point) {
             return v;

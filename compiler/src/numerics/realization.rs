@@ -31,6 +31,7 @@
 //! Cost: O(n³). Rank decisions as in [`super::minreal`]; the finite/infinite
 //! split uses `Tolerances::threshold_e(‖E‖_F, n)`.
 
+use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::equations::gen_sylvester;
 use super::error::NumError;
@@ -227,7 +228,112 @@ pub fn gir(sys: &DescriptorSystem, tol: &Tolerances) -> Result<DescriptorSystem,
 
 /// A minimal realization: for a proper system the minimal standard
 /// realization (non-dynamic modes eliminated), otherwise the irreducible one.
+///
+/// The rank decisions are taken twice: on the realization as given
+/// ([`gminreal_as_given`]) and on its equilibrated system pencil
+/// ([`super::ops::equilibrate_pencil`]: states, equations, inputs and
+/// outputs scaled by powers of two; the result scaled back). The first
+/// misses uncontrollable modes of a model whose signals span decades (their
+/// couplings sit below the tolerance relative to the largest signal only
+/// after equilibration); the second can keep a mode whose couplings are
+/// rounding residue of an earlier computation, once equilibration has
+/// scaled an output row of `1e-11` entries up to unit size. Of the two, the
+/// one of lower order is kept when its transfer matrix equals the other's
+/// column by column (to `1e-8` of the column's size, `1e-12` of the
+/// whole) at test points over the range of the poles: the modes it drops
+/// contribute nothing; otherwise the larger one.
 pub fn gminreal(sys: &DescriptorSystem, tol: &Tolerances) -> Result<DescriptorSystem, NumError> {
+    let given = gminreal_as_given(sys, tol);
+    let balanced = gminreal_balanced(sys, tol);
+    // (On a tie the balanced one: its coordinates are the better scaled.)
+    let (small, large) = match (given, balanced) {
+        (Ok(a), Ok(b)) => {
+            if a.order() < b.order() {
+                (a, b)
+            } else {
+                (b, a)
+            }
+        }
+        (Ok(a), Err(_)) | (Err(_), Ok(a)) => return Ok(a),
+        (Err(e), Err(_)) => return Err(e),
+    };
+    if small.order() == large.order() || same_transfer(&small, &large) {
+        Ok(small)
+    } else {
+        Ok(large)
+    }
+}
+
+/// Whether two systems have the same transfer matrix at test points over
+/// the range of their poles (column by column: `1e-8` of the column's
+/// size at the point, `1e-12` of the whole).
+pub fn same_transfer(a: &DescriptorSystem, b: &DescriptorSystem) -> bool {
+    let mut poles = super::pencil::system_poles(a, &Tolerances::default()).finite_eigenvalues;
+    poles.extend(super::pencil::system_poles(b, &Tolerances::default()).finite_eigenvalues);
+    let pts: Vec<C64> = super::region::spiral_points(&poles, a.ts)
+        .into_iter()
+        .filter(|&z| {
+            poles
+                .iter()
+                .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
+        })
+        .collect();
+    !pts.is_empty()
+        && pts.iter().all(|&z| {
+            let (Some(ga), Some(gb)) = (a.eval(z), b.eval(z)) else {
+                return false;
+            };
+            let total = gb
+                .iter()
+                .flatten()
+                .map(|x| x.abs().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let m = gb.first().map_or(0, |r| r.len());
+            (0..m).all(|j| {
+                let (mut diff, mut size) = (0.0, 0.0);
+                for (ra, rb) in ga.iter().zip(&gb) {
+                    diff += (ra[j] - rb[j]).abs().powi(2);
+                    size += rb[j].abs().powi(2);
+                }
+                diff.sqrt() <= 1e-8 * size.sqrt() + 1e-12 * total
+            })
+        })
+}
+
+/// [`gminreal_as_given`] on the equilibrated system pencil, scaled back.
+fn gminreal_balanced(
+    sys: &DescriptorSystem,
+    tol: &Tolerances,
+) -> Result<DescriptorSystem, NumError> {
+    let (eq, sc) = super::ops::equilibrate_pencil(sys);
+    let mut m = gminreal_as_given(&eq, tol)?;
+    for j in 0..m.ninputs() {
+        let f = 1.0 / sc.inputs[j];
+        for i in 0..m.order() {
+            m.b[(i, j)] *= f;
+        }
+        for i in 0..m.noutputs() {
+            m.d[(i, j)] *= f;
+        }
+    }
+    for i in 0..m.noutputs() {
+        let f = 1.0 / sc.outputs[i];
+        for k in 0..m.order() {
+            m.c[(i, k)] *= f;
+        }
+        for j in 0..m.ninputs() {
+            m.d[(i, j)] *= f;
+        }
+    }
+    Ok(m)
+}
+
+/// [`gminreal`] with the rank decisions on the realization as given.
+pub fn gminreal_as_given(
+    sys: &DescriptorSystem,
+    tol: &Tolerances,
+) -> Result<DescriptorSystem, NumError> {
     let parts = irreducible_parts(sys, tol)?;
     let ntol = tol.threshold_e(1.0, sys.order()).max(1e-12);
     if parts.is_proper(ntol) {

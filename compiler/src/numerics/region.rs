@@ -90,3 +90,31 @@ impl Region {
         }
     }
 }
+
+/// Seven test points for comparing transfer matrices: a spiral in the
+/// right half plane over the range of the pole magnitudes `poles` (from
+/// 0.3 times the smallest nonzero one, or 1, to 3 times the largest), or
+/// points of modulus 1.3 in discrete time.
+pub fn spiral_points(poles: &[C64], ts: Option<f64>) -> Vec<C64> {
+    let top = poles.iter().map(|z| z.abs()).fold(1.0, f64::max);
+    let mags: Vec<f64> = poles
+        .iter()
+        .map(|z| z.abs())
+        .filter(|&m| m > 1e-8 * top)
+        .collect();
+    let lo = mags.iter().copied().fold(top, f64::min).min(1.0);
+    (0..7)
+        .map(|i| {
+            let t = i as f64 / 6.0;
+            let w = lo * 0.3 * (top * 3.0 / (lo * 0.3)).powf(t);
+            let ang = 0.2 + 1.1 * t;
+            match ts {
+                None => C64::new(w * ang.cos(), w * ang.sin()),
+                Some(ts) => {
+                    let th = (w * ts).min(3.0);
+                    C64::new(1.3 * th.cos(), 1.3 * th.sin())
+                }
+            }
+        })
+        .collect()
+}

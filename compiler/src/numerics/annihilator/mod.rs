@@ -94,6 +94,60 @@ impl Piece {
     }
 }
 
+/// A check point: `z`, the values `G(z)` (rows), and per column the
+/// rounding level of evaluating it, `ε (n + 1)(‖C‖_F ‖X_j‖ + ‖D_j‖)` with
+/// `X = (zE − A)⁻¹ B`: what an exactly zero `Q G_j` can show there (near a
+/// mode that cancels in the transfer matrix, or far above a strictly proper
+/// channel's corner, the value is a cancellation of larger terms).
+pub type CheckPoint = (C64, Vec<Vec<C64>>, Vec<f64>);
+
+/// [`CheckPoint`] of `g` at `z` (`None` at a pole).
+pub fn check_point(g: &DescriptorSystem, z: C64) -> Option<CheckPoint> {
+    let (n, m, p) = (g.order(), g.ninputs(), g.noutputs());
+    let vals = g.eval(z)?;
+    if vals
+        .iter()
+        .flatten()
+        .any(|x| !x.re.is_finite() || !x.im.is_finite())
+    {
+        return None;
+    }
+    let eps = f64::EPSILON * (n as f64 + 1.0);
+    let cn = super::linalg::norm_fro(g.c.as_ref());
+    let level = if n == 0 {
+        (0..m)
+            .map(|j| eps * (0..p).map(|i| g.d[(i, j)].powi(2)).sum::<f64>().sqrt())
+            .collect()
+    } else {
+        // X = (zE − A)⁻¹ B, complex.
+        let pen: Vec<Vec<C64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|k| {
+                        let e = match &g.e {
+                            Some(e) => e[(i, k)],
+                            None => f64::from(u8::from(i == k)),
+                        };
+                        z * e - C64::real(g.a[(i, k)])
+                    })
+                    .collect()
+            })
+            .collect();
+        let rhs: Vec<Vec<C64>> = (0..n)
+            .map(|i| (0..m).map(|j| C64::real(g.b[(i, j)])).collect())
+            .collect();
+        let x = super::complex::solve_complex(pen, rhs)?;
+        (0..m)
+            .map(|j| {
+                let xj = (0..n).map(|i| x[i][j].abs().powi(2)).sum::<f64>().sqrt();
+                let dj = (0..p).map(|i| g.d[(i, j)].powi(2)).sum::<f64>().sqrt();
+                eps * (cn * xj + dj)
+            })
+            .collect()
+    };
+    Some((z, vals, level))
+}
+
 /// `G(μ)` at a real point (`None` at a pole).
 pub fn value_at(g: &DescriptorSystem, mu: f64) -> Option<Mat<f64>> {
     let v = g.eval(C64::real(mu))?;
@@ -145,16 +199,17 @@ pub fn eval_element(v: &[f64], poles: &[f64], p: usize, z: C64) -> Vec<C64> {
 
 /// The check of a null vector against `G` at the check points: for every
 /// column, `|Q(z) g_j(z)| ≤ 1e-8 ‖Q(z)‖ ‖g_j(z)‖` (a cosine, so a column of
-/// small size is judged at its own size, as a change of units would have it).
-fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[(C64, Vec<Vec<C64>>)]) -> bool {
-    check.iter().all(|(z, gz)| {
+/// small size is judged at its own size, as a change of units would have it)
+/// plus `10³ ‖Q(z)‖` times the column's rounding level ([`CheckPoint`]).
+fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[CheckPoint]) -> bool {
+    check.iter().all(|(z, gz, level)| {
         let qz = eval_element(v, poles, p, *z);
         let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
         let mcols = gz.first().map_or(0, |r| r.len());
         (0..mcols).all(|j| {
             let gn = (0..p).map(|i| gz[i][j].abs().powi(2)).sum::<f64>().sqrt();
             let dot = (0..p).fold(C64::ZERO, |acc, i| acc + qz[i] * gz[i][j]);
-            dot.abs() <= 1e-8 * qn * gn
+            dot.abs() <= 1e-8 * qn * gn + 1e3 * qn * level.get(j).copied().unwrap_or(0.0)
         })
     })
 }
@@ -182,7 +237,7 @@ pub(crate) fn basis_of(
     near: Vec<Vec<f64>>,
     poles: &[f64],
     p: usize,
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[CheckPoint],
     sigma: Vec<f64>,
     rank: usize,
     threshold: f64,
@@ -220,7 +275,7 @@ fn polish(
     near: &[Vec<f64>],
     poles: &[f64],
     p: usize,
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[CheckPoint],
 ) -> Vec<Vec<f64>> {
     let len = (poles.len() + 1) * p;
     let all: Vec<Vec<f64>> = cands.iter().chain(near).cloned().collect();
@@ -257,14 +312,14 @@ fn decoupling_svd(
     span: &Mat<f64>,
     poles: &[f64],
     p: usize,
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[CheckPoint],
 ) -> Option<(Mat<f64>, Vec<f64>)> {
     let (len, d) = (span.nrows(), span.ncols());
     let basis: Vec<Vec<f64>> = (0..d)
         .map(|b| (0..len).map(|i| span[(i, b)]).collect())
         .collect();
     let mut rows: Vec<Vec<f64>> = Vec::new();
-    for (z, gz) in check {
+    for (z, gz, _) in check {
         let qs: Vec<Vec<C64>> = basis
             .iter()
             .map(|v| eval_element(v, poles, p, *z))
@@ -306,7 +361,7 @@ pub fn best_subspace(
     space: &Annihilators,
     dim: usize,
     floor: f64,
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[CheckPoint],
 ) -> Option<Annihilators> {
     let (len, d) = (space.basis.nrows(), space.dim());
     if dim >= d {

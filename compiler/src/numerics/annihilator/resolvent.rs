@@ -12,7 +12,6 @@
 //! Cost: one LU of order `n` per point, one SVD of `Φ` per `k`.
 
 use super::{basis_of, value_at, Annihilators, Piece};
-use crate::numerics::complex::C64;
 use crate::numerics::descriptor::DescriptorSystem;
 use crate::numerics::linalg::left_svd;
 use faer::Mat;
@@ -99,12 +98,20 @@ impl PoleData {
 /// the rows are built from resolvents and scaled, so an absolute tolerance
 /// on the system matrices has no meaning here; it acts in the minimal
 /// realization and on `D`).
+///
+/// `out`: `g`'s outputs are `diag(out)` times those of the system the
+/// annihilators are for (an equilibrated realization); the basis is
+/// returned in that system's coordinates (`Q = Q_g diag(out)`).
+///
+/// `want`: the dimension when it is known (see [`super::sampled::space`]).
 pub fn space(
     g: &DescriptorSystem,
     head: &HeadRows,
     data: &[PoleData],
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[super::CheckPoint],
     rtol: f64,
+    out: &[f64],
+    want: Option<usize>,
 ) -> Annihilators {
     let p = g.noutputs();
     let q0 = head.n_inf.nrows();
@@ -136,6 +143,13 @@ pub fn space(
             }
         }
         out
+    };
+    let to_r = |rho: &[f64]| -> Vec<f64> {
+        let mut v = to_r(rho);
+        for (i, x) in v.iter_mut().enumerate() {
+            *x *= out.get(i % p.max(1)).copied().unwrap_or(1.0);
+        }
+        v
     };
     // Block scaling: each block row divided by the size of the matrix it
     // came from (‖C‖ for the head, ‖Xᵢ E‖ for point i), so that a block
@@ -173,7 +187,10 @@ pub fn space(
     // has no rank, whatever its own σ₁.
     let s1 = sigma.first().copied().unwrap_or(0.0);
     let threshold = rtol * s1.max(1.0);
-    let rank = sigma.iter().filter(|&&s| s > threshold).count();
+    let mut rank = sigma.iter().filter(|&&s| s > threshold).count();
+    if let Some(w) = want {
+        rank = rows.saturating_sub(w);
+    }
     // Candidate null vectors, most doubtful (largest σ) first.
     let cands: Vec<Vec<f64>> = (rank..rows)
         .map(|j| {

@@ -10,7 +10,6 @@
 //! Cost: one SVD of a `(J m) × ((k+1) p)` matrix.
 
 use super::{basis_of, Annihilators, Piece};
-use crate::numerics::complex::C64;
 use crate::numerics::linalg::left_svd;
 use faer::Mat;
 
@@ -25,13 +24,19 @@ pub struct Samples {
 /// the first `J` samples (`J` the caller's choice, at least `k + n + 1`),
 /// the constraint pieces, the rank decision at `rtol`, and the check of
 /// every null vector at `check` (values of the system there).
+///
+/// `want`: the dimension when it is known (from the minimal indices): the
+/// `want` smallest singular directions are the candidates, whatever the
+/// threshold says.
+#[allow(clippy::too_many_arguments)]
 pub fn space(
     samples: &Samples,
     j_points: usize,
     pieces: &[Piece],
     poles: &[f64],
-    check: &[(C64, Vec<Vec<C64>>)],
+    check: &[super::CheckPoint],
     rtol: f64,
+    want: Option<usize>,
 ) -> Annihilators {
     let k = poles.len();
     let p = samples.values.first().map_or(0, |v| v.nrows());
@@ -108,7 +113,10 @@ pub fn space(
     };
     let s1 = sigma.first().copied().unwrap_or(0.0);
     let threshold = rtol * s1;
-    let rank = sigma.iter().filter(|&&x| x > threshold).count();
+    let mut rank = sigma.iter().filter(|&&x| x > threshold).count();
+    if let Some(w) = want {
+        rank = ncols.saturating_sub(w);
+    }
     // Candidate null vectors, most doubtful (largest σ) first, unscaled.
     let cands: Vec<Vec<f64>> = (rank..ncols)
         .map(|jj| {
