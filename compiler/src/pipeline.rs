@@ -995,8 +995,14 @@ pub fn run(
                 let mut repair_note = None;
                 let (f, v) = if only_stability && f.matching.is_none() {
                     match crate::fdi::repair::repaired(&f, sys.ts, &opts) {
-                        Ok(Some((g, rep))) => {
+                        Ok(Some((mut g, rep))) => {
                             let v2 = check(&g.q, limit + rep.added_order);
+                            // The approximate step's gap is the repaired filter's.
+                            if let (Some(a), Some(gap)) =
+                                (g.approximate.as_mut(), v2.fault_to_noise_gap)
+                            {
+                                a.gap = gap;
+                            }
                             let moved = rep
                                 .moved
                                 .iter()
