@@ -387,3 +387,32 @@ fn isolability_table_names_faults_it_cannot_tell_apart() {
     assert!(g[1][0].as_f64().unwrap().abs() <= 1e-9, "{g}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn several_tolerances_in_one_statement() {
+    let dir = std::env::temp_dir().join(format!("fdic-tol-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tol.ema");
+    std::fs::write(
+        &path,
+        "transfer T (s) {\n    input u : control;\n    input f : fault;\n    output y1, y2;\n    G = [ 1/(s+1), 1/(s+2); 1/(s+3), 0 ];\n}\n\
+         fdi Two for T {\n    signature [1];\n    tolerance atol = 1e-6, fd_gain_tol = 1e-3, rank = qr;\n}\n\
+         fdi Bad for T {\n    signature [1];\n    tolerance atol = 1e-6, fd_gian_tol = 1e-3;\n}\n",
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let (code, out, err) = run(&["analyze", p, "--spec", "Two"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("atol(A,B,C,D) = 1e-6")
+            && out.contains("fd_gain_tol = 1e-3")
+            && out.contains("column-pivoted qr"),
+        "{out}"
+    );
+    let (code, _, err) = run(&["analyze", p, "--spec", "Bad"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("unknown tolerance `fd_gian_tol`") && err.contains("13:28"),
+        "{err}"
+    );
+}

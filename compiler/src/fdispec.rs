@@ -12,7 +12,7 @@ use crate::numerics::complex::C64;
 use crate::numerics::{DescriptorSystem, InputGroups, RankMethod};
 use crate::units::resolve;
 use fdic_grammar::ast::{
-    Expr, ExprKind, FdiItemKind, FdiList, FdiSpec, File, Ident, SignatureSpec,
+    Expr, ExprKind, FdiItemKind, FdiList, FdiSpec, File, Ident, SignatureSpec, ToleranceSetting,
 };
 use fdic_grammar::{Code, Diagnostic};
 use serde::Serialize;
@@ -901,55 +901,57 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         _ => unreachable!("grammar: reduce has order or tol"),
                     });
                 }
-                FdiItemKind::Tolerance { name, value, word } => {
-                    let names = ["rtol", "atol", "atol_e", "fd_tol", "fd_gain_tol", "rank"];
-                    if !names.contains(&name.name.as_str()) {
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            name.span,
-                            format!("unknown tolerance `{}`", name.name),
-                        )
-                        .suggest(
-                            &name.name,
-                            names.iter().copied(),
-                            Some(format!("tolerances: {}", names.join(", "))),
-                        ));
-                    }
-                    if name.name == "rank" {
-                        p.options.tol.rank = match word.as_ref().map(|w| w.name.as_str()) {
-                            Some("svd") => RankMethod::Svd,
-                            Some("qr") => RankMethod::ColumnPivotedQr,
-                            _ => {
-                                return Err(bad(
-                                    item.span,
-                                    "rank decisions are `svd` or `qr`",
-                                    "e.g. `tolerance rank = qr;`",
-                                ))
-                            }
+                FdiItemKind::Tolerance(settings) => {
+                    for ToleranceSetting { name, value, word } in settings {
+                        let names = ["rtol", "atol", "atol_e", "fd_tol", "fd_gain_tol", "rank"];
+                        if !names.contains(&name.name.as_str()) {
+                            return Err(Diagnostic::error(
+                                Code::UnknownName,
+                                name.span,
+                                format!("unknown tolerance `{}`", name.name),
+                            )
+                            .suggest(
+                                &name.name,
+                                names.iter().copied(),
+                                Some(format!("tolerances: {}", names.join(", "))),
+                            ));
+                        }
+                        if name.name == "rank" {
+                            p.options.tol.rank = match word.as_ref().map(|w| w.name.as_str()) {
+                                Some("svd") => RankMethod::Svd,
+                                Some("qr") => RankMethod::ColumnPivotedQr,
+                                _ => {
+                                    return Err(bad(
+                                        item.span,
+                                        "rank decisions are `svd` or `qr`",
+                                        "e.g. `tolerance rank = qr;`",
+                                    ))
+                                }
+                            };
+                            continue;
+                        }
+                        let Some(v) = value else {
+                            return Err(bad(
+                                item.span,
+                                format!("`{}` takes a number", name.name),
+                                "e.g. `tolerance rtol = 1e-10;`",
+                            ));
                         };
-                        return Ok(());
-                    }
-                    let Some(v) = value else {
-                        return Err(bad(
-                            item.span,
-                            format!("`{}` takes a number", name.name),
-                            "e.g. `tolerance rtol = 1e-10;`",
-                        ));
-                    };
-                    let x = number(v, false)?;
-                    if !(x.is_finite() && x >= 0.0) {
-                        return Err(bad(
-                            v.span,
-                            "tolerances are finite and nonnegative",
-                            "e.g. `tolerance fd_tol = 1e-5;`",
-                        ));
-                    }
-                    match name.name.as_str() {
-                        "rtol" => p.options.tol.rtol = Some(x),
-                        "atol" => p.options.tol.atol_abcd = x,
-                        "atol_e" => p.options.tol.atol_e = x,
-                        "fd_tol" => p.options.fd_tol = x,
-                        _ => p.options.fd_gain_tol = x,
+                        let x = number(v, false)?;
+                        if !(x.is_finite() && x >= 0.0) {
+                            return Err(bad(
+                                v.span,
+                                "tolerances are finite and nonnegative",
+                                "e.g. `tolerance fd_tol = 1e-5;`",
+                            ));
+                        }
+                        match name.name.as_str() {
+                            "rtol" => p.options.tol.rtol = Some(x),
+                            "atol" => p.options.tol.atol_abcd = x,
+                            "atol_e" => p.options.tol.atol_e = x,
+                            "fd_tol" => p.options.fd_tol = x,
+                            _ => p.options.fd_gain_tol = x,
+                        }
                     }
                 }
                 FdiItemKind::SampleTime(e) => {

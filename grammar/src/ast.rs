@@ -322,12 +322,8 @@ pub enum FdiItemKind {
         order: Option<Expr>,
         tol: Option<Expr>,
     },
-    /// `tolerance NAME = value;` (`rank = svd | qr` takes a word).
-    Tolerance {
-        name: Ident,
-        value: Option<Expr>,
-        word: Option<Ident>,
-    },
+    /// `tolerance NAME = value, NAME = value;` (`rank = svd | qr` takes a word).
+    Tolerance(Vec<ToleranceSetting>),
     /// `sample_time T;` (a time, `[ms]` and the like).
     SampleTime(Expr),
     /// `discretize zoh;` (`None`) or `discretize tustin [prewarp W];` (`Some(prewarp)`).
@@ -358,6 +354,14 @@ pub enum FdiItemKind {
     Combine(Expr),
     /// A statement the specification does not know (kept for a did-you-mean diagnostic).
     Unknown(Ident),
+}
+
+/// One `NAME = value` of a `tolerance` statement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ToleranceSetting {
+    pub name: Ident,
+    pub value: Option<Expr>,
+    pub word: Option<Ident>,
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -458,21 +458,28 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
                 }
             }
         }
-        Rule::fdi_tolerance => {
-            let name = inner
+        Rule::fdi_tolerance => FdiItemKind::Tolerance(
+            inner
                 .iter()
-                .find(|c| c.as_rule() == Rule::ident)
-                .cloned()
-                .map(ident)
-                .expect("grammar: tolerance name");
-            let word = inner
-                .iter()
-                .find(|c| c.as_rule() == Rule::rank_word)
-                .cloned()
-                .map(ident);
-            let value = exprs(&inner).into_iter().next();
-            FdiItemKind::Tolerance { name, value, word }
-        }
+                .filter(|c| c.as_rule() == Rule::tol_setting)
+                .map(|c| {
+                    let parts: Vec<Pair<'_, Rule>> = c.clone().into_inner().collect();
+                    let name = parts
+                        .iter()
+                        .find(|c| c.as_rule() == Rule::ident)
+                        .cloned()
+                        .map(ident)
+                        .expect("grammar: tolerance name");
+                    let word = parts
+                        .iter()
+                        .find(|c| c.as_rule() == Rule::rank_word)
+                        .cloned()
+                        .map(ident);
+                    let value = exprs(&parts).into_iter().next();
+                    ToleranceSetting { name, value, word }
+                })
+                .collect(),
+        ),
         Rule::fdi_sample_time => FdiItemKind::SampleTime(exprs(&inner).remove(0)),
         Rule::fdi_discretize => {
             let c = inner.pop().expect("grammar: discretization method");
