@@ -90,8 +90,8 @@ pub fn summary(bank: &FilterBank) -> String {
         ));
         if let Some(e) = &r.discretization_error {
             s.push_str(&format!(
-                "; below {:.4} rad/s (a tenth of Nyquist) the discrete filter is within {:.2e} of the continuous one (bound {:.2e}), DC within {:.1e}",
-                e.band, e.measured, e.bound, e.dc
+                "; below {:.4} rad/s (a tenth of Nyquist) the discrete filter is within {:.2e} of the continuous one (bound {:.2e}), DC within {:.1e}; on the sampled plant it leaks {:.2e} per unit known input or disturbance against {:.2e} per unit of its weakest fault",
+                e.band, e.measured, e.bound, e.dc, e.sampled_leak, e.sampled_fault_gain
             ));
         }
         s.push('\n');

@@ -231,6 +231,70 @@ pub struct DiscretizationError {
     /// DC gains: `max |Q_d(1) − Q(0)|` relative to the same peak gain (both
     /// methods keep DC exactly; a DC gain of zero stays zero).
     pub dc: f64,
+    /// On the sampled plant (the plant's ZOH discretization, the filter
+    /// where it runs): the largest response of the residual to a known input
+    /// or a disturbance on the band, `max_{ω,j} |R_d,j(e^{jωT})|`, per unit
+    /// of each input ([`sampled_plant_check`]).
+    #[serde(default)]
+    pub sampled_leak: f64,
+    /// The weakest required fault's peak response on the same band and plant.
+    #[serde(default)]
+    pub sampled_fault_gain: f64,
+}
+
+/// A sampled filter whose leak on the sampled plant exceeds this fraction
+/// of its weakest required fault response (both per unit input, on the band
+/// `[0, π/(10T)]`) is refused: a known input the size of a fault would move
+/// the residual as much as a tenth of the fault does.
+pub const SAMPLED_LEAK_LIMIT: f64 = 0.1;
+
+/// The discrete filter `qd` on the ZOH-sampled plant (`plant` continuous,
+/// its known inputs and disturbances and faults held over a sample):
+/// `(leak, fault)` of [`DiscretizationError::sampled_leak`] and
+/// [`DiscretizationError::sampled_fault_gain`]. A continuous filter that
+/// decouples exactly does not decouple the sampled plant: the hold and the
+/// filter's own discretization do not commute, and where the plant
+/// integrates (a pole at `z = 1`) the difference is amplified at low
+/// frequency.
+pub fn sampled_plant_check(
+    plant: &DescriptorSystem,
+    qd: &DescriptorSystem,
+    row: &[bool],
+    tol: &crate::numerics::Tolerances,
+) -> Result<(f64, f64), String> {
+    let ts = qd.ts.ok_or("a discrete filter")?;
+    let gd = c2d(plant, ts, Method::Zoh, tol).map_err(|e| e.to_string())?;
+    let ge = crate::fdi::extended(&gd);
+    let [u, d, f, _, _] = crate::fdi::group_ranges(&gd.groups);
+    let decoupled: Vec<usize> = u.chain(d).collect();
+    let poles = crate::numerics::pencil::system_poles(&gd, tol).finite_eigenvalues;
+    let band = std::f64::consts::PI / (10.0 * ts);
+    let (mut leak, mut fault) = (0.0f64, vec![0.0f64; row.len()]);
+    for w in band_grid(band, 200).into_iter().skip(1) {
+        let z = C64::new((w * ts).cos(), (w * ts).sin());
+        if poles.iter().any(|&p| (z - p).abs() <= 1e-9) {
+            continue;
+        }
+        let (Some(qz), Some(gz)) = (qd.eval(z), ge.eval(z)) else {
+            continue;
+        };
+        let col = |j: usize| -> f64 {
+            (0..gz.len())
+                .fold(C64::ZERO, |a, i| a + qz[0][i] * gz[i][j])
+                .abs()
+        };
+        for &j in &decoupled {
+            leak = leak.max(col(j));
+        }
+        for (k, j) in f.clone().enumerate() {
+            fault[k] = fault[k].max(col(j));
+        }
+    }
+    let weakest = (0..row.len())
+        .filter(|&k| row[k])
+        .map(|k| fault[k])
+        .fold(f64::INFINITY, f64::min);
+    Ok((leak, if weakest.is_finite() { weakest } else { 0.0 }))
 }
 
 /// The evidence of one check, as stored in the bank.
@@ -439,7 +503,19 @@ impl FilterBank {
                     let qd = c2d(&q, ts, method, &p.options.tol)
                         .map_err(|e| BankError::Discretization(format!("row {}: {e}", f.row)))?;
                     let qd = schur_realization(&qd);
-                    let err = discretization_error(&q, &qd, method);
+                    let mut err = discretization_error(&q, &qd, method);
+                    // Verified where it runs: on the sampled plant.
+                    let (leak, gain) = sampled_plant_check(sys, &qd, &row, &p.options.tol)
+                        .map_err(|e| BankError::Discretization(format!("row {}: {e}", f.row)))?;
+                    if leak.is_nan() || leak > SAMPLED_LEAK_LIMIT * gain {
+                        return Err(BankError::Discretization(format!(
+                            "row {}: on the sampled plant the discretized filter leaks {leak:.3e} from the known inputs and disturbances (per unit input, below {:.4} rad/s) against its weakest fault response {gain:.3e} (limit {SAMPLED_LEAK_LIMIT} of it)\n  help: design on the sampled plant (`design discrete;`), or sample faster",
+                            f.row,
+                            err.band
+                        )));
+                    }
+                    err.sampled_leak = leak;
+                    err.sampled_fault_gain = gain;
                     (qd, Some(StateSpace::from_system(&q)), Some(err))
                 }
                 _ => (schur_realization(&q), None, None),
@@ -577,6 +653,14 @@ impl FilterBank {
                     if dev > STORED_DISCRETE_AGREEMENT {
                         return Err(bad(format!(
                             "the discrete filter differs from the discretized continuous filter by {dev:.2e} (relative)"
+                        )));
+                    }
+                    let (leak, gain) =
+                        sampled_plant_check(&plant, &filter, &r.signature, &b.options.tol)
+                            .map_err(bad)?;
+                    if leak.is_nan() || leak > SAMPLED_LEAK_LIMIT * gain {
+                        return Err(bad(format!(
+                            "on the sampled plant the discrete filter leaks {leak:.3e} per unit known input or disturbance against its weakest fault response {gain:.3e} (limit {SAMPLED_LEAK_LIMIT} of it)"
                         )));
                     }
                     cq
@@ -805,6 +889,8 @@ pub fn discretization_error(
         measured: measured / peak,
         bound: bound / peak,
         dc: diff(&dc0, &dcd).iter().map(|z| z.abs()).fold(0.0, f64::max) / peak,
+        sampled_leak: 0.0,
+        sampled_fault_gain: 0.0,
     }
 }
 
