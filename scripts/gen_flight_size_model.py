@@ -226,13 +226,17 @@ print("    output " + ", ".join(f"y{k + 1}" for k in range(p)) + ";")
 sys.stdout.write(mat("A", A) + mat("B", Bfull) + mat("C", Ce) + mat("D", Dfull))
 print("}")
 print()
+# Six of the strongly achievable signatures (f7 is seen by no decoupled
+# residual at DC in this draw: its column lies in the range of the others):
+# least orders 7, 5, 9, 6, 9 and 3 by exact arithmetic
+# (scripts/least_order_modular.py on the minimal realization).
 rows = [
-    "1, 1, 0, 0, 0, 0, 0, 0",
-    "0, 0, 1, 1, 0, 0, 0, 0",
     "0, 0, 0, 0, 1, 1, 0, 0",
-    "0, 0, 0, 0, 0, 0, 1, 1",
-    "1, 0, 1, 0, 1, 0, 1, 0",
-    "0, 1, 0, 1, 0, 1, 0, 1",
+    "0, 1, 0, 0, 0, 1, 0, 0",
+    "1, 0, 0, 1, 0, 1, 0, 1",
+    "1, 0, 1, 1, 1, 0, 0, 0",
+    "1, 0, 1, 1, 0, 1, 0, 0",
+    "1, 1, 1, 1, 1, 1, 0, 1",
 ]
 print(f'fdi {name}Strong for {name} "a 6-row strong isolation bank at DC" {{')
 print("    signature [" + ";\n               ".join(rows) + "];")
