@@ -194,6 +194,36 @@ fn bench(c: &mut Criterion) {
         b.iter(|| fdigenspec(black_box(&sys32), &o8).unwrap().len())
     });
     g32.finish();
+    // Issue 22's flight-size shape (scripts/gen_flight_size_model.py): 22
+    // known inputs, 3 disturbances, 10 outputs, 8 actuator faults, strong
+    // isolation at DC; the 22-state minimal model and the 32-state one with
+    // its hidden modes (an integrator no input reaches among them).
+    let mut gf = c.benchmark_group("flight-size model, strong at DC");
+    gf.sample_size(10);
+    for (file, spec) in [
+        ("flight22.ema", "Flight22Strong"),
+        ("flight32.ema", "Flight32Strong"),
+    ] {
+        let src = std::fs::read_to_string(format!(
+            "{}/benches/models/{file}",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        let parsed = fdic_grammar::parse(&src).expect("parses");
+        gf.bench_function(format!("{spec}: 6-row bank, pipeline::run"), |b| {
+            b.iter(|| {
+                fdic_compiler::pipeline::run(
+                    &src,
+                    &parsed,
+                    spec,
+                    fdic_compiler::pipeline::AnalyzeOptions::default(),
+                )
+                .map(|o| o.report.bank.len())
+                .unwrap_or(0)
+            })
+        });
+    }
+    gf.finish();
     let mut g = c.benchmark_group("ema full");
     g.sample_size(20);
     g.bench_function(

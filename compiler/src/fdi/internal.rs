@@ -106,9 +106,56 @@ pub fn internal_form(
             best = Some(m);
         }
     }
+    // A boundary pole whose residue is rounding (a plant integrator the
+    // filter cancels to rounding, whose coupling in the series realization
+    // is too large in absolute terms for a rank decision to remove it):
+    // dropped by a modal split when the rest still equals `Q G` at every
+    // test point. Its value at that pole would otherwise be a quotient of
+    // two roundings.
+    if let Some(b) = best.as_mut() {
+        drop_rounding_boundary_poles(b, &valid, opts);
+    }
     let mut out = best.unwrap_or(full);
     out.input_names = channels.input_names.clone();
     out.groups = channels.groups;
     out.output_names = q.output_names.clone();
     Ok(out)
+}
+
+/// The modal split of [`internal_form`]'s boundary poles (continuous: real
+/// part within `1e-6` of the imaginary axis; discrete: modulus within
+/// `1e-6` of 1), one pole (or conjugate pair) at a time.
+fn drop_rounding_boundary_poles(
+    r: &mut DescriptorSystem,
+    valid: &dyn Fn(&DescriptorSystem) -> bool,
+    opts: &FdiOptions,
+) {
+    let ts = r.ts;
+    let on_boundary = |z: C64| match ts {
+        Some(_) => (z.abs() - 1.0).abs() <= 1e-6,
+        None => z.re.abs() <= 1e-6 * z.abs().max(1.0),
+    };
+    for _ in 0..r.order() {
+        let poles = crate::numerics::pencil::system_poles(r, &opts.tol).finite_eigenvalues;
+        let mut dropped = false;
+        for p in poles.iter().copied().filter(|&z| on_boundary(z) && z.im >= 0.0) {
+            let near = |z: C64| {
+                let rad = 1e-6 * p.abs().max(1.0);
+                (z - p).abs() <= rad || (z - C64::new(p.re, -p.im)).abs() <= rad
+            };
+            let Ok(sp) = crate::numerics::split::split_by(r, &opts.tol, near) else {
+                continue;
+            };
+            let mut rest = sp.unstable;
+            rest.d = sp.stable.d.clone();
+            if rest.order() < r.order() && valid(&rest) {
+                *r = rest;
+                dropped = true;
+                break;
+            }
+        }
+        if !dropped {
+            break;
+        }
+    }
 }

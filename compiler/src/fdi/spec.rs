@@ -255,6 +255,8 @@ pub fn weak_structure(
 struct FaultView {
     gf: DescriptorSystem,
     out_scale: Vec<f64>,
+    /// Each fault column's canonical factor (its units undone).
+    fault_scale: Vec<f64>,
     points: Vec<f64>,
     /// Fault channels that are zero to rounding.
     zero: Vec<bool>,
@@ -278,8 +280,9 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
     let range = super::row::design_range(&ext, opts);
     let points = super::row::test_points(&ext, range, opts);
     let sampled = super::row::sample(&ext, &points);
-    let (out_scale, _) = sampled.canonical_scaling(u.len() + d.len());
+    let (out_scale, col_scale) = sampled.canonical_scaling(u.len() + d.len());
     let fc: Vec<usize> = (u.len() + d.len()..cols.len()).collect();
+    let fault_scale = fc.iter().map(|&j| col_scale[j]).collect();
     let zero = fc.iter().map(|&j| sampled.zero_cols[j]).collect();
     let gf = select_inputs(
         &ext,
@@ -292,6 +295,7 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
     FaultView {
         gf,
         out_scale,
+        fault_scale,
         points,
         zero,
     }
@@ -374,7 +378,14 @@ pub fn filter_strong_structure(
     freqs: &[f64],
     opts: &FdiOptions,
 ) -> Result<Vec<bool>, NumError> {
-    let gains = filter_strong_gains(q, sys, freqs, opts)?;
+    // In each fault's canonical units (its column scaled to unit size over
+    // the model's test points): the decision is the same in every unit of
+    // every fault, as the analysis's.
+    let scale = fault_view(sys, opts).fault_scale;
+    let gains: Vec<Option<Vec<f64>>> = filter_strong_gains(q, sys, freqs, opts)?
+        .into_iter()
+        .map(|g| g.map(|g| g.iter().zip(&scale).map(|(x, c)| x * c).collect()))
+        .collect();
     let mf = sys.groups.faults;
     let peak = gains
         .iter()
