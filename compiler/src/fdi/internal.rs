@@ -138,7 +138,11 @@ fn drop_rounding_boundary_poles(
     for _ in 0..r.order() {
         let poles = crate::numerics::pencil::system_poles(r, &opts.tol).finite_eigenvalues;
         let mut dropped = false;
-        for p in poles.iter().copied().filter(|&z| on_boundary(z) && z.im >= 0.0) {
+        for p in poles
+            .iter()
+            .copied()
+            .filter(|&z| on_boundary(z) && z.im >= 0.0)
+        {
             let near = |z: C64| {
                 let rad = 1e-6 * p.abs().max(1.0);
                 (z - p).abs() <= rad || (z - C64::new(p.re, -p.im)).abs() <= rad
