@@ -916,6 +916,7 @@ pub fn run(
     } else {
         crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
     };
+    let hidden_modes = crate::fdi::hidden::unreachable_seen_modes(&sys, &opts.tol);
     let bank: Vec<FilterReport> = synthesized
         .into_iter()
         .enumerate()
@@ -1056,6 +1057,15 @@ pub fn run(
                 );
                 if let Some(note) = repair_note {
                     warnings.push(note);
+                }
+                for y in &hidden_modes {
+                    if let Some(rel) = crate::fdi::hidden::offset(&f.q, y).filter(|&r| r > 1e-6) {
+                        warnings.push(format!(
+                            "the plant has a mode at {} that no input reaches but the outputs see (not part of the transfer matrix): an initial condition of it shows in this residual as a constant offset, {:.1e} of the filter's DC size per unit of the mode's output",
+                            if sys.ts.is_some() { "z = 1" } else { "s = 0" },
+                            rel
+                        ));
+                    }
                 }
                 if let Some(note) = f
                     .tuning

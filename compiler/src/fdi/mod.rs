@@ -14,6 +14,7 @@ pub mod combination;
 pub mod dynamic_matching;
 pub mod freq;
 pub mod genspec;
+pub mod hidden;
 pub mod internal;
 pub mod least_order;
 pub mod matching;
