@@ -441,12 +441,12 @@ fn every_model_specification_compiles_and_matches() {
                             // DC is kept exactly up to rounding: the rounding of
                             // evaluating Q_d(1) = C_d (I − A_d)⁻¹ B_d + D_d grows with
                             // the realization's conditioning (1.6e-12 and 1.7e-12
-                            // measured on the order-4/5 matching filters, 2.4e-9 on
-                            // the order-10 ones of Ex. 5.16, whose ten real poles
-                            // span −10 to −48); a method that moved DC would be off
-                            // by the discretization error.
+                            // measured on the order-4/5 matching filters; the filters
+                            // are sampled in balanced coordinates, so the order-10 ones
+                            // of Ex. 5.16 stay within it too); a method that moved DC
+                            // would be off by the discretization error.
                             assert!(
-                                e.dc <= 1e-8,
+                                e.dc <= 1e-10,
                                 "{name} {}: DC gains differ by {:.2e}",
                                 r.name,
                                 e.dc
