@@ -39,14 +39,7 @@ pub fn internal_form(
     let full = series(channels, q)?;
     let mut poles = crate::numerics::pencil::system_poles(channels, &opts.tol).finite_eigenvalues;
     poles.extend(crate::numerics::pencil::system_poles(q, &opts.tol).finite_eigenvalues);
-    let pts: Vec<C64> = crate::numerics::region::spiral_points(&poles, channels.ts)
-        .into_iter()
-        .filter(|&z| {
-            poles
-                .iter()
-                .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
-        })
-        .collect();
+    let pts = crate::numerics::region::spiral_points_off_poles(&poles, channels.ts);
     // Reference values: Q(z) G(z) as a product of the two evaluations.
     let reference: Vec<(C64, Vec<Vec<C64>>, f64, Vec<f64>)> = pts
         .iter()

@@ -385,14 +385,8 @@ fn strong_response(
 /// The smallest structural strong measure over faults and frequencies.
 fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f64 {
     let sd = pb.strong.as_ref().expect("strong data");
-    let (d, mf) = (space.dim(), pb.nfaults());
-    let cols: Vec<Vec<f64>> = (0..d)
-        .map(|e| {
-            (0..space.basis.nrows())
-                .map(|i| space.basis[(i, e)])
-                .collect()
-        })
-        .collect();
+    let mf = pb.nfaults();
+    let cols = basis_columns(space);
     let mut worst = f64::INFINITY;
     for l in 0..sd.points.len() {
         let resp: Vec<Vec<StrongValue>> = cols
@@ -416,6 +410,17 @@ fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f
     }
 }
 
+/// The basis of `space`, one element (column) each.
+fn basis_columns(space: &Annihilators) -> Vec<Vec<f64>> {
+    (0..space.dim())
+        .map(|e| {
+            (0..space.basis.nrows())
+                .map(|i| space.basis[(i, e)])
+                .collect()
+        })
+        .collect()
+}
+
 /// The element whose smallest relative fault sensitivity (the weak measure
 /// of [`element_kappa`]) is largest, approximately: [`value_weighted`] with
 /// every fault's response at every real test point, normalized by the
@@ -424,13 +429,7 @@ fn strong_kappa(space: &Annihilators, pb: &RowProblem, gf0_at: &[Mat<f64>]) -> f
 /// of the largest measure to theirs, five times.
 fn balanced_element(space: &Annihilators, pb: &RowProblem) -> Vec<f64> {
     let (d, p, mf) = (space.dim(), pb.pe(), pb.nfaults());
-    let cols: Vec<Vec<f64>> = (0..d)
-        .map(|e| {
-            (0..space.basis.nrows())
-                .map(|i| space.basis[(i, e)])
-                .collect()
-        })
-        .collect();
+    let cols = basis_columns(space);
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut fault_of: Vec<usize> = Vec::new();
     for (t, &x) in pb.test_points.iter().enumerate() {
@@ -512,13 +511,7 @@ fn value_weighted(space: &Annihilators, pb: &RowProblem, m: &[Vec<f64>], t: &[f6
     if m.is_empty() || d == 0 {
         return vec![0.0; d];
     }
-    let cols: Vec<Vec<f64>> = (0..d)
-        .map(|e| {
-            (0..space.basis.nrows())
-                .map(|i| space.basis[(i, e)])
-                .collect()
-        })
-        .collect();
+    let cols = basis_columns(space);
     let mut w_rows: Vec<Vec<f64>> = Vec::new();
     let mut pts: Vec<C64> = pb.test_points.iter().map(|&x| C64::real(x)).collect();
     if let Some(sd) = &pb.strong {
@@ -731,12 +724,7 @@ fn select(
     let space = reweighted.as_ref().unwrap_or(space);
     let d = space.dim();
     let (p, mf) = (pb.pe(), pb.nfaults());
-    let col = |e: usize| -> Vec<f64> {
-        (0..space.basis.nrows())
-            .map(|i| space.basis[(i, e)])
-            .collect()
-    };
-    let cols: Vec<Vec<f64>> = (0..d).map(col).collect();
+    let cols = basis_columns(space);
     // The normalized responses (fault j at point t, one complex row over the
     // basis each), then the targets: the phases of the responses of the
     // dominant direction (the top right singular vector of the stacked

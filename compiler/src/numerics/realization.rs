@@ -31,7 +31,6 @@
 //! Cost: O(n³). Rank decisions as in [`super::minreal`]; the finite/infinite
 //! split uses `Tolerances::threshold_e(‖E‖_F, n)`.
 
-use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::equations::gen_sylvester;
 use super::error::NumError;
@@ -270,14 +269,7 @@ pub fn gminreal(sys: &DescriptorSystem, tol: &Tolerances) -> Result<DescriptorSy
 pub fn same_transfer(a: &DescriptorSystem, b: &DescriptorSystem) -> bool {
     let mut poles = super::pencil::system_poles(a, &Tolerances::default()).finite_eigenvalues;
     poles.extend(super::pencil::system_poles(b, &Tolerances::default()).finite_eigenvalues);
-    let pts: Vec<C64> = super::region::spiral_points(&poles, a.ts)
-        .into_iter()
-        .filter(|&z| {
-            poles
-                .iter()
-                .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
-        })
-        .collect();
+    let pts = super::region::spiral_points_off_poles(&poles, a.ts);
     !pts.is_empty()
         && pts.iter().all(|&z| {
             let (Some(ga), Some(gb)) = (a.eval(z), b.eval(z)) else {

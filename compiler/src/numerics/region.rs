@@ -91,6 +91,19 @@ impl Region {
     }
 }
 
+/// [`spiral_points`] with the points within `1e-6` (relative) of a pole
+/// left out (a transfer matrix is not evaluated on its poles).
+pub fn spiral_points_off_poles(poles: &[C64], ts: Option<f64>) -> Vec<C64> {
+    spiral_points(poles, ts)
+        .into_iter()
+        .filter(|&z| {
+            poles
+                .iter()
+                .all(|&p| (z - p).abs() > 1e-6 * p.abs().max(1.0))
+        })
+        .collect()
+}
+
 /// Seven test points for comparing transfer matrices: a spiral in the
 /// right half plane over the range of the pole magnitudes `poles` (from
 /// 0.3 times the smallest nonzero one, or 1, to 3 times the largest), or
