@@ -233,6 +233,26 @@ impl<'a> Search<'a> {
     /// null vector from the samples.
     fn space(&self, want: Option<usize>) -> Annihilators {
         let k = self.poles.len();
+        let resolvent = match (&self.head, &self.pb.g_min) {
+            (Some(head), Some(gm)) if self.data.len() == k => Some(resolvent::space(
+                gm,
+                head,
+                &self.data,
+                &self.pb.check,
+                self.rtol,
+                &self.pb.g_min_out,
+                want,
+            )),
+            _ => None,
+        };
+        // With the dimension known (a trusted staircase) and met by the
+        // resolvent space, the sampled space (at most that dimension: it is
+        // forced to it too) would not be taken: not computed.
+        if let Some(res) = &resolvent {
+            if want.is_some_and(|w| res.dim() == w) {
+                return res.clone();
+            }
+        }
         let jn = 2 * (k + self.pb.g.order() + 4);
         let smp = sampled::space(
             &self.pb.samples,
@@ -243,23 +263,8 @@ impl<'a> Search<'a> {
             self.rtol,
             want,
         );
-        match (&self.head, &self.pb.g_min) {
-            (Some(head), Some(gm)) if self.data.len() == k => {
-                let res = resolvent::space(
-                    gm,
-                    head,
-                    &self.data,
-                    &self.pb.check,
-                    self.rtol,
-                    &self.pb.g_min_out,
-                    want,
-                );
-                if res.dim() >= smp.dim() {
-                    res
-                } else {
-                    smp
-                }
-            }
+        match resolvent {
+            Some(res) if res.dim() >= smp.dim() => res,
             _ => smp,
         }
     }
