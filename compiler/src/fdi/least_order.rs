@@ -534,20 +534,15 @@ fn value_weighted(space: &Annihilators, pb: &RowProblem, m: &[Vec<f64>], t: &[f6
             }
         }
     }
-    let wn = w_rows
-        .iter()
-        .flatten()
-        .map(|x| x * x)
-        .sum::<f64>()
-        .sqrt()
-        .max(f64::MIN_POSITIVE);
-    let mn = m
-        .iter()
-        .flatten()
-        .map(|x| x * x)
-        .sum::<f64>()
-        .sqrt()
-        .max(f64::MIN_POSITIVE);
+    let frob = |rows: &[Vec<f64>]| -> f64 {
+        rows.iter()
+            .flatten()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt()
+            .max(f64::MIN_POSITIVE)
+    };
+    let (wn, mn) = (frob(&w_rows), frob(m));
     // The constraints weighted 1e4 above the values, the regularization 1e-5 below.
     let (cw, rw) = (1e4 / mn, 1e-5);
     let nr = m.len() + w_rows.len() + d;

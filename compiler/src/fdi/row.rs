@@ -248,22 +248,8 @@ fn validated_minreal(
         }
         // Column by column (a channel of small size must not go unseen).
         let same = check.iter().all(|(z, gz, _)| {
-            let Some(mz) = m.eval(*z) else { return false };
-            let total: f64 = gz
-                .iter()
-                .flatten()
-                .map(|b| b.abs().powi(2))
-                .sum::<f64>()
-                .sqrt();
-            let ncols = gz.first().map_or(0, |r| r.len());
-            (0..ncols).all(|j| {
-                let (mut diff, mut size) = (0.0, 0.0);
-                for (mr, gr) in mz.iter().zip(gz) {
-                    diff += (mr[j] - gr[j]).abs().powi(2);
-                    size += gr[j].abs().powi(2);
-                }
-                diff.sqrt() <= 1e-9 * size.sqrt() + 1e-15 * total
-            })
+            m.eval(*z)
+                .is_some_and(|mz| crate::numerics::realization::columns_agree(&mz, gz, 1e-9, 1e-15))
         });
         if same && !check.is_empty() {
             best = m;

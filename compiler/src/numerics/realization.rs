@@ -31,6 +31,7 @@
 //! Cost: O(n³). Rank decisions as in [`super::minreal`]; the finite/infinite
 //! split uses `Tolerances::threshold_e(‖E‖_F, n)`.
 
+use super::complex::C64;
 use super::descriptor::DescriptorSystem;
 use super::equations::gen_sylvester;
 use super::error::NumError;
@@ -275,22 +276,29 @@ pub fn same_transfer(a: &DescriptorSystem, b: &DescriptorSystem) -> bool {
             let (Some(ga), Some(gb)) = (a.eval(z), b.eval(z)) else {
                 return false;
             };
-            let total = gb
-                .iter()
-                .flatten()
-                .map(|x| x.abs().powi(2))
-                .sum::<f64>()
-                .sqrt();
-            let m = gb.first().map_or(0, |r| r.len());
-            (0..m).all(|j| {
-                let (mut diff, mut size) = (0.0, 0.0);
-                for (ra, rb) in ga.iter().zip(&gb) {
-                    diff += (ra[j] - rb[j]).abs().powi(2);
-                    size += rb[j].abs().powi(2);
-                }
-                diff.sqrt() <= 1e-8 * size.sqrt() + 1e-12 * total
-            })
+            columns_agree(&ga, &gb, 1e-8, 1e-12)
         })
+}
+
+/// Whether the values `got` of a transfer matrix agree with `want` at one
+/// point column by column: `‖got_j − want_j‖ ≤ rel ‖want_j‖ + abs ‖want‖_F`
+/// (a column of small size must not go unseen beside large ones).
+pub fn columns_agree(got: &[Vec<C64>], want: &[Vec<C64>], rel: f64, abs: f64) -> bool {
+    let total = want
+        .iter()
+        .flatten()
+        .map(|x| x.abs().powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let m = want.first().map_or(0, |r| r.len());
+    (0..m).all(|j| {
+        let (mut diff, mut size) = (0.0, 0.0);
+        for (ra, rb) in got.iter().zip(want) {
+            diff += (ra[j] - rb[j]).abs().powi(2);
+            size += rb[j].abs().powi(2);
+        }
+        diff.sqrt() <= rel * size.sqrt() + abs * total
+    })
 }
 
 /// [`gminreal_as_given`] on the equilibrated system pencil, scaled back.
