@@ -7,7 +7,8 @@
 //! NaN inputs, valgrind, and byte-identical regeneration.
 
 use fdic_compiler::bank::FilterBank;
-use fdic_compiler::codegen::{field_names, generate, CodegenOptions, Target};
+use fdic_compiler::codegen::names::{field_names, module_name, Lang};
+use fdic_compiler::codegen::{generate, CodegenOptions, Target};
 use fdic_compiler::pipeline::{run, AnalyzeOptions};
 use fdic_runtime::{Monitor, StepOutput};
 use std::path::{Path, PathBuf};
@@ -181,7 +182,7 @@ fn compare(what: &str, got: &[Printed], want: &[StepOutput], tol: f64, exact_dec
 /// The C harness: reads the trace on stdin, prints every step.
 fn c_harness(bank: &FilterBank, prefix: &str) -> String {
     let names: Vec<String> = bank.inputs().iter().map(|i| i.name.clone()).collect();
-    let fields = field_names(&names);
+    let fields = field_names(&names, Lang::C, prefix);
     let p = prefix.to_ascii_uppercase();
     let mut s = format!(
         "#include <stdio.h>\n#include <stdlib.h>\n#include \"{prefix}.h\"\nint main(void) {{\n    {prefix}_state_t st;\n    {prefix}_input_t in;\n    {prefix}_output_t out;\n    char tok[64];\n    unsigned i;\n    {prefix}_init(&st);\n    for (;;) {{\n"
@@ -199,7 +200,7 @@ fn c_harness(bank: &FilterBank, prefix: &str) -> String {
 
 fn rust_harness(bank: &FilterBank, module: &str) -> String {
     let names: Vec<String> = bank.inputs().iter().map(|i| i.name.clone()).collect();
-    let fields = field_names(&names);
+    let fields = field_names(&names, Lang::Rust, module);
     let mut s = format!(
         "mod {module};\nuse std::io::Read;\nfn main() {{\n    let mut text = String::new();\n    std::io::stdin().read_to_string(&mut text).unwrap();\n    let v: Vec<f64> = text.split_whitespace().map(|t| t.parse::<f64>().unwrap()).collect();\n    let mut st = {module}::init();\n    for w in v.chunks({}) {{\n        let input = {module}::Input {{\n",
         fields.len()
@@ -286,7 +287,7 @@ fn build_c(dir: &Path, bank: &FilterBank, cc: &str, name: &str, extra: &[String]
 
 /// Build the C sources with `cc` (double, or float with `-D<P>_USE_FLOAT`), run the trace.
 fn run_c(dir: &Path, bank: &FilterBank, cc: &str, float: bool, tr: &[Vec<f64>]) -> Vec<Printed> {
-    let prefix = fdic_compiler::codegen::snake(bank.name()).to_ascii_uppercase();
+    let prefix = module_name(bank.name()).to_ascii_uppercase();
     let extra: Vec<String> = if float {
         vec![format!("-D{prefix}_USE_FLOAT")]
     } else {

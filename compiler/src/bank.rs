@@ -591,7 +591,9 @@ impl FilterBank {
                 b.schema
             )));
         }
+        check_fields(&b)?;
         let plant = b.plant.system()?;
+        check_discreteness(&b, &plant)?;
         let unreduced = match &b.unreduced {
             Some((s, bound)) => Some((s.system()?, *bound)),
             None => None,
@@ -618,15 +620,30 @@ impl FilterBank {
         if b.residuals.is_empty() {
             return Err(BankError::Invalid("the bank has no residuals".into()));
         }
-        let ev = b.evaluation;
-        if !(ev.alpha >= 0.0
-            && ev.beta >= 0.0
-            && (0.0..1.0).contains(&ev.gamma)
-            && ev.persistence >= 1)
-        {
-            return Err(BankError::Invalid(
-                "evaluation parameters out of range".into(),
-            ));
+        if let Err((what, hint)) = b.evaluation.check() {
+            return Err(BankError::Invalid(format!(
+                "evaluation alpha = {}, beta = {}, gamma = {}, persistence {}: {what}\n  help: {hint}",
+                b.evaluation.alpha, b.evaluation.beta, b.evaluation.gamma, b.evaluation.persistence
+            )));
+        }
+        for (i, bi) in b.inputs.iter().enumerate() {
+            let want = if i < plant.noutputs() {
+                InputKind::Measured
+            } else {
+                InputKind::Known
+            };
+            if bi.kind != want {
+                return Err(BankError::Invalid(format!(
+                    "input `{}` is stored as {:?}; it is a {} of the plant",
+                    bi.name,
+                    bi.kind,
+                    if want == InputKind::Measured {
+                        "measured output"
+                    } else {
+                        "known input"
+                    }
+                )));
+            }
         }
         for r in &b.residuals {
             let bad = |m: String| BankError::Invalid(format!("residual {}: {m}", r.name));
@@ -689,6 +706,208 @@ impl FilterBank {
         }
         Ok(FilterBank(b))
     }
+}
+
+/// The largest stored matrix dimension a bank file may declare (orders,
+/// inputs, outputs): far above any synthesis model, far below what would
+/// exhaust memory when the matrices are built.
+const MAX_STORED_DIM: usize = 10_000;
+
+/// What the language guarantees of a bank's names and numbers, checked on a
+/// stored bank before anything is built from it: names are names of the
+/// language (they reach generated code and its comments), units parse and
+/// their SI scale is the stored one (a scale is the provenance of a unit,
+/// not a free number), offsets, thresholds and the sample time are finite,
+/// the evaluation is one the language accepts.
+fn check_fields(b: &BankData) -> Result<(), BankError> {
+    let bad = |m: String| Err(BankError::Invalid(m));
+    let shown = |t: &str| t.escape_debug().to_string();
+    for (what, name) in [
+        ("bank name", &b.name),
+        ("model name", &b.model),
+        ("operating point", &b.operating_point),
+    ] {
+        if !fdic_grammar::is_path(name) {
+            return bad(format!(
+                "the {what} `{}` is not a name of the language",
+                shown(name)
+            ));
+        }
+    }
+    let p = &b.provenance;
+    let hex = |h: &str| h.len() == 16 && h.chars().all(|c| c.is_ascii_hexdigit());
+    if p.tool != "fdic"
+        || !hex(&p.source_hash)
+        || !hex(&p.spec_hash)
+        || p.version.is_empty()
+        || p.version.len() > 64
+        || !p
+            .version
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || ".+-_".contains(c))
+    {
+        return bad("the provenance is not one fdic writes (tool `fdic`, a version, two 16-digit FNV-1a hashes)".into());
+    }
+    if b.tolerances.chars().any(|c| c.is_control()) || b.tolerances.len() > 1000 {
+        return bad("the tolerance summary is not one fdic writes".into());
+    }
+    let mut seen = std::collections::HashSet::new();
+    for bi in &b.inputs {
+        if !fdic_grammar::is_path(&bi.name) {
+            return bad(format!(
+                "input `{}` is not a name of the language",
+                shown(&bi.name)
+            ));
+        }
+        if !seen.insert(bi.name.as_str()) {
+            return bad(format!("input `{}` appears twice", bi.name));
+        }
+        let si = match &bi.unit {
+            None => 1.0,
+            Some(u) => {
+                crate::units::parse_text(u)
+                    .map_err(|e| BankError::Invalid(format!("input `{}`: {e}", bi.name)))?
+                    .scale
+            }
+        };
+        if !(bi.scale.is_finite() && (bi.scale - si).abs() <= 1e-12 * si) {
+            return bad(format!(
+                "input `{}`: scale {:e} for the unit [{}], whose SI scale is {si:e}\n  help: a bank input's scale is fixed by its unit; regenerate the bank with `fdic synthesize`",
+                bi.name,
+                bi.scale,
+                bi.unit.as_deref().unwrap_or("1"),
+            ));
+        }
+        if !bi.offset.is_finite() {
+            return bad(format!(
+                "input `{}`: the operating-point offset is not finite",
+                bi.name
+            ));
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for f in &b.faults {
+        if !fdic_grammar::is_path(f) {
+            return bad(format!(
+                "fault `{}` is not a name of the language",
+                shown(f)
+            ));
+        }
+        if !seen.insert(f.as_str()) {
+            return bad(format!("fault `{f}` appears twice"));
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for r in &b.residuals {
+        if !fdic_grammar::is_path(&r.name) || !seen.insert(r.name.as_str()) {
+            return bad(format!(
+                "residual `{}` is not a name of the language, or appears twice",
+                shown(&r.name)
+            ));
+        }
+        for (what, ss) in [
+            ("filter", Some(&r.filter)),
+            ("continuous filter", r.continuous.as_ref()),
+        ] {
+            let Some(ss) = ss else { continue };
+            let (n, m, q) = (ss.a.len(), ss.b.first().map_or(0, Vec::len), ss.c.len());
+            if n > MAX_STORED_DIM || m > MAX_STORED_DIM || q > MAX_STORED_DIM {
+                return bad(format!("residual {}: the {what} is larger than {MAX_STORED_DIM} states, inputs or outputs", r.name));
+            }
+        }
+    }
+    let (n, m, q) = (b.plant.a.len(), b.plant.inputs.len(), b.plant.outputs.len());
+    if n > MAX_STORED_DIM || m > MAX_STORED_DIM || q > MAX_STORED_DIM {
+        return bad(format!(
+            "the stored plant is larger than {MAX_STORED_DIM} states, inputs or outputs"
+        ));
+    }
+    for name in b
+        .plant
+        .states
+        .iter()
+        .chain(&b.plant.inputs)
+        .chain(&b.plant.outputs)
+    {
+        if !fdic_grammar::is_path(name) {
+            return bad(format!(
+                "the plant's signal `{}` is not a name of the language",
+                shown(name)
+            ));
+        }
+    }
+    let o = &b.options;
+    let tols = [
+        o.tol.rtol.unwrap_or(0.0),
+        o.tol.atol_abcd,
+        o.tol.atol_e,
+        o.fd_tol,
+        o.fd_gain_tol,
+    ];
+    if !tols.iter().all(|t| t.is_finite() && *t >= 0.0) {
+        return bad(
+            "the stored tolerances must be finite and nonnegative (as in the language)".into(),
+        );
+    }
+    Ok(())
+}
+
+/// The time base of a stored bank, re-derived from its discretization: a
+/// continuous bank has continuous filters on a continuous plant; a sampled
+/// one (`zoh`, `tustin`) discrete filters at the sample time with their
+/// continuous originals on a continuous plant; a discrete design discrete
+/// filters on the plant sampled at the same time. A filter stored in the
+/// wrong time base would run (in generated code) as another filter.
+fn check_discreteness(b: &BankData, plant: &DescriptorSystem) -> Result<(), BankError> {
+    let bad = |m: String| Err(BankError::Invalid(m));
+    if let Some(ts) = b.sample_time {
+        if !(ts.is_finite() && ts > 0.0) {
+            return bad(format!(
+                "the sample time {ts:e} s is not a positive duration"
+            ));
+        }
+    }
+    if let Some(Discretization::Tustin { prewarp: Some(w) }) = b.discretization {
+        if !(w.is_finite() && w > 0.0) {
+            return bad("the Tustin prewarp frequency must be positive".into());
+        }
+    }
+    let same = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-12 * y.abs(),
+        (None, None) => true,
+        _ => false,
+    };
+    let ts = b.sample_time;
+    for r in &b.residuals {
+        let fts = r.filter.ts;
+        let cts = r.continuous.as_ref().map(|c| c.ts);
+        let ok = match b.discretization {
+            None => ts.is_none() && fts.is_none() && cts.is_none() && plant.ts.is_none(),
+            Some(Discretization::Design) => {
+                ts.is_some() && same(fts, ts) && cts.is_none() && same(plant.ts, ts)
+            }
+            Some(Discretization::Zoh | Discretization::Tustin { .. }) => {
+                ts.is_some() && same(fts, ts) && cts == Some(None) && plant.ts.is_none()
+            }
+        };
+        if !ok {
+            let show = |t: Option<f64>| {
+                t.map_or("continuous".to_string(), |t| format!("sampled at {t:e} s"))
+            };
+            return bad(format!(
+                "residual {}: its filter is {} and its stored continuous filter {} on a {} plant, which is not what a bank {} has\n  help: a bank file is written by `fdic synthesize`; regenerate it rather than edit it",
+                r.name,
+                show(fts),
+                cts.map_or("absent".to_string(), show),
+                show(plant.ts),
+                match (b.discretization, ts) {
+                    (None, _) | (_, None) => "in continuous time".to_string(),
+                    (Some(d), Some(t)) => format!("sampled at {t:e} s ({})", d.describe()),
+                }
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The bank's inputs: the synthesis model's measured outputs, then its

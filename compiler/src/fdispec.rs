@@ -86,6 +86,48 @@ impl Default for Evaluation {
     }
 }
 
+/// The largest `persistence` (samples).
+pub const MAX_PERSISTENCE: u32 = 1_000_000;
+
+impl Evaluation {
+    /// What the language requires of an evaluation (the same rule for a
+    /// specification and for a bank file given back): `α, β ≥ 0`, not both
+    /// zero (else θ ≡ 0 and the residual never fires), `γ ∈ [0, 1)`, all
+    /// finite, and a persistence from 1 to [`MAX_PERSISTENCE`].
+    pub fn check(&self) -> Result<(), (&'static str, &'static str)> {
+        let Evaluation {
+            alpha,
+            beta,
+            gamma,
+            persistence,
+        } = *self;
+        if !(alpha.is_finite()
+            && beta.is_finite()
+            && alpha >= 0.0
+            && beta >= 0.0
+            && alpha + beta > 0.0)
+        {
+            return Err((
+                "alpha and beta are nonnegative and not both zero",
+                "e.g. `evaluation alpha = 1, beta = 0;` (θ = |r|)",
+            ));
+        }
+        if !(0.0..1.0).contains(&gamma) {
+            return Err((
+                "gamma is the forgetting factor of re, in [0, 1)",
+                "e.g. `evaluation gamma = 0.9;`",
+            ));
+        }
+        if !(1..=MAX_PERSISTENCE).contains(&persistence) {
+            return Err((
+                "the persistence is a whole number of samples, from 1 to 1000000",
+                "e.g. `persistence 3;` (fire after 3 consecutive samples above threshold)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Varga's default threshold τ (every residual).
 pub const DEFAULT_THRESHOLD: f64 = 1.0;
 
@@ -1012,7 +1054,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                 FdiItemKind::Persistence(e) => {
                     once("persistence", item.span, &mut diags);
                     let v = number(e, false)?;
-                    if !(v >= 1.0 && v.fract() == 0.0 && v <= 1e6) {
+                    if !(v >= 1.0 && v.fract() == 0.0 && v <= f64::from(MAX_PERSISTENCE)) {
                         return Err(bad(
                             e.span,
                             "the persistence is a whole number of samples, from 1 to 1000000",
@@ -1044,20 +1086,8 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         };
                         *slot = v;
                     }
-                    let ev = p.evaluation;
-                    if !(ev.alpha >= 0.0 && ev.beta >= 0.0 && ev.alpha + ev.beta > 0.0) {
-                        return Err(bad(
-                            item.span,
-                            "alpha and beta are nonnegative and not both zero",
-                            "e.g. `evaluation alpha = 1, beta = 0;` (θ = |r|)",
-                        ));
-                    }
-                    if !(0.0..1.0).contains(&ev.gamma) {
-                        return Err(bad(
-                            item.span,
-                            "gamma is the forgetting factor of re, in [0, 1)",
-                            "e.g. `evaluation gamma = 0.9;`",
-                        ));
+                    if let Err((what, hint)) = p.evaluation.check() {
+                        return Err(bad(item.span, what, hint));
                     }
                 }
                 FdiItemKind::Tune(set, params) => {

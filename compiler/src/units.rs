@@ -210,6 +210,16 @@ pub fn resolve(u: &UnitExpr) -> Result<Unit, Diagnostic> {
     Ok(unit)
 }
 
+/// A unit written alone (a CSV header's, a bank file's: `mm`, `N*m/rad`,
+/// `-`), resolved; the error says why it is not a unit.
+pub fn parse_text(text: &str) -> Result<Unit, String> {
+    let shown = text.escape_debug().to_string();
+    let e = fdic_grammar::parse_unit(text.trim()).map_err(|_| {
+        format!("`[{shown}]` is not a unit (e.g. `m`, `mm`, `N*m/rad`, `1/s`, `-`)")
+    })?;
+    resolve(&e).map_err(|d| format!("`[{shown}]`: {}", d.message))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,6 +235,10 @@ mod tests {
         assert_eq!(v.dim.mul(a.dim), w.dim);
         assert_eq!(lookup_symbol("mH").unwrap().scale, 1e-3);
         assert!(lookup_symbol("furlong").is_none());
+        assert_eq!(parse_text("mm").unwrap(), mm);
+        assert_eq!(parse_text("-").unwrap().dim, Dim::NONE);
+        assert!(parse_text("m] = 1; } model Q { //").is_err());
+        assert!(parse_text("m /* c */").is_err());
         assert_eq!(format!("{}", lookup_symbol("N").unwrap().dim), "m*kg/s^2");
         assert_eq!(
             d([2, 0, 0, 0, 0, 0, 0]).sqrt(),

@@ -7,4 +7,4 @@ pub mod explain;
 pub mod parser;
 
 pub use diag::{did_you_mean, Code, Diagnostic, Severity, Span};
-pub use parser::parse;
+pub use parser::{is_path, parse, parse_unit};

@@ -139,6 +139,32 @@ pub fn parse(src: &str) -> Result<File, Diagnostic> {
     Ok(file)
 }
 
+/// A unit expression written alone, without brackets (`mm`, `N*m/rad`,
+/// `1/s`, `-` for dimensionless): what a CSV header or a bank file carries.
+/// Comments are not allowed in it.
+pub fn parse_unit(text: &str) -> Result<UnitExpr, Diagnostic> {
+    if text.contains("//") || text.contains("/*") {
+        return Err(Diagnostic::error(
+            Code::Syntax,
+            Span::new(0, text.len()),
+            format!("`{}` is not a unit", text.escape_debug()),
+        ));
+    }
+    let mut pairs = EmaParser::parse(Rule::unit_text, text).map_err(|e| syntax_error(text, e))?;
+    let p = pairs.next().expect("grammar: unit_text yields one pair");
+    Ok(unit_expr(p))
+}
+
+/// Whether `text` is a name of the language (an identifier, or a dotted
+/// path of identifiers such as `motor.i`), with nothing around it.
+pub fn is_path(text: &str) -> bool {
+    !text.contains("//")
+        && !text.contains("/*")
+        && text.trim() == text
+        && !text.chars().any(char::is_whitespace)
+        && EmaParser::parse(Rule::path_text, text).is_ok()
+}
+
 fn parse_file(src: &str) -> Result<File, Diagnostic> {
     let mut pairs = EmaParser::parse(Rule::file, src).map_err(|e| syntax_error(src, e))?;
     let file = pairs

@@ -15,7 +15,11 @@
 //! 4. evaluation (Varga's `FDSystem`): `re ← γ·re + |r|`, `θ = α·|r| + β·re`;
 //!    the count of consecutive samples with `θ ≥ τ` (capped at the
 //!    persistence `P`); the residual fires when the count reaches `P`;
-//! 5. decision: no residual fired → no fault; the fired pattern equal to
+//! 5. if any residual, evaluation or new filter state is NaN or infinite
+//!    (finite inputs can overflow): the state is put back as it was before
+//!    the step, the previous outputs are returned with status
+//!    [`StepStatus::Overflow`] (nothing latches on a non-finite value);
+//! 6. decision: no residual fired → no fault; the fired pattern equal to
 //!    the signature column of exactly one fault → that fault; otherwise an
 //!    unknown combination.
 
@@ -48,6 +52,10 @@ pub enum StepStatus {
     Ok,
     /// An input was NaN or infinite: nothing was updated.
     NonFiniteInput,
+    /// Finite inputs made a residual, an evaluation or a filter state
+    /// overflow (or NaN) inside the step: the state was left as it was
+    /// before the step and the previous outputs are returned.
+    Overflow,
 }
 
 impl StepStatus {
@@ -55,6 +63,7 @@ impl StepStatus {
         match self {
             StepStatus::Ok => 0,
             StepStatus::NonFiniteInput => 1,
+            StepStatus::Overflow => 2,
         }
     }
 }
@@ -268,6 +277,8 @@ impl Monitor {
             decision: Decision::NoFault,
             status: StepStatus::Ok,
         };
+        let saved = (self.x.clone(), self.re.clone(), self.count.clone());
+        let mut finite = true;
         for (i, f) in self.filters.iter().enumerate() {
             let x = &mut self.x[i];
             let r = eval(&f.r, x, &v);
@@ -280,6 +291,16 @@ impl Monitor {
             out.residuals[i] = r;
             out.theta[i] = theta;
             out.fired[i] = count_step(&mut self.count[i], theta, f.threshold, self.persistence);
+            finite &= theta.is_finite()
+                && r.is_finite()
+                && self.re[i].is_finite()
+                && xn.iter().all(|x| x.is_finite());
+        }
+        if !finite {
+            (self.x, self.re, self.count) = saved;
+            let mut out = self.last.clone();
+            out.status = StepStatus::Overflow;
+            return out;
         }
         out.decision = decide(&out.fired, &self.signature);
         self.last = out.clone();

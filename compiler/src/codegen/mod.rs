@@ -8,6 +8,8 @@
 //! literals (Rust's `{:e}` of an `f64`, which reads back to the same
 //! `f64`). Templates: `compiler/templates/` (minijinja, strict undefined).
 
+pub mod names;
+
 use crate::bank::FilterBank;
 use minijinja::{Environment, UndefinedBehavior};
 use serde::Serialize;
@@ -38,6 +40,9 @@ pub struct GeneratedFile {
 pub enum CodegenError {
     /// A continuous bank: code runs at a sample time.
     Continuous(String),
+    /// Single precision asked, and a number of the bank has no single
+    /// precision value (the entry and why).
+    FloatRange(String),
     Template(String),
 }
 
@@ -48,9 +53,66 @@ impl std::fmt::Display for CodegenError {
                 f,
                 "bank `{n}` is continuous: generated code steps at a sample time\n  help: add `sample_time 1 [ms];` (the filters' rate) to the specification, and `discretize zoh | tustin;` or `design discrete;`"
             ),
+            CodegenError::FloatRange(m) => write!(
+                f,
+                "{m}: the bank cannot run in single precision\n  help: generate it without `--float` (double precision)"
+            ),
             CodegenError::Template(m) => write!(f, "template error: {m}"),
         }
     }
+}
+
+/// The first number of the bank that single precision cannot hold: a
+/// coefficient, scale, offset, threshold or evaluation parameter beyond
+/// the `f32` range (it would be infinite) or nonzero and below it (it
+/// would be zero), named by where it is.
+pub fn float_range_problem(bank: &FilterBank) -> Option<String> {
+    let bad = |x: f64| {
+        let y = x as f32;
+        y.is_infinite() || (x != 0.0 && y == 0.0)
+    };
+    let why = |x: f64| {
+        if (x as f32).is_infinite() {
+            format!("{x:e} exceeds the single-precision range (±{:e})", f32::MAX)
+        } else {
+            format!("{x:e} underflows to zero in single precision")
+        }
+    };
+    for i in bank.inputs() {
+        for (what, x) in [("scale", i.scale), ("offset", i.offset)] {
+            if bad(x) {
+                return Some(format!("the {what} of input `{}`, {}", i.name, why(x)));
+            }
+        }
+    }
+    let ev = bank.evaluation();
+    for (what, x) in [("alpha", ev.alpha), ("beta", ev.beta), ("gamma", ev.gamma)] {
+        if bad(x) {
+            return Some(format!("evaluation {what}, {}", why(x)));
+        }
+    }
+    for r in bank.residuals() {
+        if bad(r.threshold) {
+            return Some(format!("the threshold of {}, {}", r.name, why(r.threshold)));
+        }
+        let f = &r.filter;
+        for (m, rows) in [("A", &f.a), ("B", &f.b), ("C", &f.c), ("D", &f.d)] {
+            for (i, row) in rows.iter().enumerate() {
+                for (j, &x) in row.iter().enumerate() {
+                    if bad(x) {
+                        return Some(format!(
+                            "{m}({}, {}) of residual {}, {}",
+                            i + 1,
+                            j + 1,
+                            r.name,
+                            why(x)
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    None
 }
 
 /// Shortest literal that reads back to `x` (C and Rust float syntax).
@@ -91,140 +153,6 @@ pub fn snake(name: &str) -> String {
     } else {
         out
     }
-}
-
-const C_KEYWORDS: &[&str] = &[
-    "auto",
-    "break",
-    "case",
-    "char",
-    "const",
-    "continue",
-    "default",
-    "do",
-    "double",
-    "else",
-    "enum",
-    "extern",
-    "float",
-    "for",
-    "goto",
-    "if",
-    "inline",
-    "int",
-    "long",
-    "register",
-    "restrict",
-    "return",
-    "short",
-    "signed",
-    "sizeof",
-    "static",
-    "struct",
-    "switch",
-    "typedef",
-    "union",
-    "unsigned",
-    "void",
-    "volatile",
-    "while",
-    "_Bool",
-    "_Complex",
-    "_Imaginary",
-    // Rust keywords, so that one field name serves both targets.
-    "as",
-    "async",
-    "await",
-    "crate",
-    "dyn",
-    "false",
-    "fn",
-    "impl",
-    "in",
-    "let",
-    "loop",
-    "match",
-    "mod",
-    "move",
-    "mut",
-    "pub",
-    "ref",
-    "self",
-    "Self",
-    "super",
-    "trait",
-    "true",
-    "type",
-    "use",
-    "where",
-    "abstract",
-    "become",
-    "box",
-    "final",
-    "macro",
-    "override",
-    "priv",
-    "try",
-    "typeof",
-    "unsized",
-    "virtual",
-    "yield",
-    "gen",
-];
-
-/// A field name for a signal: its name with every other character `_`,
-/// keywords of C and Rust suffixed with `_`, and made unique.
-pub fn field_names(names: &[String]) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for n in names {
-        let mut f: String = n
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '_' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        if f.is_empty() || f.starts_with(|c: char| c.is_ascii_digit()) {
-            f = format!("in_{f}");
-        }
-        if C_KEYWORDS.contains(&f.as_str()) || f.starts_with("__") {
-            f.push('_');
-        }
-        push_unique(&mut out, f);
-    }
-    out
-}
-
-/// `name` added to `out`, suffixed `_2`, `_3`, … until it is new there.
-fn push_unique(out: &mut Vec<String>, name: String) {
-    let mut f = name.clone();
-    let mut k = 2;
-    while out.contains(&f) {
-        f = format!("{name}_{k}");
-        k += 1;
-    }
-    out.push(f);
-}
-
-fn macro_names(names: &[String]) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for n in names {
-        let base: String = n
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() {
-                    c.to_ascii_uppercase()
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        push_unique(&mut out, base);
-    }
-    out
 }
 
 #[derive(Serialize)]
@@ -288,6 +216,8 @@ struct Ctx {
     c_rows: Vec<String>,
     d_rows: Vec<String>,
     step_lines: Vec<String>,
+    /// Why the bank has no single-precision build (C: an `#error` in it).
+    float_range: Option<String>,
     /// Which coefficient tables the step reads (C: an unread static table is a warning).
     uses: Uses,
 }
@@ -359,8 +289,8 @@ fn step_lines(bank: &FilterBank, target: Target, upper: &str) -> Vec<String> {
         let f = &r.filter;
         let n = f.order();
         lines.push(match target {
-            Target::C => format!("/* {}: order {n} */", r.name),
-            Target::Rust => format!("// {}: order {n}", r.name),
+            Target::C => format!("/* {}: order {n} */", names::comment(&r.name)),
+            Target::Rust => format!("// {}: order {n}", names::comment(&r.name)),
         });
         let c = f.c.first().cloned().unwrap_or_default();
         let d = f.d.first().cloned().unwrap_or_else(|| vec![0.0; m]);
@@ -434,14 +364,22 @@ fn context(
         .sample_time()
         .ok_or_else(|| CodegenError::Continuous(bank.name().to_string()))?;
     let ins = bank.inputs();
-    let fields = field_names(&ins.iter().map(|i| i.name.clone()).collect::<Vec<_>>());
+    let lang = match target {
+        Target::C => names::Lang::C,
+        Target::Rust => names::Lang::Rust,
+    };
+    let fields = names::field_names(
+        &ins.iter().map(|i| i.name.clone()).collect::<Vec<_>>(),
+        lang,
+        prefix,
+    );
     let inputs = ins
         .iter()
         .zip(&fields)
         .map(|(i, f)| InputCtx {
-            name: i.name.clone(),
+            name: names::comment(&i.name),
             field: f.clone(),
-            unit: i.unit.clone(),
+            unit: i.unit.as_deref().map(names::comment),
             kind: match i.kind {
                 crate::bank::InputKind::Measured => "measured",
                 crate::bank::InputKind::Known => "known input",
@@ -450,12 +388,12 @@ fn context(
             offset: literal(i.offset),
         })
         .collect();
-    let faults = macro_names(bank.faults())
+    let faults = names::macro_names(bank.faults())
         .into_iter()
         .zip(bank.faults())
         .enumerate()
         .map(|(j, (m, n))| FaultCtx {
-            name: n.clone(),
+            name: names::comment(n),
             macro_name: m,
             code: j + 1,
         })
@@ -468,7 +406,7 @@ fn context(
         let f = &r.filter;
         let n = f.order();
         residuals.push(ResidualCtx {
-            name: r.name.clone(),
+            name: names::comment(&r.name),
             threshold: literal(r.threshold),
             signature: r
                 .signature
@@ -502,18 +440,18 @@ fn context(
     };
     Ok(Ctx {
         tool: "fdic",
-        version: bank.provenance().version.clone(),
-        source_hash: bank.provenance().source_hash.clone(),
-        spec_hash: bank.provenance().spec_hash.clone(),
+        version: names::comment(&bank.provenance().version),
+        source_hash: names::comment(&bank.provenance().source_hash),
+        spec_hash: names::comment(&bank.provenance().spec_hash),
         prefix: prefix.to_string(),
         prefix_upper: prefix.to_ascii_uppercase(),
-        spec: bank.name().to_string(),
-        model: bank.model().to_string(),
-        point: bank.operating_point().to_string(),
+        spec: names::comment(bank.name()),
+        model: names::comment(bank.model()),
+        point: names::comment(bank.operating_point()),
         ts_text: literal(ts),
         method: bank
             .discretization()
-            .map_or("continuous".into(), |d| d.describe()),
+            .map_or("continuous".into(), |d| names::comment(&d.describe())),
         real: if opts.float { "f32" } else { "f64" },
         n_inputs: m,
         n_residuals: bank.residuals().len(),
@@ -553,12 +491,13 @@ fn context(
             }
         },
         step_lines: lines.clone(),
+        float_range: float_range_problem(bank).map(|m| names::comment(&m).replace('"', "'")),
     })
 }
 
-const H_TEMPLATE: &str = include_str!("../templates/bank.h.j2");
-const C_TEMPLATE: &str = include_str!("../templates/bank.c.j2");
-const RS_TEMPLATE: &str = include_str!("../templates/bank.rs.j2");
+const H_TEMPLATE: &str = include_str!("../../templates/bank.h.j2");
+const C_TEMPLATE: &str = include_str!("../../templates/bank.c.j2");
+const RS_TEMPLATE: &str = include_str!("../../templates/bank.rs.j2");
 
 /// The sources of `bank` for `target`; file names from the bank's name
 /// (`PaperFull` → `paper_full.h`, `paper_full.c`, `paper_full.rs`).
@@ -567,7 +506,12 @@ pub fn generate(
     target: Target,
     opts: CodegenOptions,
 ) -> Result<Vec<GeneratedFile>, CodegenError> {
-    let prefix = snake(bank.name());
+    let prefix = names::module_name(bank.name());
+    if opts.float {
+        if let Some(m) = float_range_problem(bank) {
+            return Err(CodegenError::FloatRange(m));
+        }
+    }
     let ctx = context(bank, opts, &prefix, target)?;
     let mut env = Environment::new();
     env.set_undefined_behavior(UndefinedBehavior::Strict);
