@@ -727,71 +727,6 @@ fn matlab_matrix(m: &faer::Mat<f64>) -> String {
     format!("[{}]", rows.join("; "))
 }
 
-/// A temporary file next to `path`, created exclusively (never an existing
-/// file or symlink) under a name no other run uses, holding `text`, synced.
-fn write_temp(path: &std::path::Path, text: &str) -> std::io::Result<std::path::PathBuf> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNT: AtomicU64 = AtomicU64::new(0);
-    let dir = path.parent().unwrap_or(std::path::Path::new("."));
-    let name = path
-        .file_name()
-        .map_or("out".into(), |n| n.to_string_lossy());
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    for attempt in 0..100u32 {
-        let tmp = dir.join(format!(
-            ".{name}.{}.{nanos}.{}.{attempt}.tmp",
-            std::process::id(),
-            COUNT.fetch_add(1, Ordering::Relaxed)
-        ));
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-        {
-            Ok(mut f) => {
-                let written = f.write_all(text.as_bytes()).and_then(|_| f.sync_all());
-                if let Err(e) = written {
-                    let _ = std::fs::remove_file(&tmp);
-                    return Err(e);
-                }
-                return Ok(tmp);
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e),
-        }
-    }
-    Err(std::io::Error::other("no free temporary name"))
-}
-
-/// Write every `(path, text)` or none: all temporary files first, then the
-/// renames (each file whole at every moment; a failure before the renames
-/// leaves every old file as it was).
-pub(crate) fn write_all_or_none(files: &[(&std::path::Path, String)]) -> Result<(), String> {
-    let mut temps = Vec::new();
-    for (p, t) in files {
-        match write_temp(p, t) {
-            Ok(tmp) => temps.push(tmp),
-            Err(e) => {
-                for t in &temps {
-                    let _ = std::fs::remove_file(t);
-                }
-                return Err(format!("cannot write `{}`: {e}", p.display()));
-            }
-        }
-    }
-    for (tmp, (p, _)) in temps.iter().zip(files) {
-        if let Err(e) = std::fs::rename(tmp, p) {
-            for t in &temps {
-                let _ = std::fs::remove_file(t);
-            }
-            return Err(format!("cannot write `{}`: {e}", p.display()));
-        }
-    }
-    Ok(())
-}
-
 /// FNV-1a of `text`, in hex: the run identifier both files of a bank carry.
 fn run_id(text: &str) -> String {
     let mut h: u64 = 0xcbf29ce484222325;
@@ -937,7 +872,7 @@ pub fn synthesize(
             );
         }
     }
-    if let Err(e) = write_all_or_none(&files) {
+    if let Err(e) = crate::output::write_all_or_none(&files, &[std::path::Path::new(path)]) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }

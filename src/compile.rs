@@ -5,7 +5,8 @@
 //! loading). Nothing is written unless every row has a verified filter; the
 //! sources are written all or none (temporary files, then renames).
 
-use crate::analyze::{load, run_spec, write_all_or_none, AnalyzeOptions};
+use crate::analyze::{load, run_spec, AnalyzeOptions};
+use crate::output::write_all_or_none;
 use crate::{read, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::codegen::{generate, CodegenOptions, Target};
@@ -142,7 +143,11 @@ pub fn compile(
         .zip(&files)
         .map(|(p, f)| (p.as_path(), f.text.clone()))
         .collect();
-    if let Err(e) = write_all_or_none(&pairs) {
+    let input = match source {
+        BankSource::Spec { file, .. } => file,
+        BankSource::Bank(b) => b,
+    };
+    if let Err(e) = write_all_or_none(&pairs, &[std::path::Path::new(input)]) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }

@@ -5,6 +5,8 @@
 pub mod analyze;
 pub mod compile;
 pub mod fleet;
+mod log;
+mod output;
 pub mod plot;
 pub mod render;
 pub mod simulate;

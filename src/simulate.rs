@@ -1,8 +1,9 @@
 //! `fdic simulate`, `fdic replay` and `fdic validate`: the verified bank on
 //! the nonlinear model it came from, and on recorded data.
 
-use crate::analyze::{load, run_spec, write_all_or_none, AnalyzeOptions};
+use crate::analyze::{load, run_spec, AnalyzeOptions};
 use crate::compile::VERSION;
+use crate::output::write_all_or_none;
 use crate::plot::{Figure, Level, Panel, Series};
 use crate::{report, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::bank::FilterBank;
@@ -377,7 +378,7 @@ pub fn simulate_cmd(
         );
         files.push((Path::new(p), figure(&run, &title).to_svg()));
     }
-    if let Err(e) = write_all_or_none(&files) {
+    if let Err(e) = write_all_or_none(&files, &[Path::new(path)]) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }
@@ -390,149 +391,6 @@ pub fn simulate_cmd(
         }
     }
     OK
-}
-
-/// A CSV log: header cells and numeric rows.
-pub struct Log {
-    pub heads: Vec<String>,
-    pub rows: Vec<Vec<f64>>,
-}
-
-/// Read a CSV log (a header row, then numbers; `,` separated; empty lines
-/// skipped). Errors name the line and column.
-pub fn read_csv(path: &str, text: &str) -> Result<Log, String> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, head)) = lines.next() else {
-        return Err(format!(
-            "`{path}` is empty: expected a header row of signal names"
-        ));
-    };
-    let heads: Vec<String> = head
-        .split(',')
-        .map(|h| h.trim().trim_matches('"').to_string())
-        .collect();
-    let mut rows = Vec::new();
-    for (ln, l) in lines {
-        let cells: Vec<&str> = l.split(',').collect();
-        if cells.len() != heads.len() {
-            return Err(format!(
-                "{path}:{}: {} values, the header has {} columns",
-                ln + 1,
-                cells.len(),
-                heads.len()
-            ));
-        }
-        let mut row = Vec::with_capacity(cells.len());
-        let mut col = 1;
-        for c in cells {
-            let v: f64 = c.trim().parse().map_err(|_| {
-                format!(
-                    "{path}:{}:{col}: `{}` is not a number (column `{}`)",
-                    ln + 1,
-                    c.trim(),
-                    heads[row.len()]
-                )
-            })?;
-            row.push(v);
-            col += c.len() + 1;
-        }
-        rows.push(row);
-    }
-    Ok(Log { heads, rows })
-}
-
-/// A header cell `name [unit]` split.
-fn split_head(h: &str) -> (String, Option<String>) {
-    match h.find('[') {
-        Some(i) if h.ends_with(']') => (
-            h[..i].trim().to_string(),
-            Some(h[i + 1..h.len() - 1].trim().to_string()),
-        ),
-        _ => (h.trim().to_string(), None),
-    }
-}
-
-/// The bank's inputs from a log: each column matched by name, converted
-/// from the header's unit to the bank's declared one. Returns the times and
-/// the rows in the bank's input order.
-pub fn bank_rows(
-    bank: &FilterBank,
-    log: &Log,
-    path: &str,
-) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
-    let parsed: Vec<(String, Option<String>)> = log.heads.iter().map(|h| split_head(h)).collect();
-    let tcol = parsed
-        .iter()
-        .position(|(n, _)| n == "t" || n == "time")
-        .ok_or_else(|| format!("`{path}` has no time column (`t [s]` or `time`)"))?;
-    let tscale = match &parsed[tcol].1 {
-        Some(u) => unit_scale(u).map_err(|e| format!("`{path}`, column `t`: {e}"))?,
-        None => 1.0,
-    };
-    let mut map = Vec::new();
-    for bi in bank.inputs() {
-        let Some(c) = parsed.iter().position(|(n, _)| *n == bi.name) else {
-            let names: Vec<&str> = parsed.iter().map(|(n, _)| n.as_str()).collect();
-            return Err(format!(
-                "`{path}` has no column `{}` (a bank input); its columns are: {}",
-                bi.name,
-                names.join(", ")
-            ));
-        };
-        // Factor from the column's unit to the bank's declared unit.
-        let factor = match (&parsed[c].1, &bi.unit) {
-            (Some(u), Some(b)) if u == b => 1.0,
-            (Some(u), _) => {
-                let s =
-                    unit_scale(u).map_err(|e| format!("`{path}`, column `{}`: {e}", bi.name))?;
-                s / bi.scale
-            }
-            (None, _) => 1.0,
-        };
-        map.push((c, factor));
-    }
-    let mut time = Vec::with_capacity(log.rows.len());
-    let mut rows = Vec::with_capacity(log.rows.len());
-    for r in &log.rows {
-        time.push(r[tcol] * tscale);
-        rows.push(
-            map.iter()
-                .map(|&(c, f)| if f == 1.0 { r[c] } else { r[c] * f })
-                .collect(),
-        );
-    }
-    if let Some(ts) = bank.sample_time() {
-        if let Some(w) = time
-            .windows(2)
-            .find(|w| ((w[1] - w[0]) - ts).abs() > 1e-6 * ts)
-        {
-            return Err(format!(
-                "`{path}`: samples {} s apart at t = {} s; the bank runs at {ts} s (resample the log to the bank's sample time)",
-                w[1] - w[0],
-                w[0]
-            ));
-        }
-    }
-    Ok((time, rows))
-}
-
-fn unit_scale(u: &str) -> Result<f64, String> {
-    let src = format!("model M {{ parameter p [{u}] = 1; }}");
-    let file = fdic_grammar::parse(&src).map_err(|_| format!("`[{u}]` is not a unit"))?;
-    let Some(fdic_grammar::ast::StmtKind::Parameter { unit: Some(ue), .. }) = file
-        .blocks
-        .first()
-        .and_then(|b| b.stmts.first())
-        .map(|s| &s.kind)
-    else {
-        return Err(format!("`[{u}]` is not a unit"));
-    };
-    fdic_compiler::units::resolve(ue)
-        .map(|r| r.scale)
-        .map_err(|d| d.message)
 }
 
 /// The replay's CSV: the time, then per residual `r`, `θ`, `fired`, and the decision.
@@ -588,14 +446,14 @@ pub fn replay_cmd(
     let Some(text) = crate::read(log_path, err) else {
         return USAGE;
     };
-    let log = match read_csv(log_path, &text) {
+    let log = match crate::log::read_csv(log_path, &text) {
         Ok(l) => l,
         Err(e) => {
             let _ = writeln!(err, "error: {e}");
             return USAGE;
         }
     };
-    let (time, rows) = match bank_rows(&bank, &log, log_path) {
+    let (time, rows) = match crate::log::bank_rows(&bank, &log, log_path) {
         Ok(v) => v,
         Err(e) => {
             let _ = writeln!(err, "error: {e}");
@@ -640,7 +498,7 @@ pub fn replay_cmd(
             figure(&run, &format!("{spec} on {log_path}")).to_svg(),
         ));
     }
-    if let Err(e) = write_all_or_none(&files) {
+    if let Err(e) = write_all_or_none(&files, &[Path::new(path), Path::new(log_path)]) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }

@@ -2,7 +2,7 @@
 //! monitors it, thresholds from the fault-free runs, a table per fault, and
 //! Monte Carlo runs over the scenarios' parameter ranges on every core.
 
-use crate::analyze::{load, write_all_or_none};
+use crate::analyze::load;
 use crate::simulate::prepare_with;
 use crate::{report, Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::pipeline::fmt_num;
@@ -213,6 +213,17 @@ pub fn validate_cmd(
         .zip(&previous)
         .map(|(t, p)| t.unwrap_or(*p))
         .collect();
+    for (i, t) in new_thresholds.iter().enumerate() {
+        if !(t.is_finite() && *t >= f64::MIN_POSITIVE) {
+            let peak = fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max);
+            let _ = writeln!(
+                err,
+                "error: `--margin {margin:e}` gives residual {} the threshold {t:e} (its largest fault-free θ is {peak:e}): a threshold is a finite positive number\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was written)",
+                bank.residuals()[i].name
+            );
+            return USAGE;
+        }
+    }
     let peak_theta: Vec<f64> = (0..nres)
         .map(|i| fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max))
         .collect();
@@ -292,17 +303,20 @@ pub fn validate_cmd(
         runs_per_second: jobs.len() as f64 / wall.max(1e-9),
     };
     if write_thresholds {
-        match rewrite_thresholds(&src, &ast, spec, &new_thresholds) {
-            Ok(text) => {
-                if let Err(e) = write_all_or_none(&[(std::path::Path::new(path), text)]) {
-                    let _ = writeln!(err, "error: {e}");
-                    return USAGE;
-                }
-            }
-            Err(e) => {
-                let _ = writeln!(err, "error: {e}");
-                return USAGE;
-            }
+        // Re-read under a lock: another run may have rewritten another
+        // specification's thresholds in the same file meanwhile.
+        let edited = crate::output::edit_locked(std::path::Path::new(path), |now| {
+            let ast = fdic_grammar::parse(now).map_err(|d| {
+                format!(
+                    "`{path}` changed while validating and no longer parses: {}",
+                    d.message
+                )
+            })?;
+            rewrite_thresholds(now, &ast, spec, &new_thresholds)
+        });
+        if let Err(e) = edited {
+            let _ = writeln!(err, "error: {e}");
+            return USAGE;
         }
     }
     let text = match format {
@@ -495,7 +509,7 @@ fn rewrite_thresholds(
     let stmt = format!(
         "threshold {};",
         t.iter()
-            .map(|v| format!("{v:.6e}"))
+            .map(|v| format!("{v:e}"))
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -515,8 +529,29 @@ fn rewrite_thresholds(
     // The rewritten file must still parse and name the same specification.
     let check = fdic_grammar::parse(&out)
         .map_err(|d| format!("rewriting the thresholds broke the file: {}", d.message))?;
-    if check.spec(spec).is_none() {
+    let Some(sp) = check.spec(spec) else {
         return Err("rewriting the thresholds lost the specification".into());
+    };
+    // ... and read back the very numbers written.
+    let back: Vec<f64> = sp
+        .items
+        .iter()
+        .find_map(|i| match &i.kind {
+            fdic_grammar::ast::FdiItemKind::Threshold(es) => Some(
+                es.iter()
+                    .filter_map(|e| match e.kind {
+                        fdic_grammar::ast::ExprKind::Number { value, unit: None } => Some(value),
+                        _ => None,
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        })
+        .unwrap_or_default();
+    if back != t {
+        return Err(format!(
+            "the thresholds written would read back as {back:?}, not {t:?} (nothing was written)"
+        ));
     }
     Ok(out)
 }
