@@ -263,8 +263,18 @@ pub fn summary(run: &Run, wall: f64) -> String {
         run.stats.jacobians,
         run.stats.events
     );
+    for w in run.stats.warnings() {
+        s.push_str(&format!("  warning: {w}\n"));
+    }
+    let end = run.columns[0].values.last().copied().unwrap_or(0.0);
     for (f, t) in &run.onsets {
-        s.push_str(&format!("  fault `{f}` injected at {t} s\n"));
+        if *t <= end {
+            s.push_str(&format!("  fault `{f}` injected at {t} s\n"));
+        } else {
+            s.push_str(&format!(
+                "  fault `{f}` not injected: its onset at {t} s is after the end of the run\n"
+            ));
+        }
     }
     if let Some(m) = &run.monitor {
         let first = run

@@ -61,6 +61,9 @@ struct Job {
     run: usize,
 }
 
+/// The most runs per scenario of one validation.
+pub const MAX_RUNS: usize = 1_000_000;
+
 #[allow(clippy::too_many_arguments)]
 pub fn validate_cmd(
     path: &str,
@@ -139,6 +142,51 @@ pub fn validate_cmd(
     let persistence = bank.evaluation().persistence;
     let file_diags = fdic_compiler::lower::file_diagnostics(&ast);
 
+    // The budget of the whole campaign, before any run: every run keeps its
+    // bank trace (for the thresholds and the scores), each thread one run's
+    // trajectories while it runs.
+    if runs > MAX_RUNS {
+        let _ = writeln!(
+            err,
+            "error: `--runs {runs}` is more than {MAX_RUNS} runs per scenario\n  help: Monte Carlo estimates settle long before that; e.g. `--runs 1000`"
+        );
+        return USAGE;
+    }
+    let mut kept = 0.0;
+    let mut largest: f64 = 0.0;
+    for p in &prepared {
+        if let Some(e) = fdic_runtime::simulate::uninjected(&p.plan) {
+            let _ = writeln!(
+                err,
+                "error: scenario `{}`: {e}, and its detection cannot be scored\n  help: a `--duration` beyond the onset, or an earlier onset",
+                p.plan.name
+            );
+            return USAGE;
+        }
+        match fdic_runtime::simulate::Budget::of(&p.model, &p.plan, p.bank.as_ref()) {
+            Ok(b) => {
+                kept += runs as f64 * b.trace_bytes;
+                largest = largest.max(b.bytes);
+            }
+            Err(e) => {
+                let _ = writeln!(err, "error: scenario `{}`: {e}", p.plan.name);
+                return USAGE;
+            }
+        }
+    }
+    let threads_max = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let total = kept + threads_max * largest;
+    if total > fdic_runtime::simulate::MEMORY_BUDGET {
+        let _ = writeln!(
+            err,
+            "error: {} run(s) of {} scenario(s) would keep {} of traces, more than the memory budget of {}\n  help: fewer `--runs`, a shorter `--duration`, or fewer scenarios monitoring the bank",
+            runs,
+            prepared.len(),
+            fdic_runtime::simulate::bytes_text(total),
+            fdic_runtime::simulate::bytes_text(fdic_runtime::simulate::MEMORY_BUDGET)
+        );
+        return USAGE;
+    }
     let jobs: Vec<Job> = (0..prepared.len())
         .flat_map(|s| {
             (0..runs).map(move |r| Job {
@@ -371,8 +419,14 @@ fn run_job(
     run: usize,
 ) -> JobResult {
     let seed = p.plan.seed.wrapping_add(run as u64);
+    // Only the bank's trace is scored: the trajectories are let go.
+    let lean = |mut r: simulate::Run| {
+        r.columns = Vec::new();
+        r.final_state = Vec::new();
+        r
+    };
     if run == 0 || p.plan.uncertain.is_empty() {
-        return p.run(seed).map(|r| (r, vec![]));
+        return p.run(seed).map(|r| (lean(r), vec![]));
     }
     let mut rng = Rng::new(seed.wrapping_mul(0x2545_F491_4F6C_DD1D));
     let params: Vec<(String, f64)> = p
@@ -389,7 +443,7 @@ fn run_job(
     })?;
     let compiled = CompiledModel::new(&m)?;
     let start = simulate::starting_point(&mut m, &p.plan)?;
-    simulate::run(&m, &compiled, &p.plan, &start, p.bank.as_ref(), seed).map(|r| (r, params))
+    simulate::run(&m, &compiled, &p.plan, &start, p.bank.as_ref(), seed).map(|r| (lean(r), params))
 }
 
 fn opt_time(t: Option<f64>) -> String {

@@ -81,6 +81,37 @@ pub struct Stats {
     pub rhs: usize,
     pub jacobians: usize,
     pub events: usize,
+    /// Sign changes of a switching function stepped over without being
+    /// located (they came within the chatter window of its last event),
+    /// from well off zero to well off zero on the other side (a crossing,
+    /// not the hovering of a sliding surface).
+    pub chattering: usize,
+}
+
+impl Stats {
+    /// What the counters say about the accuracy of the run, for a reader:
+    /// switching stepped over (chattering), or a step size that kept
+    /// collapsing (the right-hand side is discontinuous or far stiffer
+    /// somewhere no switching function sees).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        // A few stepped-over crossings are the chatter window doing its job
+        // (stick-slip friction at a reversal); many mean the switching is
+        // not resolved at all.
+        if self.chattering >= 100 && 10 * self.chattering >= self.events {
+            w.push(format!(
+                "{} sign change(s) of switching functions came within the chatter window of the last event and were stepped over, not located: where the model switches that fast, the trajectory is not resolved (a smaller step or `max_step`, or smooth the switching term)",
+                self.chattering
+            ));
+        }
+        if self.rejected > 100 && 2 * self.rejected > self.steps {
+            w.push(format!(
+                "the adaptive step was rejected {} times for {} accepted steps: the right-hand side is likely discontinuous (or switches very fast) where no switching function sees it, and the result there is uncertain (check with a fixed small step)",
+                self.rejected, self.steps
+            ));
+        }
+        w
+    }
 }
 
 /// An integrator at a time and state.
@@ -99,6 +130,11 @@ pub struct Integrator {
     /// otherwise cost a location every step). RK4: ten steps; Rosenbrock: 10 µs.
     pub chatter_window: f64,
     last_event: Vec<f64>,
+    /// The most steps (accepted, rejected, event location) this integrator
+    /// takes before it stops with an error.
+    pub step_budget: usize,
+    /// The largest magnitude each switching function has had.
+    s_scale: Vec<f64>,
     /// The next step size of the adaptive method.
     h: f64,
     s_old: Vec<f64>,
@@ -144,6 +180,8 @@ impl Integrator {
                 Method::Rosenbrock { .. } => 1e-5,
             },
             last_event: vec![f64::NEG_INFINITY; nswitch],
+            step_budget: usize::MAX,
+            s_scale: vec![0.0; nswitch],
             h,
             s_old: vec![0.0; nswitch],
             s_new: vec![0.0; nswitch],
@@ -171,6 +209,13 @@ impl Integrator {
             sys.switches(self.t, &self.x, &mut self.s_old)?;
         }
         while self.t < t_end {
+            let spent = self.stats.steps + self.stats.rejected;
+            if spent >= self.step_budget {
+                return Err(format!(
+                    "the integrator took {spent} steps ({} rejected, {} events) by t = {:e} s, the step budget of a run\n  help: a larger step or looser tolerances; a right-hand side that switches very fast makes every step small",
+                    self.stats.rejected, self.stats.events, self.t
+                ));
+            }
             let remaining = t_end - self.t;
             let h = match self.method {
                 Method::Rk4 { step } => {
@@ -194,6 +239,20 @@ impl Integrator {
                     sign_changed(self.s_old[i], self.s_new[i])
                         && self.t - self.last_event[i] > self.chatter_window
                 });
+                for i in 0..self.s_new.len() {
+                    self.s_scale[i] = self.s_scale[i].max(self.s_new[i].abs());
+                }
+                if !fresh {
+                    // A crossing from well off zero to well off zero (not a
+                    // sliding surface, where the function hovers at zero).
+                    self.stats.chattering += (0..self.s_old.len())
+                        .filter(|&i| {
+                            sign_changed(self.s_old[i], self.s_new[i])
+                                && self.s_old[i].abs().min(self.s_new[i].abs())
+                                    > 1e-2 * self.s_scale[i]
+                        })
+                        .count();
+                }
                 if fresh {
                     self.locate(sys, h_taken)?;
                     continue;

@@ -322,6 +322,137 @@ pub fn starting_point(m: &mut FlatModel, plan: &ScenarioPlan) -> Result<Point, S
 /// The default sample spacing without a monitor or an output step (1 ms).
 pub const DEFAULT_SAMPLE: f64 = 1e-3;
 
+/// The most samples (of the bank, or of the recording) one run may take.
+pub const MAX_SAMPLES: f64 = 1e8;
+
+/// The most integrator steps (accepted and rejected) one run may take.
+pub const MAX_STEPS: f64 = fdic_compiler::scenario::MAX_STEPS;
+
+/// The most memory the samples kept by one command may take (bytes).
+pub const MEMORY_BUDGET: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
+
+/// The first fault of `plan` that starts at or after the end of the run
+/// (it is never injected), as an explanation.
+pub fn uninjected(plan: &ScenarioPlan) -> Option<String> {
+    plan.faults
+        .iter()
+        .find(|f| !(f.onset < plan.duration))
+        .map(|f| {
+            format!(
+            "fault `{}` starts at {} s, not before the end of the run at {} s: it is not injected",
+            f.fault,
+            fmt_num(f.onset),
+            fmt_num(plan.duration)
+        )
+        })
+}
+
+/// What one run will cost, known before it starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Budget {
+    /// Samples of the sample loop (the bank's rate, or the recording's).
+    pub samples: f64,
+    /// The fewest integrator steps the run needs (its duration over the
+    /// fixed or the largest step).
+    pub min_steps: f64,
+    /// Bytes of the samples it keeps (trajectories and the bank's trace).
+    pub bytes: f64,
+    /// Of which the bank's trace.
+    pub trace_bytes: f64,
+}
+
+/// Human-readable bytes.
+pub fn bytes_text(b: f64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b;
+    let mut k = 0;
+    while v >= 1024.0 && k + 1 < units.len() {
+        v /= 1024.0;
+        k += 1;
+    }
+    if v.is_finite() && b < 1e18 {
+        format!("{v:.1} {}", units[k])
+    } else {
+        format!("{b:.1e} B")
+    }
+}
+
+impl Budget {
+    /// The budget of `plan` on `m` with `bank` in the loop; an error with
+    /// the figures when the run would exceed [`MAX_SAMPLES`],
+    /// [`MAX_STEPS`] or [`MEMORY_BUDGET`].
+    pub fn of(
+        m: &FlatModel,
+        plan: &ScenarioPlan,
+        bank: Option<&FilterBank>,
+    ) -> Result<Budget, String> {
+        let ts = bank
+            .and_then(|b| b.sample_time())
+            .or(plan.output_step)
+            .unwrap_or(DEFAULT_SAMPLE);
+        let record_every = plan.output_step.map_or(1.0, |o| (o / ts).round().max(1.0));
+        let samples = plan.duration / ts;
+        let recorded = samples / record_every;
+        let columns = 1 + plan.inputs.len() + plan.faults.len() + m.outputs.len();
+        let per_trace = bank.map_or(0.0, |b| {
+            let (ni, nr) = (b.inputs().len() as f64, b.residuals().len() as f64);
+            // time, sampled inputs, r, θ, fired, decision, and the vectors' headers.
+            8.0 + 8.0 * ni + 17.0 * nr + 16.0 + 3.0 * 24.0
+        });
+        let bytes = recorded * 8.0 * columns as f64 + samples * per_trace;
+        let min_steps = match plan.integrator {
+            IntegratorSpec::Rk4 { step } => plan.duration / step,
+            IntegratorSpec::Rosenbrock { max_step, .. } => plan.duration / max_step,
+        };
+        let dur = fmt_num(plan.duration);
+        if !(samples <= MAX_SAMPLES) {
+            return Err(format!(
+                "{dur} s at samples of {} s is {} samples, more than a run may take ({MAX_SAMPLES:e})\n  help: a shorter duration, or a larger sample time or `output_step`",
+                fmt_num(ts),
+                fmt_num(samples)
+            ));
+        }
+        if !(min_steps <= MAX_STEPS) {
+            return Err(format!(
+                "{dur} s needs at least {} integrator steps ({}), more than a run may take ({MAX_STEPS:e})\n  help: a larger step or `max_step`, or a shorter duration",
+                fmt_num(min_steps),
+                match plan.integrator {
+                    IntegratorSpec::Rk4 { step } => format!("rk4 at {} s", fmt_num(step)),
+                    IntegratorSpec::Rosenbrock { max_step, .. } =>
+                        format!("rosenbrock with max_step {} s", fmt_num(max_step)),
+                }
+            ));
+        }
+        if !(bytes <= MEMORY_BUDGET) {
+            return Err(format!(
+                "the run would keep {} of samples ({} samples of {} columns{}), more than the memory budget of {}\n  help: a larger `output_step`, or a shorter duration",
+                bytes_text(bytes),
+                fmt_num(recorded),
+                columns,
+                if bank.is_some() { " and the bank's trace" } else { "" },
+                bytes_text(MEMORY_BUDGET)
+            ));
+        }
+        Ok(Budget {
+            samples,
+            min_steps,
+            bytes,
+            trace_bytes: samples * per_trace,
+        })
+    }
+}
+
+/// `x` in at most 7 significant digits, in exponent form when large or small.
+fn fmt_num(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) {
+        format!("{x:.4e}")
+    } else {
+        let s = format!("{x:.6}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    }
+}
+
 /// Run `plan` on the compiled model from `start`, with `bank` in the loop
 /// (it must be discrete). `seed` selects the noise realization.
 pub fn run(
@@ -332,6 +463,7 @@ pub fn run(
     bank: Option<&FilterBank>,
     seed: u64,
 ) -> Result<Run, String> {
+    Budget::of(m, plan, bank)?;
     let mut rng = Rng::new(seed);
     let ts = bank
         .and_then(|b| b.sample_time())
@@ -410,6 +542,8 @@ pub fn run(
     };
     // Algebraic variables start from the point's values (Newton's guess).
     let mut integ = Integrator::new(method, 0.0, &start.x, plant.nswitch());
+    // Every step the run may take, rejected ones and event locations too.
+    integ.step_budget = MAX_STEPS as usize;
 
     let mut columns: Vec<Column> = vec![Column {
         name: "t".into(),
