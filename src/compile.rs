@@ -7,7 +7,7 @@
 
 use crate::analyze::{load, run_spec, AnalyzeOptions};
 use crate::output::write_all_or_none;
-use crate::{read, MODEL_ERROR, OK, USAGE};
+use crate::{MODEL_ERROR, OK, USAGE};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::codegen::{generate, CodegenOptions, Target};
 use std::io::Write;
@@ -25,7 +25,7 @@ pub enum BankSource<'a> {
 pub fn bank_of(source: &BankSource<'_>, err: &mut dyn Write) -> Result<FilterBank, i32> {
     match *source {
         BankSource::Bank(path) => {
-            let text = read(path, err).ok_or(USAGE)?;
+            let text = crate::read_input(path, crate::InputKind::Bank, err).ok_or(USAGE)?;
             FilterBank::from_json(&text).map_err(|e| {
                 let _ = writeln!(
                     err,

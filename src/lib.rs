@@ -338,11 +338,25 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
     }
 }
 
-/// The largest model file read (64 MiB): a larger input (or an endless one,
+/// The largest input file read (64 MiB): a larger input (or an endless one,
 /// `/dev/zero`) is refused, not read until memory runs out.
 pub const MAX_INPUT_BYTES: u64 = 64 << 20;
 
+/// What an input file is, for messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum InputKind {
+    Model,
+    Bank,
+    Log,
+}
+
+/// A model file (or `-`, standard input), as text.
 pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
+    read_input(path, InputKind::Model, err)
+}
+
+/// An input file of a kind, as text, within [`MAX_INPUT_BYTES`].
+pub(crate) fn read_input(path: &str, kind: InputKind, err: &mut dyn Write) -> Option<String> {
     use std::io::Read;
     let mut bytes = Vec::new();
     // `-` is standard input.
@@ -359,9 +373,14 @@ pub(crate) fn read(path: &str, err: &mut dyn Write) -> Option<String> {
         return None;
     }
     if bytes.len() as u64 > MAX_INPUT_BYTES {
+        let (what, hint) = match kind {
+            InputKind::Model => ("a model file", "split a generated model, or check the path"),
+            InputKind::Bank => ("a bank file", "a bank file is the `<spec>.bank.json` that `fdic synthesize` writes; check the path"),
+            InputKind::Log => ("a CSV log", "replay a shorter stretch of the recording (split the log), or check the path"),
+        };
         let _ = writeln!(
             err,
-            "error: `{path}` is larger than {} MiB: not a model file\n  help: model files are text; split a generated model or check the path",
+            "error: `{path}` is larger than {} MiB, the limit for {what}\n  help: {hint}",
             MAX_INPUT_BYTES >> 20
         );
         return None;
@@ -1150,7 +1169,9 @@ fn explain(code: Option<&str>, out: &mut dyn Write, err: &mut dyn Write) -> i32 
         let all: Vec<&str> = Code::ALL.iter().map(|c| c.as_str()).collect();
         let _ = writeln!(
             err,
-            "error: `{text}` is not an fdic error code\n  help: codes are E0001 to E0601; `fdic explain` lists them ({} codes)",
+            "error: `{text}` is not an fdic error code\n  help: codes are {} to {}; `fdic explain` lists them ({} codes)",
+            all.first().copied().unwrap_or("E0001"),
+            all.iter().max().copied().unwrap_or("E0001"),
             all.len()
         );
         return USAGE;

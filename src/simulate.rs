@@ -453,7 +453,7 @@ pub fn replay_cmd(
         let _ = writeln!(err, "error: `{spec}` is a continuous bank\n  help: add `sample_time` to the specification; replay steps the discrete bank at the log's samples");
         return MODEL_ERROR;
     }
-    let Some(text) = crate::read(log_path, err) else {
+    let Some(text) = crate::read_input(log_path, crate::InputKind::Log, err) else {
         return USAGE;
     };
     let log = match crate::log::read_csv(log_path, &text) {

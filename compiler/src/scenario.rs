@@ -1158,7 +1158,7 @@ fn check_step(plan: &ScenarioPlan, span: Span) -> Option<Diagnostic> {
             span,
             format!(
                 "{} s at steps of {step:e} s is more than {MAX_STEPS:e} steps",
-                plan.duration
+                crate::pipeline::fmt_num(plan.duration)
             ),
             "use a larger step or the adaptive `rosenbrock` integrator",
         )

@@ -22,6 +22,14 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use faer::Mat;
 
+/// Programs with more constraints (cones and gains) than this are solved
+/// by cutting planes ([`Program::solve`]).
+pub const DIRECT_LIMIT: usize = 4000;
+/// Constraints added per cutting-plane round (and in the first working set).
+const CUT_BATCH: usize = 500;
+/// The most cutting-plane rounds.
+const CUT_ROUNDS: usize = 100;
+
 /// The program of the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct Program {
@@ -75,7 +83,9 @@ impl Program {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Solve with Clarabel (deterministic: no randomness, no time limit).
+    /// Solve with Clarabel (deterministic: no randomness, no time limit);
+    /// beyond [`DIRECT_LIMIT`] constraints by cutting planes over working
+    /// sets of them, to the same optimum.
     pub fn solve(&self) -> Solution {
         self.solve_with(None)
     }
@@ -113,6 +123,113 @@ impl Program {
     }
 
     fn solve_with(&self, bound: Option<f64>) -> Solution {
+        if self.cones.len() + self.gains.len() <= DIRECT_LIMIT {
+            self.solve_direct(bound)
+        } else {
+            self.solve_by_cuts(bound)
+        }
+    }
+
+    /// `‖L_i c − o_i‖₂`.
+    fn cone_norm(&self, i: usize, c: &[f64]) -> f64 {
+        let l = &self.cones[i];
+        (0..l.nrows())
+            .map(|r| {
+                let o = self.offsets.get(i).map_or(0.0, |o| o[r]);
+                let v: f64 = (0..self.n).map(|k| l[(r, k)] * c[k]).sum::<f64>() - o;
+                v * v
+            })
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// The program over some of the cones and gains.
+    fn subset(&self, cones: &[usize], gains: &[usize]) -> Program {
+        Program {
+            n: self.n,
+            cones: cones.iter().map(|&i| self.cones[i].clone()).collect(),
+            gains: gains.iter().map(|&j| self.gains[j].clone()).collect(),
+            offsets: if self.offsets.is_empty() {
+                Vec::new()
+            } else {
+                cones.iter().map(|&i| self.offsets[i].clone()).collect()
+            },
+        }
+    }
+
+    /// A large program by cutting planes (Kelley's constraint generation):
+    /// solved over a working set of its cones and gains, every constraint
+    /// evaluated at that solution, the most violated ones added, until
+    /// none is violated (beyond a relative 1e-7): the working set's optimum
+    /// is then the whole program's (it is feasible for all, and optimal
+    /// for a relaxation). The solver's memory grows with the working set,
+    /// not with the members × frequencies of a large model set.
+    fn solve_by_cuts(&self, bound: Option<f64>) -> Solution {
+        let spread = |len: usize| -> Vec<usize> {
+            let k = CUT_BATCH.min(len);
+            (0..k).map(|i| i * len / k).collect()
+        };
+        let mut wc = spread(self.cones.len());
+        let mut wg = spread(self.gains.len());
+        let mut in_c = vec![false; self.cones.len()];
+        let mut in_g = vec![false; self.gains.len()];
+        wc.iter().for_each(|&i| in_c[i] = true);
+        wg.iter().for_each(|&j| in_g[j] = true);
+        let mut iterations = 0;
+        for round in 1..=CUT_ROUNDS {
+            let mut sol = self.subset(&wc, &wg).solve_direct(bound);
+            iterations += sol.iterations;
+            sol.iterations = iterations;
+            if !sol.solved {
+                // A relaxation infeasible: the whole program is too.
+                return sol;
+            }
+            let level = bound.unwrap_or(sol.t);
+            let mut cones: Vec<(f64, usize)> = (0..self.cones.len())
+                .filter(|&i| !in_c[i])
+                .map(|i| (self.cone_norm(i, &sol.c), i))
+                .filter(|&(v, _)| v > level * (1.0 + 1e-7) + 1e-300)
+                .collect();
+            let mut gains: Vec<(f64, usize)> = (0..self.gains.len())
+                .filter(|&j| !in_g[j])
+                .map(|j| {
+                    let g: f64 = self.gains[j].iter().zip(&sol.c).map(|(a, b)| a * b).sum();
+                    (g, j)
+                })
+                .filter(|&(g, _)| g < 1.0 - 1e-7)
+                .collect();
+            if cones.is_empty() && gains.is_empty() {
+                sol.status = format!(
+                    "{} (cutting planes: {} of {} cones, {} of {} gains, {round} rounds)",
+                    sol.status,
+                    wc.len(),
+                    self.cones.len(),
+                    wg.len(),
+                    self.gains.len()
+                );
+                return sol;
+            }
+            cones.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            gains.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(_, i) in cones.iter().take(CUT_BATCH) {
+                in_c[i] = true;
+                wc.push(i);
+            }
+            for &(_, j) in gains.iter().take(CUT_BATCH) {
+                in_g[j] = true;
+                wg.push(j);
+            }
+        }
+        Solution {
+            c: vec![0.0; self.n],
+            t: f64::NAN,
+            status: format!("cutting planes did not converge in {CUT_ROUNDS} rounds"),
+            solved: false,
+            iterations,
+        }
+    }
+
+    fn solve_direct(&self, bound: Option<f64>) -> Solution {
         let d = self.column_scales();
         let scaled = Program {
             n: self.n,
@@ -269,6 +386,47 @@ mod tests {
             "{:?}",
             s.c
         );
+    }
+
+    /// Cutting planes reach the optimum of the whole program: a seeded
+    /// random program of 6000 cones and 300 gains, solved directly and by
+    /// cuts, has the same optimal value; and the least-norm stage agrees.
+    #[test]
+    fn cutting_planes_reach_the_direct_optimum() {
+        let mut rng = crate::rng::Rng::new(7);
+        let n = 6;
+        let pr = Program {
+            n,
+            cones: (0..6000)
+                .map(|_| Mat::from_fn(4, n, |_, _| rng.gaussian()))
+                .collect(),
+            gains: (0..300)
+                .map(|_| (0..n).map(|_| 1.0 + rng.gaussian()).collect())
+                .collect(),
+            offsets: Vec::new(),
+        };
+        let cut = pr.solve();
+        let direct = pr.solve_direct(None);
+        assert!(
+            cut.solved && direct.solved,
+            "{} / {}",
+            cut.status,
+            direct.status
+        );
+        assert!(cut.status.contains("cutting planes"), "{}", cut.status);
+        assert!(
+            (cut.t - direct.t).abs() <= 1e-6 * direct.t,
+            "{} vs {}",
+            cut.t,
+            direct.t
+        );
+        assert!(pr.worst(&cut.c) <= cut.t * (1.0 + 1e-6));
+        assert!(pr.least_gain(&cut.c) >= 1.0 - 1e-6);
+        let b = direct.t * 1.01;
+        let (ln_cut, ln_direct) = (pr.solve_least_norm(b), pr.solve_direct(Some(b)));
+        assert!(ln_cut.solved && ln_direct.solved);
+        let norm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!((norm(&ln_cut.c) - norm(&ln_direct.c)).abs() <= 1e-5 * norm(&ln_direct.c));
     }
 
     /// Contradictory gain constraints are reported infeasible, not solved.

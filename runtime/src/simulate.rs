@@ -18,6 +18,7 @@ use crate::integrate::{Dynamics, Integrator, Method, Stats};
 use crate::monitor::{Decision, Monitor};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::model::{FlatModel, Point};
+use fdic_compiler::pipeline::fmt_num;
 use fdic_compiler::scenario::{FaultKind, IntegratorSpec, ScenarioPlan, TimeFn, TimeFunc};
 
 pub use fdic_compiler::rng::Rng;
@@ -439,17 +440,6 @@ impl Budget {
             bytes,
             trace_bytes: samples * per_trace,
         })
-    }
-}
-
-/// `x` in at most 7 significant digits, in exponent form when large or small.
-fn fmt_num(x: f64) -> String {
-    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) {
-        format!("{x:.4e}")
-    } else {
-        let s = format!("{x:.6}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_string()
     }
 }
 

@@ -258,11 +258,80 @@ struct FaultView {
     /// Each fault column's canonical factor (its units undone).
     fault_scale: Vec<f64>,
     points: Vec<f64>,
+    /// `G_f` at each test point (`None` at a pole).
+    g_at: Vec<Option<Vec<Vec<C64>>>>,
     /// Fault channels that are zero to rounding.
     zero: Vec<bool>,
 }
 
-fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
+/// A key for a model and options: FNV-1a over the matrices' bits, the
+/// sample time, the input groups and the options as serialized.
+fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    let mut eat = |x: u64| {
+        for b in x.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x100000001b3);
+        }
+    };
+    let mat = |m: &faer::Mat<f64>, eat: &mut dyn FnMut(u64)| {
+        eat(m.nrows() as u64);
+        eat(m.ncols() as u64);
+        for j in 0..m.ncols() {
+            for i in 0..m.nrows() {
+                eat(m[(i, j)].to_bits());
+            }
+        }
+    };
+    match &sys.e {
+        Some(e) => mat(e, &mut eat),
+        None => eat(u64::MAX),
+    }
+    mat(&sys.a, &mut eat);
+    mat(&sys.b, &mut eat);
+    mat(&sys.c, &mut eat);
+    mat(&sys.d, &mut eat);
+    eat(sys.ts.map_or(u64::MAX, f64::to_bits));
+    let g = sys.groups;
+    for k in [g.controls, g.disturbances, g.faults, g.noise, g.aux] {
+        eat(k as u64);
+    }
+    for b in serde_json::to_string(opts).unwrap_or_default().bytes() {
+        eat(u64::from(b));
+    }
+    h
+}
+
+/// [`compute_fault_view`], memoized: every filter of a bank is judged on
+/// the same model, whose view (a minimal realization, its design range and
+/// test points, `G_f` there) is computed once, not once per filter.
+fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> std::rc::Rc<FaultView> {
+    use std::cell::RefCell;
+    use std::rc::Rc;
+    thread_local! {
+        static VIEWS: RefCell<Vec<(u64, Rc<FaultView>)>> = const { RefCell::new(Vec::new()) };
+    }
+    let key = view_key(sys, opts);
+    if let Some(v) = VIEWS.with(|c| {
+        c.borrow()
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v.clone())
+    }) {
+        return v;
+    }
+    let v = Rc::new(compute_fault_view(sys, opts));
+    VIEWS.with(|c| {
+        let mut c = c.borrow_mut();
+        if c.len() >= 8 {
+            c.remove(0);
+        }
+        c.push((key, v.clone()));
+    });
+    v
+}
+
+fn compute_fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
     use super::{extended, group_ranges, select_inputs};
     let s = crate::numerics::gss2ss(sys, &opts.tol).unwrap_or_else(|_| sys.clone());
     let [u, d, f, _, _] = group_ranges(&s.groups);
@@ -292,11 +361,13 @@ fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> FaultView {
             ..Default::default()
         },
     );
+    let g_at = points.iter().map(|&x| gf.eval(C64::real(x))).collect();
     FaultView {
         gf,
         out_scale,
         fault_scale,
         points,
+        g_at,
         zero,
     }
 }
@@ -326,8 +397,8 @@ pub fn filter_weak_measure(
     let v = fault_view(sys, opts);
     let (p, mf) = (v.gf.noutputs(), v.gf.ninputs());
     let mut kap = vec![0.0f64; mf];
-    for &x in &v.points {
-        let (Some(qz), Some(gz)) = (q.eval(C64::real(x)), v.gf.eval(C64::real(x))) else {
+    for (&x, gz) in v.points.iter().zip(&v.g_at) {
+        let (Some(qz), Some(gz)) = (q.eval(C64::real(x)), gz.as_ref()) else {
             continue;
         };
         // Scaled coordinates: Q S⁻¹ and S g.
@@ -381,7 +452,7 @@ pub fn filter_strong_structure(
     // In each fault's canonical units (its column scaled to unit size over
     // the model's test points): the decision is the same in every unit of
     // every fault, as the analysis's.
-    let scale = fault_view(sys, opts).fault_scale;
+    let scale = fault_view(sys, opts).fault_scale.clone();
     let gains: Vec<Option<Vec<f64>>> = filter_strong_gains(q, sys, freqs, opts)?
         .into_iter()
         .map(|g| g.map(|g| g.iter().zip(&scale).map(|(x, c)| x * c).collect()))
