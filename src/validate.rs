@@ -61,6 +61,11 @@ struct Job {
     run: usize,
 }
 
+/// The margins `--margin` accepts: a threshold within six decades of the
+/// largest fault-free θ (a threshold 1e100 times it, or 1e-310 times it,
+/// is no threshold).
+pub const MARGIN_RANGE: (f64, f64) = (1e-6, 1e6);
+
 /// The most runs per scenario of one validation.
 pub const MAX_RUNS: usize = 1_000_000;
 
@@ -83,6 +88,16 @@ pub fn validate_cmd(
         let _ = writeln!(
             err,
             "error: `--runs` must be at least 1, `--margin` and `--duration` positive\n  help: e.g. `--runs 100 --margin 1.5`"
+        );
+        return USAGE;
+    }
+    if !(MARGIN_RANGE.0..=MARGIN_RANGE.1).contains(&margin) {
+        let _ = writeln!(
+            err,
+            "error: `--margin {margin:e}` is outside {:e} to {:e}: the thresholds would be {} the largest fault-free evaluation θ\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was run or written)",
+            MARGIN_RANGE.0,
+            MARGIN_RANGE.1,
+            if margin > 1.0 { "many decades above" } else { "many decades below" }
         );
         return USAGE;
     }

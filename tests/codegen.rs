@@ -914,3 +914,182 @@ fn generated_sources_of_the_ema_bank() {
         }
     }
 }
+
+/// Names that are keywords or reserved in C, C++ or Rust, for outputs
+/// (fields) and for specifications (modules, files, function prefixes).
+const HOSTILE: &str = r#"linear Hostile "outputs and specifications named like keywords" {
+    state x;
+    input u : control;
+    input f1, f2 : fault;
+    output _, unsafe, class, loop, NULL, self, Self, r, in_x;
+    A = [-1];
+    B = [1, 1, 0];
+    C = [1; 1; 1; 1; 1; 1; 1; 1; 1];
+    D = [0, 0, 1; 0, 0, 0; 0, 0, 0; 0, 0, 0; 0, 0, 0; 0, 0, 0; 0, 0, 0; 0, 0, 0; 0, 0, 0];
+}
+"#;
+
+/// A corpus of hostile names compiles with gcc (C99, strict), with g++ (the
+/// header included from C++, every field set) and with rustc, and the
+/// generated code still agrees with the runtime.
+#[test]
+fn hostile_names_compile_for_c_cpp_and_rust() {
+    let mut src = HOSTILE.to_string();
+    let specs = ["Loop", "Fn", "Self", "Crate", "Super", "Class", "Unsafe"];
+    for s in specs {
+        src.push_str(&format!(
+            "fdi {s} for Hostile {{ signature identity; sample_time 100 [ms]; }}\n"
+        ));
+    }
+    let gpp = Command::new("g++").arg("--version").output().is_ok();
+    for spec in specs {
+        let bank = bank_of(&src, spec);
+        let prefix = module_name(bank.name());
+        let dir = scratch(&format!("hostile_{prefix}"));
+        let tr = trace(&bank, 40, 11);
+        let want = reference(&bank, &tr);
+        let got = run_c(&dir, &bank, "gcc", false, &tr);
+        compare(
+            &format!("{spec} (gcc)"),
+            &got,
+            &want,
+            DOUBLE_AGREEMENT,
+            true,
+        );
+        if gpp {
+            let names: Vec<String> = bank.inputs().iter().map(|i| i.name.clone()).collect();
+            let mut cpp =
+                format!("#include \"{prefix}.h\"\nint main() {{\n    {prefix}_input_t in;\n");
+            for f in field_names(&names, Lang::C, &prefix) {
+                cpp.push_str(&format!("    in.{f} = 0.0;\n"));
+            }
+            cpp.push_str(&format!(
+                "    {prefix}_state_t s;\n    {prefix}_output_t o;\n    {prefix}_init(&s);\n    return {prefix}_step(&s, &in, &o);\n}}\n"
+            ));
+            std::fs::write(dir.join("main.cpp"), cpp).unwrap();
+            let out = Command::new("g++")
+                .args([
+                    "-std=c++17",
+                    "-pedantic",
+                    "-Wall",
+                    "-Wextra",
+                    "-Werror",
+                    "-x",
+                    "c++",
+                    "-c",
+                    "-o",
+                ])
+                .arg(dir.join("main_cpp.o"))
+                .arg(dir.join("main.cpp"))
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "g++ rejected the header of `{spec}`:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let got = run_rust(&dir, &bank, false, &tr);
+        compare(
+            &format!("{spec} (rust)"),
+            &got,
+            &want,
+            DOUBLE_AGREEMENT,
+            true,
+        );
+    }
+}
+
+/// Finite inputs that overflow inside the step: status 2 (overflow), the
+/// state as before the step (the run continues as if the sample had not
+/// come), the same in the runtime, the generated C and the generated Rust.
+#[test]
+fn an_overflowing_step_keeps_the_state_everywhere() {
+    let src = std::fs::read_to_string(root().join("models/ema.ema")).unwrap();
+    let bank = bank_of(&src, "PaperDiscrete");
+    let mut tr = trace(&bank, 60, 3);
+    // No non-finite input here: only the overflow.
+    for row in tr.iter_mut() {
+        for (j, x) in row.iter_mut().enumerate() {
+            if !x.is_finite() {
+                *x = bank.inputs()[j].offset;
+            }
+        }
+    }
+    let big = 20;
+    tr[big] = vec![f64::MAX; bank.inputs().len()];
+    let want = reference(&bank, &tr);
+    assert_eq!(want[big].status, fdic_runtime::StepStatus::Overflow);
+    assert_eq!(
+        want[big].residuals,
+        want[big - 1].residuals,
+        "the previous outputs"
+    );
+    let mut clean = Monitor::new(&bank).unwrap();
+    for (k, w) in tr.iter().enumerate() {
+        if k == big {
+            continue;
+        }
+        assert_eq!(
+            clean.step(w),
+            want[k],
+            "step {k}: the overflow changed the state"
+        );
+    }
+    let dir = scratch("overflow");
+    let got = run_c(&dir, &bank, "gcc", false, &tr);
+    compare("overflow (gcc)", &got, &want, DOUBLE_AGREEMENT, true);
+    let got = run_rust(&dir, &bank, false, &tr);
+    compare("overflow (rust)", &got, &want, DOUBLE_AGREEMENT, true);
+    // The guard tests bits: it survives -ffast-math.
+    let exe = build_c(&dir, &bank, "gcc", "fast", &["-ffast-math".to_string()]);
+    let got = parse_output(
+        &run_with_input(&exe, &trace_text(&tr), &[]),
+        bank.residuals().len(),
+    );
+    assert_eq!(got[big].status, 2, "-ffast-math removed the overflow guard");
+}
+
+/// Coefficients single precision cannot hold: `--float` refused with the
+/// entry; the C sources carry an `#error` in the float build only.
+#[test]
+fn coefficients_beyond_single_precision_are_refused_for_float() {
+    let src = r#"linear Huge "a sensor with an enormous gain" {
+    state x;
+    input u : control;
+    input f : fault;
+    output y1, y2;
+    A = [-1];
+    B = [1, 0];
+    C = [1e45; 1];
+    D = [0, 1e45; 0, 0];
+}
+fdi HugeBank for Huge { signature [1]; sample_time 100 [ms]; threshold 1e-50; }
+"#;
+    let bank = bank_of(src, "HugeBank");
+    let problem = fdic_compiler::codegen::float_range_problem(&bank).expect("out of range");
+    assert!(
+        problem.contains("single-precision") || problem.contains("single precision"),
+        "{problem}"
+    );
+    for target in [Target::C, Target::Rust] {
+        let e = generate(&bank, target, CodegenOptions { float: true }).unwrap_err();
+        assert!(e.to_string().contains("without `--float`"), "{e}");
+    }
+    let dir = scratch("huge");
+    let exe = build_c(&dir, &bank, "gcc", "double", &[]);
+    assert!(exe.exists());
+    let prefix = module_name(bank.name());
+    let out = Command::new("gcc")
+        .args(C_FLAGS)
+        .arg(format!("-D{}_USE_FLOAT", prefix.to_ascii_uppercase()))
+        .arg("-c")
+        .arg(dir.join(format!("{prefix}.c")))
+        .arg("-o")
+        .arg(dir.join("f.o"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.contains("double precision"), "{msg}");
+}

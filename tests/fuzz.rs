@@ -240,7 +240,7 @@ static COUNTS: [std::sync::atomic::AtomicUsize; 3] = [
 
 fn count(k: usize) {
     let n = COUNTS[k].fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-    if k == 0 && n % 1000 == 0 {
+    if k == 0 && n.is_multiple_of(1000) {
         let c = |i: usize| COUNTS[i].load(std::sync::atomic::Ordering::Relaxed);
         eprintln!("{n} cases: {} checked, {} analyzed", c(1), c(2));
     }
@@ -322,5 +322,222 @@ fn unmutated_seeds_still_check() {
             "seed {k} no longer checks after tokenizing:\n{err}"
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// A small model with a sampled bank: the seed of the bank-file and
+/// CSV-log fuzzers.
+const TANK: &str = r#"model Tank "a tank with a level sensor and a flow meter" {
+    parameter a [1/s] = 0.5;
+    state h [m];
+    input q [m/s] : control;
+    input f_h [m] : fault;
+    input f_q [m/s] : fault;
+    output y_h [mm] = h + f_h;
+    output y_q [m/s] = q + f_q;
+    der(h) = -a*h + q;
+    operating_point rest { h = 0.2; q = 0.1; }
+}
+fdi Bank for Tank "both sensors, isolated" {
+    signature identity;
+    sample_time 10 [ms];
+    threshold 0.01;
+}
+"#;
+
+/// The scratch folder of this test process, with the tank model and its bank file.
+fn tank_dir() -> std::path::PathBuf {
+    static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("fdic-fuzz-tank-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("tank.ema"), TANK).unwrap();
+        let (code, _, err) = common::run(&[
+            "synthesize",
+            d.join("tank.ema").to_str().unwrap(),
+            "--spec",
+            "Bank",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        d
+    })
+    .clone()
+}
+
+/// Values that break a bank file: out-of-range, non-finite-ish and odd numbers,
+/// strings that would inject code or units, wrong types.
+fn hostile_json(k: usize) -> serde_json::Value {
+    use serde_json::json;
+    let all = [
+        json!(0),
+        json!(-0.0),
+        json!(1e308),
+        json!(-1e308),
+        json!(1e-320),
+        json!(4294967296u64),
+        json!(18446744073709551615u64),
+        json!(-1),
+        json!(0.5),
+        json!(1000),
+        json!(""),
+        json!("*/ #error x /*"),
+        json!("a\n#error"),
+        json!("mm"),
+        json!("V"),
+        json!("m] = 1; } model Q { //"),
+        json!("é"),
+        json!("r1"),
+        json!("f_h"),
+        json!(null),
+        json!(true),
+        json!([]),
+        json!({}),
+        json!([1e308, -1e308]),
+    ];
+    all[k % all.len()].clone()
+}
+
+/// Every leaf of a JSON value, as a path of keys and indices.
+fn leaves(v: &serde_json::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                path.push(k.clone());
+                leaves(x, path, out);
+                path.pop();
+            }
+        }
+        serde_json::Value::Array(a) if !a.is_empty() => {
+            for (i, x) in a.iter().enumerate() {
+                path.push(i.to_string());
+                leaves(x, path, out);
+                path.pop();
+            }
+        }
+        _ => out.push(path.clone()),
+    }
+}
+
+fn at<'a>(v: &'a mut serde_json::Value, path: &[String]) -> &'a mut serde_json::Value {
+    path.iter().fold(v, |v, k| match v {
+        serde_json::Value::Array(a) => &mut a[k.parse::<usize>().unwrap()],
+        _ => &mut v[k.as_str()],
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: (cases() / 4).max(1),
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed() ^ 0xb4_4c),
+        ..ProptestConfig::default()
+    })]
+    /// Bank files with leaves replaced, arrays cut: `compile --bank` gives a
+    /// result or an error, never a panic; a changed bank is not accepted
+    /// unless it is still a verified bank.
+    #[test]
+    fn mutated_bank_files_through_compile(muts in proptest::collection::vec((any::<usize>(), any::<usize>(), 0u8..3), 1..4)) {
+        let d = tank_dir();
+        let text = std::fs::read_to_string(d.join("Bank.bank.json")).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        for (i, k, how) in muts {
+            let mut all = Vec::new();
+            leaves(&v, &mut Vec::new(), &mut all);
+            let path = &all[i % all.len()];
+            match how {
+                // Cut the array the leaf is in (when it is in one).
+                0 if path.len() > 1 => {
+                    let (last, parent) = path.split_last().unwrap();
+                    if let serde_json::Value::Array(a) = at(&mut v, parent) {
+                        if let Ok(j) = last.parse::<usize>() {
+                            if j < a.len() {
+                                a.remove(j);
+                            }
+                        }
+                    }
+                }
+                _ => *at(&mut v, path) = hostile_json(k),
+            }
+        }
+        let case = d.join(format!("case-{}.bank.json", std::process::id()));
+        std::fs::write(&case, serde_json::to_string(&v).unwrap()).unwrap();
+        let out = d.join("out");
+        let r = std::panic::catch_unwind(|| common::run(&[
+            "compile", "--bank", case.to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap(),
+        ]));
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                let _ = std::fs::copy(&case, concat!(env!("CARGO_MANIFEST_DIR"), "/target/fuzz-failure.bank.json"));
+                std::panic::resume_unwind(e)
+            }
+        };
+        assert_sane("compile --bank", &r);
+        if r.0 == 0 {
+            // Accepted: what reached the sources is still clean.
+            for f in std::fs::read_dir(&out).unwrap() {
+                let t = std::fs::read_to_string(f.unwrap().path()).unwrap();
+                for l in t.lines().filter(|l| l.contains("#error")) {
+                    // The one `#error` fdic writes: the float build of a bank
+                    // whose numbers single precision cannot hold.
+                    assert!(
+                        l.starts_with("#error \"") && l.ends_with("_USE_FLOAT)\"") && l.matches('"').count() == 2,
+                        "an accepted bank injected code: `{l}`"
+                    );
+                }
+            }
+        }
+    }
+
+    /// CSV logs with header cells and values replaced, rows cut and
+    /// repeated: `replay` gives a result or an error, never a panic.
+    #[test]
+    fn mutated_logs_through_replay(muts in proptest::collection::vec((any::<usize>(), any::<usize>(), any::<usize>(), 0u8..4), 1..4)) {
+        let d = tank_dir();
+        let mut rows: Vec<Vec<String>> = vec![
+            vec!["t [s]".into(), "y_h [mm]".into(), "y_q [m/s]".into(), "q [m/s]".into()],
+        ];
+        for k in 0..20 {
+            rows.push(vec![format!("{}", k as f64 * 0.01), "200".into(), "0.1".into(), "0.1".into()]);
+        }
+        let heads = ["t", "time", "t [V]", "y_h [V]", "y_h [m]", "y_h", "y_q [mm]", "q [-]", "x [s]", "", "\"", "[", "y_h [mm] = 1; }", "t [ms]"];
+        let cells = ["nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "", " ", "0x10", "1e999", "0", "-0", "1,2", "\u{feff}1"];
+        for (i, j, k, how) in muts {
+            let n = rows.len();
+            match how {
+                0 => {
+                    let c = j % rows[0].len();
+                    rows[0][c] = heads[k % heads.len()].into();
+                }
+                1 if n > 1 => {
+                    let r = 1 + i % (n - 1);
+                    let c = j % rows[r].len();
+                    rows[r][c] = cells[k % cells.len()].into();
+                }
+                2 if n > 1 => {
+                    rows.remove(1 + i % (n - 1));
+                }
+                _ => {
+                    let r = rows[i % n].clone();
+                    rows.insert(i % n, r);
+                }
+            }
+        }
+        let text: String = rows.iter().map(|r| r.join(",") + "\n").collect();
+        let log = d.join(format!("case-{}.csv", std::process::id()));
+        std::fs::write(&log, &text).unwrap();
+        let r = std::panic::catch_unwind(|| common::run(&[
+            "replay", d.join("tank.ema").to_str().unwrap(), "--spec", "Bank", "--csv", log.to_str().unwrap(),
+        ]));
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/fuzz-failure.csv"), &text);
+                std::panic::resume_unwind(e)
+            }
+        };
+        assert_sane("replay", &r);
     }
 }

@@ -1148,21 +1148,38 @@ fn scenario_items(
 /// would run for hours).
 pub const MAX_STEPS: f64 = 1e9;
 
+/// The most samples a run may record (`duration / output_step`).
+pub const MAX_SAMPLES: f64 = 1e8;
+
 fn check_step(plan: &ScenarioPlan, span: Span) -> Option<Diagnostic> {
-    let step = match plan.integrator {
-        IntegratorSpec::Rk4 { step } => step,
-        IntegratorSpec::Rosenbrock { .. } => return None,
+    use crate::pipeline::fmt_num;
+    let (step, what) = match plan.integrator {
+        IntegratorSpec::Rk4 { step } => (step, "steps"),
+        IntegratorSpec::Rosenbrock { max_step, .. } => (max_step, "a largest step"),
     };
-    (plan.duration / step > MAX_STEPS).then(|| {
-        bad(
+    if plan.duration / step > MAX_STEPS {
+        return Some(bad(
             span,
             format!(
-                "{} s at steps of {step:e} s is more than {MAX_STEPS:e} steps",
-                crate::pipeline::fmt_num(plan.duration)
+                "{} s at {what} of {} s is more than {MAX_STEPS:e} steps",
+                fmt_num(plan.duration),
+                fmt_num(step)
             ),
-            "use a larger step or the adaptive `rosenbrock` integrator",
-        )
-    })
+            "use a larger step (or `max_step`), or a shorter duration",
+        ));
+    }
+    match plan.output_step {
+        Some(o) if plan.duration / o > MAX_SAMPLES => Some(bad(
+            span,
+            format!(
+                "{} s at an output step of {} s is more than {MAX_SAMPLES:e} samples",
+                fmt_num(plan.duration),
+                fmt_num(o)
+            ),
+            "use a larger `output_step`, or a shorter duration",
+        )),
+        _ => None,
+    }
 }
 
 fn check_dim(got: D, want: Option<Dim>, span: Span, name: &str) -> Result<(), Diagnostic> {

@@ -324,7 +324,7 @@ pub fn starting_point(m: &mut FlatModel, plan: &ScenarioPlan) -> Result<Point, S
 pub const DEFAULT_SAMPLE: f64 = 1e-3;
 
 /// The most samples (of the bank, or of the recording) one run may take.
-pub const MAX_SAMPLES: f64 = 1e8;
+pub const MAX_SAMPLES: f64 = fdic_compiler::scenario::MAX_SAMPLES;
 
 /// The most integrator steps (accepted and rejected) one run may take.
 pub const MAX_STEPS: f64 = fdic_compiler::scenario::MAX_STEPS;
@@ -337,7 +337,7 @@ pub const MEMORY_BUDGET: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
 pub fn uninjected(plan: &ScenarioPlan) -> Option<String> {
     plan.faults
         .iter()
-        .find(|f| !(f.onset < plan.duration))
+        .find(|f| f.onset >= plan.duration || f.onset.is_nan())
         .map(|f| {
             format!(
             "fault `{}` starts at {} s, not before the end of the run at {} s: it is not injected",
@@ -406,14 +406,14 @@ impl Budget {
             IntegratorSpec::Rosenbrock { max_step, .. } => plan.duration / max_step,
         };
         let dur = fmt_num(plan.duration);
-        if !(samples <= MAX_SAMPLES) {
+        if samples > MAX_SAMPLES || samples.is_nan() {
             return Err(format!(
                 "{dur} s at samples of {} s is {} samples, more than a run may take ({MAX_SAMPLES:e})\n  help: a shorter duration, or a larger sample time or `output_step`",
                 fmt_num(ts),
                 fmt_num(samples)
             ));
         }
-        if !(min_steps <= MAX_STEPS) {
+        if min_steps > MAX_STEPS || min_steps.is_nan() {
             return Err(format!(
                 "{dur} s needs at least {} integrator steps ({}), more than a run may take ({MAX_STEPS:e})\n  help: a larger step or `max_step`, or a shorter duration",
                 fmt_num(min_steps),
@@ -424,7 +424,7 @@ impl Budget {
                 }
             ));
         }
-        if !(bytes <= MEMORY_BUDGET) {
+        if bytes > MEMORY_BUDGET || bytes.is_nan() {
             return Err(format!(
                 "the run would keep {} of samples ({} samples of {} columns{}), more than the memory budget of {}\n  help: a larger `output_step`, or a shorter duration",
                 bytes_text(bytes),

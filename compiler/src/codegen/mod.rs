@@ -73,7 +73,10 @@ pub fn float_range_problem(bank: &FilterBank) -> Option<String> {
     };
     let why = |x: f64| {
         if (x as f32).is_infinite() {
-            format!("{x:e} exceeds the single-precision range (±{:e})", f32::MAX)
+            format!(
+                "{x:e} exceeds the single-precision range (+/-{:e})",
+                f32::MAX
+            )
         } else {
             format!("{x:e} underflows to zero in single precision")
         }

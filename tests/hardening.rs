@@ -1,0 +1,490 @@
+//! The surface added since the first hardening pass, under hostile input:
+//! bank files given back, output files, run budgets, replay logs, messages.
+//! Every case ends in a clear error (what, the limit, a hint) with a
+//! non-zero exit and nothing written, or a correct result.
+
+mod common;
+use common::run;
+use std::path::{Path, PathBuf};
+
+const TANK: &str = r#"model Tank "a tank with a level sensor and a flow meter" {
+    parameter a [1/s] = 0.5;
+    state h [m];
+    input q [m/s] : control;
+    input f_h [m] : fault;
+    input f_q [m/s] : fault;
+    output y_h [mm] = h + f_h;
+    output y_q [m/s] = q + f_q;
+    der(h) = -a*h + q;
+    operating_point rest { h = 0.2; q = 0.1; }
+}
+fdi Bank for Tank "both sensors, isolated" {
+    signature identity;
+    sample_time 10 [ms];
+    threshold 0.01;
+}
+fdi Other for Tank "the level sensor alone" {
+    signature [1, 0];
+    sample_time 10 [ms];
+}
+scenario Quiet for Tank "fault-free" {
+    duration 2 [s];
+    integrator rk4, step = 1 [ms];
+    start rest;
+    input q = 0.1 [m/s];
+    noise y_h = 0.5 [mm];
+    monitor Bank;
+}
+scenario Level for Tank "level sensor bias" {
+    extends Quiet;
+    fault f_h = bias(50 [mm]) at 1 [s];
+}
+"#;
+
+/// Scenarios past the run budget, beside the tank.
+const LIMITS: &str = r#"
+scenario Fine for Tank "a tiny step" {
+    duration 2 [s];
+    integrator rosenbrock, max_step = 1e-300 [s];
+    start rest;
+    input q = 0.1 [m/s];
+}
+scenario Dense for Tank "samples far too fine" {
+    duration 1000 [s];
+    integrator rk4, step = 1 [ms];
+    output_step 1e-12 [s];
+    start rest;
+    input q = 0.1 [m/s];
+}
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fdic-hardening-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("tank.ema"), TANK).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The bank file of `Bank`, as JSON.
+fn bank_json(d: &Path) -> serde_json::Value {
+    let (code, _, err) = run(&[
+        "synthesize",
+        s(&d.join("tank.ema")),
+        "--spec",
+        "Bank",
+        "--out",
+        s(d),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(&std::fs::read_to_string(d.join("Bank.bank.json")).unwrap()).unwrap()
+}
+
+/// `compile --bank` of a tampered bank: refused with `needle` in the
+/// message, nothing written.
+fn refused(d: &Path, what: &str, bank: &serde_json::Value, needle: &str) {
+    let file = d.join(format!("{what}.bank.json"));
+    std::fs::write(&file, serde_json::to_string(bank).unwrap()).unwrap();
+    let out = d.join(format!("out-{what}"));
+    let (code, _, err) = run(&[
+        "compile",
+        "--bank",
+        s(&file),
+        "--target",
+        "c",
+        "--out",
+        s(&out),
+    ]);
+    assert_ne!(code, 0, "{what}: accepted");
+    assert!(err.contains(needle), "{what}: {err}");
+    let written = std::fs::read_dir(&out).map_or(0, |r| r.count());
+    assert_eq!(written, 0, "{what}: something was written");
+}
+
+#[test]
+fn a_bank_file_is_checked_as_strictly_as_the_language() {
+    let d = scratch("bank");
+    let good = bank_json(&d);
+    // The untouched bank compiles.
+    let (code, _, err) = run(&[
+        "compile",
+        "--bank",
+        s(&d.join("Bank.bank.json")),
+        "--target",
+        "c",
+        "--out",
+        s(&d.join("out-good")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let tamper = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut b = good.clone();
+        f(&mut b);
+        b
+    };
+    // A discrete filter replaced by its continuous one.
+    let swapped = tamper(&|b| {
+        for r in b["residuals"].as_array_mut().unwrap() {
+            r["filter"] = r["continuous"].clone();
+            r["continuous"] = serde_json::Value::Null;
+        }
+    });
+    refused(&d, "swapped", &swapped, "continuous");
+    // Scales are the provenance of units.
+    for (what, v) in [("scale1000", 1000.0), ("scale0", 0.0)] {
+        let b = tamper(&|b| b["inputs"][1]["scale"] = v.into());
+        refused(&d, what, &b, "scale");
+    }
+    let mm = tamper(&|b| b["inputs"][1]["unit"] = "mm".into());
+    refused(&d, "mm", &mm, "SI scale");
+    let volts = tamper(&|b| b["inputs"][0]["unit"] = "m] */ #error".into());
+    refused(&d, "unit-injection", &volts, "is not a unit");
+    // The language's rules on the evaluation.
+    let blind = tamper(&|b| {
+        b["evaluation"]["alpha"] = 0.0.into();
+        b["evaluation"]["beta"] = 0.0.into();
+    });
+    refused(&d, "blind", &blind, "not both zero");
+    let long = tamper(&|b| b["evaluation"]["persistence"] = 4294967295u64.into());
+    refused(&d, "persistence", &long, "1000000");
+    // Names reach generated code and its comments.
+    for (what, field) in [
+        ("model", "model"),
+        ("name", "name"),
+        ("point", "operating_point"),
+    ] {
+        let b = tamper(&|b| b[field] = "Tank */ #error injected /*".into());
+        refused(&d, what, &b, "not a name of the language");
+    }
+    let fault = tamper(&|b| b["faults"][0] = "f_h\n#error".into());
+    refused(&d, "fault", &fault, "not a name of the language");
+    let dup = tamper(&|b| b["faults"][1] = b["faults"][0].clone());
+    refused(&d, "duplicate-fault", &dup, "twice");
+    let ts = tamper(&|b| b["sample_time"] = 0.02.into());
+    refused(&d, "sample-time", &ts, "sampled");
+}
+
+#[test]
+fn outputs_are_all_or_none_and_never_over_an_input() {
+    let d = scratch("outputs");
+    let file = d.join("tank.ema");
+    // The same file twice.
+    let x = d.join("x.svg");
+    let (code, _, err) = run(&[
+        "simulate",
+        s(&file),
+        "--scenario",
+        "Level",
+        "--csv",
+        s(&x),
+        "--plot",
+        s(&x),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("same file"), "{err}");
+    assert!(!x.exists());
+    // A directory among the targets: nothing replaced.
+    let csv = d.join("run.csv");
+    std::fs::write(&csv, "old").unwrap();
+    std::fs::create_dir(d.join("plot.svg")).unwrap();
+    let (code, _, err) = run(&[
+        "simulate",
+        s(&file),
+        "--scenario",
+        "Level",
+        "--csv",
+        s(&csv),
+        "--plot",
+        s(&d.join("plot.svg")),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("is a directory"), "{err}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old");
+    // The model file as an output.
+    let (code, _, err) = run(&[
+        "simulate",
+        s(&file),
+        "--scenario",
+        "Level",
+        "--csv",
+        s(&file),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("input of this command"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), TANK);
+    // A long (valid) name works: the temporary name is short.
+    let long = d.join(format!("{}.csv", "n".repeat(240)));
+    let (code, _, err) = run(&[
+        "simulate",
+        s(&file),
+        "--scenario",
+        "Level",
+        "--csv",
+        s(&long),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(long.exists());
+    // Thresholds that would not read back are refused; the file is kept.
+    for margin in ["1e100", "1e-310"] {
+        let (code, _, err) = run(&[
+            "validate",
+            s(&file),
+            "--spec",
+            "Bank",
+            "--margin",
+            margin,
+            "--write-thresholds",
+        ]);
+        assert_ne!(code, 0, "--margin {margin}");
+        assert!(err.contains("threshold"), "{err}");
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), TANK);
+    }
+    // Written thresholds read back exactly, and the file still analyzes.
+    let (code, _, err) = run(&["validate", s(&file), "--spec", "Bank", "--write-thresholds"]);
+    assert!(code == 0 || code == 1, "{err}");
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert_ne!(text, TANK);
+    let (code, _, err) = run(&["analyze", s(&file), "--spec", "Bank"]);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn concurrent_threshold_edits_of_one_file_are_not_lost() {
+    let d = scratch("concurrent");
+    let file = d.join("tank.ema");
+    // `Other` is monitored too: two specifications, two concurrent edits.
+    let src = TANK.replace(
+        "scenario Level for Tank",
+        "scenario QuietOther for Tank \"fault-free, the other bank\" {\n    extends Quiet;\n    monitor Other;\n}\nscenario Level for Tank",
+    );
+    std::fs::write(&file, &src).unwrap();
+    let exe = env!("CARGO_BIN_EXE_fdic");
+    for _ in 0..3 {
+        std::fs::write(&file, &src).unwrap();
+        let spawn = |spec: &str| {
+            std::process::Command::new(exe)
+                .args(["validate", s(&file), "--spec", spec, "--write-thresholds"])
+                .output()
+                .unwrap()
+        };
+        let (a, b) = std::thread::scope(|sc| {
+            let a = sc.spawn(|| spawn("Bank"));
+            let b = sc.spawn(|| spawn("Other"));
+            (a.join().unwrap(), b.join().unwrap())
+        });
+        assert!(
+            a.status.code().unwrap() <= 1,
+            "{}",
+            String::from_utf8_lossy(&a.stderr)
+        );
+        assert!(
+            b.status.code().unwrap() <= 1,
+            "{}",
+            String::from_utf8_lossy(&b.stderr)
+        );
+        let text = std::fs::read_to_string(&file).unwrap();
+        let f = fdic_grammar::parse(&text).unwrap();
+        for spec in ["Bank", "Other"] {
+            let sp = f.spec(spec).unwrap();
+            let has = sp
+                .items
+                .iter()
+                .any(|i| matches!(i.kind, fdic_grammar::ast::FdiItemKind::Threshold(_)));
+            assert!(has, "`{spec}` lost its thresholds:\n{text}");
+        }
+        // `Bank` had `threshold 0.01;`: it was rewritten.
+        assert!(!text.contains("threshold 0.01;"), "{text}");
+    }
+}
+
+#[test]
+fn every_run_has_a_budget_known_before_it_starts() {
+    let d = scratch("budget");
+    let file = d.join("tank.ema");
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &[
+                "simulate",
+                s(&file),
+                "--scenario",
+                "Quiet",
+                "--duration",
+                "1e300",
+            ],
+            "samples",
+        ),
+        (
+            &[
+                "validate",
+                s(&file),
+                "--spec",
+                "Bank",
+                "--runs",
+                "18446744073709551615",
+            ],
+            "runs per scenario",
+        ),
+        (
+            &["validate", s(&file), "--spec", "Bank", "--duration", "0.5"],
+            "not injected",
+        ),
+    ];
+    for (args, needle) in cases {
+        let (code, out, err) = run(args);
+        assert_ne!(code, 0, "{args:?}: {out}");
+        assert!(
+            err.contains(needle) && err.contains("help:"),
+            "{args:?}: {err}"
+        );
+        assert!(
+            !err.contains("000000000000000000000"),
+            "a number written out: {err}"
+        );
+    }
+    // Past the budget in the file itself: coded errors at `check`.
+    let limits = d.join("limits.ema");
+    std::fs::write(&limits, format!("{TANK}{LIMITS}")).unwrap();
+    let (code, _, err) = run(&["check", s(&limits)]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("E0701") && err.contains("steps") && err.contains("samples"),
+        "{err}"
+    );
+    // A quick look at a fault scenario says the fault is not injected.
+    let (code, out, err) = run(&[
+        "simulate",
+        s(&file),
+        "--scenario",
+        "Level",
+        "--duration",
+        "0.5",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("not injected"), "{out}");
+}
+
+/// A 1-row replay log with this header and row.
+fn replay(d: &Path, name: &str, text: &str) -> (i32, String, String) {
+    let log = d.join(name);
+    std::fs::write(&log, text).unwrap();
+    run(&[
+        "replay",
+        s(&d.join("tank.ema")),
+        "--spec",
+        "Bank",
+        "--csv",
+        s(&log),
+    ])
+}
+
+#[test]
+fn replay_logs_are_checked_against_the_bank() {
+    let d = scratch("logs");
+    let ok = "t [s],y_h [mm],y_q [m/s],q [m/s]\n0,200,0.1,0.1\n0.01,200,0.1,0.1\n";
+    let (code, _, err) = replay(&d, "ok.csv", ok);
+    assert_eq!(code, 0, "{err}");
+    // A column in metres for an input declared in millimetres is converted.
+    let (code, out, err) = replay(
+        &d,
+        "metres.csv",
+        "t [s],y_h [m],y_q [m/s],q [m/s]\n0,0.2,0.1,0.1\n0.01,0.2,0.1,0.1\n",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("no fault") || out.contains("never fired"),
+        "{out}"
+    );
+    let bad: [(&str, &str, &str); 7] = [
+        (
+            "nan.csv",
+            "t [s],y_h [mm],y_q [m/s],q [m/s]\nNaN,200,0.1,0.1\n",
+            "not a finite number",
+        ),
+        (
+            "volts.csv",
+            "t [s],y_h [V],y_q [m/s],q [m/s]\n0,200,0.1,0.1\n",
+            "not a unit of the input",
+        ),
+        (
+            "time.csv",
+            "t [V],y_h [mm],y_q [m/s],q [m/s]\n0,200,0.1,0.1\n",
+            "not a unit of time",
+        ),
+        (
+            "inject.csv",
+            "t [s],y_h [mm] = 1; } model Q { //],y_q [m/s],q [m/s]\n0,200,0.1,0.1\n",
+            "is not a unit",
+        ),
+        (
+            "dup.csv",
+            "t [s],y_h [mm],y_q [m/s],q [m/s],y_h [mm]\n0,200,0.1,0.1,0\n",
+            "both `y_h`",
+        ),
+        (
+            "empty.csv",
+            "t [s],y_h [mm],y_q [m/s],q [m/s]\n",
+            "no samples",
+        ),
+        (
+            "order.csv",
+            "t [s],y_h [mm],y_q [m/s],q [m/s]\n0.01,200,0.1,0.1\n0,200,0.1,0.1\n",
+            "does not come after",
+        ),
+    ];
+    for (name, text, needle) in bad {
+        let (code, _, err) = replay(&d, name, text);
+        assert_ne!(code, 0, "{name} accepted");
+        assert!(err.contains(needle), "{name}: {err}");
+    }
+    // Epoch time stamps at the bank's rate are a valid log.
+    let mut epoch = String::from("t [s],y_h [mm],y_q [m/s],q [m/s]\n");
+    for k in 0..500 {
+        epoch.push_str(&format!("{:.3},200,0.1,0.1\n", 1.7e9 + k as f64 * 0.01));
+    }
+    let (code, _, err) = replay(&d, "epoch.csv", &epoch);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn limits_and_codes_are_named_in_messages() {
+    let (code, _, err) = run(&["explain", "E9999"]);
+    assert_ne!(code, 0);
+    let last = fdic_grammar::Code::ALL
+        .iter()
+        .map(|c| c.as_str())
+        .max()
+        .unwrap();
+    assert!(err.contains(last), "{err}");
+    // A bank file or a log over the size limit says what it is.
+    let d = scratch("sizes");
+    let big = d.join("big.csv");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(fdic::MAX_INPUT_BYTES + 1).unwrap();
+    let (code, _, err) = run(&[
+        "replay",
+        s(&d.join("tank.ema")),
+        "--spec",
+        "Bank",
+        "--csv",
+        s(&big),
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("CSV log") && !err.contains("model file"),
+        "{err}"
+    );
+    let (code, _, err) = run(&[
+        "compile",
+        "--bank",
+        s(&big),
+        "--target",
+        "c",
+        "--out",
+        s(&d.join("o")),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("bank file"), "{err}");
+}
