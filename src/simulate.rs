@@ -287,25 +287,31 @@ pub fn summary(run: &Run, wall: f64) -> String {
             m.bank,
             m.time.len()
         ));
-        s.push_str("  residual  threshold    peak |r| before fault  peak |r|     first fired\n");
+        // The threshold applies to the evaluation θ (not to |r|): θ is
+        // what the table compares with it; |r| beside it for the size.
+        s.push_str(
+            "  residual  threshold    peak θ before fault  peak θ       peak |r|     first fired\n",
+        );
         for (i, r) in m.residuals.iter().enumerate() {
             let end = m.time.last().copied().unwrap_or(0.0) + 1.0;
             let fired = m
                 .first_fired(i, 0.0)
                 .map_or("never".to_string(), |t| format!("{t:.3} s"));
             s.push_str(&format!(
-                "  {:<9} {:<12} {:<22} {:<12} {}\n",
+                "  {:<9} {:<12} {:<20} {:<12} {:<12} {}\n",
                 r,
                 crate::fmt_num(m.thresholds[i]),
                 if first.is_finite() {
-                    crate::fmt_num(m.peak(i, 0.0, first))
+                    crate::fmt_num(m.peak_theta(i, 0.0, first))
                 } else {
                     "-".into()
                 },
+                crate::fmt_num(m.peak_theta(i, 0.0, end)),
                 crate::fmt_num(m.peak(i, 0.0, end)),
                 fired
             ));
         }
+        s.push_str("  (a residual fires when its evaluation θ reaches the threshold; see `evaluation` and `persistence`)\n");
         let last = m.decision.last().copied().unwrap_or(Decision::NoFault);
         s.push_str(&format!(
             "  decision at the end: {}\n",
@@ -524,9 +530,10 @@ pub fn replay_cmd(
                 format!("first fired at {t} s")
             });
         s.push_str(&format!(
-            "  {r}: peak |r| {}, threshold {}, {fired}\n",
-            crate::fmt_num(tr.peak(i, f64::NEG_INFINITY, f64::INFINITY)),
-            crate::fmt_num(tr.thresholds[i])
+            "  {r}: peak θ {} against threshold {} (peak |r| {}), {fired}\n",
+            crate::fmt_num(tr.peak_theta(i, f64::NEG_INFINITY, f64::INFINITY)),
+            crate::fmt_num(tr.thresholds[i]),
+            crate::fmt_num(tr.peak(i, f64::NEG_INFINITY, f64::INFINITY))
         ));
     }
     let last = tr.decision.last().copied().unwrap_or(Decision::NoFault);

@@ -325,33 +325,13 @@ fn unmutated_seeds_still_check() {
     }
 }
 
-/// A small model with a sampled bank: the seed of the bank-file and
-/// CSV-log fuzzers.
-const TANK: &str = r#"model Tank "a tank with a level sensor and a flow meter" {
-    parameter a [1/s] = 0.5;
-    state h [m];
-    input q [m/s] : control;
-    input f_h [m] : fault;
-    input f_q [m/s] : fault;
-    output y_h [mm] = h + f_h;
-    output y_q [m/s] = q + f_q;
-    der(h) = -a*h + q;
-    operating_point rest { h = 0.2; q = 0.1; }
-}
-fdi Bank for Tank "both sensors, isolated" {
-    signature identity;
-    sample_time 10 [ms];
-    threshold 0.01;
-}
-"#;
-
 /// The scratch folder of this test process, with the tank model and its bank file.
 fn tank_dir() -> std::path::PathBuf {
     static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
     DIR.get_or_init(|| {
         let d = std::env::temp_dir().join(format!("fdic-fuzz-tank-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
-        std::fs::write(d.join("tank.ema"), TANK).unwrap();
+        std::fs::write(d.join("tank.ema"), common::TANK).unwrap();
         let (code, _, err) = common::run(&[
             "synthesize",
             d.join("tank.ema").to_str().unwrap(),

@@ -53,6 +53,9 @@ struct ParamItem<'a> {
     unit: Option<Unit>,
     scope: usize,
     over: Option<(f64, DimInfo, Span)>,
+    /// A value set from outside (a model set's member, a Monte Carlo
+    /// draw), in SI: it replaces the value, the declaration keeps its unit.
+    set: Option<f64>,
     state: EvalState<(f64, DimInfo)>,
 }
 
@@ -90,6 +93,10 @@ struct InputInfo {
 
 /// Lowering state for one top-level block.
 pub struct Lowerer<'a> {
+    /// Uses of parameters declared without a unit whose value is a bare
+    /// number (dimensionless by that): named in the hint of a unit mismatch
+    /// around them.
+    bare_uses: Vec<(String, Span)>,
     file: &'a File,
     m: FlatModel,
     diags: Vec<Diagnostic>,
@@ -331,6 +338,7 @@ pub fn lower_with_parameters(
         return Err(diags);
     };
     let mut lw = Lowerer {
+        bare_uses: Vec::new(),
         file,
         m: FlatModel {
             name: name.to_string(),
@@ -353,6 +361,7 @@ pub fn lower_with_parameters(
             transfer: None,
             linear: Default::default(),
             parameters: vec![],
+            parameter_units: vec![],
             warnings: vec![],
         },
         diags,
@@ -595,10 +604,8 @@ impl<'a> Lowerer<'a> {
                 let prefix = self.scopes[scope].prefix.clone();
                 let set = self
                     .set_parameters
-                    .remove(&format!("{prefix}{}", name.name))
-                    .map(|v| (v, DimInfo::Free, name.span));
+                    .remove(&format!("{prefix}{}", name.name));
                 let over = overrides.remove(&name.name);
-                let over = set.or(over);
                 let i = self.params.len();
                 self.params.push(ParamItem {
                     name: name.name.clone(),
@@ -607,6 +614,7 @@ impl<'a> Lowerer<'a> {
                     unit,
                     scope,
                     over,
+                    set,
                     state: EvalState::Todo,
                 });
                 self.declare(scope, name, Entry::Param(i));
@@ -1510,10 +1518,21 @@ impl<'a> Lowerer<'a> {
     /// ones no expression used).
     fn record_parameters(&mut self) {
         for i in 0..self.params.len() {
-            let (v, _) = self.force_param(i);
+            let (v, d) = self.force_param(i);
             let it = &self.params[i];
             let path = format!("{}{}", self.scopes[it.scope].prefix, it.name);
-            self.m.parameters.push((path, v));
+            self.m.parameters.push((path.clone(), v));
+            let (scale, dim) = match (it.unit, d) {
+                (Some(u), _) => (u.scale, Some(u.dim)),
+                (None, DimInfo::Known(d)) => (1.0, Some(d)),
+                _ => (1.0, None),
+            };
+            self.m.parameter_units.push(crate::model::ParameterUnit {
+                name: path,
+                scale,
+                dim,
+                declared: it.unit.is_some(),
+            });
         }
     }
 
@@ -1613,8 +1632,16 @@ impl<'a> Lowerer<'a> {
                 (value, DimInfo::Known(u.dim))
             }
             (Some(u), _) => (value * u.scale, DimInfo::Known(u.dim)),
-            (None, DimInfo::Free) => (value, DimInfo::Unknown),
+            // A bare number without a declared unit is dimensionless, and
+            // checked as such (not a wildcard that switches checks off).
+            (None, DimInfo::Free) => (value, DimInfo::Known(crate::units::Dim::NONE)),
             (None, d) => (value, d),
+        };
+        // A value set from outside is in SI; the dimension stays the
+        // declaration's.
+        let result = match self.params[i].set {
+            Some(v) => (v, result.1),
+            None => result,
         };
         if !result.0.is_finite() {
             let name = self.params[i].name.clone();
@@ -1709,6 +1736,9 @@ impl<'a> Lowerer<'a> {
         match e {
             Entry::Param(i) => {
                 let (v, d) = self.force_param(i);
+                if self.params[i].unit.is_none() && d == DimInfo::Known(crate::units::Dim::NONE) {
+                    self.bare_uses.push((self.params[i].name.clone(), p.span));
+                }
                 (self.m.arena.num(v), d)
             }
             Entry::State(i) => {
@@ -1767,9 +1797,24 @@ impl<'a> Lowerer<'a> {
 
     // ----------------------------------------------------------- dimensions
 
-    fn check_same(&mut self, a: DimInfo, b: DimInfo, span: Span, what: &str) {
+    /// Whether `a` and `b` agree; a mismatch is reported (naming any
+    /// parameter without a unit used inside `span`: it is dimensionless).
+    fn check_same(&mut self, a: DimInfo, b: DimInfo, span: Span, what: &str) -> bool {
         if let (DimInfo::Known(x), DimInfo::Known(y)) = (a, b) {
             if x != y {
+                let mut bare: Vec<String> = self
+                    .bare_uses
+                    .iter()
+                    .filter(|(_, s)| s.start >= span.start && s.end <= span.end)
+                    .map(|(n, _)| n.clone())
+                    .collect();
+                bare.dedup();
+                let hint = match bare.first() {
+                    Some(n) => format!(
+                        "`{n}` is declared without a unit, so it is dimensionless: declare its unit (`parameter {n} [unit] = …;`, the unit that makes the terms agree)"
+                    ),
+                    None => "check the units of the parameters and signals involved".into(),
+                };
                 self.err(
                     Diagnostic::error(
                         Code::UnitMismatch,
@@ -1777,14 +1822,19 @@ impl<'a> Lowerer<'a> {
                         format!("unit mismatch between {what}: [{x}] and [{y}]"),
                     )
                     .label(format!("[{x}] versus [{y}]"))
-                    .hint("check the units of the parameters and signals involved"),
+                    .hint(hint),
                 );
+                return false;
             }
         }
+        true
     }
 
     fn add_dims(&mut self, a: DimInfo, b: DimInfo, span: Span, what: &str) -> DimInfo {
-        self.check_same(a, b, span, what);
+        if !self.check_same(a, b, span, what) {
+            // Reported here: not again where the sum is used.
+            return DimInfo::Unknown;
+        }
         match (a, b) {
             (DimInfo::Known(x), _) | (_, DimInfo::Known(x)) => DimInfo::Known(x),
             (DimInfo::Free, DimInfo::Free) => DimInfo::Free,

@@ -117,6 +117,19 @@ pub struct TrimDecl {
     pub free: Vec<(usize, Span)>,
 }
 
+/// A parameter's unit: a bare number set for it (a model set's variant, a
+/// `uniform` bound) is in this unit (`value_SI = value · scale`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParameterUnit {
+    pub name: String,
+    /// SI value of one declared unit (1 when none is declared).
+    pub scale: f64,
+    /// Its dimension (`None`: not known, it depends on a signal without a unit).
+    pub dim: Option<crate::units::Dim>,
+    /// Whether the unit is declared (`parameter p [cm^2] = …`).
+    pub declared: bool,
+}
+
 #[derive(Clone, Debug)]
 pub struct FlatModel {
     pub name: String,
@@ -148,6 +161,8 @@ pub struct FlatModel {
     pub linear: std::collections::HashMap<crate::expr::NodeId, Vec<(crate::expr::VarId, f64)>>,
     /// Every parameter's SI value by dotted instance path (`dt.k2`).
     pub parameters: Vec<(String, f64)>,
+    /// The unit of each parameter (as [`Self::parameters`], in order).
+    pub parameter_units: Vec<ParameterUnit>,
     pub warnings: Vec<fdic_grammar::Diagnostic>,
 }
 

@@ -156,7 +156,7 @@ pub fn lower_modelset(
                         if !nominal.parameters.iter().any(|(k, _)| *k == n) {
                             return Err(unknown_parameter(nominal, p));
                         }
-                        let (v, _) = constant_value(e, "a parameter value")?;
+                        let v = crate::scenario::parameter_value(nominal, p, e, "the value")?;
                         params.retain(|(k, _)| *k != n);
                         params.push((n, v));
                     }

@@ -264,8 +264,25 @@ pub fn parameter_range(
     if args.len() != 2 || !(func.name == "uniform" || func.name == "relative") {
         return Err(bad(e.span, "expected `uniform(lo, hi)` or `relative(lo, hi)`", "`uniform` takes bounds in the parameter's unit, `relative` factors of its nominal value"));
     }
-    let (a, _) = constant(&args[0], "the lower bound")?;
-    let (b, _) = constant(&args[1], "the upper bound")?;
+    let (a, b) = if func.name == "relative" {
+        let (a, da) = constant(&args[0], "the lower factor")?;
+        let (b, db) = constant(&args[1], "the upper factor")?;
+        for (d, arg) in [(da, &args[0]), (db, &args[1])] {
+            if d.is_some_and(|d| !d.is_none()) {
+                return Err(bad(
+                    arg.span,
+                    "`relative` takes factors of the nominal value (dimensionless)",
+                    "e.g. `relative(0.8, 1.3)`; bounds in units are `uniform(lo, hi)`",
+                ));
+            }
+        }
+        (a, b)
+    } else {
+        (
+            parameter_value(m, p, &args[0], "the lower bound")?,
+            parameter_value(m, p, &args[1], "the upper bound")?,
+        )
+    };
     if a > b {
         return Err(bad(
             e.span,
@@ -284,6 +301,34 @@ pub fn parameter_range(
         lo: lo.min(hi),
         hi: lo.max(hi),
     })
+}
+
+/// A value for parameter `p` of `m`, in SI: a number with a unit must be of
+/// the parameter's dimension; a bare number is in the parameter's declared
+/// unit (`uniform(20, 30)` on a `[cm^2]` parameter is 20 to 30 cm²).
+pub fn parameter_value(
+    m: &FlatModel,
+    p: &fdic_grammar::ast::Path,
+    e: &Expr,
+    what: &str,
+) -> Result<f64, Diagnostic> {
+    let n = p.dotted();
+    let Some(pu) = m.parameter_units.iter().find(|u| u.name == n) else {
+        return Err(unknown_parameter(m, p));
+    };
+    let (v, d) = constant(e, what)?;
+    match d {
+        None => Ok(v * pu.scale),
+        Some(d) => match pu.dim {
+            Some(want) if want != d => Err(Diagnostic::error(
+                Code::UnitMismatch,
+                e.span,
+                format!("`{n}` is in `{want}`, {what} in `{d}`"),
+            )
+            .hint("write the value in the parameter's unit (a bare number is taken in its declared unit)")),
+            _ => Ok(v),
+        },
+    }
 }
 
 /// "`w` is not WHAT", with the closest of `words` (the block's statements).

@@ -59,19 +59,8 @@ pub struct Solution {
 impl Program {
     /// `max_i ‖L_i c − o_i‖₂`.
     pub fn worst(&self, c: &[f64]) -> f64 {
-        self.cones
-            .iter()
-            .enumerate()
-            .map(|(ci, l)| {
-                (0..l.nrows())
-                    .map(|r| {
-                        let o = self.offsets.get(ci).map_or(0.0, |o| o[r]);
-                        let v: f64 = (0..self.n).map(|k| l[(r, k)] * c[k]).sum::<f64>() - o;
-                        v * v
-                    })
-                    .sum::<f64>()
-                    .sqrt()
-            })
+        (0..self.cones.len())
+            .map(|i| self.cone_norm(i, c))
             .fold(0.0, f64::max)
     }
 

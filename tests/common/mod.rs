@@ -126,3 +126,41 @@ pub fn tokens(src: &str) -> Vec<String> {
     }
     out
 }
+
+/// A small model with a sampled bank and scenarios (units on every signal,
+/// a level sensor in millimetres): the seed of the hardening tests and of
+/// the bank-file and CSV-log fuzzers.
+#[allow(dead_code)]
+pub const TANK: &str = r#"model Tank "a tank with a level sensor and a flow meter" {
+    parameter a [1/s] = 0.5;
+    state h [m];
+    input q [m/s] : control;
+    input f_h [m] : fault;
+    input f_q [m/s] : fault;
+    output y_h [mm] = h + f_h;
+    output y_q [m/s] = q + f_q;
+    der(h) = -a*h + q;
+    operating_point rest { h = 0.2; q = 0.1; }
+}
+fdi Bank for Tank "both sensors, isolated" {
+    signature identity;
+    sample_time 10 [ms];
+    threshold 0.01;
+}
+fdi Other for Tank "the level sensor alone" {
+    signature [1, 0];
+    sample_time 10 [ms];
+}
+scenario Quiet for Tank "fault-free" {
+    duration 2 [s];
+    integrator rk4, step = 1 [ms];
+    start rest;
+    input q = 0.1 [m/s];
+    noise y_h = 0.5 [mm];
+    monitor Bank;
+}
+scenario Level for Tank "level sensor bias" {
+    extends Quiet;
+    fault f_h = bias(50 [mm]) at 1 [s];
+}
+"#;
