@@ -17,22 +17,37 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// Where the bank comes from.
 pub enum BankSource<'a> {
-    Spec { file: &'a str, spec: &'a str },
-    Bank(&'a str),
+    Spec {
+        file: &'a str,
+        spec: &'a str,
+    },
+    /// A bank file, and optionally the model file it was made from.
+    Bank {
+        bank: &'a str,
+        model: Option<&'a str>,
+    },
 }
 
 /// The verified bank of a source (errors written, exit code returned).
 pub fn bank_of(source: &BankSource<'_>, err: &mut dyn Write) -> Result<FilterBank, i32> {
     match *source {
-        BankSource::Bank(path) => {
+        BankSource::Bank { bank: path, model } => {
             let text = crate::read_input(path, crate::InputKind::Bank, err).ok_or(USAGE)?;
-            FilterBank::from_json(&text).map_err(|e| {
+            let bank = FilterBank::from_json(&text).map_err(|e| {
                 let _ = writeln!(
                     err,
                     "error: `{path}`: {e}\n  help: a bank file is the `<spec>.bank.json` that `fdic synthesize` writes; it is verified again on loading"
                 );
                 MODEL_ERROR
-            })
+            })?;
+            if let Some(file) = model {
+                let src = crate::read(file, err).ok_or(USAGE)?;
+                bank.check_against_model(&src).map_err(|e| {
+                    let _ = writeln!(err, "error: `{path}` against `{file}`: {e}");
+                    MODEL_ERROR
+                })?;
+            }
+            Ok(bank)
         }
         BankSource::Spec { file, spec } => {
             let (src, ast) = load(file, err)?;
@@ -145,9 +160,13 @@ pub fn compile(
         .collect();
     let input = match source {
         BankSource::Spec { file, .. } => file,
-        BankSource::Bank(b) => b,
+        BankSource::Bank { bank, .. } => bank,
     };
-    if let Err(e) = write_all_or_none(&pairs, &[std::path::Path::new(input)]) {
+    let mut inputs = vec![std::path::Path::new(input)];
+    if let BankSource::Bank { model: Some(m), .. } = source {
+        inputs.push(std::path::Path::new(m));
+    }
+    if let Err(e) = write_all_or_none(&pairs, &inputs) {
         let _ = writeln!(err, "error: {e}");
         return USAGE;
     }

@@ -50,6 +50,7 @@ pub enum ReportFormat {
 pub enum Command {
     /// Parse and check a file; summarize each model; list models, FDI specifications and scenarios.
     Check {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
@@ -65,6 +66,7 @@ pub enum Command {
     },
     /// Analyze an FDI specification: achievable signatures, feasibility, the verified filter bank.
     Analyze {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
         /// The specification (`fdi NAME for MODEL`); default: every one in the file.
         #[arg(long)]
@@ -83,7 +85,9 @@ pub enum Command {
     },
     /// Synthesize the filter bank of an FDI specification into files (JSON and an Octave/MATLAB script).
     Synthesize {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
+        /// The specification (`fdi NAME for MODEL`) to synthesize.
         #[arg(long)]
         spec: String,
         /// Output directory.
@@ -99,7 +103,9 @@ pub enum Command {
     },
     /// Simulate a scenario: the nonlinear model with its inputs and fault injections, the bank in the loop.
     Simulate {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
+        /// The scenario (`scenario NAME for MODEL`) to run.
         #[arg(long)]
         scenario: String,
         /// Write the trajectories, the bank's sampled inputs, residuals and decisions as CSV.
@@ -117,7 +123,9 @@ pub enum Command {
     },
     /// Run the bank of a specification on recorded signals (a CSV log with a column per bank input).
     Replay {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
+        /// The specification whose (discrete) bank runs on the log.
         #[arg(long)]
         spec: String,
         /// The log: a header `t [s],NAME [unit],...` and one row per sample.
@@ -132,7 +140,9 @@ pub enum Command {
     },
     /// Validate the bank of a specification on the scenarios that monitor it: thresholds from the fault-free runs, detection and isolation per fault, Monte Carlo.
     Validate {
+        /// The model file (`.ema`; `-` reads standard input).
         file: String,
+        /// The specification whose bank the monitoring scenarios run.
         #[arg(long)]
         spec: String,
         /// Runs per scenario: the nominal one, then parameters drawn in the scenario's `uncertain` ranges (and fresh noise).
@@ -152,14 +162,17 @@ pub enum Command {
     },
     /// Generate C99 or Rust sources of a verified filter bank (state update, evaluation, decision logic).
     Compile {
-        /// The model file (with `--spec`); not needed with `--bank`.
+        /// The model file: with `--spec`, the bank's source; with `--bank`, the
+        /// file the bank was made from, against which its inputs (units, SI
+        /// scales, operating-point offsets) are checked.
         file: Option<String>,
         /// The specification to synthesize and compile.
         #[arg(long)]
         spec: Option<String>,
         /// A bank file written by `fdic synthesize` (`<spec>.bank.json`), verified again on loading.
-        #[arg(long, conflicts_with_all = ["file", "spec"])]
+        #[arg(long, conflicts_with_all = ["spec"])]
         bank: Option<String>,
+        /// The language of the sources: C99 (`.h`, `.c`) or a Rust module.
         #[arg(long, value_enum)]
         target: TargetArg,
         /// Output directory (created if missing).
@@ -319,7 +332,10 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             float,
         } => {
             let source = match (&file, &spec, &bank) {
-                (_, _, Some(b)) => compile::BankSource::Bank(b),
+                (f, _, Some(b)) => compile::BankSource::Bank {
+                    bank: b,
+                    model: f.as_deref(),
+                },
                 (Some(f), Some(s), None) => compile::BankSource::Spec { file: f, spec: s },
                 _ => {
                     let _ = writeln!(

@@ -133,6 +133,51 @@ fn a_bank_file_is_checked_as_strictly_as_the_language() {
     refused(&d, "duplicate-fault", &dup, "twice");
     let ts = tamper(&|b| b["sample_time"] = 0.02.into());
     refused(&d, "sample-time", &ts, "sampled");
+    // The operating-point offsets: fixed by the model, checked against it
+    // when the model file is given.
+    let model = d.join("tank.ema");
+    let moved = tamper(&|b| b["inputs"][0]["offset"] = 1e308.into());
+    let file = d.join("moved.bank.json");
+    std::fs::write(&file, serde_json::to_string(&moved).unwrap()).unwrap();
+    let out = d.join("out-moved");
+    let (code, _, err) = run(&[
+        "compile",
+        s(&model),
+        "--bank",
+        s(&file),
+        "--target",
+        "c",
+        "--out",
+        s(&out),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("offset"), "{err}");
+    assert!(!out.exists() || std::fs::read_dir(&out).unwrap().count() == 0);
+    let (code, _, err) = run(&[
+        "compile",
+        s(&model),
+        "--bank",
+        s(&d.join("Bank.bank.json")),
+        "--target",
+        "rust",
+        "--out",
+        s(&d.join("out-checked")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let other = d.join("other.ema");
+    std::fs::write(&other, TANK.replace("0.5;", "0.6;")).unwrap();
+    let (code, _, err) = run(&[
+        "compile",
+        s(&other),
+        "--bank",
+        s(&d.join("Bank.bank.json")),
+        "--target",
+        "c",
+        "--out",
+        s(&d.join("out-other")),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("another model file"), "{err}");
 }
 
 #[test]

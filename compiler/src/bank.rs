@@ -573,6 +573,72 @@ impl FilterBank {
         }))
     }
 
+    /// What the model file `src` fixes of the bank, checked: it is the file
+    /// the bank was made from (its FNV-1a), and each input's unit, SI scale
+    /// and operating-point offset are the model's at the bank's operating
+    /// point (re-derived: the model lowered and its point solved again).
+    pub fn check_against_model(&self, src: &str) -> Result<(), BankError> {
+        let bad = |m: String| Err(BankError::Invalid(m));
+        if fnv1a64(src) != self.0.provenance.source_hash {
+            return bad(format!(
+                "the bank was made from another model file (FNV-1a {}, this file {})\n  help: regenerate the bank from this file with `fdic synthesize`",
+                self.0.provenance.source_hash,
+                fnv1a64(src)
+            ));
+        }
+        let file = fdic_grammar::parse(src).map_err(|d| {
+            BankError::Invalid(format!("the model file does not parse: {}", d.message))
+        })?;
+        let mut m = crate::lower::lower(&file, &self.0.model).map_err(|ds| {
+            BankError::Invalid(format!(
+                "model `{}`: {}",
+                self.0.model,
+                ds.first()
+                    .map_or("does not lower".to_string(), |d| d.message.clone())
+            ))
+        })?;
+        let op = self.0.operating_point.as_str();
+        let named =
+            m.operating_points.iter().any(|p| p.name == op) || m.trims.iter().any(|t| t.name == op);
+        let lin = crate::linearize(&mut m, named.then_some(op))
+            .map_err(|d| BankError::Invalid(format!("at `{op}`: {}", d.message)))?;
+        let pool: Vec<(crate::model::Signal, f64)> = m
+            .outputs
+            .iter()
+            .zip(&lin.operating_point.y)
+            .map(|(o, &v)| (o.signal.clone(), v))
+            .chain(
+                m.inputs
+                    .iter()
+                    .zip(&lin.operating_point.point.u)
+                    .map(|(i, &v)| (i.signal.clone(), v)),
+            )
+            .collect();
+        for bi in &self.0.inputs {
+            let Some((s, v)) = pool.iter().find(|(s, _)| s.name == bi.name) else {
+                return bad(format!(
+                    "input `{}` is not a signal of model `{}`",
+                    bi.name, self.0.model
+                ));
+            };
+            let offset = v / s.scale;
+            let unit_ok = s.unit == bi.unit && (s.scale - bi.scale).abs() <= 1e-12 * s.scale;
+            let offset_ok = (offset - bi.offset).abs() <= 1e-9 * (1.0 + offset.abs());
+            if !(unit_ok && offset_ok) {
+                return bad(format!(
+                    "input `{}` is stored as [{}] (scale {:e}, offset {:e}); the model has [{}] (scale {:e}) and {offset:e} at `{op}`\n  help: regenerate the bank with `fdic synthesize`",
+                    bi.name,
+                    bi.unit.as_deref().unwrap_or("1"),
+                    bi.scale,
+                    bi.offset,
+                    s.unit.as_deref().unwrap_or("1"),
+                    s.scale
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The bank as `fdic.bank/2` JSON (numbers in round-trip precision).
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a bank serializes (all numbers finite)")
