@@ -312,10 +312,36 @@ pub fn summary(run: &Run, wall: f64) -> String {
             ));
         }
         s.push_str("  (a residual fires when its evaluation θ reaches the threshold; see `evaluation` and `persistence`)\n");
+        // Detection and isolation counted as `fdic validate` counts them.
+        let injected: Vec<(String, f64)> = run
+            .onsets
+            .iter()
+            .filter(|(_, t)| *t <= end)
+            .cloned()
+            .collect();
+        if !injected.is_empty() {
+            let o = fdic_runtime::validate::score(
+                m,
+                &run.scenario,
+                0,
+                vec![],
+                &injected,
+                &m.thresholds,
+                &m.logic,
+            );
+            let t = |x: Option<f64>| x.map_or("never".to_string(), |x| format!("after {x:.3} s"));
+            s.push_str(&format!(
+                "  detected {}, isolated {} (first decision naming the fault; as `fdic validate` counts){}\n",
+                t(o.detection_time),
+                t(o.isolation_time),
+                if o.wrong_isolation { "; another fault was named too" } else { "" }
+            ));
+        }
         let last = m.decision.last().copied().unwrap_or(Decision::NoFault);
         s.push_str(&format!(
-            "  decision at the end: {}\n",
-            decision_text(last, &m.faults)
+            "  decision at the end: {}{}\n",
+            decision_text(last, &m.faults),
+            if m.logic.latch { " (latched)" } else { "" }
         ));
     }
     s

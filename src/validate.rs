@@ -155,6 +155,7 @@ pub fn validate_cmd(
         .clone()
         .expect("monitored scenarios have a bank");
     let persistence = bank.evaluation().persistence;
+    let logic = fdic_runtime::monitor::Logic::of(&bank.evaluation());
     let file_diags = fdic_compiler::lower::file_diagnostics(&ast);
 
     // The budget of the whole campaign, before any run: every run keeps its
@@ -302,7 +303,7 @@ pub fn validate_cmd(
                 params.clone(),
                 &run.onsets,
                 &new_thresholds,
-                persistence,
+                &logic,
             )
         })
         .collect();

@@ -1093,3 +1093,33 @@ fdi HugeBank for Huge { signature [1]; sample_time 100 [ms]; threshold 1e-50; }
     let msg = String::from_utf8_lossy(&out.stderr);
     assert!(msg.contains("double precision"), "{msg}");
 }
+
+/// `latch;` and `hysteresis R;` in the runtime, the generated C and the
+/// generated Rust alike (decisions compared step by step), and refused out
+/// of range.
+#[test]
+fn latch_and_hysteresis_agree_everywhere() {
+    let src = std::fs::read_to_string(root().join("models/ema.ema")).unwrap();
+    let (src2, name) = sampled_variant(&src, "PaperDiscrete", "latch;\n    hysteresis 0.5;");
+    let bank = bank_of(&src2, &name);
+    assert!(bank.evaluation().latch && bank.evaluation().release == 0.5);
+    let tr = trace(&bank, 400, 7);
+    let want = reference(&bank, &tr);
+    // The latch holds: once a fault is named, every later step names it.
+    let first = want
+        .iter()
+        .position(|o| matches!(o.decision, fdic_runtime::Decision::Fault(_)));
+    let first = first.expect("the trace isolates a fault");
+    assert!(want[first..]
+        .iter()
+        .all(|o| o.decision == want[first].decision));
+    check_bank("ema_latch_hysteresis", &bank);
+    for bad in ["hysteresis 1.5;", "hysteresis 0;", "latch;\n    latch;"] {
+        let (s3, n3) = sampled_variant(&src, "PaperDiscrete", bad);
+        let file = fdic_grammar::parse(&s3).unwrap();
+        assert!(
+            run(&s3, &file, &n3, AnalyzeOptions::default()).is_err(),
+            "{bad} accepted"
+        );
+    }
+}

@@ -65,23 +65,39 @@ impl Discretization {
 
 /// The residual evaluation of Varga's `FDSystem` (FaultDetectionTools):
 /// `re ← γ·re + |r|`, then `θ = α·|r| + β·re`; residual i fires when
-/// `θ_i ≥ τ_i` for `persistence` consecutive samples.
+/// `θ_i ≥ τ_i` for `persistence` consecutive samples, and (with
+/// `hysteresis R`) stays fired while `θ_i ≥ R·τ_i`; with `latch` the first
+/// decision naming one fault holds until the bank is reset.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Evaluation {
     pub alpha: f64,
     pub beta: f64,
     pub gamma: f64,
     pub persistence: u32,
+    /// The release level `R ∈ (0, 1]` of a fired residual, relative to
+    /// its threshold (1: no hysteresis).
+    #[serde(default = "no_hysteresis")]
+    pub release: f64,
+    /// An isolated fault stays the decision until reset.
+    #[serde(default)]
+    pub latch: bool,
+}
+
+fn no_hysteresis() -> f64 {
+    1.0
 }
 
 impl Default for Evaluation {
-    /// Varga's defaults: α = 0, β = 1, γ = 0.9; fire on the first sample.
+    /// Varga's defaults: α = 0, β = 1, γ = 0.9; fire on the first sample;
+    /// no hysteresis, no latch.
     fn default() -> Self {
         Evaluation {
             alpha: 0.0,
             beta: 1.0,
             gamma: 0.9,
             persistence: 1,
+            release: 1.0,
+            latch: false,
         }
     }
 }
@@ -100,7 +116,15 @@ impl Evaluation {
             beta,
             gamma,
             persistence,
+            release,
+            ..
         } = *self;
+        if !(release > 0.0 && release <= 1.0) {
+            return Err((
+                "the hysteresis is the release level of a fired residual relative to its threshold, in (0, 1]",
+                "e.g. `hysteresis 0.5;` (a fired residual stays fired until θ falls below half its threshold)",
+            ));
+        }
         if !(alpha.is_finite()
             && beta.is_finite()
             && alpha >= 0.0
@@ -1051,6 +1075,18 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         p.thresholds.push(v);
                     }
                 }
+                FdiItemKind::Latch => {
+                    once("latch", item.span, &mut diags);
+                    p.evaluation.latch = true;
+                }
+                FdiItemKind::Hysteresis(e) => {
+                    once("hysteresis", item.span, &mut diags);
+                    let v = number(e, false)?;
+                    p.evaluation.release = v;
+                    if let Err((what, hint)) = p.evaluation.check() {
+                        return Err(bad(e.span, what, hint));
+                    }
+                }
                 FdiItemKind::Persistence(e) => {
                     once("persistence", item.span, &mut diags);
                     let v = number(e, false)?;
@@ -1260,6 +1296,8 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                         "design",
                         "threshold",
                         "persistence",
+                        "latch",
+                        "hysteresis",
                         "evaluation",
                     ];
                     return Err(Diagnostic::error(

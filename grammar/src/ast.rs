@@ -334,6 +334,10 @@ pub enum FdiItemKind {
     Threshold(Vec<Expr>),
     /// `persistence N;`: samples above threshold before a residual fires.
     Persistence(Expr),
+    /// `latch;`: a decision naming one fault holds until the bank is reset.
+    Latch,
+    /// `hysteresis R;`: a fired residual stays fired while `θ ≥ R·τ`.
+    Hysteresis(Expr),
     /// `evaluation alpha = a, beta = b, gamma = g;`.
     Evaluation(Vec<(Ident, Expr)>),
     /// `tune over SET, name = value, ...;`: robust tuning of the free

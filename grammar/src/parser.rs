@@ -519,6 +519,8 @@ fn fdi_item(p: Pair<Rule>) -> FdiItem {
         Rule::fdi_design => FdiItemKind::Design(ident(inner.pop().expect("grammar: design word"))),
         Rule::fdi_threshold => FdiItemKind::Threshold(exprs(&inner)),
         Rule::fdi_persistence => FdiItemKind::Persistence(exprs(&inner).remove(0)),
+        Rule::fdi_latch => FdiItemKind::Latch,
+        Rule::fdi_hysteresis => FdiItemKind::Hysteresis(exprs(&inner).remove(0)),
         Rule::fdi_evaluation => FdiItemKind::Evaluation(
             inner
                 .into_iter()

@@ -21,7 +21,9 @@
 //!    [`StepStatus::Overflow`] (nothing latches on a non-finite value);
 //! 6. decision: no residual fired → no fault; the fired pattern equal to
 //!    the signature column of exactly one fault → that fault; otherwise an
-//!    unknown combination.
+//!    unknown combination. With `hysteresis R` a fired residual stays fired
+//!    while `θ ≥ R·τ`; with `latch` the first decision naming one fault is
+//!    the decision until reset ([`Logic`]).
 
 use fdic_compiler::bank::FilterBank;
 
@@ -132,6 +134,10 @@ pub struct Monitor {
     gamma: f64,
     /// Consecutive samples above threshold before a residual fires.
     pub persistence: u32,
+    /// How fired residuals release and decisions hold.
+    pub logic: Logic,
+    /// The latched fault (with [`Logic::latch`]).
+    latched: Option<usize>,
     x: Vec<Vec<f64>>,
     re: Vec<f64>,
     count: Vec<u32>,
@@ -181,6 +187,8 @@ impl Monitor {
             beta: ev.beta,
             gamma: ev.gamma,
             persistence: ev.persistence,
+            logic: Logic::of(&ev),
+            latched: None,
             re: vec![0.0; nres],
             count: vec![0; nres],
             last: StepOutput {
@@ -202,6 +210,7 @@ impl Monitor {
         }
         self.re.iter_mut().for_each(|v| *v = 0.0);
         self.count.iter_mut().for_each(|v| *v = 0);
+        self.latched = None;
         let n = self.filters.len();
         self.last = StepOutput {
             residuals: vec![0.0; n],
@@ -290,7 +299,7 @@ impl Monitor {
             let theta = self.alpha * mag + self.beta * self.re[i];
             out.residuals[i] = r;
             out.theta[i] = theta;
-            out.fired[i] = count_step(&mut self.count[i], theta, f.threshold, self.persistence);
+            out.fired[i] = self.logic.count(&mut self.count[i], theta, f.threshold);
             finite &= theta.is_finite()
                 && r.is_finite()
                 && self.re[i].is_finite()
@@ -302,9 +311,58 @@ impl Monitor {
             out.status = StepStatus::Overflow;
             return out;
         }
-        out.decision = decide(&out.fired, &self.signature);
+        out.decision = self
+            .logic
+            .hold(&mut self.latched, decide(&out.fired, &self.signature));
         self.last = out.clone();
         out
+    }
+}
+
+/// The decision logic after the evaluation: persistence, hysteresis,
+/// latch (the bank's [`Evaluation`](fdic_compiler::fdispec::Evaluation)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Logic {
+    pub persistence: u32,
+    /// A fired residual stays fired while `θ ≥ release·τ` (1: no hysteresis).
+    pub release: f64,
+    /// The first decision naming one fault holds until reset.
+    pub latch: bool,
+}
+
+impl Logic {
+    pub fn of(ev: &fdic_compiler::fdispec::Evaluation) -> Logic {
+        Logic {
+            persistence: ev.persistence,
+            release: ev.release,
+            latch: ev.latch,
+        }
+    }
+
+    /// One residual and sample: a fired residual (count at `P`) whose `θ`
+    /// is still at least `release·τ` stays fired; otherwise
+    /// [`count_step`].
+    pub fn count(&self, count: &mut u32, theta: f64, threshold: f64) -> bool {
+        if self.release < 1.0 && *count >= self.persistence && theta >= self.release * threshold {
+            return true;
+        }
+        count_step(count, theta, threshold, self.persistence)
+    }
+
+    /// The decision after the latch: once a decision names one fault, that
+    /// fault (until reset).
+    pub fn hold(&self, latched: &mut Option<usize>, d: Decision) -> Decision {
+        if !self.latch {
+            return d;
+        }
+        match (*latched, d) {
+            (Some(j), _) => Decision::Fault(j),
+            (None, Decision::Fault(j)) => {
+                *latched = Some(j);
+                d
+            }
+            _ => d,
+        }
     }
 }
 

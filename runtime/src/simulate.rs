@@ -56,6 +56,8 @@ pub struct MonitorTrace {
     pub theta: Vec<Vec<f64>>,
     pub fired: Vec<Vec<bool>>,
     pub decision: Vec<Decision>,
+    /// The bank's decision logic (persistence, hysteresis, latch).
+    pub logic: crate::monitor::Logic,
 }
 
 impl MonitorTrace {
@@ -78,6 +80,7 @@ impl MonitorTrace {
             theta: vec![vec![]; res.len()],
             fired: vec![vec![]; res.len()],
             decision: vec![],
+            logic: crate::monitor::Logic::of(&bank.evaluation()),
         }
     }
 

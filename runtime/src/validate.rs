@@ -8,7 +8,7 @@
 //! recorded `θ` with the monitor's own counting rule ([`count_step`]) and
 //! decision ([`decide`]); nothing is simulated twice.
 
-use crate::monitor::{count_step, decide, Decision};
+use crate::monitor::{decide, Decision, Logic};
 use crate::simulate::MonitorTrace;
 use serde::Serialize;
 
@@ -19,19 +19,20 @@ pub const DEFAULT_MARGIN: f64 = 1.5;
 pub fn decisions(
     tr: &MonitorTrace,
     thresholds: &[f64],
-    persistence: u32,
+    logic: &Logic,
 ) -> (Vec<Vec<bool>>, Vec<Decision>) {
     let nres = tr.residuals.len();
     let mut count = vec![0u32; nres];
+    let mut latched = None;
     let mut fired = vec![Vec::with_capacity(tr.time.len()); nres];
     let mut dec = Vec::with_capacity(tr.time.len());
     let mut now = vec![false; nres];
     for k in 0..tr.time.len() {
         for i in 0..nres {
-            now[i] = count_step(&mut count[i], tr.theta[i][k], thresholds[i], persistence);
+            now[i] = logic.count(&mut count[i], tr.theta[i][k], thresholds[i]);
             fired[i].push(now[i]);
         }
-        dec.push(decide(&now, &tr.signature));
+        dec.push(logic.hold(&mut latched, decide(&now, &tr.signature)));
     }
     (fired, dec)
 }
@@ -71,9 +72,9 @@ pub fn score(
     parameters: Vec<(String, f64)>,
     injected: &[(String, f64)],
     thresholds: &[f64],
-    persistence: u32,
+    logic: &Logic,
 ) -> Outcome {
-    let (fired, dec) = decisions(tr, thresholds, persistence);
+    let (fired, dec) = decisions(tr, thresholds, logic);
     let onset = injected
         .iter()
         .map(|(_, t)| *t)
@@ -205,7 +206,48 @@ mod tests {
             theta,
             fired: vec![vec![]; 2],
             decision: vec![],
+            logic: logic(1),
         }
+    }
+
+    fn logic(persistence: u32) -> Logic {
+        Logic {
+            persistence,
+            release: 1.0,
+            latch: false,
+        }
+    }
+
+    /// Hysteresis keeps a fired residual fired down to `R·τ`; a latch
+    /// keeps the first isolated fault as the decision.
+    #[test]
+    fn hysteresis_and_latch() {
+        let tr = trace(vec![
+            vec![0.0, 2.0, 0.8, 0.4, 2.0, 2.0],
+            vec![0.0, 0.0, 0.0, 0.0, 0.0, 2.0],
+        ]);
+        let plain = logic(1);
+        let (fired, _) = decisions(&tr, &[1.0, 1.0], &plain);
+        assert_eq!(fired[0], vec![false, true, false, false, true, true]);
+        let held = Logic {
+            release: 0.5,
+            ..plain
+        };
+        let (fired, _) = decisions(&tr, &[1.0, 1.0], &held);
+        assert_eq!(fired[0], vec![false, true, true, false, true, true]);
+        // Both fire at the end: an unknown combination, unless latched.
+        let (_, dec) = decisions(&tr, &[1.0, 1.0], &plain);
+        assert_eq!(dec[5], Decision::Unknown);
+        let latched = Logic {
+            latch: true,
+            ..plain
+        };
+        let (_, dec) = decisions(&tr, &[1.0, 1.0], &latched);
+        assert_eq!(dec[2], Decision::Fault(0), "held while nothing fires");
+        assert_eq!(dec[5], Decision::Fault(0));
+        let inj = vec![("f1".to_string(), 0.05)];
+        let o = score(&tr, "S", 0, vec![], &inj, &[1.0, 1.0], &latched);
+        assert_eq!(o.final_decision, "f1");
     }
 
     /// Detection and isolation times, false alarms and wrong isolations
@@ -217,7 +259,7 @@ mod tests {
             vec![0.0, 0.1, 0.1, 0.1, 0.1, 2.0, 0.1],
         ]);
         let inj = vec![("f1".to_string(), 0.3)];
-        let o = score(&tr, "S", 0, vec![], &inj, &[1.0, 1.0], 1);
+        let o = score(&tr, "S", 0, vec![], &inj, &[1.0, 1.0], &logic(1));
         assert!(!o.false_alarm);
         assert!((o.detection_time.unwrap() - 0.1).abs() < 1e-12);
         assert!((o.isolation_time.unwrap() - 0.1).abs() < 1e-12);
@@ -226,13 +268,13 @@ mod tests {
         assert_eq!(o.final_decision, "f1");
         assert!((o.peak_theta[0] - 0.2).abs() < 1e-12);
         // Persistence 2 delays detection by one sample.
-        let o = score(&tr, "S", 0, vec![], &inj, &[1.0, 1.0], 2);
+        let o = score(&tr, "S", 0, vec![], &inj, &[1.0, 1.0], &logic(2));
         assert!((o.detection_time.unwrap() - 0.2).abs() < 1e-12);
         // A threshold below the fault-free peak is a false alarm.
-        let o = score(&tr, "S", 0, vec![], &inj, &[0.15, 1.0], 1);
+        let o = score(&tr, "S", 0, vec![], &inj, &[0.15, 1.0], &logic(1));
         assert!(o.false_alarm);
         // r2 alone above its threshold after the onset names f2: wrong.
-        let o = score(&tr, "S", 0, vec![], &inj, &[10.0, 1.0], 1);
+        let o = score(&tr, "S", 0, vec![], &inj, &[10.0, 1.0], &logic(1));
         assert!(o.wrong_isolation && o.detection_time.is_none());
         assert_eq!(
             thresholds_from(&[vec![1.0, 0.0], vec![2.0, 0.0]], 1.5),

@@ -89,7 +89,12 @@ pub fn float_range_problem(bank: &FilterBank) -> Option<String> {
         }
     }
     let ev = bank.evaluation();
-    for (what, x) in [("alpha", ev.alpha), ("beta", ev.beta), ("gamma", ev.gamma)] {
+    for (what, x) in [
+        ("alpha", ev.alpha),
+        ("beta", ev.beta),
+        ("gamma", ev.gamma),
+        ("hysteresis", ev.release),
+    ] {
         if bad(x) {
             return Some(format!("evaluation {what}, {}", why(x)));
         }
@@ -205,6 +210,11 @@ struct Ctx {
     n_states: usize,
     total_order: usize,
     persistence: u32,
+    /// `latch;`: the decision holds the first isolated fault until reset.
+    latch: bool,
+    /// `hysteresis R;` with `R < 1`: a fired residual stays fired while `θ ≥ R·τ`.
+    hysteresis: bool,
+    release: String,
     alpha: String,
     beta: String,
     gamma: String,
@@ -462,6 +472,9 @@ fn context(
         n_states: total.max(1),
         total_order: total,
         persistence: bank.evaluation().persistence,
+        latch: bank.evaluation().latch,
+        hysteresis: bank.evaluation().release < 1.0,
+        release: literal(bank.evaluation().release),
         alpha: literal(bank.evaluation().alpha),
         beta: literal(bank.evaluation().beta),
         gamma: literal(bank.evaluation().gamma),
