@@ -257,6 +257,19 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
             format!("{} or {}", rest.join(", "), last)
         }
     };
+    if let Some(at) = missing_semicolon(src, pos) {
+        // The statement before this line has no `;`: say so where it ends.
+        let line = src[..at].matches('\n').count() + 1;
+        return Diagnostic::error(
+            Code::Syntax,
+            Span::new(at.saturating_sub(1), at),
+            format!("syntax error: expected `;` at the end of the statement on line {line}"),
+        )
+        .label("the statement ends here")
+        .hint(format!(
+            "add `;` here; the next line starts a new statement (found {found} there)"
+        ));
+    }
     let mut d = Diagnostic::error(
         Code::Syntax,
         Span::new(pos, end.max(pos)),
@@ -295,6 +308,81 @@ fn next_token_end(src: &str, pos: usize) -> usize {
     } else {
         pos + c0.len_utf8()
     }
+}
+
+/// Where a `;` is missing when the parse fails at the first token of a line
+/// that starts a statement (a statement keyword or `name =`... a name at
+/// the start of a line) after a line that does not end one: the end of the
+/// previous line's last token.
+fn missing_semicolon(src: &str, pos: usize) -> Option<usize> {
+    let pos = pos.min(src.len());
+    let line_start = src[..pos].rfind('\n').map_or(0, |i| i + 1);
+    if !src[line_start..pos].trim().is_empty() {
+        return None;
+    }
+    let before = src[..pos].trim_end();
+    if before.is_empty()
+        || before.ends_with([';', '{', '}', ',', '(', '[', '=', '+', '-', '*', '/', '^'])
+    {
+        return None;
+    }
+    // The previous line is code, not a comment.
+    let prev_start = before.rfind('\n').map_or(0, |i| i + 1);
+    if before[prev_start..].trim_start().starts_with("//") || before.ends_with("*/") {
+        return None;
+    }
+    let end = next_token_end(src, pos);
+    let word = &src[pos..end];
+    // Words that start a statement of a model, a specification, a
+    // scenario or a model set, and the block keywords.
+    const OTHER_STARTS: &[&str] = &[
+        "der",
+        "}",
+        "scenario",
+        "modelset",
+        "signature",
+        "threshold",
+        "sample_time",
+        "discretize",
+        "design",
+        "persistence",
+        "evaluation",
+        "latch",
+        "hysteresis",
+        "poles",
+        "stability_degree",
+        "stability_margin",
+        "detection",
+        "reduce",
+        "tolerance",
+        "tune",
+        "weight",
+        "approximate",
+        "match",
+        "combine",
+        "at",
+        "measured",
+        "known",
+        "duration",
+        "integrator",
+        "start",
+        "initial",
+        "monitor",
+        "measure",
+        "noise",
+        "quantization",
+        "uncertain",
+        "seed",
+        "extends",
+        "output_step",
+        "samples",
+        "grid",
+        "variant",
+    ];
+    let starts_statement = STATEMENT_KEYWORDS.contains(&word)
+        || BLOCK_KEYWORDS.contains(&word)
+        || OTHER_STARTS.contains(&word);
+    starts_statement.then_some(before.len())
 }
 
 fn syntax_hint(src: &str, pos: usize, expected: &[&str]) -> Option<String> {
@@ -1260,6 +1348,19 @@ mod tests {
             }
             _ => panic!(),
         }
+    }
+
+    #[test]
+    fn a_missing_semicolon_is_named_where_the_statement_ends() {
+        let e = parse("model M {\n    parameter k = 1\n    state x;\n}").unwrap_err();
+        assert!(
+            e.message.contains("expected `;`") && e.message.contains("line 2"),
+            "{}",
+            e.message
+        );
+        assert_eq!(e.span.end, "model M {\n    parameter k = 1".len());
+        let e = parse("model M {\n    state x [m]\n    der(x) = -x;\n}").unwrap_err();
+        assert!(e.message.contains("expected `;`"), "{}", e.message);
     }
 
     #[test]
