@@ -114,8 +114,21 @@ pub fn summary(bank: &FilterBank) -> String {
     }
     let ev = bank.evaluation();
     s.push_str(&format!(
-        "  evaluation: re <- {}*re + |r|, theta = {}*|r| + {}*re, fire after {} sample(s) with theta >= threshold\n",
-        ev.gamma, ev.alpha, ev.beta, ev.persistence
+        "  evaluation: re <- {}*re + |r|, theta = {}*|r| + {}*re, fire after {} sample(s) with theta >= threshold{}{}\n",
+        ev.gamma,
+        ev.alpha,
+        ev.beta,
+        ev.persistence,
+        if ev.release < 1.0 {
+            format!(", stay fired while theta >= {} * threshold", ev.release)
+        } else {
+            String::new()
+        },
+        if ev.latch {
+            "; the first isolated fault is latched until reset"
+        } else {
+            ""
+        }
     ));
     s
 }
