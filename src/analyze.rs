@@ -729,12 +729,7 @@ fn matlab_matrix(m: &faer::Mat<f64>) -> String {
 
 /// FNV-1a of `text`, in hex: the run identifier both files of a bank carry.
 fn run_id(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
+    fdic_compiler::fnv::hex(text)
 }
 
 /// `fdic synthesize`: writes `<spec>.json` (the report with every verified

@@ -52,21 +52,28 @@ fn bank_json(d: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(d.join("Bank.bank.json")).unwrap()).unwrap()
 }
 
+/// `fdic compile [MODEL] --bank BANK --target TARGET --out OUT`.
+fn compile_bank(
+    model: Option<&Path>,
+    bank: &Path,
+    target: &str,
+    out: &Path,
+) -> (i32, String, String) {
+    let mut args = vec!["compile"];
+    if let Some(m) = model {
+        args.push(s(m));
+    }
+    args.extend(["--bank", s(bank), "--target", target, "--out", s(out)]);
+    run(&args)
+}
+
 /// `compile --bank` of a tampered bank: refused with `needle` in the
 /// message, nothing written.
 fn refused(d: &Path, what: &str, bank: &serde_json::Value, needle: &str) {
     let file = d.join(format!("{what}.bank.json"));
     std::fs::write(&file, serde_json::to_string(bank).unwrap()).unwrap();
     let out = d.join(format!("out-{what}"));
-    let (code, _, err) = run(&[
-        "compile",
-        "--bank",
-        s(&file),
-        "--target",
-        "c",
-        "--out",
-        s(&out),
-    ]);
+    let (code, _, err) = compile_bank(None, &file, "c", &out);
     assert_ne!(code, 0, "{what}: accepted");
     assert!(err.contains(needle), "{what}: {err}");
     let written = std::fs::read_dir(&out).map_or(0, |r| r.count());
@@ -78,15 +85,8 @@ fn a_bank_file_is_checked_as_strictly_as_the_language() {
     let d = scratch("bank");
     let good = bank_json(&d);
     // The untouched bank compiles.
-    let (code, _, err) = run(&[
-        "compile",
-        "--bank",
-        s(&d.join("Bank.bank.json")),
-        "--target",
-        "c",
-        "--out",
-        s(&d.join("out-good")),
-    ]);
+    let bank = d.join("Bank.bank.json");
+    let (code, _, err) = compile_bank(None, &bank, "c", &d.join("out-good"));
     assert_eq!(code, 0, "{err}");
     let tamper = |f: &dyn Fn(&mut serde_json::Value)| {
         let mut b = good.clone();
@@ -140,42 +140,15 @@ fn a_bank_file_is_checked_as_strictly_as_the_language() {
     let file = d.join("moved.bank.json");
     std::fs::write(&file, serde_json::to_string(&moved).unwrap()).unwrap();
     let out = d.join("out-moved");
-    let (code, _, err) = run(&[
-        "compile",
-        s(&model),
-        "--bank",
-        s(&file),
-        "--target",
-        "c",
-        "--out",
-        s(&out),
-    ]);
+    let (code, _, err) = compile_bank(Some(&model), &file, "c", &out);
     assert_ne!(code, 0);
     assert!(err.contains("offset"), "{err}");
     assert!(!out.exists() || std::fs::read_dir(&out).unwrap().count() == 0);
-    let (code, _, err) = run(&[
-        "compile",
-        s(&model),
-        "--bank",
-        s(&d.join("Bank.bank.json")),
-        "--target",
-        "rust",
-        "--out",
-        s(&d.join("out-checked")),
-    ]);
+    let (code, _, err) = compile_bank(Some(&model), &bank, "rust", &d.join("out-checked"));
     assert_eq!(code, 0, "{err}");
     let other = d.join("other.ema");
     std::fs::write(&other, TANK.replace("0.5;", "0.6;")).unwrap();
-    let (code, _, err) = run(&[
-        "compile",
-        s(&other),
-        "--bank",
-        s(&d.join("Bank.bank.json")),
-        "--target",
-        "c",
-        "--out",
-        s(&d.join("out-other")),
-    ]);
+    let (code, _, err) = compile_bank(Some(&other), &bank, "c", &d.join("out-other"));
     assert_ne!(code, 0);
     assert!(err.contains("another model file"), "{err}");
 }

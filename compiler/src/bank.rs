@@ -359,12 +359,7 @@ pub struct Provenance {
 
 /// FNV-1a, 64 bit, in hex (identification, not security).
 pub fn fnv1a64(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
+    crate::fnv::hex(text)
 }
 
 /// The verified bank (see the module documentation). Its one field is
@@ -602,37 +597,35 @@ impl FilterBank {
             m.operating_points.iter().any(|p| p.name == op) || m.trims.iter().any(|t| t.name == op);
         let lin = crate::linearize(&mut m, named.then_some(op))
             .map_err(|d| BankError::Invalid(format!("at `{op}`: {}", d.message)))?;
-        let pool: Vec<(crate::model::Signal, f64)> = m
+        let pair = |sig: &crate::model::Signal, v: f64| (sig.clone(), v);
+        let outputs: Vec<_> = m
             .outputs
             .iter()
             .zip(&lin.operating_point.y)
-            .map(|(o, &v)| (o.signal.clone(), v))
-            .chain(
-                m.inputs
-                    .iter()
-                    .zip(&lin.operating_point.point.u)
-                    .map(|(i, &v)| (i.signal.clone(), v)),
-            )
+            .map(|(o, &v)| pair(&o.signal, v))
             .collect();
-        for bi in &self.0.inputs {
-            let Some((s, v)) = pool.iter().find(|(s, _)| s.name == bi.name) else {
+        let inputs: Vec<_> = m
+            .inputs
+            .iter()
+            .zip(&lin.operating_point.point.u)
+            .map(|(i, &v)| pair(&i.signal, v))
+            .collect();
+        // The same derivation as when the bank was made.
+        let expected = bank_inputs_of(&self.plant(), &outputs, &inputs);
+        for (bi, want) in self.0.inputs.iter().zip(&expected) {
+            let same = bi.unit == want.unit
+                && (bi.scale - want.scale).abs() <= 1e-12 * want.scale
+                && (bi.offset - want.offset).abs() <= 1e-9 * (1.0 + want.offset.abs());
+            if !same {
                 return bad(format!(
-                    "input `{}` is not a signal of model `{}`",
-                    bi.name, self.0.model
-                ));
-            };
-            let offset = v / s.scale;
-            let unit_ok = s.unit == bi.unit && (s.scale - bi.scale).abs() <= 1e-12 * s.scale;
-            let offset_ok = (offset - bi.offset).abs() <= 1e-9 * (1.0 + offset.abs());
-            if !(unit_ok && offset_ok) {
-                return bad(format!(
-                    "input `{}` is stored as [{}] (scale {:e}, offset {:e}); the model has [{}] (scale {:e}) and {offset:e} at `{op}`\n  help: regenerate the bank with `fdic synthesize`",
+                    "input `{}` is stored as [{}] (scale {:e}, offset {:e}); the model has [{}] (scale {:e}) and {:e} at `{op}`\n  help: regenerate the bank with `fdic synthesize`",
                     bi.name,
                     bi.unit.as_deref().unwrap_or("1"),
                     bi.scale,
                     bi.offset,
-                    s.unit.as_deref().unwrap_or("1"),
-                    s.scale
+                    want.unit.as_deref().unwrap_or("1"),
+                    want.scale,
+                    want.offset
                 ));
             }
         }
@@ -979,7 +972,17 @@ fn check_discreteness(b: &BankData, plant: &DescriptorSystem) -> Result<(), Bank
 /// The bank's inputs: the synthesis model's measured outputs, then its
 /// known inputs, with units, SI scales and operating-point values.
 fn bank_inputs(o: &Outcome) -> Vec<BankInput> {
-    let sys = &o.system;
+    bank_inputs_of(&o.system, &o.outputs, &o.inputs)
+}
+
+/// The bank inputs of a synthesis model `sys` (its measured outputs, then
+/// its known inputs), with units, SI scales and offsets from the model's
+/// signals and their values at the operating point (`outputs`, `inputs`).
+fn bank_inputs_of(
+    sys: &DescriptorSystem,
+    outputs: &[(crate::model::Signal, f64)],
+    inputs: &[(crate::model::Signal, f64)],
+) -> Vec<BankInput> {
     let lookup = |pool: &[(crate::model::Signal, f64)], name: &str| {
         pool.iter()
             .find(|(s, _)| s.name == name)
@@ -988,7 +991,7 @@ fn bank_inputs(o: &Outcome) -> Vec<BankInput> {
     };
     let mut out = Vec::new();
     for y in &sys.output_names {
-        let (unit, scale, offset) = lookup(&o.outputs, y);
+        let (unit, scale, offset) = lookup(outputs, y);
         out.push(BankInput {
             name: y.clone(),
             kind: InputKind::Measured,
@@ -998,7 +1001,7 @@ fn bank_inputs(o: &Outcome) -> Vec<BankInput> {
         });
     }
     for u in &sys.input_names[sys.groups.ranges()[0].1.clone()] {
-        let (unit, scale, offset) = lookup(&o.inputs, u);
+        let (unit, scale, offset) = lookup(inputs, u);
         out.push(BankInput {
             name: u.clone(),
             kind: InputKind::Known,

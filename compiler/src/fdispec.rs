@@ -1272,34 +1272,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                     p.weights.push((name.clone(), v, dim));
                 }
                 FdiItemKind::Unknown(w) => {
-                    let words = [
-                        "tune",
-                        "weight",
-                        "approximate",
-                        "match",
-                        "combine",
-                        "at",
-                        "measured",
-                        "known",
-                        "disturbances",
-                        "faults",
-                        "noise",
-                        "signature",
-                        "detection",
-                        "poles",
-                        "stability_degree",
-                        "stability_margin",
-                        "reduce",
-                        "tolerance",
-                        "sample_time",
-                        "discretize",
-                        "design",
-                        "threshold",
-                        "persistence",
-                        "latch",
-                        "hysteresis",
-                        "evaluation",
-                    ];
+                    let words = fdic_grammar::parser::FDI_STATEMENT_KEYWORDS;
                     return Err(Diagnostic::error(
                         Code::UnknownKeyword,
                         w.span,

@@ -15,6 +15,7 @@ pub mod codegen;
 pub mod expr;
 pub mod fdi;
 pub mod fdispec;
+pub mod fnv;
 pub mod linearize;
 pub mod lower;
 pub mod model;

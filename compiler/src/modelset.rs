@@ -166,12 +166,12 @@ pub fn lower_modelset(
                     });
                 }
                 ModelSetItemKind::Unknown(w) => {
-                    let words = ["uncertain", "samples", "grid", "seed", "variant"];
+                    let words = fdic_grammar::parser::MODELSET_STATEMENT_KEYWORDS;
                     return Err(unknown_statement(
                         w,
                         "a statement of a model set",
                         "model set statements",
-                        &words,
+                        words,
                     ));
                 }
             }

@@ -1050,27 +1050,12 @@ pub fn lower_scenario(
                     plan.initial.push((i, v));
                 }
                 ScenarioItemKind::Unknown(w) => {
-                    let words = [
-                        "extends",
-                        "initial",
-                        "duration",
-                        "integrator",
-                        "input",
-                        "fault",
-                        "noise",
-                        "quantization",
-                        "monitor",
-                        "measure",
-                        "uncertain",
-                        "seed",
-                        "start",
-                        "output_step",
-                    ];
+                    let words = fdic_grammar::parser::SCENARIO_STATEMENT_KEYWORDS;
                     return Err(unknown_statement(
                         w,
                         "a scenario statement",
                         "scenario statements",
-                        &words,
+                        words,
                     ));
                 }
             }

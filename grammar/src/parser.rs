@@ -26,6 +26,56 @@ pub const STATEMENT_KEYWORDS: &[&str] = &[
 ];
 /// The block keywords, for "did you mean".
 pub const BLOCK_KEYWORDS: &[&str] = &["model", "linear", "transfer", "fdi"];
+/// The statements of an FDI specification (suggestions for an unknown one;
+/// where a missing `;` ends).
+pub const FDI_STATEMENT_KEYWORDS: &[&str] = &[
+    "tune",
+    "weight",
+    "approximate",
+    "match",
+    "combine",
+    "at",
+    "measured",
+    "known",
+    "disturbances",
+    "faults",
+    "noise",
+    "signature",
+    "detection",
+    "poles",
+    "stability_degree",
+    "stability_margin",
+    "reduce",
+    "tolerance",
+    "sample_time",
+    "discretize",
+    "design",
+    "threshold",
+    "persistence",
+    "latch",
+    "hysteresis",
+    "evaluation",
+];
+/// The statements of a scenario.
+pub const SCENARIO_STATEMENT_KEYWORDS: &[&str] = &[
+    "extends",
+    "initial",
+    "duration",
+    "integrator",
+    "input",
+    "fault",
+    "noise",
+    "quantization",
+    "monitor",
+    "measure",
+    "uncertain",
+    "seed",
+    "start",
+    "output_step",
+];
+/// The statements of a model set.
+pub const MODELSET_STATEMENT_KEYWORDS: &[&str] =
+    &["uncertain", "samples", "grid", "seed", "variant"];
 
 /// Parse a whole file. On a syntax error, returns one diagnostic at the
 /// furthest position the parser reached, listing what it expected there.
@@ -333,55 +383,16 @@ fn missing_semicolon(src: &str, pos: usize) -> Option<usize> {
     }
     let end = next_token_end(src, pos);
     let word = &src[pos..end];
-    // Words that start a statement of a model, a specification, a
-    // scenario or a model set, and the block keywords.
-    const OTHER_STARTS: &[&str] = &[
-        "der",
-        "}",
-        "scenario",
-        "modelset",
-        "signature",
-        "threshold",
-        "sample_time",
-        "discretize",
-        "design",
-        "persistence",
-        "evaluation",
-        "latch",
-        "hysteresis",
-        "poles",
-        "stability_degree",
-        "stability_margin",
-        "detection",
-        "reduce",
-        "tolerance",
-        "tune",
-        "weight",
-        "approximate",
-        "match",
-        "combine",
-        "at",
-        "measured",
-        "known",
-        "duration",
-        "integrator",
-        "start",
-        "initial",
-        "monitor",
-        "measure",
-        "noise",
-        "quantization",
-        "uncertain",
-        "seed",
-        "extends",
-        "output_step",
-        "samples",
-        "grid",
-        "variant",
-    ];
-    let starts_statement = STATEMENT_KEYWORDS.contains(&word)
-        || BLOCK_KEYWORDS.contains(&word)
-        || OTHER_STARTS.contains(&word);
+    let starts_statement = ["der", "}", "scenario", "modelset"].contains(&word)
+        || [
+            STATEMENT_KEYWORDS,
+            BLOCK_KEYWORDS,
+            FDI_STATEMENT_KEYWORDS,
+            SCENARIO_STATEMENT_KEYWORDS,
+            MODELSET_STATEMENT_KEYWORDS,
+        ]
+        .iter()
+        .any(|ws| ws.contains(&word));
     starts_statement.then_some(before.len())
 }
 

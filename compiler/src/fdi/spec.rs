@@ -267,13 +267,8 @@ struct FaultView {
 /// A key for a model and options: FNV-1a over the matrices' bits, the
 /// sample time, the input groups and the options as serialized.
 fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    let mut eat = |x: u64| {
-        for b in x.to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x100000001b3);
-        }
-    };
+    let mut h = crate::fnv::Fnv1a::default();
+    let mut eat = |x: u64| h.u64(x);
     let mat = |m: &faer::Mat<f64>, eat: &mut dyn FnMut(u64)| {
         eat(m.nrows() as u64);
         eat(m.ncols() as u64);
@@ -299,7 +294,7 @@ fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
     for b in serde_json::to_string(opts).unwrap_or_default().bytes() {
         eat(u64::from(b));
     }
-    h
+    h.finish()
 }
 
 /// [`compute_fault_view`], memoized: every filter of a bank is judged on
