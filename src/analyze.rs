@@ -22,6 +22,7 @@ pub(crate) fn run_spec(
     run: AnalyzeOptions,
     err: &mut dyn Write,
 ) -> Result<Outcome, i32> {
+    require_spec(file, name, path, err)?;
     fdic_compiler::pipeline::run(src, file, name, run).map_err(|e| {
         match e {
             PipelineError::Diagnostics(ds) => report(path, src, &ds, err),
@@ -31,6 +32,22 @@ pub(crate) fn run_spec(
         }
         MODEL_ERROR
     })
+}
+
+/// The specification named on the command line exists in `file` (else the
+/// error, with the closest name, and the usage exit code).
+pub(crate) fn require_spec(
+    file: &fdic_grammar::ast::File,
+    name: &str,
+    path: &str,
+    err: &mut dyn Write,
+) -> Result<(), i32> {
+    if file.spec(name).is_some() {
+        return Ok(());
+    }
+    let names: Vec<&str> = file.specs.iter().map(|s| s.name.name.as_str()).collect();
+    crate::unknown_name(err, "FDI specification", name, path, &names);
+    Err(USAGE)
 }
 
 pub(crate) fn load(
@@ -55,23 +72,8 @@ fn spec_names(
     match spec {
         Some(s) if names.iter().any(|n| n == s) => Ok(vec![s.to_string()]),
         Some(s) => {
-            let _ = writeln!(err, "error: no FDI specification named `{s}` in `{path}`");
-            match fdic_grammar::did_you_mean(s, names.iter().map(String::as_str)) {
-                Some(c) => {
-                    let _ = writeln!(err, "  help: did you mean `{c}`?");
-                }
-                None => {
-                    let _ = writeln!(
-                        err,
-                        "  help: the file defines: {}",
-                        if names.is_empty() {
-                            "no `fdi` blocks".to_string()
-                        } else {
-                            names.join(", ")
-                        }
-                    );
-                }
-            }
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            crate::unknown_name(err, "FDI specification", s, path, &names);
             Err(USAGE)
         }
         None if names.is_empty() => {

@@ -734,6 +734,29 @@ fn write_check_text(
     writeln!(out, "{ne} error(s), {} warning(s)", diags.len() - ne)
 }
 
+/// "error: no WHAT named `name` in `path`" for a name given on the command
+/// line, with the closest name or the names the file defines.
+pub(crate) fn unknown_name(
+    err: &mut dyn Write,
+    what: &str,
+    name: &str,
+    path: &str,
+    names: &[&str],
+) {
+    let _ = writeln!(err, "error: no {what} named `{name}` in `{path}`");
+    match fdic_grammar::did_you_mean(name, names.iter().copied()) {
+        Some(c) => {
+            let _ = writeln!(err, "  help: did you mean `{c}`?");
+        }
+        None if names.is_empty() => {
+            let _ = writeln!(err, "  help: the file defines no {what}");
+        }
+        None => {
+            let _ = writeln!(err, "  help: the file defines: {}", names.join(", "));
+        }
+    }
+}
+
 /// The scenario `name` of `file`, resolved against its model.
 pub fn scenario_plan(
     file: &fdic_grammar::ast::File,
@@ -783,15 +806,7 @@ fn load_linearization(
     };
     if file.block(model).is_none() {
         let names: Vec<&str> = file.blocks.iter().map(|b| b.name.name.as_str()).collect();
-        let _ = writeln!(err, "error: no model named `{model}` in `{path}`");
-        match fdic_grammar::did_you_mean(model, names.iter().copied()) {
-            Some(s) => {
-                let _ = writeln!(err, "  help: did you mean `{s}`?");
-            }
-            None => {
-                let _ = writeln!(err, "  help: the file defines: {}", names.join(", "));
-            }
-        }
+        unknown_name(err, "model", model, path, &names);
         return Err(USAGE);
     }
     let mut m = match fdic_compiler::lower(&file, model) {

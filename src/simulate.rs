@@ -382,6 +382,11 @@ pub fn simulate_cmd(
         Ok(v) => v,
         Err(c) => return c,
     };
+    if ast.scenario(scenario).is_none() {
+        let names: Vec<&str> = ast.scenarios.iter().map(|s| s.name.name.as_str()).collect();
+        crate::unknown_name(err, "scenario", scenario, path, &names);
+        return USAGE;
+    }
     let mut prep = match prepare(path, &src, &ast, scenario, err) {
         Ok(p) => p,
         Err(c) => return c,

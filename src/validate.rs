@@ -4,7 +4,7 @@
 
 use crate::analyze::load;
 use crate::simulate::prepare_with;
-use crate::{report, Format, MODEL_ERROR, OK, USAGE};
+use crate::{Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::pipeline::fmt_num;
 use fdic_runtime::compiled::CompiledModel;
 use fdic_runtime::simulate::{self, Rng};
@@ -105,16 +105,8 @@ pub fn validate_cmd(
         Ok(v) => v,
         Err(c) => return c,
     };
-    if ast.spec(spec).is_none() {
-        let names: Vec<&str> = ast.specs.iter().map(|s| s.name.name.as_str()).collect();
-        let d = fdic_grammar::Diagnostic::error(
-            fdic_grammar::Code::UnknownModel,
-            Default::default(),
-            format!("no FDI specification named `{spec}`"),
-        )
-        .suggest(spec, names.iter().copied(), None);
-        report(path, &src, &[d], err);
-        return MODEL_ERROR;
+    if let Err(c) = crate::analyze::require_spec(&ast, spec, path, err) {
+        return c;
     }
     let names: Vec<String> = ast
         .scenarios

@@ -218,6 +218,10 @@ pub struct FdiProblem {
     /// Where `combine H;` was written (its rows are in
     /// `options.combination`).
     pub combination_span: Option<fdic_grammar::Span>,
+    /// Where the operating point of `at NAME;` was named.
+    pub at_span: Option<fdic_grammar::Span>,
+    /// Where the signature (or the matching reference) was written.
+    pub signature_span: Option<fdic_grammar::Span>,
 }
 
 impl FdiProblem {
@@ -826,6 +830,8 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
         matching_block: None,
         weights: Vec::new(),
         combination_span: None,
+        signature_span: None,
+        at_span: None,
     };
     let mut discretize_at: Option<fdic_grammar::Span> = None;
     let mut approximate_span: Option<fdic_grammar::Span> = None;
@@ -846,6 +852,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                 FdiItemKind::At(id) => {
                     once("at", item.span, &mut diags);
                     p.at = Some(id.name.clone());
+                    p.at_span = Some(id.span);
                 }
                 FdiItemKind::List(kind, names) => {
                     let key = match kind {
@@ -860,6 +867,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                 }
                 FdiItemKind::Signature(s, check) => {
                     once("signature", item.span, &mut diags);
+                    p.signature_span = Some(item.span);
                     p.check = *check;
                     p.signature = match s {
                         SignatureSpec::Identity => SignatureReq::Identity,
@@ -1209,6 +1217,7 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
                 }
                 FdiItemKind::Match(e) => {
                     once("signature", item.span, &mut diags);
+                    p.signature_span = Some(e.span);
                     let m = number_rows(
                         e,
                         "reference",
@@ -1465,20 +1474,34 @@ pub fn synthesis_model(
             .hint("list them with `faults f1, f2;` or declare faults in the model"),
         );
     }
+    // With a name unresolved, the counts are not what the user wrote: no
+    // cascade of shape errors after the name error.
+    let names_resolved = diags.is_empty();
     if let SignatureReq::Matrix(m) = &p.signature {
-        if m.first().is_some_and(|r| r.len() != faults.len()) {
-            diags.push(Diagnostic::error(
-                Code::BadSpecification,
-                p.span,
-                format!(
-                    "the signature has {} columns for {} faults",
-                    m[0].len(),
-                    faults.len()
-                ),
-            ));
+        if names_resolved && m.first().is_some_and(|r| r.len() != faults.len()) {
+            let names: Vec<&str> = faults
+                .iter()
+                .map(|&i| lin.input_names[i].as_str())
+                .collect();
+            diags.push(
+                Diagnostic::error(
+                    Code::BadSpecification,
+                    p.signature_span.unwrap_or(p.span),
+                    format!(
+                        "the signature has {} columns for {} faults",
+                        m[0].len(),
+                        faults.len()
+                    ),
+                )
+                .label(format!("{} column(s)", m[0].len()))
+                .hint(format!(
+                    "one column per fault, in this order: {}",
+                    names.join(", ")
+                )),
+            );
         }
     }
-    if let Some(at) = p.combination_span {
+    if let (Some(at), true) = (p.combination_span, names_resolved) {
         diags.extend(combination_checks(p, at, &outs, &dist, lin, &faults));
     }
     if !diags.is_empty() {

@@ -301,6 +301,32 @@ fn biggest(m: &FlatModel, unknowns: &[VarId], dir: &[f64]) -> String {
         .join(", ")
 }
 
+/// "Model M has no operating point `n`", at `span`, with the closest name.
+pub fn unknown_point(m: &FlatModel, n: &str, span: fdic_grammar::Span) -> Diagnostic {
+    let names: Vec<&str> = m
+        .operating_points
+        .iter()
+        .map(|o| o.name.as_str())
+        .chain(m.trims.iter().map(|t| t.name.as_str()))
+        .collect();
+    let otherwise = if names.is_empty() {
+        "the model declares no operating points; omit --at to use the zero point".to_string()
+    } else {
+        format!("declared: {}", names.join(", "))
+    };
+    Diagnostic::error(
+        Code::BadOperatingPointEntry,
+        span,
+        format!("model `{}` has no operating point `{n}`", m.name),
+    )
+    .suggest(n, names.iter().copied(), Some(otherwise))
+}
+
+/// Whether `m` declares an operating point or trim `n`.
+pub fn has_point(m: &FlatModel, n: &str) -> bool {
+    m.operating_points.iter().any(|o| o.name == n) || m.trims.iter().any(|t| t.name == n)
+}
+
 /// Solve the operating point `name` (or the zero point if `None` and no point is declared;
 /// the first declared point or trim if `None` and some exist).
 pub fn solve_point(
@@ -323,26 +349,7 @@ pub fn solve_point(
             return trim(m, &t, mode);
         }
         let Some(op) = m.operating_points.iter().find(|o| &o.name == n).cloned() else {
-            let names: Vec<&str> = m
-                .operating_points
-                .iter()
-                .map(|o| o.name.as_str())
-                .chain(m.trims.iter().map(|t| t.name.as_str()))
-                .collect();
-            let mut d = Diagnostic::error(
-                Code::BadOperatingPointEntry,
-                m.span,
-                format!("model `{}` has no operating point `{n}`", m.name),
-            )
-            .label("in this model");
-            let otherwise = if names.is_empty() {
-                "the model declares no operating points; omit --at to use the zero point"
-                    .to_string()
-            } else {
-                format!("declared: {}", names.join(", "))
-            };
-            d = d.suggest(n, names.iter().copied(), Some(otherwise));
-            return Err(d);
+            return Err(unknown_point(m, n, m.span).label("in this model"));
         };
         for e in &op.values {
             set(&mut p, e.var, e.value);
@@ -473,7 +480,7 @@ fn trim(
         .hint(if neq > unknowns.len() {
             format!("{neq} equations for {} unknowns: free an input (`free u;`) so that an equilibrium can exist", unknowns.len())
         } else {
-            "give better guesses (`name = value;`) or check that an equilibrium exists for these inputs".to_string()
+            "give better start guesses — in a trim, `x = value;` on a state or variable is only Newton's start guess (`fix x = value;` holds it) — or check that an equilibrium exists for these inputs".to_string()
         }))
 }
 

@@ -1331,10 +1331,26 @@ impl<'a> Lowerer<'a> {
                 } else {
                     "an input"
                 };
+                let sensor = kind.name == "sensor";
+                let mut pool: Vec<String> = self.scopes[scope]
+                    .names
+                    .iter()
+                    .filter(|(_, (e, _))| match *e {
+                        Entry::Lazy(l) => sensor && self.lazies[l].output.is_some(),
+                        Entry::Input(k) => !sensor && self.m.inputs[k].role != Role::Fault,
+                        _ => false,
+                    })
+                    .map(|(n, _)| n.clone())
+                    .collect();
+                pool.sort();
                 self.err(
                     Diagnostic::error(Code::BadFaultTarget, target.span, format!("`{}` is not {want} of this model", target.dotted()))
                         .label(format!("{} fault acts on {want}", if kind.name == "sensor" { "a sensor" } else { "an actuator" }))
-                        .hint("sensor faults add to outputs (y = Cx + f); actuator faults add to inputs (u + f)"),
+                        .suggest(
+                            &target.dotted(),
+                            pool.iter().map(String::as_str),
+                            Some("sensor faults add to outputs (y = Cx + f); actuator faults add to inputs (u + f)".into()),
+                        ),
                 );
             }
             _ => {

@@ -720,6 +720,13 @@ pub fn run(
     let certify = run.certify;
     let p = lower_spec(file, name).map_err(Diagnostics)?;
     let mut m = crate::lower(file, &p.model).map_err(Diagnostics)?;
+    if let (Some(n), Some(at)) = (&p.at, p.at_span) {
+        if !crate::linearize::has_point(&m, n) {
+            return Err(Diagnostics(vec![crate::linearize::unknown_point(
+                &m, n, at,
+            )]));
+        }
+    }
     let lin = crate::linearize(&mut m, p.at.as_deref()).map_err(|d| Diagnostics(vec![d]))?;
     let mut sys = synthesis_model(&p, &lin.system).map_err(Diagnostics)?;
     let opts = p.options.clone();

@@ -322,10 +322,10 @@ pub fn explain(code: Code) -> Explanation {
         ),
         TrimNoConvergence => e(
             "Newton's method on the trim equations did not converge",
-            "The trim equations have no solution near the start, or none at all.",
+            "The trim equations have no solution near the start, or none at all. In a `trim`, `u = v;` holds an input at v, `fix x = v;` holds a state at v, `x = v;` on a state or algebraic variable is only the start guess of Newton's method (the trim moves it), and `free u = v;` lets an input move, starting from v; everything else starts from 0.",
             "model M {\n    input u : control;\n    state x, y;\n    der(x) = -x + u;\n    der(y) = x - 1;\n    trim t {\n        u = 0;\n        fix y = 0;\n    }\n}\n",
             Linearize("M", Some("t")),
-            "Free another input, or give a start value closer to the solution.",
+            "Free another input (`free u;`), or give a start guess closer to the solution (`x = 0.5 [m];` inside the `trim`; `fix x = 0.5 [m];` to hold it there).",
         ),
         BadOperatingPointEntry => e(
             "an operating-point or trim statement naming something that cannot be set there",

@@ -337,10 +337,68 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         d = d.hint("the unit goes before the role: `input U [V] : control;`");
     } else if src[pos.min(src.len())..].starts_with('μ') {
         d = d.hint("the micro prefix is `µ` (U+00B5, the micro sign) or `u`, not the Greek letter `μ` (U+03BC): e.g. `[µm]` or `[um]`");
+    } else if let Some(k) = misspelt_keyword(stmt) {
+        d = d.hint(format!("did you mean `{k}`?"));
+    } else if in_matrix_without_comma(src, stmt_start, pos) {
+        d = d.hint("matrix entries are separated by `,` and rows by `;` (not by spaces, as in MATLAB): e.g. `[1, 0, 1; 0, 1, 1]`");
     } else if let Some(h) = syntax_hint(src, pos, &expected) {
         d = d.hint(h);
     }
     d
+}
+
+/// The statement so far is one word close to a statement keyword of some
+/// block (`signatur [1, 1];`): that keyword.
+fn misspelt_keyword(stmt: &str) -> Option<&'static str> {
+    let word = stmt.trim();
+    if word.is_empty() || !word.chars().all(|c| c.is_alphanumeric() || c == '_') {
+        return None;
+    }
+    let all = [
+        STATEMENT_KEYWORDS,
+        BLOCK_KEYWORDS,
+        FDI_STATEMENT_KEYWORDS,
+        SCENARIO_STATEMENT_KEYWORDS,
+        MODELSET_STATEMENT_KEYWORDS,
+    ];
+    if all.iter().any(|ws| ws.contains(&word)) {
+        return None;
+    }
+    did_you_mean(word, all.iter().flat_map(|ws| ws.iter().copied())).and_then(|k| {
+        all.iter()
+            .flat_map(|ws| ws.iter().copied())
+            .find(|w| *w == k)
+    })
+}
+
+/// The parse stopped inside an open matrix `[` (not a unit: that follows a
+/// name or number) at an entry that follows another entry after a blank:
+/// MATLAB's space-separated `[1 0 1]`.
+fn in_matrix_without_comma(src: &str, stmt_start: usize, pos: usize) -> bool {
+    let pos = pos.min(src.len());
+    let text = &src[stmt_start..pos];
+    let Some(open) = text.rfind('[') else {
+        return false;
+    };
+    if text[open..].contains(']') {
+        return false;
+    }
+    let lead = text[..open].trim_end();
+    if lead.ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ')')
+        && !lead.ends_with("signature")
+        && !lead.ends_with("match")
+        && !lead.ends_with("combine")
+        && !lead.ends_with("check")
+    {
+        return false;
+    }
+    let before = &src[..pos];
+    let next = src[pos..].chars().next();
+    before.ends_with([' ', '\t'])
+        && before
+            .trim_end()
+            .ends_with(|c: char| c.is_alphanumeric() || c == ')' || c == '.')
+        && next.is_some_and(|c| c.is_alphanumeric() || c == '-' || c == '+' || c == '(' || c == '.')
 }
 
 fn next_token_end(src: &str, pos: usize) -> usize {
