@@ -168,8 +168,8 @@ def scipy_run(duration, bank):
     m = v.shape[1]
     for res in bank["residuals"]:
         f = res["filter"]
-        n = len(f["a"])
-        a = np.array(f["a"], dtype=float).reshape(n, n)
+        n = len(f["A"])
+        a = np.array(f["A"], dtype=float).reshape(n, n)
         b = np.array(f["b"], dtype=float).reshape(n, m)
         c = np.array(f["c"], dtype=float).reshape(1, n)
         d = np.array(f["d"], dtype=float).reshape(1, m)

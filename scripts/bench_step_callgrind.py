@@ -55,7 +55,7 @@ def multiply_adds(bank):
     dense = nonzero = m
     for r in bank["residuals"]:
         f = r["filter"]
-        a = f["a"]
+        a = f["A"]
         n = len(a)
         for row in a:
             first = next((j for j, x in enumerate(row) if x != 0.0), n)
@@ -129,7 +129,7 @@ def bench(model, spec, steps):
         if line.startswith("summary:") or line.startswith("totals:"):
             ir = int(line.split()[1])
     update = state_space_instructions(cg, prefix) / steps
-    orders = [len(r["filter"]["a"]) for r in bank["residuals"]]
+    orders = [len(r["filter"]["A"]) for r in bank["residuals"]]
     dense, nonzero = multiply_adds(bank)
     return {"bank": spec, "orders": orders, "inputs": len(bank["inputs"]),
             "instructions_per_step": ir / steps, "multiply_adds": dense,

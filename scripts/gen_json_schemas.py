@@ -169,8 +169,8 @@ def main():
           "fdic linearize --format json --sparse (fdic.linearization.sparse/1)", sparse)
     write("inspection", "fdic inspect --format json (fdic.inspection/1)", insps)
     write("analysis", "fdic analyze --format json (a list of fdic.analysis/1)", analyses)
-    write("bank1", "fdic synthesize: SPEC.json (fdic.bank/1)", banks1)
-    write("bank2", "fdic synthesize: SPEC.bank.json (fdic.bank/2)", banks2)
+    write("synthesis", "fdic synthesize: SPEC.json (fdic.synthesis/1)", banks1)
+    write("bank", "fdic synthesize: SPEC.bank.json (fdic.bank/3)", banks2)
     print(f"{len(checks)} check, {len(lins)} linearize, {len(insps)} inspect, "
           f"{len(analyses)} analyze, {len(banks1)} + {len(banks2)} bank outputs")
 

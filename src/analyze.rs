@@ -170,6 +170,22 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             red.from_order, red.to_order, red.unstable_kept, red.error_bound
         ));
     }
+    if let (Some(ts), Some(how)) = (r.sample_time, &r.discretization) {
+        let continuous = r
+            .bank
+            .iter()
+            .any(|f| f.q.as_ref().is_some_and(|q| q.ts.is_none()));
+        s.push_str(&format!(
+            "time base: discrete, sample time {} s ({} Hz); {how}{}\n",
+            fmt_num(ts),
+            fmt_num(1.0 / ts),
+            if continuous {
+                " (the filters below are the continuous ones; `fdic synthesize` and `fdic compile` sample them and verify them on the sampled plant)"
+            } else {
+                ""
+            }
+        ));
+    }
     s.push_str(&format!(
         "tolerances: {}; fd_tol = {:e}, fd_gain_tol = {:e}\n",
         r.tolerances, r.options.fd_tol, r.options.fd_gain_tol
@@ -784,7 +800,8 @@ pub fn synthesize(
             serde_json::json!({ "row": f.row, "signature": f.signature, "order": f.order, "poles": f.poles, "filter": q })
         })
         .collect();
-    let json = serde_json::json!({ "schema": "fdic.bank/1", "report": &r, "filters": filters });
+    let json =
+        serde_json::json!({ "schema": "fdic.synthesis/1", "report": &r, "filters": filters });
     let mut m = format!(
         "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i: {}.\n% The filters act on deviations from the operating point: feed y - y0 and u - u0.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\n",
         r.spec,
@@ -855,7 +872,7 @@ pub fn synthesize(
         ),
         (mpath.as_path(), m),
     ];
-    // The bank artifact (`fdic.bank/2`, for `fdic compile --bank`): only
+    // The bank artifact (`fdic.bank/3`, for `fdic compile --bank`): only
     // when every row has a verified filter.
     let bpath = dir.join(format!("{spec}.bank.json"));
     let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::compile::VERSION);

@@ -118,8 +118,9 @@ fn header(name: &str, unit: &Option<String>) -> String {
 }
 
 /// The run as CSV: the time, the scenario's inputs and faults, the model
-/// outputs that are not bank inputs, the bank inputs as sampled (what a
-/// logger records; `fdic replay` reads these), then per residual `r`, `θ`
+/// outputs (those the bank reads as `clean.NAME`, without noise), the bank
+/// inputs as sampled (what a logger records, noise included; `fdic replay`
+/// reads these), then per residual `r`, `θ`
 /// and `fired`, and the decision code (0 none, j + 1 fault j, −1 unknown).
 /// Numbers are written to round trip.
 pub fn to_csv(run: &Run) -> String {
@@ -129,12 +130,20 @@ pub fn to_csv(run: &Run) -> String {
         .as_ref()
         .map(|m| m.inputs.iter().map(|(n, _)| n.as_str()).collect())
         .unwrap_or_default();
-    let keep: Vec<usize> = (0..run.columns.len())
-        .filter(|&c| !bank_inputs.contains(&run.columns[c].name.as_str()))
-        .collect();
+    // Every column of the run; a model output the bank reads is the clean
+    // (noise-free, continuous-time) value, named `clean.NAME`: the column
+    // named NAME is the sampled one, with its noise.
+    let keep: Vec<usize> = (0..run.columns.len()).collect();
     let mut heads: Vec<String> = keep
         .iter()
-        .map(|&c| header(&run.columns[c].name, &run.columns[c].unit))
+        .map(|&c| {
+            let name = &run.columns[c].name;
+            if bank_inputs.contains(&name.as_str()) {
+                header(&format!("clean.{name}"), &run.columns[c].unit)
+            } else {
+                header(name, &run.columns[c].unit)
+            }
+        })
         .collect();
     let rows = run.columns[0].values.len();
     // Monitor samples at the recorded times (the recorded grid is the

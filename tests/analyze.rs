@@ -94,7 +94,7 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     assert!(out.contains("wrote"));
     let bank: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("Paper.json")).unwrap()).unwrap();
-    assert_eq!(bank["schema"], "fdic.bank/1");
+    assert_eq!(bank["schema"], "fdic.synthesis/1");
     assert_eq!(bank["filters"].as_array().unwrap().len(), 3);
     let m = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
     assert_eq!(m.matches("= dss(").count(), 3);

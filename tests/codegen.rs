@@ -621,11 +621,11 @@ fn bank_file_round_trip_gives_identical_sources() {
     for t in [Target::C, Target::Rust] {
         let a = generate(&bank, t, CodegenOptions::default()).unwrap();
         let b = generate(&again, t, CodegenOptions::default()).unwrap();
-        assert_eq!(a, b, "round trip through fdic.bank/2");
+        assert_eq!(a, b, "round trip through fdic.bank/3");
     }
     // A tampered bank is refused by re-verification.
     let mut v: serde_json::Value = serde_json::from_str(&bank.to_json()).unwrap();
-    let d = &mut v["residuals"][0]["filter"]["d"][0];
+    let d = &mut v["residuals"][0]["filter"]["D"][0];
     let k = d.as_array().unwrap().len() - 1;
     d[k] = serde_json::json!(d[k].as_f64().unwrap() + 0.5);
     let e = FilterBank::from_json(&v.to_string()).unwrap_err();

@@ -119,7 +119,7 @@ fn synthesize_writes_whole_files_and_keeps_a_good_bank() {
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("Paper.json")).unwrap()).unwrap();
-    assert_eq!(json["schema"], "fdic.bank/1");
+    assert_eq!(json["schema"], "fdic.synthesis/1");
     let id = json["run"].as_str().unwrap().to_string();
     let script = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
     assert!(script.starts_with("% run "), "{script}");

@@ -169,8 +169,8 @@ fn every_json_output_matches_its_schema() {
                 dir.to_str().unwrap(),
             ]);
             for (file, schema_name) in [
-                (format!("{spec}.json"), "bank1"),
-                (format!("{spec}.bank.json"), "bank2"),
+                (format!("{spec}.json"), "synthesis"),
+                (format!("{spec}.bank.json"), "bank"),
             ] {
                 if let Ok(text) = std::fs::read_to_string(dir.join(&file)) {
                     assert_valid(schema_name, &file, &serde_json::from_str(&text).unwrap());

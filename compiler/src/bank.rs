@@ -1,5 +1,5 @@
 //! The verified residual filter bank: the artifact code generation and the
-//! runtime consume (`fdic.bank/2`).
+//! runtime consume (`fdic.bank/3`).
 //!
 //! A [`FilterBank`] exists only through verification: [`FilterBank::build`]
 //! takes the verified filters of a pipeline [`Outcome`] (every row must have
@@ -28,7 +28,10 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 /// The schema tag of a stored bank.
-pub const BANK_SCHEMA: &str = "fdic.bank/2";
+pub const BANK_SCHEMA: &str = "fdic.bank/3";
+/// The schema before the matrices were named as everywhere else (`A`..`E`,
+/// `sample_time`): still read.
+pub const BANK_SCHEMA_V2: &str = "fdic.bank/2";
 
 /// Relative agreement a stored discrete filter must have with the
 /// discretization of its stored continuous filter, on re-verification.
@@ -91,10 +94,16 @@ pub struct BankInput {
 /// (`ts: None`: continuous, `ẋ = A x + B v`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StateSpace {
+    #[serde(rename = "A", alias = "a")]
     pub a: Vec<Vec<f64>>,
+    #[serde(rename = "B", alias = "b")]
     pub b: Vec<Vec<f64>>,
+    #[serde(rename = "C", alias = "c")]
     pub c: Vec<Vec<f64>>,
+    #[serde(rename = "D", alias = "d")]
     pub d: Vec<Vec<f64>>,
+    /// Seconds; `null` for continuous time.
+    #[serde(rename = "sample_time", alias = "ts")]
     pub ts: Option<f64>,
 }
 
@@ -164,15 +173,22 @@ impl StateSpace {
 /// The synthesis model, stored so that a loaded bank is verified again.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct StoredSystem {
+    #[serde(rename = "E", alias = "e")]
     e: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "A", alias = "a")]
     a: Vec<Vec<f64>>,
+    #[serde(rename = "B", alias = "b")]
     b: Vec<Vec<f64>>,
+    #[serde(rename = "C", alias = "c")]
     c: Vec<Vec<f64>>,
+    #[serde(rename = "D", alias = "d")]
     d: Vec<Vec<f64>>,
+    #[serde(rename = "sample_time", alias = "ts")]
     ts: Option<f64>,
     states: Vec<String>,
     inputs: Vec<String>,
     outputs: Vec<String>,
+    #[serde(rename = "input_groups", alias = "groups")]
     groups: InputGroups,
 }
 
@@ -632,7 +648,7 @@ impl FilterBank {
         Ok(())
     }
 
-    /// The bank as `fdic.bank/2` JSON (numbers in round-trip precision).
+    /// The bank as `fdic.bank/3` JSON (numbers in round-trip precision).
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a bank serializes (all numbers finite)")
     }
@@ -642,14 +658,15 @@ impl FilterBank {
     /// model with the stored options, every discretized filter against the
     /// discretization of its continuous filter.
     pub fn from_json(text: &str) -> Result<FilterBank, BankError> {
-        let b: BankData =
+        let mut b: BankData =
             serde_json::from_str(text).map_err(|e| BankError::Invalid(e.to_string()))?;
-        if b.schema != BANK_SCHEMA {
+        if b.schema != BANK_SCHEMA && b.schema != BANK_SCHEMA_V2 {
             return Err(BankError::Invalid(format!(
                 "schema `{}`, expected `{BANK_SCHEMA}`",
                 b.schema
             )));
         }
+        b.schema = BANK_SCHEMA.into();
         check_fields(&b)?;
         let plant = b.plant.system()?;
         check_discreteness(&b, &plant)?;

@@ -247,6 +247,11 @@ pub struct AnalysisReport {
     pub faults: Vec<String>,
     pub noise: Vec<String>,
     pub reduction: Option<Reduction>,
+    /// Seconds per sample of the bank (`sample_time`, or the discrete
+    /// model's); `None` for a continuous bank.
+    pub sample_time: Option<f64>,
+    /// How the bank gets to discrete time (`None` for a continuous bank).
+    pub discretization: Option<String>,
     pub detection: String,
     pub achievable: Vec<String>,
     /// Why the achievable signatures are not listed (too many, or the analysis failed).
@@ -1151,6 +1156,18 @@ pub fn run(
         faults: group_names(&sys, 2),
         noise: group_names(&sys, 3),
         reduction,
+        sample_time: p.sample_time.or(sys.ts),
+        discretization: match (p.sample_time, sys.ts) {
+            (_, Some(_))
+                if p.discretization != crate::fdispec::Discretization::Design
+                    && p.sample_time.is_none() =>
+            {
+                Some("a discrete-time model: designed and verified in discrete time".into())
+            }
+            (_, Some(_)) => Some(crate::fdispec::Discretization::Design.describe()),
+            (Some(_), None) => Some(p.discretization.describe()),
+            (None, None) => None,
+        },
         detection: if opts.fd_freq.is_empty() {
             "weak".into()
         } else {

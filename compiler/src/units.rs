@@ -139,6 +139,19 @@ fn named_units() -> Vec<(&'static str, f64, Dim)> {
         ("S", 1.0, d([-2, -1, 3, 2, 0, 0, 0])),
         ("percent", 0.01, Dim::NONE),
         ("%", 0.01, Dim::NONE),
+        // Litre (prefixes apply: mL, dL), and the units of flight and
+        // hydraulics data sheets, exact by definition.
+        ("L", 1e-3, d([3, 0, 0, 0, 0, 0, 0])),
+        ("l", 1e-3, d([3, 0, 0, 0, 0, 0, 0])),
+        ("mbar", 1e2, d([-1, 1, -2, 0, 0, 0, 0])),
+        ("atm", 101_325.0, d([-1, 1, -2, 0, 0, 0, 0])),
+        ("psi", 6_894.757_293_168_361, d([-1, 1, -2, 0, 0, 0, 0])),
+        ("in", 0.0254, d([1, 0, 0, 0, 0, 0, 0])),
+        ("ft", 0.3048, d([1, 0, 0, 0, 0, 0, 0])),
+        ("nmi", 1852.0, d([1, 0, 0, 0, 0, 0, 0])),
+        ("kn", 1852.0 / 3600.0, d([1, 0, -1, 0, 0, 0, 0])),
+        ("lb", 0.453_592_37, d([0, 1, 0, 0, 0, 0, 0])),
+        ("lbf", 4.448_221_615_260_5, d([1, 1, -2, 0, 0, 0, 0])),
     ]
 }
 
@@ -170,7 +183,23 @@ pub fn lookup_symbol(sym: &str) -> Option<Unit> {
             // Prefixes apply to SI-coherent units only (not deg, rpm, min, h, %).
             if matches!(
                 rest,
-                "deg" | "rev" | "rpm" | "min" | "h" | "percent" | "%" | "bar"
+                "deg"
+                    | "rev"
+                    | "rpm"
+                    | "min"
+                    | "h"
+                    | "percent"
+                    | "%"
+                    | "bar"
+                    | "mbar"
+                    | "atm"
+                    | "psi"
+                    | "in"
+                    | "ft"
+                    | "nmi"
+                    | "kn"
+                    | "lb"
+                    | "lbf"
             ) {
                 continue;
             }
@@ -244,5 +273,40 @@ mod tests {
             d([2, 0, 0, 0, 0, 0, 0]).sqrt(),
             Some(d([1, 0, 0, 0, 0, 0, 0]))
         );
+    }
+
+    /// Litre and the data-sheet units against their definitions through
+    /// other units: 1 L = 1 dm³, 1 psi = 1 lbf/in², 1 kn = 1 nmi/h,
+    /// 1 atm = 1.01325 bar; prefixes on litre, none on the others.
+    #[test]
+    fn litre_and_data_sheet_units() {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        let dm = lookup_symbol("dm").unwrap();
+        let l = lookup_symbol("L").unwrap();
+        assert!(close(l.scale, dm.scale.powi(3)));
+        assert_eq!(l.dim, dm.dim.mul(dm.dim).mul(dm.dim));
+        assert_eq!(lookup_symbol("l").unwrap(), l);
+        assert!(close(lookup_symbol("mL").unwrap().scale, 1e-6));
+        let psi = lookup_symbol("psi").unwrap();
+        let lbf = lookup_symbol("lbf").unwrap();
+        let inch = lookup_symbol("in").unwrap();
+        assert!(close(psi.scale, lbf.scale / (inch.scale * inch.scale)));
+        assert_eq!(psi.dim, lookup_symbol("Pa").unwrap().dim);
+        let kn = lookup_symbol("kn").unwrap();
+        assert!(close(
+            kn.scale,
+            lookup_symbol("nmi").unwrap().scale / lookup_symbol("h").unwrap().scale
+        ));
+        assert!(close(
+            lookup_symbol("atm").unwrap().scale,
+            1.01325 * lookup_symbol("bar").unwrap().scale
+        ));
+        assert!(close(
+            lookup_symbol("mbar").unwrap().scale,
+            1e-3 * lookup_symbol("bar").unwrap().scale
+        ));
+        assert!(close(lookup_symbol("ft").unwrap().scale, 12.0 * inch.scale));
+        assert_eq!(lookup_symbol("min").unwrap().scale, 60.0);
+        assert!(lookup_symbol("kft").is_none() && lookup_symbol("mpsi").is_none());
     }
 }

@@ -192,6 +192,7 @@ struct ResidualCtx {
 #[derive(Serialize)]
 struct Ctx {
     tool: &'static str,
+    schema: &'static str,
     version: String,
     source_hash: String,
     spec_hash: String,
@@ -453,6 +454,7 @@ fn context(
     };
     Ok(Ctx {
         tool: "fdic",
+        schema: crate::bank::BANK_SCHEMA,
         version: names::comment(&bank.provenance().version),
         source_hash: names::comment(&bank.provenance().source_hash),
         spec_hash: names::comment(&bank.provenance().spec_hash),
