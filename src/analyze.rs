@@ -186,6 +186,8 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             }
         ));
     }
+    s.push_str(&r.units_line());
+    s.push('\n');
     s.push_str(&format!(
         "tolerances: {}; fd_tol = {:e}, fd_gain_tol = {:e}\n",
         r.tolerances, r.options.fd_tol, r.options.fd_gain_tol
@@ -649,6 +651,7 @@ pub fn analyze(
     format: Format,
     md: bool,
     run: AnalyzeOptions,
+    units: crate::Units,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
@@ -666,7 +669,12 @@ pub fn analyze(
     let mut code = OK;
     for n in &names {
         match run_spec(path, &src, &file, n, run, err) {
-            Ok(o) => reports.push(o.report),
+            Ok(mut o) => {
+                if units == crate::Units::Declared {
+                    o.report.to_declared_units();
+                }
+                reports.push(o.report)
+            }
             Err(c) => code = code.max(c),
         }
     }
@@ -758,6 +766,7 @@ pub fn synthesize(
     path: &str,
     spec: &str,
     outdir: &str,
+    units: crate::Units,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
@@ -792,23 +801,56 @@ pub fn synthesize(
         let _ = writeln!(err, "error: cannot create `{outdir}`: {e}");
         return USAGE;
     }
+    // The bank artifact (`fdic.bank/3`, for `fdic compile --bank`): only
+    // when every row has a verified filter; always in SI with its inputs'
+    // units and scales (the generated code converts).
+    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::compile::VERSION);
+    let mut outcome = outcome;
+    if units == crate::Units::Declared {
+        outcome.report.to_declared_units();
+    }
+    let r = &outcome.report;
+    let declared = r.declared_units;
     let filters: Vec<serde_json::Value> = r
         .bank
         .iter()
         .filter_map(|f| f.q.as_ref().map(|q| (f, q)))
         .map(|(f, q)| {
-            serde_json::json!({ "row": f.row, "signature": f.signature, "order": f.order, "poles": f.poles, "filter": q })
+            serde_json::json!({ "row": f.row, "signature": f.signature, "order": f.order, "poles": f.poles, "filter": q, "internal_form": f.r })
         })
         .collect();
-    let json =
-        serde_json::json!({ "schema": "fdic.synthesis/1", "report": &r, "filters": filters });
+    let json = serde_json::json!({ "schema": "fdic.synthesis/1", "units": if declared { "declared" } else { "si" }, "report": &r, "filters": filters });
+    let unit_list = |names: &mut dyn Iterator<Item = &String>| {
+        names
+            .map(|n| {
+                r.units
+                    .iter()
+                    .find(|u| &u.name == n)
+                    .map_or(n.clone(), |u| u.text(declared))
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let discrete_bank = bank.as_ref().ok().filter(|b| {
+        b.sample_time().is_some() && b.residuals().iter().any(|x| x.continuous.is_some())
+    });
+    let input_names: Vec<String> = r.measured.iter().chain(&r.known).cloned().collect();
     let mut m = format!(
-        "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i: {}.\n% The filters act on deviations from the operating point: feed y - y0 and u - u0.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\n",
+        "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i, in {} units: {}.\n% R_i = Q_i [G_f G_w; 0 0], the internal form: r_i per {} unit of each fault and noise input ({}).\n% The filters act on deviations from the operating point: feed y - y0 and u - u0.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\nR = {{}};\n",
         r.spec,
         r.model,
         r.operating_point,
-        r.measured.iter().chain(&r.known).cloned().collect::<Vec<_>>().join(", ")
+        if declared { "declared" } else { "SI" },
+        unit_list(&mut r.measured.iter().chain(&r.known)),
+        if declared { "declared" } else { "SI" },
+        unit_list(&mut r.faults.iter().chain(&r.noise)),
     );
+    if discrete_bank.is_some() {
+        m.push_str(&format!(
+            "% The bank runs in discrete time: Q{{i}} is the sampled filter ({}) that `fdic compile` emits, Qc{{i}} and R{{i}} the verified continuous ones.\nQc = {{}};\n",
+            r.discretization.clone().unwrap_or_default()
+        ));
+    }
     let inputs = r
         .measured
         .iter()
@@ -816,7 +858,26 @@ pub fn synthesize(
         .map(|n| format!("'{n}'"))
         .collect::<Vec<_>>()
         .join(", ");
-    for f in &r.bank {
+    let rnames = |g: &fdic_compiler::numerics::DescriptorSystem| {
+        g.input_names
+            .iter()
+            .map(|n| format!("'{n}'"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let dss = |g: &fdic_compiler::numerics::DescriptorSystem| {
+        let e = g.e_matrix();
+        let ts = g.ts.map_or(String::new(), |t| format!(", {t:e}"));
+        format!(
+            "dss({}, {}, {}, {}, {}{ts})",
+            matlab_matrix(&g.a),
+            matlab_matrix(&g.b),
+            matlab_matrix(&g.c),
+            matlab_matrix(&g.d),
+            matlab_matrix(&e)
+        )
+    };
+    for (k, f) in r.bank.iter().enumerate() {
         let Some(q) = &f.q else {
             m.push_str(&format!(
                 "% row {} {}: no verified filter ({})\n",
@@ -826,26 +887,53 @@ pub fn synthesize(
             ));
             continue;
         };
-        let e = q.e_matrix();
         // A discrete filter keeps its sample time (without it Octave sees a
         // continuous, unstable system); the output is named.
-        let ts = q.ts.map_or(String::new(), |t| format!(", {t:e}"));
+        let row = f.row;
         m.push_str(&format!(
-            "% row {} {}: order {}\nQ{{{}}} = dss({}, {}, {}, {}, {}{ts});\nQ{{{}}} = set(Q{{{}}}, 'inputname', {{{}}}, 'outputname', {{'r{}'}});\n",
-            f.row,
+            "% row {row} {}: order {}\n",
             f.signature,
-            q.order(),
-            f.row,
-            matlab_matrix(&q.a),
-            matlab_matrix(&q.b),
-            matlab_matrix(&q.c),
-            matlab_matrix(&q.d),
-            matlab_matrix(&e),
-            f.row,
-            f.row,
-            inputs,
-            f.row
+            q.order()
         ));
+        let sampled = discrete_bank.and_then(|b| {
+            let res = b.residuals().get(k)?;
+            res.continuous.as_ref()?;
+            let mut g = res.filter.to_system(&input_names).ok()?;
+            if declared {
+                let sc: Vec<f64> = r
+                    .measured
+                    .iter()
+                    .chain(&r.known)
+                    .map(|n| r.scale_of(n))
+                    .collect();
+                for (j, &c) in sc.iter().enumerate().take(g.b.ncols()) {
+                    for i in 0..g.b.nrows() {
+                        g.b[(i, j)] *= c;
+                    }
+                    for i in 0..g.d.nrows() {
+                        g.d[(i, j)] *= c;
+                    }
+                }
+            }
+            Some(g)
+        });
+        let qname = if let Some(g) = &sampled {
+            m.push_str(&format!("Q{{{row}}} = {};\nQ{{{row}}} = set(Q{{{row}}}, 'inputname', {{{inputs}}}, 'outputname', {{'r{row}'}});\n", dss(g)));
+            "Qc"
+        } else {
+            "Q"
+        };
+        m.push_str(&format!(
+            "{qname}{{{row}}} = {};\n{qname}{{{row}}} = set({qname}{{{row}}}, 'inputname', {{{inputs}}}, 'outputname', {{'r{row}'}});\n",
+            dss(q)
+        ));
+        if let Some(rr) = &f.r {
+            m.push_str(&format!(
+                "R{{{row}}} = {};\nR{{{row}}} = set(R{{{row}}}, 'inputname', {{{}}}, 'outputname', {{'r{row}'}});\n",
+                dss(rr),
+                rnames(rr)
+            ));
+        }
     }
     let jpath = dir.join(format!("{spec}.json"));
     let mpath = dir.join(format!("{spec}.m"));
@@ -872,10 +960,7 @@ pub fn synthesize(
         ),
         (mpath.as_path(), m),
     ];
-    // The bank artifact (`fdic.bank/3`, for `fdic compile --bank`): only
-    // when every row has a verified filter.
     let bpath = dir.join(format!("{spec}.bank.json"));
-    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::compile::VERSION);
     match &bank {
         Ok(b) => files.push((bpath.as_path(), b.to_json())),
         Err(e) => {

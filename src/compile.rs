@@ -139,14 +139,23 @@ pub fn compile(
     target: Target,
     outdir: &str,
     float: bool,
+    units: crate::Units,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
     let bank = match bank_of(&source, err) {
+        Ok(b) if units == crate::Units::Si => b.with_si_inputs(),
         Ok(b) => b,
         Err(c) => return c,
     };
-    let files = match generate(&bank, target, CodegenOptions { float }) {
+    let files = match generate(
+        &bank,
+        target,
+        CodegenOptions {
+            float,
+            si_inputs: units == crate::Units::Si,
+        },
+    ) {
         Ok(f) => f,
         Err(e) => {
             let _ = writeln!(err, "error: {e}");

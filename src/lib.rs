@@ -46,6 +46,15 @@ pub enum ReportFormat {
     Json,
 }
 
+/// The units a command's numbers are in: SI, or as declared in the model.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Units {
+    /// SI units (the synthesis model's).
+    Si,
+    /// The units declared in the model (`parameter`, `input`, `output`).
+    Declared,
+}
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Parse and check a file; summarize each model; list models, FDI specifications and scenarios.
@@ -82,6 +91,9 @@ pub enum Command {
         /// computed for `signature achievable`).
         #[arg(long)]
         achievable: bool,
+        /// The units of the DC and peak gains (per unit of each fault).
+        #[arg(long, value_enum, default_value_t = Units::Si)]
+        units: Units,
     },
     /// Synthesize the filter bank of an FDI specification into files (JSON and an Octave/MATLAB script).
     Synthesize {
@@ -93,6 +105,10 @@ pub enum Command {
         /// Output directory.
         #[arg(long, default_value = ".")]
         out: String,
+        /// The units the written filters read (`Q` takes y, u) and their
+        /// gains are per (`R` per unit of each fault): SI or as declared.
+        #[arg(long, value_enum, default_value_t = Units::Si)]
+        units: Units,
     },
     /// Structure of the linearized model: poles, zeros, Kronecker indices, minimal order, stability, DC gain.
     Inspect(ModelAt),
@@ -181,6 +197,10 @@ pub enum Command {
         /// Single precision (Rust: `Real = f32`; C selects it with `<PREFIX>_USE_FLOAT`).
         #[arg(long)]
         float: bool,
+        /// The units the generated step function reads its inputs in: as
+        /// declared in the model (the default), or SI.
+        #[arg(long, value_enum, default_value_t = Units::Declared)]
+        units: Units,
     },
 }
 
@@ -245,6 +265,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             format,
             certify,
             achievable,
+            units,
         } => {
             let (f, md) = match format {
                 ReportFormat::Text => (Format::Text, false),
@@ -260,6 +281,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
                     certify,
                     achievable,
                 },
+                units,
                 out,
                 err,
             )
@@ -268,7 +290,8 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             file,
             spec,
             out: dir,
-        } => analyze::synthesize(&file, &spec, &dir, out, err),
+            units,
+        } => analyze::synthesize(&file, &spec, &dir, units, out, err),
         Command::Explain { code } => explain(code.as_deref(), out, err),
         Command::Simulate {
             file,
@@ -330,6 +353,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             target,
             out: dir,
             float,
+            units,
         } => {
             let source = match (&file, &spec, &bank) {
                 (f, _, Some(b)) => compile::BankSource::Bank {
@@ -349,7 +373,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
                 TargetArg::C => fdic_compiler::codegen::Target::C,
                 TargetArg::Rust => fdic_compiler::codegen::Target::Rust,
             };
-            compile::compile(source, target, &dir, float, out, err)
+            compile::compile(source, target, &dir, float, units, out, err)
         }
     }
 }

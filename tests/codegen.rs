@@ -215,7 +215,15 @@ fn rust_harness(bank: &FilterBank, module: &str) -> String {
 }
 
 fn write_files(dir: &Path, bank: &FilterBank, target: Target, float: bool) -> String {
-    let files = generate(bank, target, CodegenOptions { float }).unwrap();
+    let files = generate(
+        bank,
+        target,
+        CodegenOptions {
+            float,
+            si_inputs: false,
+        },
+    )
+    .unwrap();
     for f in &files {
         std::fs::write(dir.join(&f.name), &f.text).unwrap();
     }
@@ -1073,7 +1081,15 @@ fdi HugeBank for Huge { signature [1]; sample_time 100 [ms]; threshold 1e-50; }
         "{problem}"
     );
     for target in [Target::C, Target::Rust] {
-        let e = generate(&bank, target, CodegenOptions { float: true }).unwrap_err();
+        let e = generate(
+            &bank,
+            target,
+            CodegenOptions {
+                float: true,
+                si_inputs: false,
+            },
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("without `--float`"), "{e}");
     }
     let dir = scratch("huge");

@@ -174,3 +174,144 @@ model Good "the gain with its unit" {
     let (code, _, err) = run(&["check", f.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
 }
+
+/// Two tanks that differ only in the units their level and flow are
+/// written in (`m`, `m^3/s`) versus (`cm`, `L/min`): the same physics.
+fn tank_in(level: &str, flow: &str, level_scale: f64, flow_scale: f64) -> String {
+    format!(
+        r#"model Tank2 "two tanks in series" {{
+    parameter A [m^2] = 0.02;
+    parameter k [m^2/s] = 0.004;
+    state h1 [m];
+    state h2 [m];
+    input q [{flow}] : control;
+    input f1 [{level}] : fault;
+    input f2 [{level}] : fault;
+    output y1 [{level}] = h1 + f1;
+    output y2 [{level}] = h2 + f2;
+    output yq [{flow}] = q;
+    der(h1) = (q - k*(h1 - h2)) / A;
+    der(h2) = (k*(h1 - h2) - k*h2) / A;
+    operating_point op {{ h1 = {h1}; h2 = {h2}; q = {q}; }}
+}}
+fdi Iso for Tank2 {{
+    signature identity;
+}}
+"#,
+        h1 = 0.2 / level_scale,
+        h2 = 0.1 / level_scale,
+        q = 0.0004 / flow_scale,
+    )
+}
+
+fn synthesized(src: &str, name: &str, units: &str) -> serde_json::Value {
+    let dir =
+        std::env::temp_dir().join(format!("fdic-units-{name}-{units}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("tank.ema");
+    std::fs::write(&p, src).unwrap();
+    let (code, out, err) = run(&[
+        "synthesize",
+        p.to_str().unwrap(),
+        "--spec",
+        "Iso",
+        "--units",
+        units,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains(if units == "si" {
+            "units: SI ("
+        } else {
+            "units: as declared ("
+        }),
+        "{out}"
+    );
+    let m = std::fs::read_to_string(dir.join("Iso.m")).unwrap();
+    assert!(
+        m.contains(if units == "si" {
+            "in SI units:"
+        } else {
+            "in declared units:"
+        }),
+        "{m}"
+    );
+    serde_json::from_str(&std::fs::read_to_string(dir.join("Iso.json")).unwrap()).unwrap()
+}
+
+fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+/// Metamorphic: writing the level in cm and the flow in L/min changes no
+/// SI answer (D of every filter, DC gains, the internal form), and with
+/// `--units declared` each filter reads the declared values: its input
+/// columns scale by the unit's SI value (`Q_cm = Q_m · diag(scale)`), a
+/// DC gain is per declared unit of the fault (`× scale_f`).
+#[test]
+fn declared_units_scale_the_filters_inputs_and_the_gains_per_fault() {
+    let si = tank_in("m", "m^3/s", 1.0, 1.0);
+    let (cm, lpm) = (0.01, 1e-3 / 60.0);
+    let other = tank_in("cm", "L/min", cm, lpm);
+    let a = synthesized(&si, "si", "si");
+    let b = synthesized(&other, "other", "si");
+    let c = synthesized(&other, "other", "declared");
+    assert_eq!(a["units"], "si");
+    assert_eq!(c["units"], "declared");
+    // Inputs of Q: y1, y2, yq, q (measured, then known); scales per column.
+    let scales = [cm, cm, lpm, lpm];
+    let fault_scales = [cm, cm];
+    let rows = a["filters"].as_array().unwrap().len();
+    assert_eq!(rows, 2);
+    for k in 0..rows {
+        let (fa, fb, fc) = (&a["filters"][k], &b["filters"][k], &c["filters"][k]);
+        let (da, db, dc) = (
+            matrix(&fa["filter"]["D"]),
+            matrix(&fb["filter"]["D"]),
+            matrix(&fc["filter"]["D"]),
+        );
+        for j in 0..4 {
+            let tol = 1e-9 * da[0].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(
+                (da[0][j] - db[0][j]).abs() <= tol,
+                "row {k} col {j}: {da:?} vs {db:?}"
+            );
+            assert!(
+                (dc[0][j] - da[0][j] * scales[j]).abs() <= tol * scales[j].max(1.0),
+                "row {k} col {j}: {dc:?} vs {da:?}·{}",
+                scales[j]
+            );
+        }
+        let ga = &a["report"]["bank"][k]["dc_gains"];
+        let gc = &c["report"]["bank"][k]["dc_gains"];
+        for j in 0..2 {
+            let (x, y) = (ga[j].as_f64().unwrap(), gc[j].as_f64().unwrap());
+            assert!(
+                (y - x * fault_scales[j]).abs() <= 1e-9 * x.abs().max(1e-300) + 1e-15,
+                "{x} {y}"
+            );
+        }
+        assert_eq!(fc["internal_form"]["inputs"][0], "f1");
+        // R's D (or its DC) scales the same way per fault column.
+        let (ra, rc) = (
+            matrix(&fa["internal_form"]["D"]),
+            matrix(&fc["internal_form"]["D"]),
+        );
+        for j in 0..2 {
+            assert!((rc[0][j] - ra[0][j] * fault_scales[j]).abs() <= 1e-9 * ra[0][j].abs() + 1e-15);
+        }
+    }
+}

@@ -408,6 +408,29 @@ struct BankData {
 }
 
 impl FilterBank {
+    /// The bank with its inputs read in SI units (`scale` 1, offsets in
+    /// SI, each unit its SI form): for code fed by SI signals. The filters
+    /// are unchanged (they are in SI already).
+    pub fn with_si_inputs(&self) -> FilterBank {
+        let mut b = self.clone();
+        for i in &mut b.0.inputs {
+            let si = i.unit.as_deref().and_then(|u| {
+                let unit = crate::units::parse_text(u).ok()?;
+                Some(if i.scale == 1.0 {
+                    u.to_string()
+                } else if unit.dim.is_none() && ["deg", "rev"].iter().any(|a| u.contains(a)) {
+                    "rad".to_string()
+                } else {
+                    unit.dim.to_string()
+                })
+            });
+            i.offset *= i.scale;
+            i.scale = 1.0;
+            i.unit = si;
+        }
+        b
+    }
+
     pub fn name(&self) -> &str {
         &self.0.name
     }

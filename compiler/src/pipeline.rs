@@ -210,6 +210,10 @@ pub struct FilterReport {
     pub combination: Option<crate::fdi::combination::CombinationReport>,
     #[serde(skip)]
     pub q: Option<DescriptorSystem>,
+    /// The internal form `R = Q [G_f G_w; 0 0]` of the verified filter
+    /// (every fault, then every noise input), on its minimal realization.
+    #[serde(skip)]
+    pub r: Option<DescriptorSystem>,
 }
 
 #[derive(Serialize)]
@@ -235,6 +239,13 @@ pub struct AnalysisReport {
     /// inputs among them), in their declared units.
     pub point_inputs: Vec<PointValue>,
     pub point_outputs: Vec<PointValue>,
+    /// The unit of every measured output, known input, disturbance, fault
+    /// and noise input of the synthesis model; the report's numbers (DC
+    /// and peak gains, filters) are in SI.
+    pub units: Vec<SignalUnit>,
+    /// Whether the gains and filters are in the declared units
+    /// ([`AnalysisReport::to_declared_units`]) instead of SI.
+    pub declared_units: bool,
     pub tolerances: String,
     pub options: FdiOptions,
     /// The synthesis model's descriptor order (dynamic states plus
@@ -286,6 +297,84 @@ pub struct Isolability {
     pub gains: Vec<Vec<f64>>,
 }
 
+impl AnalysisReport {
+    /// SI value of one declared unit of signal `name` (1 when unknown).
+    pub fn scale_of(&self, name: &str) -> f64 {
+        self.units
+            .iter()
+            .find(|u| u.name == name)
+            .map_or(1.0, |u| u.scale)
+    }
+
+    /// The gains and filters in the model's declared units: a filter reads
+    /// `y`, `u` as declared (`Q·diag(scale)`: its input columns scaled), a
+    /// DC or peak gain is per declared unit of the fault (`× scale_f`), and
+    /// `R = Q [G; I 0]` per declared unit of each fault and noise input.
+    /// The residuals themselves are unchanged.
+    pub fn to_declared_units(&mut self) {
+        if self.declared_units {
+            return;
+        }
+        self.declared_units = true;
+        let fscale: Vec<f64> = self.faults.iter().map(|f| self.scale_of(f)).collect();
+        let scale_inputs = |g: &mut DescriptorSystem, sc: &[f64]| {
+            for (j, &k) in sc.iter().enumerate().take(g.b.ncols()) {
+                for i in 0..g.b.nrows() {
+                    g.b[(i, j)] *= k;
+                }
+                for i in 0..g.d.nrows() {
+                    g.d[(i, j)] *= k;
+                }
+            }
+        };
+        let qscale: Vec<f64> = self
+            .measured
+            .iter()
+            .chain(&self.known)
+            .map(|n| self.scale_of(n))
+            .collect();
+        let units = self.units.clone();
+        let scale_of = |n: &str| units.iter().find(|u| u.name == n).map_or(1.0, |u| u.scale);
+        for f in &mut self.bank {
+            if let Some(g) = &mut f.dc_gains {
+                g.iter_mut().zip(&fscale).for_each(|(x, k)| *x *= k);
+            }
+            if let Some(g) = &mut f.fault_gains {
+                g.iter_mut().zip(&fscale).for_each(|(x, k)| *x *= k);
+            }
+            if let Some(q) = &mut f.q {
+                scale_inputs(q, &qscale);
+            }
+            if let Some(r) = &mut f.r {
+                let sc: Vec<f64> = r.input_names.iter().map(|n| scale_of(n)).collect();
+                scale_inputs(r, &sc);
+            }
+        }
+        if let Some(iso) = &mut self.isolability {
+            for row in &mut iso.gains {
+                row.iter_mut().zip(&fscale).for_each(|(x, k)| *x *= k);
+            }
+        }
+    }
+
+    /// One line naming the units of the numbers of the report.
+    pub fn units_line(&self) -> String {
+        let d = self.declared_units;
+        if self.units.iter().all(|u| u.declared.is_none()) {
+            return "units: none declared in the model (gains and filters are in its numbers as written)".into();
+        }
+        let list: Vec<String> = self.units.iter().map(|u| u.text(d)).collect();
+        format!(
+            "units: {} ({}); DC and peak gains are residual per {} unit of the fault, filters read {} values{}",
+            if d { "as declared" } else { "SI" },
+            list.join(", "),
+            if d { "declared" } else { "SI" },
+            if d { "declared" } else { "SI" },
+            if d { "" } else { " (`--units declared` for the model's units)" }
+        )
+    }
+}
+
 fn isolability(
     faults: &[String],
     rows: &[Vec<bool>],
@@ -329,6 +418,55 @@ pub struct PointValue {
     #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
     pub value: f64,
     pub unit: Option<String>,
+}
+
+/// The unit of a signal of the synthesis model: as declared, its SI
+/// form, and `value_SI = value_declared · scale`. Every number of a report,
+/// a filter or a DC gain is in SI unless an output says otherwise.
+#[derive(Clone, Debug, Serialize)]
+pub struct SignalUnit {
+    pub name: String,
+    /// As declared in the model (`None`: none declared).
+    pub declared: Option<String>,
+    /// The SI unit of its dimension (`1` for dimensionless, `None`: unknown).
+    pub si: Option<String>,
+    #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
+    pub scale: f64,
+}
+
+impl SignalUnit {
+    pub fn of(s: &crate::model::Signal) -> SignalUnit {
+        SignalUnit {
+            name: s.name.clone(),
+            declared: s.unit.clone(),
+            // A declared unit of scale 1 is already SI (`rad/s`, `N*m`);
+            // otherwise the dimension's SI form (an angle in `deg` is `rad`).
+            si: match (&s.unit, s.dim) {
+                (Some(u), _) if s.scale == 1.0 => Some(u.clone()),
+                (Some(u), Some(d))
+                    if d.is_none() && ["deg", "rev", "rpm"].iter().any(|a| u.contains(a)) =>
+                {
+                    Some(if u.contains("rpm") { "rad/s" } else { "rad" }.to_string())
+                }
+                (_, Some(d)) => Some(d.to_string()),
+                (None, None) => None,
+                (Some(_), None) => None,
+            },
+            scale: s.scale,
+        }
+    }
+    /// `name [unit]` in SI or as declared.
+    pub fn text(&self, declared: bool) -> String {
+        let u = if declared {
+            self.declared.clone().or_else(|| self.si.clone())
+        } else {
+            self.si.clone()
+        };
+        match u {
+            Some(u) => format!("{} [{u}]", self.name),
+            None => self.name.clone(),
+        }
+    }
 }
 
 impl PointValue {
@@ -957,6 +1095,7 @@ pub fn run(
                 matching: None,
                 combination: None,
                 q: None,
+                r: None,
             },
             Ok(f) => {
                 // The order limit comes from the analysis (fdichkspec), not
@@ -1117,6 +1256,7 @@ pub fn run(
                     matching: f.matching.clone(),
                     combination: f.combination.clone(),
                     q: ok.then(|| f.q.clone()),
+                    r: ok.then(|| f.r.clone()),
                 }
             }
         })
@@ -1139,6 +1279,20 @@ pub fn run(
             .zip(&lin.operating_point.y)
             .map(|(o, &v)| PointValue::of(&o.signal, v))
             .collect(),
+        units: sys
+            .output_names
+            .iter()
+            .chain(&sys.input_names)
+            .filter_map(|n| {
+                m.outputs
+                    .iter()
+                    .map(|o| &o.signal)
+                    .chain(m.inputs.iter().map(|i| &i.signal))
+                    .find(|s| &s.name == n)
+                    .map(SignalUnit::of)
+            })
+            .collect(),
+        declared_units: false,
         tolerances: opts.tol.to_string(),
         options: opts.clone(),
         states: sys.order(),

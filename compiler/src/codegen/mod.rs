@@ -27,6 +27,9 @@ pub struct CodegenOptions {
     /// Single precision in the generated Rust (`Real = f32`); the C code
     /// selects it at compile time with `<PREFIX>_USE_FLOAT`.
     pub float: bool,
+    /// The bank's inputs are SI ([`crate::bank::FilterBank::with_si_inputs`]):
+    /// said so in the generated documentation.
+    pub si_inputs: bool,
 }
 
 /// One generated file.
@@ -192,6 +195,7 @@ struct ResidualCtx {
 #[derive(Serialize)]
 struct Ctx {
     tool: &'static str,
+    input_units: &'static str,
     schema: &'static str,
     version: String,
     source_hash: String,
@@ -468,6 +472,11 @@ fn context(
             .discretization()
             .map_or("continuous".into(), |d| names::comment(&d.describe())),
         real: if opts.float { "f32" } else { "f64" },
+        input_units: if opts.si_inputs {
+            "SI units"
+        } else {
+            "declared units"
+        },
         n_inputs: m,
         n_residuals: bank.residuals().len(),
         n_faults: bank.faults().len(),
