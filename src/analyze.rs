@@ -107,6 +107,7 @@ fn md_row(cells: &[String]) -> String {
 
 fn render_text(r: &AnalysisReport, md: bool) -> String {
     let mut s = String::new();
+    let rounded = std::cell::Cell::new(false);
     let h = |s: &mut String, t: &str| {
         if md {
             s.push_str(&format!("\n### {t}\n\n"));
@@ -315,8 +316,27 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         } else {
             f.poles.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
         };
+        // A fault a verified residual decouples has DC gain 0 to the
+        // decoupling limit: shown as 0 (the JSON keeps the computed value).
+        let sig: Vec<bool> = f
+            .signature
+            .chars()
+            .filter(|c| *c == '0' || *c == '1')
+            .map(|c| c == '1')
+            .collect();
         let dc = f.dc_gains.as_ref().map_or("undefined".into(), |g| {
-            g.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", ")
+            g.iter()
+                .enumerate()
+                .map(|(j, &x)| {
+                    if f.status == RowStatus::Verified && sig.len() == g.len() && !sig[j] && x != 0.0 {
+                        rounded.set(true);
+                        "0".to_string()
+                    } else {
+                        fmt_num(x)
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
         });
         let order = f.order.map_or("-".into(), |o| {
             format!("{o} (least {})", f.least_order.unwrap_or(o))
@@ -459,7 +479,16 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         render_tuning(&mut s, r, md);
     }
     if let Some(iso) = &r.isolability {
-        render_isolability(&mut s, iso, md);
+        if render_isolability(&mut s, iso, md) {
+            rounded.set(true);
+        }
+    }
+    if rounded.get() {
+        s.push_str(&format!(
+            "{}a gain shown as 0 is of a fault the verified residual does not see: below the structure tolerance fd_tol = {:e} relative to the residual's gains (at rounding level for a decoupled fault; the JSON report keeps the computed value)\n",
+            if md { "\n" } else { "  note: " },
+            r.options.fd_tol
+        ));
     }
     s
 }
@@ -527,7 +556,12 @@ fn render_tuning(s: &mut String, r: &AnalysisReport, md: bool) {
 
 /// The isolability section: the achieved signature matrix with fault names,
 /// what is detected and told apart, and the peak gain per residual and fault.
-fn render_isolability(s: &mut String, iso: &fdic_compiler::pipeline::Isolability, md: bool) {
+/// Whether a gain of a decoupled fault was shown as 0.
+fn render_isolability(
+    s: &mut String,
+    iso: &fdic_compiler::pipeline::Isolability,
+    md: bool,
+) -> bool {
     let title = if iso.strong.is_some() {
         "isolability (achieved signature matrix, weak and strong)"
     } else {
@@ -617,7 +651,16 @@ fn render_isolability(s: &mut String, iso: &fdic_compiler::pipeline::Isolability
         "{pad}peak gain per residual and fault (H-infinity norm of the channel, max over frequency of |R_ij(jw)|):\n{}",
         if md { "\n" } else { "" }
     ));
-    table(s, &|k, j| fmt_num(iso.gains[k][j]));
+    let rounded = std::cell::Cell::new(false);
+    table(s, &|k, j| {
+        if !iso.weak[k][j] && iso.gains[k][j] != 0.0 {
+            rounded.set(true);
+            "0".into()
+        } else {
+            fmt_num(iso.gains[k][j])
+        }
+    });
+    rounded.get()
 }
 
 fn indices(d: &[usize]) -> String {

@@ -97,7 +97,9 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     assert_eq!(bank["schema"], "fdic.synthesis/1");
     assert_eq!(bank["filters"].as_array().unwrap().len(), 3);
     let m = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
-    assert_eq!(m.matches("= dss(").count(), 3);
+    // Q{i} and its internal form R{i} for each of the 3 rows.
+    assert_eq!(m.matches("= dss(").count(), 6);
+    assert_eq!(m.matches("R{").count() / 2, 3);
     assert!(m.contains("'y_phi', 'y_w', 'y_I', 'y_x', 'U'"));
     // On the full model too: the position residual is of order 7, all its
     // poles at -10 as requested.
@@ -111,7 +113,9 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     ]);
     assert_eq!(code, 0, "{err}");
     let m = std::fs::read_to_string(dir.join("PaperFull.m")).unwrap();
-    assert_eq!(m.matches("= dss(").count(), 3);
+    // Q{i} and its internal form R{i} for each of the 3 rows.
+    assert_eq!(m.matches("= dss(").count(), 6);
+    assert_eq!(m.matches("R{").count() / 2, 3);
     assert!(m.contains("row 3 [0 0 1]: order 7"));
     let _ = std::fs::remove_dir_all(&dir);
 }
