@@ -99,7 +99,12 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     let m = std::fs::read_to_string(dir.join("Paper.m")).unwrap();
     // Q{i} and its internal form R{i} for each of the 3 rows.
     assert_eq!(m.matches("= dss(").count(), 6);
-    assert_eq!(m.matches("R{").count() / 2, 3);
+    assert_eq!(
+        m.lines()
+            .filter(|l| l.starts_with("R{") && l.contains("= dss("))
+            .count(),
+        3
+    );
     assert!(m.contains("'y_phi', 'y_w', 'y_I', 'y_x', 'U'"));
     // On the full model too: the position residual is of order 7, all its
     // poles at -10 as requested.
@@ -115,7 +120,12 @@ fn synthesize_writes_the_bank_and_an_octave_script() {
     let m = std::fs::read_to_string(dir.join("PaperFull.m")).unwrap();
     // Q{i} and its internal form R{i} for each of the 3 rows.
     assert_eq!(m.matches("= dss(").count(), 6);
-    assert_eq!(m.matches("R{").count() / 2, 3);
+    assert_eq!(
+        m.lines()
+            .filter(|l| l.starts_with("R{") && l.contains("= dss("))
+            .count(),
+        3
+    );
     assert!(m.contains("row 3 [0 0 1]: order 7"));
     let _ = std::fs::remove_dir_all(&dir);
 }
