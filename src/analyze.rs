@@ -328,7 +328,11 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             g.iter()
                 .enumerate()
                 .map(|(j, &x)| {
-                    if f.status == RowStatus::Verified && sig.len() == g.len() && !sig[j] && x != 0.0 {
+                    if f.status == RowStatus::Verified
+                        && sig.len() == g.len()
+                        && !sig[j]
+                        && x != 0.0
+                    {
                         rounded.set(true);
                         "0".to_string()
                     } else {
