@@ -93,9 +93,10 @@ pub fn prepare_with(
 
 impl Prepared {
     /// Shorten (or lengthen) the run: a quick look at a long scenario.
-    pub fn set_duration(&mut self, duration: f64) {
+    pub fn set_duration(&mut self, duration: f64) -> Result<(), String> {
         self.plan.duration = duration;
         self.plan.breakpoints.retain(|&t| t < duration);
+        self.plan.add_switching_breakpoints().map_err(|(_, m)| m)
     }
 
     pub fn run(&self, seed: u64) -> Result<Run, String> {
@@ -408,7 +409,10 @@ pub fn simulate_cmd(
             );
             return USAGE;
         }
-        prep.set_duration(d);
+        if let Err(e) = prep.set_duration(d) {
+            let _ = writeln!(err, "error: `--duration {d}`: {e}");
+            return USAGE;
+        }
     }
     if no_events {
         prep.plan.locate_events = false;

@@ -29,6 +29,12 @@ struct FaultRow {
     /// Per residual: in how many runs it fired after the onset, and its
     /// median first-firing time.
     residual_fired: Vec<(usize, Option<f64>)>,
+    /// With several faults at once: the residuals that must fire together
+    /// (the union of the faults' columns); `isolated` counts the runs in
+    /// which exactly these fired.
+    expected_pattern: Option<Vec<bool>>,
+    /// The isolation logic's final answers, with the number of runs each.
+    answers: Vec<(String, usize)>,
 }
 
 #[derive(Serialize)]
@@ -127,7 +133,10 @@ pub fn validate_cmd(
         match prepare_with(path, &src, &ast, n, &mut banks, err) {
             Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
                 if let Some(d) = duration {
-                    p.set_duration(d);
+                    if let Err(e) = p.set_duration(d) {
+                        let _ = writeln!(err, "error: `--duration {d}`: {e}");
+                        return USAGE;
+                    }
                 }
                 prepared.push(p)
             }
@@ -333,6 +342,17 @@ pub fn validate_cmd(
                     (t.len(), spread(&t).map(|s| s.median))
                 })
                 .collect(),
+            expected_pattern: os.first().and_then(|o| o.expected_pattern.clone()),
+            answers: {
+                let mut a: Vec<(String, usize)> = Vec::new();
+                for o in &os {
+                    match a.iter_mut().find(|(d, _)| *d == o.final_decision) {
+                        Some((_, n)) => *n += 1,
+                        None => a.push((o.final_decision.clone(), 1)),
+                    }
+                }
+                a
+            },
         });
     }
     let rep = Report {
@@ -514,6 +534,32 @@ fn render(r: &Report, wrote: Option<&str>) -> String {
             f.wrong_isolations,
             sp(&f.detection_time),
             sp(&f.isolation_time)
+        ));
+    }
+    for f in r
+        .fault_cases
+        .iter()
+        .filter(|f| f.expected_pattern.is_some())
+    {
+        let must: Vec<&str> = r
+            .residuals
+            .iter()
+            .zip(f.expected_pattern.as_deref().unwrap_or_default())
+            .filter(|(_, &on)| on)
+            .map(|(n, _)| n.as_str())
+            .collect();
+        s.push_str(&format!(
+            "  {} ({} at once): {} must fire together, as they did in {} of {} run(s) (isolated above); the isolation logic answers {}\n",
+            f.scenario,
+            f.faults.join("+"),
+            must.join(", "),
+            f.isolated,
+            f.runs,
+            f.answers
+                .iter()
+                .map(|(d, n)| format!("`{d}` ({n} run(s))"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     }
     s.push_str("per fault and residual: runs in which the residual fired after the onset (median first firing, s)\n");

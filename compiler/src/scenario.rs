@@ -143,8 +143,12 @@ pub enum FaultKind {
     Drift { rate: f64 },
     /// The sensed signal frozen at its value at the onset.
     Stuck,
-    /// The sensed signal times `gain`.
+    /// The sensed signal times `gain` (on an actuator: loss of
+    /// effectiveness, the command times `gain`).
     Gain { gain: f64 },
+    /// A bias `value` that comes and goes: on for the first `duty` fraction
+    /// of every `period` seconds from the onset.
+    Intermittent { value: f64, period: f64, duty: f64 },
     /// White noise of standard deviation `sigma`, drawn once per sample.
     Noise { sigma: f64 },
     /// A sinusoid added to the signal (an oscillatory failure), `frequency` in Hz.
@@ -158,10 +162,56 @@ pub struct Injection {
     pub input: usize,
     pub kind: FaultKind,
     pub onset: f64,
-    /// For stuck and gain faults: the sensed output's index.
+    /// For stuck and gain faults on a sensor: the sensed output's index.
     pub senses: Option<usize>,
+    /// For stuck and gain faults on an actuator: the index of the input it
+    /// acts on (among the model's inputs).
+    pub acts_on: Option<usize>,
     pub span: Span,
 }
+
+impl ScenarioPlan {
+    /// Every switch of an intermittent fault within the duration is a
+    /// known breakpoint (the integrator stops there instead of finding the
+    /// discontinuity); refused beyond [`MAX_INTERMITTENT_EDGES`].
+    pub fn add_switching_breakpoints(&mut self) -> Result<(), (Span, String)> {
+        let mut edges = Vec::new();
+        for f in &self.faults {
+            if let FaultKind::Intermittent { period, duty, .. } = f.kind {
+                let n = 2.0 * ((self.duration - f.onset).max(0.0) / period).ceil();
+                if n > MAX_INTERMITTENT_EDGES as f64 {
+                    return Err((
+                        f.span,
+                        format!(
+                            "`{}` would switch {n:.0} times in the run, more than {MAX_INTERMITTENT_EDGES}",
+                            f.fault
+                        ),
+                    ));
+                }
+                let mut k = 0.0;
+                while f.onset + k * period < self.duration {
+                    edges.push(f.onset + (k + duty) * period);
+                    edges.push(f.onset + (k + 1.0) * period);
+                    k += 1.0;
+                }
+            }
+        }
+        self.breakpoints.extend(edges);
+        self.breakpoints.retain(|&t| t > 0.0 && t < self.duration);
+        self.breakpoints.sort_by(f64::total_cmp);
+        self.breakpoints.dedup();
+        Ok(())
+    }
+
+    /// Whether intermittent fault `f` is on at `t` (at or after its onset).
+    pub fn intermittent_on(onset: f64, period: f64, duty: f64, t: f64) -> bool {
+        let phase = ((t - onset) / period).fract();
+        t >= onset && phase < duty - 1e-12
+    }
+}
+
+/// The most on/off switches of an intermittent fault in one run.
+pub const MAX_INTERMITTENT_EDGES: usize = 100_000;
 
 /// A parameter range for Monte Carlo runs.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -879,6 +929,28 @@ pub fn lower_scenario(
                             dimensionless(d, args[0].span, "the gain")?;
                             FaultKind::Gain { gain: g }
                         }
+                        "intermittent" => {
+                            argc(3)?;
+                            let value = amount(0, false)?;
+                            let period = time_arg(&args[1], "the period")?;
+                            let (duty, d) = constant(&args[2], "the duty cycle")?;
+                            dimensionless(d, args[2].span, "the duty cycle")?;
+                            if !(period.is_finite() && period > 0.0) {
+                                return Err(bad(args[1].span, "the period must be positive", "e.g. `intermittent(1 [mm], 2 [s], 0.25)`: on for 0.5 s of every 2 s"));
+                            }
+                            if !(duty > 0.0 && duty <= 1.0) {
+                                return Err(bad(
+                                    args[2].span,
+                                    format!("the duty cycle must be in (0, 1] (got {duty})"),
+                                    "the fraction of each period the fault is on, e.g. 0.25",
+                                ));
+                            }
+                            FaultKind::Intermittent {
+                                value,
+                                period,
+                                duty,
+                            }
+                        }
                         "noise" => {
                             argc(1)?;
                             let s = amount(0, false)?;
@@ -921,7 +993,7 @@ pub fn lower_scenario(
                         }
                         other => {
                             let d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault injection `{other}`"))
-                                .suggest(other, ["bias", "drift", "stuck", "gain", "noise", "oscillation"], Some("injections: bias(v), drift(rate), stuck(), gain(g), noise(sigma), oscillation(amplitude, frequency)".into()));
+                                .suggest(other, ["bias", "drift", "stuck", "gain", "intermittent", "noise", "oscillation"], Some("injections: bias(v), drift(rate), stuck(), gain(g), intermittent(v, period, duty), noise(sigma), oscillation(amplitude, frequency)".into()));
                             return Err(d);
                         }
                     };
@@ -929,8 +1001,15 @@ pub fn lower_scenario(
                         .senses
                         .as_ref()
                         .and_then(|o| m.outputs.iter().position(|x| &x.signal.name == o));
-                    if matches!(fk, FaultKind::Stuck | FaultKind::Gain { .. }) && senses.is_none() {
-                        return Err(bad(kind.span, format!("`{}` needs a sensor fault; `{n}` is not one", kind.name), "stuck and gain injections act on the sensed output; use bias, drift, noise or oscillation for this fault"));
+                    let acts_on = m.inputs[i]
+                        .acts_on
+                        .as_ref()
+                        .and_then(|u| m.inputs.iter().position(|x| &x.signal.name == u));
+                    if matches!(fk, FaultKind::Stuck | FaultKind::Gain { .. })
+                        && senses.is_none()
+                        && acts_on.is_none()
+                    {
+                        return Err(bad(kind.span, format!("`{}` needs a sensor fault or an actuator fault on a model input; `{n}` is neither", kind.name), "stuck and gain injections act on the sensed output or on the actuated input; use bias, drift, intermittent, noise or oscillation for this fault"));
                     }
                     plan.faults.retain(|f| f.fault != n);
                     plan.breakpoints.push(onset);
@@ -940,6 +1019,7 @@ pub fn lower_scenario(
                         kind: fk,
                         onset,
                         senses,
+                        acts_on,
                         span: item.span,
                     });
                 }
@@ -1081,6 +1161,13 @@ pub fn lower_scenario(
     if !diags.is_empty() {
         return Err(diags);
     }
+    plan.add_switching_breakpoints().map_err(|(span, msg)| {
+        vec![bad(
+            span,
+            msg,
+            "a longer period, or model the fault as `oscillation` or `noise`",
+        )]
+    })?;
     plan.breakpoints.retain(|&t| t > 0.0 && t < plan.duration);
     plan.breakpoints.sort_by(f64::total_cmp);
     plan.breakpoints.dedup();

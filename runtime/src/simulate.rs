@@ -178,12 +178,36 @@ struct Plant<'a> {
     /// switching functions at the end of a step and the first stage of the
     /// next step are at the same point.
     solved_at: Option<(f64, Vec<f64>)>,
+    /// The stop points around the stretch being integrated: every
+    /// scheduled change (a fault onset, an intermittent switch, an input
+    /// breakpoint) is one, so within a stretch the faults are as they were
+    /// at its start, and the input functions are taken as their left limit
+    /// at its end (a step at the end of a stretch belongs to the next).
+    segment_start: f64,
+    segment_end: f64,
+}
+
+/// Whether fault `f` is on during the stretch that starts at `t0`.
+fn fault_active(f: &fdic_compiler::scenario::Injection, t0: f64) -> bool {
+    let on = t0 >= f.onset - 1e-12 * f.onset.abs().max(1.0);
+    match f.kind {
+        FaultKind::Intermittent { period, duty, .. } => {
+            // The phase at the stretch's start (edges are stop points).
+            on && ScenarioPlan::intermittent_on(f.onset, period, duty, t0.max(f.onset))
+        }
+        _ => on,
+    }
 }
 
 impl Plant<'_> {
     /// The scenario's inputs at `t`, every fault at 0 (the time functions
     /// are evaluated once per distinct `t`: RK4's middle stages share one).
     fn healthy_inputs(&mut self, t: f64) {
+        let t = if t >= self.segment_end {
+            self.segment_end.next_down()
+        } else {
+            t
+        };
         if self.input_time != Some(t) {
             self.u_healthy.copy_from_slice(&self.u0);
             for (k, (_, i, _)) in self.plan.inputs.iter().enumerate() {
@@ -195,6 +219,13 @@ impl Plant<'_> {
             self.input_time = Some(t);
         }
         self.u.copy_from_slice(&self.u_healthy);
+    }
+
+    /// The integration towards the stop point `end` begins.
+    fn begin_stretch(&mut self, end: f64) {
+        self.segment_end = end;
+        self.input_time = None;
+        self.solved_at = None;
     }
 
     /// The outputs without the faults at `(t, x)`, into `self.y`.
@@ -209,27 +240,38 @@ impl Plant<'_> {
     /// injections act on the sensed output as the model computes it
     /// without the faults (a solve with them at 0).
     fn inputs(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
-        let needs_true =
-            self.plan.faults.iter().any(|f| {
-                t >= f.onset && matches!(f.kind, FaultKind::Gain { .. } | FaultKind::Stuck)
-            });
+        let needs_true = self.plan.faults.iter().any(|f| {
+            fault_active(f, self.segment_start)
+                && f.senses.is_some()
+                && matches!(f.kind, FaultKind::Gain { .. } | FaultKind::Stuck)
+        });
         if needs_true {
             self.true_outputs(t, x)?;
         } else {
             self.healthy_inputs(t);
         }
         for (k, f) in self.plan.faults.iter().enumerate() {
-            if t < f.onset {
+            if !fault_active(f, self.segment_start) {
                 continue;
             }
-            let dt = t - f.onset;
-            let sensed = || self.y[f.senses.expect("stuck and gain faults sense an output")];
+            let dt = (t - f.onset).max(0.0);
+            // Stuck and gain act on the sensed output (without the fault)
+            // or on the actuated input (the command).
+            let sensed = || match (f.senses, f.acts_on) {
+                (Some(o), _) => self.y[o],
+                (None, Some(j)) => self.u_healthy[j],
+                (None, None) => {
+                    unreachable!("stuck and gain faults sense an output or act on an input")
+                }
+            };
             self.u[f.input] = match f.kind {
                 FaultKind::Bias { value } => value,
                 FaultKind::Drift { rate } => rate * dt,
                 FaultKind::Stuck => self.held[k] - sensed(),
                 FaultKind::Noise { .. } => self.held[k],
                 FaultKind::Gain { gain } => (gain - 1.0) * sensed(),
+                // On (`fault_active`): its value for the whole stretch.
+                FaultKind::Intermittent { value, .. } => value,
                 FaultKind::Oscillation {
                     amplitude,
                     frequency,
@@ -532,6 +574,8 @@ pub fn run(
             .collect(),
         eval_stack: Vec::with_capacity(32),
         solved_at: None,
+        segment_start: 0.0,
+        segment_end: f64::INFINITY,
     };
     // Algebraic variables start from the point's values (Newton's guess).
     let mut integ = Integrator::new(method, 0.0, &start.x, plant.nswitch());
@@ -583,6 +627,7 @@ pub fn run(
         if k > 0 {
             while let Some(&b) = breaks.peek() {
                 if b < t - 1e-12 * ts {
+                    plant.begin_stretch(b);
                     integ.advance(&mut plant, b)?;
                     hold_faults(&mut plant, plan, b, &integ.x, &mut rng, true)?;
                     breaks.next();
@@ -590,6 +635,7 @@ pub fn run(
                     break;
                 }
             }
+            plant.begin_stretch(t);
             integ.advance(&mut plant, t)?;
             // An onset at the sample itself takes effect from here.
             if breaks.peek().is_some_and(|&b| (b - t).abs() <= 1e-12 * ts) {
@@ -661,12 +707,22 @@ fn hold_faults(
     onset_only: bool,
 ) -> Result<(), String> {
     plant.solved_at = None;
+    // A stop point: the next stretch starts here, the faults as they are
+    // from here on, the inputs at their right limit.
+    plant.segment_start = t;
+    plant.segment_end = f64::INFINITY;
+    plant.input_time = None;
     for (k, f) in plan.faults.iter().enumerate() {
         match f.kind {
             FaultKind::Stuck if (t - f.onset).abs() <= 1e-12 * t.max(1.0) => {
-                // Frozen at the true value at the onset.
+                // Frozen at the true value at the onset: the sensed output,
+                // or the command of the actuated input.
                 plant.true_outputs(t, x)?;
-                plant.held[k] = plant.y[f.senses.expect("stuck faults sense an output")];
+                plant.held[k] = match (f.senses, f.acts_on) {
+                    (Some(o), _) => plant.y[o],
+                    (None, Some(j)) => plant.u_healthy[j],
+                    (None, None) => unreachable!("stuck faults sense an output or act on an input"),
+                };
             }
             FaultKind::Noise { sigma } if !onset_only && t >= f.onset => {
                 plant.held[k] = sigma * rng.gaussian();

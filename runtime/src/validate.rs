@@ -55,8 +55,14 @@ pub struct Outcome {
     pub false_alarm: bool,
     /// First firing of a residual sensitive to the fault, after the onset.
     pub detection_time: Option<f64>,
-    /// First decision naming the injected fault, after the onset.
+    /// First decision naming the injected fault, after the onset; with
+    /// several faults injected, the first time the fired residuals are
+    /// exactly the union of their signature columns (the combination is
+    /// recognized), after the last onset.
     pub isolation_time: Option<f64>,
+    /// With several faults: the union of their signature columns (which
+    /// residuals must fire), per residual.
+    pub expected_pattern: Option<Vec<bool>>,
     /// A decision naming another fault after the onset.
     pub wrong_isolation: bool,
     pub final_decision: String,
@@ -114,24 +120,37 @@ pub fn score(
         .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
     let mut isolation_time = None;
     let mut wrong = false;
+    let multi = fault_idx.len() >= 2;
+    let expected: Vec<bool> = (0..nres)
+        .map(|i| fault_idx.iter().any(|&j| tr.signature[i][j]))
+        .collect();
+    let last_onset = injected
+        .iter()
+        .filter(|(f, _)| tr.faults.contains(f))
+        .map(|(_, t)| *t)
+        .fold(f64::NEG_INFINITY, f64::max);
     if onset.is_finite() {
         for (k, &t) in tr.time.iter().enumerate() {
             if t < onset {
                 continue;
             }
-            if let Decision::Fault(j) = dec[k] {
-                if fault_idx.contains(&j) {
+            match dec[k] {
+                // One fault named: right only when it is the one injected.
+                Decision::Fault(j) if !fault_idx.contains(&j) => wrong = true,
+                Decision::Fault(_) if !multi => {
                     isolation_time.get_or_insert(t - onset);
-                } else {
-                    wrong = true;
                 }
+                _ => {}
+            }
+            if multi && t >= last_onset && (0..nres).all(|i| fired[i][k] == expected[i]) {
+                isolation_time.get_or_insert(t - onset);
             }
         }
     }
     let final_decision = match dec.last().copied().unwrap_or(Decision::NoFault) {
         Decision::NoFault => "no fault".to_string(),
         Decision::Fault(j) => tr.faults[j].clone(),
-        Decision::Unknown => "unknown".to_string(),
+        Decision::Unknown => "unknown combination".to_string(),
     };
     Outcome {
         scenario: scenario.to_string(),
@@ -143,6 +162,7 @@ pub fn score(
         false_alarm,
         detection_time,
         isolation_time,
+        expected_pattern: multi.then_some(expected),
         wrong_isolation: wrong,
         final_decision,
     }
