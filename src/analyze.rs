@@ -448,15 +448,31 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                 Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
                 None => ("", String::new()),
             };
-            s.push_str(&format!(
-                "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, m(0) = {}, peak |m| = {}, matching error {}\n",
-                if md { "\n" } else { "    " },
-                f.row,
-                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                fmt_num(m.m_dc),
-                fmt_num(m.m_peak),
-                fmt_num(m.error)
-            ));
+            let against = m.reference_error.map_or(String::new(), |e| {
+                format!("; ‖R_f − M_r,i‖∞ / ‖M_r,i‖∞ = {}", fmt_num(e))
+            });
+            match &m.unit {
+                Some(Ok(())) => s.push_str(&format!(
+                    "{}matching (row {}): M = 1, R_f = {row}[{}]{via}: ‖R_f − M_r,i‖ / ‖R_f‖ = {}{against}\n",
+                    if md { "\n" } else { "    " },
+                    f.row,
+                    m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                    fmt_num(m.error)
+                )),
+                unit => s.push_str(&format!(
+                    "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, M = m(s) with m(0) = {}, peak |m| = {}; ‖R_f − m·M_r,i‖ / ‖R_f‖ = {}{against}{}\n",
+                    if md { "\n" } else { "    " },
+                    f.row,
+                    m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                    fmt_num(m.m_dc),
+                    fmt_num(m.m_peak),
+                    fmt_num(m.error),
+                    match unit {
+                        Some(Err(why)) => format!(" (no M = 1: {why})"),
+                        _ => String::new(),
+                    }
+                )),
+            }
         }
         if let Some(c) = &f.combination {
             s.push_str(&format!(

@@ -186,3 +186,62 @@ fdi Scaled for Ex5_13 { match Ex5_13RefScaled; stability_degree -1; }
     assert_eq!(orders[0], vec![3, 1]);
     assert_eq!(orders[0], orders[1]);
 }
+
+/// EMMP solved as posed (`M = 1`): Ex. 5.4 with the reference `M_r` the
+/// book's own EFDP design, `R_f = [(s+2)/(s+3), (s−3)/(s+3)]`. An exact
+/// stable proper solution with `M = 1` exists (`Q = [0, (s−3)/(s+3),
+/// −(s+2)/(s+3)]`, pole −3), so `R_f = M_r` itself, not a multiple of it:
+/// checked on the emitted filter times the plant's transfer functions
+/// against the closed form at several frequencies, with and without a
+/// stability degree (the filter's pole comes from the problem: −3).
+#[test]
+fn ex5_4_reference_is_matched_with_m_equal_to_one() {
+    let src = std::fs::read_to_string("models/examples/ex5_4_unstable.ema").unwrap()
+        + r#"
+transfer Ex5_4Ref (s) {
+    input f1, f2 : fault;
+    output r;
+    G = [ (s+2)/(s+3), (s-3)/(s+3) ];
+}
+fdi Unit for Ex5_4 { match Ex5_4Ref; }
+fdi UnitSdeg for Ex5_4 { match Ex5_4Ref; stability_degree -3; }
+"#;
+    let file = fdic_grammar::parse(&src).expect("parses");
+    for spec in ["Unit", "UnitSdeg"] {
+        let out =
+            fdic_compiler::pipeline::run(&src, &file, spec, Default::default()).expect("runs");
+        let r = &out.report.bank[0];
+        assert_eq!(r.status.as_str(), "verified", "{spec}: {:?}", r.error);
+        assert_eq!(r.order, Some(1), "{spec}");
+        assert!(
+            (r.poles[0].re + 3.0).abs() < 1e-8 && r.poles[0].im == 0.0,
+            "{spec}: {:?}",
+            r.poles
+        );
+        let m = r.matching.as_ref().unwrap();
+        assert_eq!(m.unit, Some(Ok(())), "{spec}");
+        assert!(
+            m.reference_error.unwrap() < 1e-10,
+            "{spec}: {:?}",
+            m.reference_error
+        );
+        for w in [0.0, 0.3, 1.0, 7.0, 100.0] {
+            let s = C64::new(1e-3, w);
+            let (rf, ru) = responses_at(&out, s).remove(0);
+            let mr = [
+                (s + C64::real(2.0)) / (s + C64::real(3.0)),
+                (s - C64::real(3.0)) / (s + C64::real(3.0)),
+            ];
+            for j in 0..2 {
+                assert!(
+                    (rf[j] - mr[j]).abs() < 1e-9,
+                    "{spec} ω = {w}: R_f = {rf:?}, M_r = {mr:?}"
+                );
+            }
+            assert!(
+                ru.iter().all(|x| x.abs() < 1e-9),
+                "{spec}: decoupling {ru:?}"
+            );
+        }
+    }
+}

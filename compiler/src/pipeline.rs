@@ -588,7 +588,7 @@ fn filter_warnings(
     out
 }
 
-fn fmt_pole_short(z: C64) -> String {
+pub(crate) fn fmt_pole_short(z: C64) -> String {
     if z.im == 0.0 {
         format!("{:.4e}", z.re)
     } else {

@@ -227,14 +227,31 @@ fn row(
     let ge_fw = fault_noise_channels(sys, opts);
     flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
     flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+    // M = 1 when an exact stable proper solution exists.
+    let unit = match unit_factor(sys, &flt, m, opts)? {
+        Ok(f1) => {
+            flt = f1;
+            Ok(())
+        }
+        Err(why) => Err(why),
+    };
     // m(jω) = R_f M_rᴴ / ‖M_r‖² and the error of R_f against m M_r.
     let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut ref_err, mut ref_size) = (0.0f64, 0.0f64);
     for om in super::freq::grid(sys, opts) {
         let z = frequency_point(om, sys.ts);
         let (Some(v), Some(mv)) = (flt.r.eval(z), m.eval(z)) else {
             continue;
         };
         let rf = &v[0][..mf];
+        let d2: f64 = rf
+            .iter()
+            .zip(&mv[0])
+            .map(|(x, y)| (*x - *y).abs().powi(2))
+            .sum();
+        let m2: f64 = mv[0].iter().map(|y| y.abs().powi(2)).sum();
+        ref_err = ref_err.max(d2.sqrt());
+        ref_size = ref_size.max(m2.sqrt());
         let Some((mi, e)) = match_at(rf, &mv[0]) else {
             continue;
         };
@@ -262,6 +279,135 @@ fn row(
             "exact, the reference {block} row {} (dynamic)",
             i + 1
         )),
+        unit: Some(unit),
+        reference_error: (ref_size > 0.0).then(|| ref_err / ref_size),
     });
     Ok(flt)
+}
+
+/// Exact matching with `M = 1` (Varga's EMMP as posed): given a filter with
+/// `R_f = m(s) M_r` (`m` scalar), the filter `Q₁ = m⁻¹ Q` has `R_f = M_r`
+/// exactly. `m = R_f,p / M_r,p` on the pivot `p` (the reference's largest
+/// entry), so `Q₁ = M_r,p · R_f,p⁻¹ · Q` on a minimal realization: its
+/// poles are the zeros of `m` (the poles of `Q` cancel against those of
+/// `R_f,p`). Taken when the specification places no poles of its own,
+/// `R_f,p` is biproper, `Q₁` is proper with every pole in the stability
+/// region (`stability_degree`, else `stability_margin`, else stable), is
+/// no larger than `Q`, and decouples and matches at test points; otherwise
+/// `Ok(None)` with the reason (the filter keeps its factor `m`).
+pub fn unit_factor(
+    sys: &DescriptorSystem,
+    flt: &Filter,
+    reference: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<Result<Filter, String>, NumError> {
+    use crate::numerics::realization::{gminreal, gss2ss};
+    let mf = reference.ninputs();
+    if !opts.poles.is_empty() {
+        return Ok(Err("the specification places the poles".into()));
+    }
+    let probes = crate::numerics::region::spiral_points_off_poles(&flt.poles, sys.ts);
+    let size: Vec<f64> = (0..mf)
+        .map(|j| {
+            probes
+                .iter()
+                .filter_map(|&z| reference.eval(z))
+                .map(|v| v[0][j].abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let Some(p) = (0..mf)
+        .max_by(|&x, &y| size[x].total_cmp(&size[y]))
+        .filter(|&j| size[j] > 0.0 && size[j].is_finite())
+    else {
+        return Ok(Err("the reference row is zero".into()));
+    };
+    // Already R_f = M_r (to 1e-8 of the reference's size): M = 1 as is.
+    let scale = size.iter().fold(0.0f64, |a, &x| a.max(x));
+    let matches = |r: &DescriptorSystem, at: &[C64]| -> Result<(), String> {
+        for &z in at {
+            let (Some(v), Some(mv)) = (r.eval(z), reference.eval(z)) else {
+                continue;
+            };
+            let err = (0..mf)
+                .map(|j| (v[0][j] - mv[0][j]).abs())
+                .fold(0.0, f64::max);
+            if !(err <= 1e-8 * scale) {
+                return Err(format!(
+                    "the filter with M = 1 misses the reference by {err:.1e} (relative {:.1e})",
+                    err / scale
+                ));
+            }
+        }
+        Ok(())
+    };
+    if matches(&flt.r, &probes).is_ok() {
+        let mut out = flt.clone();
+        out.normalization = "matching with M = 1 (R_f = M_r)".into();
+        return Ok(Ok(out));
+    }
+    // R_f,p⁻¹ as a descriptor system (proper or not): the states
+    // `[x; v]` with `E x' = A x + B v`, `0 = C x + D v − r`, output `v`.
+    let rfp = super::select_inputs(&flt.r, &[p], InputGroups::default());
+    let n = rfp.order();
+    let e = rfp.e_matrix();
+    let mut inv = DescriptorSystem::standard(
+        Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+            (true, true) => rfp.a[(i, j)],
+            (true, false) => rfp.b[(i, 0)],
+            (false, true) => rfp.c[(0, j)],
+            (false, false) => rfp.d[(0, 0)],
+        }),
+        Mat::from_fn(n + 1, 1, |i, _| if i == n { -1.0 } else { 0.0 }),
+        Mat::from_fn(1, n + 1, |_, j| if j == n { 1.0 } else { 0.0 }),
+        Mat::zeros(1, 1),
+    );
+    inv.e = Some(Mat::from_fn(n + 1, n + 1, |i, j| {
+        if i < n && j < n {
+            e[(i, j)]
+        } else {
+            0.0
+        }
+    }));
+    inv.ts = sys.ts;
+    let mp = super::select_inputs(reference, &[p], InputGroups::default());
+    let mut q1 = series(&series(&flt.q, &inv)?, &mp)?;
+    q1.input_names = flt.q.input_names.clone();
+    q1.output_names = flt.q.output_names.clone();
+    let Ok(q1) = gminreal(&q1, &opts.tol).and_then(|g| gss2ss(&g, &opts.tol)) else {
+        return Ok(Err(
+            "m(s) is strictly proper: M = 1 would need an improper filter".into(),
+        ));
+    };
+    if q1.order() > flt.q.order() {
+        return Ok(Err(format!(
+            "M = 1 needs order {} (the filter has {})",
+            q1.order(),
+            flt.q.order()
+        )));
+    }
+    let poles = crate::numerics::pencil::system_poles(&q1, &opts.tol).finite_eigenvalues;
+    let region = crate::numerics::region::Region::new(sys.ts.is_some(), opts.sdeg.or(opts.smarg));
+    if let Some(z) = poles.iter().find(|z| !region.contains(**z, 1e-6)) {
+        return Ok(Err(format!(
+            "m(s) has a zero at {} outside the stability region: M = 1 would put a pole there",
+            crate::pipeline::fmt_pole_short(*z)
+        )));
+    }
+    let ge_fw = fault_noise_channels(sys, opts);
+    let r1 = super::internal::internal_form(&ge_fw, &q1, opts)?;
+    // R_f = M_r at test points.
+    let at = crate::numerics::region::spiral_points_off_poles(&poles, sys.ts);
+    if let Err(why) = matches(&r1, &at) {
+        return Ok(Err(why));
+    }
+    let mut out = flt.clone();
+    out.structure = super::spec::filter_weak_structure(&q1, sys, opts);
+    out.order = q1.order();
+    out.poles = poles;
+    out.q = q1;
+    out.r = r1;
+    out.normalization = "matching with M = 1 (R_f = M_r)".into();
+    out.scale = 1.0;
+    Ok(Ok(out))
 }

@@ -490,6 +490,8 @@ fn row(
             basis: Some(basis),
             norm: Some(opts.matching_norm),
             update,
+            unit: None,
+            reference_error: None,
         }),
     })
 }

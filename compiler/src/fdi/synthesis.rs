@@ -774,6 +774,14 @@ pub struct MatchReport {
     /// Approximate matching: the space the filter was chosen in.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub basis: Option<String>,
+    /// Exact matching: `M = 1` was achieved (`R_f = M_r`), or why not
+    /// (the filter keeps its factor `m`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unit: Option<Result<(), String>>,
+    /// Exact matching: `max_ω ‖R_f − M_r‖ / max_ω ‖M_r‖` on the grid (the
+    /// error against the reference itself, not against `m M_r`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_error: Option<f64>,
 }
 
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
@@ -896,13 +904,38 @@ pub fn emmsyn(
             // On the model's own faults.
             flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
             flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+            // M = 1 when an exact stable proper solution exists.
+            let original: Vec<f64> = m.iter().map(|x| x * top).collect();
+            let mut reference = DescriptorSystem::standard(
+                faer::Mat::zeros(0, 0),
+                faer::Mat::zeros(0, f.len()),
+                faer::Mat::zeros(1, 0),
+                faer::Mat::from_fn(1, f.len(), |_, j| original[j]),
+            );
+            reference.ts = sys.ts;
+            let unit = super::dynamic_matching::unit_factor(sys, &flt, &reference, opts)?;
+            let unit = match unit {
+                Ok(f1) => {
+                    flt = f1;
+                    Ok(())
+                }
+                Err(why) => Err(why),
+            };
             let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
+            let (mut ref_err, ref_size) =
+                (0.0f64, original.iter().map(|x| x * x).sum::<f64>().sqrt());
             for &om in &freqs {
                 let Some(v) = flt.r.eval(frequency_point(om, sys.ts)) else {
                     continue;
                 };
                 let rf = &v[0][..f.len()];
                 let mr: Vec<C64> = m.iter().map(|&c| C64::real(c)).collect();
+                let d2: f64 = rf
+                    .iter()
+                    .zip(&original)
+                    .map(|(x, &o)| (*x - C64::real(o)).abs().powi(2))
+                    .sum();
+                ref_err = ref_err.max(d2.sqrt());
                 let Some((mi, e)) = match_at(rf, &mr) else {
                     continue;
                 };
@@ -930,6 +963,8 @@ pub fn emmsyn(
                 update: None,
                 solver: None,
                 basis: None,
+                unit: Some(unit),
+                reference_error: Some(ref_err / ref_size),
             });
             Ok(flt)
         })
