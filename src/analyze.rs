@@ -708,16 +708,27 @@ pub const CERTIFY_MISMATCH: i32 = 3;
 
 /// `fdic analyze` (`certify`: every requested row's least order checked by
 /// the independent oracle).
+/// How `fdic analyze` renders: text, Markdown or JSON, in which units.
+#[derive(Clone, Copy, Debug)]
+pub struct Rendering {
+    pub format: Format,
+    pub markdown: bool,
+    pub units: crate::Units,
+}
+
 pub fn analyze(
     path: &str,
     spec: Option<&str>,
-    format: Format,
-    md: bool,
+    rendering: Rendering,
     run: AnalyzeOptions,
-    units: crate::Units,
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
+    let Rendering {
+        format,
+        markdown: md,
+        units,
+    } = rendering;
     let (src, file) = match load(path, err) {
         Ok(x) => x,
         Err(c) => return c,

@@ -275,13 +275,15 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             analyze::analyze(
                 &file,
                 spec.as_deref(),
-                f,
-                md,
+                analyze::Rendering {
+                    format: f,
+                    markdown: md,
+                    units,
+                },
                 analyze::AnalyzeOptions {
                     certify,
                     achievable,
                 },
-                units,
                 out,
                 err,
             )

@@ -21,7 +21,7 @@ fn prepared_from(src: &str, scenario: &str) -> Prepared {
 fn ema(scenario: &str, duration: f64) -> Run {
     let src = std::fs::read_to_string("models/ema.ema").unwrap();
     let mut p = prepared_from(&src, scenario);
-    p.set_duration(duration);
+    p.set_duration(duration).unwrap();
     p.run(p.plan.seed).expect("runs")
 }
 
@@ -202,8 +202,8 @@ fn rk4_and_rosenbrock_agree_on_the_manoeuvre() {
     assert!(rk4 != src && ros != src);
     let mut a = prepared_from(&rk4, "Manoeuvre");
     let mut b = prepared_from(&ros, "Manoeuvre");
-    a.set_duration(2.0);
-    b.set_duration(2.0);
+    a.set_duration(2.0).unwrap();
+    b.set_duration(2.0).unwrap();
     let (ra, rb) = (a.run(1).unwrap(), b.run(1).unwrap());
     let (ta, tb) = (ra.monitor.as_ref().unwrap(), rb.monitor.as_ref().unwrap());
     for (i, amplitude) in [25.0, 6.0, 2e-3].into_iter().enumerate() {

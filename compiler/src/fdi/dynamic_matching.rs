@@ -332,7 +332,7 @@ pub fn unit_factor(
             let err = (0..mf)
                 .map(|j| (v[0][j] - mv[0][j]).abs())
                 .fold(0.0, f64::max);
-            if !(err <= 1e-8 * scale) {
+            if err.is_nan() || err > 1e-8 * scale {
                 return Err(format!(
                     "the filter with M = 1 misses the reference by {err:.1e} (relative {:.1e})",
                     err / scale
