@@ -86,14 +86,10 @@ fn time_dim() -> Dim {
     parse_text("s").expect("`s` is a unit").dim
 }
 
-/// The bank's inputs from a log: each column matched by name, converted
-/// from the header's unit to the bank's declared one. Returns the times (s)
-/// and the rows in the bank's input order.
-pub fn bank_rows(
-    bank: &FilterBank,
-    log: &Log,
-    path: &str,
-) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
+/// The header split into `(name, unit)` cells, checked (each name once,
+/// one time column in a unit of time), with the time column and its SI scale.
+#[allow(clippy::type_complexity)]
+fn header(log: &Log, path: &str) -> Result<(Vec<(String, Option<String>)>, usize, f64), String> {
     let parsed: Vec<(String, Option<String>)> = log.heads.iter().map(|h| split_head(h)).collect();
     for (k, (n, _)) in parsed.iter().enumerate() {
         if let Some(j) = parsed[..k].iter().position(|(m, _)| m == n) {
@@ -127,6 +123,81 @@ pub fn bank_rows(
         }
         None => 1.0,
     };
+    Ok((parsed, tcol, tscale))
+}
+
+/// One signal of a log in SI: the time stamps (s, strictly increasing) and
+/// the column named `column`, converted from its header unit; `dim` is the
+/// signal's dimension (a column without a unit is SI, and only for a
+/// dimensionless signal when the dimension is known).
+pub fn signal_si(
+    log: &Log,
+    path: &str,
+    column: &str,
+    dim: Option<Dim>,
+) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let (parsed, tcol, tscale) = header(log, path)?;
+    let Some(c) = parsed.iter().position(|(n, _)| n == column) else {
+        let names: Vec<String> = parsed
+            .iter()
+            .map(|(n, _)| n.escape_debug().to_string())
+            .collect();
+        return Err(format!(
+            "`{path}` has no column `{column}`; its columns are: {}",
+            names.join(", ")
+        ));
+    };
+    let scale = match (&parsed[c].1, dim) {
+        (Some(u), _) => {
+            let unit = parse_text(u).map_err(|e| format!("`{path}`, column `{column}`: {e}"))?;
+            if let Some(d) = dim.filter(|d| *d != unit.dim) {
+                return Err(format!(
+                    "`{path}`, column `{column}`: `[{}]` (dimension {}) is not a unit of the input (dimension {d})",
+                    u.escape_debug(),
+                    unit.dim
+                ));
+            }
+            unit.scale
+        }
+        (None, Some(d)) if d != Dim::NONE => {
+            return Err(format!(
+                "`{path}`, column `{column}` has no unit, the input is of dimension {d}\n  help: write the unit in the header, e.g. `{column} [V]`"
+            ))
+        }
+        (None, _) => 1.0,
+    };
+    let mut times = Vec::with_capacity(log.rows.len());
+    let mut values = Vec::with_capacity(log.rows.len());
+    for (k, r) in log.rows.iter().enumerate() {
+        let t = r[tcol] * tscale;
+        let v = r[c] * scale;
+        if !(t.is_finite() && v.is_finite()) {
+            return Err(format!(
+                "`{path}`, sample {}: a value is not a finite number",
+                k + 1
+            ));
+        }
+        if times.last().is_some_and(|&last| t <= last) {
+            return Err(format!(
+                "`{path}`, sample {}: time {t} s does not come after the previous sample\n  help: one row per sample, in time order",
+                k + 1
+            ));
+        }
+        times.push(t);
+        values.push(v);
+    }
+    Ok((times, values))
+}
+
+/// The bank's inputs from a log: each column matched by name, converted
+/// from the header's unit to the bank's declared one. Returns the times (s)
+/// and the rows in the bank's input order.
+pub fn bank_rows(
+    bank: &FilterBank,
+    log: &Log,
+    path: &str,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
+    let (parsed, tcol, tscale) = header(log, path)?;
     let mut map = Vec::new();
     for bi in bank.inputs() {
         let Some(c) = parsed.iter().position(|(n, _)| *n == bi.name) else {

@@ -241,3 +241,68 @@ fn validate_scores_simultaneous_faults_against_the_union_of_their_columns() {
     assert!(text.contains("f_q+f_h"), "{text}");
     assert!(text.contains("unknown combination"), "{text}");
 }
+
+/// `input q = recorded("cmd.csv");`: a scenario input from a CSV log (path
+/// relative to the model file, the column converted from its header unit),
+/// linear between samples. Metamorphic: the log of `0.1 + 0.05 sin(t)` in
+/// mm/s at 1 ms drives the plant as the expression itself does (to the
+/// interpolation error); a log that ends before the run, a missing column
+/// and a column in the wrong unit are refused at the statement.
+#[test]
+fn a_scenario_input_from_a_recorded_log() {
+    let d = scratch("recorded");
+    let mut log = String::from("t [s],q [mm/s]\n");
+    for k in 0..=12_000 {
+        let t = k as f64 * 1e-3;
+        log.push_str(&format!("{t},{}\n", 1e3 * (0.1 + 0.05 * t.sin())));
+    }
+    std::fs::write(d.join("cmd.csv"), &log).unwrap();
+    std::fs::write(d.join("short.csv"), "t [s],q [mm/s]\n0,100\n5,100\n").unwrap();
+    std::fs::write(d.join("volts.csv"), "t [s],q [V]\n0,1\n20,1\n").unwrap();
+    let extra = r#"
+scenario Expr for Pump {
+    extends Quiet;
+    input q = 0.1 [m/s] + 0.05 [m/s]*sin(t/1 [s]);
+}
+scenario Rec for Pump {
+    extends Quiet;
+    input q = recorded("cmd.csv");
+}
+scenario Short for Pump {
+    extends Quiet;
+    input q = recorded("short.csv");
+}
+scenario Column for Pump {
+    extends Quiet;
+    input q = recorded("cmd.csv", "q_cmd");
+}
+scenario Volts for Pump {
+    extends Quiet;
+    input q = recorded("volts.csv");
+}
+"#;
+    std::fs::write(d.join("pump.ema"), format!("{PUMP}{extra}")).unwrap();
+    let (he, re) = simulate(&d, "Expr");
+    let (hr, rr) = simulate(&d, "Rec");
+    let (ye, yr) = (col(&he, "clean.y"), col(&hr, "clean.y"));
+    assert_eq!(re.len(), rr.len());
+    let worst = re
+        .iter()
+        .zip(&rr)
+        .map(|(a, b)| (a[ye] - b[yr]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-7, "recorded vs expression: {worst}");
+    let moved = rr.iter().map(|r| (r[yr] - 0.2).abs()).fold(0.0, f64::max);
+    assert!(moved > 1e-2, "the input drove the plant: {moved}");
+    let m = d.join("pump.ema");
+    for (scenario, needle) in [
+        ("Short", "ends at 5 s, before the run's end at 12 s"),
+        ("Column", "has no column `q_cmd`"),
+        ("Volts", "is not a unit of the input"),
+    ] {
+        let (code, _, err) = run(&["simulate", m.to_str().unwrap(), "--scenario", scenario]);
+        assert_eq!(code, 1, "{scenario}: {err}");
+        assert!(err.contains(needle), "{scenario}: {err}");
+        assert!(err.contains("pump.ema:"), "{scenario}: not located: {err}");
+    }
+}

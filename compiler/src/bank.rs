@@ -360,6 +360,53 @@ pub struct Residual {
     pub threshold: f64,
     pub evidence: Vec<Evidence>,
     pub discretization_error: Option<DiscretizationError>,
+    /// Coefficients of `filter` at rounding level set to exactly 0
+    /// ([`round_negligible`]).
+    #[serde(default)]
+    pub rounded_to_zero: usize,
+}
+
+/// An entry of a filter matrix at most this times the largest entry of its
+/// matrix (`A`, `B`, `C` or `D`) is rounding residue: emitted as 0.
+pub const ROUND_TO_ZERO: f64 = 1e-12;
+
+/// The filter with its rounding residue set to 0 (each entry of `A`, `B`,
+/// `C`, `D` at most [`ROUND_TO_ZERO`] times its matrix's largest entry),
+/// kept only when the transfer matrix is the same to 1e-10 at test points
+/// off the poles; with the number of entries zeroed.
+pub fn round_negligible(q: &DescriptorSystem) -> (DescriptorSystem, usize) {
+    let mut r = q.clone();
+    let mut count = 0;
+    for m in [&mut r.a, &mut r.b, &mut r.c, &mut r.d] {
+        let top = (0..m.nrows())
+            .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
+            .fold(0.0f64, |a, (i, j)| a.max(m[(i, j)].abs()));
+        for i in 0..m.nrows() {
+            for j in 0..m.ncols() {
+                let x = m[(i, j)];
+                if x != 0.0 && x.abs() <= ROUND_TO_ZERO * top {
+                    m[(i, j)] = 0.0;
+                    count += 1;
+                }
+            }
+        }
+    }
+    if count == 0 {
+        return (r, 0);
+    }
+    let poles = crate::numerics::pencil::system_poles(q, &crate::numerics::Tolerances::default())
+        .finite_eigenvalues;
+    let same = crate::numerics::region::spiral_points_off_poles(&poles, q.ts)
+        .iter()
+        .all(|&z| match (r.eval(z), q.eval(z)) {
+            (Some(a), Some(b)) => crate::numerics::realization::columns_agree(&a, &b, 1e-10, 1e-14),
+            _ => false,
+        });
+    if same {
+        (r, count)
+    } else {
+        (q.clone(), 0)
+    }
 }
 
 /// Tool and input identification.
@@ -565,6 +612,7 @@ impl FilterBank {
                     f.row
                 )));
             }
+            let (filter, rounded_to_zero) = round_negligible(&filter);
             residuals.push(Residual {
                 name: format!("r{}", f.row),
                 signature: row.clone(),
@@ -578,6 +626,7 @@ impl FilterBank {
                 threshold: p.threshold(i),
                 evidence: f.checks.iter().map(Evidence::of).collect(),
                 discretization_error: derr,
+                rounded_to_zero,
             });
         }
         Ok(FilterBank(BankData {
@@ -1228,4 +1277,36 @@ pub fn row_starts(a: &[Vec<f64>]) -> Vec<usize> {
     a.iter()
         .map(|row| row.iter().position(|&x| x != 0.0).unwrap_or(row.len()))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn system(a: [[f64; 2]; 2], b: [f64; 2], c: [f64; 2]) -> DescriptorSystem {
+        DescriptorSystem::standard(
+            Mat::from_fn(2, 2, |i, j| a[i][j]),
+            Mat::from_fn(2, 1, |i, _| b[i]),
+            Mat::from_fn(1, 2, |_, j| c[j]),
+            Mat::zeros(1, 1),
+        )
+    }
+
+    /// Rounding residue is emitted as 0 when the transfer matrix does not
+    /// change; a small entry that matters (it meets a large one) is kept.
+    #[test]
+    fn rounding_residue_is_zeroed_only_where_it_changes_nothing() {
+        let q = system([[-1.0, 3e-15], [0.0, -2.0]], [1.0, 1.0], [1.0, 1.0]);
+        let (r, n) = round_negligible(&q);
+        assert_eq!(n, 1);
+        assert_eq!(r.a[(0, 1)], 0.0);
+        let z = crate::numerics::complex::C64::new(0.1, 1.0);
+        let (x, y) = (r.eval(z).unwrap()[0][0], q.eval(z).unwrap()[0][0]);
+        assert!((x - y).abs() <= 1e-12 * y.abs());
+        // B's 1e-13 entry carries the whole second mode through C's 1e13.
+        let q = system([[-1.0, 0.0], [0.0, -2.0]], [1.0, 1e-13], [1e-3, 1e13]);
+        let (r, n) = round_negligible(&q);
+        assert_eq!(n, 0);
+        assert_eq!(r.b[(1, 0)], 1e-13);
+    }
 }

@@ -210,6 +210,54 @@ impl ScenarioPlan {
     }
 }
 
+/// `input NAME = recorded("file.csv"[, "column"]);`, before the file is read.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RecordedInput {
+    pub input: String,
+    /// Index among the model's inputs.
+    pub index: usize,
+    /// The path as written (relative to the model file).
+    pub file: String,
+    pub column: String,
+    pub span: Span,
+}
+
+impl ScenarioPlan {
+    /// Resolve a recorded input from its log's time stamps and values (SI):
+    /// piecewise linear between samples; the log must cover the run.
+    pub fn resolve_recorded(
+        &mut self,
+        k: usize,
+        times: Vec<f64>,
+        values: Vec<f64>,
+    ) -> Result<(), String> {
+        let rec = self.recorded[k].clone();
+        let (Some(&t0), Some(&t1)) = (times.first(), times.last()) else {
+            return Err(format!("`{}` has no samples", rec.file));
+        };
+        if t0 > 0.0 {
+            return Err(format!(
+                "the log `{}` starts at {} s, after the run's start at 0 s",
+                rec.file,
+                crate::pipeline::fmt_num(t0)
+            ));
+        }
+        if t1 < self.duration {
+            return Err(format!(
+                "the log `{}` ends at {} s, before the run's end at {} s\n  help: a shorter `duration` (or `--duration`), or a longer log",
+                rec.file,
+                crate::pipeline::fmt_num(t1),
+                crate::pipeline::fmt_num(self.duration)
+            ));
+        }
+        self.recorded_until = Some(self.recorded_until.map_or(t1, |u: f64| u.min(t1)));
+        self.inputs.retain(|(n, _, _)| *n != rec.input);
+        self.inputs
+            .push((rec.input, rec.index, TimeFn::Table(times, values)));
+        Ok(())
+    }
+}
+
 /// The most on/off switches of an intermittent fault in one run.
 pub const MAX_INTERMITTENT_EDGES: usize = 100_000;
 
@@ -252,6 +300,11 @@ pub struct ScenarioPlan {
     pub initial: Vec<(usize, f64)>,
     /// Times where an input changes abruptly (the integrator stops there).
     pub breakpoints: Vec<f64>,
+    /// Inputs from CSV logs (`recorded(...)`), resolved by the front end
+    /// (which reads the files) into `inputs`: none may remain at run time.
+    pub recorded: Vec<RecordedInput>,
+    /// The end of the shortest recorded log (s): the run may not go beyond.
+    pub recorded_until: Option<f64>,
     /// Locate the zero crossings of the model's switching functions
     /// (`integrator ..., events = 0` turns it off).
     pub locate_events: bool,
@@ -753,6 +806,8 @@ pub fn lower_scenario(
         start: None,
         initial: vec![],
         breakpoints: vec![],
+        recorded: vec![],
+        recorded_until: None,
         locate_events: true,
     };
     let items = scenario_items(file, sc)?;
@@ -853,7 +908,39 @@ pub fn lower_scenario(
                     let (f, d) = time_fn(e, &mut plan.breakpoints)?;
                     check_dim(d, m.inputs[i].signal.dim, e.span, &n)?;
                     plan.inputs.retain(|(k, _, _)| *k != n);
+                    plan.recorded.retain(|r| r.input != n);
                     plan.inputs.push((n, i, f));
+                }
+                ScenarioItemKind::InputRecorded(p, file, column, at) => {
+                    let n = p.dotted();
+                    let Some(i) = input_index(&n) else {
+                        let names: Vec<&str> =
+                            m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
+                        return Err(not_one_of(p.span, &n, ("an", "input"), &m.name, &names));
+                    };
+                    if m.inputs[i].role == Role::Fault {
+                        return Err(bad(
+                            p.span,
+                            format!("`{n}` is a fault"),
+                            "inject faults with `fault NAME = bias(...) at T;`",
+                        ));
+                    }
+                    if file.trim().is_empty() {
+                        return Err(bad(
+                            *at,
+                            "the log's file name is empty",
+                            "e.g. `recorded(\"logs/run.csv\")`",
+                        ));
+                    }
+                    plan.inputs.retain(|(k, _, _)| *k != n);
+                    plan.recorded.retain(|r| r.input != n);
+                    plan.recorded.push(RecordedInput {
+                        input: n.clone(),
+                        index: i,
+                        file: file.clone(),
+                        column: column.clone().unwrap_or(n),
+                        span: *at,
+                    });
                 }
                 ScenarioItemKind::Fault {
                     target,
@@ -1230,7 +1317,9 @@ fn scenario_items(
         let mut seen: Vec<(String, Span)> = Vec::new();
         for i in &s.items {
             let key = match &i.kind {
-                ScenarioItemKind::Input(p, _) => p.dotted(),
+                ScenarioItemKind::Input(p, _) | ScenarioItemKind::InputRecorded(p, ..) => {
+                    p.dotted()
+                }
                 ScenarioItemKind::Fault { target, .. } => target.dotted(),
                 ScenarioItemKind::Extends(_) => "extends".to_string(),
                 ScenarioItemKind::Initial(p, _) => format!("initial {}", p.dotted()),

@@ -393,6 +393,10 @@ pub enum ScenarioItemKind {
     Integrator(Ident, Vec<(Ident, Expr)>),
     /// `input NAME = expr;` (an expression of the time `t`).
     Input(Path, Expr),
+    /// `input NAME = recorded("file.csv"[, "column"]);`: from a CSV log
+    /// (the path as written, relative to the model file; the column, by
+    /// default the input's name; the span of the call).
+    InputRecorded(Path, String, Option<String>, Span),
     /// `fault NAME = kind(args) at T;`
     Fault {
         target: Path,

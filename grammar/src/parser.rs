@@ -851,7 +851,23 @@ fn scenario_item(p: Pair<Rule>) -> ScenarioItem {
                 })
                 .collect(),
         ),
-        Rule::scn_input => ScenarioItemKind::Input(path_of(&inner[0]), first_expr(&inner)),
+        Rule::scn_input => match inner.iter().find(|c| c.as_rule() == Rule::scn_recorded) {
+            Some(rec) => {
+                let docs: Vec<String> = rec
+                    .clone()
+                    .into_inner()
+                    .filter(|c| c.as_rule() == Rule::doc)
+                    .map(doc_of)
+                    .collect();
+                ScenarioItemKind::InputRecorded(
+                    path_of(&inner[0]),
+                    docs[0].clone(),
+                    docs.get(1).cloned(),
+                    span(rec),
+                )
+            }
+            None => ScenarioItemKind::Input(path_of(&inner[0]), first_expr(&inner)),
+        },
         Rule::scn_fault => {
             let exprs: Vec<Expr> = inner
                 .iter()

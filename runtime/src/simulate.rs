@@ -499,6 +499,12 @@ pub fn run(
     seed: u64,
 ) -> Result<Run, String> {
     Budget::of(m, plan, bank)?;
+    if let Some(r) = plan.recorded.first() {
+        return Err(format!(
+            "input `{}`: its log `{}` was not read (the front end resolves recorded inputs)",
+            r.input, r.file
+        ));
+    }
     let mut rng = Rng::new(seed);
     let ts = bank
         .and_then(|b| b.sample_time())

@@ -195,6 +195,8 @@ struct ResidualCtx {
 #[derive(Serialize)]
 struct Ctx {
     tool: &'static str,
+    /// What was rounded to zero (empty when nothing was).
+    rounded: String,
     input_units: &'static str,
     schema: &'static str,
     version: String,
@@ -458,6 +460,17 @@ fn context(
     };
     Ok(Ctx {
         tool: "fdic",
+        rounded: {
+            let n: usize = bank.residuals().iter().map(|r| r.rounded_to_zero).sum();
+            if n == 0 {
+                String::new()
+            } else {
+                format!(
+                    "{n} coefficient(s) at rounding level (at most {:e} of their matrix's largest) are emitted as 0; the transfer matrices are unchanged to 1e-10.",
+                    crate::bank::ROUND_TO_ZERO
+                )
+            }
+        },
         schema: crate::bank::BANK_SCHEMA,
         version: names::comment(&bank.provenance().version),
         source_hash: names::comment(&bank.provenance().source_hash),
