@@ -813,6 +813,22 @@ pub fn lower_scenario(
     let items = scenario_items(file, sc)?;
     let signals = signal_names(m);
     let input_index = |n: &str| m.inputs.iter().position(|i| i.signal.name == n);
+    // An input a scenario may set (`input NAME = ...;`): not a fault.
+    let settable_input = |p: &fdic_grammar::ast::Path| -> Result<(String, usize), Diagnostic> {
+        let n = p.dotted();
+        let Some(i) = input_index(&n) else {
+            let names: Vec<&str> = m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
+            return Err(not_one_of(p.span, &n, ("an", "input"), &m.name, &names));
+        };
+        if m.inputs[i].role == Role::Fault {
+            return Err(bad(
+                p.span,
+                format!("`{n}` is a fault"),
+                "inject faults with `fault NAME = bias(...) at T;`",
+            ));
+        }
+        Ok((n, i))
+    };
     let mut has_duration = false;
     for item in &items {
         let r: Result<(), Diagnostic> = (|| {
@@ -892,19 +908,7 @@ pub fn lower_scenario(
                     };
                 }
                 ScenarioItemKind::Input(p, e) => {
-                    let n = p.dotted();
-                    let Some(i) = input_index(&n) else {
-                        let names: Vec<&str> =
-                            m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
-                        return Err(not_one_of(p.span, &n, ("an", "input"), &m.name, &names));
-                    };
-                    if m.inputs[i].role == Role::Fault {
-                        return Err(bad(
-                            p.span,
-                            format!("`{n}` is a fault"),
-                            "inject faults with `fault NAME = bias(...) at T;`",
-                        ));
-                    }
+                    let (n, i) = settable_input(p)?;
                     let (f, d) = time_fn(e, &mut plan.breakpoints)?;
                     check_dim(d, m.inputs[i].signal.dim, e.span, &n)?;
                     plan.inputs.retain(|(k, _, _)| *k != n);
@@ -912,19 +916,7 @@ pub fn lower_scenario(
                     plan.inputs.push((n, i, f));
                 }
                 ScenarioItemKind::InputRecorded(p, file, column, at) => {
-                    let n = p.dotted();
-                    let Some(i) = input_index(&n) else {
-                        let names: Vec<&str> =
-                            m.inputs.iter().map(|i| i.signal.name.as_str()).collect();
-                        return Err(not_one_of(p.span, &n, ("an", "input"), &m.name, &names));
-                    };
-                    if m.inputs[i].role == Role::Fault {
-                        return Err(bad(
-                            p.span,
-                            format!("`{n}` is a fault"),
-                            "inject faults with `fault NAME = bias(...) at T;`",
-                        ));
-                    }
+                    let (n, i) = settable_input(p)?;
                     if file.trim().is_empty() {
                         return Err(bad(
                             *at,
