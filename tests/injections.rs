@@ -45,6 +45,10 @@ scenario Flicker for Pump "an intermittent pump fault" {
     extends Quiet;
     fault f_q = intermittent(0.05 [m/s], 2 [s], 0.25) at 1 [s];
 }
+scenario Fast for Pump "an intermittent fault with a period that does not divide evenly" {
+    extends Quiet;
+    fault f_q = intermittent(0.05 [m/s], 0.3 [s], 0.5) at 1 [s];
+}
 scenario Both for Pump "pump and level sensor at once" {
     extends Quiet;
     fault f_q = bias(0.05 [m/s]) at 1 [s];
@@ -187,6 +191,25 @@ fn an_intermittent_fault_is_on_for_its_duty_cycle_of_every_period() {
             r[t],
             r[y]
         );
+    }
+}
+
+/// A period of 0.3 s: the edges `1 + 0.3 k` do not divide back exactly;
+/// on for 150 ms of every 300 ms from 1 s, at every 1 ms sample (integer
+/// arithmetic in milliseconds as the oracle).
+#[test]
+fn an_intermittent_fault_with_an_inexact_period_switches_on_time() {
+    let d = scratch("fast");
+    let (head, rows) = simulate(&d, "Fast");
+    let (t, f) = (col(&head, "t"), col(&head, "f_q"));
+    for r in &rows {
+        let ms = (r[t] * 1000.0).round() as i64;
+        let want = if ms >= 1000 && (ms - 1000) % 300 < 150 {
+            0.05
+        } else {
+            0.0
+        };
+        assert!((r[f] - want).abs() < 1e-12, "t = {} ms: f_q = {}", ms, r[f]);
     }
 }
 

@@ -205,8 +205,11 @@ impl ScenarioPlan {
 
     /// Whether intermittent fault `f` is on at `t` (at or after its onset).
     pub fn intermittent_on(onset: f64, period: f64, duty: f64, t: f64) -> bool {
-        let phase = ((t - onset) / period).fract();
-        t >= onset && phase < duty - 1e-12
+        // The phase within the period, robust to the rounding of the edges
+        // (`onset + k·period` divided back may land just below k).
+        let x = (t - onset) / period;
+        let k = (x + 1e-9).floor();
+        t >= onset - 1e-12 * onset.abs().max(1.0) && x - k < duty - 1e-9
     }
 }
 
