@@ -980,14 +980,7 @@ pub fn synthesize(
                     .chain(&r.known)
                     .map(|n| r.scale_of(n))
                     .collect();
-                for (j, &c) in sc.iter().enumerate().take(g.b.ncols()) {
-                    for i in 0..g.b.nrows() {
-                        g.b[(i, j)] *= c;
-                    }
-                    for i in 0..g.d.nrows() {
-                        g.d[(i, j)] *= c;
-                    }
-                }
+                fdic_compiler::pipeline::scale_input_columns(&mut g, &sc);
             }
             Some(g)
         });

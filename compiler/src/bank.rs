@@ -461,16 +461,12 @@ impl FilterBank {
     pub fn with_si_inputs(&self) -> FilterBank {
         let mut b = self.clone();
         for i in &mut b.0.inputs {
-            let si = i.unit.as_deref().and_then(|u| {
-                let unit = crate::units::parse_text(u).ok()?;
-                Some(if i.scale == 1.0 {
-                    u.to_string()
-                } else if unit.dim.is_none() && ["deg", "rev"].iter().any(|a| u.contains(a)) {
-                    "rad".to_string()
-                } else {
-                    unit.dim.to_string()
-                })
-            });
+            let dim = i
+                .unit
+                .as_deref()
+                .and_then(|u| crate::units::parse_text(u).ok())
+                .map(|u| u.dim);
+            let si = crate::units::si_text(i.unit.as_deref(), i.scale, dim);
             i.offset *= i.scale;
             i.scale = 1.0;
             i.unit = si;

@@ -297,6 +297,19 @@ pub struct Isolability {
     pub gains: Vec<Vec<f64>>,
 }
 
+/// `g · diag(sc)`: input column `j` of `B` and `D` times `sc[j]` (a system
+/// reading values in units `sc[j]` times its own).
+pub fn scale_input_columns(g: &mut DescriptorSystem, sc: &[f64]) {
+    for (j, &k) in sc.iter().enumerate().take(g.b.ncols()) {
+        for i in 0..g.b.nrows() {
+            g.b[(i, j)] *= k;
+        }
+        for i in 0..g.d.nrows() {
+            g.d[(i, j)] *= k;
+        }
+    }
+}
+
 impl AnalysisReport {
     /// SI value of one declared unit of signal `name` (1 when unknown).
     pub fn scale_of(&self, name: &str) -> f64 {
@@ -317,16 +330,6 @@ impl AnalysisReport {
         }
         self.declared_units = true;
         let fscale: Vec<f64> = self.faults.iter().map(|f| self.scale_of(f)).collect();
-        let scale_inputs = |g: &mut DescriptorSystem, sc: &[f64]| {
-            for (j, &k) in sc.iter().enumerate().take(g.b.ncols()) {
-                for i in 0..g.b.nrows() {
-                    g.b[(i, j)] *= k;
-                }
-                for i in 0..g.d.nrows() {
-                    g.d[(i, j)] *= k;
-                }
-            }
-        };
         let qscale: Vec<f64> = self
             .measured
             .iter()
@@ -343,11 +346,11 @@ impl AnalysisReport {
                 g.iter_mut().zip(&fscale).for_each(|(x, k)| *x *= k);
             }
             if let Some(q) = &mut f.q {
-                scale_inputs(q, &qscale);
+                scale_input_columns(q, &qscale);
             }
             if let Some(r) = &mut f.r {
                 let sc: Vec<f64> = r.input_names.iter().map(|n| scale_of(n)).collect();
-                scale_inputs(r, &sc);
+                scale_input_columns(r, &sc);
             }
         }
         if let Some(iso) = &mut self.isolability {
@@ -439,19 +442,7 @@ impl SignalUnit {
         SignalUnit {
             name: s.name.clone(),
             declared: s.unit.clone(),
-            // A declared unit of scale 1 is already SI (`rad/s`, `N*m`);
-            // otherwise the dimension's SI form (an angle in `deg` is `rad`).
-            si: match (&s.unit, s.dim) {
-                (Some(u), _) if s.scale == 1.0 => Some(u.clone()),
-                (Some(u), Some(d))
-                    if d.is_none() && ["deg", "rev", "rpm"].iter().any(|a| u.contains(a)) =>
-                {
-                    Some(if u.contains("rpm") { "rad/s" } else { "rad" }.to_string())
-                }
-                (_, Some(d)) => Some(d.to_string()),
-                (None, None) => None,
-                (Some(_), None) => None,
-            },
+            si: crate::units::si_text(s.unit.as_deref(), s.scale, s.dim),
             scale: s.scale,
         }
     }

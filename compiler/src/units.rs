@@ -169,6 +169,21 @@ const PREFIXES: &[(&str, f64)] = &[
     ("p", 1e-12),
 ];
 
+/// The SI unit a signal declared in `declared` (SI value of one declared
+/// unit `scale`, dimension `dim`) is measured in: the declared unit itself
+/// when its scale is 1 (`rad/s`, `N*m`), `rad` for an angle in `deg` or
+/// `rev`, else the dimension's SI form; `None` when the dimension is unknown.
+pub fn si_text(declared: Option<&str>, scale: f64, dim: Option<Dim>) -> Option<String> {
+    match (declared, dim) {
+        (Some(u), _) if scale == 1.0 => Some(u.to_string()),
+        (Some(u), Some(d)) if d.is_none() && ["deg", "rev"].iter().any(|a| u.contains(a)) => {
+            Some("rad".to_string())
+        }
+        (_, Some(d)) => Some(d.to_string()),
+        (_, None) => None,
+    }
+}
+
 /// Resolve one unit symbol, with an optional SI prefix (`mm`, `kN`, `mH`, `uF`).
 pub fn lookup_symbol(sym: &str) -> Option<Unit> {
     let table = named_units();

@@ -145,19 +145,8 @@ fn row(
     }
     // The pivot: the entry of largest size at two probe points.
     let probes = [C64::new(0.0, 1.234_567), C64::new(0.765_432, 0.0)];
-    let size: Vec<f64> = (0..mf)
-        .map(|j| {
-            probes
-                .iter()
-                .filter_map(|&z| m.eval(z))
-                .map(|v| v[0][j].abs())
-                .fold(0.0, f64::max)
-        })
-        .collect();
-    let p = (0..mf)
-        .max_by(|&x, &y| size[x].total_cmp(&size[y]))
-        .filter(|&j| size[j] > 0.0 && size[j].is_finite())
-        .ok_or_else(|| NumError::Undefined("the reference row is zero".into()))?;
+    let (p, _) =
+        pivot(m, &probes).ok_or_else(|| NumError::Undefined("the reference row is zero".into()))?;
     // The augmented plant: [u, d, d', f_p, w, a] through the prefilter.
     let pre_f = direction_prefilter(m, p);
     let (nu, nd, nw, na) = (u.len(), d.len(), w.len(), a.len());
@@ -228,7 +217,7 @@ fn row(
     flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
     flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
     // M = 1 when an exact stable proper solution exists.
-    let unit = match unit_factor(sys, &flt, m, opts)? {
+    let unit = match unit_factor(sys, &ge_fw, &flt, m, opts)? {
         Ok(f1) => {
             flt = f1;
             Ok(())
@@ -285,6 +274,24 @@ fn row(
     Ok(flt)
 }
 
+/// The pivot of a reference row `m` (`1 × mf`): the entry of largest size
+/// over the probe points, with every entry's size; `None` for a zero row.
+fn pivot(m: &DescriptorSystem, probes: &[C64]) -> Option<(usize, Vec<f64>)> {
+    let size: Vec<f64> = (0..m.ninputs())
+        .map(|j| {
+            probes
+                .iter()
+                .filter_map(|&z| m.eval(z))
+                .map(|v| v[0][j].abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    (0..size.len())
+        .max_by(|&x, &y| size[x].total_cmp(&size[y]))
+        .filter(|&j| size[j] > 0.0 && size[j].is_finite())
+        .map(|p| (p, size))
+}
+
 /// Exact matching with `M = 1` (Varga's EMMP as posed): given a filter with
 /// `R_f = m(s) M_r` (`m` scalar), the filter `Q₁ = m⁻¹ Q` has `R_f = M_r`
 /// exactly. `m = R_f,p / M_r,p` on the pivot `p` (the reference's largest
@@ -294,9 +301,11 @@ fn row(
 /// `R_f,p` is biproper, `Q₁` is proper with every pole in the stability
 /// region (`stability_degree`, else `stability_margin`, else stable), is
 /// no larger than `Q`, and decouples and matches at test points; otherwise
-/// `Ok(None)` with the reason (the filter keeps its factor `m`).
+/// `Ok(Err(reason))` (the filter keeps its factor `m`). `ge_fw`:
+/// the plant's fault and noise channels ([`fault_noise_channels`]).
 pub fn unit_factor(
     sys: &DescriptorSystem,
+    ge_fw: &DescriptorSystem,
     flt: &Filter,
     reference: &DescriptorSystem,
     opts: &FdiOptions,
@@ -307,19 +316,7 @@ pub fn unit_factor(
         return Ok(Err("the specification places the poles".into()));
     }
     let probes = crate::numerics::region::spiral_points_off_poles(&flt.poles, sys.ts);
-    let size: Vec<f64> = (0..mf)
-        .map(|j| {
-            probes
-                .iter()
-                .filter_map(|&z| reference.eval(z))
-                .map(|v| v[0][j].abs())
-                .fold(0.0, f64::max)
-        })
-        .collect();
-    let Some(p) = (0..mf)
-        .max_by(|&x, &y| size[x].total_cmp(&size[y]))
-        .filter(|&j| size[j] > 0.0 && size[j].is_finite())
-    else {
+    let Some((p, size)) = pivot(reference, &probes) else {
         return Ok(Err("the reference row is zero".into()));
     };
     // Already R_f = M_r (to 1e-8 of the reference's size): M = 1 as is.
@@ -394,8 +391,7 @@ pub fn unit_factor(
             crate::pipeline::fmt_pole_short(*z)
         )));
     }
-    let ge_fw = fault_noise_channels(sys, opts);
-    let r1 = super::internal::internal_form(&ge_fw, &q1, opts)?;
+    let r1 = super::internal::internal_form(ge_fw, &q1, opts)?;
     // R_f = M_r at test points.
     let at = crate::numerics::region::spiral_points_off_poles(&poles, sys.ts);
     if let Err(why) = matches(&r1, &at) {

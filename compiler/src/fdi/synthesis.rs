@@ -913,7 +913,7 @@ pub fn emmsyn(
                 faer::Mat::from_fn(1, f.len(), |_, j| original[j]),
             );
             reference.ts = sys.ts;
-            let unit = super::dynamic_matching::unit_factor(sys, &flt, &reference, opts)?;
+            let unit = super::dynamic_matching::unit_factor(sys, &ge_fw, &flt, &reference, opts)?;
             let unit = match unit {
                 Ok(f1) => {
                     flt = f1;
