@@ -241,7 +241,15 @@ pub fn points(
     opts: &FdiOptions,
     k: usize,
 ) -> Result<(Vec<f64>, super::least_order::RowAnalysis), NumError> {
-    let an = super::least_order::search(pb, opts, super::least_order::Until::Order(k))?;
+    // (Anywhere off the plant's poles: the filter gets the combination's own
+    // poles, so the points need not lie in the stability region, and there
+    // they could meet those poles.)
+    let free = FdiOptions {
+        sdeg: None,
+        smarg: None,
+        ..opts.clone()
+    };
+    let an = super::least_order::search(pb, &free, super::least_order::Until::Order(k))?;
     let mut pts = an.points.clone();
     if pts.len() < k {
         return Err(NumError::IllConditioned(format!(

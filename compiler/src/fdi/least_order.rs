@@ -163,6 +163,90 @@ struct Search<'a> {
     next: usize,
     rtol: f64,
     eq_pieces: Vec<crate::numerics::annihilator::Piece>,
+    /// Where points outside the required stability region go.
+    slots: Option<RegionSlots>,
+}
+
+/// Design points inside the stability region the filter must meet: a
+/// point of the sequence outside it (slower than the stability degree) is
+/// replaced by the next free slot — first the degree itself (a one-pole
+/// filter's pole is the degree, as in Varga's designs), then `ω₀·1.3^j`,
+/// `j ≥ 1` (`ω₀` the frequency of the degree) — skipping slots within 5%
+/// of a point already taken; a point of the sequence that close to a taken
+/// one takes a slot too (nearly equal points make the partial fractions of
+/// an element cancel). When the degree itself is refused (a pole or zero
+/// of the plant sits there), the point `0.97·ω₀` just outside the region
+/// stands for it: the filter gets the degree in its place
+/// ([`super::synthesis::target_poles`]), a move by the factor
+/// `(λ − μ)/(λ − p)`, within 3% of 1.
+///
+/// Why: the points are the filter's poles. Points moved to the degree
+/// after the search multiply the filter by `Φ = Π (λ − μᵢ)/(λ − pᵢ)`, whose
+/// gain at low frequency is `Π |μᵢ/pᵢ|` — 3e-8 for six points of 0.04…4
+/// rad/s moved to −5: the element chosen for its fault gains is not the
+/// filter emitted, and a filter whose DC gain is 1e-11 of its
+/// high-frequency gain keeps the decoupling of an integrator only to 1e-6
+/// (two order-9 rows of a 22-state flight model were rejected so). With the
+/// points in the region the element is the filter.
+#[derive(Clone, Debug)]
+struct RegionSlots {
+    region: crate::numerics::region::Region,
+    /// The degree (where the filter's slowest pole may sit) and its frequency.
+    degree: f64,
+    w0: f64,
+    /// The next slot: −1 the degree, 0 its stand-in, `j ≥ 1` the others.
+    next: i32,
+    /// Whether a point outside the region may stand for the degree (only
+    /// when the degree is the stability degree the poles are moved to).
+    stand_in: bool,
+    ts: Option<f64>,
+}
+
+impl RegionSlots {
+    fn new(opts: &FdiOptions, ts: Option<f64>) -> Option<RegionSlots> {
+        use crate::numerics::region::{pole_frequency, Region};
+        let margin = opts.sdeg.or(opts.smarg)?;
+        let region = Region::new(ts.is_some(), Some(margin));
+        let w0 = pole_frequency(C64::real(margin), ts);
+        (w0.is_finite() && w0 > 0.0).then_some(RegionSlots {
+            region,
+            degree: margin,
+            w0,
+            next: -1,
+            stand_in: opts.sdeg.is_some(),
+            ts,
+        })
+    }
+    fn place(&mut self, mu: f64, taken: &[f64]) -> f64 {
+        let near = |x: f64| {
+            taken
+                .iter()
+                .any(|&t| (t - x).abs() <= 0.05 * t.abs().max(x.abs()))
+        };
+        // The degree was offered and refused: its stand-in next, whatever
+        // the sequence offers.
+        if self.next == 0 {
+            self.next = 1;
+            if !taken.contains(&self.degree) {
+                let w = if self.stand_in { 0.97 } else { 1.03 } * self.w0;
+                return stable_point(w, self.ts);
+            }
+        }
+        if self.region.contains(C64::real(mu), 0.0) && !near(mu) {
+            return mu;
+        }
+        loop {
+            let j = self.next;
+            self.next += 1;
+            let cand = match j {
+                -1 => self.degree,
+                _ => stable_point(self.w0 * 1.3f64.powi(j), self.ts),
+            };
+            if !near(cand) || self.next > 64 {
+                return cand;
+            }
+        }
+    }
 }
 
 impl<'a> Search<'a> {
@@ -193,7 +277,10 @@ impl<'a> Search<'a> {
             // sits near the slow end (it is a one-pole filter's default pole).
             let v = (vdc(self.next) + 0.618_033_988_749_895).fract();
             let w = (a + (b - a) * v).exp();
-            let mu = stable_point(w, self.pb.ts);
+            let mu = match self.slots.as_mut() {
+                Some(slots) => slots.place(stable_point(w, self.pb.ts), &self.poles),
+                None => stable_point(w, self.pb.ts),
+            };
             // The resolvent conditions need μ away from the poles and zeros
             // of the minimal realization: such a point is skipped.
             let pd = match (&self.head, &self.pb.g_min) {
@@ -901,6 +988,7 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         next: 0,
         rtol,
         eq_pieces,
+        slots: RegionSlots::new(opts, pb.ts),
     };
     let extra: usize = pieces.iter().map(|p| p.a.nrows()).sum();
     let kmax = match until {
