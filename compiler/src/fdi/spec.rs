@@ -266,7 +266,7 @@ struct FaultView {
 
 /// A key for a model and options: FNV-1a over the matrices' bits, the
 /// sample time, the input groups and the options as serialized.
-fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
+pub(crate) fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
     let mut h = crate::fnv::Fnv1a::default();
     let mut eat = |x: u64| h.u64(x);
     let mat = |m: &faer::Mat<f64>, eat: &mut dyn FnMut(u64)| {

@@ -101,10 +101,67 @@ pub fn analyze_row(
     opts: &FdiOptions,
     until: Until,
 ) -> Result<(RowProblem, RowAnalysis), NumError> {
+    let key = match until {
+        Until::Order(_) => None,
+        _ => {
+            let mut h = crate::fnv::Fnv1a::default();
+            h.u64(super::spec::view_key(sys, opts));
+            for &b in row {
+                h.u64(u64::from(b));
+            }
+            Some(h.finish())
+        }
+    };
+    if let Some(hit) = key.and_then(|k| row_memo::get(k, until)) {
+        return Ok(hit);
+    }
     let m = row_model(sys, row).ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
     let pb = RowProblem::new(&m, opts)?;
     let an = search(&pb, opts, until)?;
+    if let Some(k) = key {
+        row_memo::put(k, until, &pb, &an);
+    }
     Ok((pb, an))
+}
+
+/// The analyses of rows already made in this thread, by model, options and
+/// row: a specification's feasibility check (`fdichkspec`, every index),
+/// its synthesis (the least order) and the explanation of an infeasible row
+/// ask for the same rows; the search runs once. An analysis to every index
+/// serves a request for the least order (the design is the least order's
+/// either way); one that stopped at the least order serves only that.
+mod row_memo {
+    use super::{RowAnalysis, RowProblem, Until};
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    type Entry = (u64, bool, Rc<(RowProblem, RowAnalysis)>);
+    /// The most analyses kept (a bank's rows and their neighbours).
+    const CAPACITY: usize = 64;
+    thread_local! {
+        static ROWS: RefCell<Vec<Entry>> = const { RefCell::new(Vec::new()) };
+    }
+
+    pub(super) fn get(key: u64, until: Until) -> Option<(RowProblem, RowAnalysis)> {
+        ROWS.with(|c| {
+            c.borrow()
+                .iter()
+                .find(|(k, all, _)| *k == key && (*all || until == Until::LeastOrder))
+                .map(|(_, _, v)| (v.0.clone(), v.1.clone()))
+        })
+    }
+
+    pub(super) fn put(key: u64, until: Until, pb: &RowProblem, an: &RowAnalysis) {
+        let all = until == Until::AllIndices;
+        ROWS.with(|c| {
+            let mut c = c.borrow_mut();
+            c.retain(|(k, a, _)| !(*k == key && (*a || !all)));
+            if c.len() >= CAPACITY {
+                c.remove(0);
+            }
+            c.push((key, all, Rc::new((pb.clone(), an.clone()))));
+        });
+    }
 }
 
 /// The poles a filter of order `k` gets: the requested ones first (a
