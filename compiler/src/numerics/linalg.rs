@@ -96,6 +96,17 @@ pub fn left_svd(m: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
     // converge, nalgebra's (another implementation of Golub–Kahan); a
     // matrix with a non-finite entry has no SVD (an invariant of the callers).
     let (scale, scaled) = power_of_two_scaled(m);
+    // A wide matrix (r ≤ c): the thin SVD has the whole U and every
+    // singular value, without the c × c right factor (a sampled annihilator
+    // system of 320 × 2000 spent most of its time on that V).
+    if r <= m.ncols() {
+        if let Ok(svd) = scaled.as_ref().thin_svd() {
+            let u = svd.U().to_owned();
+            let s = svd.S().column_vector();
+            let sv: Vec<f64> = (0..s.nrows()).map(|i| s[i] * scale).collect();
+            return (u, sv);
+        }
+    }
     if let Ok(svd) = scaled.as_ref().svd() {
         let u = svd.U().to_owned();
         let s = svd.S().column_vector();
