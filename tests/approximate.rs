@@ -225,7 +225,9 @@ fn ex5_14_dynamic_reference_meets_the_pointwise_bound() {
 /// HDesign preserves the achieved gap of 3"), which is the most any
 /// combination gets: f1 is seen only with the noise, through
 /// `(s+1)/(s+2)` against `1/(s+2)`, a ratio of 3 at the placed pole. The
-/// canonical combination of the least-order search gets less.
+/// canonical combination of the least-order search gets no more (since its
+/// design point lies in the stability region it reaches the same 3; it got
+/// 2.04 when the point was moved there after the search).
 #[test]
 fn ex5_6c_combination_chosen_for_the_gap() {
     let r = run("Ex5_6c");
@@ -233,7 +235,12 @@ fn ex5_6c_combination_chosen_for_the_gap() {
     assert_eq!(r[0].poles.len(), 1);
     assert!(close(real_poles(&r[0])[0], -3.0, 1e-9));
     let c = run("Ex5_6cCanonical");
-    assert!(c[0].gap < r[0].gap, "{} vs {}", c[0].gap, r[0].gap);
+    assert!(
+        c[0].gap <= r[0].gap * (1.0 + 1e-9),
+        "{} vs {}",
+        c[0].gap,
+        r[0].gap
+    );
 }
 
 /// The other remedies of non-standard problems (Varga's `nonstd` 2–5,
@@ -674,4 +681,36 @@ fn case9_errors_are_above_the_independent_infima() {
             );
         }
     }
+}
+
+/// A noise channel through an integrator (`w` enters `y1` as `1/s`):
+/// approximate synthesis needs a stable `R_w`, so the filter cancels the
+/// integrator (a constraint of the least-order search). Checked from the
+/// emitted `Q` and the plant on a grid from 1e-3 rad/s: `|R_w|` stays
+/// bounded with peak 1 (the integrator cancelled), the reported gap is the
+/// least fault peak so measured, and the isolation row that decouples the
+/// noise has an infinite gap.
+#[test]
+fn integrating_noise_channel_is_cancelled() {
+    let r = run("NoiseIntegratorGap");
+    assert!(
+        close(r[0].noise_range.0, 1.0, 1e-6),
+        "{:?}",
+        r[0].noise_range
+    );
+    assert!(r[0].gap.is_finite() && r[0].gap > 0.0);
+    assert!(
+        close(r[0].gap, r[0].fault_peak, 1e-3),
+        "{} {}",
+        r[0].gap,
+        r[0].fault_peak
+    );
+    assert!(real_poles(&r[0]).iter().all(|&p| p <= -2.0 + 1e-9));
+    let r = run("NoiseIntegratorIso");
+    assert!(
+        close(r[0].noise_range.0, 1.0, 1e-6),
+        "{:?}",
+        r[0].noise_range
+    );
+    assert!(r[1].gap.is_infinite(), "{}", r[1].gap);
 }

@@ -344,6 +344,26 @@ pub fn least_order(
             );
         }
     }
+    // Approximate synthesis makes the filter cancel the noise channel's
+    // poles outside the stability region (R_w must be stable): a constraint
+    // the oracle does not impose either.
+    let w = super::group_ranges(&sys.groups)[3].clone();
+    if opts.approximate && !w.is_empty() {
+        let gw = super::select_inputs(
+            sys,
+            &w.collect::<Vec<_>>(),
+            crate::numerics::InputGroups::default(),
+        );
+        let gw = crate::numerics::gminreal(&gw, &opts.tol).unwrap_or(gw);
+        let region = crate::numerics::region::Region::new(sys.ts.is_some(), opts.smarg);
+        let poles = crate::numerics::pencil::system_poles(&gw, &opts.tol).finite_eigenvalues;
+        if poles.iter().any(|&z| !region.contains(z, 0.0)) {
+            best.conclusive = false;
+            best.outside = Some(
+                "approximate synthesis with noise-channel poles outside the stability region (the cancellation it asks for is not imposed by the oracle)".into(),
+            );
+        }
+    }
     best
 }
 

@@ -430,7 +430,7 @@ impl RowProblem {
     /// to detect; noise and aux are ignored here.
     pub fn new(model: &DescriptorSystem, opts: &FdiOptions) -> Result<RowProblem, NumError> {
         let sys = gss2ss(model, &opts.tol).unwrap_or_else(|_| model.clone());
-        let [u, d, f, _, _] = group_ranges(&sys.groups);
+        let [u, d, f, w, _] = group_ranges(&sys.groups);
         let cols: Vec<usize> = u.clone().chain(d.clone()).chain(f.clone()).collect();
         let ext = extended(&select_inputs(
             &sys,
@@ -557,6 +557,42 @@ impl RowProblem {
             let pieces = sd.pieces.clone();
             (Some(sd), pieces)
         };
+        // Approximate synthesis needs a stable noise response `R_w = Q [G_w; 0]`
+        // (its co-outer factor is inverted): the noise channel's poles outside
+        // the stability region (an integrator the noise drives, a pole on the
+        // imaginary axis, or beyond an explicit margin) are cancelled by the
+        // filter as the fault channels' are — constraint pieces, which may
+        // raise the order.
+        let mut pieces = pieces;
+        if opts.approximate && !w.is_empty() {
+            // `[G_w; 0]` over `[y; u]` (the controls' rows zero).
+            let uw = extended(&select_inputs(
+                &sys,
+                &u.clone().chain(w.clone()).collect::<Vec<_>>(),
+                InputGroups {
+                    controls: u.len(),
+                    noise: w.len(),
+                    ..Default::default()
+                },
+            ));
+            let gw = scaled(
+                &select_inputs(
+                    &uw,
+                    &(u.len()..u.len() + w.len()).collect::<Vec<_>>(),
+                    InputGroups {
+                        noise: w.len(),
+                        ..Default::default()
+                    },
+                ),
+                &out_scale,
+                &vec![1.0; w.len()],
+            );
+            let stable = crate::numerics::region::Region::new(sys.ts.is_some(), None);
+            let outside = |z: C64| beyond(z) || !stable.contains(z, 0.0);
+            if let Some((bad, _)) = cancelled_part(&gw, opts, outside)? {
+                pieces.push(Piece::of(&bad));
+            }
+        }
         let (g_min, g_min_out) = match validated_minreal(&g, &check, opts) {
             Some(m) => (Some(crate::numerics::ops::equilibrate(&m)), vec![1.0; pe]),
             None => (None, vec![1.0; pe]),

@@ -31,7 +31,6 @@ use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::annihilator::realize_with_poles;
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
-use crate::numerics::ops::series;
 use crate::numerics::region::{frequency_point, Region};
 use crate::numerics::{DescriptorSystem, InputGroups};
 use serde::Serialize;
@@ -471,7 +470,10 @@ fn row_filter(
     };
     let (mut poles, mut normalization, mut scale) = (targets, normalization, scale);
     // Approximate synthesis: the noise response made co-inner (maximal
-    // fault-to-noise gap), scaled to ‖R_w‖∞ = 1.
+    // fault-to-noise gap), scaled to ‖R_w‖∞ = 1 — each response on the
+    // residual's own minimal realization ([`super::internal::internal_form`]):
+    // a noise or fault channel through an integrator the filter cancels has
+    // no pole there, which the series connection would still carry.
     let mut approx = None;
     if opts.approximate && !w.is_empty() {
         let wsel = |g: &DescriptorSystem, cols: &[usize], groups| select_inputs(g, cols, groups);
@@ -481,8 +483,14 @@ fn row_filter(
             let mut least = f64::INFINITY;
             for &j in &row_cols {
                 let col = wsel(&ge_fw, &[j], InputGroups::default());
-                least = least
-                    .min(crate::numerics::norms::hinf_norm(&series(&col, q)?, None, &opts.tol)?.0);
+                least = least.min(
+                    crate::numerics::norms::hinf_norm(
+                        &super::internal::internal_form(&col, q, opts)?,
+                        None,
+                        &opts.tol,
+                    )?
+                    .0,
+                );
             }
             Ok(least)
         };
@@ -498,13 +506,17 @@ fn row_filter(
         };
         if let Some((qa, mut rep)) = super::approximate::whiten(
             &q,
-            &series(&ge_w, &q)?,
+            &super::internal::internal_form(&ge_w, &q, opts)?,
             opts.nonstandard,
             opts.sdeg,
             beta,
             &opts.tol,
         )? {
-            let (nw, _) = crate::numerics::norms::hinf_norm(&series(&ge_w, &qa)?, None, &opts.tol)?;
+            let (nw, _) = crate::numerics::norms::hinf_norm(
+                &super::internal::internal_form(&ge_w, &qa, opts)?,
+                None,
+                &opts.tol,
+            )?;
             let mut qa = qa;
             qa.c = &qa.c * (1.0 / nw);
             qa.d = &qa.d * (1.0 / nw);

@@ -89,15 +89,21 @@ pub fn space(
             .iter()
             .map(|&mu| pc.resolvent_row(mu).unwrap_or_else(|| Mat::zeros(p, nc)))
             .collect();
+        // One scale per equation `D_Q c_t − Σ Rᵢ xᵢ,t = 0` (each block of
+        // unknowns scaled by its column scale): scaling its terms apart
+        // would be another equation.
+        let row_scale = xs
+            .iter()
+            .map(|x| crate::numerics::linalg::norm_fro(x.as_ref()))
+            .fold(cn, f64::max);
         for t in 0..nc {
             let mut row = vec![0.0; ncols];
             for r in 0..p {
-                row[r] = pc.c[(r, t)] / (cn * col_scale[0]);
+                row[r] = pc.c[(r, t)] / (col_scale[0] * row_scale);
             }
             for (i, x) in xs.iter().enumerate() {
-                let xn = crate::numerics::linalg::norm_fro(x.as_ref()).max(f64::MIN_POSITIVE);
                 for r in 0..p {
-                    row[(i + 1) * p + r] = -x[(r, t)] / (xn * col_scale[i + 1]);
+                    row[(i + 1) * p + r] = -x[(r, t)] / (col_scale[i + 1] * row_scale);
                 }
             }
             rows.push(row);
