@@ -212,6 +212,8 @@ fn bench(c: &mut Criterion) {
         let parsed = fdic_grammar::parse(&src).expect("parses");
         gf.bench_function(format!("{spec}: 6-row bank, pipeline::run"), |b| {
             b.iter(|| {
+                // (Cold: nothing memoized from the previous iteration.)
+                fdic_compiler::fdi::synthesis::clear_memos();
                 fdic_compiler::pipeline::run(
                     &src,
                     &parsed,
@@ -223,6 +225,45 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // The bank over every achievable strong signature (20 rows) and the
+    // achievable strong signatures alone.
+    let src = std::fs::read_to_string(format!(
+        "{}/benches/models/flight22.ema",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let parsed = fdic_grammar::parse(&src).expect("parses");
+    gf.bench_function(
+        "Flight22Achievable: bank over every achievable signature",
+        |b| {
+            b.iter(|| {
+                fdic_compiler::fdi::synthesis::clear_memos();
+                fdic_compiler::pipeline::run(
+                    &src,
+                    &parsed,
+                    "Flight22Achievable",
+                    fdic_compiler::pipeline::AnalyzeOptions::default(),
+                )
+                .map(|o| o.report.bank.len())
+                .unwrap_or(0)
+            })
+        },
+    );
+    let mut m22 = fdic_compiler::lower(&parsed, "Flight22").expect("lowers");
+    let sys22 = fdic_compiler::linearize(&mut m22, None)
+        .expect("linearizes")
+        .system;
+    let strong = FdiOptions {
+        sdeg: Some(-5.0),
+        fd_freq: vec![0.0],
+        ..Default::default()
+    };
+    gf.bench_function("Flight22: achievable strong signatures (fdigenspec)", |b| {
+        b.iter(|| {
+            fdic_compiler::fdi::synthesis::clear_memos();
+            fdigenspec(black_box(&sys22), &strong).unwrap().len()
+        })
+    });
     gf.finish();
     let mut g = c.benchmark_group("ema full");
     g.sample_size(20);

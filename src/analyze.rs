@@ -275,6 +275,12 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                     x.nearest.join(", ")
                 ));
             }
+            if let Some(w) = &x.weak {
+                s.push_str(&format!(
+                    "{pad}feasible weakly (approximate synthesis): with {} treated as noise (not decoupled, minimized with the noise)\n",
+                    w.join(", ")
+                ));
+            }
         }
         if let Some(c) = &row.certificate {
             s.push_str(&format!(
@@ -793,7 +799,9 @@ pub fn analyze(
                 r.requested
                     .iter()
                     .enumerate()
-                    .filter(|(_, x)| !x.feasible)
+                    .filter(|(_, x)| {
+                        !x.feasible && x.infeasibility.as_ref().is_none_or(|i| i.weak.is_none())
+                    })
                     .map(|(i, x)| {
                         format!("`{}` row {} {} (infeasible)", r.spec, i + 1, x.signature)
                     })

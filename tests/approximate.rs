@@ -714,3 +714,48 @@ fn integrating_noise_channel_is_cancelled() {
     );
     assert!(r[1].gap.is_infinite(), "{}", r[1].gap);
 }
+
+/// Weak approximate isolation: the exact row `[1 0]` is infeasible (no
+/// residual that decouples f2 sees f1), so f2 is treated as noise. Checked
+/// from the emitted `Q` and the plant on a grid: the joint response to the
+/// noise and f2 peaks at 1 (`‖[R_w R_f2]‖∞ = 1`), the reported gap is f1's
+/// peak over it, the residual sees f2 (the achieved signature says so) and
+/// the report names f2 as treated as noise.
+#[test]
+fn weak_row_treats_the_undecouplable_fault_as_noise() {
+    let out = outcome(SRC, "WeakIsoRow");
+    let f = &out.report.bank[0];
+    assert_eq!(f.status.as_str(), "verified", "{:?}", f.error);
+    assert!(f
+        .warnings
+        .iter()
+        .any(|w| w.contains("`f2` is treated as noise")));
+    let iso = out.report.isolability.as_ref().unwrap();
+    assert_eq!(iso.weak[0], vec![true, true]);
+    let q = f.q.as_ref().unwrap();
+    let ext = fdic_compiler::fdi::extended(&out.system);
+    let names = &out.system.input_names;
+    let col = |n: &str| names.iter().position(|x| x == n).unwrap();
+    let (f1, f2, w) = (col("f1"), col("f2"), col("w"));
+    let (mut noise, mut fault) = (0.0f64, 0.0f64);
+    for k in 0..3000 {
+        let om = 1e-4 * 10f64.powf(k as f64 * 9.0 / 2999.0);
+        let z = C64::new(0.0, om);
+        let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
+        let at = |j: usize| {
+            (0..qv[0].len())
+                .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
+                .abs()
+        };
+        noise = noise.max((at(w).powi(2) + at(f2).powi(2)).sqrt());
+        fault = fault.max(at(f1));
+    }
+    assert!(close(noise, 1.0, 1e-4), "{noise}");
+    let gap = f.approximate.as_ref().unwrap().gap;
+    assert!(
+        close(gap, fault / noise, 1e-4),
+        "{gap} vs {}",
+        fault / noise
+    );
+    assert!(f.fault_gains.as_ref().unwrap()[1] > 1e-3);
+}

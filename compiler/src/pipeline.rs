@@ -54,6 +54,10 @@ pub struct Infeasibility {
     pub nearest: Vec<String>,
     /// The number of entries the nearest rows change (none found within the search: 0).
     pub distance: usize,
+    /// Approximate synthesis: the excluded faults that, treated as noise,
+    /// make the row feasible (weak isolation), when some do.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weak: Option<Vec<String>>,
 }
 
 /// How many entries of an infeasible row the nearest-signature search changes at most.
@@ -106,11 +110,14 @@ fn explain_infeasible(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -
             break;
         }
     }
+    let weak = crate::fdi::synthesis::weak_noise_faults(sys, row, opts)
+        .map(|moved| moved.iter().map(|&j| faults[j].clone()).collect());
     Infeasibility {
         decoupled_faults,
         disturbances: group_names(sys, 1),
         nearest,
         distance,
+        weak,
     }
 }
 
@@ -1058,6 +1065,9 @@ pub fn run(
         crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
     };
     let hidden_modes = crate::fdi::hidden::unreachable_seen_modes(&sys, &opts.tol);
+    // The signature each verified residual achieves: its row, or for a
+    // weak row (faults treated as noise) its weak structure.
+    let mut achieved_rows = rows.clone();
     let bank: Vec<FilterReport> = synthesized
         .into_iter()
         .enumerate()
@@ -1094,7 +1104,9 @@ pub fn run(
                 // (A matched residual's least order is its own row
                 // problem's, found by the synthesis: the support row of
                 // the analysis decouples less.)
-                let least = if f.matching.is_some() {
+                // (Likewise a weak row's, on the model where the faults it
+                // cannot decouple are noise.)
+                let least = if f.matching.is_some() || !f.as_noise.is_empty() {
                     f.least_order
                 } else {
                     chk[i].least_order.unwrap_or(0)
@@ -1114,9 +1126,14 @@ pub fn run(
                 } else {
                     &rows[i]
                 };
-                let check = |q: &DescriptorSystem, limit: usize| match &full_model {
-                    Some((full, bound)) => verify_reduced(full, &sys, *bound, q, row, limit, &opts),
-                    None => verify(&sys, q, row, limit, &opts),
+                let weak = (!f.as_noise.is_empty())
+                    .then(|| crate::fdi::synthesis::faults_as_noise(&sys, row, &f.as_noise));
+                let check = |q: &DescriptorSystem, limit: usize| match (&weak, &full_model) {
+                    (Some((noisy, r)), _) => verify(noisy, q, r, limit, &opts),
+                    (None, Some((full, bound))) => {
+                        verify_reduced(full, &sys, *bound, q, row, limit, &opts)
+                    }
+                    (None, None) => verify(&sys, q, row, limit, &opts),
                 };
                 let v = check(&f.q, limit);
                 // Repair before reject: a stability or margin failure (of Q or
@@ -1181,6 +1198,22 @@ pub fn run(
                 } else {
                     (f, v)
                 };
+                // A weak row was verified with some faults as noise: its
+                // gains over every fault of the model (those from R).
+                let mut v = v;
+                if !f.as_noise.is_empty() && v.fault_gains.len() != mf {
+                    let kept: Vec<usize> = (0..mf).filter(|j| !f.as_noise.contains(j)).collect();
+                    let mut gains = vec![0.0; mf];
+                    for (k, &j) in kept.iter().enumerate() {
+                        gains[j] = v.fault_gains.get(k).copied().unwrap_or(0.0);
+                    }
+                    for &j in &f.as_noise {
+                        let col = crate::fdi::select_inputs(&f.r, &[j], Default::default());
+                        gains[j] = crate::numerics::norms::hinf_norm(&col, None, &opts.tol)
+                            .map_or(f64::NAN, |x| x.0);
+                    }
+                    v.fault_gains = gains;
+                }
                 // The filter's R: every fault of the model, then the noise.
                 let rf = crate::fdi::select_inputs(
                     &f.r,
@@ -1199,6 +1232,19 @@ pub fn run(
                 );
                 if let Some(note) = repair_note {
                     warnings.push(note);
+                }
+                if !f.as_noise.is_empty() {
+                    achieved_rows[i] = f.structure.clone();
+                    let names: Vec<String> = f
+                        .as_noise
+                        .iter()
+                        .map(|&k| format!("`{}`", sys.input_names[sys.groups.controls + sys.groups.disturbances + k]))
+                        .collect();
+                    warnings.push(format!(
+                        "weak isolation: no residual that decouples every fault the row excludes sees all of its own; {} {} treated as noise (not decoupled: its effect is minimized with the noise, the gap and verification count it as noise, the achieved signature shows it)",
+                        names.join(", "),
+                        if names.len() == 1 { "is" } else { "are" }
+                    ));
                 }
                 for y in &hidden_modes {
                     if let Some(rel) = crate::fdi::hidden::offset(&f.q, y).filter(|&r| r > 1e-6) {
@@ -1336,7 +1382,7 @@ pub fn run(
         check: p.check,
         isolability: isolability(
             &group_names(&sys, 2),
-            &rows,
+            &achieved_rows,
             &bank,
             !opts.fd_freq.is_empty(),
         ),

@@ -480,6 +480,7 @@ fn row(
         tuning: None,
         approximate: None,
         combination: combined,
+        as_noise: Vec::new(),
         matching: Some(MatchReport {
             reference: (0..f.len()).map(|j| dc[(0, j)]).collect(),
             error: gamma,

@@ -297,15 +297,21 @@ pub(crate) fn view_key(sys: &DescriptorSystem, opts: &FdiOptions) -> u64 {
     h.finish()
 }
 
+thread_local! {
+    static VIEWS: std::cell::RefCell<Vec<(u64, std::rc::Rc<FaultView>)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Forget the memoized fault views of this thread.
+pub(crate) fn clear_views() {
+    VIEWS.with(|c| c.borrow_mut().clear());
+}
+
 /// [`compute_fault_view`], memoized: every filter of a bank is judged on
 /// the same model, whose view (a minimal realization, its design range and
 /// test points, `G_f` there) is computed once, not once per filter.
 fn fault_view(sys: &DescriptorSystem, opts: &FdiOptions) -> std::rc::Rc<FaultView> {
-    use std::cell::RefCell;
     use std::rc::Rc;
-    thread_local! {
-        static VIEWS: RefCell<Vec<(u64, Rc<FaultView>)>> = const { RefCell::new(Vec::new()) };
-    }
     let key = view_key(sys, opts);
     if let Some(v) = VIEWS.with(|c| {
         c.borrow()

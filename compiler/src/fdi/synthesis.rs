@@ -63,6 +63,92 @@ pub struct Filter {
     pub matching: Option<MatchReport>,
     /// `combine H;`: the residual's row of the combination and its order.
     pub combination: Option<super::combination::CombinationReport>,
+    /// Weak approximate isolation: the faults the row must not see but no
+    /// decoupled residual can ignore, treated as noise (positions among the
+    /// model's faults; empty for an exact row).
+    pub as_noise: Vec<usize>,
+}
+
+/// `sys` with the faults at positions `moved` (among its faults) turned into
+/// noise inputs (after the model's own), and the row over the faults left.
+pub fn faults_as_noise(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    moved: &[usize],
+) -> (DescriptorSystem, Vec<bool>) {
+    let [u, d, f, w, a] = group_ranges(&sys.groups);
+    let kept: Vec<usize> = f
+        .clone()
+        .filter(|&j| !moved.contains(&(j - f.start)))
+        .collect();
+    let cols: Vec<usize> = u
+        .clone()
+        .chain(d.clone())
+        .chain(kept.iter().copied())
+        .chain(w.clone())
+        .chain(moved.iter().map(|&k| f.start + k))
+        .chain(a.clone())
+        .collect();
+    let groups = InputGroups {
+        controls: u.len(),
+        disturbances: d.len(),
+        faults: kept.len(),
+        noise: w.len() + moved.len(),
+        aux: a.len(),
+    };
+    let r = kept.iter().map(|&j| row[j - f.start]).collect();
+    (select_inputs(sys, &cols, groups), r)
+}
+
+/// Weak approximate isolation (Varga's AFDIP when a row's exact decoupling
+/// fails): when no residual that decouples the faults the row must not see
+/// can see all of its own, the fewest of those faults — one, else all —
+/// are treated as noise, whose effect the approximate step minimizes
+/// against the row's faults (the fault-to-noise gap). The faults so
+/// treated (positions among the model's faults); `None` when the row is
+/// exactly feasible, the synthesis is not approximate, or no such set helps.
+pub fn weak_noise_faults(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    opts: &FdiOptions,
+) -> Option<Vec<usize>> {
+    if !opts.approximate || !row.contains(&false) || !row.contains(&true) {
+        return None;
+    }
+    let exact = analyze_row(sys, row, opts, Until::LeastOrder).ok()?;
+    if exact.1.least_order.is_some() {
+        return None;
+    }
+    let excluded: Vec<usize> = (0..row.len()).filter(|&j| !row[j]).collect();
+    let mut tries: Vec<Vec<usize>> = excluded.iter().map(|&j| vec![j]).collect();
+    if excluded.len() > 1 {
+        tries.push(excluded.clone());
+    }
+    tries.into_iter().find(|moved| {
+        let (noisy, r) = faults_as_noise(sys, row, moved);
+        matches!(analyze_row(&noisy, &r, opts, Until::LeastOrder), Ok((_, an)) if an.least_order.is_some())
+    })
+}
+
+/// The filter of a weak row ([`weak_noise_faults`]): `R` and the structure
+/// over every fault of `sys` (the treated faults are seen, weakly).
+fn weak_row_filter(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    opts: &FdiOptions,
+) -> Option<Result<Filter, NumError>> {
+    let moved = weak_noise_faults(sys, row, opts)?;
+    let (noisy, r) = faults_as_noise(sys, row, &moved);
+    Some(row_filter(&noisy, &r, opts, None, None).map(|mut flt| {
+        if let Ok(r) =
+            super::internal::internal_form(&fault_noise_channels(sys, opts), &flt.q, opts)
+        {
+            flt.r = r;
+        }
+        flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+        flt.as_noise = moved;
+        flt
+    }))
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
@@ -123,6 +209,13 @@ pub fn analyze_row(
     Ok((pb, an))
 }
 
+/// Forget what this thread memoized (row analyses and fault views): for a
+/// benchmark that times a cold run, or a long-lived caller releasing memory.
+pub fn clear_memos() {
+    row_memo::clear();
+    super::spec::clear_views();
+}
+
 /// The analyses of rows already made in this thread, by model, options and
 /// row: a specification's feasibility check (`fdichkspec`, every index),
 /// its synthesis (the least order) and the explanation of an infeasible row
@@ -148,6 +241,10 @@ mod row_memo {
                 .find(|(k, all, _)| *k == key && (*all || until == Until::LeastOrder))
                 .map(|(_, _, v)| (v.0.clone(), v.1.clone()))
         })
+    }
+
+    pub(super) fn clear() {
+        ROWS.with(|c| c.borrow_mut().clear());
     }
 
     pub(super) fn put(key: u64, until: Until, pb: &RowProblem, an: &RowAnalysis) {
@@ -562,6 +659,7 @@ fn row_filter(
             row: h.to_vec(),
             order: k,
         }),
+        as_noise: Vec::new(),
         order: q.order(),
         least_order: an.least_order.unwrap_or(k),
         poles,
@@ -725,12 +823,20 @@ pub fn efdisyn_tuned(
                 })?;
                 return row_filter(sys, row, opts, None, Some(h)).map_err(label);
             }
+            // (An exactly infeasible approximate row: its weak form.)
+            let solve =
+                |s: &DescriptorSystem, r: &[bool], set: Option<&super::tuning::TuningSet>| {
+                    match row_filter(s, r, opts, set, None) {
+                        Err(e) => weak_row_filter(s, r, opts).unwrap_or(Err(e)),
+                        ok => ok,
+                    }
+                };
             match super::Restriction::for_row(&pruner, row) {
-                None => row_filter(sys, row, opts, tuning, None).map_err(label),
+                None => solve(sys, row, tuning).map_err(label),
                 Some(rs) => {
                     let part_set = tuning.map(|t| t.restricted(&rs.part));
-                    let flt = row_filter(&rs.sys, &rs.row(sys, row), opts, part_set.as_ref(), None)
-                        .map_err(label)?;
+                    let flt =
+                        solve(&rs.sys, &rs.row(sys, row), part_set.as_ref()).map_err(label)?;
                     Ok(embed_filter(sys, &rs, flt))
                 }
             }
@@ -780,13 +886,16 @@ fn embed_filter(sys: &DescriptorSystem, rs: &super::Restriction, flt: Filter) ->
         },
     );
     let mut structure = vec![false; f.len()];
-    for (k, j) in rs.fault_positions(sys).into_iter().enumerate() {
+    let positions = rs.fault_positions(sys);
+    for (k, &j) in positions.iter().enumerate() {
         structure[j] = flt.structure[k];
     }
+    let as_noise = flt.as_noise.iter().map(|&k| positions[k]).collect();
     Filter {
         q,
         r,
         structure,
+        as_noise,
         ..flt
     }
 }
