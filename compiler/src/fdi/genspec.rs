@@ -91,14 +91,16 @@ fn signatures_of(sys: &DescriptorSystem, opts: &FdiOptions) -> Result<Vec<Vec<bo
     if opts.fd_freq.is_empty() {
         return Ok(weak);
     }
-    let mut out = Vec::new();
-    for row in weak {
-        let (_, an) = super::synthesis::analyze_row(sys, &row, opts, Until::LeastOrder)?;
-        if an.least_order.is_some() {
-            out.push(row);
-        }
-    }
-    Ok(out)
+    // Each row as `fdichkspec` checks it (on its part of the model, to every
+    // index): a specification over the achievable signatures then finds
+    // every row analysed already.
+    let chk = fdichkspec(sys, &weak, opts)?;
+    Ok(weak
+        .into_iter()
+        .zip(chk)
+        .filter(|(_, an)| an.least_order.is_some())
+        .map(|(row, _)| row)
+        .collect())
 }
 
 /// The weak signatures of one part, as the flats of a linear matroid.
