@@ -3,7 +3,8 @@
 //! (text, markdown, JSON) and as files (JSON bank and an Octave/MATLAB script
 //! that rebuilds every filter as `ss`).
 
-use crate::{read, report, Format, MODEL_ERROR, OK, USAGE};
+use crate::front::{load, run_spec};
+use crate::{Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::pipeline::{fmt_num, PointValue};
 pub use fdic_compiler::pipeline::{
@@ -11,56 +12,6 @@ pub use fdic_compiler::pipeline::{
     BLIND_DC_RATIO, SLOW_POLE_RATIO,
 };
 use std::io::Write;
-
-/// Run one specification end to end ([`fdic_compiler::pipeline::run`]).
-/// `Err` carries the exit code (diagnostics written).
-pub(crate) fn run_spec(
-    path: &str,
-    src: &str,
-    file: &fdic_grammar::ast::File,
-    name: &str,
-    run: AnalyzeOptions,
-    err: &mut dyn Write,
-) -> Result<Outcome, i32> {
-    require_spec(file, name, path, err)?;
-    fdic_compiler::pipeline::run(src, file, name, run).map_err(|e| {
-        match e {
-            PipelineError::Diagnostics(ds) => report(path, src, &ds, err),
-            PipelineError::Failed(m) => {
-                let _ = writeln!(err, "error: {m}");
-            }
-        }
-        MODEL_ERROR
-    })
-}
-
-/// The specification named on the command line exists in `file` (else the
-/// error, with the closest name, and the usage exit code).
-pub(crate) fn require_spec(
-    file: &fdic_grammar::ast::File,
-    name: &str,
-    path: &str,
-    err: &mut dyn Write,
-) -> Result<(), i32> {
-    if file.spec(name).is_some() {
-        return Ok(());
-    }
-    let names: Vec<&str> = file.specs.iter().map(|s| s.name.name.as_str()).collect();
-    crate::unknown_name(err, "FDI specification", name, path, &names);
-    Err(USAGE)
-}
-
-pub(crate) fn load(
-    path: &str,
-    err: &mut dyn Write,
-) -> Result<(String, fdic_grammar::ast::File), i32> {
-    let src = read(path, err).ok_or(USAGE)?;
-    let file = fdic_grammar::parse(&src).map_err(|d| {
-        report(path, &src, &[d], err);
-        MODEL_ERROR
-    })?;
-    Ok((src, file))
-}
 
 fn spec_names(
     file: &fdic_grammar::ast::File,
@@ -886,7 +837,7 @@ pub fn synthesize(
     // The bank artifact (`fdic.bank/3`, for `fdic compile --bank`): only
     // when every row has a verified filter; always in SI with its inputs'
     // units and scales (the generated code converts).
-    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::compile::VERSION);
+    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::front::VERSION);
     let mut outcome = outcome;
     if units == crate::Units::Declared {
         outcome.report.to_declared_units();

@@ -5,15 +5,12 @@
 //! loading). Nothing is written unless every row has a verified filter; the
 //! sources are written all or none (temporary files, then renames).
 
-use crate::analyze::{load, run_spec, AnalyzeOptions};
+use crate::front::{load, run_spec, AnalyzeOptions, VERSION};
 use crate::output::write_all_or_none;
 use crate::{MODEL_ERROR, OK, USAGE};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::codegen::{generate, CodegenOptions, Target};
 use std::io::Write;
-
-/// The tool version written into banks and generated sources.
-pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// Where the bank comes from.
 pub enum BankSource<'a> {

@@ -5,6 +5,7 @@
 pub mod analyze;
 pub mod compile;
 pub mod fleet;
+pub mod front;
 mod log;
 mod output;
 pub mod plot;

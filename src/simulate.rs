@@ -1,8 +1,8 @@
 //! `fdic simulate`, `fdic replay` and `fdic validate`: the verified bank on
 //! the nonlinear model it came from, and on recorded data.
 
-use crate::analyze::{load, run_spec, AnalyzeOptions};
-use crate::compile::VERSION;
+use crate::front::VERSION;
+use crate::front::{load, run_spec, AnalyzeOptions};
 use crate::output::write_all_or_none;
 use crate::plot::{Figure, Level, Panel, Series};
 use crate::{report, MODEL_ERROR, OK, USAGE};

@@ -2,7 +2,7 @@
 //! monitors it, thresholds from the fault-free runs, a table per fault, and
 //! Monte Carlo runs over the scenarios' parameter ranges on every core.
 
-use crate::analyze::load;
+use crate::front::load;
 use crate::simulate::prepare_with;
 use crate::{Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::pipeline::fmt_num;
@@ -111,7 +111,7 @@ pub fn validate_cmd(
         Ok(v) => v,
         Err(c) => return c,
     };
-    if let Err(c) = crate::analyze::require_spec(&ast, spec, path, err) {
+    if let Err(c) = crate::front::require_spec(&ast, spec, path, err) {
         return c;
     }
     let names: Vec<String> = ast

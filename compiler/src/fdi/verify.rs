@@ -19,8 +19,8 @@ use super::{extended, group_ranges, select_inputs, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::norms::complex_sigma;
 use crate::numerics::ops::series;
+use crate::numerics::pencil::poles_of;
 use crate::numerics::region::{frequency_point, Region};
-use crate::numerics::schur::poles_of;
 use crate::numerics::{gminreal, gss2ss, DescriptorSystem, InputGroups};
 use serde::Serialize;
 

@@ -617,27 +617,6 @@ pub fn is_quasi_triangular(a: MatRef<'_, f64>) -> bool {
     (1..n.saturating_sub(1)).all(|i| a[(i, i - 1)] == 0.0 || a[(i + 1, i)] == 0.0)
 }
 
-/// The poles of a standard or descriptor system: read from the diagonal
-/// blocks when `E = I` and `A` is already quasi-upper-triangular (exactly,
-/// without rounding: a Jordan block's eigenvalue is its diagonal, where an
-/// eigenvalue algorithm scatters a `k`-fold one by `ε^{1/k}`), else computed
-/// by [`super::pencil::system_poles`].
-pub fn poles_of(
-    sys: &super::descriptor::DescriptorSystem,
-    tol: &super::tolerances::Tolerances,
-) -> Vec<C64> {
-    if sys.e.is_none() && is_quasi_triangular(sys.a.as_ref()) {
-        return quasi_triangular_eigenvalues(sys.a.as_ref(), None, 0.0)
-            .into_iter()
-            .filter_map(|e| match e {
-                Eig::Finite(z) => Some(z),
-                Eig::Infinite => None,
-            })
-            .collect();
-    }
-    super::pencil::system_poles(sys, tol).finite_eigenvalues
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
