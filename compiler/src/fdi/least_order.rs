@@ -1138,6 +1138,14 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
             break;
         }
     }
+    // The minimal indices are those of `[G_u G_d G_f₀; I 0 0]`: with
+    // constraint pieces (poles the filter must cancel) the spaces' growth
+    // counts the constrained dimensions instead, so a trusted staircase's
+    // indices are reported (the least order stays the constrained one).
+    if let (false, Some((ix, true))) = (pb.pieces.is_empty(), &bound) {
+        out.degrees = ix.clone();
+        out.complete = true;
+    }
     out.points = s.poles.clone();
     Ok(out)
 }
