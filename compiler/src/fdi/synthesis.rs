@@ -139,16 +139,16 @@ fn weak_row_filter(
 ) -> Option<Result<Filter, NumError>> {
     let moved = weak_noise_faults(sys, row, opts)?;
     let (noisy, r) = faults_as_noise(sys, row, &moved);
-    Some(row_filter(&noisy, &r, opts, None, None).map(|mut flt| {
-        if let Ok(r) =
-            super::internal::internal_form(&fault_noise_channels(sys, opts), &flt.q, opts)
-        {
-            flt.r = r;
-        }
-        flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
-        flt.as_noise = moved;
-        flt
-    }))
+    Some(
+        row_filter(&noisy, &r, opts, None, None).and_then(|mut flt| {
+            // (R over the model's faults and noise: on the treated model its
+            // columns are in another order and split otherwise.)
+            flt.r = super::internal::internal_form(&fault_noise_channels(sys, opts), &flt.q, opts)?;
+            flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+            flt.as_noise = moved;
+            Ok(flt)
+        }),
+    )
 }
 
 /// The model for one row of a signature matrix: faults with `row[j] = 0` join
