@@ -586,13 +586,7 @@ fn filter_warnings(
     out
 }
 
-pub(crate) fn fmt_pole_short(z: C64) -> String {
-    if z.im == 0.0 {
-        format!("{:.4e}", z.re)
-    } else {
-        format!("{:.4e}{:+.4e}i", z.re, z.im)
-    }
-}
+pub(crate) use crate::fdi::fmt_pole_short;
 
 /// A number for people: integers as integers, moderate values with four
 /// significant digits, the rest in scientific notation; `inf`, `-inf`.
@@ -1059,7 +1053,7 @@ pub fn run(
                 .collect();
             crate::fdi::matching::ammsyn(&sys, &rows, &opts)
         } else {
-            crate::fdi::synthesis::emmsyn(&sys, mr, &opts)
+            crate::fdi::dynamic_matching::emmsyn(&sys, mr, &opts)
         }
     } else {
         crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())

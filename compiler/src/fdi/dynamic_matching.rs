@@ -13,10 +13,10 @@
 //! per direction), so the row is an exact problem on the augmented plant —
 //! least order, poles and verification as any other — and the remaining
 //! fault input `f_p` is the one the residual sees. Constant references are
-//! the special case `emmsyn` handles with constant directions.
+//! the special case [`emmsyn`] handles with constant directions (here too).
 
 use super::synthesis::{efdisyn, fault_noise_channels, match_at, Filter, MatchReport};
-use super::{group_ranges, FdiOptions};
+use super::{group_ranges, select_inputs, FdiOptions};
 use crate::numerics::complex::C64;
 use crate::numerics::error::NumError;
 use crate::numerics::ops::series;
@@ -388,7 +388,7 @@ pub fn unit_factor(
     if let Some(z) = poles.iter().find(|z| !region.contains(**z, 1e-6)) {
         return Ok(Err(format!(
             "m(s) has a zero at {} outside the stability region: M = 1 would put a pole there",
-            crate::pipeline::fmt_pole_short(*z)
+            super::fmt_pole_short(*z)
         )));
     }
     let r1 = super::internal::internal_form(ge_fw, &q1, opts)?;
@@ -406,4 +406,191 @@ pub fn unit_factor(
     out.normalization = "matching with M = 1 (R_f = M_r)".into();
     out.scale = 1.0;
     Ok(Ok(out))
+}
+
+/// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
+fn null_basis(m: &[f64]) -> Vec<Vec<f64>> {
+    let n2: f64 = m.iter().map(|x| x * x).sum();
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for k in 0..m.len() {
+        let mut v: Vec<f64> = (0..m.len())
+            .map(|i| if i == k { 1.0 } else { 0.0 })
+            .collect();
+        let c = m[k] / n2;
+        for (x, &mi) in v.iter_mut().zip(m) {
+            *x -= c * mi;
+        }
+        for b in &out {
+            let d: f64 = v.iter().zip(b).map(|(a, b)| a * b).sum();
+            for (x, &bi) in v.iter_mut().zip(b) {
+                *x -= d * bi;
+            }
+        }
+        let nv = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if nv > 1e-8 {
+            out.push(v.into_iter().map(|x| x / nv).collect());
+        }
+    }
+    out
+}
+
+/// Exact model matching of a constant reference `M_r` (Varga's EMMP,
+/// Procedure EMMS with `M_r` constant, book §5.6): residual `i` decouples
+/// the controls and disturbances and has the fault response
+/// `R_f,i = m_i(s) M_r,i` with a scalar `m_i` (the diagonal of `M`). For a
+/// row `M_r,i`, `R_f,i` is a multiple of it exactly when `R_f,i v = 0` for
+/// every `v` with `M_r,i v = 0`: the fault directions `G_f v` join the
+/// disturbances and `G_f M_r,iᵀ` is the one fault, an exact detection
+/// problem solved by [`efdisyn`] (least order, poles, verification as
+/// every filter). The filter is then re-expressed on `sys`: its internal
+/// form and structure over the model's own faults, and the matching error.
+pub fn emmsyn(
+    sys: &DescriptorSystem,
+    mr: &[Vec<f64>],
+    opts: &FdiOptions,
+) -> Vec<Result<Filter, NumError>> {
+    let [u, d, f, w, a] = group_ranges(&sys.groups);
+    let ge_fw = fault_noise_channels(sys, opts);
+    let freqs = super::freq::grid(sys, opts);
+    mr.iter()
+        .enumerate()
+        .map(|(i, m)| {
+            // The row's scale is the matched m_i's: normalized to its
+            // largest entry (a row of subnormal entries would square to 0).
+            let top = m.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            if !(top.is_finite() && top > 0.0) {
+                return Err(NumError::Undefined(format!(
+                    "row {} of M_r is zero or not finite",
+                    i + 1
+                )));
+            }
+            let m: &Vec<f64> = &m.iter().map(|x| x / top).collect();
+            let n2: f64 = m.iter().map(|x| x * x).sum();
+            let mut dirs: Vec<(String, Vec<f64>)> = null_basis(m)
+                .into_iter()
+                .enumerate()
+                .map(|(k, v)| (format!("M_r row {} null direction {}", i + 1, k + 1), v))
+                .collect();
+            dirs.push((
+                format!("M_r row {}·f", i + 1),
+                m.iter().map(|x| x / n2).collect(),
+            ));
+            // The model with the fault combinations as inputs.
+            let combine = |mat: &faer::Mat<f64>, v: &[f64]| -> Vec<f64> {
+                (0..mat.nrows())
+                    .map(|r| {
+                        v.iter()
+                            .enumerate()
+                            .map(|(k, &c)| c * mat[(r, f.start + k)])
+                            .sum()
+                    })
+                    .collect()
+            };
+            let keep: Vec<usize> = u.clone().chain(d.clone()).collect();
+            let rest: Vec<usize> = w.clone().chain(a.clone()).collect();
+            let ncols = keep.len() + dirs.len() + rest.len();
+            let mut s = sys.clone();
+            let mut names = Vec::with_capacity(ncols);
+            let mut bcols: Vec<Vec<f64>> = Vec::with_capacity(ncols);
+            let mut dcols: Vec<Vec<f64>> = Vec::with_capacity(ncols);
+            let col = |mat: &faer::Mat<f64>, j: usize| {
+                (0..mat.nrows()).map(|r| mat[(r, j)]).collect::<Vec<f64>>()
+            };
+            for &j in &keep {
+                names.push(sys.input_names[j].clone());
+                bcols.push(col(&sys.b, j));
+                dcols.push(col(&sys.d, j));
+            }
+            for (name, v) in &dirs {
+                names.push(name.clone());
+                bcols.push(combine(&sys.b, v));
+                dcols.push(combine(&sys.d, v));
+            }
+            for &j in &rest {
+                names.push(sys.input_names[j].clone());
+                bcols.push(col(&sys.b, j));
+                dcols.push(col(&sys.d, j));
+            }
+            s.b = faer::Mat::from_fn(sys.order(), ncols, |r, c| bcols[c][r]);
+            s.d = faer::Mat::from_fn(sys.noutputs(), ncols, |r, c| dcols[c][r]);
+            s.input_names = names;
+            s.groups = InputGroups {
+                controls: u.len(),
+                disturbances: d.len() + dirs.len() - 1,
+                faults: 1,
+                noise: w.len(),
+                aux: a.len(),
+            };
+            let mut flt = efdisyn(&s, &[vec![true]], opts)
+                .pop()
+                .expect("one row")
+                .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))?;
+            // On the model's own faults.
+            flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
+            flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+            // M = 1 when an exact stable proper solution exists.
+            let original: Vec<f64> = m.iter().map(|x| x * top).collect();
+            let mut reference = DescriptorSystem::standard(
+                faer::Mat::zeros(0, 0),
+                faer::Mat::zeros(0, f.len()),
+                faer::Mat::zeros(1, 0),
+                faer::Mat::from_fn(1, f.len(), |_, j| original[j]),
+            );
+            reference.ts = sys.ts;
+            let unit = super::dynamic_matching::unit_factor(sys, &ge_fw, &flt, &reference, opts)?;
+            let unit = match unit {
+                Ok(f1) => {
+                    flt = f1;
+                    Ok(())
+                }
+                Err(why) => Err(why),
+            };
+            let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
+            let (mut ref_err, ref_size) =
+                (0.0f64, original.iter().map(|x| x * x).sum::<f64>().sqrt());
+            for &om in &freqs {
+                let Some(v) = flt.r.eval(frequency_point(om, sys.ts)) else {
+                    continue;
+                };
+                let rf = &v[0][..f.len()];
+                let mr: Vec<C64> = m.iter().map(|&c| C64::real(c)).collect();
+                let d2: f64 = rf
+                    .iter()
+                    .zip(&original)
+                    .map(|(x, &o)| (*x - C64::real(o)).abs().powi(2))
+                    .sum();
+                ref_err = ref_err.max(d2.sqrt());
+                let Some((mi, e)) = match_at(rf, &mr) else {
+                    continue;
+                };
+                let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
+                err = err.max(e);
+                peak = peak.max(r2.sqrt());
+                mpeak = mpeak.max(mi.abs());
+            }
+            let dc = crate::numerics::ops::dc_gain_entries(
+                &select_inputs(
+                    &flt.r,
+                    &(0..f.len()).collect::<Vec<_>>(),
+                    InputGroups::default(),
+                ),
+                &opts.tol,
+            );
+            let m_dc = (0..f.len()).map(|j| dc[(0, j)] * m[j] / n2).sum();
+            flt.matching = Some(MatchReport {
+                reference: m.clone(),
+                error: if peak > 0.0 { err / peak } else { f64::NAN },
+                m_dc,
+                m_peak: mpeak,
+                grid_gamma: None,
+                norm: None,
+                update: None,
+                solver: None,
+                basis: None,
+                unit: Some(unit),
+                reference_error: Some(ref_err / ref_size),
+            });
+            Ok(flt)
+        })
+        .collect()
 }

@@ -66,24 +66,8 @@ use crate::numerics::region::frequency_point;
 use crate::numerics::{DescriptorSystem, InputGroups};
 use crate::tune::Program;
 use faer::Mat;
-use serde::{Deserialize, Serialize};
 
-/// The norm approximate matching minimizes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum MatchNorm {
-    #[default]
-    Hinf,
-    H2,
-}
-
-/// Varga's updating factor of one row: `m^order`, `m = −σ/(s − σ)`
-/// (`(1 − σ)/(z − σ)` in discrete time), `σ = pole`.
-#[derive(Clone, Debug, Serialize)]
-pub struct UpdateFactor {
-    pub order: usize,
-    pub pole: f64,
-}
+pub use super::synthesis::{MatchNorm, UpdateFactor};
 
 /// `m^order` as a SISO system (a chain of first-order lags of DC gain 1).
 fn update_system(u: &UpdateFactor, ts: Option<f64>) -> DescriptorSystem {

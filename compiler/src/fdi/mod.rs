@@ -435,6 +435,15 @@ pub fn pad_inputs(
     out
 }
 
+/// A pole for a message: `-1.2345e0` or `-1.0000e0+2.0000e0i`.
+pub(crate) fn fmt_pole_short(z: crate::numerics::complex::C64) -> String {
+    if z.im == 0.0 {
+        format!("{:.4e}", z.re)
+    } else {
+        format!("{:.4e}{:+.4e}i", z.re, z.im)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
