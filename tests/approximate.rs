@@ -12,6 +12,13 @@ fn outcome(src: &str, spec: &str) -> fdic_compiler::pipeline::Outcome {
     fdic_compiler::pipeline::run(src, &file, spec, Default::default()).expect("runs")
 }
 
+/// `|Q(z) G_e,j(z)|` from the values of `Q` and of `[G; I 0]` at one point.
+fn response(qv: &[Vec<C64>], gv: &[Vec<C64>], j: usize) -> f64 {
+    (0..qv[0].len())
+        .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
+        .abs()
+}
+
 struct Row {
     gap: f64,
     poles: Vec<C64>,
@@ -52,11 +59,7 @@ fn run(spec: &str) -> Vec<Row> {
                 let om = 1e-3 * 10f64.powf(k as f64 * 8.0 / 1999.0);
                 let z = C64::new(0.0, om);
                 let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
-                let at = |j: usize| {
-                    (0..qv[0].len())
-                        .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
-                        .abs()
-                };
+                let at = |j: usize| response(&qv, &gv, j);
                 let n2: f64 = w.clone().map(|j| at(j).powi(2)).sum();
                 range = (range.0.max(n2.sqrt()), range.1.min(n2.sqrt()));
                 for (p, &j) in peaks.iter_mut().zip(&faults) {
@@ -742,11 +745,7 @@ fn weak_row_treats_the_undecouplable_fault_as_noise() {
         let om = 1e-4 * 10f64.powf(k as f64 * 9.0 / 2999.0);
         let z = C64::new(0.0, om);
         let (qv, gv) = (q.eval(z).unwrap(), ext.eval(z).unwrap());
-        let at = |j: usize| {
-            (0..qv[0].len())
-                .fold(C64::ZERO, |a, c| a + qv[0][c] * gv[c][j])
-                .abs()
-        };
+        let at = |j: usize| response(&qv, &gv, j);
         noise = noise.max((at(w).powi(2) + at(f2).powi(2)).sqrt());
         fault = fault.max(at(f1));
     }

@@ -211,44 +211,13 @@ fn row(
         noise: nw,
         aux: na,
     };
-    let mut flt = efdisyn(&aug, &[vec![true]], opts).pop().expect("one row")?;
-    // On the model's own faults.
+    let flt = efdisyn(&aug, &[vec![true]], opts).pop().expect("one row")?;
     let ge_fw = fault_noise_channels(sys, opts);
-    flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
-    flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
-    // M = 1 when an exact stable proper solution exists.
-    let unit = match unit_factor(sys, &ge_fw, &flt, m, opts)? {
-        Ok(f1) => {
-            flt = f1;
-            Ok(())
-        }
-        Err(why) => Err(why),
-    };
+    let (mut flt, unit) = on_the_model(sys, &ge_fw, flt, m, opts)?;
     // m(jω) = R_f M_rᴴ / ‖M_r‖² and the error of R_f against m M_r.
-    let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
-    let (mut ref_err, mut ref_size) = (0.0f64, 0.0f64);
-    for om in super::freq::grid(sys, opts) {
-        let z = frequency_point(om, sys.ts);
-        let (Some(v), Some(mv)) = (flt.r.eval(z), m.eval(z)) else {
-            continue;
-        };
-        let rf = &v[0][..mf];
-        let d2: f64 = rf
-            .iter()
-            .zip(&mv[0])
-            .map(|(x, y)| (*x - *y).abs().powi(2))
-            .sum();
-        let m2: f64 = mv[0].iter().map(|y| y.abs().powi(2)).sum();
-        ref_err = ref_err.max(d2.sqrt());
-        ref_size = ref_size.max(m2.sqrt());
-        let Some((mi, e)) = match_at(rf, &mv[0]) else {
-            continue;
-        };
-        let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
-        err = err.max(e);
-        peak = peak.max(r2.sqrt());
-        mpeak = mpeak.max(mi.abs());
-    }
+    let g = grid_match(&flt.r, mf, &super::freq::grid(sys, opts), sys.ts, |z| {
+        m.eval(z).map(|mv| (mv[0].clone(), mv[0].clone()))
+    });
     let at0 = |g: &DescriptorSystem| g.eval(frequency_point(0.0, sys.ts));
     let m_dc = match (at0(&flt.r), at0(m)) {
         (Some(v), Some(mv)) => match_at(&v[0][..mf], &mv[0]).map_or(f64::NAN, |(x, _)| x.re),
@@ -257,9 +226,9 @@ fn row(
     let dc = crate::numerics::ops::dc_gain_entries(m, &opts.tol);
     flt.matching = Some(MatchReport {
         reference: (0..mf).map(|j| dc[(0, j)]).collect(),
-        error: if peak > 0.0 { err / peak } else { f64::NAN },
+        error: g.error(),
         m_dc,
-        m_peak: mpeak,
+        m_peak: g.m_peak,
         grid_gamma: None,
         norm: None,
         update: None,
@@ -269,7 +238,7 @@ fn row(
             i + 1
         )),
         unit: Some(unit),
-        reference_error: (ref_size > 0.0).then(|| ref_err / ref_size),
+        reference_error: (g.ref_size > 0.0).then(|| g.ref_err / g.ref_size),
     });
     Ok(flt)
 }
@@ -408,6 +377,85 @@ pub fn unit_factor(
     Ok(Ok(out))
 }
 
+/// A matching filter designed on the augmented plant, re-expressed on
+/// `sys`: its internal form and structure over the model's own faults,
+/// then `M = 1` where an exact stable proper solution exists
+/// ([`unit_factor`]; else the filter keeps its factor and the reason).
+fn on_the_model(
+    sys: &DescriptorSystem,
+    ge_fw: &DescriptorSystem,
+    mut flt: Filter,
+    reference: &DescriptorSystem,
+    opts: &FdiOptions,
+) -> Result<(Filter, Result<(), String>), NumError> {
+    flt.r = super::internal::internal_form(ge_fw, &flt.q, opts)?;
+    flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
+    Ok(match unit_factor(sys, ge_fw, &flt, reference, opts)? {
+        Ok(unit) => (unit, Ok(())),
+        Err(why) => (flt, Err(why)),
+    })
+}
+
+/// An exact match measured on a frequency grid: `reference(z)` gives the
+/// reference row `M_r,i(z)` and the direction `R_f` is matched along (the
+/// row itself, or its normalized constant); at each point
+/// `m = R_f dirᴴ / ‖dir‖²` ([`match_at`]).
+struct GridMatch {
+    /// `max ‖R_f − m dir‖` and `max ‖R_f‖`.
+    err: f64,
+    peak: f64,
+    /// `max |m|`.
+    m_peak: f64,
+    /// `max ‖R_f − M_r,i‖` and `max ‖M_r,i‖`.
+    ref_err: f64,
+    ref_size: f64,
+}
+
+impl GridMatch {
+    /// The relative matching error `max ‖R_f − m dir‖ / max ‖R_f‖`.
+    fn error(&self) -> f64 {
+        if self.peak > 0.0 {
+            self.err / self.peak
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+fn grid_match(
+    r: &DescriptorSystem,
+    mf: usize,
+    freqs: &[f64],
+    ts: Option<f64>,
+    reference: impl Fn(C64) -> Option<(Vec<C64>, Vec<C64>)>,
+) -> GridMatch {
+    let norm = |v: &[C64]| v.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+    let mut g = GridMatch {
+        err: 0.0,
+        peak: 0.0,
+        m_peak: 0.0,
+        ref_err: 0.0,
+        ref_size: 0.0,
+    };
+    for &om in freqs {
+        let z = frequency_point(om, ts);
+        let (Some(v), Some((mr, dir))) = (r.eval(z), reference(z)) else {
+            continue;
+        };
+        let rf = &v[0][..mf];
+        let diff: Vec<C64> = rf.iter().zip(&mr).map(|(x, y)| *x - *y).collect();
+        g.ref_err = g.ref_err.max(norm(&diff));
+        g.ref_size = g.ref_size.max(norm(&mr));
+        let Some((mi, e)) = match_at(rf, &dir) else {
+            continue;
+        };
+        g.err = g.err.max(e);
+        g.peak = g.peak.max(norm(rf));
+        g.m_peak = g.m_peak.max(mi.abs());
+    }
+    g
+}
+
 /// An orthonormal basis of `{v : m·v = 0}` (Gram–Schmidt on the unit vectors).
 fn null_basis(m: &[f64]) -> Vec<Vec<f64>> {
     let n2: f64 = m.iter().map(|x| x * x).sum();
@@ -521,14 +569,10 @@ pub fn emmsyn(
                 noise: w.len(),
                 aux: a.len(),
             };
-            let mut flt = efdisyn(&s, &[vec![true]], opts)
+            let flt = efdisyn(&s, &[vec![true]], opts)
                 .pop()
                 .expect("one row")
                 .map_err(|e| NumError::Undefined(format!("matching row {} of M_r: {e}", i + 1)))?;
-            // On the model's own faults.
-            flt.r = super::internal::internal_form(&ge_fw, &flt.q, opts)?;
-            flt.structure = super::spec::filter_weak_structure(&flt.q, sys, opts);
-            // M = 1 when an exact stable proper solution exists.
             let original: Vec<f64> = m.iter().map(|x| x * top).collect();
             let mut reference = DescriptorSystem::standard(
                 faer::Mat::zeros(0, 0),
@@ -537,37 +581,12 @@ pub fn emmsyn(
                 faer::Mat::from_fn(1, f.len(), |_, j| original[j]),
             );
             reference.ts = sys.ts;
-            let unit = super::dynamic_matching::unit_factor(sys, &ge_fw, &flt, &reference, opts)?;
-            let unit = match unit {
-                Ok(f1) => {
-                    flt = f1;
-                    Ok(())
-                }
-                Err(why) => Err(why),
-            };
-            let (mut err, mut peak, mut mpeak) = (0.0f64, 0.0f64, 0.0f64);
-            let (mut ref_err, ref_size) =
-                (0.0f64, original.iter().map(|x| x * x).sum::<f64>().sqrt());
-            for &om in &freqs {
-                let Some(v) = flt.r.eval(frequency_point(om, sys.ts)) else {
-                    continue;
-                };
-                let rf = &v[0][..f.len()];
-                let mr: Vec<C64> = m.iter().map(|&c| C64::real(c)).collect();
-                let d2: f64 = rf
-                    .iter()
-                    .zip(&original)
-                    .map(|(x, &o)| (*x - C64::real(o)).abs().powi(2))
-                    .sum();
-                ref_err = ref_err.max(d2.sqrt());
-                let Some((mi, e)) = match_at(rf, &mr) else {
-                    continue;
-                };
-                let r2: f64 = rf.iter().map(|x| x.abs().powi(2)).sum();
-                err = err.max(e);
-                peak = peak.max(r2.sqrt());
-                mpeak = mpeak.max(mi.abs());
-            }
+            let (mut flt, unit) = on_the_model(sys, &ge_fw, flt, &reference, opts)?;
+            let dir: Vec<C64> = m.iter().map(|&c| C64::real(c)).collect();
+            let full: Vec<C64> = original.iter().map(|&c| C64::real(c)).collect();
+            let g = grid_match(&flt.r, f.len(), &freqs, sys.ts, |_| {
+                Some((full.clone(), dir.clone()))
+            });
             let dc = crate::numerics::ops::dc_gain_entries(
                 &select_inputs(
                     &flt.r,
@@ -579,16 +598,16 @@ pub fn emmsyn(
             let m_dc = (0..f.len()).map(|j| dc[(0, j)] * m[j] / n2).sum();
             flt.matching = Some(MatchReport {
                 reference: m.clone(),
-                error: if peak > 0.0 { err / peak } else { f64::NAN },
+                error: g.error(),
                 m_dc,
-                m_peak: mpeak,
+                m_peak: g.m_peak,
                 grid_gamma: None,
                 norm: None,
                 update: None,
                 solver: None,
                 basis: None,
                 unit: Some(unit),
-                reference_error: Some(ref_err / ref_size),
+                reference_error: Some(g.ref_err / g.ref_size),
             });
             Ok(flt)
         })
