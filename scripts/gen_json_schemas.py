@@ -37,6 +37,17 @@ INFEASIBLE = """transfer T (s) "two faults on one channel" {
 fdi S for T "infeasible rows" {
     signature [1, 0, 0; 0, 1, 1; 0, 0, 1];
 }
+transfer Z (s) "a fault channel with a zero at DC" {
+    input f1, f2 : fault;
+    output y1, y2;
+    G = [s/(s+1), 0;
+         (s+2)/(s+3), 1];
+}
+fdi SZ for Z "f1 alone strongly at DC (decided by the strong bound)" {
+    signature [1, 0];
+    detection strong at 0;
+    stability_degree -3;
+}
 """
 
 

@@ -226,6 +226,23 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
                     x.nearest.join(", ")
                 ));
             }
+            if let Some(g) = &x.strong_gains {
+                let list: Vec<String> = g
+                    .iter()
+                    .map(|fg| {
+                        if fg.gain < fdic_compiler::fdi::least_order::STRONG_FLOOR {
+                            format!("{} {:.1e} (zero to rounding)", fg.fault, fg.gain)
+                        } else {
+                            format!("{} {:.3e}", fg.fault, fg.gain)
+                        }
+                    })
+                    .collect();
+                s.push_str(&format!(
+                    "{pad}strong detection: the largest gain any decoupled residual has at the test frequencies, per fault: {} (fd_gain_tol {:.3e}; a residual of unit size on a fault channel of unit size)\n",
+                    list.join(", "),
+                    r.options.fd_gain_tol
+                ));
+            }
             if let Some(w) = &x.weak {
                 s.push_str(&format!(
                     "{pad}feasible weakly (approximate synthesis): with {} treated as noise (not decoupled, minimized with the noise)\n",

@@ -317,6 +317,43 @@ fn markdown_tables_keep_their_columns() {
     }
 }
 
+/// A row no decoupling residual can meet strongly, decided by the bound on
+/// the strong gains (no filter search): `f1` reaches `y1` through
+/// `s/(s+1)`, and decoupling `f2` (gain 1 on `y2`) leaves `y1` alone, so
+/// every residual's `R_f1(0)` is 0. The report names the fault with its
+/// bound (zero to rounding); the same row with weak detection is feasible.
+#[test]
+fn strongly_infeasible_rows_name_the_fault_and_its_bound() {
+    let model = "transfer Z (s) \"a zero at DC\" {\n    input f1, f2 : fault;\n    output y1, y2;\n    G = [s/(s+1), 0;\n         (s+2)/(s+3), 1];\n}\n";
+    let dir = std::env::temp_dir().join(format!("fdic-strongbound-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("z.ema");
+    let spec = |det: &str| {
+        format!("{model}fdi S for Z \"s\" {{\n    signature [1, 0];\n{det}    stability_degree -3;\n}}\n")
+    };
+    std::fs::write(&path, spec("    detection strong at 0;\n")).unwrap();
+    let p = path.to_str().unwrap();
+    let (code, out, _) = common::run(&["analyze", p, "--format", "json"]);
+    assert_eq!(code, 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let x = &v[0]["requested"][0]["infeasibility"];
+    let g = x["strong_gains"]
+        .as_array()
+        .expect("the strong bound decided");
+    assert_eq!(g.len(), 1);
+    assert_eq!(g[0]["fault"], "f1");
+    assert!(g[0]["gain"].as_f64().unwrap() < 1e-12, "{g:?}");
+    let (_, text, _) = common::run(&["analyze", p]);
+    assert!(
+        text.contains("strong detection: the largest gain any decoupled residual has at the test frequencies, per fault: f1"),
+        "{text}"
+    );
+    std::fs::write(&path, spec("")).unwrap();
+    let (code, out, err) = common::run(&["analyze", p]);
+    assert_eq!(code, 0, "weakly the row is feasible:\n{out}{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// An infeasible row names the faults it decouples and the nearest feasible
 /// signatures; each named signature is feasible when requested itself.
 #[test]

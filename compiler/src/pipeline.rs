@@ -58,6 +58,19 @@ pub struct Infeasibility {
     /// make the row feasible (weak isolation), when some do.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub weak: Option<Vec<String>>,
+    /// Strong detection decided without a search: per fault of the row, the
+    /// largest gain any decoupling residual has at the test frequencies (in
+    /// the unit of `fd_gain_tol`: a residual of unit size on a fault
+    /// channel of unit size); a fault below `fd_gain_tol` is why.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strong_gains: Option<Vec<FaultGain>>,
+}
+
+/// A fault and a gain.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaultGain {
+    pub fault: String,
+    pub gain: f64,
 }
 
 /// How many entries of an infeasible row the nearest-signature search changes at most.
@@ -68,8 +81,26 @@ pub const MAX_NEAREST_CANDIDATES: usize = 200;
 /// The rows within Hamming distance `NEAREST_SEARCH` of `row` (not all
 /// zero), nearest first, checked with `fdichkspec`; those feasible at the
 /// first distance that has any.
-fn explain_infeasible(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -> Infeasibility {
+fn explain_infeasible(
+    sys: &DescriptorSystem,
+    row: &[bool],
+    opts: &FdiOptions,
+    strong_bound: Option<&Vec<f64>>,
+) -> Infeasibility {
     let faults = group_names(sys, 2);
+    let seen: Vec<&String> = (0..row.len())
+        .filter(|&j| row[j])
+        .map(|j| &faults[j])
+        .collect();
+    let strong_gains = strong_bound.filter(|b| b.len() == seen.len()).map(|b| {
+        seen.iter()
+            .zip(b)
+            .map(|(f, &gain)| FaultGain {
+                fault: (*f).clone(),
+                gain,
+            })
+            .collect()
+    });
     let decoupled_faults = (0..row.len())
         .filter(|&j| !row[j])
         .map(|j| faults[j].clone())
@@ -118,6 +149,7 @@ fn explain_infeasible(sys: &DescriptorSystem, row: &[bool], opts: &FdiOptions) -
         nearest,
         distance,
         weak,
+        strong_gains,
     }
 }
 
@@ -994,7 +1026,8 @@ pub fn run(
             basis_order: a.basis_order(),
             least_order: a.least_order,
             doubtful: !a.consistent,
-            infeasibility: (a.least_order.is_none()).then(|| explain_infeasible(&sys, r, &opts)),
+            infeasibility: (a.least_order.is_none())
+                .then(|| explain_infeasible(&sys, r, &opts, a.strong_bound.as_ref())),
             certificate: certify.then(|| {
                 let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
                 let o = oracle::least_order(&sys, r, &opts, kmax);

@@ -92,6 +92,10 @@ pub struct RowAnalysis {
     /// just above the rank threshold and the one just below (1e300 when
     /// nothing was decided): how clear the rank decisions were.
     pub rank_gap: f64,
+    /// When the row was decided infeasible by [`super::strong_bound`]: per
+    /// fault, the largest strong gain any decoupling filter has (in the
+    /// unit of `FDGainTol`), the search skipped.
+    pub strong_bound: Option<Vec<f64>>,
     #[serde(skip)]
     pub design: Option<Design>,
 }
@@ -126,6 +130,7 @@ impl RowAnalysis {
             points: Vec::new(),
             consistent: true,
             rank_gap: 1e300,
+            strong_bound: None,
             design: None,
         }
     }
@@ -444,11 +449,7 @@ fn strong_response(
             // The channel's size: at this point, or its typical size at the
             // real test points when it vanishes here (a zero of G_f on the
             // test frequency is a structural zero of every residual).
-            let typical = pb
-                .gf_at
-                .iter()
-                .map(|g| (0..p).map(|i| g[(i, j)].powi(2)).sum::<f64>().sqrt())
-                .fold(0.0, f64::max);
+            let typical = typical_size(pb, j);
             let grn = gr
                 .iter()
                 .map(|x| x.abs().powi(2))
@@ -874,11 +875,11 @@ fn select(
     // two that meet it (a filter that sees a fault only at its threshold is
     // a poor residual where a better one exists).
     let mut best: Option<(f64, Vec<f64>)> = None;
-    for c in canonical {
-        if norm(&c) == 0.0 {
+    for c in &canonical {
+        if norm(c) == 0.0 {
             continue;
         }
-        let v = snapped(space.element(&c));
+        let v = snapped(space.element(c));
         let sc = element_score(&v, space, pb, gf0_at, opts);
         if sc >= HEALTHY {
             return Some(signed(v, space, pb));
@@ -890,8 +891,45 @@ fn select(
     if let Some((_, v)) = best {
         return Some(signed(v, space, pb));
     }
-    // Neither meets the row: deterministic pseudo-random combinations (a
-    // fixed linear congruential sequence), the first that does.
+    // Neither meets the row. With one real strong test point, the element
+    // whose smallest gain there is the largest any element has
+    // ([`super::strong_bound`]'s max–min): the strong test can be met
+    // jointly exactly when that one meets it.
+    // Where that one sees a fault only weakly below `FDtol` at the real test
+    // points, the same element mixed with the canonical candidates (the
+    // mixture closest to the max–min one that meets the row).
+    if let Some(m) = max_min_element(space, pb, gf0_at, opts) {
+        let mn = norm(&m);
+        let mut mixes = vec![m.clone()];
+        for c in &canonical {
+            if norm(c) == 0.0 {
+                continue;
+            }
+            let e = snapped(space.element(c));
+            let f = mn / norm(&e).max(f64::MIN_POSITIVE);
+            if space.dim() < 2 {
+                break;
+            }
+            for t in [0.01, 0.03, 0.1, 0.3, 1.0, 3.0] {
+                for sgn in [1.0, -1.0] {
+                    mixes.push(m.iter().zip(&e).map(|(a, b)| a + sgn * t * f * b).collect());
+                }
+            }
+        }
+        for v in mixes {
+            // (A mixture that cancels, or a combination with large
+            // coefficients, leaves rounding that need not decouple: each
+            // candidate is checked as the space's directions were.)
+            if norm(&v) >= 1e-3 * mn
+                && element_score(&v, space, pb, gf0_at, opts) >= 1.0
+                && crate::numerics::annihilator::decouples(&v, &space.poles, pb.pe(), &pb.check)
+            {
+                return Some(signed(v, space, pb));
+            }
+        }
+    }
+    // Deterministic pseudo-random combinations (a fixed linear
+    // congruential sequence), the first that does.
     let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
     for _ in 0..8 {
         let c: Vec<f64> = (0..d)
@@ -908,6 +946,56 @@ fn select(
         }
     }
     None
+}
+
+/// The element of `space` maximizing its smallest strong gain (in units of
+/// `FDGainTol`) over the row's faults at the single real strong test
+/// point; `None` otherwise or when the gains are unbounded there.
+fn max_min_element(
+    space: &Annihilators,
+    pb: &RowProblem,
+    gf0_at: &[Mat<f64>],
+    opts: &FdiOptions,
+) -> Option<Vec<f64>> {
+    let sd = pb.strong.as_ref()?;
+    let [z] = sd.points[..] else { return None };
+    if z.im != 0.0 || space.dim() == 0 {
+        return None;
+    }
+    let p = pb.pe();
+    let cols = basis_columns(space);
+    let q_values = Mat::from_fn(p, cols.len(), |i, c| {
+        crate::numerics::annihilator::eval_element(&cols[c], &space.poles, p, z)[i].re
+    });
+    let resp: Vec<Vec<StrongValue>> = cols
+        .iter()
+        .map(|v| strong_response(v, &space.poles, pb, gf0_at, 0))
+        .collect();
+    let mf = pb.nfaults();
+    let responses: Vec<Vec<f64>> = (0..mf)
+        .map(|j| resp.iter().map(|r| r[j].val.re).collect())
+        .collect();
+    let unit: Vec<f64> = (0..mf)
+        .map(|j| typical_size(pb, j) * opts.fd_gain_tol)
+        .collect();
+    let w = super::strong_bound::whiten(&q_values, &responses, &unit)?;
+    let (_, y) = crate::numerics::hull::max_min_abs(&w.a)?;
+    let c = w.combination(&y);
+    let v = snapped(space.element(&c));
+    Some(v)
+}
+
+/// A fault channel's typical size: its largest norm at the real test points.
+fn typical_size(pb: &RowProblem, j: usize) -> f64 {
+    pb.gf_at
+        .iter()
+        .map(|g| {
+            (0..g.nrows())
+                .map(|i| g[(i, j)].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The element with its sign fixed by the transfer function: the first
@@ -959,6 +1047,25 @@ pub const HEALTHY: f64 = 100.0;
 
 /// The search of the module docs.
 pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAnalysis, NumError> {
+    search_with(pb, opts, until, true)
+}
+
+/// [`search`] without the strong bound's shortcut: every space built up to
+/// the last minimal index (for checks of the shortcut).
+pub fn search_exhaustive(
+    pb: &RowProblem,
+    opts: &FdiOptions,
+    until: Until,
+) -> Result<RowAnalysis, NumError> {
+    search_with(pb, opts, until, false)
+}
+
+fn search_with(
+    pb: &RowProblem,
+    opts: &FdiOptions,
+    until: Until,
+    shortcut: bool,
+) -> Result<RowAnalysis, NumError> {
     let rtol = opts.tol.rtol.unwrap_or(super::FDI_RTOL);
     let pieces = &pb.pieces;
     // The pieces' outputs in the coordinates of the equilibrated minimal realization.
@@ -1039,8 +1146,35 @@ pub fn search(pb: &RowProblem, opts: &FdiOptions, until: Until) -> Result<RowAna
         points: Vec::new(),
         consistent: true,
         rank_gap: 1e300,
+        strong_bound: None,
         design: None,
     };
+    // Strong detection no filter can meet, at any order: the bound of
+    // [`super::strong_bound`] below `FDGainTol` for a fault the staircase
+    // sees (weakly) — the row is infeasible with the indices the staircase
+    // gives, and no space need be built.
+    if let (true, Some((ix, _)), Some(vis), false, Until::AllIndices | Until::LeastOrder) =
+        (shortcut, &structure, &visible_from, opts.approximate, until)
+    {
+        if vis.iter().all(|v| v.is_some()) {
+            let bound = super::strong_bound::strong_gain_bound(pb, opts);
+            let joint = super::strong_bound::joint_strong_gain(pb, opts);
+            let none_meets = bound
+                .as_ref()
+                .is_some_and(|b| b.iter().any(|&x| x < opts.fd_gain_tol))
+                || joint.is_some_and(|j| j < 1.0);
+            if let (true, Some(bound)) = (none_meets, bound) {
+                let top = ix.iter().copied().max().unwrap_or(0);
+                out.degrees = ix.clone();
+                out.complete = true;
+                out.dims = (0..=top).map(|k| super::row::space_dim(ix, k)).collect();
+                // (Seen weakly, by the staircase.)
+                out.kappa = vec![1.0; pb.nfaults()];
+                out.strong_bound = Some(bound);
+                return Ok(out);
+            }
+        }
+    }
     let mut prev_count = 0usize;
     for k in 0..=kmax {
         if k > 0 {

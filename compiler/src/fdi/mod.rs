@@ -22,6 +22,7 @@ pub mod oracle;
 pub mod repair;
 pub mod row;
 pub mod spec;
+pub mod strong_bound;
 pub mod synthesis;
 pub mod tuning;
 pub mod verify;

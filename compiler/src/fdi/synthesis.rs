@@ -405,6 +405,28 @@ fn row_filter(
                 names(&invisible),
                 if invisible.len() == 1 { "is" } else { "are" }
             )
+        } else if let Some(bound) = &an.strong_bound {
+            let low: Vec<String> = bound
+                .iter()
+                .zip(&fault_names)
+                .filter(|(b, _)| **b < opts.fd_gain_tol)
+                .map(|(b, n)| format!("{n} (at most {b:.3e})"))
+                .collect();
+            if low.is_empty() {
+                format!(
+                    "no decoupled residual sees {} together strongly at {:?} rad/s: each alone reaches fd_gain_tol {:e}, no combination reaches it for all",
+                    names(&fault_names),
+                    opts.fd_freq,
+                    opts.fd_gain_tol
+                )
+            } else {
+                format!(
+                    "no decoupled residual sees {} strongly at {:?} rad/s: the largest gain any has there is below fd_gain_tol {:e} (for a residual of unit size on a fault channel of unit size)",
+                    low.join(", "),
+                    opts.fd_freq,
+                    opts.fd_gain_tol
+                )
+            }
         } else if pb.strong.is_some() {
             format!(
                 "no decoupled residual sees {} strongly at {:?} rad/s (a zero of every decoupled residual's fault response on a test frequency)",

@@ -19,6 +19,7 @@ pub mod tolerances;
 pub use descriptor::{DescriptorSystem, InputGroups};
 pub use error::NumError;
 pub use tolerances::{RankMethod, Tolerances};
+pub mod hull;
 pub mod nullspace;
 pub mod ops;
 pub mod realization;

@@ -201,7 +201,7 @@ pub fn eval_element(v: &[f64], poles: &[f64], p: usize, z: C64) -> Vec<C64> {
 /// column, `|Q(z) g_j(z)| ≤ 1e-8 ‖Q(z)‖ ‖g_j(z)‖` (a cosine, so a column of
 /// small size is judged at its own size, as a change of units would have it)
 /// plus `10³ ‖Q(z)‖` times the column's rounding level ([`CheckPoint`]).
-fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[CheckPoint]) -> bool {
+pub fn decouples(v: &[f64], poles: &[f64], p: usize, check: &[CheckPoint]) -> bool {
     check.iter().all(|(z, gz, level)| {
         let qz = eval_element(v, poles, p, *z);
         let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
