@@ -24,6 +24,7 @@ pub mod numerics;
 pub mod pipeline;
 pub mod rng;
 pub mod scenario;
+pub mod session;
 pub mod structure;
 pub mod tune;
 pub mod units;

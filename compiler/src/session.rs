@@ -1,0 +1,422 @@
+//! The compiler as a library: one [`Session`] behind every front end.
+//!
+//! A session holds `.ema` sources (files or strings) and answers queries
+//! about them on demand: the parsed file, the models, specifications and
+//! scenarios it declares, a lowered model, a linearization at an operating
+//! point, a specification's outcome (signatures, bank, verification) and its
+//! filter bank. Each answer is computed once and memoized under the inputs
+//! it depends on — the source's text (by content hash) and the query's
+//! arguments — so that a changed source ([`Session::set_text`]) invalidates
+//! exactly what was computed from it, and an unchanged one answers from the
+//! memo (the design of rust-analyzer's and Typst's incremental compilers,
+//! here with whole-source granularity: a query depends on its source's
+//! text and nothing else).
+//!
+//! Errors are data: [`SessionError`] carries the diagnostics with their
+//! spans (and line/column through [`line_col`]); the caller renders them.
+
+use crate::bank::FilterBank;
+use crate::linearize::Linearization;
+use crate::model::FlatModel;
+use crate::pipeline::{AnalyzeOptions, Outcome, PipelineError};
+use fdic_grammar::ast::File;
+use fdic_grammar::Diagnostic;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// A source held by a session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SourceId(usize);
+
+/// Why a query has no answer.
+#[derive(Clone, Debug)]
+pub enum SessionError {
+    /// The source is wrong: diagnostics with spans into its text.
+    Diagnostics(Vec<Diagnostic>),
+    /// A numerical stage or a file operation failed.
+    Failed(String),
+}
+
+impl std::fmt::Display for SessionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SessionError::Diagnostics(ds) => {
+                let msgs: Vec<&str> = ds.iter().map(|d| d.message.as_str()).collect();
+                write!(f, "{}", msgs.join("; "))
+            }
+            SessionError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<PipelineError> for SessionError {
+    fn from(e: PipelineError) -> Self {
+        match e {
+            PipelineError::Diagnostics(d) => SessionError::Diagnostics(d),
+            PipelineError::Failed(m) => SessionError::Failed(m),
+        }
+    }
+}
+
+/// The 1-based line and column of a byte offset of `text`.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+struct Source {
+    /// The path it was read from, or the name it was given.
+    name: String,
+    text: Arc<str>,
+    hash: u64,
+}
+
+/// A memo: answers by key, the key starting with the source's text hash.
+type Memo<T> = Mutex<HashMap<(u64, String), Arc<Result<T, SessionError>>>>;
+
+/// Counts of the computations a session ran (not answered from its memo).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Computed {
+    pub parses: usize,
+    pub lowerings: usize,
+    pub linearizations: usize,
+    pub outcomes: usize,
+    pub banks: usize,
+}
+
+/// The sources and everything computed from them (see the module docs).
+#[derive(Default)]
+pub struct Session {
+    sources: Vec<Option<Source>>,
+    parsed: Memo<File>,
+    lowered: Memo<FlatModel>,
+    linearized: Memo<Linearization>,
+    outcomes: Memo<Outcome>,
+    banks: Memo<FilterBank>,
+    computed: Mutex<Computed>,
+}
+
+fn hash_text(text: &str) -> u64 {
+    let mut h = crate::fnv::Fnv1a::default();
+    h.bytes(text.as_bytes());
+    h.finish()
+}
+
+impl Session {
+    pub fn new() -> Session {
+        Session::default()
+    }
+
+    /// Read the file at `path` into the session.
+    pub fn open(&mut self, path: &str) -> Result<SourceId, SessionError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SessionError::Failed(format!("cannot read `{path}`: {e}")))?;
+        Ok(self.add_source(path, &text))
+    }
+
+    /// Add a source given as text, under `name` (a path or any label).
+    pub fn add_source(&mut self, name: &str, text: &str) -> SourceId {
+        self.sources.push(Some(Source {
+            name: name.to_string(),
+            text: Arc::from(text),
+            hash: hash_text(text),
+        }));
+        SourceId(self.sources.len() - 1)
+    }
+
+    /// Replace a source's text: what was computed from the old text is
+    /// dropped, what the new text needs is computed when asked.
+    pub fn set_text(&mut self, id: SourceId, text: &str) -> Result<(), SessionError> {
+        let old = self.source(id)?.hash;
+        let hash = hash_text(text);
+        if hash == old {
+            return Ok(());
+        }
+        if let Some(Some(s)) = self.sources.get_mut(id.0) {
+            s.text = Arc::from(text);
+            s.hash = hash;
+        }
+        // (Another source with the old text keeps its answers.)
+        let still_used = self.sources.iter().flatten().any(|s| s.hash == old);
+        if !still_used {
+            self.forget(old);
+        }
+        Ok(())
+    }
+
+    /// Drop a source and what was computed from it.
+    pub fn remove(&mut self, id: SourceId) -> Result<(), SessionError> {
+        let old = self.source(id)?.hash;
+        self.sources[id.0] = None;
+        if !self.sources.iter().flatten().any(|s| s.hash == old) {
+            self.forget(old);
+        }
+        Ok(())
+    }
+
+    fn forget(&self, hash: u64) {
+        self.parsed
+            .lock()
+            .expect("session lock")
+            .retain(|k, _| k.0 != hash);
+        self.lowered
+            .lock()
+            .expect("session lock")
+            .retain(|k, _| k.0 != hash);
+        self.linearized
+            .lock()
+            .expect("session lock")
+            .retain(|k, _| k.0 != hash);
+        self.outcomes
+            .lock()
+            .expect("session lock")
+            .retain(|k, _| k.0 != hash);
+        self.banks
+            .lock()
+            .expect("session lock")
+            .retain(|k, _| k.0 != hash);
+    }
+
+    fn source(&self, id: SourceId) -> Result<&Source, SessionError> {
+        self.sources
+            .get(id.0)
+            .and_then(|s| s.as_ref())
+            .ok_or_else(|| SessionError::Failed(format!("no source {}", id.0)))
+    }
+
+    /// The source's text.
+    pub fn text(&self, id: SourceId) -> Result<Arc<str>, SessionError> {
+        Ok(self.source(id)?.text.clone())
+    }
+
+    /// The path or name the source was given under.
+    pub fn name(&self, id: SourceId) -> Result<String, SessionError> {
+        Ok(self.source(id)?.name.clone())
+    }
+
+    /// What the session computed so far (for tests of the memo and for
+    /// benchmarks).
+    pub fn computed(&self) -> Computed {
+        *self.computed.lock().expect("session lock")
+    }
+
+    fn memo<T>(
+        &self,
+        memo: &Memo<T>,
+        id: SourceId,
+        key: String,
+        compute: impl FnOnce(&Session) -> Result<T, SessionError>,
+    ) -> Result<Arc<Result<T, SessionError>>, SessionError> {
+        let k = (self.source(id)?.hash, key);
+        if let Some(hit) = memo.lock().expect("session lock").get(&k) {
+            return Ok(hit.clone());
+        }
+        let v = Arc::new(compute(self));
+        memo.lock().expect("session lock").insert(k, v.clone());
+        Ok(v)
+    }
+
+    /// The parsed file (parsed once per text).
+    pub fn file(&self, id: SourceId) -> Result<Arc<Result<File, SessionError>>, SessionError> {
+        let text = self.text(id)?;
+        self.memo(&self.parsed, id, String::new(), |s| {
+            s.computed.lock().expect("session lock").parses += 1;
+            fdic_grammar::parse(&text).map_err(|d| SessionError::Diagnostics(vec![d]))
+        })
+    }
+
+    fn with_file<T>(
+        &self,
+        id: SourceId,
+        f: impl FnOnce(&File) -> Result<T, SessionError>,
+    ) -> Result<T, SessionError> {
+        let parsed = self.file(id)?;
+        match parsed.as_ref() {
+            Ok(file) => f(file),
+            Err(e) => Err(e.clone()),
+        }
+    }
+
+    /// The names of the models (and other blocks a specification can name:
+    /// `transfer`, `linear`) the source declares, in order.
+    pub fn models(&self, id: SourceId) -> Result<Vec<String>, SessionError> {
+        self.with_file(id, |f| {
+            Ok(f.blocks.iter().map(|b| b.name.name.clone()).collect())
+        })
+    }
+
+    /// The names of the FDI specifications, in order.
+    pub fn specs(&self, id: SourceId) -> Result<Vec<String>, SessionError> {
+        self.with_file(id, |f| {
+            Ok(f.specs.iter().map(|s| s.name.name.clone()).collect())
+        })
+    }
+
+    /// The names of the scenarios, in order.
+    pub fn scenarios(&self, id: SourceId) -> Result<Vec<String>, SessionError> {
+        self.with_file(id, |f| {
+            Ok(f.scenarios.iter().map(|s| s.name.name.clone()).collect())
+        })
+    }
+
+    /// A model lowered (flattened, units checked).
+    pub fn lowered(
+        &self,
+        id: SourceId,
+        model: &str,
+    ) -> Result<Arc<Result<FlatModel, SessionError>>, SessionError> {
+        self.memo(&self.lowered, id, model.to_string(), |s| {
+            s.with_file(id, |f| {
+                s.computed.lock().expect("session lock").lowerings += 1;
+                crate::lower(f, model).map_err(SessionError::Diagnostics)
+            })
+        })
+    }
+
+    /// A model's synthesis form linearized at the operating point `at`
+    /// (its default point when `None`).
+    pub fn linearization(
+        &self,
+        id: SourceId,
+        model: &str,
+        at: Option<&str>,
+    ) -> Result<Arc<Result<Linearization, SessionError>>, SessionError> {
+        let key = format!("{model}\u{0}{}", at.unwrap_or(""));
+        self.memo(&self.linearized, id, key, |s| {
+            let lowered = s.lowered(id, model)?;
+            let mut m = match lowered.as_ref() {
+                Ok(m) => m.clone(),
+                Err(e) => return Err(e.clone()),
+            };
+            s.computed.lock().expect("session lock").linearizations += 1;
+            if let Some(n) = at {
+                if !crate::linearize::has_point(&m, n) {
+                    return Err(SessionError::Failed(format!(
+                        "model `{model}` has no operating point `{n}`"
+                    )));
+                }
+            }
+            crate::linearize(&mut m, at).map_err(|d| SessionError::Diagnostics(vec![d]))
+        })
+    }
+
+    /// A specification run end to end ([`crate::pipeline::run`]): its
+    /// signatures, feasibility, bank and verification.
+    pub fn outcome(
+        &self,
+        id: SourceId,
+        spec: &str,
+        run: AnalyzeOptions,
+    ) -> Result<Arc<Result<Outcome, SessionError>>, SessionError> {
+        let key = format!("{spec}\u{0}{run:?}");
+        let text = self.text(id)?;
+        self.memo(&self.outcomes, id, key, |s| {
+            s.with_file(id, |f| {
+                if f.spec(spec).is_none() {
+                    let names: Vec<&str> = f.specs.iter().map(|x| x.name.name.as_str()).collect();
+                    return Err(SessionError::Failed(format!(
+                        "no FDI specification `{spec}` (the file has: {})",
+                        if names.is_empty() {
+                            "none".to_string()
+                        } else {
+                            names.join(", ")
+                        }
+                    )));
+                }
+                s.computed.lock().expect("session lock").outcomes += 1;
+                crate::pipeline::run(&text, f, spec, run).map_err(SessionError::from)
+            })
+        })
+    }
+
+    /// A specification's filter bank (from its default outcome), stamped
+    /// with `version`.
+    pub fn bank(
+        &self,
+        id: SourceId,
+        spec: &str,
+        version: &str,
+    ) -> Result<Arc<Result<FilterBank, SessionError>>, SessionError> {
+        let key = format!("{spec}\u{0}{version}");
+        let text = self.text(id)?;
+        self.memo(&self.banks, id, key, |s| {
+            let outcome = s.outcome(id, spec, AnalyzeOptions::default())?;
+            let o = match outcome.as_ref() {
+                Ok(o) => o,
+                Err(e) => return Err(e.clone()),
+            };
+            s.computed.lock().expect("session lock").banks += 1;
+            FilterBank::build(o, &text, version)
+                .map_err(|e| SessionError::Failed(format!("specification `{spec}`: {e}")))
+        })
+    }
+}
+
+/// A session can be shared with a worker thread (a language server's, or a
+/// Python caller's with the interpreter lock released).
+#[allow(dead_code)]
+fn assert_send_sync() {
+    fn is<T: Send + Sync>() {}
+    is::<Session>();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SRC: &str = "model M \"first order\" {\n    parameter a = 2;\n    input u : control;\n    input f : fault;\n    state x;\n    output y = x;\n    der(x) = -a*x + u + f;\n}\nfdi S for M \"one fault\" {\n    signature [1];\n}\n";
+
+    #[test]
+    fn answers_are_computed_once_and_invalidated_by_an_edit() {
+        let mut s = Session::new();
+        let id = s.add_source("m.ema", SRC);
+        assert_eq!(s.models(id).unwrap(), vec!["M".to_string()]);
+        assert_eq!(s.specs(id).unwrap(), vec!["S".to_string()]);
+        let lin = s.linearization(id, "M", None).unwrap();
+        let lin = lin.as_ref().as_ref().unwrap();
+        assert_eq!(lin.system.order(), 1);
+        assert!((lin.system.a[(0, 0)] + 2.0).abs() < 1e-12);
+        let o = s.outcome(id, "S", AnalyzeOptions::default()).unwrap();
+        assert!(o.as_ref().is_ok());
+        // Asked again: answered from the memo.
+        let _ = s.linearization(id, "M", None).unwrap();
+        let _ = s.outcome(id, "S", AnalyzeOptions::default()).unwrap();
+        let c = s.computed();
+        assert_eq!(
+            (c.parses, c.lowerings, c.linearizations, c.outcomes),
+            (1, 1, 1, 1)
+        );
+        // An edit: the new text's answers, computed anew.
+        s.set_text(id, &SRC.replace("a = 2", "a = 5")).unwrap();
+        let lin = s.linearization(id, "M", None).unwrap();
+        let lin = lin.as_ref().as_ref().unwrap();
+        assert!((lin.system.a[(0, 0)] + 5.0).abs() < 1e-12);
+        assert_eq!(s.computed().parses, 2);
+        // The same text again is the same answer, no work.
+        s.set_text(id, &SRC.replace("a = 2", "a = 5")).unwrap();
+        let _ = s.linearization(id, "M", None).unwrap();
+        assert_eq!(s.computed().linearizations, 2);
+    }
+
+    #[test]
+    fn diagnostics_are_data_with_their_place() {
+        let mut s = Session::new();
+        let bad = "model M {\n    parameter k = ;\n}\n";
+        let id = s.add_source("bad.ema", bad);
+        match s.models(id) {
+            Err(SessionError::Diagnostics(ds)) => {
+                let (line, col) = line_col(bad, ds[0].span.start);
+                assert_eq!(line, 2, "{ds:?}");
+                assert!(col > 1);
+            }
+            other => panic!("{:?}", other.map(|_| ())),
+        }
+        let id = s.add_source("m.ema", SRC);
+        assert!(matches!(
+            s.outcome(id, "Nope", AnalyzeOptions::default()).unwrap().as_ref(),
+            Err(SessionError::Failed(m)) if m.contains("`Nope`") && m.contains("S")
+        ));
+    }
+}
