@@ -24,6 +24,34 @@ fn bench(c: &mut Criterion) {
         b.iter(|| pipeline(black_box(&fleet), "Fleet"))
     });
     g.finish();
+    // The session: a specification's analysis on a new session (parse,
+    // lower, linearize, analyze, synthesize, verify), and the same query
+    // again (answered from the memo: the target is under 1% of the first).
+    let mut g = c.benchmark_group("session");
+    g.sample_size(10);
+    g.bench_function("PaperFull: first analyze (new session)", |b| {
+        b.iter(|| {
+            fdic_compiler::fdi::synthesis::clear_memos();
+            let mut s = fdic_compiler::session::Session::new();
+            let id = s.add_source("ema.ema", &ema);
+            let o = s
+                .outcome(id, "PaperFull", Default::default())
+                .expect("a source");
+            o.as_ref().as_ref().map(|o| o.report.bank.len()).unwrap_or(0)
+        })
+    });
+    let mut s = fdic_compiler::session::Session::new();
+    let id = s.add_source("ema.ema", &ema);
+    let _ = s.outcome(id, "PaperFull", Default::default());
+    g.bench_function("PaperFull: second analyze (same session)", |b| {
+        b.iter(|| {
+            let o = s
+                .outcome(id, black_box("PaperFull"), Default::default())
+                .expect("a source");
+            o.as_ref().as_ref().map(|o| o.report.bank.len()).unwrap_or(0)
+        })
+    });
+    g.finish();
 }
 
 criterion_group!(benches, bench);

@@ -25,6 +25,10 @@
 //!   (`#include "NAME.h"`: the `NAME.h` and `NAME.c` an earlier command
 //!   wrote), then run: it must exit 0. `rust`: a complete program, compiled
 //!   with rustc and run: it must exit 0.
+//! - `python`: a step of a Python session (`docs/python.md`); not run here
+//!   (`cargo test` needs no Python) but by the package's pytest suite
+//!   (`compiler/python/tests/test_docs.py`, in CI), every block of a page
+//!   in order in one namespace.
 //! - `text`: output or excerpts shown to the reader; not run.
 //! - Any other info string, or none, fails: nothing escapes.
 //!
@@ -43,12 +47,14 @@ const DOCS: &[&str] = &[
     "README.md",
     "CONTRIBUTING.md",
     "docs/README.md",
+    "docs/architecture.md",
     "docs/benchmarks.md",
     "docs/cli.md",
     "docs/codegen.md",
     "docs/language.md",
     "docs/models.md",
     "docs/numerics.md",
+    "docs/python.md",
     "docs/runtime.md",
     "docs/simulation.md",
     "docs/tutorial.md",
@@ -717,11 +723,13 @@ fn run_doc(doc: &str) {
             "c" if attrs.is_empty() => c_block(&dir, b),
             "rust" if attrs.is_empty() => rust_block(&dir, b),
             "text" => Ok(()),
+            // (Run by compiler/python/tests/test_docs.py.)
+            "python" if attrs.is_empty() => Ok(()),
             "" => Err(
                 "a code block without an info string (ema, sh, console, c, rust or text)".into(),
             ),
             _ => Err(format!(
-                "info string `{}`: not one of ema, sh, console, c, rust, text",
+                "info string `{}`: not one of ema, sh, console, c, rust, python, text",
                 b.info
             )),
         };
@@ -781,12 +789,14 @@ doc_tests! {
     readme => "README.md",
     contributing => "CONTRIBUTING.md",
     docs_readme => "docs/README.md",
+    architecture => "docs/architecture.md",
     benchmarks => "docs/benchmarks.md",
     cli => "docs/cli.md",
     codegen => "docs/codegen.md",
     language => "docs/language.md",
     models => "docs/models.md",
     numerics => "docs/numerics.md",
+    python => "docs/python.md",
     runtime => "docs/runtime.md",
     simulation => "docs/simulation.md",
     tutorial => "docs/tutorial.md",

@@ -14,6 +14,36 @@
 //!
 //! Errors are data: [`SessionError`] carries the diagnostics with their
 //! spans (and line/column through [`line_col`]); the caller renders them.
+//!
+//! ```
+//! use fdic_compiler::pipeline::AnalyzeOptions;
+//! use fdic_compiler::session::Session;
+//!
+//! let src = "model M \"first order\" {
+//!     parameter a = 2;
+//!     input u : control;
+//!     input f : fault;
+//!     state x;
+//!     output y = x;
+//!     der(x) = -a*x + u + f;
+//! }
+//! fdi S for M \"detect f\" {
+//!     signature [1];
+//! }
+//! ";
+//! let mut s = Session::new();
+//! let id = s.add_source("m.ema", src);
+//! assert_eq!(s.specs(id).unwrap(), ["S"]);
+//! let lin = s.linearization(id, "M", None).unwrap();
+//! assert_eq!(lin.as_ref().as_ref().unwrap().system.a[(0, 0)], -2.0);
+//! let outcome = s.outcome(id, "S", AnalyzeOptions::default()).unwrap();
+//! let report = &outcome.as_ref().as_ref().unwrap().report;
+//! assert_eq!(report.bank.len(), 1);
+//! // An edit: the next query sees the new text.
+//! s.set_text(id, &src.replace("a = 2", "a = 3")).unwrap();
+//! let lin = s.linearization(id, "M", None).unwrap();
+//! assert_eq!(lin.as_ref().as_ref().unwrap().system.a[(0, 0)], -3.0);
+//! ```
 
 use crate::bank::FilterBank;
 use crate::linearize::Linearization;
@@ -27,6 +57,13 @@ use std::sync::{Arc, Mutex};
 /// A source held by a session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SourceId(usize);
+
+impl SourceId {
+    /// Its index in the session (stable while the session lives).
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
 
 /// Why a query has no answer.
 #[derive(Clone, Debug)]
@@ -184,6 +221,14 @@ impl Session {
             .get(id.0)
             .and_then(|s| s.as_ref())
             .ok_or_else(|| SessionError::Failed(format!("no source {}", id.0)))
+    }
+
+    /// The source with index `i`, if the session holds it.
+    pub fn source_id(&self, i: usize) -> Option<SourceId> {
+        self.sources
+            .get(i)
+            .and_then(|s| s.as_ref())
+            .map(|_| SourceId(i))
     }
 
     /// The source's text.
