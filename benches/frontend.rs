@@ -37,7 +37,10 @@ fn bench(c: &mut Criterion) {
             let o = s
                 .outcome(id, "PaperFull", Default::default())
                 .expect("a source");
-            o.as_ref().as_ref().map(|o| o.report.bank.len()).unwrap_or(0)
+            o.as_ref()
+                .as_ref()
+                .map(|o| o.report.bank.len())
+                .unwrap_or(0)
         })
     });
     let mut s = fdic_compiler::session::Session::new();
@@ -48,7 +51,10 @@ fn bench(c: &mut Criterion) {
             let o = s
                 .outcome(id, black_box("PaperFull"), Default::default())
                 .expect("a source");
-            o.as_ref().as_ref().map(|o| o.report.bank.len()).unwrap_or(0)
+            o.as_ref()
+                .as_ref()
+                .map(|o| o.report.bank.len())
+                .unwrap_or(0)
         })
     });
     g.finish();

@@ -78,7 +78,9 @@ pub struct RowAnalysis {
     /// `dim V_k` for `k = 0, 1, …` as computed.
     pub dims: Vec<usize>,
     pub least_order: Option<usize>,
-    /// Weak detectability measure per fault of the row at the last `k`.
+    /// Weak detectability measure per fault of the row at the last `k`
+    /// (1 for every fault when [`RowAnalysis::strong_bound`] decided the row
+    /// and no space was built: the staircase found each fault visible).
     pub kappa: Vec<f64>,
     /// For strong detection: the smallest structural measure over faults and
     /// frequencies at the last `k`.
