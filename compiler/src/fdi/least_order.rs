@@ -451,7 +451,7 @@ fn strong_response(
             // The channel's size: at this point, or its typical size at the
             // real test points when it vanishes here (a zero of G_f on the
             // test frequency is a structural zero of every residual).
-            let typical = typical_size(pb, j);
+            let typical = pb.typical_size(j);
             let grn = gr
                 .iter()
                 .map(|x| x.abs().powi(2))
@@ -978,26 +978,12 @@ fn max_min_element(
         .map(|j| resp.iter().map(|r| r[j].val.re).collect())
         .collect();
     let unit: Vec<f64> = (0..mf)
-        .map(|j| typical_size(pb, j) * opts.fd_gain_tol)
+        .map(|j| pb.typical_size(j) * opts.fd_gain_tol)
         .collect();
     let w = super::strong_bound::whiten(&q_values, &responses, &unit)?;
     let (_, y) = crate::numerics::hull::max_min_abs(&w.a)?;
     let c = w.combination(&y);
-    let v = snapped(space.element(&c));
-    Some(v)
-}
-
-/// A fault channel's typical size: its largest norm at the real test points.
-fn typical_size(pb: &RowProblem, j: usize) -> f64 {
-    pb.gf_at
-        .iter()
-        .map(|g| {
-            (0..g.nrows())
-                .map(|i| g[(i, j)].powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .fold(0.0, f64::max)
+    Some(snapped(space.element(&c)))
 }
 
 /// The element with its sign fixed by the transfer function: the first

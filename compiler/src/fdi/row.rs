@@ -618,6 +618,20 @@ impl RowProblem {
         })
     }
 
+    /// Fault `j`'s channel's typical size: its largest norm at the real
+    /// test points (the unit of the strong gain test).
+    pub fn typical_size(&self, j: usize) -> f64 {
+        self.gf_at
+            .iter()
+            .map(|g| {
+                (0..g.nrows())
+                    .map(|i| g[(i, j)].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Number of columns of a residual filter (`p + m_u`).
     pub fn pe(&self) -> usize {
         self.g.noutputs()

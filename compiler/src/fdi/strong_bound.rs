@@ -111,19 +111,7 @@ fn joint_realization(
         ..g.clone()
     };
     let min = gminreal(&joint, &opts.tol).ok()?;
-    let typical: Vec<f64> = (0..mf)
-        .map(|j| {
-            pb.gf_at
-                .iter()
-                .map(|v| {
-                    (0..v.nrows())
-                        .map(|i| v[(i, j)].powi(2))
-                        .sum::<f64>()
-                        .sqrt()
-                })
-                .fold(0.0, f64::max)
-        })
-        .collect();
+    let typical: Vec<f64> = (0..mf).map(|j| pb.typical_size(j)).collect();
     Some((min, mg, typical))
 }
 
