@@ -37,10 +37,7 @@ fn bench(c: &mut Criterion) {
             let o = s
                 .outcome(id, "PaperFull", Default::default())
                 .expect("a source");
-            o.as_ref()
-                .as_ref()
-                .map(|o| o.report.bank.len())
-                .unwrap_or(0)
+            fdic_compiler::session::answer(&o).map_or(0, |o| o.report.bank.len())
         })
     });
     let mut s = fdic_compiler::session::Session::new();
@@ -51,10 +48,7 @@ fn bench(c: &mut Criterion) {
             let o = s
                 .outcome(id, black_box("PaperFull"), Default::default())
                 .expect("a source");
-            o.as_ref()
-                .as_ref()
-                .map(|o| o.report.bank.len())
-                .unwrap_or(0)
+            fdic_compiler::session::answer(&o).map_or(0, |o| o.report.bank.len())
         })
     });
     g.finish();

@@ -653,8 +653,9 @@ fn group_names(s: &DescriptorSystem, g: usize) -> Vec<String> {
     s.input_names[s.groups.ranges()[g].1.clone()].to_vec()
 }
 
-/// Why a specification produced no outcome at all.
-#[derive(Debug)]
+/// Why a specification produced no outcome at all (and why a
+/// [`crate::session::Session`] query has no answer).
+#[derive(Clone, Debug)]
 pub enum PipelineError {
     /// The source is wrong: diagnostics with spans into it.
     Diagnostics(Vec<Diagnostic>),

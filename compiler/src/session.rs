@@ -17,7 +17,7 @@
 //!
 //! ```
 //! use fdic_compiler::pipeline::AnalyzeOptions;
-//! use fdic_compiler::session::Session;
+//! use fdic_compiler::session::{answer, Session};
 //!
 //! let src = "model M \"first order\" {
 //!     parameter a = 2;
@@ -35,22 +35,21 @@
 //! let id = s.add_source("m.ema", src);
 //! assert_eq!(s.specs(id).unwrap(), ["S"]);
 //! let lin = s.linearization(id, "M", None).unwrap();
-//! assert_eq!(lin.as_ref().as_ref().unwrap().system.a[(0, 0)], -2.0);
+//! assert_eq!(answer(&lin).unwrap().system.a[(0, 0)], -2.0);
 //! let outcome = s.outcome(id, "S", AnalyzeOptions::default()).unwrap();
-//! let report = &outcome.as_ref().as_ref().unwrap().report;
+//! let report = &answer(&outcome).unwrap().report;
 //! assert_eq!(report.bank.len(), 1);
 //! // An edit: the next query sees the new text.
 //! s.set_text(id, &src.replace("a = 2", "a = 3")).unwrap();
 //! let lin = s.linearization(id, "M", None).unwrap();
-//! assert_eq!(lin.as_ref().as_ref().unwrap().system.a[(0, 0)], -3.0);
+//! assert_eq!(answer(&lin).unwrap().system.a[(0, 0)], -3.0);
 //! ```
 
 use crate::bank::FilterBank;
 use crate::linearize::Linearization;
 use crate::model::FlatModel;
-use crate::pipeline::{AnalyzeOptions, Outcome, PipelineError};
+use crate::pipeline::{AnalyzeOptions, Outcome};
 use fdic_grammar::ast::File;
-use fdic_grammar::Diagnostic;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -65,34 +64,14 @@ impl SourceId {
     }
 }
 
-/// Why a query has no answer.
-#[derive(Clone, Debug)]
-pub enum SessionError {
-    /// The source is wrong: diagnostics with spans into its text.
-    Diagnostics(Vec<Diagnostic>),
-    /// A numerical stage or a file operation failed.
-    Failed(String),
-}
+/// Why a query has no answer: the source is wrong (diagnostics with spans
+/// into its text), or a numerical stage or a file operation failed — the
+/// pipeline's own error.
+pub use crate::pipeline::PipelineError as SessionError;
 
-impl std::fmt::Display for SessionError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SessionError::Diagnostics(ds) => {
-                let msgs: Vec<&str> = ds.iter().map(|d| d.message.as_str()).collect();
-                write!(f, "{}", msgs.join("; "))
-            }
-            SessionError::Failed(m) => f.write_str(m),
-        }
-    }
-}
-
-impl From<PipelineError> for SessionError {
-    fn from(e: PipelineError) -> Self {
-        match e {
-            PipelineError::Diagnostics(d) => SessionError::Diagnostics(d),
-            PipelineError::Failed(m) => SessionError::Failed(m),
-        }
-    }
+/// The value of a memoized answer, or its error.
+pub fn answer<T>(r: &Arc<Result<T, SessionError>>) -> Result<&T, SessionError> {
+    r.as_ref().as_ref().map_err(|e| e.clone())
 }
 
 /// The 1-based line and column of a byte offset of `text`.
@@ -194,26 +173,16 @@ impl Session {
     }
 
     fn forget(&self, hash: u64) {
-        self.parsed
-            .lock()
-            .expect("session lock")
-            .retain(|k, _| k.0 != hash);
-        self.lowered
-            .lock()
-            .expect("session lock")
-            .retain(|k, _| k.0 != hash);
-        self.linearized
-            .lock()
-            .expect("session lock")
-            .retain(|k, _| k.0 != hash);
-        self.outcomes
-            .lock()
-            .expect("session lock")
-            .retain(|k, _| k.0 != hash);
-        self.banks
-            .lock()
-            .expect("session lock")
-            .retain(|k, _| k.0 != hash);
+        fn drop_hash<T>(memo: &Memo<T>, hash: u64) {
+            memo.lock()
+                .expect("session lock")
+                .retain(|k, _| k.0 != hash);
+        }
+        drop_hash(&self.parsed, hash);
+        drop_hash(&self.lowered, hash);
+        drop_hash(&self.linearized, hash);
+        drop_hash(&self.outcomes, hash);
+        drop_hash(&self.banks, hash);
     }
 
     fn source(&self, id: SourceId) -> Result<&Source, SessionError> {
@@ -277,11 +246,7 @@ impl Session {
         id: SourceId,
         f: impl FnOnce(&File) -> Result<T, SessionError>,
     ) -> Result<T, SessionError> {
-        let parsed = self.file(id)?;
-        match parsed.as_ref() {
-            Ok(file) => f(file),
-            Err(e) => Err(e.clone()),
-        }
+        f(answer(&self.file(id)?)?)
     }
 
     /// The names of the models (and other blocks a specification can name:
@@ -330,11 +295,7 @@ impl Session {
     ) -> Result<Arc<Result<Linearization, SessionError>>, SessionError> {
         let key = format!("{model}\u{0}{}", at.unwrap_or(""));
         self.memo(&self.linearized, id, key, |s| {
-            let lowered = s.lowered(id, model)?;
-            let mut m = match lowered.as_ref() {
-                Ok(m) => m.clone(),
-                Err(e) => return Err(e.clone()),
-            };
+            let mut m = answer(&s.lowered(id, model)?)?.clone();
             s.computed.lock().expect("session lock").linearizations += 1;
             if let Some(n) = at {
                 if !crate::linearize::has_point(&m, n) {
@@ -371,7 +332,7 @@ impl Session {
                     )));
                 }
                 s.computed.lock().expect("session lock").outcomes += 1;
-                crate::pipeline::run(&text, f, spec, run).map_err(SessionError::from)
+                crate::pipeline::run(&text, f, spec, run)
             })
         })
     }
@@ -388,10 +349,7 @@ impl Session {
         let text = self.text(id)?;
         self.memo(&self.banks, id, key, |s| {
             let outcome = s.outcome(id, spec, AnalyzeOptions::default())?;
-            let o = match outcome.as_ref() {
-                Ok(o) => o,
-                Err(e) => return Err(e.clone()),
-            };
+            let o = answer(&outcome)?;
             s.computed.lock().expect("session lock").banks += 1;
             FilterBank::build(o, &text, version)
                 .map_err(|e| SessionError::Failed(format!("specification `{spec}`: {e}")))
@@ -420,7 +378,7 @@ mod tests {
         assert_eq!(s.models(id).unwrap(), vec!["M".to_string()]);
         assert_eq!(s.specs(id).unwrap(), vec!["S".to_string()]);
         let lin = s.linearization(id, "M", None).unwrap();
-        let lin = lin.as_ref().as_ref().unwrap();
+        let lin = answer(&lin).unwrap();
         assert_eq!(lin.system.order(), 1);
         assert!((lin.system.a[(0, 0)] + 2.0).abs() < 1e-12);
         let o = s.outcome(id, "S", AnalyzeOptions::default()).unwrap();
@@ -436,7 +394,7 @@ mod tests {
         // An edit: the new text's answers, computed anew.
         s.set_text(id, &SRC.replace("a = 2", "a = 5")).unwrap();
         let lin = s.linearization(id, "M", None).unwrap();
-        let lin = lin.as_ref().as_ref().unwrap();
+        let lin = answer(&lin).unwrap();
         assert!((lin.system.a[(0, 0)] + 5.0).abs() < 1e-12);
         assert_eq!(s.computed().parses, 2);
         // The same text again is the same answer, no work.

@@ -7,7 +7,7 @@
 //! interpreter lock is released during every computation.
 
 use fdic_compiler::pipeline::AnalyzeOptions;
-use fdic_compiler::session::{line_col, Session, SessionError, SourceId};
+use fdic_compiler::session::{answer, line_col, Session, SessionError, SourceId};
 use pyo3::prelude::*;
 use serde_json::{json, Value};
 
@@ -157,7 +157,7 @@ impl NativeSession {
         let s = &self.inner;
         let r: Result<String, SessionError> = py.detach(|| big_stack(|| {
             let lin = s.linearization(id, model, at.as_deref())?;
-            let lin = lin.as_ref().as_ref().map_err(|e| e.clone())?;
+            let lin = answer(&lin)?;
             let mut sys = lin.system.clone();
             if standard {
                 sys = fdic_compiler::numerics::gss2ss(&sys, &Default::default()).map_err(|e| {
@@ -208,7 +208,7 @@ impl NativeSession {
         let r: Result<String, SessionError> = py.detach(|| {
             big_stack(|| {
                 let o = s.outcome(id, spec, run)?;
-                let o = o.as_ref().as_ref().map_err(|e| e.clone())?;
+                let o = answer(&o)?;
                 serde_json::to_string(&o.report)
                     .map_err(|e| SessionError::Failed(format!("report: {e}")))
             })
@@ -223,7 +223,7 @@ impl NativeSession {
         let r: Result<String, SessionError> = py.detach(|| {
             big_stack(|| {
                 let b = s.bank(id, spec, fdic::front::VERSION)?;
-                let b = b.as_ref().as_ref().map_err(|e| e.clone())?;
+                let b = answer(&b)?;
                 Ok(b.to_json())
             })
         });
@@ -258,7 +258,7 @@ impl NativeSession {
         let r: Result<Vec<(String, String)>, SessionError> = py.detach(|| {
             big_stack(|| {
                 let b = s.bank(id, spec, fdic::front::VERSION)?;
-                let b = b.as_ref().as_ref().map_err(|e| e.clone())?;
+                let b = answer(&b)?;
                 let opts = fdic_compiler::codegen::CodegenOptions {
                     float,
                     ..Default::default()
@@ -289,7 +289,7 @@ impl NativeSession {
                 let name = s.name(id)?;
                 let text = s.text(id)?;
                 let parsed = s.file(id)?;
-                let file = parsed.as_ref().as_ref().map_err(|e| e.clone())?;
+                let file = answer(&parsed)?;
                 let mut err = Vec::new();
                 let failed = |err: &[u8]| {
                     SessionError::Failed(String::from_utf8_lossy(err).trim().to_string())

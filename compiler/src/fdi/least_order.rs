@@ -903,15 +903,13 @@ fn select(
     if let Some(m) = max_min_element(space, pb, gf0_at, opts) {
         let mn = norm(&m);
         let mut mixes = vec![m.clone()];
-        for c in &canonical {
-            if norm(c) == 0.0 {
-                continue;
-            }
+        // (In a space of one direction every mixture is the element again.)
+        for c in canonical
+            .iter()
+            .filter(|c| space.dim() > 1 && norm(c) > 0.0)
+        {
             let e = snapped(space.element(c));
             let f = mn / norm(&e).max(f64::MIN_POSITIVE);
-            if space.dim() < 2 {
-                break;
-            }
             for t in [0.01, 0.03, 0.1, 0.3, 1.0, 3.0] {
                 for sgn in [1.0, -1.0] {
                     mixes.push(m.iter().zip(&e).map(|(a, b)| a + sgn * t * f * b).collect());
@@ -1145,20 +1143,16 @@ fn search_with(
         (shortcut, &structure, &visible_from, opts.approximate, until)
     {
         if vis.iter().all(|v| v.is_some()) {
-            let bound = super::strong_bound::strong_gain_bound(pb, opts);
-            let joint = super::strong_bound::joint_strong_gain(pb, opts);
-            let none_meets = bound
-                .as_ref()
-                .is_some_and(|b| b.iter().any(|&x| x < opts.fd_gain_tol))
-                || joint.is_some_and(|j| j < 1.0);
-            if let (true, Some(bound)) = (none_meets, bound) {
+            let bounds = super::strong_bound::strong_bounds(pb, opts)
+                .filter(|b| b.none_meets(opts.fd_gain_tol));
+            if let Some(bounds) = bounds {
                 let top = ix.iter().copied().max().unwrap_or(0);
                 out.degrees = ix.clone();
                 out.complete = true;
                 out.dims = (0..=top).map(|k| super::row::space_dim(ix, k)).collect();
                 // (Seen weakly, by the staircase.)
                 out.kappa = vec![1.0; pb.nfaults()];
-                out.strong_bound = Some(bound);
+                out.strong_bound = Some(bounds.per_fault);
                 return Ok(out);
             }
         }

@@ -44,39 +44,47 @@ const RANK_CLEAR: f64 = 1e-9;
 /// size have `Q(z) = 0` (a filter vanishing at `z`).
 const NULL_FILTER: f64 = 1e-12;
 
-/// Per fault of the row, the smallest over the strong test points of the
-/// largest gain a decoupling filter has there (see the module docs), or
-/// `None` when the row has no strong test points or the bound is not
-/// decided (no minimal realization, a possible zero of the pencil on a test
-/// point, or a filter vanishing there that sees a fault).
-pub fn strong_gain_bound(pb: &RowProblem, opts: &FdiOptions) -> Option<Vec<f64>> {
-    let sd = pb.strong.as_ref()?;
-    let (min, mg, typical) = joint_realization(pb, opts)?;
-    let mut bound = vec![f64::INFINITY; typical.len()];
-    for &z in &sd.points {
-        let w = whitened_at(&min, mg, pb.q, z, &typical, opts.fd_gain_tol)?;
-        for (b, a) in bound.iter_mut().zip(&w.a) {
-            *b = b.min(a.iter().map(|x| x * x).sum::<f64>().sqrt() * opts.fd_gain_tol);
-        }
-    }
-    Some(bound)
+/// What the pencil decides about a row's strong test ([`strong_bounds`]).
+#[derive(Clone, Debug)]
+pub struct StrongBounds {
+    /// Per fault of the row, the smallest over the strong test points of
+    /// the largest gain a decoupling filter has there (see the module docs).
+    pub per_fault: Vec<f64>,
+    /// With one strong test point, and that real (`ω = 0`): the largest,
+    /// over the decoupling filters, of their smallest gain over the row's
+    /// faults there, in units of `FDGainTol` (at least 1: some filter
+    /// direction sees every fault with the gain the strong test asks; below
+    /// 1: none does, at any order). `None` otherwise.
+    pub joint: Option<f64>,
 }
 
-/// With one strong test point, and that real (`ω = 0`): the largest, over
-/// the decoupling filters, of their smallest gain over the row's faults
-/// there, in units of `FDGainTol` (at least 1: some filter direction sees
-/// every fault with the gain the strong test asks; below 1: none does, at
-/// any order). `None` when not decided here (several or complex test
-/// points, and the cases of [`strong_gain_bound`]).
-pub fn joint_strong_gain(pb: &RowProblem, opts: &FdiOptions) -> Option<f64> {
-    let sd = pb.strong.as_ref()?;
-    let [z] = sd.points[..] else { return None };
-    if z.im != 0.0 {
-        return None;
+impl StrongBounds {
+    /// No filter of any order meets the strong test.
+    pub fn none_meets(&self, fd_gain_tol: f64) -> bool {
+        self.per_fault.iter().any(|&x| x < fd_gain_tol) || self.joint.is_some_and(|j| j < 1.0)
     }
+}
+
+/// The bounds of [`StrongBounds`], from one minimal realization and one
+/// nullspace per test point; `None` when the row has no strong test points
+/// or the bound is not decided (no minimal realization, a possible zero of
+/// the pencil on a test point, or a filter vanishing there that sees a
+/// fault).
+pub fn strong_bounds(pb: &RowProblem, opts: &FdiOptions) -> Option<StrongBounds> {
+    let sd = pb.strong.as_ref()?;
     let (min, mg, typical) = joint_realization(pb, opts)?;
-    let w = whitened_at(&min, mg, pb.q, z, &typical, opts.fd_gain_tol)?;
-    crate::numerics::hull::max_min_abs(&w.a).map(|(v, _)| v)
+    let mut per_fault = vec![f64::INFINITY; typical.len()];
+    let mut joint = None;
+    for &z in &sd.points {
+        let w = whitened_at(&min, mg, pb.q, z, &typical, opts.fd_gain_tol)?;
+        for (b, a) in per_fault.iter_mut().zip(&w.a) {
+            *b = b.min(a.iter().map(|x| x * x).sum::<f64>().sqrt() * opts.fd_gain_tol);
+        }
+        if sd.points.len() == 1 && z.im == 0.0 {
+            joint = crate::numerics::hull::max_min_abs(&w.a).map(|(v, _)| v);
+        }
+    }
+    Some(StrongBounds { per_fault, joint })
 }
 
 /// A minimal realization of the row's `[g, gf]` (`mg` inputs of `g` first)
