@@ -50,6 +50,22 @@ fdi SZ for Z "f1 alone strongly at DC (decided by the strong bound)" {
 }
 """
 
+# A row infeasible numerically (a filter exists in exact arithmetic, too
+# ill-conditioned to keep its decoupling in double precision): the
+# 22-state flight-size bench model with one such row.
+NUMERICAL_ROW = """
+fdi N for Flight22 "strong at DC: exists, too ill-conditioned" {
+    signature [1, 0, 1, 1, 0, 1, 0, 1];
+    detection strong at 0;
+    stability_degree -5;
+}
+"""
+
+
+def numerical_sample():
+    text = open(os.path.join(ROOT, "benches", "models", "flight22.ema")).read()
+    return text[: text.index("fdi Flight22Strong")] + NUMERICAL_ROW
+
 
 def fdic(*args):
     r = subprocess.run([os.path.join(ROOT, "target", "release", "fdic"), *args], cwd=ROOT,
@@ -173,6 +189,9 @@ def main():
         # An infeasible row (its explanation and nearest feasible signatures).
         p = os.path.join(d, "infeasible.ema")
         open(p, "w").write(INFEASIBLE)
+        analyses.append(json.loads(fdic("analyze", p, "--format", "json")))
+        p = os.path.join(d, "numerical.ema")
+        open(p, "w").write(numerical_sample())
         analyses.append(json.loads(fdic("analyze", p, "--format", "json")))
     write("check", "fdic check --format json", checks)
     write("linearization", "fdic linearize --format json (fdic.linearization/1)", lins)

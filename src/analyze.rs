@@ -209,10 +209,21 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             let pad = if md { "\n  " } else { "    " };
             let mut decoupled = x.disturbances.clone();
             decoupled.extend(x.decoupled_faults.iter().cloned());
-            s.push_str(&format!(
-                "{pad}infeasible: the residual must decouple {} (the row's zeros act as disturbances) and then cannot see every fault it must; ",
-                if decoupled.is_empty() { "nothing but the known inputs".to_string() } else { decoupled.join(", ") }
-            ));
+            let what = if decoupled.is_empty() {
+                "nothing but the known inputs".to_string()
+            } else {
+                decoupled.join(", ")
+            };
+            if let Some(n) = &x.numerical {
+                s.push_str(&format!(
+                    "{pad}infeasible numerically: a residual that decouples {what} and sees every fault of the row strongly exists (its smallest gain can reach {:.3} times fd_gain_tol), but the filter of order up to {} that sees them best has coefficients {:.1e} times its gain at the test frequency (the smallest for that gain), the others tried lose a fault, and double precision cannot keep such a filter's decoupling there; ",
+                    n.joint_gain, n.order, n.coefficient_ratio
+                ));
+            } else {
+                s.push_str(&format!(
+                    "{pad}infeasible: the residual must decouple {what} (the row's zeros act as disturbances) and then cannot see every fault it must; "
+                ));
+            }
             if x.nearest.is_empty() {
                 s.push_str(&format!(
                     "no feasible signature within {} changed entries\n",

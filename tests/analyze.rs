@@ -354,6 +354,56 @@ fn strongly_infeasible_rows_name_the_fault_and_its_bound() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A row whose strong filter exists in exact arithmetic but not to double
+/// precision (the flight-size bench model's row [1 0 1 1 0 1 0 1] at DC: the
+/// best filter's coefficients are ~1e9 times its DC gain) is reported as
+/// infeasible *numerically*, with the bound's joint gain, not as a zero of
+/// every residual's fault response. Independently, the oracle (monomial
+/// annihilators, `--certify`) finds filters that see each fault strongly.
+#[test]
+fn rows_lost_to_rounding_are_reported_as_numerically_infeasible() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/benches/models/flight22.ema"
+    ))
+    .unwrap();
+    let model = &text[..text.find("fdi Flight22Strong").unwrap()];
+    let dir = std::env::temp_dir().join(format!("fdic-numerical-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f22.ema");
+    std::fs::write(
+        &path,
+        format!("{model}fdi N for Flight22 {{\n    signature [1, 0, 1, 1, 0, 1, 0, 1];\n    detection strong at 0;\n    stability_degree -5;\n}}\n"),
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let (code, out, _) = common::run(&["analyze", p, "--format", "json", "--certify"]);
+    assert_eq!(code, 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let row = &v[0]["requested"][0];
+    let n = &row["infeasibility"]["numerical"];
+    assert!(n["joint_gain"].as_f64().unwrap() >= 1.0, "{n}");
+    assert!(n["coefficient_ratio"].as_f64().unwrap() > 1e6, "{n}");
+    let gains = n["strong_gains"].as_array().unwrap();
+    assert_eq!(gains.len(), 5);
+    assert!(
+        gains.iter().all(|g| g["gain"].as_f64().unwrap() >= 0.01),
+        "{n}"
+    );
+    assert!(
+        row["certificate"]["least_order"].as_u64().is_some(),
+        "the oracle finds each fault seen strongly: {}",
+        row["certificate"]
+    );
+    let (_, text, _) = common::run(&["analyze", p]);
+    assert!(text.contains("infeasible numerically: a residual that decouples d1, d2, d3, f2, f5, f7 and sees every fault of the row strongly exists"), "{text}");
+    assert!(
+        !text.contains("a zero of every decoupled residual"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// An infeasible row names the faults it decouples and the nearest feasible
 /// signatures; each named signature is feasible when requested itself.
 #[test]

@@ -64,6 +64,26 @@ pub struct Infeasibility {
     /// channel of unit size); a fault below `fd_gain_tol` is why.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub strong_gains: Option<Vec<FaultGain>>,
+    /// Infeasible numerically, not in exact arithmetic: the bound says a
+    /// residual sees every fault jointly with the gain asked, but each
+    /// such filter found is too ill-conditioned to decouple to the check's
+    /// accuracy ([`crate::fdi::least_order::NumericalLoss`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub numerical: Option<NumericalInfeasibility>,
+}
+
+/// See [`Infeasibility::numerical`].
+#[derive(Clone, Debug, Serialize)]
+pub struct NumericalInfeasibility {
+    /// Per fault of the row, the largest strong gain any decoupling
+    /// residual has (unit of `fd_gain_tol`).
+    pub strong_gains: Vec<FaultGain>,
+    /// The largest smallest gain over the row's faults, in units of `fd_gain_tol` (≥ 1).
+    pub joint_gain: f64,
+    /// The best such filter's coefficients over its gain at the test frequency.
+    pub coefficient_ratio: f64,
+    /// The order of the filters searched.
+    pub order: usize,
 }
 
 /// A fault and a gain.
@@ -86,6 +106,7 @@ fn explain_infeasible(
     row: &[bool],
     opts: &FdiOptions,
     strong_bound: Option<&Vec<f64>>,
+    lost: Option<&crate::fdi::least_order::NumericalLoss>,
 ) -> Infeasibility {
     let faults = group_names(sys, 2);
     let seen: Vec<&String> = (0..row.len())
@@ -101,6 +122,21 @@ fn explain_infeasible(
             })
             .collect()
     });
+    let numerical =
+        lost.filter(|l| l.per_fault.len() == seen.len())
+            .map(|l| NumericalInfeasibility {
+                strong_gains: seen
+                    .iter()
+                    .zip(&l.per_fault)
+                    .map(|(f, &gain)| FaultGain {
+                        fault: (*f).clone(),
+                        gain,
+                    })
+                    .collect(),
+                joint_gain: l.joint,
+                coefficient_ratio: l.coefficient_ratio,
+                order: l.order,
+            });
     let decoupled_faults = (0..row.len())
         .filter(|&j| !row[j])
         .map(|j| faults[j].clone())
@@ -150,6 +186,7 @@ fn explain_infeasible(
         distance,
         weak,
         strong_gains,
+        numerical,
     }
 }
 
@@ -1027,8 +1064,15 @@ pub fn run(
             basis_order: a.basis_order(),
             least_order: a.least_order,
             doubtful: !a.consistent,
-            infeasibility: (a.least_order.is_none())
-                .then(|| explain_infeasible(&sys, r, &opts, a.strong_bound.as_ref())),
+            infeasibility: (a.least_order.is_none()).then(|| {
+                explain_infeasible(
+                    &sys,
+                    r,
+                    &opts,
+                    a.strong_bound.as_ref(),
+                    a.numerically_lost.as_ref(),
+                )
+            }),
             certificate: certify.then(|| {
                 let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
                 let o = oracle::least_order(&sys, r, &opts, kmax);

@@ -98,8 +98,35 @@ pub struct RowAnalysis {
     /// fault, the largest strong gain any decoupling filter has (in the
     /// unit of `FDGainTol`), the search skipped.
     pub strong_bound: Option<Vec<f64>>,
+    /// When the row has no filter at any order searched although the
+    /// bound says one exists: what the search could not compute
+    /// ([`NumericalLoss`]).
+    pub numerically_lost: Option<NumericalLoss>,
     #[serde(skip)]
     pub design: Option<Design>,
+}
+
+/// A row strong detection makes infeasible *numerically*: the pencil's
+/// bound ([`super::strong_bound`]) says a decoupling filter sees every
+/// fault of the row jointly with the gain `FDGainTol` asks, but the
+/// element of the last filter space (every minimal index reached) that
+/// does — the max–min element — has coordinates so much larger than its
+/// value at the test frequency that rounding leaves a decoupling leak
+/// there above the check's `1e-8` (its coordinates are the filter's size
+/// near its poles: such a filter's gain at the test frequency is a
+/// near-cancellation of much larger terms).
+#[derive(Clone, Debug, Serialize)]
+pub struct NumericalLoss {
+    /// Per fault of the row, the bound's largest gain (unit of `FDGainTol`).
+    pub per_fault: Vec<f64>,
+    /// The bound's largest smallest gain over the faults, in units of
+    /// `FDGainTol` (at least 1).
+    pub joint: f64,
+    /// `‖v‖ / ‖Q(z)‖` of the max–min element: its coordinates over its
+    /// value at the test point.
+    pub coefficient_ratio: f64,
+    /// The order of that space.
+    pub order: usize,
 }
 
 /// The chosen filter of least order before its poles are placed.
@@ -133,6 +160,7 @@ impl RowAnalysis {
             consistent: true,
             rank_gap: 1e300,
             strong_bound: None,
+            numerically_lost: None,
             design: None,
         }
     }
@@ -1133,8 +1161,11 @@ fn search_with(
         consistent: true,
         rank_gap: 1e300,
         strong_bound: None,
+        numerically_lost: None,
         design: None,
     };
+    // (Kept for the report of a row the search then does not meet.)
+    let mut early_bounds = None;
     // Strong detection no filter can meet, at any order: the bound of
     // [`super::strong_bound`] below `FDGainTol` for a fault the staircase
     // sees (weakly) — the row is infeasible with the indices the staircase
@@ -1143,7 +1174,9 @@ fn search_with(
         (shortcut, &structure, &visible_from, opts.approximate, until)
     {
         if vis.iter().all(|v| v.is_some()) {
-            let bounds = super::strong_bound::strong_bounds(pb, opts)
+            early_bounds = super::strong_bound::strong_bounds(pb, opts);
+            let bounds = early_bounds
+                .clone()
                 .filter(|b| b.none_meets(opts.fd_gain_tol));
             if let Some(bounds) = bounds {
                 let top = ix.iter().copied().max().unwrap_or(0);
@@ -1158,6 +1191,7 @@ fn search_with(
         }
     }
     let mut prev_count = 0usize;
+    let mut last_space: Option<Annihilators> = None;
     for k in 0..=kmax {
         if k > 0 {
             s.push_point()?;
@@ -1235,6 +1269,9 @@ fn search_with(
         let saturated = count >= pb.q;
         if saturated {
             out.complete = true;
+            if out.least_order.is_none() && pb.strong.is_some() {
+                last_space = Some(space.clone());
+            }
         }
         if let Until::Order(kk) = until {
             if k == kk {
@@ -1263,7 +1300,41 @@ fn search_with(
         out.complete = true;
     }
     out.points = s.poles.clone();
+    let weak_ok = out.kappa.iter().all(|&x| x >= opts.fd_tol);
+    if let (None, Some(space), false, true) =
+        (out.least_order, &last_space, opts.approximate, weak_ok)
+    {
+        if let Some(b) = early_bounds {
+            out.numerically_lost = numerical_loss(b, space, pb, &s.gf0_at, opts);
+        }
+    }
     Ok(out)
+}
+
+/// [`NumericalLoss`] for a row the search did not meet on its last
+/// space, when the bound `b` says a filter exists (and the weak test
+/// passed: only the strong test's element is lost).
+fn numerical_loss(
+    b: super::strong_bound::StrongBounds,
+    space: &Annihilators,
+    pb: &RowProblem,
+    gf0_at: &[Mat<f64>],
+    opts: &FdiOptions,
+) -> Option<NumericalLoss> {
+    let joint = b.joint?;
+    if b.none_meets(opts.fd_gain_tol) {
+        return None;
+    }
+    let z = pb.strong.as_ref()?.points.first().copied()?;
+    let m = max_min_element(space, pb, gf0_at, opts)?;
+    let qz = crate::numerics::annihilator::eval_element(&m, &space.poles, pb.pe(), z);
+    let qn = qz.iter().map(|x| x.abs().powi(2)).sum::<f64>().sqrt();
+    (qn > 0.0).then(|| NumericalLoss {
+        per_fault: b.per_fault,
+        joint,
+        coefficient_ratio: norm(&m) / qn,
+        order: space.poles.len(),
+    })
 }
 
 /// The values `gf₀(μᵢ)` a design needs for strong responses (recomputed for its points).

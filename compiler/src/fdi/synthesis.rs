@@ -427,6 +427,16 @@ fn row_filter(
                     opts.fd_gain_tol
                 )
             }
+        } else if let Some(loss) = &an.numerically_lost {
+            format!(
+                "a decoupled residual that sees {} together strongly at {:?} rad/s exists (the largest smallest gain any has there is {:.3} times fd_gain_tol {:e}), but the one of order up to {} that sees them best has coefficients {:.1e} times its gain there (the smallest for that gain) and the others tried lose a fault: rounding leaves such a filter a decoupling leak above the check's 1e-8, so none is emitted (numerically infeasible in double precision; weak detection, or another test frequency, may be met)",
+                names(&fault_names),
+                opts.fd_freq,
+                loss.joint,
+                opts.fd_gain_tol,
+                loss.order,
+                loss.coefficient_ratio
+            )
         } else if pb.strong.is_some() {
             format!(
                 "no decoupled residual sees {} strongly at {:?} rad/s (a zero of every decoupled residual's fault response on a test frequency)",
