@@ -292,7 +292,7 @@ pub struct FilterReport {
     pub r: Option<DescriptorSystem>,
 }
 
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct Reduction {
     pub from_order: usize,
     pub to_order: usize,
@@ -914,16 +914,22 @@ fn tuning_set(
     })
 }
 
-/// Run one specification of `file` end to end.
-pub fn run(
-    src: &str,
-    file: &fdic_grammar::ast::File,
-    name: &str,
-    run: AnalyzeOptions,
-) -> Result<Outcome, PipelineError> {
-    use PipelineError::{Diagnostics, Failed};
-    let certify = run.certify;
-    let p = lower_spec(file, name).map_err(Diagnostics)?;
+/// The plant a specification designs on: the lowered model, its
+/// linearization, and the synthesis model (reduced and sampled as the
+/// specification asks), with the model as written beside a reduction.
+struct Plant {
+    model: crate::model::FlatModel,
+    lin: crate::Linearization,
+    sys: DescriptorSystem,
+    reduction: Option<Reduction>,
+    /// The unreduced synthesis model and the reduction's error bound.
+    full_model: Option<(DescriptorSystem, f64)>,
+}
+
+/// Lower, linearize at the specification's point, form the synthesis
+/// model, then reduce (`reduce`) and sample (`design discrete`) it.
+fn plant(file: &fdic_grammar::ast::File, p: &FdiProblem) -> Result<Plant, PipelineError> {
+    use PipelineError::Diagnostics;
     let mut m = crate::lower(file, &p.model).map_err(Diagnostics)?;
     if let (Some(n), Some(at)) = (&p.at, p.at_span) {
         if !crate::linearize::has_point(&m, n) {
@@ -933,64 +939,112 @@ pub fn run(
         }
     }
     let lin = crate::linearize(&mut m, p.at.as_deref()).map_err(|d| Diagnostics(vec![d]))?;
-    let mut sys = synthesis_model(&p, &lin.system).map_err(Diagnostics)?;
-    let opts = p.options.clone();
-    let mut reduction = None;
-    let mut full_model: Option<(DescriptorSystem, f64)> = None;
-    if let Some(r) = p.reduce {
-        let choice = match r {
-            ReduceReq::Order(k) => OrderChoice::Order(k),
-            ReduceReq::Tolerance(t) => OrderChoice::Tolerance(t),
-        };
-        match balanced_truncation(&sys, choice, &opts.tol) {
-            Ok(red) => {
-                reduction = Some(Reduction {
-                    from_order: red.from_order,
-                    to_order: red.sys.order(),
-                    error_bound: red.error_bound,
-                    hankel_singular_values: red.hsv.clone(),
-                    unstable_kept: red.unstable_order,
-                });
-                let (names, groups) = (sys.input_names.clone(), sys.groups);
-                full_model = Some((sys.clone(), red.error_bound));
-                sys = red.sys;
-                sys.input_names = names;
-                sys.groups = groups;
-            }
-            Err(e) => {
-                return Err(Failed(format!(
-                    "specification `{name}`: model reduction failed: {e}"
-                )))
-            }
+    let sys = synthesis_model(p, &lin.system).map_err(Diagnostics)?;
+    let (sys, reduction, full_model) = match p.reduce {
+        Some(r) => {
+            let (red, rep, full) = reduced(&sys, r, p)?;
+            (red, Some(rep), Some(full))
         }
-    }
-    // `design discrete;`: everything from here on works on the ZOH-sampled
-    // plant (the filters decouple it exactly).
-    if let Some(ts) = p.sample_time {
-        if let Some(t0) = sys.ts {
-            if (t0 - ts).abs() > 1e-12 * ts {
-                return Err(Failed(format!(
-                    "specification `{name}`: sample_time {ts} s differs from the discrete model's {t0} s"
-                )));
-            }
-        } else if p.discretization == crate::fdispec::Discretization::Design {
-            let sample = |g: &DescriptorSystem| {
-                zoh_sampled(g, ts, &opts.tol).map_err(|e| {
-                    Failed(format!(
-                        "specification `{name}`: sampling the plant (design discrete) failed: {e}"
-                    ))
-                })
-            };
-            sys = sample(&sys)?;
-            if let Some((full, bound)) = full_model.take() {
-                full_model = Some((sample(&full)?, bound));
-            }
+        None => (sys, None, None),
+    };
+    let (sys, full_model) = sampled_for_design(sys, full_model, p)?;
+    Ok(Plant {
+        model: m,
+        lin,
+        sys,
+        reduction,
+        full_model,
+    })
+}
+
+/// `reduce …;`: the balanced truncation, its report, and the model as
+/// written with the error bound.
+fn reduced(
+    sys: &DescriptorSystem,
+    r: ReduceReq,
+    p: &FdiProblem,
+) -> Result<(DescriptorSystem, Reduction, (DescriptorSystem, f64)), PipelineError> {
+    let choice = match r {
+        ReduceReq::Order(k) => OrderChoice::Order(k),
+        ReduceReq::Tolerance(t) => OrderChoice::Tolerance(t),
+    };
+    let red = balanced_truncation(sys, choice, &p.options.tol).map_err(|e| {
+        PipelineError::Failed(format!(
+            "specification `{}`: model reduction failed: {e}",
+            p.name
+        ))
+    })?;
+    let report = Reduction {
+        from_order: red.from_order,
+        to_order: red.sys.order(),
+        error_bound: red.error_bound,
+        hankel_singular_values: red.hsv.clone(),
+        unstable_kept: red.unstable_order,
+    };
+    let mut out = red.sys;
+    out.input_names = sys.input_names.clone();
+    out.groups = sys.groups;
+    Ok((out, report, (sys.clone(), red.error_bound)))
+}
+
+/// `design discrete;`: everything from here on works on the ZOH-sampled
+/// plant (the filters decouple it exactly); a discrete model must have the
+/// specification's sample time.
+fn sampled_for_design(
+    sys: DescriptorSystem,
+    full_model: Option<(DescriptorSystem, f64)>,
+    p: &FdiProblem,
+) -> Result<(DescriptorSystem, Option<(DescriptorSystem, f64)>), PipelineError> {
+    let Some(ts) = p.sample_time else {
+        return Ok((sys, full_model));
+    };
+    let name = &p.name;
+    if let Some(t0) = sys.ts {
+        if (t0 - ts).abs() > 1e-12 * ts {
+            return Err(PipelineError::Failed(format!(
+                "specification `{name}`: sample_time {ts} s differs from the discrete model's {t0} s"
+            )));
         }
+        return Ok((sys, full_model));
     }
-    let mf = sys.groups.faults;
-    // The achievable signatures: computed when the signature is
-    // `achievable` or when asked (`--achievable`); a fixed signature is
-    // checked row by row, without the search over subsets of the faults.
+    if p.discretization != crate::fdispec::Discretization::Design {
+        return Ok((sys, full_model));
+    }
+    let sample = |g: &DescriptorSystem| {
+        zoh_sampled(g, ts, &p.options.tol).map_err(|e| {
+            PipelineError::Failed(format!(
+                "specification `{name}`: sampling the plant (design discrete) failed: {e}"
+            ))
+        })
+    };
+    let full = match full_model {
+        Some((full, bound)) => Some((sample(&full)?, bound)),
+        None => None,
+    };
+    Ok((sample(&sys)?, full))
+}
+
+/// The rows a specification asks for, with what they came from.
+struct SignatureRows {
+    /// The achievable signatures, when computed, or why not.
+    achievable: Vec<Vec<bool>>,
+    achievable_note: Option<String>,
+    /// `match BLOCK;`: the reference's rows (sampled as the plant is).
+    reference_rows: Option<Vec<DescriptorSystem>>,
+    rows: Vec<Vec<bool>>,
+}
+
+/// The achievable signatures (computed when the signature is `achievable`
+/// or when asked, `--achievable`; a fixed signature is checked row by row,
+/// without the search over subsets of the faults), and the rows: a
+/// reference's supports, the identity, the achievable ones or the matrix.
+fn signature_rows(
+    file: &fdic_grammar::ast::File,
+    p: &FdiProblem,
+    sys: &DescriptorSystem,
+    run: &AnalyzeOptions,
+) -> Result<SignatureRows, PipelineError> {
+    let (name, opts, mf) = (&p.name, &p.options, sys.groups.faults);
     let wanted = p.signature == SignatureReq::Achievable || run.achievable;
     let (achievable, achievable_note) = if !wanted {
         (
@@ -998,17 +1052,16 @@ pub fn run(
             Some("computed only when asked (`signature achievable;`, or `fdic analyze --achievable`)".into()),
         )
     } else {
-        match fdigenspec(&sys, &opts) {
+        match fdigenspec(sys, opts) {
             Ok(a) => (a, None),
             Err(e) if p.signature != SignatureReq::Achievable => (Vec::new(), Some(e.to_string())),
             Err(e) => {
-                return Err(Failed(format!(
+                return Err(PipelineError::Failed(format!(
                     "specification `{name}`: analysis failed: {e}"
                 )))
             }
         }
     };
-    // `match BLOCK;`: the reference's rows, and the signature their supports.
     // (A discrete design matches the reference sampled as the plant is.)
     let reference_rows: Option<Vec<DescriptorSystem>> = match &p.matching_block {
         None => None,
@@ -1017,7 +1070,7 @@ pub fn run(
                 .into_iter()
                 .map(|r| match (sys.ts, r.ts) {
                     (Some(ts), None) => zoh_sampled(&r, ts, &opts.tol).map_err(|e| {
-                        Failed(format!(
+                        PipelineError::Failed(format!(
                             "specification `{name}`: sampling the reference `{}` failed: {e}",
                             b.name
                         ))
@@ -1031,31 +1084,46 @@ pub fn run(
         _ if reference_rows.is_some() => reference_rows
             .iter()
             .flatten()
-            .map(|r| {
-                let pts = [C64::new(0.0, 1.234_567), C64::new(0.765_432, 0.0)];
-                let vals: Vec<Vec<f64>> = pts
-                    .iter()
-                    .filter_map(|&z| r.eval(z))
-                    .map(|v| v[0].iter().map(|x| x.abs()).collect())
-                    .collect();
-                let top = vals.iter().flatten().copied().fold(0.0, f64::max);
-                (0..mf)
-                    .map(|j| vals.iter().any(|v| v[j] > 1e-12 * top))
-                    .collect()
-            })
+            .map(|r| reference_support(r, mf))
             .collect(),
         SignatureReq::Identity => (0..mf).map(|i| (0..mf).map(|j| i == j).collect()).collect(),
         SignatureReq::Achievable => achievable.clone(),
         SignatureReq::Matrix(m) => m.clone(),
     };
-    let chk = fdichkspec(&sys, &rows, &opts).map_err(|e| {
-        Failed(format!(
-            "specification `{name}`: feasibility check failed: {e}"
-        ))
-    })?;
-    let requested: Vec<RowFeasibility> = rows
+    Ok(SignatureRows {
+        achievable,
+        achievable_note,
+        reference_rows,
+        rows,
+    })
+}
+
+/// The faults a reference row responds to: its support at two generic
+/// points (above `1e-12` of its largest gain there).
+fn reference_support(r: &DescriptorSystem, mf: usize) -> Vec<bool> {
+    let pts = [C64::new(0.0, 1.234_567), C64::new(0.765_432, 0.0)];
+    let vals: Vec<Vec<f64>> = pts
         .iter()
-        .zip(&chk)
+        .filter_map(|&z| r.eval(z))
+        .map(|v| v[0].iter().map(|x| x.abs()).collect())
+        .collect();
+    let top = vals.iter().flatten().copied().fold(0.0, f64::max);
+    (0..mf)
+        .map(|j| vals.iter().any(|v| v[j] > 1e-12 * top))
+        .collect()
+}
+
+/// Each requested row's feasibility from the analysis (`chk`), with the
+/// explanation of an infeasible one and, with `certify`, the oracle's verdict.
+fn row_feasibility(
+    sys: &DescriptorSystem,
+    rows: &[Vec<bool>],
+    chk: &[crate::fdi::least_order::RowAnalysis],
+    opts: &FdiOptions,
+    certify: bool,
+) -> Vec<RowFeasibility> {
+    rows.iter()
+        .zip(chk)
         .map(|(r, a)| RowFeasibility {
             signature: fmt_signature(r),
             feasible: a.least_order.is_some(),
@@ -1066,311 +1134,403 @@ pub fn run(
             doubtful: !a.consistent,
             infeasibility: (a.least_order.is_none()).then(|| {
                 explain_infeasible(
-                    &sys,
+                    sys,
                     r,
-                    &opts,
+                    opts,
                     a.strong_bound.as_ref(),
                     a.numerically_lost.as_ref(),
                 )
             }),
-            certificate: certify.then(|| {
-                let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
-                let o = oracle::least_order(&sys, r, &opts, kmax);
-                let decided = o.decided();
-                Certificate {
-                    agrees: o.least_order == a.least_order
-                        && (o.least_order.is_none() || o.q == a.q),
-                    detect_margin: o.detect_margin,
-                    least_order: o.least_order,
-                    nullspace_dim: o.q,
-                    degrees: o.degrees,
-                    conclusive: decided,
-                    rank_margin: o.margin,
-                    outside: o.outside,
-                }
-            }),
+            certificate: certify.then(|| certificate(sys, r, a, opts)),
         })
-        .collect();
-    let plant_poles = crate::numerics::pencil::system_poles(&sys, &opts.tol).finite_eigenvalues;
-    // `signature check`: the rows' analysis only, no filter.
-    let tuning = match &p.tune {
-        Some(t) if !p.check => Some(tuning_set(
-            file,
-            &p,
-            t,
-            &m,
-            &sys,
-            full_model.as_ref().map(|f| &f.0),
-        )?),
-        _ => None,
-    };
-    let synthesized = if p.check {
-        Vec::new()
-    } else if let Some(refs) = &reference_rows {
-        if p.tune.is_some() {
-            return Err(Failed(format!(
-                "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
-            )));
-        }
+        .collect()
+}
+
+/// The independent oracle's verdict on a row ([`oracle::least_order`]).
+fn certificate(
+    sys: &DescriptorSystem,
+    r: &[bool],
+    a: &crate::fdi::least_order::RowAnalysis,
+    opts: &FdiOptions,
+) -> Certificate {
+    let kmax = a.least_order.unwrap_or(0).max(sys.order()) + 1;
+    let o = oracle::least_order(sys, r, opts, kmax);
+    let decided = o.decided();
+    Certificate {
+        agrees: o.least_order == a.least_order && (o.least_order.is_none() || o.q == a.q),
+        detect_margin: o.detect_margin,
+        least_order: o.least_order,
+        nullspace_dim: o.q,
+        degrees: o.degrees,
+        conclusive: decided,
+        rank_margin: o.margin,
+        outside: o.outside,
+    }
+}
+
+/// The bank's filters, one per row (an error where a row has none): model
+/// matching (a dynamic reference or constant rows; exact or approximate),
+/// else the nullspace synthesis (tuned when the specification tunes).
+fn synthesize_rows(
+    p: &FdiProblem,
+    sys: &DescriptorSystem,
+    sig: &SignatureRows,
+    tuning: Option<&crate::fdi::tuning::TuningSet>,
+) -> Result<
+    Vec<Result<crate::fdi::synthesis::Filter, crate::numerics::error::NumError>>,
+    PipelineError,
+> {
+    let opts = &p.options;
+    if p.check {
+        return Ok(Vec::new());
+    }
+    let matched = sig.reference_rows.is_some() || p.matching.is_some();
+    if matched && p.tune.is_some() {
+        return Err(PipelineError::Failed(format!(
+            "specification `{}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)",
+            p.name
+        )));
+    }
+    Ok(if let Some(refs) = &sig.reference_rows {
         if opts.approximate {
-            crate::fdi::matching::ammsyn(&sys, refs, &opts)
+            crate::fdi::matching::ammsyn(sys, refs, opts)
         } else {
             let block = p.matching_block.as_ref().map_or("M_r", |b| b.name.as_str());
-            crate::fdi::dynamic_matching::emmsyn_dynamic(&sys, refs, block, &opts)
+            crate::fdi::dynamic_matching::emmsyn_dynamic(sys, refs, block, opts)
         }
     } else if let Some(mr) = &p.matching {
-        if p.tune.is_some() {
-            return Err(Failed(format!(
-                "specification `{name}`: `match` and `tune` together are not supported (a matched residual has no free combination to tune)"
-            )));
-        }
         if opts.approximate {
             let rows: Vec<DescriptorSystem> = mr
                 .iter()
                 .map(|r| crate::fdi::matching::constant_reference(r))
                 .collect();
-            crate::fdi::matching::ammsyn(&sys, &rows, &opts)
+            crate::fdi::matching::ammsyn(sys, &rows, opts)
         } else {
-            crate::fdi::dynamic_matching::emmsyn(&sys, mr, &opts)
+            crate::fdi::dynamic_matching::emmsyn(sys, mr, opts)
         }
     } else {
-        crate::fdi::synthesis::efdisyn_tuned(&sys, &rows, &opts, tuning.as_ref())
-    };
-    let hidden_modes = crate::fdi::hidden::unreachable_seen_modes(&sys, &opts.tol);
-    // The signature each verified residual achieves: its row, or for a
-    // weak row (faults treated as noise) its weak structure.
-    let mut achieved_rows = rows.clone();
-    let bank: Vec<FilterReport> = synthesized
-        .into_iter()
-        .enumerate()
-        .map(|(i, f)| match f {
-            Err(e) => FilterReport {
-                row: i + 1,
-                signature: fmt_signature(&rows[i]),
-                status: if chk[i].least_order.is_none() {
-                    RowStatus::Infeasible
-                } else {
-                    RowStatus::Failed
-                },
-                error: Some(e.to_string()),
-                order: None,
-                least_order: None,
-                poles: Vec::new(),
-                dc_gains: None,
-                normalization: None,
-                checks: Vec::new(),
-                sensitivity_condition: None,
-                fault_to_noise_gap: None,
-                fault_gains: None,
-                warnings: Vec::new(),
-                tuning: None,
-                approximate: None,
-                matching: None,
-                combination: None,
-                q: None,
-                r: None,
+        crate::fdi::synthesis::efdisyn_tuned(sys, &sig.rows, opts, tuning)
+    })
+}
+
+impl FilterReport {
+    /// The report of a row without a filter: infeasible by the analysis,
+    /// else failed in the synthesis.
+    fn without_filter(i: usize, row: &[bool], infeasible: bool, error: String) -> FilterReport {
+        FilterReport {
+            row: i + 1,
+            signature: fmt_signature(row),
+            status: if infeasible {
+                RowStatus::Infeasible
+            } else {
+                RowStatus::Failed
             },
-            Ok(f) => {
-                // The order limit comes from the analysis (fdichkspec), not
-                // from the synthesis run.
-                // (A matched residual's least order is its own row
-                // problem's, found by the synthesis: the support row of
-                // the analysis decouples less.)
-                // (Likewise a weak row's, on the model where the faults it
-                // cannot decouple are noise.)
-                let least = if f.matching.is_some() || !f.as_noise.is_empty() {
-                    f.least_order
-                } else {
-                    chk[i].least_order.unwrap_or(0)
-                };
-                // A combination's filter has the combination's order.
-                // A combination's filter has the combination's order; a tuned
-                // one may rise by the tuning's extra order.
-                let extra = p.tune.as_ref().map_or(0, |t| t.extra_order);
-                let base = f.combination.as_ref().map_or(least + extra, |c| c.order);
-                let mut limit = base + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
-                // Approximate matching: its order is the space it searched,
-                // its structure the one it achieved (no structure is exact).
-                let approximate_match = f.matching.as_ref().is_some_and(|m| m.grid_gamma.is_some());
-                let row: &[bool] = if approximate_match {
-                    limit = f.order;
-                    &f.structure
-                } else {
-                    &rows[i]
-                };
-                let weak = (!f.as_noise.is_empty())
-                    .then(|| crate::fdi::synthesis::faults_as_noise(&sys, row, &f.as_noise));
-                let check = |q: &DescriptorSystem, limit: usize| match (&weak, &full_model) {
-                    (Some((noisy, r)), _) => verify(noisy, q, r, limit, &opts),
-                    (None, Some((full, bound))) => {
-                        verify_reduced(full, &sys, *bound, q, row, limit, &opts)
-                    }
-                    (None, None) => verify(&sys, q, row, limit, &opts),
-                };
-                let v = check(&f.q, limit);
-                // Repair before reject: a stability or margin failure (of Q or
-                // of its internal form) moves the offending poles by a left
-                // coprime factor and verifies again (`fdi::repair`).
-                let only_stability = !v.passed()
-                    && v.failures().len()
-                        == v.checks
-                            .iter()
-                            .filter(|c| {
-                                !c.passed
-                                    && matches!(
-                                        c.kind,
-                                        crate::fdi::verify::CheckKind::Stability
-                                            | crate::fdi::verify::CheckKind::InternalStability
-                                    )
-                            })
-                            .count();
-                let mut repair_note = None;
-                let (f, v) = if only_stability && f.matching.is_none() {
-                    match crate::fdi::repair::repaired(&f, sys.ts, &opts) {
-                        Ok(Some((mut g, rep))) => {
-                            let v2 = check(&g.q, limit + rep.added_order);
-                            // The approximate step's gap is the repaired filter's.
-                            if let (Some(a), Some(gap)) =
-                                (g.approximate.as_mut(), v2.fault_to_noise_gap)
-                            {
-                                a.gap = gap;
-                            }
-                            let moved = rep
-                                .moved
-                                .iter()
-                                .map(|z| fmt_pole_short(*z))
-                                .collect::<Vec<_>>()
-                                .join(", ");
-                            if v2.passed() {
-                                repair_note = Some(format!(
-                                    "repaired: the poles {moved} (outside the stability region) moved to {} by a left coprime factor{}",
-                                    fmt_num(rep.to),
-                                    if rep.added_order > 0 {
-                                        format!(" (order +{}: poles of R from the plant cancelled)", rep.added_order)
-                                    } else {
-                                        String::new()
-                                    }
-                                ));
-                                (g, v2)
-                            } else {
-                                repair_note = Some(format!(
-                                    "no repair: moving the poles {moved} to {} fails verification too ({})",
-                                    fmt_num(rep.to),
-                                    v2.failures().join("; ")
-                                ));
-                                (f, v)
-                            }
+            error: Some(error),
+            order: None,
+            least_order: None,
+            poles: Vec::new(),
+            dc_gains: None,
+            normalization: None,
+            checks: Vec::new(),
+            sensitivity_condition: None,
+            fault_to_noise_gap: None,
+            fault_gains: None,
+            warnings: Vec::new(),
+            tuning: None,
+            approximate: None,
+            matching: None,
+            combination: None,
+            q: None,
+            r: None,
+        }
+    }
+}
+
+/// What every filter of a bank is verified and reported against.
+struct BankContext<'a> {
+    p: &'a FdiProblem,
+    sys: &'a DescriptorSystem,
+    full_model: Option<&'a (DescriptorSystem, f64)>,
+    plant_poles: Vec<C64>,
+    hidden_modes: Vec<Vec<f64>>,
+}
+
+impl BankContext<'_> {
+    /// The verification of `q` for `row` within order `limit`: on the
+    /// model with the weak row's faults as noise, against the unreduced
+    /// model with the reduction's bound, or on the synthesis model.
+    fn check(
+        &self,
+        q: &DescriptorSystem,
+        row: &[bool],
+        weak: Option<&(DescriptorSystem, Vec<bool>)>,
+        limit: usize,
+    ) -> crate::fdi::verify::Verification {
+        let opts = &self.p.options;
+        match (weak, self.full_model) {
+            (Some((noisy, r)), _) => verify(noisy, q, r, limit, opts),
+            (None, Some((full, bound))) => {
+                verify_reduced(full, self.sys, *bound, q, row, limit, opts)
+            }
+            (None, None) => verify(self.sys, q, row, limit, opts),
+        }
+    }
+
+    /// The verified report of row `i`'s filter `f` (`least` the analysis's
+    /// least order), and the signature it achieves when that is not its row
+    /// (a weak row: its weak structure).
+    fn filter_report(
+        &self,
+        i: usize,
+        requested: &[bool],
+        least: Option<usize>,
+        f: crate::fdi::synthesis::Filter,
+    ) -> (FilterReport, Option<Vec<bool>>) {
+        let (p, sys, opts) = (self.p, self.sys, &self.p.options);
+        let mf = sys.groups.faults;
+        // The order limit comes from the analysis (fdichkspec), not from
+        // the synthesis run. (A matched residual's least order is its own
+        // row problem's, found by the synthesis: the support row of the
+        // analysis decouples less. Likewise a weak row's, on the model
+        // where the faults it cannot decouple are noise.)
+        let least = if f.matching.is_some() || !f.as_noise.is_empty() {
+            f.least_order
+        } else {
+            least.unwrap_or(0)
+        };
+        // A combination's filter has the combination's order; a tuned one
+        // may rise by the tuning's extra order.
+        let extra = p.tune.as_ref().map_or(0, |t| t.extra_order);
+        let base = f.combination.as_ref().map_or(least + extra, |c| c.order);
+        let mut limit = base + f.approximate.as_ref().map_or(0, |a| a.factor_degree);
+        // Approximate matching: its order is the space it searched, its
+        // structure the one it achieved (no structure is exact).
+        let approximate_match = f.matching.as_ref().is_some_and(|m| m.grid_gamma.is_some());
+        let row: Vec<bool> = if approximate_match {
+            limit = f.order;
+            f.structure.clone()
+        } else {
+            requested.to_vec()
+        };
+        let weak = (!f.as_noise.is_empty())
+            .then(|| crate::fdi::synthesis::faults_as_noise(sys, &row, &f.as_noise));
+        let v = self.check(&f.q, &row, weak.as_ref(), limit);
+        let (f, mut v, repair_note) = self.repaired(f, v, &row, weak.as_ref(), limit);
+        // A weak row was verified with some faults as noise: its gains over
+        // every fault of the model (those from R).
+        if !f.as_noise.is_empty() && v.fault_gains.len() != mf {
+            v.fault_gains = all_fault_gains(&f, &v.fault_gains, mf, opts);
+        }
+        // The filter's R: every fault of the model, then the noise.
+        let rf = crate::fdi::select_inputs(&f.r, &(0..mf).collect::<Vec<_>>(), Default::default());
+        let g = dc_gain_entries(&rf, &opts.tol);
+        let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
+        let mut warnings =
+            filter_warnings(sys, requested, &gains, &rf, &f.poles, &self.plant_poles);
+        warnings.extend(repair_note);
+        let mut achieved = None;
+        if !f.as_noise.is_empty() {
+            achieved = Some(f.structure.clone());
+            let names: Vec<String> = f
+                .as_noise
+                .iter()
+                .map(|&k| {
+                    format!(
+                        "`{}`",
+                        sys.input_names[sys.groups.controls + sys.groups.disturbances + k]
+                    )
+                })
+                .collect();
+            warnings.push(format!(
+                "weak isolation: no residual that decouples every fault the row excludes sees all of its own; {} {} treated as noise (not decoupled: its effect is minimized with the noise, the gap and verification count it as noise, the achieved signature shows it)",
+                names.join(", "),
+                if names.len() == 1 { "is" } else { "are" }
+            ));
+        }
+        for y in &self.hidden_modes {
+            if let Some(rel) = crate::fdi::hidden::offset(&f.q, y).filter(|&r| r > 1e-6) {
+                warnings.push(format!(
+                    "the plant has a mode at {} that no input reaches but the outputs see (not part of the transfer matrix): an initial condition of it shows in this residual as a constant offset, {:.1e} of the filter's DC size per unit of the mode's output",
+                    if sys.ts.is_some() { "z = 1" } else { "s = 0" },
+                    rel
+                ));
+            }
+        }
+        if let Some(note) = f
+            .tuning
+            .as_ref()
+            .and_then(|t| (!t.applied).then(|| t.note.clone()).flatten())
+        {
+            warnings.push(format!("tuning: {note}"));
+        }
+        if let Some(st) = f.matching.as_ref().and_then(|m| m.solver.as_ref()) {
+            warnings.push(format!(
+                "matching: the cone program stopped at reduced accuracy ({st}); the error reported is the realized filter's"
+            ));
+        }
+        let ok = v.passed();
+        let report = FilterReport {
+            row: i + 1,
+            signature: fmt_signature(requested),
+            status: if ok {
+                RowStatus::Verified
+            } else {
+                RowStatus::Rejected
+            },
+            error: (!ok).then(|| v.failures().join("; ")),
+            order: Some(f.order),
+            least_order: Some(f.least_order),
+            poles: f.poles.clone(),
+            dc_gains: Some(gains),
+            normalization: Some(format!("{} (factor {:.6e})", f.normalization, f.scale)),
+            checks: v.checks.clone(),
+            sensitivity_condition: Some(v.sensitivity_condition),
+            fault_to_noise_gap: v.fault_to_noise_gap,
+            fault_gains: Some(v.fault_gains.clone()),
+            warnings,
+            tuning: f.tuning.clone(),
+            approximate: f.approximate.clone(),
+            matching: f.matching.clone(),
+            combination: f.combination.clone(),
+            q: ok.then(|| f.q.clone()),
+            r: ok.then(|| f.r.clone()),
+        };
+        (report, achieved)
+    }
+
+    /// Repair before reject: a stability or margin failure (of `Q` or of
+    /// its internal form) alone moves the offending poles by a left coprime
+    /// factor and verifies again ([`crate::fdi::repair`]); the repaired
+    /// filter replaces the original when it passes. With the note for the
+    /// report, when a repair was tried.
+    fn repaired(
+        &self,
+        f: crate::fdi::synthesis::Filter,
+        v: crate::fdi::verify::Verification,
+        row: &[bool],
+        weak: Option<&(DescriptorSystem, Vec<bool>)>,
+        limit: usize,
+    ) -> (
+        crate::fdi::synthesis::Filter,
+        crate::fdi::verify::Verification,
+        Option<String>,
+    ) {
+        use crate::fdi::verify::CheckKind;
+        let stability_failures = v
+            .checks
+            .iter()
+            .filter(|c| {
+                !c.passed && matches!(c.kind, CheckKind::Stability | CheckKind::InternalStability)
+            })
+            .count();
+        let only_stability = !v.passed() && v.failures().len() == stability_failures;
+        if !only_stability || f.matching.is_some() {
+            return (f, v, None);
+        }
+        match crate::fdi::repair::repaired(&f, self.sys.ts, &self.p.options) {
+            Ok(Some((mut g, rep))) => {
+                let v2 = self.check(&g.q, row, weak, limit + rep.added_order);
+                // The approximate step's gap is the repaired filter's.
+                if let (Some(a), Some(gap)) = (g.approximate.as_mut(), v2.fault_to_noise_gap) {
+                    a.gap = gap;
+                }
+                let moved = rep
+                    .moved
+                    .iter()
+                    .map(|z| fmt_pole_short(*z))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                if v2.passed() {
+                    let note = format!(
+                        "repaired: the poles {moved} (outside the stability region) moved to {} by a left coprime factor{}",
+                        fmt_num(rep.to),
+                        if rep.added_order > 0 {
+                            format!(" (order +{}: poles of R from the plant cancelled)", rep.added_order)
+                        } else {
+                            String::new()
                         }
-                        Ok(None) => (f, v),
-                        Err(e) => {
-                            repair_note = Some(format!("no repair: {e}"));
-                            (f, v)
-                        }
-                    }
+                    );
+                    (g, v2, Some(note))
                 } else {
-                    (f, v)
-                };
-                // A weak row was verified with some faults as noise: its
-                // gains over every fault of the model (those from R).
-                let mut v = v;
-                if !f.as_noise.is_empty() && v.fault_gains.len() != mf {
-                    let kept: Vec<usize> = (0..mf).filter(|j| !f.as_noise.contains(j)).collect();
-                    let mut gains = vec![0.0; mf];
-                    for (k, &j) in kept.iter().enumerate() {
-                        gains[j] = v.fault_gains.get(k).copied().unwrap_or(0.0);
-                    }
-                    for &j in &f.as_noise {
-                        let col = crate::fdi::select_inputs(&f.r, &[j], Default::default());
-                        gains[j] = crate::numerics::norms::hinf_norm(&col, None, &opts.tol)
-                            .map_or(f64::NAN, |x| x.0);
-                    }
-                    v.fault_gains = gains;
-                }
-                // The filter's R: every fault of the model, then the noise.
-                let rf = crate::fdi::select_inputs(
-                    &f.r,
-                    &(0..mf).collect::<Vec<_>>(),
-                    Default::default(),
-                );
-                let g = dc_gain_entries(&rf, &opts.tol);
-                let gains: Vec<f64> = (0..mf).map(|j| g[(0, j)]).collect();
-                let mut warnings = filter_warnings(
-                    &sys,
-                    &rows[i],
-                    &gains,
-                    &rf,
-                    &f.poles,
-                    &plant_poles,
-                );
-                if let Some(note) = repair_note {
-                    warnings.push(note);
-                }
-                if !f.as_noise.is_empty() {
-                    achieved_rows[i] = f.structure.clone();
-                    let names: Vec<String> = f
-                        .as_noise
-                        .iter()
-                        .map(|&k| format!("`{}`", sys.input_names[sys.groups.controls + sys.groups.disturbances + k]))
-                        .collect();
-                    warnings.push(format!(
-                        "weak isolation: no residual that decouples every fault the row excludes sees all of its own; {} {} treated as noise (not decoupled: its effect is minimized with the noise, the gap and verification count it as noise, the achieved signature shows it)",
-                        names.join(", "),
-                        if names.len() == 1 { "is" } else { "are" }
-                    ));
-                }
-                for y in &hidden_modes {
-                    if let Some(rel) = crate::fdi::hidden::offset(&f.q, y).filter(|&r| r > 1e-6) {
-                        warnings.push(format!(
-                            "the plant has a mode at {} that no input reaches but the outputs see (not part of the transfer matrix): an initial condition of it shows in this residual as a constant offset, {:.1e} of the filter's DC size per unit of the mode's output",
-                            if sys.ts.is_some() { "z = 1" } else { "s = 0" },
-                            rel
-                        ));
-                    }
-                }
-                if let Some(note) = f
-                    .tuning
-                    .as_ref()
-                    .and_then(|t| (!t.applied).then(|| t.note.clone()).flatten())
-                {
-                    warnings.push(format!("tuning: {note}"));
-                }
-                if let Some(st) = f.matching.as_ref().and_then(|m| m.solver.as_ref()) {
-                    warnings.push(format!(
-                        "matching: the cone program stopped at reduced accuracy ({st}); the error reported is the realized filter's"
-                    ));
-                }
-                let dc = Some(gains);
-                let ok = v.passed();
-                FilterReport {
-                    row: i + 1,
-                    signature: fmt_signature(&rows[i]),
-                    status: if ok {
-                        RowStatus::Verified
-                    } else {
-                        RowStatus::Rejected
-                    },
-                    error: (!ok).then(|| v.failures().join("; ")),
-                    order: Some(f.order),
-                    least_order: Some(f.least_order),
-                    poles: f.poles.clone(),
-                    dc_gains: dc,
-                    normalization: Some(format!("{} (factor {:.6e})", f.normalization, f.scale)),
-                    checks: v.checks.clone(),
-                    sensitivity_condition: Some(v.sensitivity_condition),
-                    fault_to_noise_gap: v.fault_to_noise_gap,
-                    fault_gains: Some(v.fault_gains.clone()),
-                    warnings,
-                    tuning: f.tuning.clone(),
-                    approximate: f.approximate.clone(),
-                    matching: f.matching.clone(),
-                    combination: f.combination.clone(),
-                    q: ok.then(|| f.q.clone()),
-                    r: ok.then(|| f.r.clone()),
+                    let note = format!(
+                        "no repair: moving the poles {moved} to {} fails verification too ({})",
+                        fmt_num(rep.to),
+                        v2.failures().join("; ")
+                    );
+                    (f, v, Some(note))
                 }
             }
-        })
-        .collect();
-    let report = AnalysisReport {
+            Ok(None) => (f, v, None),
+            Err(e) => (f, v, Some(format!("no repair: {e}"))),
+        }
+    }
+}
+
+/// A weak row's gains over every fault of the model: the verified ones for
+/// the faults it was verified on, the `H∞` norm of `R`'s column for those
+/// treated as noise.
+fn all_fault_gains(
+    f: &crate::fdi::synthesis::Filter,
+    verified: &[f64],
+    mf: usize,
+    opts: &FdiOptions,
+) -> Vec<f64> {
+    let kept: Vec<usize> = (0..mf).filter(|j| !f.as_noise.contains(j)).collect();
+    let mut gains = vec![0.0; mf];
+    for (k, &j) in kept.iter().enumerate() {
+        gains[j] = verified.get(k).copied().unwrap_or(0.0);
+    }
+    for &j in &f.as_noise {
+        let col = crate::fdi::select_inputs(&f.r, &[j], Default::default());
+        gains[j] =
+            crate::numerics::norms::hinf_norm(&col, None, &opts.tol).map_or(f64::NAN, |x| x.0);
+    }
+    gains
+}
+
+/// The detection line of the report: weak, or strong at the test frequencies.
+fn detection_text(opts: &FdiOptions) -> String {
+    if opts.fd_freq.is_empty() {
+        return "weak".into();
+    }
+    let list = |scale: f64| {
+        opts.fd_freq
+            .iter()
+            .map(|w| fmt_num(w * scale))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "strong at {} rad/s ({} Hz)",
+        list(1.0),
+        list(1.0 / (2.0 * std::f64::consts::PI))
+    )
+}
+
+/// How the design is sampled, for the report (`None`: continuous).
+fn discretization_text(p: &FdiProblem, sys: &DescriptorSystem) -> Option<String> {
+    use crate::fdispec::Discretization;
+    match (p.sample_time, sys.ts) {
+        (None, Some(_)) if p.discretization != Discretization::Design => {
+            Some("a discrete-time model: designed and verified in discrete time".into())
+        }
+        (_, Some(_)) => Some(Discretization::Design.describe()),
+        (Some(_), None) => Some(p.discretization.describe()),
+        (None, None) => None,
+    }
+}
+
+/// The report of a specification from its plant, rows and bank.
+fn analysis_report(
+    p: &FdiProblem,
+    pl: &Plant,
+    sig: &SignatureRows,
+    requested: Vec<RowFeasibility>,
+    achieved_rows: &[Vec<bool>],
+    bank: Vec<FilterReport>,
+) -> AnalysisReport {
+    let (m, lin, sys, opts) = (&pl.model, &pl.lin, &pl.sys, &p.options);
+    AnalysisReport {
         schema: "fdic.analysis/1",
         spec: p.name.clone(),
         doc: p.doc.clone(),
@@ -1414,53 +1574,92 @@ pub fn run(
             sys.rank_e(tol.threshold_e(en, sys.order()))
         },
         measured: sys.output_names.clone(),
-        known: group_names(&sys, 0),
-        disturbances: group_names(&sys, 1),
-        faults: group_names(&sys, 2),
-        noise: group_names(&sys, 3),
-        reduction,
+        known: group_names(sys, 0),
+        disturbances: group_names(sys, 1),
+        faults: group_names(sys, 2),
+        noise: group_names(sys, 3),
+        reduction: pl.reduction.clone(),
         sample_time: p.sample_time.or(sys.ts),
-        discretization: match (p.sample_time, sys.ts) {
-            (_, Some(_))
-                if p.discretization != crate::fdispec::Discretization::Design
-                    && p.sample_time.is_none() =>
-            {
-                Some("a discrete-time model: designed and verified in discrete time".into())
-            }
-            (_, Some(_)) => Some(crate::fdispec::Discretization::Design.describe()),
-            (Some(_), None) => Some(p.discretization.describe()),
-            (None, None) => None,
-        },
-        detection: if opts.fd_freq.is_empty() {
-            "weak".into()
-        } else {
-            {
-                let list = |scale: f64| {
-                    opts.fd_freq
-                        .iter()
-                        .map(|w| fmt_num(w * scale))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                };
-                format!(
-                    "strong at {} rad/s ({} Hz)",
-                    list(1.0),
-                    list(1.0 / (2.0 * std::f64::consts::PI))
-                )
-            }
-        },
-        achievable: achievable.iter().map(|r| fmt_signature(r)).collect(),
-        achievable_note,
+        discretization: discretization_text(p, sys),
+        detection: detection_text(opts),
+        achievable: sig.achievable.iter().map(|r| fmt_signature(r)).collect(),
+        achievable_note: sig.achievable_note.clone(),
         check: p.check,
         isolability: isolability(
-            &group_names(&sys, 2),
-            &achieved_rows,
+            &group_names(sys, 2),
+            achieved_rows,
             &bank,
             !opts.fd_freq.is_empty(),
         ),
         requested,
         bank,
+    }
+}
+
+/// Run one specification of `file` end to end: the plant, the rows and
+/// their feasibility, the bank (each filter verified, repaired where it
+/// can be), the report.
+pub fn run(
+    src: &str,
+    file: &fdic_grammar::ast::File,
+    name: &str,
+    run: AnalyzeOptions,
+) -> Result<Outcome, PipelineError> {
+    let p = lower_spec(file, name).map_err(PipelineError::Diagnostics)?;
+    let pl = plant(file, &p)?;
+    let (sys, opts) = (&pl.sys, &p.options);
+    let sig = signature_rows(file, &p, sys, &run)?;
+    let rows = &sig.rows;
+    let chk = fdichkspec(sys, rows, opts).map_err(|e| {
+        PipelineError::Failed(format!(
+            "specification `{name}`: feasibility check failed: {e}"
+        ))
+    })?;
+    let requested = row_feasibility(sys, rows, &chk, opts, run.certify);
+    // `signature check`: the rows' analysis only, no filter.
+    let tuning = match &p.tune {
+        Some(t) if !p.check => Some(tuning_set(
+            file,
+            &p,
+            t,
+            &pl.model,
+            sys,
+            pl.full_model.as_ref().map(|f| &f.0),
+        )?),
+        _ => None,
     };
+    let synthesized = synthesize_rows(&p, sys, &sig, tuning.as_ref())?;
+    let ctx = BankContext {
+        p: &p,
+        sys,
+        full_model: pl.full_model.as_ref(),
+        plant_poles: crate::numerics::pencil::system_poles(sys, &opts.tol).finite_eigenvalues,
+        hidden_modes: crate::fdi::hidden::unreachable_seen_modes(sys, &opts.tol),
+    };
+    // The signature each verified residual achieves: its row, or for a
+    // weak row (faults treated as noise) its weak structure.
+    let mut achieved_rows = rows.clone();
+    let bank: Vec<FilterReport> = synthesized
+        .into_iter()
+        .enumerate()
+        .map(|(i, f)| match f {
+            Err(e) => FilterReport::without_filter(
+                i,
+                &rows[i],
+                chk[i].least_order.is_none(),
+                e.to_string(),
+            ),
+            Ok(f) => {
+                let (report, achieved) = ctx.filter_report(i, &rows[i], chk[i].least_order, f);
+                if let Some(a) = achieved {
+                    achieved_rows[i] = a;
+                }
+                report
+            }
+        })
+        .collect();
+    let report = analysis_report(&p, &pl, &sig, requested, &achieved_rows, bank);
+    let (m, lin) = (&pl.model, &pl.lin);
     let inputs = m
         .inputs
         .iter()
@@ -1481,11 +1680,11 @@ pub fn run(
     Ok(Outcome {
         report,
         problem: p,
-        system: sys,
+        system: pl.sys,
         inputs,
         outputs,
-        rows,
-        unreduced: full_model,
+        rows: sig.rows,
+        unreduced: pl.full_model,
         spec_source,
     })
 }
