@@ -12,7 +12,8 @@ use crate::numerics::complex::C64;
 use crate::numerics::{DescriptorSystem, InputGroups, RankMethod};
 use crate::units::resolve;
 use fdic_grammar::ast::{
-    Expr, ExprKind, FdiItemKind, FdiList, FdiSpec, File, Ident, SignatureSpec, ToleranceSetting,
+    Expr, ExprKind, FdiItem, FdiItemKind, FdiList, FdiSpec, File, Ident, SignatureSpec,
+    ToleranceSetting,
 };
 use fdic_grammar::{Code, Diagnostic};
 use serde::Serialize;
@@ -806,568 +807,713 @@ pub fn lower_spec(file: &File, name: &str) -> Result<FdiProblem, Vec<Diagnostic>
             .suggest(&spec.model.name, names.iter().copied(), None),
         );
     }
-    let mut p = FdiProblem {
-        name: spec.name.name.clone(),
-        span: spec.name.span,
-        model: spec.model.name.clone(),
-        doc: spec.doc.clone(),
-        at: None,
-        lists: Vec::new(),
-        signature: SignatureReq::Identity,
-        check: false,
-        options: FdiOptions::default(),
-        reduce: None,
-        pole_spans: Vec::new(),
-        sdeg_at: None,
-        smarg_at: None,
-        sample_time: None,
-        discretization: Discretization::Zoh,
-        thresholds: Vec::new(),
-        threshold_span: None,
-        evaluation: Evaluation::default(),
-        tune: None,
-        matching: None,
-        matching_block: None,
-        weights: Vec::new(),
-        combination_span: None,
-        signature_span: None,
-        at_span: None,
+    let mut l = SpecLowerer {
+        file,
+        p: FdiProblem::new(spec),
+        seen: Vec::new(),
+        discretize_at: None,
+        approximate_span: None,
     };
-    let mut discretize_at: Option<fdic_grammar::Span> = None;
-    let mut approximate_span: Option<fdic_grammar::Span> = None;
-    let mut seen: Vec<(&'static str, fdic_grammar::Span)> = Vec::new();
-    let mut once = |key: &'static str, span: fdic_grammar::Span, diags: &mut Vec<Diagnostic>| {
-        if let Some((_, first)) = seen.iter().find(|(k, _)| *k == key) {
+    for item in &spec.items {
+        if let Err(d) = l.item(item, &mut diags) {
+            diags.push(d);
+        }
+    }
+    diags.extend(l.cross_checks());
+    if diags.iter().any(|d| d.is_error()) {
+        return Err(diags);
+    }
+    Ok(l.p)
+}
+
+impl FdiProblem {
+    /// The problem of a specification before its statements: the defaults.
+    fn new(spec: &FdiSpec) -> FdiProblem {
+        FdiProblem {
+            name: spec.name.name.clone(),
+            span: spec.name.span,
+            model: spec.model.name.clone(),
+            doc: spec.doc.clone(),
+            at: None,
+            lists: Vec::new(),
+            signature: SignatureReq::Identity,
+            check: false,
+            options: FdiOptions::default(),
+            reduce: None,
+            pole_spans: Vec::new(),
+            sdeg_at: None,
+            smarg_at: None,
+            sample_time: None,
+            discretization: Discretization::Zoh,
+            thresholds: Vec::new(),
+            threshold_span: None,
+            evaluation: Evaluation::default(),
+            tune: None,
+            matching: None,
+            matching_block: None,
+            weights: Vec::new(),
+            combination_span: None,
+            signature_span: None,
+            at_span: None,
+        }
+    }
+}
+
+/// A specification's statements lowered one at a time into its problem
+/// ([`SpecLowerer::item`]: one statement kind per arm), then the checks
+/// across statements ([`SpecLowerer::cross_checks`]).
+struct SpecLowerer<'a> {
+    file: &'a File,
+    p: FdiProblem,
+    /// The statements given so far (each at most once), with their spans.
+    seen: Vec<(&'static str, fdic_grammar::Span)>,
+    discretize_at: Option<fdic_grammar::Span>,
+    approximate_span: Option<fdic_grammar::Span>,
+}
+
+impl SpecLowerer<'_> {
+    /// A statement that may be given once: a second one is an error
+    /// pointing at the first.
+    fn once(&mut self, key: &'static str, span: fdic_grammar::Span, diags: &mut Vec<Diagnostic>) {
+        if let Some((_, first)) = self.seen.iter().find(|(k, _)| *k == key) {
             diags.push(
                 Diagnostic::error(Code::Duplicate, span, format!("`{key}` given twice"))
                     .related(*first, "first given here"),
             );
         } else {
-            seen.push((key, span));
+            self.seen.push((key, span));
         }
-    };
-    for item in &spec.items {
-        let r: Result<(), Diagnostic> = (|| {
-            match &item.kind {
-                FdiItemKind::At(id) => {
-                    once("at", item.span, &mut diags);
-                    p.at = Some(id.name.clone());
-                    p.at_span = Some(id.span);
-                }
-                FdiItemKind::List(kind, names) => {
-                    let key = match kind {
-                        FdiList::Measured => "measured",
-                        FdiList::Known => "known",
-                        FdiList::Disturbances => "disturbances",
-                        FdiList::Faults => "faults",
-                        FdiList::Noise => "noise",
-                    };
-                    once(key, item.span, &mut diags);
-                    p.lists.push((*kind, names.clone()));
-                }
-                FdiItemKind::Signature(s, check) => {
-                    once("signature", item.span, &mut diags);
-                    p.signature_span = Some(item.span);
-                    p.check = *check;
-                    p.signature = match s {
-                        SignatureSpec::Identity => SignatureReq::Identity,
-                        SignatureSpec::Achievable => SignatureReq::Achievable,
-                        SignatureSpec::Matrix(e) => {
-                            let ExprKind::Matrix(rows) = &e.kind else {
-                                unreachable!("grammar: signature matrix")
-                            };
-                            let mut m = Vec::new();
-                            for row in rows {
-                                let mut r = Vec::new();
-                                for x in row {
-                                    let v = number(x, false)?;
-                                    if v != 0.0 && v != 1.0 {
-                                        return Err(bad(x.span, "signature entries are 0 or 1", "1 marks a fault the residual must see, 0 one it must not"));
-                                    }
-                                    r.push(v == 1.0);
-                                }
-                                m.push(r);
-                            }
-                            let w = m.first().map_or(0, |r| r.len());
-                            if m.iter().any(|r| r.len() != w) {
-                                return Err(bad(
-                                    e.span,
-                                    "the rows of the signature have different lengths",
-                                    "one column per fault, in the order of `faults`",
-                                ));
-                            }
-                            SignatureReq::Matrix(m)
-                        }
-                    };
-                }
-                FdiItemKind::Detection(freqs) => {
-                    once("detection", item.span, &mut diags);
-                    p.options.fd_freq = match freqs {
-                        None => Vec::new(),
-                        Some(fs) => fs
-                            .iter()
-                            .map(|f| frequency(f, "a test frequency").map(|(v, _)| v))
-                            .collect::<Result<_, _>>()?,
-                    };
-                    if p.options.fd_freq.iter().any(|&w| w < 0.0) {
-                        return Err(bad(
-                            item.span,
-                            "test frequencies must be nonnegative",
-                            "frequencies are in rad/s (or give [Hz])",
-                        ));
-                    }
-                }
-                FdiItemKind::Poles(ps) => {
-                    once("poles", item.span, &mut diags);
-                    p.options.poles = Vec::new();
-                    for e in ps {
-                        let (z, unit) = complex(e)?;
-                        // Unstable in either time domain: an error already
-                        // here (the domain-specific checks come with the model).
-                        if z.re >= 0.0 && z.abs() >= 1.0 {
-                            return Err(bad(
-                                e.span,
-                                format!("pole {} is not stable", fmt_pole(z)),
-                                "residual filter poles have negative real parts (inside the unit circle in discrete time)",
-                            ));
-                        }
-                        p.options.poles.push(z);
-                        p.pole_spans.push(ValueAt { span: e.span, unit });
-                    }
-                }
-                FdiItemKind::StabilityDegree(e) => {
-                    once("stability_degree", item.span, &mut diags);
-                    let (v, unit) = frequency(e, "the stability degree")?;
-                    p.options.sdeg = Some(v);
-                    p.sdeg_at = Some(ValueAt { span: e.span, unit });
-                }
-                FdiItemKind::StabilityMargin(e) => {
-                    once("stability_margin", item.span, &mut diags);
-                    let (v, unit) = frequency(e, "the stability margin")?;
-                    p.options.smarg = Some(v);
-                    p.smarg_at = Some(ValueAt { span: e.span, unit });
-                }
-                FdiItemKind::Reduce { order, tol } => {
-                    once("reduce", item.span, &mut diags);
-                    p.reduce = Some(match (order, tol) {
-                        (Some(o), _) => {
-                            let v = number(o, false)?;
-                            if v < 0.0 || v.fract() != 0.0 {
-                                return Err(bad(
-                                    o.span,
-                                    "the order must be a nonnegative integer",
-                                    "e.g. `reduce balanced order 3;`",
-                                ));
-                            }
-                            ReduceReq::Order(v as usize)
-                        }
-                        (None, Some(t)) => {
-                            let v = number(t, false)?;
-                            if !(v > 0.0 && v < 1.0) {
-                                return Err(bad(
-                                    t.span,
-                                    "the reduction tolerance is a relative Hankel singular value, in (0, 1)",
-                                    "e.g. `reduce balanced tol 1e-6;`",
-                                ));
-                            }
-                            ReduceReq::Tolerance(v)
-                        }
-                        _ => unreachable!("grammar: reduce has order or tol"),
-                    });
-                }
-                FdiItemKind::Tolerance(settings) => {
-                    for ToleranceSetting { name, value, word } in settings {
-                        let names = ["rtol", "atol", "atol_e", "fd_tol", "fd_gain_tol", "rank"];
-                        if !names.contains(&name.name.as_str()) {
-                            return Err(Diagnostic::error(
-                                Code::UnknownName,
-                                name.span,
-                                format!("unknown tolerance `{}`", name.name),
-                            )
-                            .suggest(
-                                &name.name,
-                                names.iter().copied(),
-                                Some(format!("tolerances: {}", names.join(", "))),
-                            ));
-                        }
-                        if name.name == "rank" {
-                            p.options.tol.rank = match word.as_ref().map(|w| w.name.as_str()) {
-                                Some("svd") => RankMethod::Svd,
-                                Some("qr") => RankMethod::ColumnPivotedQr,
-                                _ => {
-                                    return Err(bad(
-                                        item.span,
-                                        "rank decisions are `svd` or `qr`",
-                                        "e.g. `tolerance rank = qr;`",
-                                    ))
-                                }
-                            };
-                            continue;
-                        }
-                        let Some(v) = value else {
-                            return Err(bad(
-                                item.span,
-                                format!("`{}` takes a number", name.name),
-                                "e.g. `tolerance rtol = 1e-10;`",
-                            ));
-                        };
-                        let x = number(v, false)?;
-                        if !(x.is_finite() && x >= 0.0) {
-                            return Err(bad(
-                                v.span,
-                                "tolerances are finite and nonnegative",
-                                "e.g. `tolerance fd_tol = 1e-5;`",
-                            ));
-                        }
-                        match name.name.as_str() {
-                            "rtol" => p.options.tol.rtol = Some(x),
-                            "atol" => p.options.tol.atol_abcd = x,
-                            "atol_e" => p.options.tol.atol_e = x,
-                            "fd_tol" => p.options.fd_tol = x,
-                            _ => p.options.fd_gain_tol = x,
-                        }
-                    }
-                }
-                FdiItemKind::SampleTime(e) => {
-                    once("sample_time", item.span, &mut diags);
-                    p.sample_time = Some(duration(e, "the sample time")?);
-                }
-                FdiItemKind::Discretize(m) => {
-                    once("discretize", item.span, &mut diags);
-                    discretize_at = Some(item.span);
-                    p.discretization = match m {
-                        None => Discretization::Zoh,
-                        Some(None) => Discretization::Tustin { prewarp: None },
-                        Some(Some(w)) => {
-                            let (v, _) = frequency(w, "the prewarp frequency")?;
-                            if v <= 0.0 {
-                                return Err(bad(
-                                    w.span,
-                                    "the prewarp frequency must be positive",
-                                    "e.g. `discretize tustin prewarp 10 [Hz];`",
-                                ));
-                            }
-                            Discretization::Tustin { prewarp: Some(v) }
-                        }
-                    };
-                }
-                FdiItemKind::Design(w) => {
-                    once("discretize", item.span, &mut diags);
-                    discretize_at = Some(item.span);
-                    if w.name != "discrete" {
-                        return Err(Diagnostic::error(
-                            Code::UnknownKeyword,
-                            w.span,
-                            format!("`design {}` is not a design mode", w.name),
-                        )
-                        .suggest(
-                            &w.name,
-                            ["discrete"],
-                            Some("`design discrete;` synthesizes on the sampled plant".into()),
-                        ));
-                    }
-                    p.discretization = Discretization::Design;
-                }
-                FdiItemKind::Threshold(es) => {
-                    once("threshold", item.span, &mut diags);
-                    p.threshold_span = Some(item.span);
-                    for e in es {
-                        let v = number(e, false)?;
-                        if v.is_nan() || v <= 0.0 {
-                            return Err(bad(
-                                e.span,
-                                "a threshold is positive",
-                                "e.g. `threshold 0.5;` or one per residual, `threshold 0.5, 1, 2;`",
-                            ));
-                        }
-                        p.thresholds.push(v);
-                    }
-                }
-                FdiItemKind::Latch => {
-                    once("latch", item.span, &mut diags);
-                    p.evaluation.latch = true;
-                }
-                FdiItemKind::Hysteresis(e) => {
-                    once("hysteresis", item.span, &mut diags);
-                    let v = number(e, false)?;
-                    p.evaluation.release = v;
-                    if let Err((what, hint)) = p.evaluation.check() {
-                        return Err(bad(e.span, what, hint));
-                    }
-                }
-                FdiItemKind::Persistence(e) => {
-                    once("persistence", item.span, &mut diags);
-                    let v = number(e, false)?;
-                    if !(v >= 1.0 && v.fract() == 0.0 && v <= f64::from(MAX_PERSISTENCE)) {
-                        return Err(bad(
-                            e.span,
-                            "the persistence is a whole number of samples, from 1 to 1000000",
-                            "e.g. `persistence 3;` (fire after 3 consecutive samples above threshold)",
-                        ));
-                    }
-                    p.evaluation.persistence = v as u32;
-                }
-                FdiItemKind::Evaluation(params) => {
-                    once("evaluation", item.span, &mut diags);
-                    for (name, e) in params {
-                        let v = number(e, false)?;
-                        let slot = match name.name.as_str() {
-                            "alpha" => &mut p.evaluation.alpha,
-                            "beta" => &mut p.evaluation.beta,
-                            "gamma" => &mut p.evaluation.gamma,
-                            _ => {
-                                return Err(Diagnostic::error(
-                                    Code::UnknownName,
-                                    name.span,
-                                    format!("unknown evaluation parameter `{}`", name.name),
-                                )
-                                .suggest(
-                                    &name.name,
-                                    ["alpha", "beta", "gamma"],
-                                    Some("θ = alpha·|r| + beta·re, re ← gamma·re + |r|".into()),
-                                ))
-                            }
-                        };
-                        *slot = v;
-                    }
-                    if let Err((what, hint)) = p.evaluation.check() {
-                        return Err(bad(item.span, what, hint));
-                    }
-                }
-                FdiItemKind::Tune(set, params) => {
-                    once("tune", item.span, &mut diags);
-                    let mut t = TuneReq {
-                        set: set.clone(),
-                        frequencies: DEFAULT_TUNE_FREQUENCIES,
-                        from: None,
-                        to: None,
-                        extra_order: 0,
-                        span: item.span,
-                    };
-                    for (name, e) in params {
-                        match name.name.as_str() {
-                            "frequencies" => {
-                                let v = number(e, false)?;
-                                if !(v >= 2.0 && v.fract() == 0.0 && v <= 100_000.0) {
-                                    return Err(Diagnostic::error(
-                                        Code::BadModelSet,
-                                        e.span,
-                                        format!("the number of frequencies is a whole number from 2 to 100000 (got {v})"),
-                                    )
-                                    .hint("e.g. `tune over Envelope, frequencies = 100;`"));
-                                }
-                                t.frequencies = v as usize;
-                            }
-                            "extra_order" => {
-                                let v = number(e, false)?;
-                                if !(v >= 0.0 && v.fract() == 0.0 && v <= 20.0) {
-                                    return Err(Diagnostic::error(
-                                        Code::BadModelSet,
-                                        e.span,
-                                        format!("the extra order is a whole number from 0 to 20 (got {v})"),
-                                    )
-                                    .hint("e.g. `tune over Envelope, extra_order = 1;`: filters up to one order above the least"));
-                                }
-                                t.extra_order = v as usize;
-                            }
-                            "from" | "to" => {
-                                let (v, _) = frequency(e, "a frequency of the tuning grid")?;
-                                if v <= 0.0 {
-                                    return Err(Diagnostic::error(
-                                        Code::BadModelSet,
-                                        e.span,
-                                        "the tuning grid's frequencies are positive",
-                                    )
-                                    .hint("e.g. `from = 0.1 [rad/s], to = 1 [kHz]`"));
-                                }
-                                if name.name == "from" {
-                                    t.from = Some(v);
-                                } else {
-                                    t.to = Some(v);
-                                }
-                            }
-                            _ => {
-                                return Err(Diagnostic::error(
-                                    Code::BadModelSet,
-                                    name.span,
-                                    format!("unknown tuning option `{}`", name.name),
-                                )
-                                .suggest(
-                                    &name.name,
-                                    ["frequencies", "from", "to", "extra_order"],
-                                    Some(
-                                        "`tune over SET, frequencies = N, from = W1, to = W2, extra_order = K;`"
-                                            .into(),
-                                    ),
-                                ))
-                            }
-                        }
-                    }
-                    if let (Some(a), Some(b)) = (t.from, t.to) {
-                        if a >= b {
-                            return Err(Diagnostic::error(
-                                Code::BadModelSet,
-                                item.span,
-                                "the tuning grid's `from` is not below its `to`",
-                            )
-                            .hint("e.g. `from = 0.1 [rad/s], to = 1e3 [rad/s]`"));
-                        }
-                    }
-                    p.tune = Some(t);
-                }
-                FdiItemKind::Match(e) => {
-                    once("signature", item.span, &mut diags);
-                    p.signature_span = Some(e.span);
-                    let m = number_rows(
-                        e,
-                        "reference",
-                        |v| v.abs() <= 1e100 && (v == 0.0 || v.abs() >= 1e-100),
-                        "entries of M_r are 0 or between 1e-100 and 1e100 in size",
-                        "every residual must see some fault",
-                        "one column per fault, in the order of `faults`",
-                    )?;
-                    p.signature = SignatureReq::Matrix(
-                        m.iter()
-                            .map(|r| r.iter().map(|&v| v != 0.0).collect())
-                            .collect(),
-                    );
-                    p.matching = Some(m);
-                }
-                FdiItemKind::MatchBlock(b) => {
-                    once("signature", item.span, &mut diags);
-                    if file.block(&b.name).is_none() {
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            b.span,
-                            format!("no block named `{}` for the reference", b.name),
-                        )
-                        .hint("write the reference as a `transfer` or `linear` block whose inputs are the faults"));
-                    }
-                    p.matching_block = Some(b.clone());
-                }
-                FdiItemKind::Combine(e) => {
-                    once("combine", item.span, &mut diags);
-                    p.options.combination = combination_rows(e)?;
-                    p.combination_span = Some(e.span);
-                }
-                FdiItemKind::Approximate(optimal, params) => {
-                    once("approximate", item.span, &mut diags);
-                    p.options.approximate = true;
-                    p.options.approximate_optimal = *optimal;
-                    (p.options.nonstandard, p.options.matching_norm) = approximate_options(params)?;
-                    approximate_span = Some(item.span);
-                }
-                FdiItemKind::Weight(name, e) => {
-                    if p.weights.iter().any(|(n, _, _)| n.name == name.name) {
-                        return Err(Diagnostic::error(
-                            Code::Duplicate,
-                            name.span,
-                            format!("the weight of `{}` is given twice", name.name),
-                        ));
-                    }
-                    let v = number(e, false)?;
-                    if v <= 0.0 || v.is_nan() {
-                        return Err(Diagnostic::error(
-                            Code::BadModelSet,
-                            e.span,
-                            "a weight is the input's expected size, positive",
-                        )
-                        .hint("e.g. `weight U = 40 [V];`"));
-                    }
-                    let dim = match &e.kind {
-                        ExprKind::Number { unit: Some(u), .. } => Some(resolve(u)?.dim),
-                        _ => None,
-                    };
-                    p.weights.push((name.clone(), v, dim));
-                }
-                FdiItemKind::Unknown(w) => {
-                    let words = fdic_grammar::parser::FDI_STATEMENT_KEYWORDS;
-                    return Err(Diagnostic::error(
-                        Code::UnknownKeyword,
-                        w.span,
-                        format!("`{}` is not a statement of an FDI specification", w.name),
-                    )
-                    .suggest(
-                        &w.name,
-                        words.iter().copied(),
-                        Some(format!("statements: {}", words.join(", "))),
-                    ));
+    }
+
+    /// One statement into the problem.
+    fn item(&mut self, item: &FdiItem, diags: &mut Vec<Diagnostic>) -> Result<(), Diagnostic> {
+        let span = item.span;
+        match &item.kind {
+            FdiItemKind::At(id) => {
+                self.once("at", span, diags);
+                self.p.at = Some(id.name.clone());
+                self.p.at_span = Some(id.span);
+            }
+            FdiItemKind::List(kind, names) => {
+                self.once(list_key(*kind), span, diags);
+                self.p.lists.push((*kind, names.clone()));
+            }
+            FdiItemKind::Signature(s, check) => {
+                self.once("signature", span, diags);
+                self.p.signature_span = Some(span);
+                self.p.check = *check;
+                self.p.signature = signature_req(s)?;
+            }
+            FdiItemKind::Detection(freqs) => {
+                self.once("detection", span, diags);
+                self.p.options.fd_freq = test_frequencies(freqs.as_deref(), span)?;
+            }
+            FdiItemKind::Poles(ps) => {
+                self.once("poles", span, diags);
+                let (poles, spans) = filter_poles(ps)?;
+                self.p.options.poles = poles;
+                self.p.pole_spans.extend(spans);
+            }
+            FdiItemKind::StabilityDegree(e) => {
+                self.once("stability_degree", span, diags);
+                let (v, unit) = frequency(e, "the stability degree")?;
+                self.p.options.sdeg = Some(v);
+                self.p.sdeg_at = Some(ValueAt { span: e.span, unit });
+            }
+            FdiItemKind::StabilityMargin(e) => {
+                self.once("stability_margin", span, diags);
+                let (v, unit) = frequency(e, "the stability margin")?;
+                self.p.options.smarg = Some(v);
+                self.p.smarg_at = Some(ValueAt { span: e.span, unit });
+            }
+            FdiItemKind::Reduce { order, tol } => {
+                self.once("reduce", span, diags);
+                self.p.reduce = Some(reduce_req(order.as_ref(), tol.as_ref())?);
+            }
+            FdiItemKind::Tolerance(settings) => {
+                apply_tolerances(&mut self.p.options, settings, span)?;
+            }
+            FdiItemKind::SampleTime(e) => {
+                self.once("sample_time", span, diags);
+                self.p.sample_time = Some(duration(e, "the sample time")?);
+            }
+            FdiItemKind::Discretize(m) => {
+                self.once("discretize", span, diags);
+                self.discretize_at = Some(span);
+                self.p.discretization = discretization(m.as_ref())?;
+            }
+            FdiItemKind::Design(w) => {
+                self.once("discretize", span, diags);
+                self.discretize_at = Some(span);
+                self.p.discretization = design_mode(w)?;
+            }
+            FdiItemKind::Threshold(es) => {
+                self.once("threshold", span, diags);
+                self.p.threshold_span = Some(span);
+                self.p.thresholds.extend(thresholds(es)?);
+            }
+            FdiItemKind::Latch => {
+                self.once("latch", span, diags);
+                self.p.evaluation.latch = true;
+            }
+            FdiItemKind::Hysteresis(e) => {
+                self.once("hysteresis", span, diags);
+                self.p.evaluation.release = number(e, false)?;
+                if let Err((what, hint)) = self.p.evaluation.check() {
+                    return Err(bad(e.span, what, hint));
                 }
             }
-            Ok(())
-        })();
-        if let Err(d) = r {
-            diags.push(d);
+            FdiItemKind::Persistence(e) => {
+                self.once("persistence", span, diags);
+                self.p.evaluation.persistence = persistence(e)?;
+            }
+            FdiItemKind::Evaluation(params) => {
+                self.once("evaluation", span, diags);
+                apply_evaluation(&mut self.p.evaluation, params, span)?;
+            }
+            FdiItemKind::Tune(set, params) => {
+                self.once("tune", span, diags);
+                self.p.tune = Some(tune_req(set, params, span)?);
+            }
+            FdiItemKind::Match(e) => {
+                self.once("signature", span, diags);
+                self.p.signature_span = Some(e.span);
+                let m = match_rows(e)?;
+                self.p.signature = SignatureReq::Matrix(
+                    m.iter()
+                        .map(|r| r.iter().map(|&v| v != 0.0).collect())
+                        .collect(),
+                );
+                self.p.matching = Some(m);
+            }
+            FdiItemKind::MatchBlock(b) => {
+                self.once("signature", span, diags);
+                if self.file.block(&b.name).is_none() {
+                    return Err(Diagnostic::error(
+                        Code::UnknownName,
+                        b.span,
+                        format!("no block named `{}` for the reference", b.name),
+                    )
+                    .hint("write the reference as a `transfer` or `linear` block whose inputs are the faults"));
+                }
+                self.p.matching_block = Some(b.clone());
+            }
+            FdiItemKind::Combine(e) => {
+                self.once("combine", span, diags);
+                self.p.options.combination = combination_rows(e)?;
+                self.p.combination_span = Some(e.span);
+            }
+            FdiItemKind::Approximate(optimal, params) => {
+                self.once("approximate", span, diags);
+                self.p.options.approximate = true;
+                self.p.options.approximate_optimal = *optimal;
+                (self.p.options.nonstandard, self.p.options.matching_norm) =
+                    approximate_options(params)?;
+                self.approximate_span = Some(span);
+            }
+            FdiItemKind::Weight(name, e) => {
+                let w = weight(name, e, &self.p.weights)?;
+                self.p.weights.push(w);
+            }
+            FdiItemKind::Unknown(w) => return Err(unknown_statement(w)),
         }
+        Ok(())
     }
-    if let (Some(at), MatchNorm::H2, None, None) = (
-        approximate_span,
-        p.options.matching_norm,
-        &p.matching,
-        &p.matching_block,
-    ) {
-        diags.push(bad(
-            at,
-            "`norm = h2` is the norm of approximate model matching",
-            "add a reference (`match [1, 0; 0, 1];` or `match BLOCK;`), or remove `norm = h2`",
+
+    /// The checks across statements: `norm = h2` without a reference, a
+    /// `combine` beside what chooses the combination itself, the zero
+    /// shift's domain, a discretization without a sample time.
+    fn cross_checks(&self) -> Vec<Diagnostic> {
+        let p = &self.p;
+        let mut diags = Vec::new();
+        if let (Some(at), MatchNorm::H2, None, None) = (
+            self.approximate_span,
+            p.options.matching_norm,
+            &p.matching,
+            &p.matching_block,
+        ) {
+            diags.push(bad(
+                at,
+                "`norm = h2` is the norm of approximate model matching",
+                "add a reference (`match [1, 0; 0, 1];` or `match BLOCK;`), or remove `norm = h2`",
+            ));
+        }
+        if let Some(at) = p.combination_span {
+            let conflict = if p.options.approximate_optimal {
+                Some((
+                    "`approximate optimal` chooses the combination for the gap, `combine` fixes it",
+                    "remove one of them",
+                ))
+            } else if p.tune.is_some() {
+                Some((
+                    "a fixed combination leaves nothing to tune",
+                    "remove `combine` to tune the least-order filter's free combination, or `tune`",
+                ))
+            } else if (p.matching.is_some() || p.matching_block.is_some()) && !p.options.approximate
+            {
+                Some((
+                    "exact model matching chooses the combination itself",
+                    "add `approximate;` (the best match over the combination's filters), or remove `combine`",
+                ))
+            } else {
+                None
+            };
+            if let Some((msg, hint)) = conflict {
+                diags.push(bad(at, msg, hint));
+            }
+        }
+        // The zero shift is a real part (continuous design) or a modulus
+        // (`design discrete;`).
+        if let (Some(at), Nonstandard::WienerHopfShift { zero_shift: d }) =
+            (self.approximate_span, p.options.nonstandard)
+        {
+            let discrete = p.discretization == Discretization::Design;
+            if discrete && !(0.0 < d && d < 1.0) {
+                diags.push(bad(
+                    at,
+                    format!(
+                        "the zero shift of a discrete design is a modulus between 0 and 1 (got {d})"
+                    ),
+                    "e.g. `zero_shift = 0.9`: zeros on the unit circle go to modulus 0.9",
+                ));
+            } else if !discrete && d >= 0.0 {
+                diags.push(bad(
+                    at,
+                    format!("the zero shift of a continuous design is a stability degree, negative (got {d})"),
+                    "e.g. `zero_shift = -0.1`: boundary zeros go to −0.1 ± jω, zeros at infinity to −1/0.1",
+                ));
+            }
+        }
+        if let (Some(at), None) = (self.discretize_at, p.sample_time) {
+            diags.push(bad(
+                at,
+                "a discretization needs a sample time",
+                "add `sample_time 1 [ms];` (or the filters' rate) to the specification",
+            ));
+        }
+        diags
+    }
+}
+
+/// The statement key of a signal list.
+fn list_key(kind: FdiList) -> &'static str {
+    match kind {
+        FdiList::Measured => "measured",
+        FdiList::Known => "known",
+        FdiList::Disturbances => "disturbances",
+        FdiList::Faults => "faults",
+        FdiList::Noise => "noise",
+    }
+}
+
+/// `signature identity | achievable | [0/1 rows]`.
+fn signature_req(s: &SignatureSpec) -> Result<SignatureReq, Diagnostic> {
+    Ok(match s {
+        SignatureSpec::Identity => SignatureReq::Identity,
+        SignatureSpec::Achievable => SignatureReq::Achievable,
+        SignatureSpec::Matrix(e) => {
+            let ExprKind::Matrix(rows) = &e.kind else {
+                unreachable!("grammar: signature matrix")
+            };
+            let mut m = Vec::new();
+            for row in rows {
+                let mut r = Vec::new();
+                for x in row {
+                    let v = number(x, false)?;
+                    if v != 0.0 && v != 1.0 {
+                        return Err(bad(
+                            x.span,
+                            "signature entries are 0 or 1",
+                            "1 marks a fault the residual must see, 0 one it must not",
+                        ));
+                    }
+                    r.push(v == 1.0);
+                }
+                m.push(r);
+            }
+            let w = m.first().map_or(0, |r| r.len());
+            if m.iter().any(|r| r.len() != w) {
+                return Err(bad(
+                    e.span,
+                    "the rows of the signature have different lengths",
+                    "one column per fault, in the order of `faults`",
+                ));
+            }
+            SignatureReq::Matrix(m)
+        }
+    })
+}
+
+/// `detection weak;` (none) or `detection strong at ω, …;` (nonnegative, rad/s).
+fn test_frequencies(
+    freqs: Option<&[Expr]>,
+    span: fdic_grammar::Span,
+) -> Result<Vec<f64>, Diagnostic> {
+    let out: Vec<f64> = match freqs {
+        None => Vec::new(),
+        Some(fs) => fs
+            .iter()
+            .map(|f| frequency(f, "a test frequency").map(|(v, _)| v))
+            .collect::<Result<_, _>>()?,
+    };
+    if out.iter().any(|&w| w < 0.0) {
+        return Err(bad(
+            span,
+            "test frequencies must be nonnegative",
+            "frequencies are in rad/s (or give [Hz])",
         ));
     }
-    if let Some(at) = p.combination_span {
-        let conflict = if p.options.approximate_optimal {
-            Some((
-                "`approximate optimal` chooses the combination for the gap, `combine` fixes it",
-                "remove one of them",
-            ))
-        } else if p.tune.is_some() {
-            Some((
-                "a fixed combination leaves nothing to tune",
-                "remove `combine` to tune the least-order filter's free combination, or `tune`",
-            ))
-        } else if (p.matching.is_some() || p.matching_block.is_some()) && !p.options.approximate {
-            Some((
-                "exact model matching chooses the combination itself",
-                "add `approximate;` (the best match over the combination's filters), or remove `combine`",
-            ))
-        } else {
-            None
+    Ok(out)
+}
+
+/// `poles p1, p2, …;`: each stable in either time domain (the
+/// domain-specific checks come with the model), with where it was written.
+fn filter_poles(ps: &[Expr]) -> Result<(Vec<C64>, Vec<ValueAt>), Diagnostic> {
+    let mut poles = Vec::new();
+    let mut spans = Vec::new();
+    for e in ps {
+        let (z, unit) = complex(e)?;
+        if z.re >= 0.0 && z.abs() >= 1.0 {
+            return Err(bad(
+                e.span,
+                format!("pole {} is not stable", fmt_pole(z)),
+                "residual filter poles have negative real parts (inside the unit circle in discrete time)",
+            ));
+        }
+        poles.push(z);
+        spans.push(ValueAt { span: e.span, unit });
+    }
+    Ok((poles, spans))
+}
+
+/// `reduce balanced order K;` or `reduce balanced tol T;`.
+fn reduce_req(order: Option<&Expr>, tol: Option<&Expr>) -> Result<ReduceReq, Diagnostic> {
+    Ok(match (order, tol) {
+        (Some(o), _) => {
+            let v = number(o, false)?;
+            if v < 0.0 || v.fract() != 0.0 {
+                return Err(bad(
+                    o.span,
+                    "the order must be a nonnegative integer",
+                    "e.g. `reduce balanced order 3;`",
+                ));
+            }
+            ReduceReq::Order(v as usize)
+        }
+        (None, Some(t)) => {
+            let v = number(t, false)?;
+            if !(v > 0.0 && v < 1.0) {
+                return Err(bad(
+                    t.span,
+                    "the reduction tolerance is a relative Hankel singular value, in (0, 1)",
+                    "e.g. `reduce balanced tol 1e-6;`",
+                ));
+            }
+            ReduceReq::Tolerance(v)
+        }
+        _ => unreachable!("grammar: reduce has order or tol"),
+    })
+}
+
+/// `tolerance NAME = value, …;` into the options (`rank = svd | qr` takes a word).
+fn apply_tolerances(
+    options: &mut FdiOptions,
+    settings: &[ToleranceSetting],
+    span: fdic_grammar::Span,
+) -> Result<(), Diagnostic> {
+    for ToleranceSetting { name, value, word } in settings {
+        let names = ["rtol", "atol", "atol_e", "fd_tol", "fd_gain_tol", "rank"];
+        if !names.contains(&name.name.as_str()) {
+            return Err(Diagnostic::error(
+                Code::UnknownName,
+                name.span,
+                format!("unknown tolerance `{}`", name.name),
+            )
+            .suggest(
+                &name.name,
+                names.iter().copied(),
+                Some(format!("tolerances: {}", names.join(", "))),
+            ));
+        }
+        if name.name == "rank" {
+            options.tol.rank = match word.as_ref().map(|w| w.name.as_str()) {
+                Some("svd") => RankMethod::Svd,
+                Some("qr") => RankMethod::ColumnPivotedQr,
+                _ => {
+                    return Err(bad(
+                        span,
+                        "rank decisions are `svd` or `qr`",
+                        "e.g. `tolerance rank = qr;`",
+                    ))
+                }
+            };
+            continue;
+        }
+        let Some(v) = value else {
+            return Err(bad(
+                span,
+                format!("`{}` takes a number", name.name),
+                "e.g. `tolerance rtol = 1e-10;`",
+            ));
         };
-        if let Some((msg, hint)) = conflict {
-            diags.push(bad(at, msg, hint));
-        }
-    }
-    // The zero shift is a real part (continuous design) or a modulus
-    // (`design discrete;`).
-    if let (Some(at), Nonstandard::WienerHopfShift { zero_shift: d }) =
-        (approximate_span, p.options.nonstandard)
-    {
-        let discrete = p.discretization == Discretization::Design;
-        if discrete && !(0.0 < d && d < 1.0) {
-            diags.push(bad(
-                at,
-                format!(
-                    "the zero shift of a discrete design is a modulus between 0 and 1 (got {d})"
-                ),
-                "e.g. `zero_shift = 0.9`: zeros on the unit circle go to modulus 0.9",
-            ));
-        } else if !discrete && d >= 0.0 {
-            diags.push(bad(
-                at,
-                format!("the zero shift of a continuous design is a stability degree, negative (got {d})"),
-                "e.g. `zero_shift = -0.1`: boundary zeros go to −0.1 ± jω, zeros at infinity to −1/0.1",
+        let x = number(v, false)?;
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(bad(
+                v.span,
+                "tolerances are finite and nonnegative",
+                "e.g. `tolerance fd_tol = 1e-5;`",
             ));
         }
+        match name.name.as_str() {
+            "rtol" => options.tol.rtol = Some(x),
+            "atol" => options.tol.atol_abcd = x,
+            "atol_e" => options.tol.atol_e = x,
+            "fd_tol" => options.fd_tol = x,
+            _ => options.fd_gain_tol = x,
+        }
     }
-    if let (Some(at), None) = (discretize_at, p.sample_time) {
-        diags.push(bad(
-            at,
-            "a discretization needs a sample time",
-            "add `sample_time 1 [ms];` (or the filters' rate) to the specification",
+    Ok(())
+}
+
+/// `discretize zoh;` or `discretize tustin [prewarp W];`.
+fn discretization(m: Option<&Option<Expr>>) -> Result<Discretization, Diagnostic> {
+    Ok(match m {
+        None => Discretization::Zoh,
+        Some(None) => Discretization::Tustin { prewarp: None },
+        Some(Some(w)) => {
+            let (v, _) = frequency(w, "the prewarp frequency")?;
+            if v <= 0.0 {
+                return Err(bad(
+                    w.span,
+                    "the prewarp frequency must be positive",
+                    "e.g. `discretize tustin prewarp 10 [Hz];`",
+                ));
+            }
+            Discretization::Tustin { prewarp: Some(v) }
+        }
+    })
+}
+
+/// `design discrete;` (the only design mode).
+fn design_mode(w: &Ident) -> Result<Discretization, Diagnostic> {
+    if w.name != "discrete" {
+        return Err(Diagnostic::error(
+            Code::UnknownKeyword,
+            w.span,
+            format!("`design {}` is not a design mode", w.name),
+        )
+        .suggest(
+            &w.name,
+            ["discrete"],
+            Some("`design discrete;` synthesizes on the sampled plant".into()),
         ));
     }
-    if diags.iter().any(|d| d.is_error()) {
-        return Err(diags);
+    Ok(Discretization::Design)
+}
+
+/// `threshold τ, …;`: positive.
+fn thresholds(es: &[Expr]) -> Result<Vec<f64>, Diagnostic> {
+    es.iter()
+        .map(|e| {
+            let v = number(e, false)?;
+            if v.is_nan() || v <= 0.0 {
+                return Err(bad(
+                    e.span,
+                    "a threshold is positive",
+                    "e.g. `threshold 0.5;` or one per residual, `threshold 0.5, 1, 2;`",
+                ));
+            }
+            Ok(v)
+        })
+        .collect()
+}
+
+/// `persistence N;`: a whole number of samples.
+fn persistence(e: &Expr) -> Result<u32, Diagnostic> {
+    let v = number(e, false)?;
+    if !(v >= 1.0 && v.fract() == 0.0 && v <= f64::from(MAX_PERSISTENCE)) {
+        return Err(bad(
+            e.span,
+            "the persistence is a whole number of samples, from 1 to 1000000",
+            "e.g. `persistence 3;` (fire after 3 consecutive samples above threshold)",
+        ));
     }
-    Ok(p)
+    Ok(v as u32)
+}
+
+/// `evaluation alpha = a, beta = b, gamma = g;` into the evaluation.
+fn apply_evaluation(
+    ev: &mut Evaluation,
+    params: &[(Ident, Expr)],
+    span: fdic_grammar::Span,
+) -> Result<(), Diagnostic> {
+    for (name, e) in params {
+        let v = number(e, false)?;
+        let slot = match name.name.as_str() {
+            "alpha" => &mut ev.alpha,
+            "beta" => &mut ev.beta,
+            "gamma" => &mut ev.gamma,
+            _ => {
+                return Err(Diagnostic::error(
+                    Code::UnknownName,
+                    name.span,
+                    format!("unknown evaluation parameter `{}`", name.name),
+                )
+                .suggest(
+                    &name.name,
+                    ["alpha", "beta", "gamma"],
+                    Some("θ = alpha·|r| + beta·re, re ← gamma·re + |r|".into()),
+                ))
+            }
+        };
+        *slot = v;
+    }
+    if let Err((what, hint)) = ev.check() {
+        return Err(bad(span, what, hint));
+    }
+    Ok(())
+}
+
+/// `tune over SET, frequencies = N, from = W1, to = W2, extra_order = K;`.
+fn tune_req(
+    set: &Ident,
+    params: &[(Ident, Expr)],
+    span: fdic_grammar::Span,
+) -> Result<TuneReq, Diagnostic> {
+    let mut t = TuneReq {
+        set: set.clone(),
+        frequencies: DEFAULT_TUNE_FREQUENCIES,
+        from: None,
+        to: None,
+        extra_order: 0,
+        span,
+    };
+    for (name, e) in params {
+        match name.name.as_str() {
+            "frequencies" => {
+                let v = number(e, false)?;
+                if !(v >= 2.0 && v.fract() == 0.0 && v <= 100_000.0) {
+                    return Err(Diagnostic::error(
+                        Code::BadModelSet,
+                        e.span,
+                        format!("the number of frequencies is a whole number from 2 to 100000 (got {v})"),
+                    )
+                    .hint("e.g. `tune over Envelope, frequencies = 100;`"));
+                }
+                t.frequencies = v as usize;
+            }
+            "extra_order" => {
+                let v = number(e, false)?;
+                if !(v >= 0.0 && v.fract() == 0.0 && v <= 20.0) {
+                    return Err(Diagnostic::error(
+                        Code::BadModelSet,
+                        e.span,
+                        format!("the extra order is a whole number from 0 to 20 (got {v})"),
+                    )
+                    .hint("e.g. `tune over Envelope, extra_order = 1;`: filters up to one order above the least"));
+                }
+                t.extra_order = v as usize;
+            }
+            "from" | "to" => {
+                let (v, _) = frequency(e, "a frequency of the tuning grid")?;
+                if v <= 0.0 {
+                    return Err(Diagnostic::error(
+                        Code::BadModelSet,
+                        e.span,
+                        "the tuning grid's frequencies are positive",
+                    )
+                    .hint("e.g. `from = 0.1 [rad/s], to = 1 [kHz]`"));
+                }
+                if name.name == "from" {
+                    t.from = Some(v);
+                } else {
+                    t.to = Some(v);
+                }
+            }
+            _ => {
+                return Err(Diagnostic::error(
+                    Code::BadModelSet,
+                    name.span,
+                    format!("unknown tuning option `{}`", name.name),
+                )
+                .suggest(
+                    &name.name,
+                    ["frequencies", "from", "to", "extra_order"],
+                    Some(
+                        "`tune over SET, frequencies = N, from = W1, to = W2, extra_order = K;`"
+                            .into(),
+                    ),
+                ))
+            }
+        }
+    }
+    if let (Some(a), Some(b)) = (t.from, t.to) {
+        if a >= b {
+            return Err(Diagnostic::error(
+                Code::BadModelSet,
+                span,
+                "the tuning grid's `from` is not below its `to`",
+            )
+            .hint("e.g. `from = 0.1 [rad/s], to = 1e3 [rad/s]`"));
+        }
+    }
+    Ok(t)
+}
+
+/// `match [..];`: the constant reference `M_r`.
+fn match_rows(e: &Expr) -> Result<Vec<Vec<f64>>, Diagnostic> {
+    number_rows(
+        e,
+        "reference",
+        |v| v.abs() <= 1e100 && (v == 0.0 || v.abs() >= 1e-100),
+        "entries of M_r are 0 or between 1e-100 and 1e100 in size",
+        "every residual must see some fault",
+        "one column per fault, in the order of `faults`",
+    )
+}
+
+/// `weight INPUT = value;`: positive, once per input, with its unit's dimension.
+fn weight(
+    name: &Ident,
+    e: &Expr,
+    given: &[(Ident, f64, Option<crate::units::Dim>)],
+) -> Result<(Ident, f64, Option<crate::units::Dim>), Diagnostic> {
+    if given.iter().any(|(n, _, _)| n.name == name.name) {
+        return Err(Diagnostic::error(
+            Code::Duplicate,
+            name.span,
+            format!("the weight of `{}` is given twice", name.name),
+        ));
+    }
+    let v = number(e, false)?;
+    if v <= 0.0 || v.is_nan() {
+        return Err(Diagnostic::error(
+            Code::BadModelSet,
+            e.span,
+            "a weight is the input's expected size, positive",
+        )
+        .hint("e.g. `weight U = 40 [V];`"));
+    }
+    let dim = match &e.kind {
+        ExprKind::Number { unit: Some(u), .. } => Some(resolve(u)?.dim),
+        _ => None,
+    };
+    Ok((name.clone(), v, dim))
+}
+
+/// A statement the specification does not know, with a did-you-mean.
+fn unknown_statement(w: &Ident) -> Diagnostic {
+    let words = fdic_grammar::parser::FDI_STATEMENT_KEYWORDS;
+    Diagnostic::error(
+        Code::UnknownKeyword,
+        w.span,
+        format!("`{}` is not a statement of an FDI specification", w.name),
+    )
+    .suggest(
+        &w.name,
+        words.iter().copied(),
+        Some(format!("statements: {}", words.join(", "))),
+    )
 }
 
 /// The synthesis model for the problem from the linearized model: outputs
