@@ -453,6 +453,35 @@ struct Ports {
 }
 
 /// A `fault NAME [unit] : kind(target) "doc";` of a `linear` or `transfer` block.
+/// The declarations of a `linear` or `transfer` block, collected
+/// ([`Lowerer::linear_items`]).
+struct LinearItems<'a> {
+    states: Vec<(Ident, Option<UnitExpr>, Option<String>)>,
+    inputs: Vec<(Ident, Option<UnitExpr>, Option<Ident>, Option<String>)>,
+    outputs: Vec<(Ident, Option<UnitExpr>, Option<String>)>,
+    mats: HashMap<String, (Vec<Vec<f64>>, Span)>,
+    gmat: Option<&'a Expr>,
+    faults: Vec<FaultDecl<'a>>,
+    ts: Option<(f64, Span)>,
+}
+
+/// A linear block's inputs and outputs as declared (the targets of its faults).
+#[derive(Clone, Copy)]
+struct LinearPorts<'b> {
+    inputs: &'b [(Ident, Option<UnitExpr>, Option<Ident>, Option<String>)],
+    outputs: &'b [(Ident, Option<UnitExpr>, Option<String>)],
+}
+
+/// A linear block's realization `E ẋ = A x + B u`, `y = C x + D u` (rows
+/// of dense matrices; `e = None`: the identity).
+struct LinearMatrices {
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    d: Vec<Vec<f64>>,
+    e: Option<Vec<Vec<f64>>>,
+}
+
 type FaultDecl<'a> = (
     &'a Ident,
     &'a Option<UnitExpr>,
@@ -2560,7 +2589,10 @@ impl<'a> Lowerer<'a> {
         }
     }
 
-    /// The body of a block whose scope and parameters are set up by [`Self::instantiate`].
+    /// The body of a block whose scope and parameters are set up by
+    /// [`Self::instantiate`]: its declarations collected
+    /// ([`Self::linear_items`]), its matrices from `G` or from `A, B, C, D, E`,
+    /// then its states, inputs, faults and equations.
     fn instantiate_linear(&mut self, block: &'a Block, scope: usize, prefix: String, top: bool) {
         let transfer = block.kind == BlockKind::Transfer;
         let var = block
@@ -2579,22 +2611,64 @@ impl<'a> Lowerer<'a> {
             );
             return;
         }
-        let mut ts: Option<(f64, Span)> = None;
-        for a in &block.args {
-            if a.name.name == "Ts" {
-                let (n, _) = self.expr(scope, &a.value);
-                ts = self.m.arena.constant(n).map(|v| (v, a.value.span));
-            } else {
-                self.err(
-                    Diagnostic::error(
-                        Code::UnknownOverride,
-                        a.name.span,
-                        format!("unknown transfer-block argument `{}`", a.name.name),
-                    )
-                    .label("only `Ts` is accepted"),
-                );
-            }
-        }
+        let LinearItems {
+            states,
+            inputs,
+            outputs,
+            mut mats,
+            gmat,
+            faults,
+            ts,
+        } = self.linear_items(block, scope, top, transfer);
+        self.check_sample_time(block, transfer, &var, ts, top);
+        let (p, m) = (outputs.len(), inputs.len());
+        let mats = if transfer {
+            self.transfer_realization(block, scope, gmat, &var, (p, m), top)
+        } else {
+            self.descriptor_matrices(block, states.is_empty(), &mut mats, (p, m))
+        };
+        let Some(mut mats) = mats else { return };
+        let n = mats.a.len();
+        let Some(sidx) = self.linear_states(block, scope, &prefix, &states, n) else {
+            return;
+        };
+        let (mut unodes, mut uvars) = self.linear_inputs(scope, &prefix, &inputs, top);
+        let ports = LinearPorts {
+            inputs: &inputs,
+            outputs: &outputs,
+        };
+        self.linear_faults(
+            scope,
+            &prefix,
+            faults,
+            ports,
+            &mut mats,
+            (&mut unodes, &mut uvars),
+        );
+        self.linear_equations(
+            block,
+            scope,
+            &prefix,
+            top,
+            &sidx,
+            (&unodes, &uvars),
+            &outputs,
+            mats,
+        );
+    }
+
+    /// A linear block's declarations: states, inputs, outputs, the
+    /// matrices by name (`G` unevaluated), faults (top level only), and
+    /// the sample time (an argument `Ts = …` or a statement `Ts = …;`);
+    /// statements a linear block does not take are reported.
+    fn linear_items(
+        &mut self,
+        block: &'a Block,
+        scope: usize,
+        top: bool,
+        transfer: bool,
+    ) -> LinearItems<'a> {
+        let mut ts = self.sample_time_argument(block, scope);
         let mut states: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
         let mut inputs: Vec<(Ident, Option<UnitExpr>, Option<Ident>, Option<String>)> = vec![];
         let mut outputs: Vec<(Ident, Option<UnitExpr>, Option<String>)> = vec![];
@@ -2722,6 +2796,48 @@ impl<'a> Lowerer<'a> {
                 ),
             }
         }
+        LinearItems {
+            states,
+            inputs,
+            outputs,
+            mats,
+            gmat,
+            faults,
+            ts,
+        }
+    }
+
+    /// The block's argument `Ts = …` (the only one it takes), with its span.
+    fn sample_time_argument(&mut self, block: &'a Block, scope: usize) -> Option<(f64, Span)> {
+        let mut ts = None;
+        for a in &block.args {
+            if a.name.name == "Ts" {
+                let (n, _) = self.expr(scope, &a.value);
+                ts = self.m.arena.constant(n).map(|v| (v, a.value.span));
+            } else {
+                self.err(
+                    Diagnostic::error(
+                        Code::UnknownOverride,
+                        a.name.span,
+                        format!("unknown transfer-block argument `{}`", a.name.name),
+                    )
+                    .label("only `Ts` is accepted"),
+                );
+            }
+        }
+        ts
+    }
+
+    /// The sample time is positive; `z` needs one, `s` takes none; the top
+    /// block's becomes the model's.
+    fn check_sample_time(
+        &mut self,
+        block: &Block,
+        transfer: bool,
+        var: &str,
+        ts: Option<(f64, Span)>,
+        top: bool,
+    ) {
         if let Some((t, sp)) = ts {
             if !(t > 0.0 && t.is_finite()) {
                 self.err(
@@ -2759,223 +2875,260 @@ impl<'a> Lowerer<'a> {
         if top {
             self.m.sample_time = ts.map(|t| t.0);
         }
-        let (p, m) = (outputs.len(), inputs.len());
-        let (a, b, c, d, e) = if transfer {
-            let Some(g) = gmat else {
+    }
+
+    /// `G = [...]` of a transfer block (`p` outputs, `m` inputs) realized in
+    /// state space, checked to reproduce `G` at the entries' own
+    /// frequencies (continuous) or around the unit circle (discrete); the
+    /// top block keeps `G` itself.
+    fn transfer_realization(
+        &mut self,
+        block: &Block,
+        scope: usize,
+        gmat: Option<&'a Expr>,
+        var: &str,
+        (p, m): (usize, usize),
+        top: bool,
+    ) -> Option<LinearMatrices> {
+        let Some(g) = gmat else {
+            self.err(
+                Diagnostic::error(
+                    Code::Missing,
+                    block.name.span,
+                    "transfer block without `G = [...]`",
+                )
+                .label("no transfer matrix"),
+            );
+            return None;
+        };
+        let rows: Vec<&'a [Expr]> = match &g.kind {
+            ExprKind::Matrix(rows) => rows.iter().map(Vec::as_slice).collect(),
+            _ => vec![std::slice::from_ref(g)],
+        };
+        if rows.len() != p || rows.iter().any(|r| r.len() != m) {
+            self.err(
+                Diagnostic::error(
+                    Code::MatrixDimension,
+                    g.span,
+                    format!(
+                        "G is {}x{} but the block has {p} outputs and {m} inputs",
+                        rows.len(),
+                        rows[0].len()
+                    ),
+                )
+                .label("wrong size")
+                .hint("G has one row per output and one column per input, in declaration order"),
+            );
+            return None;
+        }
+        let mut gr = Vec::new();
+        for r in rows {
+            let mut row = Vec::new();
+            for x in r {
+                let q = self.rational(scope, x, var)?;
+                if q.den.is_zero() {
+                    self.err(
+                        Diagnostic::error(Code::BadTransferFunction, x.span, "zero denominator")
+                            .label("division by zero"),
+                    );
+                    return None;
+                }
+                if !q.is_proper() {
+                    self.err(
+                        Diagnostic::error(
+                            Code::ImproperTransferFunction,
+                            x.span,
+                            "improper transfer function (more zeros than poles)",
+                        )
+                        .label("improper entry")
+                        .hint("give improper systems as a `linear` block with a singular E matrix"),
+                    );
+                    return None;
+                }
+                row.push(q);
+            }
+            gr.push(row);
+        }
+        let Some((a, b, c, d)) = realize_matrix(&gr, &Tolerances::default()) else {
+            self.err(
+                Diagnostic::error(
+                    Code::NonFinite,
+                    g.span,
+                    "the transfer matrix has a coefficient that is not finite, or its realization overflows",
+                )
+                .label("not finite")
+                .hint("write the coefficients as finite numbers (1e999 overflows), scaled to within about 1e150 of each other"),
+            );
+            return None;
+        };
+        // The realization must reproduce G: at the entries' own
+        // frequencies (continuous) or around the unit circle (discrete).
+        let discrete = var == "z";
+        let mut freqs: Vec<f64> = gr
+            .iter()
+            .flatten()
+            .filter_map(|q| {
+                let k = q.den.degree()?;
+                let (a0, ak) = (q.den.0[0], q.den.0[k]);
+                (k > 0 && a0 != 0.0 && ak != 0.0).then(|| (a0 / ak).abs().powf(1.0 / k as f64))
+            })
+            .filter(|w| w.is_finite() && *w > 0.0)
+            .collect();
+        freqs.sort_by(f64::total_cmp);
+        freqs.dedup();
+        let points: Vec<crate::numerics::complex::C64> = if discrete {
+            [0.3, 1.1, 2.3]
+                .iter()
+                .map(|&t: &f64| crate::numerics::complex::C64::new(t.cos(), t.sin()))
+                .collect()
+        } else {
+            freqs
+                .iter()
+                .flat_map(|&w| [0.37 * w, 1.13 * w, 3.1 * w])
+                .map(|w| crate::numerics::complex::C64::new(0.0, w))
+                .collect()
+        };
+        let (err, at) =
+            crate::numerics::rational::realization_error(&gr, (&a, &b, &c, &d), &points);
+        if err > 1e-6 {
+            self.err(
+                Diagnostic::error(
+                    Code::BadTransferFunction,
+                    g.span,
+                    format!(
+                        "the state-space realization of G does not reproduce it (relative error {err:.1e} at {var} = {:.4}{:+.4}i)",
+                        at.re, at.im
+                    ),
+                )
+                .label("too ill-conditioned to realize from its coefficients")
+                .hint("a pole of high multiplicity or coefficients of very different sizes: give the block as a `linear` block, or as a series of low-order blocks (`instance g = series(G1, G2);`)"),
+            );
+            return None;
+        }
+        if top {
+            self.m.transfer = Some(gr);
+        }
+        let to = |mm: &faer::Mat<f64>| {
+            (0..mm.nrows())
+                .map(|i| (0..mm.ncols()).map(|j| mm[(i, j)]).collect::<Vec<f64>>())
+                .collect::<Vec<_>>()
+        };
+        Some(LinearMatrices {
+            a: to(&a),
+            b: to(&b),
+            c: to(&c),
+            d: to(&d),
+            e: None,
+        })
+    }
+
+    /// `A, B, C, D, E` of a linear block (`p` outputs, `m` inputs), sized
+    /// and checked (a missing `B, C, D` is zero, a missing `E` the
+    /// identity; a block with only `D` is a static gain).
+    fn descriptor_matrices(
+        &mut self,
+        block: &Block,
+        no_states: bool,
+        mats: &mut HashMap<String, (Vec<Vec<f64>>, Span)>,
+        (p, m): (usize, usize),
+    ) -> Option<LinearMatrices> {
+        // A static gain (no states, no A, B, C, E) is `y = D u`.
+        let is_static = no_states
+            && !["A", "B", "C", "E"].iter().any(|k| mats.contains_key(*k))
+            && mats.contains_key("D");
+        let (a, asp) = match mats.remove("A") {
+            Some(x) => x,
+            None if is_static => (Vec::new(), block.name.span),
+            None => {
                 self.err(
                     Diagnostic::error(
                         Code::Missing,
                         block.name.span,
-                        "transfer block without `G = [...]`",
+                        "linear block without `A = [...]`",
                     )
-                    .label("no transfer matrix"),
+                    .label("no A matrix")
+                    .hint("a dynamic block needs A (and B, C); a static gain needs only D = [...]"),
                 );
-                return;
-            };
-            let rows: Vec<&'a [Expr]> = match &g.kind {
-                ExprKind::Matrix(rows) => rows.iter().map(Vec::as_slice).collect(),
-                _ => vec![std::slice::from_ref(g)],
-            };
-            if rows.len() != p || rows.iter().any(|r| r.len() != m) {
-                self.err(
-                    Diagnostic::error(
-                        Code::MatrixDimension,
-                        g.span,
-                        format!(
-                            "G is {}x{} but the block has {p} outputs and {m} inputs",
-                            rows.len(),
-                            rows[0].len()
-                        ),
-                    )
-                    .label("wrong size")
-                    .hint(
-                        "G has one row per output and one column per input, in declaration order",
-                    ),
-                );
-                return;
+                return None;
             }
-            let mut gr = Vec::new();
-            for r in rows {
-                let mut row = Vec::new();
-                for x in r {
-                    let Some(q) = self.rational(scope, x, &var) else {
-                        return;
-                    };
-                    if q.den.is_zero() {
-                        self.err(
-                            Diagnostic::error(
-                                Code::BadTransferFunction,
-                                x.span,
-                                "zero denominator",
-                            )
-                            .label("division by zero"),
-                        );
-                        return;
-                    }
-                    if !q.is_proper() {
-                        self.err(
-                            Diagnostic::error(Code::ImproperTransferFunction, x.span, "improper transfer function (more zeros than poles)")
-                                .label("improper entry")
-                                .hint("give improper systems as a `linear` block with a singular E matrix"),
-                        );
-                        return;
-                    }
-                    row.push(q);
-                }
-                gr.push(row);
-            }
-            let Some((a, b, c, d)) = realize_matrix(&gr, &Tolerances::default()) else {
-                self.err(
-                    Diagnostic::error(
-                        Code::NonFinite,
-                        g.span,
-                        "the transfer matrix has a coefficient that is not finite, or its realization overflows",
-                    )
-                    .label("not finite")
-                    .hint("write the coefficients as finite numbers (1e999 overflows), scaled to within about 1e150 of each other"),
-                );
-                return;
-            };
-            // The realization must reproduce G: at the entries' own
-            // frequencies (continuous) or around the unit circle (discrete).
-            let discrete = var == "z";
-            let mut freqs: Vec<f64> = gr
-                .iter()
-                .flatten()
-                .filter_map(|q| {
-                    let k = q.den.degree()?;
-                    let (a0, ak) = (q.den.0[0], q.den.0[k]);
-                    (k > 0 && a0 != 0.0 && ak != 0.0).then(|| (a0 / ak).abs().powf(1.0 / k as f64))
-                })
-                .filter(|w| w.is_finite() && *w > 0.0)
-                .collect();
-            freqs.sort_by(f64::total_cmp);
-            freqs.dedup();
-            let points: Vec<crate::numerics::complex::C64> = if discrete {
-                [0.3, 1.1, 2.3]
-                    .iter()
-                    .map(|&t: &f64| crate::numerics::complex::C64::new(t.cos(), t.sin()))
-                    .collect()
-            } else {
-                freqs
-                    .iter()
-                    .flat_map(|&w| [0.37 * w, 1.13 * w, 3.1 * w])
-                    .map(|w| crate::numerics::complex::C64::new(0.0, w))
-                    .collect()
-            };
-            let (err, at) =
-                crate::numerics::rational::realization_error(&gr, (&a, &b, &c, &d), &points);
-            if err > 1e-6 {
-                self.err(
-                    Diagnostic::error(
-                        Code::BadTransferFunction,
-                        g.span,
-                        format!(
-                            "the state-space realization of G does not reproduce it (relative error {err:.1e} at {var} = {:.4}{:+.4}i)",
-                            at.re, at.im
-                        ),
-                    )
-                    .label("too ill-conditioned to realize from its coefficients")
-                    .hint("a pole of high multiplicity or coefficients of very different sizes: give the block as a `linear` block, or as a series of low-order blocks (`instance g = series(G1, G2);`)"),
-                );
-                return;
-            }
-            if top {
-                self.m.transfer = Some(gr);
-            }
-            let to = |mm: &faer::Mat<f64>| {
-                (0..mm.nrows())
-                    .map(|i| (0..mm.ncols()).map(|j| mm[(i, j)]).collect::<Vec<f64>>())
-                    .collect::<Vec<_>>()
-            };
-            (to(&a), to(&b), to(&c), to(&d), None)
-        } else {
-            // A static gain (no states, no A, B, C, E) is `y = D u`.
-            let is_static = states.is_empty()
-                && !["A", "B", "C", "E"].iter().any(|k| mats.contains_key(*k))
-                && mats.contains_key("D");
-            let (a, asp) = match mats.remove("A") {
-                Some(x) => x,
-                None if is_static => (Vec::new(), block.name.span),
-                None => {
-                    self.err(
-                        Diagnostic::error(
-                            Code::Missing,
-                            block.name.span,
-                            "linear block without `A = [...]`",
-                        )
-                        .label("no A matrix")
-                        .hint("a dynamic block needs A (and B, C); a static gain needs only D = [...]"),
-                    );
-                    return;
-                }
-            };
-            let n = a.len();
-            if a.iter().any(|r| r.len() != n) {
-                self.err(
-                    Diagnostic::error(
-                        Code::MatrixDimension,
-                        asp,
-                        format!("A must be square, it is {}x{}", n, a[0].len()),
-                    )
-                    .label("not square"),
-                );
-                return;
-            }
-            let has_e = mats.contains_key("E");
-            let mut get = |name: &str, r: usize, c: usize| -> Option<Vec<Vec<f64>>> {
-                match mats.remove(name) {
-                    None => Some(vec![vec![0.0; c]; r]),
-                    Some((mm, sp)) => {
-                        // Empty-dimension conventions: a 1x1 zero stands for an empty block.
-                        if (r == 0 || c == 0)
-                            && mm.len() == 1
-                            && mm[0].len() == 1
-                            && mm[0][0] == 0.0
-                        {
-                            return Some(vec![vec![0.0; c]; r]);
-                        }
-                        if mm.len() != r || mm[0].len() != c {
-                            self.err(
-                                Diagnostic::error(
-                                    Code::MatrixDimension,
-                                    sp,
-                                    format!(
-                                        "{name} is {}x{} but must be {r}x{c}",
-                                        mm.len(),
-                                        mm[0].len()
-                                    ),
-                                )
-                                .label("wrong size")
-                                .hint(format!(
-                                    "the block has {n} states, {m} inputs and {p} outputs"
-                                )),
-                            );
-                            None
-                        } else {
-                            Some(mm)
-                        }
-                    }
-                }
-            };
-            let b = get("B", n, m);
-            let c = get("C", p, n);
-            let d = get("D", p, m);
-            let e = if has_e {
-                get("E", n, n)
-            } else {
-                Some(
-                    (0..n)
-                        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
-                        .collect(),
-                )
-            };
-            let (Some(b), Some(c), Some(d), Some(e)) = (b, c, d, e) else {
-                return;
-            };
-            (a, b, c, d, Some(e))
         };
         let n = a.len();
+        if a.iter().any(|r| r.len() != n) {
+            self.err(
+                Diagnostic::error(
+                    Code::MatrixDimension,
+                    asp,
+                    format!("A must be square, it is {}x{}", n, a[0].len()),
+                )
+                .label("not square"),
+            );
+            return None;
+        }
+        let has_e = mats.contains_key("E");
+        let mut get = |name: &str, r: usize, c: usize| -> Option<Vec<Vec<f64>>> {
+            match mats.remove(name) {
+                None => Some(vec![vec![0.0; c]; r]),
+                Some((mm, sp)) => {
+                    // Empty-dimension conventions: a 1x1 zero stands for an empty block.
+                    if (r == 0 || c == 0) && mm.len() == 1 && mm[0].len() == 1 && mm[0][0] == 0.0 {
+                        return Some(vec![vec![0.0; c]; r]);
+                    }
+                    if mm.len() != r || mm[0].len() != c {
+                        self.err(
+                            Diagnostic::error(
+                                Code::MatrixDimension,
+                                sp,
+                                format!(
+                                    "{name} is {}x{} but must be {r}x{c}",
+                                    mm.len(),
+                                    mm[0].len()
+                                ),
+                            )
+                            .label("wrong size")
+                            .hint(format!(
+                                "the block has {n} states, {m} inputs and {p} outputs"
+                            )),
+                        );
+                        None
+                    } else {
+                        Some(mm)
+                    }
+                }
+            }
+        };
+        let b = get("B", n, m);
+        let c = get("C", p, n);
+        let d = get("D", p, m);
+        let e = if has_e {
+            get("E", n, n)
+        } else {
+            Some(
+                (0..n)
+                    .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+                    .collect(),
+            )
+        };
+        let (Some(b), Some(c), Some(d), Some(e)) = (b, c, d, e) else {
+            return None;
+        };
+        Some(LinearMatrices {
+            a,
+            b,
+            c,
+            d,
+            e: Some(e),
+        })
+    }
+
+    /// The block's `n` states (named as declared, else `x1, x2, …`).
+    fn linear_states(
+        &mut self,
+        block: &Block,
+        scope: usize,
+        prefix: &str,
+        states: &[(Ident, Option<UnitExpr>, Option<String>)],
+        n: usize,
+    ) -> Option<Vec<usize>> {
         if !states.is_empty() && states.len() != n {
             self.err(
                 Diagnostic::error(
@@ -2985,13 +3138,12 @@ impl<'a> Lowerer<'a> {
                 )
                 .label("state count differs from A"),
             );
-            return;
+            return None;
         }
-        // States.
         let mut sidx = Vec::new();
         for k in 0..n {
             let sig = match states.get(k) {
-                Some((nm, u, doc)) => self.signal(&prefix, nm, u, doc),
+                Some((nm, u, doc)) => self.signal(prefix, nm, u, doc),
                 None => Signal {
                     name: format!("{prefix}x{}", k + 1),
                     unit: None,
@@ -3007,11 +3159,22 @@ impl<'a> Lowerer<'a> {
             }
             sidx.push(i);
         }
-        // Inputs: role-carrying at top level, ports when instanced.
+        Some(sidx)
+    }
+
+    /// The block's inputs (role-carrying at top level, ports when
+    /// instanced), as nodes and variables.
+    fn linear_inputs(
+        &mut self,
+        scope: usize,
+        prefix: &str,
+        inputs: &[(Ident, Option<UnitExpr>, Option<Ident>, Option<String>)],
+        top: bool,
+    ) -> (Vec<NodeId>, Vec<crate::expr::VarId>) {
         let mut unodes = Vec::new();
         let mut uvars = Vec::new();
-        for (nm, u, role, doc) in &inputs {
-            let sig = self.signal(&prefix, nm, u, doc);
+        for (nm, u, role, doc) in inputs {
+            let sig = self.signal(prefix, nm, u, doc);
             if top {
                 let r = role.as_ref().and_then(|r| self.role(r));
                 let i = self.new_input(sig, r);
@@ -3035,10 +3198,23 @@ impl<'a> Lowerer<'a> {
                 uvars.push(self.m.alg_var[i]);
             }
         }
-        // Faults: an actuator fault is one more input column, the target
-        // input's columns of B and D (`u + f`); a sensor fault a column of D,
-        // the unit vector of its output (`y + f`).
-        let (mut b, mut d) = (b, d);
+        (unodes, uvars)
+    }
+
+    /// Faults: an actuator fault is one more input column, the target
+    /// input's columns of B and D (`u + f`); a sensor fault a column of D,
+    /// the unit vector of its output (`y + f`).
+    fn linear_faults(
+        &mut self,
+        scope: usize,
+        prefix: &str,
+        faults: Vec<FaultDecl<'a>>,
+        ports: LinearPorts<'_>,
+        mats: &mut LinearMatrices,
+        (unodes, uvars): (&mut Vec<NodeId>, &mut Vec<crate::expr::VarId>),
+    ) {
+        let LinearPorts { inputs, outputs } = ports;
+        let (b, d) = (&mut mats.b, &mut mats.d);
         for (name, unit, kind, target, doc) in faults {
             let named = |nm: &Ident| target.parts.len() == 1 && nm.name == target.parts[0].name;
             let column = match kind.name.as_str() {
@@ -3087,7 +3263,7 @@ impl<'a> Lowerer<'a> {
                 );
                 continue;
             };
-            let sig = self.signal(&prefix, name, unit, doc);
+            let sig = self.signal(prefix, name, unit, doc);
             let i = self.new_input(sig, Some(Role::Fault));
             self.declare(scope, name, Entry::Input(i));
             if kind.name == "sensor" {
@@ -3104,6 +3280,24 @@ impl<'a> Lowerer<'a> {
                 row.push(v);
             }
         }
+    }
+
+    /// The block's equations `E ẋ = A x + B u` (one per state) and outputs
+    /// `y = C x + D u`, with their exact coefficients for the linearization.
+    #[allow(clippy::too_many_arguments)]
+    fn linear_equations(
+        &mut self,
+        block: &Block,
+        scope: usize,
+        prefix: &str,
+        top: bool,
+        sidx: &[usize],
+        (unodes, uvars): (&[NodeId], &[crate::expr::VarId]),
+        outputs: &[(Ident, Option<UnitExpr>, Option<String>)],
+        mats: LinearMatrices,
+    ) {
+        let LinearMatrices { a, b, c, d, e } = mats;
+        let n = a.len();
         let xvars: Vec<crate::expr::VarId> = sidx.iter().map(|&i| self.m.state_var[i]).collect();
         let dvars: Vec<crate::expr::VarId> = sidx.iter().map(|&i| self.m.der_var[i]).collect();
         // Exact coefficients `Σ c_k v_k` (zeros left out, repeated variables summed).
@@ -3161,13 +3355,13 @@ impl<'a> Lowerer<'a> {
             let ar = &mut self.m.arena;
             let lhs = lin(ar, &e[i], &dnodes);
             let ax = lin(ar, &a[i], &xnodes);
-            let bu = lin(ar, &b[i], &unodes);
+            let bu = lin(ar, &b[i], unodes);
             let rhs = ar.add(ax, bu);
             let residual = ar.sub(lhs, rhs);
             let row = coefs(&[
                 (&e[i], &dvars, 1.0),
                 (&a[i], &xvars, -1.0),
-                (&b[i], &uvars, -1.0),
+                (&b[i], uvars, -1.0),
             ]);
             self.m.linear.insert(residual, row);
             self.m.equations.push(Equation {
@@ -3179,9 +3373,9 @@ impl<'a> Lowerer<'a> {
         for (k, (nm, u, doc)) in outputs.iter().enumerate() {
             let ar = &mut self.m.arena;
             let cx = lin(ar, &c[k], &xnodes);
-            let du = lin(ar, &d[k], &unodes);
+            let du = lin(ar, &d[k], unodes);
             let y = ar.add(cx, du);
-            let row = coefs(&[(&c[k], &xvars, 1.0), (&d[k], &uvars, 1.0)]);
+            let row = coefs(&[(&c[k], &xvars, 1.0), (&d[k], uvars, 1.0)]);
             self.m.linear.insert(y, row);
             // The unit is resolved once; the signal carries it.
             let sig = self.signal("", nm, u, doc);
