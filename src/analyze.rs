@@ -3,7 +3,7 @@
 //! (text, markdown, JSON) and as files (JSON bank and an Octave/MATLAB script
 //! that rebuilds every filter as `ss`).
 
-use crate::front::{load, run_spec};
+use crate::front::Front;
 use crate::{Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::numerics::complex::C64;
 use fdic_compiler::pipeline::{fmt_num, PointValue};
@@ -56,16 +56,48 @@ fn md_row(cells: &[String]) -> String {
     format!("| {} |\n", escaped.join(" | "))
 }
 
+/// The report as text (or markdown with `md`): the header, the achievable
+/// and requested signatures, the bank row by row, tuning and isolability.
 fn render_text(r: &AnalysisReport, md: bool) -> String {
     let mut s = String::new();
-    let rounded = std::cell::Cell::new(false);
-    let h = |s: &mut String, t: &str| {
-        if md {
-            s.push_str(&format!("\n### {t}\n\n"));
-        } else {
-            s.push_str(&format!("{t}:\n"));
+    render_header(&mut s, r, md);
+    render_achievable(&mut s, r, md);
+    render_requested(&mut s, r, md);
+    render_bank_heading(&mut s, r, md);
+    let mut rounded = false;
+    for f in &r.bank {
+        rounded |= render_filter(&mut s, f, md);
+    }
+    if r.bank.iter().any(|f| f.tuning.is_some()) {
+        render_tuning(&mut s, r, md);
+    }
+    if let Some(iso) = &r.isolability {
+        if render_isolability(&mut s, iso, md) {
+            rounded = true;
         }
-    };
+    }
+    if rounded {
+        s.push_str(&format!(
+            "{}a gain shown as 0 is of a fault the verified residual does not see: below the structure tolerance fd_tol = {:e} relative to the residual's gains (at rounding level for a decoupled fault; the JSON report keeps the computed value)\n",
+            if md { "\n" } else { "  note: " },
+            r.options.fd_tol
+        ));
+    }
+    s
+}
+
+/// A section heading.
+fn heading(s: &mut String, md: bool, t: &str) {
+    if md {
+        s.push_str(&format!("\n### {t}\n\n"));
+    } else {
+        s.push_str(&format!("{t}:\n"));
+    }
+}
+
+/// The title, the model, the operating point, reduction, time base, units,
+/// tolerances and detection.
+fn render_header(s: &mut String, r: &AnalysisReport, md: bool) {
     if md {
         s.push_str(&format!(
             "## FDI specification `{}` for `{}` at `{}`\n\n",
@@ -145,8 +177,13 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
         r.tolerances, r.options.fd_tol, r.options.fd_gain_tol
     ));
     s.push_str(&format!("detection: {}\n", r.detection));
-    h(
-        &mut s,
+}
+
+/// The achievable signatures (or why they are not listed).
+fn render_achievable(s: &mut String, r: &AnalysisReport, md: bool) {
+    heading(
+        s,
+        md,
         &format!(
             "achievable signatures ({}) over [{}]",
             if r.achievable_note.is_some() {
@@ -168,7 +205,12 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             r.achievable.join(" ")
         }
     ));
-    h(&mut s, "requested signature");
+}
+
+/// The requested rows: feasibility, indices, orders, why a row is
+/// infeasible, the oracle's certificate.
+fn render_requested(s: &mut String, r: &AnalysisReport, md: bool) {
+    heading(s, md, "requested signature");
     if md {
         s.push_str(
             "| row | signature | feasible | nullspace dim | minimal indices | basis order | least order |\n|---|---|---|---|---|---|---|\n",
@@ -284,7 +326,11 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
             ));
         }
     }
-    h(&mut s, "filter bank");
+}
+
+/// The bank's heading (and its table header in markdown).
+fn render_bank_heading(s: &mut String, r: &AnalysisReport, md: bool) {
+    heading(s, md, "filter bank");
     if r.check {
         s.push_str(if md {
             "not synthesized (`signature check`)\n"
@@ -295,207 +341,192 @@ fn render_text(r: &AnalysisReport, md: bool) -> String {
     if md {
         s.push_str("| row | signature | status | order | poles | DC gains (per fault) | sensitivity condition | detail |\n|---|---|---|---|---|---|---|---|\n");
     }
-    for f in &r.bank {
-        let poles = if f.poles.is_empty() {
-            "none".to_string()
-        } else {
-            f.poles.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
-        };
-        // A fault a verified residual decouples has DC gain 0 to the
-        // decoupling limit: shown as 0 (the JSON keeps the computed value).
-        let sig: Vec<bool> = f
-            .signature
-            .chars()
-            .filter(|c| *c == '0' || *c == '1')
-            .map(|c| c == '1')
-            .collect();
-        let dc = f.dc_gains.as_ref().map_or("undefined".into(), |g| {
-            g.iter()
-                .enumerate()
-                .map(|(j, &x)| {
-                    if f.status == RowStatus::Verified
-                        && sig.len() == g.len()
-                        && !sig[j]
-                        && x != 0.0
-                    {
-                        rounded.set(true);
-                        "0".to_string()
-                    } else {
-                        fmt_num(x)
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        });
-        let order = f.order.map_or("-".into(), |o| {
-            format!("{o} (least {})", f.least_order.unwrap_or(o))
-        });
-        let sc = f
-            .sensitivity_condition
-            .filter(|x| x.is_finite())
-            .map_or("-".into(), |x| format!("{x:.4}"));
-        let detail = f.error.clone().unwrap_or_else(|| {
-            f.checks
-                .iter()
-                .map(|c| {
-                    format!(
-                        "{} {} ({} {})",
-                        c.name,
-                        fmt_num(c.value),
-                        if c.passed {
-                            "ok, limit"
-                        } else {
-                            "FAILED, limit"
-                        },
-                        fmt_num(c.limit)
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        });
-        // The fault-to-noise gap where the specification has noise.
-        let gap = f.fault_to_noise_gap.map_or(String::new(), |g| {
-            let approx = f.approximate.as_ref().map_or(String::new(), |a| {
+}
+
+/// One row of the bank: status, order, poles, DC gains, the checks, the
+/// notes and warnings; whether a gain was shown as 0 (rounded).
+fn render_filter(s: &mut String, f: &FilterReport, md: bool) -> bool {
+    let mut rounded = false;
+    let poles = if f.poles.is_empty() {
+        "none".to_string()
+    } else {
+        f.poles.iter().map(fmt_c).collect::<Vec<_>>().join(", ")
+    };
+    // A fault a verified residual decouples has DC gain 0 to the
+    // decoupling limit: shown as 0 (the JSON keeps the computed value).
+    let sig: Vec<bool> = f
+        .signature
+        .chars()
+        .filter(|c| *c == '0' || *c == '1')
+        .map(|c| c == '1')
+        .collect();
+    let dc = f.dc_gains.as_ref().map_or("undefined".into(), |g| {
+        g.iter()
+            .enumerate()
+            .map(|(j, &x)| {
+                if f.status == RowStatus::Verified && sig.len() == g.len() && !sig[j] && x != 0.0 {
+                    rounded = true;
+                    "0".to_string()
+                } else {
+                    fmt_num(x)
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    });
+    let order = f.order.map_or("-".into(), |o| {
+        format!("{o} (least {})", f.least_order.unwrap_or(o))
+    });
+    let sc = f
+        .sensitivity_condition
+        .filter(|x| x.is_finite())
+        .map_or("-".into(), |x| format!("{x:.4}"));
+    let detail = f.error.clone().unwrap_or_else(|| {
+        f.checks
+            .iter()
+            .map(|c| {
                 format!(
-                    " (approximate synthesis: ‖R_w‖∞ = 1{})",
-                    if a.nonstandard && a.method.as_deref() != Some("stabilize") {
-                        format!(
-                            ", non-standard, {} boundary and {} infinite zeros, {}",
-                            a.moved_zeros,
-                            a.infinite_zeros,
-                            a.method.as_deref().unwrap_or("")
-                        )
-                    } else if a.nonstandard {
-                        format!(
-                            ", non-standard, {} boundary and {} infinite zeros at {}",
-                            a.moved_zeros,
-                            a.infinite_zeros,
-                            fmt_num(a.sdeg)
-                        )
+                    "{} {} ({} {})",
+                    c.name,
+                    fmt_num(c.value),
+                    if c.passed {
+                        "ok, limit"
+                    } else {
+                        "FAILED, limit"
+                    },
+                    fmt_num(c.limit)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    });
+    // The fault-to-noise gap where the specification has noise.
+    let gap = f.fault_to_noise_gap.map_or(String::new(), |g| {
+        let approx = f.approximate.as_ref().map_or(String::new(), |a| {
+            format!(
+                " (approximate synthesis: ‖R_w‖∞ = 1{})",
+                if a.nonstandard && a.method.as_deref() != Some("stabilize") {
+                    format!(
+                        ", non-standard, {} boundary and {} infinite zeros, {}",
+                        a.moved_zeros,
+                        a.infinite_zeros,
+                        a.method.as_deref().unwrap_or("")
+                    )
+                } else if a.nonstandard {
+                    format!(
+                        ", non-standard, {} boundary and {} infinite zeros at {}",
+                        a.moved_zeros,
+                        a.infinite_zeros,
+                        fmt_num(a.sdeg)
+                    )
+                } else {
+                    String::new()
+                }
+            )
+        });
+        let g = f.approximate.as_ref().map_or(g, |a| a.gap);
+        format!("; fault-to-noise gap {}{approx}", fmt_num(g))
+    });
+    if md {
+        let cells = [
+            f.row.to_string(),
+            f.signature.clone(),
+            f.status.to_string(),
+            order,
+            poles,
+            dc,
+            format!("{sc}{gap}"),
+            detail,
+        ];
+        s.push_str(&md_row(&cells));
+    } else {
+        s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
+    }
+    if let Some(m) = f.matching.as_ref().filter(|m| m.grid_gamma.is_some()) {
+        let h2 = m.norm == Some(fdic_compiler::fdi::matching::MatchNorm::H2);
+        let discrete = f.q.as_ref().is_some_and(|q| q.ts.is_some());
+        let (mi, update) = match &m.update {
+            Some(u) => (
+                "M_i ",
+                format!(
+                    ", updated by M_i = ({}){}",
+                    if discrete {
+                        format!("{}/(z − {})", fmt_num(1.0 - u.pole), fmt_num(u.pole))
+                    } else {
+                        format!("{}/(s + {})", fmt_num(-u.pole), fmt_num(-u.pole))
+                    },
+                    if u.order > 1 {
+                        format!("^{}", u.order)
                     } else {
                         String::new()
                     }
-                )
-            });
-            let g = f.approximate.as_ref().map_or(g, |a| a.gap);
-            format!("; fault-to-noise gap {}{approx}", fmt_num(g))
-        });
-        if md {
-            let cells = [
-                f.row.to_string(),
-                f.signature.clone(),
-                f.status.to_string(),
-                order,
-                poles,
-                dc,
-                format!("{sc}{gap}"),
-                detail,
-            ];
-            s.push_str(&md_row(&cells));
-        } else {
-            s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
-        }
-        if let Some(m) = f.matching.as_ref().filter(|m| m.grid_gamma.is_some()) {
-            let h2 = m.norm == Some(fdic_compiler::fdi::matching::MatchNorm::H2);
-            let discrete = f.q.as_ref().is_some_and(|q| q.ts.is_some());
-            let (mi, update) = match &m.update {
-                Some(u) => (
-                    "M_i ",
-                    format!(
-                        ", updated by M_i = ({}){}",
-                        if discrete {
-                            format!("{}/(z − {})", fmt_num(1.0 - u.pole), fmt_num(u.pole))
-                        } else {
-                            format!("{}/(s + {})", fmt_num(-u.pole), fmt_num(-u.pole))
-                        },
-                        if u.order > 1 {
-                            format!("^{}", u.order)
-                        } else {
-                            String::new()
-                        }
-                    ),
                 ),
-                None => ("", String::new()),
-            };
-            s.push_str(&format!(
-                "{}approximate matching (row {}): ‖[R_f − {mi}M_r,i, R_w]‖{} = {} for M_r,i = [{}]{update} ({} {})\n",
-                if md { "\n" } else { "    " },
-                f.row,
-                if h2 { "₂" } else { "∞" },
-                fmt_num(m.error),
-                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                if h2 { "optimum over the space" } else { "grid optimum" },
-                fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
-            ));
-        } else if let Some(m) = &f.matching {
-            // (A dynamic reference: its row's DC gains, and the space named.)
-            let (row, via) = match &m.basis {
-                Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
-                None => ("", String::new()),
-            };
-            let against = m.reference_error.map_or(String::new(), |e| {
-                format!("; ‖R_f − M_r,i‖∞ / ‖M_r,i‖∞ = {}", fmt_num(e))
-            });
-            match &m.unit {
-                Some(Ok(())) => s.push_str(&format!(
-                    "{}matching (row {}): M = 1, R_f = {row}[{}]{via}: ‖R_f − M_r,i‖ / ‖R_f‖ = {}{against}\n",
-                    if md { "\n" } else { "    " },
-                    f.row,
-                    m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                    fmt_num(m.error)
-                )),
-                unit => s.push_str(&format!(
-                    "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, M = m(s) with m(0) = {}, peak |m| = {}; ‖R_f − m·M_r,i‖ / ‖R_f‖ = {}{against}{}\n",
-                    if md { "\n" } else { "    " },
-                    f.row,
-                    m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                    fmt_num(m.m_dc),
-                    fmt_num(m.m_peak),
-                    fmt_num(m.error),
-                    match unit {
-                        Some(Err(why)) => format!(" (no M = 1: {why})"),
-                        _ => String::new(),
-                    }
-                )),
-            }
-        }
-        if let Some(c) = &f.combination {
-            s.push_str(&format!(
-                "{}combination (row {}): r = [{}] (y − G_u u), a filter of order {}\n",
-                if md { "\n" } else { "    " },
-                f.row,
-                c.row
-                    .iter()
-                    .map(|&x| fmt_num(x))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                c.order
-            ));
-        }
-        for w in &f.warnings {
-            s.push_str(&format!(
-                "{}warning (row {}): {w}\n",
-                if md { "\n" } else { "    " },
-                f.row
-            ));
-        }
-    }
-    if r.bank.iter().any(|f| f.tuning.is_some()) {
-        render_tuning(&mut s, r, md);
-    }
-    if let Some(iso) = &r.isolability {
-        if render_isolability(&mut s, iso, md) {
-            rounded.set(true);
-        }
-    }
-    if rounded.get() {
+            ),
+            None => ("", String::new()),
+        };
         s.push_str(&format!(
-            "{}a gain shown as 0 is of a fault the verified residual does not see: below the structure tolerance fd_tol = {:e} relative to the residual's gains (at rounding level for a decoupled fault; the JSON report keeps the computed value)\n",
-            if md { "\n" } else { "  note: " },
-            r.options.fd_tol
+            "{}approximate matching (row {}): ‖[R_f − {mi}M_r,i, R_w]‖{} = {} for M_r,i = [{}]{update} ({} {})\n",
+            if md { "\n" } else { "    " },
+            f.row,
+            if h2 { "₂" } else { "∞" },
+            fmt_num(m.error),
+            m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+            if h2 { "optimum over the space" } else { "grid optimum" },
+            fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
+        ));
+    } else if let Some(m) = &f.matching {
+        // (A dynamic reference: its row's DC gains, and the space named.)
+        let (row, via) = match &m.basis {
+            Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
+            None => ("", String::new()),
+        };
+        let against = m.reference_error.map_or(String::new(), |e| {
+            format!("; ‖R_f − M_r,i‖∞ / ‖M_r,i‖∞ = {}", fmt_num(e))
+        });
+        match &m.unit {
+            Some(Ok(())) => s.push_str(&format!(
+                "{}matching (row {}): M = 1, R_f = {row}[{}]{via}: ‖R_f − M_r,i‖ / ‖R_f‖ = {}{against}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.error)
+            )),
+            unit => s.push_str(&format!(
+                "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, M = m(s) with m(0) = {}, peak |m| = {}; ‖R_f − m·M_r,i‖ / ‖R_f‖ = {}{against}{}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.m_dc),
+                fmt_num(m.m_peak),
+                fmt_num(m.error),
+                match unit {
+                    Some(Err(why)) => format!(" (no M = 1: {why})"),
+                    _ => String::new(),
+                }
+            )),
+        }
+    }
+    if let Some(c) = &f.combination {
+        s.push_str(&format!(
+            "{}combination (row {}): r = [{}] (y − G_u u), a filter of order {}\n",
+            if md { "\n" } else { "    " },
+            f.row,
+            c.row
+                .iter()
+                .map(|&x| fmt_num(x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            c.order
         ));
     }
-    s
+    for w in &f.warnings {
+        s.push_str(&format!(
+            "{}warning (row {}): {w}\n",
+            if md { "\n" } else { "    " },
+            f.row
+        ));
+    }
+    rounded
 }
 
 /// The tuning section: per row, the set and grid, the solver's status, and
@@ -714,11 +745,12 @@ pub fn analyze(
         markdown: md,
         units,
     } = rendering;
-    let (src, file) = match load(path, err) {
+    let front = match Front::load(path, err) {
         Ok(x) => x,
         Err(c) => return c,
     };
-    let names = match spec_names(&file, spec, path, err) {
+    let file = front.file();
+    let names = match spec_names(file, spec, path, err) {
         Ok(n) => n,
         Err(c) => return c,
     };
@@ -727,7 +759,7 @@ pub fn analyze(
     let mut reports = Vec::new();
     let mut code = OK;
     for n in &names {
-        match run_spec(path, &src, &file, n, run, err) {
+        match front.outcome(n, run, err) {
             Ok(mut o) => {
                 if units == crate::Units::Declared {
                     o.report.to_declared_units();
@@ -831,14 +863,15 @@ pub fn synthesize(
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
-    let (src, file) = match load(path, err) {
+    let front = match Front::load(path, err) {
         Ok(x) => x,
         Err(c) => return c,
     };
-    if let Err(c) = spec_names(&file, Some(spec), path, err) {
+    let src = front.src();
+    if let Err(c) = spec_names(front.file(), Some(spec), path, err) {
         return c;
     }
-    let outcome = match run_spec(path, &src, &file, spec, AnalyzeOptions::default(), err) {
+    let outcome = match front.outcome(spec, AnalyzeOptions::default(), err) {
         Ok(o) => o,
         Err(c) => return c,
     };
@@ -865,7 +898,7 @@ pub fn synthesize(
     // The bank artifact (`fdic.bank/3`, for `fdic compile --bank`): only
     // when every row has a verified filter; always in SI with its inputs'
     // units and scales (the generated code converts).
-    let bank = fdic_compiler::bank::FilterBank::build(&outcome, &src, crate::front::VERSION);
+    let bank = fdic_compiler::bank::FilterBank::build(&outcome, src, crate::front::VERSION);
     let mut outcome = outcome;
     if units == crate::Units::Declared {
         outcome.report.to_declared_units();

@@ -5,57 +5,12 @@
 //! loading). Nothing is written unless every row has a verified filter; the
 //! sources are written all or none (temporary files, then renames).
 
-use crate::front::{load, run_spec, AnalyzeOptions, VERSION};
+use crate::front::{bank_of, BankSource};
 use crate::output::write_all_or_none;
 use crate::{MODEL_ERROR, OK, USAGE};
 use fdic_compiler::bank::FilterBank;
 use fdic_compiler::codegen::{generate, CodegenOptions, Target};
 use std::io::Write;
-
-/// Where the bank comes from.
-pub enum BankSource<'a> {
-    Spec {
-        file: &'a str,
-        spec: &'a str,
-    },
-    /// A bank file, and optionally the model file it was made from.
-    Bank {
-        bank: &'a str,
-        model: Option<&'a str>,
-    },
-}
-
-/// The verified bank of a source (errors written, exit code returned).
-pub fn bank_of(source: &BankSource<'_>, err: &mut dyn Write) -> Result<FilterBank, i32> {
-    match *source {
-        BankSource::Bank { bank: path, model } => {
-            let text = crate::read_input(path, crate::InputKind::Bank, err).ok_or(USAGE)?;
-            let bank = FilterBank::from_json(&text).map_err(|e| {
-                let _ = writeln!(
-                    err,
-                    "error: `{path}`: {e}\n  help: a bank file is the `<spec>.bank.json` that `fdic synthesize` writes; it is verified again on loading"
-                );
-                MODEL_ERROR
-            })?;
-            if let Some(file) = model {
-                let src = crate::read(file, err).ok_or(USAGE)?;
-                bank.check_against_model(&src).map_err(|e| {
-                    let _ = writeln!(err, "error: `{path}` against `{file}`: {e}");
-                    MODEL_ERROR
-                })?;
-            }
-            Ok(bank)
-        }
-        BankSource::Spec { file, spec } => {
-            let (src, ast) = load(file, err)?;
-            let outcome = run_spec(file, &src, &ast, spec, AnalyzeOptions::default(), err)?;
-            FilterBank::build(&outcome, &src, VERSION).map_err(|e| {
-                let _ = writeln!(err, "error: specification `{spec}`: {e}");
-                MODEL_ERROR
-            })
-        }
-    }
-}
 
 /// A summary of the bank for people.
 pub fn summary(bank: &FilterBank) -> String {

@@ -9,6 +9,7 @@ pub mod front;
 mod log;
 mod output;
 pub mod plot;
+pub mod prepared;
 pub mod render;
 pub mod simulate;
 pub mod validate;
@@ -359,11 +360,11 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             units,
         } => {
             let source = match (&file, &spec, &bank) {
-                (f, _, Some(b)) => compile::BankSource::Bank {
+                (f, _, Some(b)) => front::BankSource::Bank {
                     bank: b,
                     model: f.as_deref(),
                 },
-                (Some(f), Some(s), None) => compile::BankSource::Spec { file: f, spec: s },
+                (Some(f), Some(s), None) => front::BankSource::Spec { file: f, spec: s },
                 _ => {
                     let _ = writeln!(
                         err,

@@ -1,173 +1,15 @@
 //! `fdic simulate`, `fdic replay` and `fdic validate`: the verified bank on
 //! the nonlinear model it came from, and on recorded data.
 
-use crate::front::VERSION;
-use crate::front::{load, run_spec, AnalyzeOptions};
+use crate::front::Front;
 use crate::output::write_all_or_none;
 use crate::plot::{Figure, Level, Panel, Series};
-use crate::{report, MODEL_ERROR, OK, USAGE};
-use fdic_compiler::bank::FilterBank;
-use fdic_compiler::model::FlatModel;
-use fdic_compiler::scenario::ScenarioPlan;
-use fdic_runtime::compiled::CompiledModel;
+use crate::prepared::prepare;
+use crate::{MODEL_ERROR, OK, USAGE};
 use fdic_runtime::monitor::Decision;
-use fdic_runtime::simulate::{self, MonitorTrace, Run};
+use fdic_runtime::simulate::{MonitorTrace, Run};
 use std::io::Write;
 use std::path::Path;
-
-/// A scenario ready to run: the plan, its model lowered and compiled, the
-/// starting point, the monitoring bank.
-pub struct Prepared {
-    pub plan: ScenarioPlan,
-    pub model: FlatModel,
-    pub compiled: CompiledModel,
-    pub start: fdic_compiler::model::Point,
-    pub bank: Option<FilterBank>,
-}
-
-/// Resolve, lower, compile and (with a monitor) synthesize. Errors are
-/// written; the exit code is returned.
-pub fn prepare(
-    path: &str,
-    src: &str,
-    file: &fdic_grammar::ast::File,
-    scenario: &str,
-    err: &mut dyn Write,
-) -> Result<Prepared, i32> {
-    prepare_with(path, src, file, scenario, &mut Vec::new(), err)
-}
-
-/// [`prepare`] with the banks synthesized so far (by specification name),
-/// so that scenarios monitored by one specification share one synthesis.
-pub fn prepare_with(
-    path: &str,
-    src: &str,
-    file: &fdic_grammar::ast::File,
-    scenario: &str,
-    banks: &mut Vec<(String, FilterBank)>,
-    err: &mut dyn Write,
-) -> Result<Prepared, i32> {
-    let file_diags = fdic_compiler::lower::file_diagnostics(file);
-    let (mut plan, mut model) =
-        crate::scenario_plan(file, scenario, &file_diags).map_err(|ds| {
-            report(path, src, &ds, err);
-            MODEL_ERROR
-        })?;
-    resolve_recorded(path, src, &mut plan, &model, err)?;
-    let compiled = CompiledModel::new(&model).map_err(|e| {
-        let _ = writeln!(err, "error: scenario `{scenario}`: {e}");
-        MODEL_ERROR
-    })?;
-    let start = simulate::starting_point(&mut model, &plan).map_err(|e| {
-        let _ = writeln!(err, "error: scenario `{scenario}`: {e}");
-        MODEL_ERROR
-    })?;
-    let bank = match &plan.monitor {
-        None => None,
-        Some(spec) => match banks.iter().find(|(n, _)| n == spec) {
-            Some((_, b)) => Some(b.clone()),
-            None => {
-                let outcome = run_spec(path, src, file, spec, AnalyzeOptions::default(), err)?;
-                let bank = FilterBank::build(&outcome, src, VERSION).map_err(|e| {
-                    let _ = writeln!(err, "error: specification `{spec}`: {e}");
-                    MODEL_ERROR
-                })?;
-                if bank.sample_time().is_none() {
-                    let _ = writeln!(
-                        err,
-                        "error: scenario `{scenario}` is monitored by `{spec}`, a continuous bank\n  help: add `sample_time 1 [ms];` (and `discretize zoh;`) to the specification: the bank in the loop is the discrete one the generated code runs"
-                    );
-                    return Err(MODEL_ERROR);
-                }
-                banks.push((spec.clone(), bank.clone()));
-                Some(bank)
-            }
-        },
-    };
-    Ok(Prepared {
-        plan,
-        model,
-        compiled,
-        start,
-        bank,
-    })
-}
-
-/// Read the logs of the scenario's `recorded(...)` inputs (paths relative
-/// to the model file) into its inputs.
-fn resolve_recorded(
-    path: &str,
-    src: &str,
-    plan: &mut fdic_compiler::scenario::ScenarioPlan,
-    model: &fdic_compiler::model::FlatModel,
-    err: &mut dyn Write,
-) -> Result<(), i32> {
-    let dir = if path == "-" {
-        std::path::PathBuf::from(".")
-    } else {
-        std::path::Path::new(path)
-            .parent()
-            .map_or_else(|| std::path::PathBuf::from("."), |p| p.to_path_buf())
-    };
-    for k in 0..plan.recorded.len() {
-        let rec = plan.recorded[k].clone();
-        let file = dir.join(&rec.file);
-        let shown = file.display().to_string();
-        let fail = |msg: String, err: &mut dyn Write| {
-            let d = fdic_grammar::Diagnostic::error(
-                fdic_grammar::Code::BadScenario,
-                rec.span,
-                format!("input `{}` from `{}`: {msg}", rec.input, rec.file),
-            )
-            .hint("a CSV log: a header `t [s],NAME [unit],...` and one row per sample (as `fdic simulate --csv` writes)");
-            report(path, src, &[d], err);
-            MODEL_ERROR
-        };
-        let mut sink = Vec::new();
-        let Some(text) = crate::read_input(&shown, crate::InputKind::Log, &mut sink) else {
-            return Err(fail(
-                String::from_utf8_lossy(&sink)
-                    .trim()
-                    .trim_start_matches("error: ")
-                    .to_string(),
-                err,
-            ));
-        };
-        let dim = model.inputs[rec.index].signal.dim;
-        let (t, v) = crate::log::read_csv(&shown, &text)
-            .and_then(|log| crate::log::signal_si(&log, &shown, &rec.column, dim))
-            .map_err(|m| fail(m, err))?;
-        plan.resolve_recorded(k, t, v).map_err(|m| fail(m, err))?;
-    }
-    plan.recorded.clear();
-    Ok(())
-}
-
-impl Prepared {
-    /// Shorten (or lengthen) the run: a quick look at a long scenario.
-    pub fn set_duration(&mut self, duration: f64) -> Result<(), String> {
-        if let Some(until) = self.plan.recorded_until.filter(|&u| duration > u) {
-            return Err(format!(
-                "a recorded input's log ends at {} s",
-                fdic_compiler::pipeline::fmt_num(until)
-            ));
-        }
-        self.plan.duration = duration;
-        self.plan.breakpoints.retain(|&t| t < duration);
-        self.plan.add_switching_breakpoints().map_err(|(_, m)| m)
-    }
-
-    pub fn run(&self, seed: u64) -> Result<Run, String> {
-        simulate::run(
-            &self.model,
-            &self.compiled,
-            &self.plan,
-            &self.start,
-            self.bank.as_ref(),
-            seed,
-        )
-    }
-}
 
 fn header(name: &str, unit: &Option<String>) -> String {
     match unit {
@@ -446,16 +288,18 @@ pub fn simulate_cmd(
             return USAGE;
         }
     }
-    let (src, ast) = match load(path, err) {
+    let front = match Front::load(path, err) {
         Ok(v) => v,
         Err(c) => return c,
     };
+    let ast = front.file();
     if ast.scenario(scenario).is_none() {
         let names: Vec<&str> = ast.scenarios.iter().map(|s| s.name.name.as_str()).collect();
         crate::unknown_name(err, "scenario", scenario, path, &names);
         return USAGE;
     }
-    let mut prep = match prepare(path, &src, &ast, scenario, err) {
+    let (session, id) = front.session();
+    let mut prep = match prepare(session, id, scenario, err) {
         Ok(p) => p,
         Err(c) => return c,
     };
@@ -550,13 +394,11 @@ pub fn replay_cmd(
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
-    let bank = match crate::compile::bank_of(
-        &crate::compile::BankSource::Spec { file: path, spec },
-        err,
-    ) {
-        Ok(b) => b,
-        Err(c) => return c,
-    };
+    let bank =
+        match crate::front::bank_of(&crate::front::BankSource::Spec { file: path, spec }, err) {
+            Ok(b) => b,
+            Err(c) => return c,
+        };
     if bank.sample_time().is_none() {
         let _ = writeln!(err, "error: `{spec}` is a continuous bank\n  help: add `sample_time` to the specification; replay steps the discrete bank at the log's samples");
         return MODEL_ERROR;

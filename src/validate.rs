@@ -2,8 +2,8 @@
 //! monitors it, thresholds from the fault-free runs, a table per fault, and
 //! Monte Carlo runs over the scenarios' parameter ranges on every core.
 
-use crate::front::load;
-use crate::simulate::prepare_with;
+use crate::front::Front;
+use crate::prepared::prepare;
 use crate::{Format, MODEL_ERROR, OK, USAGE};
 use fdic_compiler::pipeline::fmt_num;
 use fdic_runtime::compiled::CompiledModel;
@@ -107,17 +107,18 @@ pub fn validate_cmd(
         );
         return USAGE;
     }
-    let (src, ast) = match load(path, err) {
+    let front = match Front::load(path, err) {
         Ok(v) => v,
         Err(c) => return c,
     };
-    if let Err(c) = crate::front::require_spec(&ast, spec, path, err) {
+    let ast = front.file();
+    if let Err(c) = crate::front::require_spec(ast, spec, path, err) {
         return c;
     }
     let names: Vec<String> = ast
         .scenarios
         .iter()
-        .filter(|s| monitors(&ast, s, spec))
+        .filter(|s| monitors(ast, s, spec))
         .map(|s| s.name.name.clone())
         .collect();
     if names.is_empty() {
@@ -128,9 +129,9 @@ pub fn validate_cmd(
         return MODEL_ERROR;
     }
     let mut prepared = Vec::new();
-    let mut banks = Vec::new();
+    let (session, id) = front.session();
     for n in &names {
-        match prepare_with(path, &src, &ast, n, &mut banks, err) {
+        match prepare(session, id, n, err) {
             Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
                 if let Some(d) = duration {
                     if let Err(e) = p.set_duration(d) {
@@ -157,7 +158,7 @@ pub fn validate_cmd(
         .expect("monitored scenarios have a bank");
     let persistence = bank.evaluation().persistence;
     let logic = fdic_runtime::monitor::Logic::of(&bank.evaluation());
-    let file_diags = fdic_compiler::lower::file_diagnostics(&ast);
+    let file_diags = fdic_compiler::lower::file_diagnostics(ast);
 
     // The budget of the whole campaign, before any run: every run keeps its
     // bank trace (for the thresholds and the scores), each thread one run's
@@ -227,7 +228,7 @@ pub fn validate_cmd(
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(job) = jobs.get(k) else { break };
                 let p = &prepared[job.scenario];
-                let r = run_job(&ast, &file_diags, p, job.run);
+                let r = run_job(ast, &file_diags, p, job.run);
                 results
                     .lock()
                     .expect("no panics while holding the lock")
@@ -443,7 +444,7 @@ fn monitors(ast: &fdic_grammar::ast::File, sc: &fdic_grammar::ast::Scenario, spe
 fn run_job(
     ast: &fdic_grammar::ast::File,
     file_diags: &[fdic_grammar::Diagnostic],
-    p: &crate::simulate::Prepared,
+    p: &crate::prepared::Prepared,
     run: usize,
 ) -> JobResult {
     let seed = p.plan.seed.wrapping_add(run as u64);

@@ -5,14 +5,16 @@
 
 mod common;
 
-use fdic::simulate::{prepare, Prepared};
+use fdic::prepared::{prepare, Prepared};
+use fdic_compiler::session::Session;
 use fdic_runtime::monitor::Decision;
 use fdic_runtime::simulate::{MonitorTrace, Run};
 
 fn prepared_from(src: &str, scenario: &str) -> Prepared {
-    let file = fdic_grammar::parse(src).expect("parses");
+    let mut s = Session::new();
+    let id = s.add_source("test.ema", src);
     let mut err = Vec::new();
-    match prepare("test.ema", src, &file, scenario, &mut err) {
+    match prepare(&s, id, scenario, &mut err) {
         Ok(p) => p,
         Err(c) => panic!("prepare failed ({c}): {}", String::from_utf8_lossy(&err)),
     }

@@ -18,7 +18,7 @@ use serde::Serialize;
 
 /// One requested row: feasibility and the least order (Varga's `rdims`,
 /// `orders`, `leastorders`), from the analysis alone.
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct RowFeasibility {
     pub signature: String,
     pub feasible: bool,
@@ -47,7 +47,7 @@ pub struct RowFeasibility {
 /// there, beside the model's disturbances and known inputs), and the
 /// nearest feasible signatures (fewest entries changed, at most
 /// [`NEAREST_SEARCH`] changed).
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct Infeasibility {
     pub decoupled_faults: Vec<String>,
     pub disturbances: Vec<String>,
@@ -194,7 +194,7 @@ fn explain_infeasible(
 /// coefficients of polynomial annihilators, degree by degree, decided at
 /// sampled points; no realization, no nullspace basis), and whether it
 /// agrees with the analysis.
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct Certificate {
     pub least_order: Option<usize>,
     pub nullspace_dim: usize,
@@ -245,7 +245,7 @@ impl std::fmt::Display for RowStatus {
 }
 
 /// One filter of the bank, or why there is none.
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct FilterReport {
     pub row: usize,
     pub signature: String,
@@ -304,7 +304,7 @@ pub struct Reduction {
     pub unstable_kept: usize,
 }
 
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct AnalysisReport {
     pub schema: &'static str,
     pub spec: String,
@@ -358,7 +358,7 @@ pub struct AnalysisReport {
 /// verification makes both equal the requested rows), which faults it
 /// detects, which pairs of faults it tells apart (their columns differ),
 /// and per residual and fault the channel's peak gain.
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct Isolability {
     pub faults: Vec<String>,
     /// `r<row>` for each verified filter.
@@ -491,7 +491,7 @@ fn isolability(
 }
 
 /// A signal's value at the operating point, in its declared unit.
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 pub struct PointValue {
     pub name: String,
     #[serde(serialize_with = "crate::numerics::inspect::serialize_number")]
@@ -715,6 +715,7 @@ impl std::fmt::Display for PipelineError {
 /// Everything one run of a specification produced: the report, and what a
 /// filter bank needs beside it (the synthesis model the filters were
 /// verified against, and the operating point the linearization used).
+#[derive(Clone)]
 pub struct Outcome {
     pub report: AnalysisReport,
     pub problem: FdiProblem,

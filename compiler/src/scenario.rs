@@ -789,30 +789,7 @@ pub fn lower_scenario(
         return Err(vec![unknown_scenario(file, name)]);
     };
     let mut diags = Vec::new();
-    let mut plan = ScenarioPlan {
-        name: sc.name.name.clone(),
-        model: sc.model.name.clone(),
-        doc: sc.doc.clone(),
-        duration: 0.0,
-        integrator: IntegratorSpec::Rk4 {
-            step: DEFAULT_RK4_STEP,
-        },
-        output_step: None,
-        inputs: vec![],
-        faults: vec![],
-        noise: vec![],
-        quantization: vec![],
-        monitor: None,
-        measure: vec![],
-        uncertain: vec![],
-        seed: 1,
-        start: None,
-        initial: vec![],
-        breakpoints: vec![],
-        recorded: vec![],
-        recorded_until: None,
-        locate_events: true,
-    };
+    let mut plan = ScenarioPlan::new(sc);
     let items = scenario_items(file, sc)?;
     let signals = signal_names(m);
     let input_index = |n: &str| m.inputs.iter().position(|i| i.signal.name == n);
@@ -849,66 +826,11 @@ pub fn lower_scenario(
                     has_duration = true;
                 }
                 ScenarioItemKind::Integrator(method, opts) => {
-                    let get = |key: &str, default: f64, time: bool| -> Result<f64, Diagnostic> {
-                        match opts.iter().find(|(k, _)| k.name == key) {
-                            None => Ok(default),
-                            Some((_, e)) => {
-                                let v = if time {
-                                    time_arg(e, key)?
-                                } else {
-                                    constant(e, key)?.0
-                                };
-                                if v > 0.0 {
-                                    Ok(v)
-                                } else {
-                                    Err(bad(
-                                        e.span,
-                                        format!("`{key}` must be positive (got {v})"),
-                                        "give a positive value",
-                                    ))
-                                }
-                            }
-                        }
-                    };
-                    let allowed: &[&str] = match method.name.as_str() {
-                        "rk4" => &["step", "events"],
-                        "rosenbrock" => &["rtol", "atol", "max_step", "events"],
-                        other => {
-                            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive, stiff: `rtol`, `atol`, `max_step`)"));
-                        }
-                    };
-                    if let Some((k, _)) = opts
-                        .iter()
-                        .find(|(k, _)| !allowed.contains(&k.name.as_str()))
-                    {
-                        return Err(bad(
-                            k.span,
-                            format!("`{}` is not an option of `{}`", k.name, method.name),
-                            &format!("its options are: {}", allowed.join(", ")),
-                        ));
+                    let (spec, events) = integrator_spec(method, opts)?;
+                    plan.integrator = spec;
+                    if let Some(e) = events {
+                        plan.locate_events = e;
                     }
-                    if let Some((_, e)) = opts.iter().find(|(k, _)| k.name == "events") {
-                        let (v, _) = constant(e, "events")?;
-                        if v != 0.0 && v != 1.0 {
-                            return Err(bad(
-                                e.span,
-                                "`events` is 1 (locate the switching events) or 0 (step over them)",
-                                "e.g. `integrator rk4, step = 20 [us], events = 0;`",
-                            ));
-                        }
-                        plan.locate_events = v == 1.0;
-                    }
-                    plan.integrator = if method.name == "rk4" {
-                        IntegratorSpec::Rk4 {
-                            step: get("step", DEFAULT_RK4_STEP, true)?,
-                        }
-                    } else {
-                        IntegratorSpec::Rosenbrock {
-                            rtol: get("rtol", 1e-6, false)?,
-                            atol: get("atol", 1e-9, false)?,
-                            max_step: get("max_step", 1e-3, true)?,
-                        }
-                    };
                 }
                 ScenarioItemKind::Input(p, e) => {
                     let (n, i) = settable_input(p)?;
@@ -920,22 +842,10 @@ pub fn lower_scenario(
                 }
                 ScenarioItemKind::InputRecorded(p, file, column, at) => {
                     let (n, i) = settable_input(p)?;
-                    if file.trim().is_empty() {
-                        return Err(bad(
-                            *at,
-                            "the log's file name is empty",
-                            "e.g. `recorded(\"logs/run.csv\")`",
-                        ));
-                    }
-                    plan.inputs.retain(|(k, _, _)| *k != n);
-                    plan.recorded.retain(|r| r.input != n);
-                    plan.recorded.push(RecordedInput {
-                        input: n.clone(),
-                        index: i,
-                        file: file.clone(),
-                        column: column.clone().unwrap_or(n),
-                        span: *at,
-                    });
+                    let rec = recorded_input(n, i, file, column.as_ref(), *at)?;
+                    plan.inputs.retain(|(k, _, _)| *k != rec.input);
+                    plan.recorded.retain(|r| r.input != rec.input);
+                    plan.recorded.push(rec);
                 }
                 ScenarioItemKind::Fault {
                     target,
@@ -943,185 +853,18 @@ pub fn lower_scenario(
                     args,
                     at,
                 } => {
-                    let n = target.dotted();
-                    let Some(i) = input_index(&n).filter(|&i| m.inputs[i].role == Role::Fault)
-                    else {
-                        let names: Vec<&str> = m
-                            .inputs
-                            .iter()
-                            .filter(|i| i.role == Role::Fault)
-                            .map(|i| i.signal.name.as_str())
-                            .collect();
-                        return Err(not_one_of(target.span, &n, ("a", "fault"), &m.name, &names));
-                    };
-                    let onset = time_arg(at, "the onset")?;
-                    if onset < 0.0 {
-                        return Err(bad(
-                            at.span,
-                            "the onset must not be negative",
-                            "e.g. `at 1 [s]`",
-                        ));
-                    }
-                    let dim = m.inputs[i].signal.dim;
-                    let argc = |k: usize| -> Result<(), Diagnostic> {
-                        if args.len() == k {
-                            Ok(())
-                        } else {
-                            Err(Diagnostic::error(
-                                Code::Arity,
-                                kind.span,
-                                format!(
-                                    "`{}` takes {k} argument(s), got {}",
-                                    kind.name,
-                                    args.len()
-                                ),
-                            ))
-                        }
-                    };
-                    let amount = |k: usize, per_second: bool| -> Result<f64, Diagnostic> {
-                        let (v, d) = constant(&args[k], "the amount")?;
-                        let d = if per_second {
-                            d.map(|x| x.mul(time_dim()))
-                        } else {
-                            d
-                        };
-                        check_dim(d, dim, args[k].span, &n)?;
-                        Ok(v)
-                    };
-                    let fk = match kind.name.as_str() {
-                        "bias" => {
-                            argc(1)?;
-                            FaultKind::Bias {
-                                value: amount(0, false)?,
-                            }
-                        }
-                        "drift" => {
-                            argc(1)?;
-                            FaultKind::Drift {
-                                rate: amount(0, true)?,
-                            }
-                        }
-                        "stuck" => {
-                            argc(0)?;
-                            FaultKind::Stuck
-                        }
-                        "gain" => {
-                            argc(1)?;
-                            let (g, d) = constant(&args[0], "the gain")?;
-                            dimensionless(d, args[0].span, "the gain")?;
-                            FaultKind::Gain { gain: g }
-                        }
-                        "intermittent" => {
-                            argc(3)?;
-                            let value = amount(0, false)?;
-                            let period = time_arg(&args[1], "the period")?;
-                            let (duty, d) = constant(&args[2], "the duty cycle")?;
-                            dimensionless(d, args[2].span, "the duty cycle")?;
-                            if !(period.is_finite() && period > 0.0) {
-                                return Err(bad(args[1].span, "the period must be positive", "e.g. `intermittent(1 [mm], 2 [s], 0.25)`: on for 0.5 s of every 2 s"));
-                            }
-                            if !(duty > 0.0 && duty <= 1.0) {
-                                return Err(bad(
-                                    args[2].span,
-                                    format!("the duty cycle must be in (0, 1] (got {duty})"),
-                                    "the fraction of each period the fault is on, e.g. 0.25",
-                                ));
-                            }
-                            FaultKind::Intermittent {
-                                value,
-                                period,
-                                duty,
-                            }
-                        }
-                        "noise" => {
-                            argc(1)?;
-                            let s = amount(0, false)?;
-                            if s < 0.0 {
-                                return Err(bad(
-                                    args[0].span,
-                                    "a standard deviation must not be negative",
-                                    "e.g. `noise(0.5 [rad/s])`",
-                                ));
-                            }
-                            FaultKind::Noise { sigma: s }
-                        }
-                        "oscillation" => {
-                            argc(2)?;
-                            let a = amount(0, false)?;
-                            let (f, d) = constant(&args[1], "the frequency")?;
-                            if let Some(d) = d {
-                                if d != Dim::NONE.div(time_dim()) {
-                                    return Err(Diagnostic::error(
-                                        Code::UnitMismatch,
-                                        args[1].span,
-                                        format!("a frequency in `{d}`"),
-                                    )
-                                    .hint("write it in Hz"));
-                                }
-                            }
-                            let rad = matches!(&args[1].kind, ExprKind::Number { unit: Some(u), .. } if u.factors.iter().any(|(s, _, _)| s == "rad"));
-                            let hz = if rad { f / std::f64::consts::TAU } else { f };
-                            if hz.is_nan() || hz <= 0.0 {
-                                return Err(bad(
-                                    args[1].span,
-                                    "the frequency must be positive",
-                                    "e.g. `oscillation(1 [mm], 5 [Hz])`",
-                                ));
-                            }
-                            FaultKind::Oscillation {
-                                amplitude: a,
-                                frequency: hz,
-                            }
-                        }
-                        other => {
-                            let d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault injection `{other}`"))
-                                .suggest(other, ["bias", "drift", "stuck", "gain", "intermittent", "noise", "oscillation"], Some("injections: bias(v), drift(rate), stuck(), gain(g), intermittent(v, period, duty), noise(sigma), oscillation(amplitude, frequency)".into()));
-                            return Err(d);
-                        }
-                    };
-                    let senses = m.inputs[i]
-                        .senses
-                        .as_ref()
-                        .and_then(|o| m.outputs.iter().position(|x| &x.signal.name == o));
-                    let acts_on = m.inputs[i]
-                        .acts_on
-                        .as_ref()
-                        .and_then(|u| m.inputs.iter().position(|x| &x.signal.name == u));
-                    if matches!(fk, FaultKind::Stuck | FaultKind::Gain { .. })
-                        && senses.is_none()
-                        && acts_on.is_none()
-                    {
-                        return Err(bad(kind.span, format!("`{}` needs a sensor fault or an actuator fault on a model input; `{n}` is neither", kind.name), "stuck and gain injections act on the sensed output or on the actuated input; use bias, drift, intermittent, noise or oscillation for this fault"));
-                    }
-                    plan.faults.retain(|f| f.fault != n);
-                    plan.breakpoints.push(onset);
-                    plan.faults.push(Injection {
-                        fault: n,
-                        input: i,
-                        kind: fk,
-                        onset,
-                        senses,
-                        acts_on,
-                        span: item.span,
-                    });
+                    let inj = injection(m, target, kind, args, at, item.span)?;
+                    plan.faults.retain(|f| f.fault != inj.fault);
+                    plan.breakpoints.push(inj.onset);
+                    plan.faults.push(inj);
                 }
                 ScenarioItemKind::Noise(p, e) | ScenarioItemKind::Quantization(p, e) => {
                     let n = p.dotted();
                     if !signals.contains(&n) {
                         return Err(unknown_signal(p.span, &n, "noise on", &signals));
                     }
-                    let (v, _) = constant(e, "the amount")?;
                     let noise = matches!(item.kind, ScenarioItemKind::Noise(..));
-                    if v < 0.0 || (!noise && v == 0.0) {
-                        return Err(bad(
-                            e.span,
-                            format!(
-                                "the amount must be {} (got {v})",
-                                if noise { "non-negative" } else { "positive" }
-                            ),
-                            "e.g. `noise y_w = 0.5 [rad/s];`",
-                        ));
-                    }
+                    let v = noise_amount(e, noise)?;
                     let list = if noise {
                         &mut plan.noise
                     } else {
@@ -1130,19 +873,7 @@ pub fn lower_scenario(
                     list.retain(|(k, _)| *k != n);
                     list.push((n, v));
                 }
-                ScenarioItemKind::Monitor(s) => {
-                    if file.spec(&s.name).is_none() {
-                        let names: Vec<&str> =
-                            file.specs.iter().map(|s| s.name.name.as_str()).collect();
-                        return Err(Diagnostic::error(
-                            Code::UnknownModel,
-                            s.span,
-                            format!("no FDI specification named `{}`", s.name),
-                        )
-                        .suggest(&s.name, names.iter().copied(), None));
-                    }
-                    plan.monitor = Some(s.name.clone());
-                }
+                ScenarioItemKind::Monitor(s) => plan.monitor = Some(monitored_spec(file, s)?),
                 ScenarioItemKind::Measure(b, p) => {
                     let n = p.dotted();
                     if !signals.contains(&n) {
@@ -1156,38 +887,8 @@ pub fn lower_scenario(
                     plan.uncertain.retain(|x| x.parameter != u.parameter);
                     plan.uncertain.push(u);
                 }
-                ScenarioItemKind::Seed(e) => {
-                    let (v, _) = constant(e, "the seed")?;
-                    if v < 0.0 || v != v.trunc() || v > 2f64.powi(53) {
-                        return Err(bad(
-                            e.span,
-                            "the seed must be a non-negative integer",
-                            "e.g. `seed 42;`",
-                        ));
-                    }
-                    plan.seed = v as u64;
-                }
-                ScenarioItemKind::Start(p) => {
-                    let known = m
-                        .operating_points
-                        .iter()
-                        .map(|o| o.name.clone())
-                        .chain(m.trims.iter().map(|t| t.name.clone()))
-                        .collect::<Vec<_>>();
-                    if !known.contains(&p.name) {
-                        return Err(Diagnostic::error(
-                            Code::UnknownName,
-                            p.span,
-                            format!("`{}` has no operating point or trim `{}`", m.name, p.name),
-                        )
-                        .suggest(
-                            &p.name,
-                            known.iter().map(|s| s.as_str()),
-                            None,
-                        ));
-                    }
-                    plan.start = Some(p.name.clone());
-                }
+                ScenarioItemKind::Seed(e) => plan.seed = seed(e)?,
+                ScenarioItemKind::Start(p) => plan.start = Some(start_point(m, p)?),
                 ScenarioItemKind::OutputStep(e) => {
                     let v = time_arg(e, "the output step")?;
                     if v <= 0.0 {
@@ -1201,23 +902,16 @@ pub fn lower_scenario(
                 }
                 ScenarioItemKind::Extends(_) => {}
                 ScenarioItemKind::Initial(p, e) => {
-                    let n = p.dotted();
-                    let Some(i) = m.states.iter().position(|s| s.name == n) else {
-                        let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
-                        return Err(not_one_of(p.span, &n, ("a", "state"), &m.name, &names));
-                    };
-                    let (v, d) = constant(e, "the initial value")?;
-                    check_dim(d, m.states[i].dim, e.span, &n)?;
+                    let (i, v) = initial_value(m, p, e)?;
                     plan.initial.retain(|(k, _)| *k != i);
                     plan.initial.push((i, v));
                 }
                 ScenarioItemKind::Unknown(w) => {
-                    let words = fdic_grammar::parser::SCENARIO_STATEMENT_KEYWORDS;
                     return Err(unknown_statement(
                         w,
                         "a scenario statement",
                         "scenario statements",
-                        words,
+                        fdic_grammar::parser::SCENARIO_STATEMENT_KEYWORDS,
                     ));
                 }
             }
@@ -1254,6 +948,396 @@ pub fn lower_scenario(
     plan.breakpoints.sort_by(f64::total_cmp);
     plan.breakpoints.dedup();
     Ok(plan)
+}
+
+/// `input NAME = recorded("file.csv"[, "column"]);`: the log's file named.
+fn recorded_input(
+    n: String,
+    index: usize,
+    file: &str,
+    column: Option<&String>,
+    at: Span,
+) -> Result<RecordedInput, Diagnostic> {
+    if file.trim().is_empty() {
+        return Err(bad(
+            at,
+            "the log's file name is empty",
+            "e.g. `recorded(\"logs/run.csv\")`",
+        ));
+    }
+    Ok(RecordedInput {
+        column: column.cloned().unwrap_or_else(|| n.clone()),
+        input: n,
+        index,
+        file: file.to_string(),
+        span: at,
+    })
+}
+
+/// The amount of `noise SIGNAL = σ;` (non-negative) or `quantization
+/// SIGNAL = q;` (positive).
+fn noise_amount(e: &Expr, noise: bool) -> Result<f64, Diagnostic> {
+    let (v, _) = constant(e, "the amount")?;
+    if v < 0.0 || (!noise && v == 0.0) {
+        return Err(bad(
+            e.span,
+            format!(
+                "the amount must be {} (got {v})",
+                if noise { "non-negative" } else { "positive" }
+            ),
+            "e.g. `noise y_w = 0.5 [rad/s];`",
+        ));
+    }
+    Ok(v)
+}
+
+/// `monitor SPEC;`: a specification of the file.
+fn monitored_spec(file: &File, s: &fdic_grammar::ast::Ident) -> Result<String, Diagnostic> {
+    if file.spec(&s.name).is_none() {
+        let names: Vec<&str> = file.specs.iter().map(|s| s.name.name.as_str()).collect();
+        return Err(Diagnostic::error(
+            Code::UnknownModel,
+            s.span,
+            format!("no FDI specification named `{}`", s.name),
+        )
+        .suggest(&s.name, names.iter().copied(), None));
+    }
+    Ok(s.name.clone())
+}
+
+/// `seed N;`: a non-negative integer (exact in a double).
+fn seed(e: &Expr) -> Result<u64, Diagnostic> {
+    let (v, _) = constant(e, "the seed")?;
+    if v < 0.0 || v != v.trunc() || v > 2f64.powi(53) {
+        return Err(bad(
+            e.span,
+            "the seed must be a non-negative integer",
+            "e.g. `seed 42;`",
+        ));
+    }
+    Ok(v as u64)
+}
+
+/// `start POINT;`: an operating point or trim of the model.
+fn start_point(m: &FlatModel, p: &fdic_grammar::ast::Ident) -> Result<String, Diagnostic> {
+    let known = m
+        .operating_points
+        .iter()
+        .map(|o| o.name.clone())
+        .chain(m.trims.iter().map(|t| t.name.clone()))
+        .collect::<Vec<_>>();
+    if !known.contains(&p.name) {
+        return Err(Diagnostic::error(
+            Code::UnknownName,
+            p.span,
+            format!("`{}` has no operating point or trim `{}`", m.name, p.name),
+        )
+        .suggest(&p.name, known.iter().map(|s| s.as_str()), None));
+    }
+    Ok(p.name.clone())
+}
+
+/// `initial STATE = value;`: the state's index and value (in its unit).
+fn initial_value(
+    m: &FlatModel,
+    p: &fdic_grammar::ast::Path,
+    e: &Expr,
+) -> Result<(usize, f64), Diagnostic> {
+    let n = p.dotted();
+    let Some(i) = m.states.iter().position(|s| s.name == n) else {
+        let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
+        return Err(not_one_of(p.span, &n, ("a", "state"), &m.name, &names));
+    };
+    let (v, d) = constant(e, "the initial value")?;
+    check_dim(d, m.states[i].dim, e.span, &n)?;
+    Ok((i, v))
+}
+
+impl ScenarioPlan {
+    /// The plan of a scenario before its statements: the defaults.
+    fn new(sc: &fdic_grammar::ast::Scenario) -> ScenarioPlan {
+        ScenarioPlan {
+            name: sc.name.name.clone(),
+            model: sc.model.name.clone(),
+            doc: sc.doc.clone(),
+            duration: 0.0,
+            integrator: IntegratorSpec::Rk4 {
+                step: DEFAULT_RK4_STEP,
+            },
+            output_step: None,
+            inputs: vec![],
+            faults: vec![],
+            noise: vec![],
+            quantization: vec![],
+            monitor: None,
+            measure: vec![],
+            uncertain: vec![],
+            seed: 1,
+            start: None,
+            initial: vec![],
+            breakpoints: vec![],
+            recorded: vec![],
+            recorded_until: None,
+            locate_events: true,
+        }
+    }
+}
+
+/// `integrator rk4, step = …;` or `integrator rosenbrock, rtol = …, atol = …,
+/// max_step = …;`, with `events = 0 | 1` (whether switching events are
+/// located; `None` when not given).
+fn integrator_spec(
+    method: &fdic_grammar::ast::Ident,
+    opts: &[(fdic_grammar::ast::Ident, Expr)],
+) -> Result<(IntegratorSpec, Option<bool>), Diagnostic> {
+    let get = |key: &str, default: f64, time: bool| -> Result<f64, Diagnostic> {
+        match opts.iter().find(|(k, _)| k.name == key) {
+            None => Ok(default),
+            Some((_, e)) => {
+                let v = if time {
+                    time_arg(e, key)?
+                } else {
+                    constant(e, key)?.0
+                };
+                if v > 0.0 {
+                    Ok(v)
+                } else {
+                    Err(bad(
+                        e.span,
+                        format!("`{key}` must be positive (got {v})"),
+                        "give a positive value",
+                    ))
+                }
+            }
+        }
+    };
+    let mut events = None;
+    let allowed: &[&str] = match method.name.as_str() {
+        "rk4" => &["step", "events"],
+        "rosenbrock" => &["rtol", "atol", "max_step", "events"],
+        other => {
+            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive, stiff: `rtol`, `atol`, `max_step`)"));
+        }
+    };
+    if let Some((k, _)) = opts
+        .iter()
+        .find(|(k, _)| !allowed.contains(&k.name.as_str()))
+    {
+        return Err(bad(
+            k.span,
+            format!("`{}` is not an option of `{}`", k.name, method.name),
+            &format!("its options are: {}", allowed.join(", ")),
+        ));
+    }
+    if let Some((_, e)) = opts.iter().find(|(k, _)| k.name == "events") {
+        let (v, _) = constant(e, "events")?;
+        if v != 0.0 && v != 1.0 {
+            return Err(bad(
+                e.span,
+                "`events` is 1 (locate the switching events) or 0 (step over them)",
+                "e.g. `integrator rk4, step = 20 [us], events = 0;`",
+            ));
+        }
+        events = Some(v == 1.0);
+    }
+    let spec = if method.name == "rk4" {
+        IntegratorSpec::Rk4 {
+            step: get("step", DEFAULT_RK4_STEP, true)?,
+        }
+    } else {
+        IntegratorSpec::Rosenbrock {
+            rtol: get("rtol", 1e-6, false)?,
+            atol: get("atol", 1e-9, false)?,
+            max_step: get("max_step", 1e-3, true)?,
+        }
+    };
+    Ok((spec, events))
+}
+
+/// `fault NAME = KIND(args) at T;`: the injection of a fault input of `m`
+/// (its onset is a breakpoint of the run).
+fn injection(
+    m: &FlatModel,
+    target: &fdic_grammar::ast::Path,
+    kind: &fdic_grammar::ast::Ident,
+    args: &[Expr],
+    at: &Expr,
+    span: Span,
+) -> Result<Injection, Diagnostic> {
+    let n = target.dotted();
+    let Some(i) = m
+        .inputs
+        .iter()
+        .position(|x| x.signal.name == n && x.role == Role::Fault)
+    else {
+        let names: Vec<&str> = m
+            .inputs
+            .iter()
+            .filter(|i| i.role == Role::Fault)
+            .map(|i| i.signal.name.as_str())
+            .collect();
+        return Err(not_one_of(target.span, &n, ("a", "fault"), &m.name, &names));
+    };
+    let onset = time_arg(at, "the onset")?;
+    if onset < 0.0 {
+        return Err(bad(
+            at.span,
+            "the onset must not be negative",
+            "e.g. `at 1 [s]`",
+        ));
+    }
+    let dim = m.inputs[i].signal.dim;
+    let fk = fault_kind(kind, args, &n, dim)?;
+    let senses = m.inputs[i]
+        .senses
+        .as_ref()
+        .and_then(|o| m.outputs.iter().position(|x| &x.signal.name == o));
+    let acts_on = m.inputs[i]
+        .acts_on
+        .as_ref()
+        .and_then(|u| m.inputs.iter().position(|x| &x.signal.name == u));
+    if matches!(fk, FaultKind::Stuck | FaultKind::Gain { .. })
+        && senses.is_none()
+        && acts_on.is_none()
+    {
+        return Err(bad(kind.span, format!("`{}` needs a sensor fault or an actuator fault on a model input; `{n}` is neither", kind.name), "stuck and gain injections act on the sensed output or on the actuated input; use bias, drift, intermittent, noise or oscillation for this fault"));
+    }
+    Ok(Injection {
+        fault: n,
+        input: i,
+        kind: fk,
+        onset,
+        senses,
+        acts_on,
+        span,
+    })
+}
+
+/// The injection `KIND(args)` of fault `n` (unit `dim`): bias, drift, stuck,
+/// gain, intermittent, noise or oscillation, its arguments checked.
+fn fault_kind(
+    kind: &fdic_grammar::ast::Ident,
+    args: &[Expr],
+    n: &str,
+    dim: Option<Dim>,
+) -> Result<FaultKind, Diagnostic> {
+    let argc = |k: usize| -> Result<(), Diagnostic> {
+        if args.len() == k {
+            Ok(())
+        } else {
+            Err(Diagnostic::error(
+                Code::Arity,
+                kind.span,
+                format!("`{}` takes {k} argument(s), got {}", kind.name, args.len()),
+            ))
+        }
+    };
+    let amount = |k: usize, per_second: bool| -> Result<f64, Diagnostic> {
+        let (v, d) = constant(&args[k], "the amount")?;
+        let d = if per_second {
+            d.map(|x| x.mul(time_dim()))
+        } else {
+            d
+        };
+        check_dim(d, dim, args[k].span, n)?;
+        Ok(v)
+    };
+    let fk = match kind.name.as_str() {
+        "bias" => {
+            argc(1)?;
+            FaultKind::Bias {
+                value: amount(0, false)?,
+            }
+        }
+        "drift" => {
+            argc(1)?;
+            FaultKind::Drift {
+                rate: amount(0, true)?,
+            }
+        }
+        "stuck" => {
+            argc(0)?;
+            FaultKind::Stuck
+        }
+        "gain" => {
+            argc(1)?;
+            let (g, d) = constant(&args[0], "the gain")?;
+            dimensionless(d, args[0].span, "the gain")?;
+            FaultKind::Gain { gain: g }
+        }
+        "intermittent" => {
+            argc(3)?;
+            let value = amount(0, false)?;
+            let period = time_arg(&args[1], "the period")?;
+            let (duty, d) = constant(&args[2], "the duty cycle")?;
+            dimensionless(d, args[2].span, "the duty cycle")?;
+            if !(period.is_finite() && period > 0.0) {
+                return Err(bad(
+                    args[1].span,
+                    "the period must be positive",
+                    "e.g. `intermittent(1 [mm], 2 [s], 0.25)`: on for 0.5 s of every 2 s",
+                ));
+            }
+            if !(duty > 0.0 && duty <= 1.0) {
+                return Err(bad(
+                    args[2].span,
+                    format!("the duty cycle must be in (0, 1] (got {duty})"),
+                    "the fraction of each period the fault is on, e.g. 0.25",
+                ));
+            }
+            FaultKind::Intermittent {
+                value,
+                period,
+                duty,
+            }
+        }
+        "noise" => {
+            argc(1)?;
+            let s = amount(0, false)?;
+            if s < 0.0 {
+                return Err(bad(
+                    args[0].span,
+                    "a standard deviation must not be negative",
+                    "e.g. `noise(0.5 [rad/s])`",
+                ));
+            }
+            FaultKind::Noise { sigma: s }
+        }
+        "oscillation" => {
+            argc(2)?;
+            let a = amount(0, false)?;
+            let (f, d) = constant(&args[1], "the frequency")?;
+            if let Some(d) = d {
+                if d != Dim::NONE.div(time_dim()) {
+                    return Err(Diagnostic::error(
+                        Code::UnitMismatch,
+                        args[1].span,
+                        format!("a frequency in `{d}`"),
+                    )
+                    .hint("write it in Hz"));
+                }
+            }
+            let rad = matches!(&args[1].kind, ExprKind::Number { unit: Some(u), .. } if u.factors.iter().any(|(s, _, _)| s == "rad"));
+            let hz = if rad { f / std::f64::consts::TAU } else { f };
+            if hz.is_nan() || hz <= 0.0 {
+                return Err(bad(
+                    args[1].span,
+                    "the frequency must be positive",
+                    "e.g. `oscillation(1 [mm], 5 [Hz])`",
+                ));
+            }
+            FaultKind::Oscillation {
+                amplitude: a,
+                frequency: hz,
+            }
+        }
+        other => {
+            let d = Diagnostic::error(Code::UnknownFaultKind, kind.span, format!("unknown fault injection `{other}`"))
+                    .suggest(other, ["bias", "drift", "stuck", "gain", "intermittent", "noise", "oscillation"], Some("injections: bias(v), drift(rate), stuck(), gain(g), intermittent(v, period, duty), noise(sigma), oscillation(amplitude, frequency)".into()));
+            return Err(d);
+        }
+    };
+    Ok(fk)
 }
 
 /// The statements of a scenario with those of its bases first (`extends`),

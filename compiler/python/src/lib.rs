@@ -286,16 +286,16 @@ impl NativeSession {
         let s = &self.inner;
         let r: Result<String, SessionError> = py.detach(|| {
             big_stack(|| {
-                let name = s.name(id)?;
-                let text = s.text(id)?;
-                let parsed = s.file(id)?;
-                let file = answer(&parsed)?;
+                // Errors in the form of the command line's (diagnostics
+                // rendered against the source); the session parses and
+                // synthesizes the monitoring bank once.
+                answer(&s.file(id)?)?;
                 let mut err = Vec::new();
                 let failed = |err: &[u8]| {
                     SessionError::Failed(String::from_utf8_lossy(err).trim().to_string())
                 };
-                let mut prepared = fdic::simulate::prepare(&name, &text, file, scenario, &mut err)
-                    .map_err(|_| failed(&err))?;
+                let mut prepared =
+                    fdic::prepared::prepare(s, id, scenario, &mut err).map_err(|_| failed(&err))?;
                 if let Some(d) = duration {
                     prepared
                         .set_duration(d)

@@ -348,6 +348,78 @@ fn names(list: &[String]) -> String {
     list.join(", ")
 }
 
+/// Why a row has no filter, in the words of the search's findings: no
+/// residual at all, a fault invisible to every decoupled residual, the
+/// strong bound below `FDGainTol` (per fault or jointly), a filter lost to
+/// rounding, a zero of every fault response at a test frequency, or no
+/// combination keeping every fault visible.
+fn no_filter_error(
+    pb: &RowProblem,
+    an: &RowAnalysis,
+    fault_names: &[String],
+    opts: &FdiOptions,
+) -> NumError {
+    if pb.q == 0 {
+        return NumError::Undefined(
+            "no residual exists: the controls, disturbances and decoupled faults use up every measured output (the left nullspace of [G_u G_d; I 0] is empty)".into(),
+        );
+    }
+    let invisible: Vec<String> = an
+        .kappa
+        .iter()
+        .zip(fault_names)
+        .filter(|(k, _)| **k < opts.fd_tol)
+        .map(|(_, n)| n.clone())
+        .collect();
+    NumError::Undefined(if !invisible.is_empty() {
+        format!(
+            "not every fault can be detected while decoupling the controls, disturbances and the faults the row excludes: {} {} invisible to every decoupled residual",
+            names(&invisible),
+            if invisible.len() == 1 { "is" } else { "are" }
+        )
+    } else if let Some(bound) = &an.strong_bound {
+        let low: Vec<String> = bound
+            .iter()
+            .zip(fault_names)
+            .filter(|(b, _)| **b < opts.fd_gain_tol)
+            .map(|(b, n)| format!("{n} (at most {b:.3e})"))
+            .collect();
+        if low.is_empty() {
+            format!(
+                "no decoupled residual sees {} together strongly at {:?} rad/s: each alone reaches fd_gain_tol {:e}, no combination reaches it for all",
+                names(fault_names),
+                opts.fd_freq,
+                opts.fd_gain_tol
+            )
+        } else {
+            format!(
+                "no decoupled residual sees {} strongly at {:?} rad/s: the largest gain any has there is below fd_gain_tol {:e} (for a residual of unit size on a fault channel of unit size)",
+                low.join(", "),
+                opts.fd_freq,
+                opts.fd_gain_tol
+            )
+        }
+    } else if let Some(loss) = &an.numerically_lost {
+        format!(
+            "a decoupled residual that sees {} together strongly at {:?} rad/s exists (the largest smallest gain any has there is {:.3} times fd_gain_tol {:e}), but the one of order up to {} that sees them best has coefficients {:.1e} times its gain there (the smallest for that gain) and the others tried lose a fault: rounding leaves such a filter a decoupling leak above the check's 1e-8, so none is emitted (numerically infeasible in double precision; weak detection, or another test frequency, may be met)",
+            names(fault_names),
+            opts.fd_freq,
+            loss.joint,
+            opts.fd_gain_tol,
+            loss.order,
+            loss.coefficient_ratio
+        )
+    } else if pb.strong.is_some() {
+        format!(
+            "no decoupled residual sees {} strongly at {:?} rad/s (a zero of every decoupled residual's fault response on a test frequency)",
+            names(fault_names),
+            opts.fd_freq
+        )
+    } else {
+        "no combination of the decoupling filters keeps every fault visible".into()
+    })
+}
+
 /// The filter of one row of the model `sys` (whole model, no restriction):
 /// the steps of the module docs. Its structure is over every fault of `sys`.
 ///
@@ -387,65 +459,7 @@ fn row_filter(
         .map(|c| c.0.clone())
         .or_else(|| an.design.clone())
     else {
-        if pb.q == 0 {
-            return Err(NumError::Undefined(
-                "no residual exists: the controls, disturbances and decoupled faults use up every measured output (the left nullspace of [G_u G_d; I 0] is empty)".into(),
-            ));
-        }
-        let invisible: Vec<String> = an
-            .kappa
-            .iter()
-            .zip(&fault_names)
-            .filter(|(k, _)| **k < opts.fd_tol)
-            .map(|(_, n)| n.clone())
-            .collect();
-        return Err(NumError::Undefined(if !invisible.is_empty() {
-            format!(
-                "not every fault can be detected while decoupling the controls, disturbances and the faults the row excludes: {} {} invisible to every decoupled residual",
-                names(&invisible),
-                if invisible.len() == 1 { "is" } else { "are" }
-            )
-        } else if let Some(bound) = &an.strong_bound {
-            let low: Vec<String> = bound
-                .iter()
-                .zip(&fault_names)
-                .filter(|(b, _)| **b < opts.fd_gain_tol)
-                .map(|(b, n)| format!("{n} (at most {b:.3e})"))
-                .collect();
-            if low.is_empty() {
-                format!(
-                    "no decoupled residual sees {} together strongly at {:?} rad/s: each alone reaches fd_gain_tol {:e}, no combination reaches it for all",
-                    names(&fault_names),
-                    opts.fd_freq,
-                    opts.fd_gain_tol
-                )
-            } else {
-                format!(
-                    "no decoupled residual sees {} strongly at {:?} rad/s: the largest gain any has there is below fd_gain_tol {:e} (for a residual of unit size on a fault channel of unit size)",
-                    low.join(", "),
-                    opts.fd_freq,
-                    opts.fd_gain_tol
-                )
-            }
-        } else if let Some(loss) = &an.numerically_lost {
-            format!(
-                "a decoupled residual that sees {} together strongly at {:?} rad/s exists (the largest smallest gain any has there is {:.3} times fd_gain_tol {:e}), but the one of order up to {} that sees them best has coefficients {:.1e} times its gain there (the smallest for that gain) and the others tried lose a fault: rounding leaves such a filter a decoupling leak above the check's 1e-8, so none is emitted (numerically infeasible in double precision; weak detection, or another test frequency, may be met)",
-                names(&fault_names),
-                opts.fd_freq,
-                loss.joint,
-                opts.fd_gain_tol,
-                loss.order,
-                loss.coefficient_ratio
-            )
-        } else if pb.strong.is_some() {
-            format!(
-                "no decoupled residual sees {} strongly at {:?} rad/s (a zero of every decoupled residual's fault response on a test frequency)",
-                names(&fault_names),
-                opts.fd_freq
-            )
-        } else {
-            "no combination of the decoupling filters keeps every fault visible".into()
-        }));
+        return Err(no_filter_error(&pb, &an, &fault_names, opts));
     };
     let k = design.space.poles.len();
     let targets = match &combined {
