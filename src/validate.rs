@@ -61,6 +61,9 @@ struct Report {
 /// A run and the parameters it drew, or why it failed.
 type JobResult = Result<(simulate::Run, Vec<(String, f64)>), String>;
 
+/// A finished job: its index, the run and the parameters it drew.
+type DoneRun = (usize, (simulate::Run, Vec<(String, f64)>));
+
 /// One simulation job: a scenario and a run index (0 is nominal).
 struct Job {
     scenario: usize,
@@ -75,6 +78,9 @@ pub const MARGIN_RANGE: (f64, f64) = (1e-6, 1e6);
 /// The most runs per scenario of one validation.
 pub const MAX_RUNS: usize = 1_000_000;
 
+/// `fdic validate`: the arguments checked, the monitored scenarios
+/// prepared, the campaign's budget checked and run, thresholds from the
+/// fault-free runs, every run scored, the report (and `--write-thresholds`).
 #[allow(clippy::too_many_arguments)]
 pub fn validate_cmd(
     path: &str,
@@ -87,25 +93,8 @@ pub fn validate_cmd(
     out: &mut dyn Write,
     err: &mut dyn Write,
 ) -> i32 {
-    if runs == 0
-        || !(margin.is_finite() && margin > 0.0)
-        || duration.is_some_and(|d| !(d.is_finite() && d > 0.0))
-    {
-        let _ = writeln!(
-            err,
-            "error: `--runs` must be at least 1, `--margin` and `--duration` positive\n  help: e.g. `--runs 100 --margin 1.5`"
-        );
-        return USAGE;
-    }
-    if !(MARGIN_RANGE.0..=MARGIN_RANGE.1).contains(&margin) {
-        let _ = writeln!(
-            err,
-            "error: `--margin {margin:e}` is outside {:e} to {:e}: the thresholds would be {} the largest fault-free evaluation θ\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was run or written)",
-            MARGIN_RANGE.0,
-            MARGIN_RANGE.1,
-            if margin > 1.0 { "many decades above" } else { "many decades below" }
-        );
-        return USAGE;
+    if let Err(c) = check_arguments(runs, margin, duration, err) {
+        return c;
     }
     let front = match Front::load(path, err) {
         Ok(v) => v,
@@ -115,43 +104,10 @@ pub fn validate_cmd(
     if let Err(c) = crate::front::require_spec(ast, spec, path, err) {
         return c;
     }
-    let names: Vec<String> = ast
-        .scenarios
-        .iter()
-        .filter(|s| monitors(ast, s, spec))
-        .map(|s| s.name.name.clone())
-        .collect();
-    if names.is_empty() {
-        let _ = writeln!(
-            err,
-            "error: no scenario monitors `{spec}`\n  help: add `monitor {spec};` to a fault-free scenario and to fault scenarios (`fault f = bias(...) at T;`)"
-        );
-        return MODEL_ERROR;
-    }
-    let mut prepared = Vec::new();
-    let (session, id) = front.session();
-    for n in &names {
-        match prepare(session, id, n, err) {
-            Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
-                if let Some(d) = duration {
-                    if let Err(e) = p.set_duration(d) {
-                        let _ = writeln!(err, "error: `--duration {d}`: {e}");
-                        return USAGE;
-                    }
-                }
-                prepared.push(p)
-            }
-            Ok(_) => {}
-            Err(c) => return c,
-        }
-    }
-    if !prepared.iter().any(|p| p.plan.faults.is_empty()) {
-        let _ = writeln!(
-            err,
-            "error: every scenario monitored by `{spec}` injects a fault: the thresholds come from fault-free runs\n  help: add a scenario without `fault` statements (it may `extends` a fault scenario's base)"
-        );
-        return MODEL_ERROR;
-    }
+    let prepared = match monitored_scenarios(&front, spec, duration, err) {
+        Ok(p) => p,
+        Err(c) => return c,
+    };
     let bank = prepared[0]
         .bank
         .clone()
@@ -163,136 +119,26 @@ pub fn validate_cmd(
     // The budget of the whole campaign, before any run: every run keeps its
     // bank trace (for the thresholds and the scores), each thread one run's
     // trajectories while it runs.
-    if runs > MAX_RUNS {
-        let _ = writeln!(
-            err,
-            "error: `--runs {runs}` is more than {MAX_RUNS} runs per scenario\n  help: Monte Carlo estimates settle long before that; e.g. `--runs 1000`"
-        );
-        return USAGE;
+    if let Err(c) = check_budget(&prepared, runs, err) {
+        return c;
     }
-    let mut kept = 0.0;
-    let mut largest: f64 = 0.0;
-    for p in &prepared {
-        if let Some(e) = fdic_runtime::simulate::uninjected(&p.plan) {
-            let _ = writeln!(
-                err,
-                "error: scenario `{}`: {e}, and its detection cannot be scored\n  help: a `--duration` beyond the onset, or an earlier onset",
-                p.plan.name
-            );
-            return USAGE;
+    let campaign = run_campaign(ast, &file_diags, &prepared, runs);
+    let (jobs, threads, wall) = (&campaign.jobs, campaign.threads, campaign.wall);
+    let runs_out = match campaign.results {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = writeln!(err, "{e}");
+            return MODEL_ERROR;
         }
-        match fdic_runtime::simulate::Budget::of(&p.model, &p.plan, p.bank.as_ref()) {
-            Ok(b) => {
-                kept += runs as f64 * b.trace_bytes;
-                largest = largest.max(b.bytes);
-            }
-            Err(e) => {
-                let _ = writeln!(err, "error: scenario `{}`: {e}", p.plan.name);
-                return USAGE;
-            }
-        }
-    }
-    let threads_max = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
-    let total = kept + threads_max * largest;
-    if total > fdic_runtime::simulate::MEMORY_BUDGET {
-        let _ = writeln!(
-            err,
-            "error: {} run(s) of {} scenario(s) would keep {} of traces, more than the memory budget of {}\n  help: fewer `--runs`, a shorter `--duration`, or fewer scenarios monitoring the bank",
-            runs,
-            prepared.len(),
-            fdic_runtime::simulate::bytes_text(total),
-            fdic_runtime::simulate::bytes_text(fdic_runtime::simulate::MEMORY_BUDGET)
-        );
-        return USAGE;
-    }
-    let jobs: Vec<Job> = (0..prepared.len())
-        .flat_map(|s| {
-            (0..runs).map(move |r| Job {
-                scenario: s,
-                run: r,
-            })
-        })
-        .collect();
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(jobs.len())
-        .max(1);
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, JobResult)>> = Mutex::new(Vec::new());
-    let progress = std::io::stderr().is_terminal();
-    let clock = std::time::Instant::now();
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = jobs.get(k) else { break };
-                let p = &prepared[job.scenario];
-                let r = run_job(ast, &file_diags, p, job.run);
-                results
-                    .lock()
-                    .expect("no panics while holding the lock")
-                    .push((k, r));
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if progress {
-                    eprint!("\rvalidating: {d}/{} runs", jobs.len());
-                }
-            });
-        }
-    });
-    if progress {
-        eprintln!();
-    }
-    let wall = clock.elapsed().as_secs_f64();
-    let mut results = results.into_inner().expect("threads joined");
-    results.sort_by_key(|(k, _)| *k);
-    let mut runs_out = Vec::new();
-    for (k, r) in results {
-        match r {
-            Ok(v) => runs_out.push((k, v)),
-            Err(e) => {
-                let j = &jobs[k];
-                let _ = writeln!(
-                    err,
-                    "error: scenario `{}`, run {}: {e}",
-                    prepared[j.scenario].plan.name, j.run
-                );
-                return MODEL_ERROR;
-            }
-        }
-    }
+    };
     // Thresholds from the fault-free runs.
     let nres = bank.residuals().len();
-    let fault_free_peaks: Vec<Vec<f64>> = runs_out
-        .iter()
-        .filter(|(k, _)| prepared[jobs[*k].scenario].plan.faults.is_empty())
-        .map(|(_, (run, _))| {
-            let tr = run.monitor.as_ref().expect("monitored");
-            (0..nres)
-                .map(|i| tr.peak_theta(i, 0.0, f64::INFINITY))
-                .collect()
-        })
-        .collect();
     let previous: Vec<f64> = bank.residuals().iter().map(|r| r.threshold).collect();
-    let new_thresholds: Vec<f64> = thresholds_from(&fault_free_peaks, margin)
-        .into_iter()
-        .zip(&previous)
-        .map(|(t, p)| t.unwrap_or(*p))
-        .collect();
-    for (i, t) in new_thresholds.iter().enumerate() {
-        if !(t.is_finite() && *t >= f64::MIN_POSITIVE) {
-            let peak = fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max);
-            let _ = writeln!(
-                err,
-                "error: `--margin {margin:e}` gives residual {} the threshold {t:e} (its largest fault-free θ is {peak:e}): a threshold is a finite positive number\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was written)",
-                bank.residuals()[i].name
-            );
-            return USAGE;
-        }
-    }
-    let peak_theta: Vec<f64> = (0..nres)
-        .map(|i| fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max))
-        .collect();
+    let (new_thresholds, peak_theta) =
+        match thresholds(&bank, &prepared, jobs, &runs_out, margin, &previous, err) {
+            Ok(t) => t,
+            Err(c) => return c,
+        };
     let outcomes: Vec<Outcome> = runs_out
         .iter()
         .map(|(k, (run, params))| {
@@ -318,6 +164,322 @@ pub fn validate_cmd(
         .iter()
         .filter(|o| o.faults.is_empty() && o.false_alarm)
         .count();
+    let fault_cases = fault_rows(&prepared, &outcomes, nres);
+    let rep = Report {
+        bank: bank.name().to_string(),
+        residuals: bank.residuals().iter().map(|r| r.name.clone()).collect(),
+        faults: bank.faults().to_vec(),
+        signature: bank
+            .residuals()
+            .iter()
+            .map(|r| r.signature.clone())
+            .collect(),
+        margin,
+        persistence,
+        runs_per_scenario: runs,
+        fault_free,
+        peak_theta,
+        thresholds: new_thresholds.clone(),
+        previous_thresholds: previous,
+        fault_free_false_alarms,
+        fault_cases,
+        outcomes,
+        threads,
+        wall_seconds: wall,
+        runs_per_second: jobs.len() as f64 / wall.max(1e-9),
+    };
+    if write_thresholds {
+        if let Err(c) = write_back(path, spec, &new_thresholds, err) {
+            return c;
+        }
+    }
+    let text = match format {
+        Format::Json => serde_json::to_string_pretty(&rep).expect("report serializes") + "\n",
+        Format::Text => render(&rep, write_thresholds.then_some(path)),
+    };
+    if out.write_all(text.as_bytes()).is_err() {
+        return USAGE;
+    }
+    let bad = rep.fault_free_false_alarms > 0
+        || rep
+            .fault_cases
+            .iter()
+            .any(|f| f.missed > 0 || f.false_alarms > 0 || f.wrong_isolations > 0);
+    if bad {
+        MODEL_ERROR
+    } else {
+        OK
+    }
+}
+
+/// The arguments' ranges (before anything is read or run).
+fn check_arguments(
+    runs: usize,
+    margin: f64,
+    duration: Option<f64>,
+    err: &mut dyn Write,
+) -> Result<(), i32> {
+    if runs == 0
+        || !(margin.is_finite() && margin > 0.0)
+        || duration.is_some_and(|d| !(d.is_finite() && d > 0.0))
+    {
+        let _ = writeln!(
+            err,
+            "error: `--runs` must be at least 1, `--margin` and `--duration` positive\n  help: e.g. `--runs 100 --margin 1.5`"
+        );
+        return Err(USAGE);
+    }
+    if !(MARGIN_RANGE.0..=MARGIN_RANGE.1).contains(&margin) {
+        let _ = writeln!(
+            err,
+            "error: `--margin {margin:e}` is outside {:e} to {:e}: the thresholds would be {} the largest fault-free evaluation θ\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was run or written)",
+            MARGIN_RANGE.0,
+            MARGIN_RANGE.1,
+            if margin > 1.0 { "many decades above" } else { "many decades below" }
+        );
+        return Err(USAGE);
+    }
+    Ok(())
+}
+
+/// The scenarios monitored by `spec`, ready to run (shortened to
+/// `duration`); at least one of them fault-free (the thresholds come from
+/// those).
+fn monitored_scenarios(
+    front: &Front,
+    spec: &str,
+    duration: Option<f64>,
+    err: &mut dyn Write,
+) -> Result<Vec<crate::prepared::Prepared>, i32> {
+    let ast = front.file();
+    let names: Vec<String> = ast
+        .scenarios
+        .iter()
+        .filter(|s| monitors(ast, s, spec))
+        .map(|s| s.name.name.clone())
+        .collect();
+    if names.is_empty() {
+        let _ = writeln!(
+            err,
+            "error: no scenario monitors `{spec}`\n  help: add `monitor {spec};` to a fault-free scenario and to fault scenarios (`fault f = bias(...) at T;`)"
+        );
+        return Err(MODEL_ERROR);
+    }
+    let mut prepared = Vec::new();
+    let (session, id) = front.session();
+    for n in &names {
+        match prepare(session, id, n, err) {
+            Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
+                if let Some(d) = duration {
+                    if let Err(e) = p.set_duration(d) {
+                        let _ = writeln!(err, "error: `--duration {d}`: {e}");
+                        return Err(USAGE);
+                    }
+                }
+                prepared.push(p)
+            }
+            Ok(_) => {}
+            Err(c) => return Err(c),
+        }
+    }
+    if !prepared.iter().any(|p| p.plan.faults.is_empty()) {
+        let _ = writeln!(
+            err,
+            "error: every scenario monitored by `{spec}` injects a fault: the thresholds come from fault-free runs\n  help: add a scenario without `fault` statements (it may `extends` a fault scenario's base)"
+        );
+        return Err(MODEL_ERROR);
+    }
+    Ok(prepared)
+}
+
+/// The campaign's size within [`MAX_RUNS`] per scenario and its traces
+/// within the memory budget, before any run: every run keeps its bank
+/// trace (for the thresholds and the scores), each thread one run's
+/// trajectories while it runs.
+fn check_budget(
+    prepared: &[crate::prepared::Prepared],
+    runs: usize,
+    err: &mut dyn Write,
+) -> Result<(), i32> {
+    if runs > MAX_RUNS {
+        let _ = writeln!(
+            err,
+            "error: `--runs {runs}` is more than {MAX_RUNS} runs per scenario\n  help: Monte Carlo estimates settle long before that; e.g. `--runs 1000`"
+        );
+        return Err(USAGE);
+    }
+    let mut kept = 0.0;
+    let mut largest: f64 = 0.0;
+    for p in prepared {
+        if let Some(e) = fdic_runtime::simulate::uninjected(&p.plan) {
+            let _ = writeln!(
+                err,
+                "error: scenario `{}`: {e}, and its detection cannot be scored\n  help: a `--duration` beyond the onset, or an earlier onset",
+                p.plan.name
+            );
+            return Err(USAGE);
+        }
+        match fdic_runtime::simulate::Budget::of(&p.model, &p.plan, p.bank.as_ref()) {
+            Ok(b) => {
+                kept += runs as f64 * b.trace_bytes;
+                largest = largest.max(b.bytes);
+            }
+            Err(e) => {
+                let _ = writeln!(err, "error: scenario `{}`: {e}", p.plan.name);
+                return Err(USAGE);
+            }
+        }
+    }
+    let threads_max = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let total = kept + threads_max * largest;
+    if total > fdic_runtime::simulate::MEMORY_BUDGET {
+        let _ = writeln!(
+            err,
+            "error: {} run(s) of {} scenario(s) would keep {} of traces, more than the memory budget of {}\n  help: fewer `--runs`, a shorter `--duration`, or fewer scenarios monitoring the bank",
+            runs,
+            prepared.len(),
+            fdic_runtime::simulate::bytes_text(total),
+            fdic_runtime::simulate::bytes_text(fdic_runtime::simulate::MEMORY_BUDGET)
+        );
+        return Err(USAGE);
+    }
+    Ok(())
+}
+
+/// A campaign run: the jobs, the threads that ran them, the wall time, and
+/// every run (in job order) or the first that failed.
+struct Campaign {
+    jobs: Vec<Job>,
+    threads: usize,
+    wall: f64,
+    results: Result<Vec<DoneRun>, String>,
+}
+
+/// Every scenario `runs` times (run 0 nominal), on as many threads as the
+/// machine has, with a progress line on a terminal.
+fn run_campaign(
+    ast: &fdic_grammar::ast::File,
+    file_diags: &[fdic_grammar::Diagnostic],
+    prepared: &[crate::prepared::Prepared],
+    runs: usize,
+) -> Campaign {
+    let jobs: Vec<Job> = (0..prepared.len())
+        .flat_map(|s| {
+            (0..runs).map(move |r| Job {
+                scenario: s,
+                run: r,
+            })
+        })
+        .collect();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len())
+        .max(1);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, JobResult)>> = Mutex::new(Vec::new());
+    let progress = std::io::stderr().is_terminal();
+    let clock = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(k) else { break };
+                let p = &prepared[job.scenario];
+                let r = run_job(ast, file_diags, p, job.run);
+                results
+                    .lock()
+                    .expect("no panics while holding the lock")
+                    .push((k, r));
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if progress {
+                    eprint!("\rvalidating: {d}/{} runs", jobs.len());
+                }
+            });
+        }
+    });
+    if progress {
+        eprintln!();
+    }
+    let wall = clock.elapsed().as_secs_f64();
+    let mut results = results.into_inner().expect("threads joined");
+    results.sort_by_key(|(k, _)| *k);
+    let mut runs_out = Vec::new();
+    let mut failed = None;
+    for (k, r) in results {
+        match r {
+            Ok(v) => runs_out.push((k, v)),
+            Err(e) => {
+                let j = &jobs[k];
+                failed = Some(format!(
+                    "error: scenario `{}`, run {}: {e}",
+                    prepared[j.scenario].plan.name, j.run
+                ));
+                break;
+            }
+        }
+    }
+    Campaign {
+        results: failed.map_or(Ok(runs_out), Err),
+        jobs,
+        threads,
+        wall,
+    }
+}
+
+/// The new thresholds (the margin times each residual's largest fault-free
+/// θ; a residual no fault-free run excites keeps its previous one) and
+/// those peaks; a threshold that is not a finite positive number is an
+/// error.
+fn thresholds(
+    bank: &fdic_compiler::bank::FilterBank,
+    prepared: &[crate::prepared::Prepared],
+    jobs: &[Job],
+    runs_out: &[DoneRun],
+    margin: f64,
+    previous: &[f64],
+    err: &mut dyn Write,
+) -> Result<(Vec<f64>, Vec<f64>), i32> {
+    let nres = bank.residuals().len();
+    let fault_free_peaks: Vec<Vec<f64>> = runs_out
+        .iter()
+        .filter(|(k, _)| prepared[jobs[*k].scenario].plan.faults.is_empty())
+        .map(|(_, (run, _))| {
+            let tr = run.monitor.as_ref().expect("monitored");
+            (0..nres)
+                .map(|i| tr.peak_theta(i, 0.0, f64::INFINITY))
+                .collect()
+        })
+        .collect();
+    let new_thresholds: Vec<f64> = thresholds_from(&fault_free_peaks, margin)
+        .into_iter()
+        .zip(previous)
+        .map(|(t, p)| t.unwrap_or(*p))
+        .collect();
+    for (i, t) in new_thresholds.iter().enumerate() {
+        if !(t.is_finite() && *t >= f64::MIN_POSITIVE) {
+            let peak = fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max);
+            let _ = writeln!(
+                err,
+                "error: `--margin {margin:e}` gives residual {} the threshold {t:e} (its largest fault-free θ is {peak:e}): a threshold is a finite positive number\n  help: margins are a small factor above 1, e.g. `--margin 1.5` (nothing was written)",
+                bank.residuals()[i].name
+            );
+            return Err(USAGE);
+        }
+    }
+    let peak_theta: Vec<f64> = (0..nres)
+        .map(|i| fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max))
+        .collect();
+    Ok((new_thresholds, peak_theta))
+}
+
+/// Per fault scenario: detections, isolations, misses, false alarms, wrong
+/// isolations, their times, which residuals fired, the final answers.
+fn fault_rows(
+    prepared: &[crate::prepared::Prepared],
+    outcomes: &[Outcome],
+    nres: usize,
+) -> Vec<FaultRow> {
     let mut fault_cases = Vec::new();
     for p in prepared.iter().filter(|p| !p.plan.faults.is_empty()) {
         let os: Vec<&Outcome> = outcomes
@@ -356,63 +518,29 @@ pub fn validate_cmd(
             },
         });
     }
-    let rep = Report {
-        bank: bank.name().to_string(),
-        residuals: bank.residuals().iter().map(|r| r.name.clone()).collect(),
-        faults: bank.faults().to_vec(),
-        signature: bank
-            .residuals()
-            .iter()
-            .map(|r| r.signature.clone())
-            .collect(),
-        margin,
-        persistence,
-        runs_per_scenario: runs,
-        fault_free,
-        peak_theta,
-        thresholds: new_thresholds.clone(),
-        previous_thresholds: previous,
-        fault_free_false_alarms,
-        fault_cases,
-        outcomes,
-        threads,
-        wall_seconds: wall,
-        runs_per_second: jobs.len() as f64 / wall.max(1e-9),
-    };
-    if write_thresholds {
-        // Re-read under a lock: another run may have rewritten another
-        // specification's thresholds in the same file meanwhile.
-        let edited = crate::output::edit_locked(std::path::Path::new(path), |now| {
-            let ast = fdic_grammar::parse(now).map_err(|d| {
-                format!(
-                    "`{path}` changed while validating and no longer parses: {}",
-                    d.message
-                )
-            })?;
-            rewrite_thresholds(now, &ast, spec, &new_thresholds)
-        });
-        if let Err(e) = edited {
-            let _ = writeln!(err, "error: {e}");
-            return USAGE;
-        }
+    fault_cases
+}
+
+/// The new thresholds written into the specification in the model file,
+/// re-read under a lock (another run may have rewritten another
+/// specification's thresholds in the same file meanwhile).
+fn write_back(path: &str, spec: &str, thresholds: &[f64], err: &mut dyn Write) -> Result<(), i32> {
+    // Re-read under a lock: another run may have rewritten another
+    // specification's thresholds in the same file meanwhile.
+    let edited = crate::output::edit_locked(std::path::Path::new(path), |now| {
+        let ast = fdic_grammar::parse(now).map_err(|d| {
+            format!(
+                "`{path}` changed while validating and no longer parses: {}",
+                d.message
+            )
+        })?;
+        rewrite_thresholds(now, &ast, spec, thresholds)
+    });
+    if let Err(e) = edited {
+        let _ = writeln!(err, "error: {e}");
+        return Err(USAGE);
     }
-    let text = match format {
-        Format::Json => serde_json::to_string_pretty(&rep).expect("report serializes") + "\n",
-        Format::Text => render(&rep, write_thresholds.then_some(path)),
-    };
-    if out.write_all(text.as_bytes()).is_err() {
-        return USAGE;
-    }
-    let bad = rep.fault_free_false_alarms > 0
-        || rep
-            .fault_cases
-            .iter()
-            .any(|f| f.missed > 0 || f.false_alarms > 0 || f.wrong_isolations > 0);
-    if bad {
-        MODEL_ERROR
-    } else {
-        OK
-    }
+    Ok(())
 }
 
 /// Whether a scenario (or a base it extends) says `monitor SPEC;` last.
