@@ -440,18 +440,7 @@ fn row_filter(
         .map(|j| sys.input_names[j].clone())
         .collect();
     let combined = match combination {
-        Some(h) => {
-            // (Its G_u and disturbances are the model's: a combination
-            // decouples no fault, the structure check below sees which.)
-            let all = vec![true; row.len()];
-            let model = row_model(sys, &all)
-                .ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
-            let cmb = super::combination::Combination::new(&model, h, opts)?;
-            let (mus, _) = super::combination::points(&pb, opts, cmb.order())?;
-            let design = cmb.design(&mus, &pb.out_scale)?;
-            let targets = placed_poles(cmb.order(), &cmb.poles, opts, pb.ts);
-            Some((design, targets))
-        }
+        Some(h) => Some(combination_design(sys, row.len(), &pb, h, opts)?),
         None => None,
     };
     let Some(design) = combined
@@ -474,17 +463,7 @@ fn row_filter(
         // (A combination leaves nothing free.)
         _ if combined.is_some() => None,
         None if opts.approximate_optimal && !w.is_empty() => {
-            gap_set = super::tuning::TuningSet {
-                set:
-                    "the nominal model (approximate optimal: the noise's peak against each fault's)"
-                        .into(),
-                members: vec![("nominal".into(), sys.clone())],
-                range: None,
-                frequencies: 200,
-                weights: vec![1.0; sys.ninputs()],
-                peaks: true,
-                extra_order: 0,
-            };
+            gap_set = gap_tuning_set(sys);
             Some(&gap_set)
         }
         t => t,
@@ -495,25 +474,7 @@ fn row_filter(
     // requested ones first, then the design points).
     let least_design = (design.clone(), targets.clone());
     let (design, targets) = match tuning.map_or(0, |t| t.extra_order) {
-        n if n > 0 && combined.is_none() => {
-            let higher = search(&pb, opts, Until::Order(k + n))?.design;
-            match higher {
-                Some(mut d)
-                    if d.space.dim() > design.space.dim()
-                        && d.space.poles[..k] == design.space.poles[..] =>
-                {
-                    // The untuned least-order filter as the start: its
-                    // residues stay, those at the extra points are 0
-                    // (`N/φ_k = N Π(λ − μ_j) / φ_{k+n}`).
-                    let mut e = design.element.clone();
-                    e.resize(d.element.len(), 0.0);
-                    d.element = e;
-                    let t = target_poles(k + n, &d.space.poles, opts, pb.ts);
-                    (d, t)
-                }
-                _ => (design, targets),
-            }
-        }
+        n if n > 0 && combined.is_none() => extended_design(&pb, opts, design, targets, n)?,
         _ => (design, targets),
     };
     // Robust tuning of the free combination (between the design and its
@@ -533,59 +494,13 @@ fn row_filter(
         },
         None => (design, targets, None),
     };
-    let pe = pb.pe();
-    let qs = realize_with_poles(&design.element, &design.space.poles, pe, &targets, pb.ts)?;
-    // Undo the output scaling: the filter reads S·[y; u].
-    let mut q = qs;
-    for c in 0..pe {
-        let sc = pb.out_scale[c];
-        for i in 0..q.order() {
-            q.b[(i, c)] *= sc;
-        }
-        q.d[(0, c)] *= sc;
-    }
-    // Names and groups of Q's inputs.
-    let ext = extended(sys);
-    q.input_names = ext.output_names.clone();
-    q.groups = InputGroups {
-        controls: pe,
-        ..Default::default()
-    };
+    let mut q = realized_filter(sys, &pb, &design, &targets)?;
     // R = Q [G_f G_w; 0 0] over every fault and noise input of the model
     // (from the standard form when the model is proper: a series connection
     // with a stiff descriptor plant has a pencil whose regularity rounding
     // can hide).
-    // A combination blind to a fault of its row (checked before the
-    // normalization, which would divide by its zero gain).
     if let Some(h) = combination {
-        let seen = super::spec::filter_weak_structure(&q, sys, opts);
-        let unseen: Vec<String> = f
-            .clone()
-            .filter(|&j| row[j - f.start] && !seen[j - f.start])
-            .map(|j| sys.input_names[j].clone())
-            .collect();
-        let seen_excluded: Vec<String> = f
-            .clone()
-            .filter(|&j| !row[j - f.start] && seen[j - f.start])
-            .map(|j| sys.input_names[j].clone())
-            .collect();
-        let hs = h
-            .iter()
-            .map(|x| format!("{x}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        if !unseen.is_empty() {
-            return Err(NumError::Undefined(format!(
-                "the combination [{hs}] does not see {}",
-                names(&unseen)
-            )));
-        }
-        if !seen_excluded.is_empty() {
-            return Err(NumError::Undefined(format!(
-                "the combination [{hs}] sees {}, which the row excludes (a combination of y − G_u u decouples no fault)",
-                names(&seen_excluded)
-            )));
-        }
+        check_combination_structure(&q, sys, row, h, opts)?;
     }
     let ge_fw = fault_noise_channels(sys, opts);
     // Normalization (on the unnormalized filter's responses).
@@ -612,59 +527,11 @@ fn row_filter(
         _ => None,
     };
     let (mut poles, mut normalization, mut scale) = (targets, normalization, scale);
-    // Approximate synthesis: the noise response made co-inner (maximal
-    // fault-to-noise gap), scaled to ‖R_w‖∞ = 1 — each response on the
-    // residual's own minimal realization ([`super::internal::internal_form`]):
-    // a noise or fault channel through an integrator the filter cancels has
-    // no pole there, which the series connection would still carry.
+    // Approximate synthesis: the noise response made co-inner ([`co_inner`]).
     let mut approx = None;
     if opts.approximate && !w.is_empty() {
-        let wsel = |g: &DescriptorSystem, cols: &[usize], groups| select_inputs(g, cols, groups);
-        let wcols: Vec<usize> = (f.len()..f.len() + w.len()).collect();
-        let ge_w = wsel(&ge_fw, &wcols, InputGroups::default());
-        let fault_gain = |q: &DescriptorSystem| -> Result<f64, NumError> {
-            let mut least = f64::INFINITY;
-            for &j in &row_cols {
-                let col = wsel(&ge_fw, &[j], InputGroups::default());
-                least = least.min(
-                    crate::numerics::norms::hinf_norm(
-                        &super::internal::internal_form(&col, q, opts)?,
-                        None,
-                        &opts.tol,
-                    )?
-                    .0,
-                );
-            }
-            Ok(least)
-        };
-        let regularized = matches!(
-            opts.nonstandard,
-            super::approximate::Nonstandard::Regularize { .. }
-                | super::approximate::Nonstandard::WienerHopfRegularize { .. }
-        );
-        let beta = if regularized {
-            fault_gain(&q)?
-        } else {
-            f64::NAN
-        };
-        if let Some((qa, mut rep)) = super::approximate::whiten(
-            &q,
-            &super::internal::internal_form(&ge_w, &q, opts)?,
-            opts.nonstandard,
-            opts.sdeg,
-            beta,
-            &opts.tol,
-        )? {
-            let (nw, _) = crate::numerics::norms::hinf_norm(
-                &super::internal::internal_form(&ge_w, &qa, opts)?,
-                None,
-                &opts.tol,
-            )?;
-            let mut qa = qa;
-            qa.c = &qa.c * (1.0 / nw);
-            qa.d = &qa.d * (1.0 / nw);
-            q = crate::numerics::ops::balance_states(&qa);
-            rep.gap = fault_gain(&q)?;
+        if let Some((qa, rep, nw)) = co_inner(&q, &ge_fw, &row_cols, f.len(), w.len(), opts)? {
+            q = qa;
             poles = crate::numerics::pencil::system_poles(&q, &opts.tol).finite_eigenvalues;
             normalization = "noise-hinf".into();
             scale /= nw;
@@ -716,6 +583,205 @@ fn row_filter(
         normalization,
         scale,
     })
+}
+
+/// `extra_order = N`: the tuning's space is the decoupling filters of the
+/// least order `k` plus `n` (the search's points extended: the least-order
+/// filters are among them), their poles placed as any filter's; the
+/// untuned least-order filter is the start (its residues stay, those at the
+/// extra points are 0: `N/φ_k = N Π(λ − μ_j) / φ_{k+n}`). Without a larger
+/// space, the least-order design.
+fn extended_design(
+    pb: &RowProblem,
+    opts: &FdiOptions,
+    design: super::least_order::Design,
+    targets: Vec<C64>,
+    n: usize,
+) -> Result<(super::least_order::Design, Vec<C64>), NumError> {
+    let k = design.space.poles.len();
+    Ok(match search(pb, opts, Until::Order(k + n))?.design {
+        Some(mut d)
+            if d.space.dim() > design.space.dim()
+                && d.space.poles[..k] == design.space.poles[..] =>
+        {
+            let mut e = design.element.clone();
+            e.resize(d.element.len(), 0.0);
+            d.element = e;
+            let t = target_poles(k + n, &d.space.poles, opts, pb.ts);
+            (d, t)
+        }
+        _ => (design, targets),
+    })
+}
+
+/// `combine [h];`: the fixed combination's design and its placed poles.
+/// (Its G_u and disturbances are the model's: a combination decouples no
+/// fault, [`check_combination_structure`] sees which.)
+fn combination_design(
+    sys: &DescriptorSystem,
+    nfaults: usize,
+    pb: &RowProblem,
+    h: &[f64],
+    opts: &FdiOptions,
+) -> Result<(super::least_order::Design, Vec<C64>), NumError> {
+    let all = vec![true; nfaults];
+    let model =
+        row_model(sys, &all).ok_or_else(|| NumError::Undefined("the row is empty".into()))?;
+    let cmb = super::combination::Combination::new(&model, h, opts)?;
+    let (mus, _) = super::combination::points(pb, opts, cmb.order())?;
+    let design = cmb.design(&mus, &pb.out_scale)?;
+    let targets = placed_poles(cmb.order(), &cmb.poles, opts, pb.ts);
+    Ok((design, targets))
+}
+
+/// `approximate optimal;`: the tuning program over the nominal model alone
+/// (its leakage is then the noise), each fault's gain at its peak
+/// frequency at least 1.
+fn gap_tuning_set(sys: &DescriptorSystem) -> super::tuning::TuningSet {
+    super::tuning::TuningSet {
+        set: "the nominal model (approximate optimal: the noise's peak against each fault's)"
+            .into(),
+        members: vec![("nominal".into(), sys.clone())],
+        range: None,
+        frequencies: 200,
+        weights: vec![1.0; sys.ninputs()],
+        peaks: true,
+        extra_order: 0,
+    }
+}
+
+/// The design realized with the placed poles `targets`, reading `[y; u]`
+/// as the plant gives them (the problem's output scaling `S` undone: the
+/// filter reads `S·[y; u]`), its inputs named.
+fn realized_filter(
+    sys: &DescriptorSystem,
+    pb: &RowProblem,
+    design: &super::least_order::Design,
+    targets: &[C64],
+) -> Result<DescriptorSystem, NumError> {
+    let pe = pb.pe();
+    let mut q = realize_with_poles(&design.element, &design.space.poles, pe, targets, pb.ts)?;
+    for c in 0..pe {
+        let sc = pb.out_scale[c];
+        for i in 0..q.order() {
+            q.b[(i, c)] *= sc;
+        }
+        q.d[(0, c)] *= sc;
+    }
+    q.input_names = extended(sys).output_names.clone();
+    q.groups = InputGroups {
+        controls: pe,
+        ..Default::default()
+    };
+    Ok(q)
+}
+
+/// A combination blind to a fault of its row, or seeing one it excludes,
+/// is refused (checked before the normalization, which would divide by its
+/// zero gain).
+fn check_combination_structure(
+    q: &DescriptorSystem,
+    sys: &DescriptorSystem,
+    row: &[bool],
+    h: &[f64],
+    opts: &FdiOptions,
+) -> Result<(), NumError> {
+    let [_, _, f, _, _] = group_ranges(&sys.groups);
+    let seen = super::spec::filter_weak_structure(q, sys, opts);
+    let unseen: Vec<String> = f
+        .clone()
+        .filter(|&j| row[j - f.start] && !seen[j - f.start])
+        .map(|j| sys.input_names[j].clone())
+        .collect();
+    let seen_excluded: Vec<String> = f
+        .clone()
+        .filter(|&j| !row[j - f.start] && seen[j - f.start])
+        .map(|j| sys.input_names[j].clone())
+        .collect();
+    let hs = h
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if !unseen.is_empty() {
+        return Err(NumError::Undefined(format!(
+            "the combination [{hs}] does not see {}",
+            names(&unseen)
+        )));
+    }
+    if !seen_excluded.is_empty() {
+        return Err(NumError::Undefined(format!(
+            "the combination [{hs}] sees {}, which the row excludes (a combination of y − G_u u decouples no fault)",
+            names(&seen_excluded)
+        )));
+    }
+    Ok(())
+}
+
+/// Approximate synthesis: the noise response made co-inner (maximal
+/// fault-to-noise gap), scaled to `‖R_w‖∞ = 1` — each response on the
+/// residual's own minimal realization ([`super::internal::internal_form`]:
+/// a noise or fault channel through an integrator the filter cancels has no
+/// pole there, which the series connection would still carry). The filter,
+/// its report (the gap) and the noise norm divided out; `None` when the
+/// step does not apply.
+fn co_inner(
+    q: &DescriptorSystem,
+    ge_fw: &DescriptorSystem,
+    row_cols: &[usize],
+    nf: usize,
+    nw_inputs: usize,
+    opts: &FdiOptions,
+) -> Result<Option<(DescriptorSystem, super::approximate::ApproxReport, f64)>, NumError> {
+    let wsel = |g: &DescriptorSystem, cols: &[usize], groups| select_inputs(g, cols, groups);
+    let wcols: Vec<usize> = (nf..nf + nw_inputs).collect();
+    let ge_w = wsel(ge_fw, &wcols, InputGroups::default());
+    let fault_gain = |q: &DescriptorSystem| -> Result<f64, NumError> {
+        let mut least = f64::INFINITY;
+        for &j in row_cols {
+            let col = wsel(ge_fw, &[j], InputGroups::default());
+            least = least.min(
+                crate::numerics::norms::hinf_norm(
+                    &super::internal::internal_form(&col, q, opts)?,
+                    None,
+                    &opts.tol,
+                )?
+                .0,
+            );
+        }
+        Ok(least)
+    };
+    let regularized = matches!(
+        opts.nonstandard,
+        super::approximate::Nonstandard::Regularize { .. }
+            | super::approximate::Nonstandard::WienerHopfRegularize { .. }
+    );
+    let beta = if regularized {
+        fault_gain(q)?
+    } else {
+        f64::NAN
+    };
+    if let Some((qa, mut rep)) = super::approximate::whiten(
+        q,
+        &super::internal::internal_form(&ge_w, q, opts)?,
+        opts.nonstandard,
+        opts.sdeg,
+        beta,
+        &opts.tol,
+    )? {
+        let (nw, _) = crate::numerics::norms::hinf_norm(
+            &super::internal::internal_form(&ge_w, &qa, opts)?,
+            None,
+            &opts.tol,
+        )?;
+        let mut qa = qa;
+        qa.c = &qa.c * (1.0 / nw);
+        qa.d = &qa.d * (1.0 / nw);
+        let q = crate::numerics::ops::balance_states(&qa);
+        rep.gap = fault_gain(&q)?;
+        return Ok(Some((q, rep, nw)));
+    }
+    Ok(None)
 }
 
 /// The normalization factor of step 5 of the module docs, computed from the
