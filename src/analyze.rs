@@ -343,6 +343,79 @@ fn render_bank_heading(s: &mut String, r: &AnalysisReport, md: bool) {
     }
 }
 
+/// A matched row's figures: the matching error against `M·M_r` and
+/// against `M_r`, the updating factor `M`, the norm and the solver's
+/// accuracy.
+fn render_matching(s: &mut String, f: &FilterReport, md: bool) {
+    let Some(m) = f.matching.as_ref() else {
+        return;
+    };
+    if m.grid_gamma.is_some() {
+        let h2 = m.norm == Some(fdic_compiler::fdi::matching::MatchNorm::H2);
+        let discrete = f.q.as_ref().is_some_and(|q| q.ts.is_some());
+        let (mi, update) = match &m.update {
+            Some(u) => (
+                "M_i ",
+                format!(
+                    ", updated by M_i = ({}){}",
+                    if discrete {
+                        format!("{}/(z − {})", fmt_num(1.0 - u.pole), fmt_num(u.pole))
+                    } else {
+                        format!("{}/(s + {})", fmt_num(-u.pole), fmt_num(-u.pole))
+                    },
+                    if u.order > 1 {
+                        format!("^{}", u.order)
+                    } else {
+                        String::new()
+                    }
+                ),
+            ),
+            None => ("", String::new()),
+        };
+        s.push_str(&format!(
+            "{}approximate matching (row {}): ‖[R_f − {mi}M_r,i, R_w]‖{} = {} for M_r,i = [{}]{update} ({} {})\n",
+            if md { "\n" } else { "    " },
+            f.row,
+            if h2 { "₂" } else { "∞" },
+            fmt_num(m.error),
+            m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+            if h2 { "optimum over the space" } else { "grid optimum" },
+            fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
+        ));
+    } else if let Some(m) = &f.matching {
+        // (A dynamic reference: its row's DC gains, and the space named.)
+        let (row, via) = match &m.basis {
+            Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
+            None => ("", String::new()),
+        };
+        let against = m.reference_error.map_or(String::new(), |e| {
+            format!("; ‖R_f − M_r,i‖∞ / ‖M_r,i‖∞ = {}", fmt_num(e))
+        });
+        match &m.unit {
+            Some(Ok(())) => s.push_str(&format!(
+                "{}matching (row {}): M = 1, R_f = {row}[{}]{via}: ‖R_f − M_r,i‖ / ‖R_f‖ = {}{against}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.error)
+            )),
+            unit => s.push_str(&format!(
+                "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, M = m(s) with m(0) = {}, peak |m| = {}; ‖R_f − m·M_r,i‖ / ‖R_f‖ = {}{against}{}\n",
+                if md { "\n" } else { "    " },
+                f.row,
+                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
+                fmt_num(m.m_dc),
+                fmt_num(m.m_peak),
+                fmt_num(m.error),
+                match unit {
+                    Some(Err(why)) => format!(" (no M = 1: {why})"),
+                    _ => String::new(),
+                }
+            )),
+        }
+    }
+}
+
 /// One row of the bank: status, order, poles, DC gains, the checks, the
 /// notes and warnings; whether a gain was shown as 0 (rounded).
 fn render_filter(s: &mut String, f: &FilterReport, md: bool) -> bool {
@@ -442,70 +515,7 @@ fn render_filter(s: &mut String, f: &FilterReport, md: bool) -> bool {
     } else {
         s.push_str(&format!("  row {} {}: {}, order {}, poles {}\n    DC gains {}; sensitivity condition {}{}\n    {}\n", f.row, f.signature, f.status, order, poles, dc, sc, gap, detail));
     }
-    if let Some(m) = f.matching.as_ref().filter(|m| m.grid_gamma.is_some()) {
-        let h2 = m.norm == Some(fdic_compiler::fdi::matching::MatchNorm::H2);
-        let discrete = f.q.as_ref().is_some_and(|q| q.ts.is_some());
-        let (mi, update) = match &m.update {
-            Some(u) => (
-                "M_i ",
-                format!(
-                    ", updated by M_i = ({}){}",
-                    if discrete {
-                        format!("{}/(z − {})", fmt_num(1.0 - u.pole), fmt_num(u.pole))
-                    } else {
-                        format!("{}/(s + {})", fmt_num(-u.pole), fmt_num(-u.pole))
-                    },
-                    if u.order > 1 {
-                        format!("^{}", u.order)
-                    } else {
-                        String::new()
-                    }
-                ),
-            ),
-            None => ("", String::new()),
-        };
-        s.push_str(&format!(
-            "{}approximate matching (row {}): ‖[R_f − {mi}M_r,i, R_w]‖{} = {} for M_r,i = [{}]{update} ({} {})\n",
-            if md { "\n" } else { "    " },
-            f.row,
-            if h2 { "₂" } else { "∞" },
-            fmt_num(m.error),
-            m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-            if h2 { "optimum over the space" } else { "grid optimum" },
-            fmt_num(m.grid_gamma.unwrap_or(f64::NAN))
-        ));
-    } else if let Some(m) = &f.matching {
-        // (A dynamic reference: its row's DC gains, and the space named.)
-        let (row, via) = match &m.basis {
-            Some(b) => ("M_r,i(s), M_r,i(0) = ", format!(" ({b})")),
-            None => ("", String::new()),
-        };
-        let against = m.reference_error.map_or(String::new(), |e| {
-            format!("; ‖R_f − M_r,i‖∞ / ‖M_r,i‖∞ = {}", fmt_num(e))
-        });
-        match &m.unit {
-            Some(Ok(())) => s.push_str(&format!(
-                "{}matching (row {}): M = 1, R_f = {row}[{}]{via}: ‖R_f − M_r,i‖ / ‖R_f‖ = {}{against}\n",
-                if md { "\n" } else { "    " },
-                f.row,
-                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                fmt_num(m.error)
-            )),
-            unit => s.push_str(&format!(
-                "{}matching (row {}): R_f = m(s)·{row}[{}]{via}, M = m(s) with m(0) = {}, peak |m| = {}; ‖R_f − m·M_r,i‖ / ‖R_f‖ = {}{against}{}\n",
-                if md { "\n" } else { "    " },
-                f.row,
-                m.reference.iter().map(|&x| fmt_num(x)).collect::<Vec<_>>().join(", "),
-                fmt_num(m.m_dc),
-                fmt_num(m.m_peak),
-                fmt_num(m.error),
-                match unit {
-                    Some(Err(why)) => format!(" (no M = 1: {why})"),
-                    _ => String::new(),
-                }
-            )),
-        }
-    }
+    render_matching(s, f, md);
     if let Some(c) = &f.combination {
         s.push_str(&format!(
             "{}combination (row {}): r = [{}] (y − G_u u), a filter of order {}\n",
@@ -914,6 +924,76 @@ pub fn synthesize(
         })
         .collect();
     let json = serde_json::json!({ "schema": "fdic.synthesis/1", "units": if declared { "declared" } else { "si" }, "report": &r, "filters": filters });
+    let discrete_bank = bank.as_ref().ok().filter(|b| {
+        b.sample_time().is_some() && b.residuals().iter().any(|x| x.continuous.is_some())
+    });
+    let m = octave_script(r, discrete_bank);
+    let jpath = dir.join(format!("{spec}.json"));
+    let mpath = dir.join(format!("{spec}.m"));
+    if r.bank.iter().all(|f| f.q.is_none()) {
+        let _ = write!(out, "{}", render_text(r, false));
+        let _ = writeln!(
+            err,
+            "error: specification `{spec}` has no verified filter: `{}` and `{}` are left as they were",
+            jpath.display(),
+            mpath.display()
+        );
+        return MODEL_ERROR;
+    }
+    // The files carry one run identifier (a consumer can tell files
+    // written by two concurrent runs apart).
+    let id = run_id(&format!("{json}{m}"));
+    let mut json = json;
+    json["run"] = serde_json::Value::String(id.clone());
+    let m = format!("% run {id}\n{m}");
+    let mut files = vec![
+        (
+            jpath.as_path(),
+            serde_json::to_string_pretty(&json).unwrap_or_default(),
+        ),
+        (mpath.as_path(), m),
+    ];
+    let bpath = dir.join(format!("{spec}.bank.json"));
+    match &bank {
+        Ok(b) => files.push((bpath.as_path(), b.to_json())),
+        Err(e) => {
+            let _ = writeln!(
+                err,
+                "note: no bank file `{}` ({e}); an earlier one is left as it was",
+                bpath.display()
+            );
+        }
+    }
+    if let Err(e) = crate::output::write_all_or_none(&files, &[std::path::Path::new(path)]) {
+        let _ = writeln!(err, "error: {e}");
+        return USAGE;
+    }
+    let _ = write!(out, "{}", render_text(r, false));
+    let _ = writeln!(
+        out,
+        "wrote {}",
+        files
+            .iter()
+            .map(|(p, _)| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if r.bank.iter().all(|f| f.q.is_some()) {
+        OK
+    } else {
+        MODEL_ERROR
+    }
+}
+
+/// The bank as an Octave script (`SPEC.m`): each verified filter `Q{i}` and
+/// its internal form `R{i}` as `dss` objects with named inputs and outputs
+/// (a sampled bank's discrete filters as `Q{i}`, the continuous ones as
+/// `Qc{i}`), in the report's units.
+fn octave_script(
+    r: &AnalysisReport,
+    discrete_bank: Option<&fdic_compiler::bank::FilterBank>,
+) -> String {
+    let declared = r.declared_units;
     let unit_list = |names: &mut dyn Iterator<Item = &String>| {
         names
             .map(|n| {
@@ -925,9 +1005,6 @@ pub fn synthesize(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let discrete_bank = bank.as_ref().ok().filter(|b| {
-        b.sample_time().is_some() && b.residuals().iter().any(|x| x.continuous.is_some())
-    });
     let input_names: Vec<String> = r.measured.iter().chain(&r.known).cloned().collect();
     let mut m = format!(
         "% fdic filter bank `{}` for model `{}` at `{}`.\n% r_i = Q_i [y; u]; inputs of every Q_i, in {} units: {}.\n% R_i = Q_i [G_f G_w; 0 0], the internal form: r_i per {} unit of each fault and noise input ({}).\n% The filters act on deviations from the operating point: feed y - y0 and u - u0.\n% Requires the control package in Octave: pkg load control\nQ = {{}};\nR = {{}};\n",
@@ -1022,61 +1099,7 @@ pub fn synthesize(
             ));
         }
     }
-    let jpath = dir.join(format!("{spec}.json"));
-    let mpath = dir.join(format!("{spec}.m"));
-    if r.bank.iter().all(|f| f.q.is_none()) {
-        let _ = write!(out, "{}", render_text(r, false));
-        let _ = writeln!(
-            err,
-            "error: specification `{spec}` has no verified filter: `{}` and `{}` are left as they were",
-            jpath.display(),
-            mpath.display()
-        );
-        return MODEL_ERROR;
-    }
-    // The files carry one run identifier (a consumer can tell files
-    // written by two concurrent runs apart).
-    let id = run_id(&format!("{json}{m}"));
-    let mut json = json;
-    json["run"] = serde_json::Value::String(id.clone());
-    let m = format!("% run {id}\n{m}");
-    let mut files = vec![
-        (
-            jpath.as_path(),
-            serde_json::to_string_pretty(&json).unwrap_or_default(),
-        ),
-        (mpath.as_path(), m),
-    ];
-    let bpath = dir.join(format!("{spec}.bank.json"));
-    match &bank {
-        Ok(b) => files.push((bpath.as_path(), b.to_json())),
-        Err(e) => {
-            let _ = writeln!(
-                err,
-                "note: no bank file `{}` ({e}); an earlier one is left as it was",
-                bpath.display()
-            );
-        }
-    }
-    if let Err(e) = crate::output::write_all_or_none(&files, &[std::path::Path::new(path)]) {
-        let _ = writeln!(err, "error: {e}");
-        return USAGE;
-    }
-    let _ = write!(out, "{}", render_text(r, false));
-    let _ = writeln!(
-        out,
-        "wrote {}",
-        files
-            .iter()
-            .map(|(p, _)| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    if r.bank.iter().all(|f| f.q.is_some()) {
-        OK
-    } else {
-        MODEL_ERROR
-    }
+    m
 }
 
 #[cfg(test)]
