@@ -116,55 +116,13 @@ pub fn lower_modelset(
                     samples = Some((count(e, "the sample count")?, item.span))
                 }
                 ModelSetItemKind::Grid(e) => grid = Some((count(e, "the grid size")?, item.span)),
-                ModelSetItemKind::Seed(e) => {
-                    let (v, _) = constant_value(e, "the seed")?;
-                    if v < 0.0 || v != v.trunc() || v > 2f64.powi(53) {
-                        return Err(bad(
-                            e.span,
-                            "the seed must be a non-negative integer",
-                            "e.g. `seed 42;`",
-                        ));
-                    }
-                    plan.seed = v as u64;
-                }
+                ModelSetItemKind::Seed(e) => plan.seed = seed(e)?,
                 ModelSetItemKind::Variant {
                     name,
                     values,
                     unknown,
                     ..
-                } => {
-                    if let Some(w) = unknown.first() {
-                        return Err(bad(
-                            w.span,
-                            format!("`{}` is not a parameter value", w.name),
-                            "a variant sets parameters: `variant hot { k2 = 0.156 [Ohm]; }`",
-                        ));
-                    }
-                    if name.name == "nominal" || variants.iter().any(|v| v.name == name.name) {
-                        return Err(Diagnostic::error(
-                            Code::Duplicate,
-                            name.span,
-                            format!("a member named `{}` is already in the set", name.name),
-                        )
-                        .hint(
-                            "`nominal` is the model as written; give every variant its own name",
-                        ));
-                    }
-                    let mut params: Vec<(String, f64)> = Vec::new();
-                    for (p, e) in values {
-                        let n = p.dotted();
-                        if !nominal.parameters.iter().any(|(k, _)| *k == n) {
-                            return Err(unknown_parameter(nominal, p));
-                        }
-                        let v = crate::scenario::parameter_value(nominal, p, e, "the value")?;
-                        params.retain(|(k, _)| *k != n);
-                        params.push((n, v));
-                    }
-                    variants.push(Member {
-                        name: name.name.clone(),
-                        parameters: params,
-                    });
-                }
+                } => variants.push(variant(nominal, name, values, unknown, &variants)?),
                 ModelSetItemKind::Unknown(w) => {
                     let words = fdic_grammar::parser::MODELSET_STATEMENT_KEYWORDS;
                     return Err(unknown_statement(
@@ -195,53 +153,12 @@ pub fn lower_modelset(
     }
     plan.members.extend(variants);
     if let Some((n, span)) = grid {
-        let size = (n as f64).powi(plan.ranges.len() as i32);
-        if size > MAX_MEMBERS as f64 {
-            return Err(vec![bad(
-                span,
-                format!(
-                    "a grid of {n} points over {} ranges has {size} models, more than {MAX_MEMBERS}",
-                    plan.ranges.len()
-                ),
-                "use fewer points, or `samples N;` for random members",
-            )]);
-        }
-        let point = |u: &Uncertain, i: usize| {
-            if n == 1 {
-                0.5 * (u.lo + u.hi)
-            } else {
-                u.lo + (u.hi - u.lo) * i as f64 / (n - 1) as f64
-            }
-        };
-        for k in 0..size as usize {
-            let mut rest = k;
-            let mut params = Vec::with_capacity(plan.ranges.len());
-            let mut label = Vec::with_capacity(plan.ranges.len());
-            for u in &plan.ranges {
-                let i = rest % n;
-                rest /= n;
-                params.push((u.parameter.clone(), point(u, i)));
-                label.push(i.to_string());
-            }
-            plan.members.push(Member {
-                name: format!("grid[{}]", label.join(",")),
-                parameters: params,
-            });
-        }
+        let members = grid_members(&plan.ranges, n, span)?;
+        plan.members.extend(members);
     }
     if let Some((n, _)) = samples {
-        let mut rng = Rng::new(plan.seed);
-        for k in 0..n {
-            let params = plan
-                .ranges
-                .iter()
-                .map(|u| (u.parameter.clone(), u.lo + (u.hi - u.lo) * rng.uniform()))
-                .collect();
-            plan.members.push(Member {
-                name: format!("sample {}", k + 1),
-                parameters: params,
-            });
-        }
+        let members = sampled_members(&plan.ranges, n, plan.seed);
+        plan.members.extend(members);
     }
     if plan.members.len() > MAX_MEMBERS + 1 {
         return Err(vec![bad(
@@ -254,4 +171,118 @@ pub fn lower_modelset(
         )]);
     }
     Ok(plan)
+}
+
+/// `variant NAME { p = v; … }`: a member with its parameter values (each a
+/// parameter of the model), its name not yet in the set.
+fn variant(
+    nominal: &FlatModel,
+    name: &fdic_grammar::ast::Ident,
+    values: &[(fdic_grammar::ast::Path, fdic_grammar::ast::Expr)],
+    unknown: &[fdic_grammar::ast::Ident],
+    variants: &[Member],
+) -> Result<Member, Diagnostic> {
+    if let Some(w) = unknown.first() {
+        return Err(bad(
+            w.span,
+            format!("`{}` is not a parameter value", w.name),
+            "a variant sets parameters: `variant hot { k2 = 0.156 [Ohm]; }`",
+        ));
+    }
+    if name.name == "nominal" || variants.iter().any(|v| v.name == name.name) {
+        return Err(Diagnostic::error(
+            Code::Duplicate,
+            name.span,
+            format!("a member named `{}` is already in the set", name.name),
+        )
+        .hint("`nominal` is the model as written; give every variant its own name"));
+    }
+    let mut params: Vec<(String, f64)> = Vec::new();
+    for (p, e) in values {
+        let n = p.dotted();
+        if !nominal.parameters.iter().any(|(k, _)| *k == n) {
+            return Err(unknown_parameter(nominal, p));
+        }
+        let v = crate::scenario::parameter_value(nominal, p, e, "the value")?;
+        params.retain(|(k, _)| *k != n);
+        params.push((n, v));
+    }
+    Ok(Member {
+        name: name.name.clone(),
+        parameters: params,
+    })
+}
+
+/// `seed N;`: a non-negative integer (exact in a double).
+fn seed(e: &fdic_grammar::ast::Expr) -> Result<u64, Diagnostic> {
+    let (v, _) = constant_value(e, "the seed")?;
+    if v < 0.0 || v != v.trunc() || v > 2f64.powi(53) {
+        return Err(bad(
+            e.span,
+            "the seed must be a non-negative integer",
+            "e.g. `seed 42;`",
+        ));
+    }
+    Ok(v as u64)
+}
+
+/// `grid N;`: every combination of `N` evenly spaced points of each range
+/// (the middle for `N = 1`), within [`MAX_MEMBERS`].
+fn grid_members(
+    ranges: &[Uncertain],
+    n: usize,
+    span: Span,
+) -> Result<Vec<Member>, Vec<Diagnostic>> {
+    let size = (n as f64).powi(ranges.len() as i32);
+    if size > MAX_MEMBERS as f64 {
+        return Err(vec![bad(
+            span,
+            format!(
+                "a grid of {n} points over {} ranges has {size} models, more than {MAX_MEMBERS}",
+                ranges.len()
+            ),
+            "use fewer points, or `samples N;` for random members",
+        )]);
+    }
+    let point = |u: &Uncertain, i: usize| {
+        if n == 1 {
+            0.5 * (u.lo + u.hi)
+        } else {
+            u.lo + (u.hi - u.lo) * i as f64 / (n - 1) as f64
+        }
+    };
+    let mut members = Vec::new();
+    for k in 0..size as usize {
+        let mut rest = k;
+        let mut params = Vec::with_capacity(ranges.len());
+        let mut label = Vec::with_capacity(ranges.len());
+        for u in ranges {
+            let i = rest % n;
+            rest /= n;
+            params.push((u.parameter.clone(), point(u, i)));
+            label.push(i.to_string());
+        }
+        members.push(Member {
+            name: format!("grid[{}]", label.join(",")),
+            parameters: params,
+        });
+    }
+    Ok(members)
+}
+
+/// `samples N;`: `N` members drawn uniformly within the ranges, seeded.
+fn sampled_members(ranges: &[Uncertain], n: usize, seed: u64) -> Vec<Member> {
+    let mut members = Vec::new();
+    let mut rng = Rng::new(seed);
+    for k in 0..n {
+        let params = ranges
+            .iter()
+            .map(|u| (u.parameter.clone(), u.lo + (u.hi - u.lo) * rng.uniform()))
+            .collect();
+        members.push(Member {
+            name: format!("sample {}", k + 1),
+            parameters: params,
+        });
+    }
+    members
 }
