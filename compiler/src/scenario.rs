@@ -213,6 +213,43 @@ impl ScenarioPlan {
     }
 }
 
+/// The checks after a scenario's statements (a duration, a step that fits
+/// it), then the breakpoints of switching injections, sorted within the run.
+fn finish_plan(
+    mut plan: ScenarioPlan,
+    mut diags: Vec<Diagnostic>,
+    has_duration: bool,
+    span: Span,
+) -> Result<ScenarioPlan, Vec<Diagnostic>> {
+    if !has_duration && diags.is_empty() {
+        diags.push(bad(
+            span,
+            format!("scenario `{}` has no duration", plan.name),
+            "add `duration 2 [s];`",
+        ));
+    }
+    if let Some(d) = (diags.is_empty())
+        .then(|| check_step(&plan, span))
+        .flatten()
+    {
+        diags.push(d);
+    }
+    if !diags.is_empty() {
+        return Err(diags);
+    }
+    plan.add_switching_breakpoints().map_err(|(span, msg)| {
+        vec![bad(
+            span,
+            msg,
+            "a longer period, or model the fault as `oscillation` or `noise`",
+        )]
+    })?;
+    plan.breakpoints.retain(|&t| t > 0.0 && t < plan.duration);
+    plan.breakpoints.sort_by(f64::total_cmp);
+    plan.breakpoints.dedup();
+    Ok(plan)
+}
+
 /// `input NAME = recorded("file.csv"[, "column"]);`, before the file is read.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RecordedInput {
@@ -921,33 +958,7 @@ pub fn lower_scenario(
             diags.push(d);
         }
     }
-    if !has_duration && diags.is_empty() {
-        diags.push(bad(
-            sc.name.span,
-            format!("scenario `{name}` has no duration"),
-            "add `duration 2 [s];`",
-        ));
-    }
-    if let Some(d) = (diags.is_empty())
-        .then(|| check_step(&plan, sc.name.span))
-        .flatten()
-    {
-        diags.push(d);
-    }
-    if !diags.is_empty() {
-        return Err(diags);
-    }
-    plan.add_switching_breakpoints().map_err(|(span, msg)| {
-        vec![bad(
-            span,
-            msg,
-            "a longer period, or model the fault as `oscillation` or `noise`",
-        )]
-    })?;
-    plan.breakpoints.retain(|&t| t > 0.0 && t < plan.duration);
-    plan.breakpoints.sort_by(f64::total_cmp);
-    plan.breakpoints.dedup();
-    Ok(plan)
+    finish_plan(plan, diags, has_duration, sc.name.span)
 }
 
 /// `input NAME = recorded("file.csv"[, "column"]);`: the log's file named.
