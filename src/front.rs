@@ -84,6 +84,20 @@ impl Front {
         answer(&o).cloned().map_err(|e| self.render(&e, err))
     }
 
+    /// A model of the file lowered (the session's; its warnings are the
+    /// caller's to report). `Err` carries the exit code (diagnostics written).
+    pub(crate) fn lowered(
+        &self,
+        model: &str,
+        err: &mut dyn Write,
+    ) -> Result<fdic_compiler::model::FlatModel, i32> {
+        let m = self
+            .session
+            .lowered(self.id, model)
+            .map_err(|e| self.render(&e, err))?;
+        answer(&m).cloned().map_err(|e| self.render(&e, err))
+    }
+
     /// A specification's verified bank (the session's, computed once per
     /// specification however many commands or scenarios ask).
     pub(crate) fn bank(&self, name: &str, err: &mut dyn Write) -> Result<FilterBank, i32> {

@@ -15,8 +15,8 @@ pub mod simulate;
 pub mod validate;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use fdic_compiler::lower::{file_diagnostics, instance_users};
-use fdic_compiler::model::{FlatModel, Role};
+pub use fdic_compiler::check::{scenario_plan, BlockSummary, InputsByRole, ModelSummary};
+use fdic_compiler::model::FlatModel;
 use fdic_compiler::numerics::DescriptorSystem;
 use fdic_grammar::{Code, Diagnostic};
 use serde::Serialize;
@@ -460,210 +460,82 @@ pub(crate) fn report(path: &str, src: &str, diags: &[Diagnostic], err: &mut dyn 
     }
 }
 
-/// Input names by role, in Varga's order.
-#[derive(Serialize, Default)]
-pub struct InputsByRole {
-    pub control: Vec<String>,
-    pub disturbance: Vec<String>,
-    pub fault: Vec<String>,
-    pub noise: Vec<String>,
-    pub aux: Vec<String>,
-}
-
-/// One lowered model's signals and sizes (`fdic check`).
-#[derive(Serialize)]
-pub struct ModelSummary {
-    pub states: Vec<String>,
-    pub algebraic: Vec<String>,
-    pub inputs: InputsByRole,
-    pub outputs: Vec<String>,
-    pub equations: usize,
-    pub time: &'static str,
-    pub sample_time: Option<f64>,
-    pub operating_points: Vec<String>,
-}
-
-impl ModelSummary {
-    pub fn of(m: &FlatModel) -> Self {
-        let mut inputs = InputsByRole::default();
-        for (r, idx) in m.inputs_by_role() {
-            let names = idx
-                .iter()
-                .map(|&i| m.inputs[i].signal.name.clone())
-                .collect();
-            match r {
-                Role::Control => inputs.control = names,
-                Role::Disturbance => inputs.disturbance = names,
-                Role::Fault => inputs.fault = names,
-                Role::Noise => inputs.noise = names,
-                Role::Aux => inputs.aux = names,
-            }
-        }
-        ModelSummary {
-            states: m.states.iter().map(|s| s.name.clone()).collect(),
-            algebraic: m.algebraics.iter().map(|s| s.name.clone()).collect(),
-            inputs,
-            outputs: m.outputs.iter().map(|o| o.signal.name.clone()).collect(),
-            equations: m.equations.len(),
-            time: if m.sample_time.is_some() {
-                "discrete"
-            } else {
-                "continuous"
-            },
-            sample_time: m.sample_time,
-            operating_points: m
-                .operating_points
-                .iter()
-                .map(|o| o.name.clone())
-                .chain(m.trims.iter().map(|t| t.name.clone()))
-                .collect(),
-        }
+/// A model's summary as `fdic check` writes it.
+fn write_summary_text(summary: &ModelSummary, out: &mut dyn Write) -> std::io::Result<()> {
+    let i = &summary.inputs;
+    let rows = [
+        ("control:", &i.control),
+        ("disturbance:", &i.disturbance),
+        ("fault:", &i.fault),
+        ("noise:", &i.noise),
+        ("aux:", &i.aux),
+    ];
+    for (label, names) in rows.into_iter().filter(|(_, n)| !n.is_empty()) {
+        writeln!(out, "    {label:<12} {}", names.join(", "))?;
     }
-
-    fn write_text(&self, out: &mut dyn Write) -> std::io::Result<()> {
-        let i = &self.inputs;
-        let rows = [
-            ("control:", &i.control),
-            ("disturbance:", &i.disturbance),
-            ("fault:", &i.fault),
-            ("noise:", &i.noise),
-            ("aux:", &i.aux),
-        ];
-        for (label, names) in rows.into_iter().filter(|(_, n)| !n.is_empty()) {
-            writeln!(out, "    {label:<12} {}", names.join(", "))?;
-        }
-        let outs = if self.outputs.is_empty() {
-            "(none)".to_string()
-        } else {
-            self.outputs.join(", ")
-        };
-        writeln!(out, "    {:<12} {outs}", "outputs:")?;
-        if !self.operating_points.is_empty() {
-            writeln!(
-                out,
-                "    {:<12} {}",
-                "points:",
-                self.operating_points.join(", ")
-            )?;
-        }
-        Ok(())
+    let outs = if summary.outputs.is_empty() {
+        "(none)".to_string()
+    } else {
+        summary.outputs.join(", ")
+    };
+    writeln!(out, "    {:<12} {outs}", "outputs:")?;
+    if !summary.operating_points.is_empty() {
+        writeln!(
+            out,
+            "    {:<12} {}",
+            "points:",
+            summary.operating_points.join(", ")
+        )?;
     }
+    Ok(())
 }
 
-/// One block of the file (`fdic check`).
-#[derive(Serialize)]
-pub struct BlockSummary {
-    pub name: String,
-    pub kind: &'static str,
-    pub doc: Option<String>,
-    /// Instanced by another block: checked through its instances, not lowered alone.
-    pub component: bool,
-    pub instanced_by: Vec<String>,
-    /// The lowered model's summary; `None` for components and for blocks with errors.
-    pub summary: Option<ModelSummary>,
-}
-
+/// `fdic check`: the session's check of the whole file, rendered.
 fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
     let Some(src) = read(path, err) else {
         return USAGE;
     };
-    let file = match fdic_grammar::parse(&src) {
-        Ok(f) => f,
-        Err(d) => {
-            report(path, &src, std::slice::from_ref(&d), err);
+    let mut session = fdic_compiler::session::Session::new();
+    let id = session.add_source(path, &src);
+    let checked = session
+        .check(id)
+        .map(|c| c.as_ref().clone())
+        .unwrap_or_else(Err);
+    let rep = match checked {
+        Ok(r) => r,
+        Err(e) => {
+            let ds = match e {
+                fdic_compiler::session::SessionError::Diagnostics(ds) => ds,
+                fdic_compiler::session::SessionError::Failed(m) => {
+                    let _ = writeln!(err, "error: {m}");
+                    return MODEL_ERROR;
+                }
+            };
+            report(path, &src, &ds, err);
             if format == Format::Json {
-                let v = json!({"file": path, "ok": false, "diagnostics": [d]});
+                let v = json!({"file": path, "ok": false, "diagnostics": ds});
                 print_json(out, &v);
             }
             return MODEL_ERROR;
         }
     };
-    let users = instance_users(&file);
-    // `lower` repeats the file-level diagnostics for every block, and an error in
-    // a component shows in every model that instances it: keep each once.
-    let file_diags = file_diagnostics(&file);
-    let mut diags = file_diags.clone();
-    // Seen diagnostics by (code, span, message): a linear search per
-    // diagnostic was quadratic (20,000 errors: 81 s).
-    let mut seen: std::collections::HashSet<(Code, usize, usize, String)> = diags
+    let diags = rep.diagnostics;
+    let blocks = rep.blocks;
+    let specs: Vec<serde_json::Value> = rep
+        .specs
         .iter()
-        .map(|d| (d.code, d.span.start, d.span.end, d.message.clone()))
+        .map(|x| json!({ "name": x.name, "model": x.model, "doc": x.doc }))
         .collect();
-    let mut keep = |d: &Diagnostic, diags: &mut Vec<Diagnostic>| {
-        if seen.insert((d.code, d.span.start, d.span.end, d.message.clone())) {
-            diags.push(d.clone());
-        }
-    };
-    let mut blocks = Vec::new();
-    for b in &file.blocks {
-        let instanced_by = users
-            .iter()
-            .find(|(m, _)| *m == b.name.name)
-            .map(|(_, u)| u.clone())
-            .unwrap_or_default();
-        let component = !instanced_by.is_empty();
-        let mut summary = None;
-        if !component {
-            match fdic_compiler::lower::lower_with(&file, &b.name.name, &file_diags) {
-                Ok(m) => {
-                    summary = Some(ModelSummary::of(&m));
-                    for w in &m.warnings {
-                        keep(w, &mut diags);
-                    }
-                }
-                Err(ds) => {
-                    for d in &ds {
-                        keep(d, &mut diags);
-                    }
-                }
-            }
-        }
-        blocks.push(BlockSummary {
-            name: b.name.name.clone(),
-            kind: b.kind.keyword(),
-            doc: b.doc.clone(),
-            component,
-            instanced_by,
-            summary,
-        });
-    }
-    // FDI specifications: lowered (names of statements, values) here; their
-    // signal names are checked against the linearized model by `fdic analyze`.
-    let mut specs = Vec::new();
-    for sp in &file.specs {
-        if let Err(ds) = fdic_compiler::fdispec::lower_spec(&file, &sp.name.name) {
-            for d in &ds {
-                keep(d, &mut diags);
-            }
-        }
-        specs.push(json!({ "name": sp.name.name, "model": sp.model.name, "doc": sp.doc }));
-    }
-    // Scenarios: resolved against their models.
-    let mut scenarios = Vec::new();
-    for sc in &file.scenarios {
-        if let Err(ds) = scenario_plan(&file, &sc.name.name, &file_diags) {
-            for d in &ds {
-                keep(d, &mut diags);
-            }
-        }
-        scenarios.push(json!({ "name": sc.name.name, "model": sc.model.name, "doc": sc.doc }));
-    }
-    // Model sets: resolved against their models (members drawn).
-    let mut model_sets = Vec::new();
-    for ms in &file.modelsets {
-        let resolved = fdic_compiler::lower::lower_with(&file, &ms.model.name, &file_diags)
-            .and_then(|m| fdic_compiler::modelset::lower_modelset(&file, &ms.name.name, &m));
-        let members = match resolved {
-            Ok(plan) => Some(plan.members.len()),
-            Err(ds) => {
-                for d in &ds {
-                    keep(d, &mut diags);
-                }
-                None
-            }
-        };
-        model_sets.push(json!({ "name": ms.name.name, "model": ms.model.name, "doc": ms.doc, "members": members }));
-    }
+    let scenarios: Vec<serde_json::Value> = rep
+        .scenarios
+        .iter()
+        .map(|x| json!({ "name": x.name, "model": x.model, "doc": x.doc }))
+        .collect();
+    let model_sets: Vec<serde_json::Value> = rep
+        .model_sets
+        .iter()
+        .map(|x| json!({ "name": x.name, "model": x.model, "doc": x.doc, "members": x.members }))
+        .collect();
     let ok = !diags.iter().any(Diagnostic::is_error);
     report(path, &src, &diags, err);
     match format {
@@ -680,20 +552,20 @@ fn check(path: &str, format: Format, out: &mut dyn Write, err: &mut dyn Write) -
             print_json(out, &v);
         }
         Format::Text => {
-            let names: Vec<String> = file
+            let names: Vec<String> = rep
                 .specs
                 .iter()
-                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .map(|s| format!("{} (for {})", s.name, s.model))
                 .collect();
-            let scenario_names: Vec<String> = file
+            let scenario_names: Vec<String> = rep
                 .scenarios
                 .iter()
-                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .map(|s| format!("{} (for {})", s.name, s.model))
                 .collect();
-            let set_names: Vec<String> = file
-                .modelsets
+            let set_names: Vec<String> = rep
+                .model_sets
                 .iter()
-                .map(|s| format!("{} (for {})", s.name.name, s.model.name))
+                .map(|s| format!("{} (for {})", s.name, s.model))
                 .collect();
             let _ = write_check_text(
                 out,
@@ -743,7 +615,7 @@ fn write_check_text(
             s.equations,
             s.outputs.len()
         )?;
-        s.write_text(out)?;
+        write_summary_text(s, out)?;
     }
     if specs.is_empty() {
         writeln!(out, "fdi specifications: (none)")?;
@@ -785,35 +657,6 @@ pub(crate) fn unknown_name(
     }
 }
 
-/// The scenario `name` of `file`, resolved against its model.
-pub fn scenario_plan(
-    file: &fdic_grammar::ast::File,
-    name: &str,
-    file_diags: &[Diagnostic],
-) -> Result<
-    (
-        fdic_compiler::scenario::ScenarioPlan,
-        fdic_compiler::model::FlatModel,
-    ),
-    Vec<Diagnostic>,
-> {
-    let Some(sc) = file.scenario(name) else {
-        return Err(vec![fdic_compiler::scenario::unknown_scenario(file, name)]);
-    };
-    if file.block(&sc.model.name).is_none() {
-        let names: Vec<&str> = file.blocks.iter().map(|b| b.name.name.as_str()).collect();
-        return Err(vec![Diagnostic::error(
-            Code::UnknownModel,
-            sc.model.span,
-            format!("no model named `{}`", sc.model.name),
-        )
-        .suggest(&sc.model.name, names.iter().copied(), None)]);
-    }
-    let m = fdic_compiler::lower::lower_with(file, &sc.model.name, file_diags)?;
-    let plan = fdic_compiler::scenario::lower_scenario(file, name, &m)?;
-    Ok((plan, m))
-}
-
 /// Read, parse, lower and linearize `model` of `path`; diagnostics go to `err`.
 /// `Err` carries the exit code.
 fn load_linearization(
@@ -822,33 +665,19 @@ fn load_linearization(
     at: Option<&str>,
     err: &mut dyn Write,
 ) -> Result<(fdic_compiler::Linearization, FlatModel), i32> {
-    let Some(src) = read(path, err) else {
-        return Err(USAGE);
-    };
-    let file = match fdic_grammar::parse(&src) {
-        Ok(f) => f,
-        Err(d) => {
-            report(path, &src, &[d], err);
-            return Err(MODEL_ERROR);
-        }
-    };
+    let front = front::Front::load(path, err)?;
+    let file = front.file();
     if file.block(model).is_none() {
         let names: Vec<&str> = file.blocks.iter().map(|b| b.name.name.as_str()).collect();
         unknown_name(err, "model", model, path, &names);
         return Err(USAGE);
     }
-    let mut m = match fdic_compiler::lower(&file, model) {
-        Ok(m) => m,
-        Err(ds) => {
-            report(path, &src, &ds, err);
-            return Err(MODEL_ERROR);
-        }
-    };
-    report(path, &src, &m.warnings, err);
+    let mut m = front.lowered(model, err)?;
+    report(path, front.src(), &m.warnings, err);
     match fdic_compiler::linearize(&mut m, at) {
         Ok(l) => Ok((l, m)),
         Err(d) => {
-            report(path, &src, &[d], err);
+            report(path, front.src(), &[d], err);
             Err(MODEL_ERROR)
         }
     }

@@ -106,6 +106,9 @@ fn decimate(y: &[f64]) -> Vec<usize> {
 }
 
 impl Figure {
+    /// The figure as SVG: panels, axes, ticks, series, levels, legend.
+    /// (Long, about 165 lines: one pass over the panels writing the
+    /// document in order.)
     pub fn to_svg(&self) -> String {
         let n = self.panels.len().max(1) as f64;
         let height = TOP + n * (PANEL_H + 30.0) + 30.0;

@@ -34,16 +34,12 @@ pub fn prepare(
 ) -> Result<Prepared, i32> {
     let path = s.name(id).unwrap_or_default();
     let src = s.text(id).map(|t| t.to_string()).unwrap_or_default();
-    let parsed = s
-        .file(id)
+    let planned = s
+        .scenario(id, scenario)
         .map_err(|e| crate::front::render(&path, &src, &e, err))?;
-    let file = answer(&parsed).map_err(|e| crate::front::render(&path, &src, &e, err))?;
-    let file_diags = fdic_compiler::lower::file_diagnostics(file);
-    let (mut plan, mut model) =
-        crate::scenario_plan(file, scenario, &file_diags).map_err(|ds| {
-            report(&path, &src, &ds, err);
-            MODEL_ERROR
-        })?;
+    let (mut plan, mut model) = answer(&planned)
+        .cloned()
+        .map_err(|e| crate::front::render(&path, &src, &e, err))?;
     resolve_recorded(&path, &src, &mut plan, &model, err)?;
     let compiled = CompiledModel::new(&model).map_err(|e| {
         let _ = writeln!(err, "error: scenario `{scenario}`: {e}");

@@ -426,6 +426,7 @@ impl Arena {
     /// respect to variable `v`. Piecewise functions differentiate into
     /// selections (`Step`, `InRange`), so the result is exact wherever the
     /// function is differentiable, and one-sided at the switching points.
+    /// (Long, about 155 lines: one derivative rule per node kind.)
     pub fn diff(&mut self, id: NodeId, v: VarId) -> NodeId {
         if let Some(&r) = self.diff_memo.get(&(id, v)) {
             return r;

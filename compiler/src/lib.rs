@@ -11,6 +11,7 @@
 )]
 
 pub mod bank;
+pub mod check;
 pub mod codegen;
 pub mod expr;
 pub mod fdi;

@@ -676,6 +676,10 @@ impl<'a> Lowerer<'a> {
     }
 
     /// The body of a block whose scope and parameters are set up by [`Self::instantiate`].
+    /// (Long, about 180 lines: the collecting pass over a model block's
+    /// statements, one arm per statement kind, then the instances, faults,
+    /// equations and lazy items lowered in that order — the shape
+    /// `instantiate_linear` is split into.)
     fn instantiate_model(&mut self, block: &'a Block, scope: usize, prefix: String, top: bool) {
         let mut instances = Vec::new();
         let mut equations = Vec::new();
@@ -2003,6 +2007,9 @@ impl<'a> Lowerer<'a> {
         }
     }
 
+    /// A call of a built-in function (or a table): its arguments lowered
+    /// and checked, its node built. (Long, about 175 lines: one arm per
+    /// function.)
     fn call(
         &mut self,
         scope: usize,
@@ -2241,6 +2248,10 @@ impl<'a> Lowerer<'a> {
 
     // ------------------------------------------------------ operating points
 
+    /// An `operating_point` or `trim` statement: its values and free
+    /// variables checked against the model. (Long, about 170 lines: one
+    /// loop over the point's entries, each checked against what it names
+    /// and its unit, then what a trim fixes and frees.)
     fn point(&mut self, scope: usize, s: &'a Stmt) {
         let (name, entries, is_trim) = match &s.kind {
             StmtKind::OperatingPoint { name, entries, .. } => (name, entries, false),

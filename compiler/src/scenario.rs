@@ -570,6 +570,9 @@ fn time_arg(e: &Expr, what: &str) -> Result<f64, Diagnostic> {
 
 /// Lower a scenario expression of `t` (with its dimension), collecting the
 /// times where it changes abruptly.
+/// (Long, about 180 lines: one arm per expression kind — numbers, `t`,
+/// names, operators, `interp`, the time functions — each with its
+/// dimension rule.)
 pub fn time_fn(e: &Expr, breaks: &mut Vec<f64>) -> Result<(TimeFn, D), Diagnostic> {
     Ok(match &e.kind {
         ExprKind::Number { value, unit } => match unit {

@@ -46,9 +46,11 @@
 //! ```
 
 use crate::bank::FilterBank;
+use crate::check::CheckReport;
 use crate::linearize::Linearization;
 use crate::model::FlatModel;
 use crate::pipeline::{AnalyzeOptions, Outcome};
+use crate::scenario::ScenarioPlan;
 use fdic_grammar::ast::File;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -111,6 +113,8 @@ pub struct Session {
     linearized: Memo<Linearization>,
     outcomes: Memo<Outcome>,
     banks: Memo<FilterBank>,
+    checks: Memo<CheckReport>,
+    scenarios: Memo<(ScenarioPlan, FlatModel)>,
     computed: Mutex<Computed>,
 }
 
@@ -183,6 +187,8 @@ impl Session {
         drop_hash(&self.linearized, hash);
         drop_hash(&self.outcomes, hash);
         drop_hash(&self.banks, hash);
+        drop_hash(&self.checks, hash);
+        drop_hash(&self.scenarios, hash);
     }
 
     fn source(&self, id: SourceId) -> Result<&Source, SessionError> {
@@ -268,6 +274,33 @@ impl Session {
     pub fn scenarios(&self, id: SourceId) -> Result<Vec<String>, SessionError> {
         self.with_file(id, |f| {
             Ok(f.scenarios.iter().map(|s| s.name.name.clone()).collect())
+        })
+    }
+
+    /// The check of the whole file ([`crate::check::check_file`]): every
+    /// diagnostic once, the blocks' summaries; `Err` only when the file
+    /// does not parse.
+    pub fn check(
+        &self,
+        id: SourceId,
+    ) -> Result<Arc<Result<CheckReport, SessionError>>, SessionError> {
+        self.memo(&self.checks, id, String::new(), |s| {
+            s.with_file(id, |f| Ok(crate::check::check_file(f)))
+        })
+    }
+
+    /// A scenario resolved against its model (the model lowered for the
+    /// run), [`crate::check::scenario_plan`].
+    pub fn scenario(
+        &self,
+        id: SourceId,
+        name: &str,
+    ) -> Result<Arc<Result<(ScenarioPlan, FlatModel), SessionError>>, SessionError> {
+        self.memo(&self.scenarios, id, name.to_string(), |s| {
+            s.with_file(id, |f| {
+                let file_diags = crate::lower::file_diagnostics(f);
+                crate::check::scenario_plan(f, name, &file_diags).map_err(SessionError::Diagnostics)
+            })
         })
     }
 
@@ -401,6 +434,25 @@ mod tests {
         s.set_text(id, &SRC.replace("a = 2", "a = 5")).unwrap();
         let _ = s.linearization(id, "M", None).unwrap();
         assert_eq!(s.computed().linearizations, 2);
+    }
+
+    #[test]
+    fn the_file_check_is_data_and_follows_edits() {
+        let mut s = Session::new();
+        let id = s.add_source("m.ema", SRC);
+        let c = s.check(id).unwrap();
+        let c = answer(&c).unwrap();
+        assert!(c.ok(), "{:?}", c.diagnostics);
+        assert_eq!(c.blocks.len(), 1);
+        assert_eq!(c.specs[0].name, "S");
+        // A misspelled parameter: an error with its place, in the new text's check.
+        let bad = SRC.replace("-a*x", "-b*x");
+        s.set_text(id, &bad).unwrap();
+        let c = s.check(id).unwrap();
+        let c = answer(&c).unwrap();
+        assert!(!c.ok());
+        let d = c.diagnostics.iter().find(|d| d.is_error()).unwrap();
+        assert_eq!(&bad[d.span.start..d.span.end], "b");
     }
 
     #[test]

@@ -417,6 +417,10 @@ impl CompiledModel {
     /// Compile a lowered model. Fails for a discrete-time model, a model
     /// whose equation count is not its unknown count, or a structurally
     /// singular (higher-index) one.
+    /// (Long, about 175 lines: the compilation's passes — the incidence,
+    /// matching and block-triangular order, the programs of affine runs and
+    /// Newton blocks, the switching functions — share the node tables they
+    /// build.)
     pub fn new(m: &FlatModel) -> Result<CompiledModel, String> {
         if m.sample_time.is_some() {
             return Err(format!(

@@ -367,6 +367,9 @@ fn step_lines(bank: &FilterBank, target: Target, upper: &str) -> Vec<String> {
     lines
 }
 
+/// The template context of a bank: one literal of every field the C and
+/// Rust templates read. (Long, about 170 lines: the literal is the
+/// contract with the templates, kept in one place.)
 fn context(
     bank: &FilterBank,
     opts: CodegenOptions,

@@ -293,6 +293,9 @@ fn density_zeros(g: &DescriptorSystem, tol: &Tolerances) -> Vec<C64> {
 /// the row's `‖R_f‖∞−` (the reference of the regularization; read only by
 /// the regularizing methods). `Ok(None)`
 /// when the noise does not reach the residual (the gap is infinite as it is).
+/// (Long, about 200 lines: Varga's co-outer–inner steps — the
+/// factorization, the nonstandard cases (regularization, Wiener–Hopf
+/// shifts), the inverse and its minimal realization — in the book's order.)
 pub fn whiten(
     q: &DescriptorSystem,
     rw: &DescriptorSystem,

@@ -1074,6 +1074,12 @@ pub fn search_exhaustive(
     search_with(pb, opts, until, false)
 }
 
+/// The search of the module docs, with or without the strong bound's
+/// shortcut. (Long, about 240 lines, on purpose: one loop over the degree
+/// `k` whose steps — the point, the space cut to the staircase's
+/// dimension, the consistency of the growth, the weak and strong tests,
+/// the choice — share the space and the bound, and read in the order the
+/// module docs state them.)
 fn search_with(
     pb: &RowProblem,
     opts: &FdiOptions,

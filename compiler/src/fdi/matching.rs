@@ -281,6 +281,10 @@ pub fn ammsyn(
         .collect()
 }
 
+/// One row of approximate model matching (Varga's AMMP): the space, the
+/// cone program over the frequency grid, the realized filter and its
+/// report. (Long, about 200 lines: the program's assembly and the reading
+/// of its solution share the grid and the scalings.)
 fn row(
     sys: &DescriptorSystem,
     all: &[bool],

@@ -428,6 +428,10 @@ impl RowProblem {
     /// The problem of a row model (see [`super::synthesis::row_model`]):
     /// controls, then disturbances with the decoupled faults, then the faults
     /// to detect; noise and aux are ignored here.
+    /// (Long, about 190 lines: the problem's pieces — canonical scaling,
+    /// minimal realization, samples, test points, check points, constraint
+    /// pieces, strong data — are computed once in dependency order and
+    /// stored together.)
     pub fn new(model: &DescriptorSystem, opts: &FdiOptions) -> Result<RowProblem, NumError> {
         let sys = gss2ss(model, &opts.tol).unwrap_or_else(|_| model.clone());
         let [u, d, f, w, _] = group_ranges(&sys.groups);

@@ -322,6 +322,10 @@ fn near_pole(z: C64, poles: &[C64]) -> bool {
 }
 
 /// [`verify`] on the whole model, with the achieved structures.
+/// (Long, about 200 lines: the checks of the architecture's list — shape,
+/// decoupling, properness, minimality, stability, the internal form's
+/// stability, structure, order, then the condition and gap — in that
+/// order, each a few lines over one internal form.)
 fn verify_whole(
     sys: &DescriptorSystem,
     q: &DescriptorSystem,

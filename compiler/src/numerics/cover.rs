@@ -109,6 +109,9 @@ fn cover_pair(
 }
 
 /// Right Type-1 cover of `[X₁ X₂]`, `X₁` = the first `m1` inputs of `sys`.
+/// (Long, about 180 lines: the method of the module docs — the special
+/// staircase, the permutation, the annihilation from the last stage up —
+/// on one set of matrices, kept in the order of its steps.)
 pub fn grmcover1(sys: &DescriptorSystem, m1: usize, tol: &Tolerances) -> Result<Cover, NumError> {
     let s = super::gss2ss(sys, tol)?;
     let (n, m, p) = (s.order(), s.ninputs(), s.noutputs());

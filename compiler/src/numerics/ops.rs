@@ -455,6 +455,8 @@ pub struct PencilScaling {
 /// indices came out right at relative tolerances from 1e-12 to 1e-6 after
 /// this, and right only at 1e-10 (or 1e-8, by row) before.
 /// The transfer function becomes `D_y G D_u`.
+/// (Long, about 150 lines: the iterative row and column scaling and its
+/// bookkeeping of the scalings for the caller, one loop.)
 pub fn equilibrate_pencil(g: &DescriptorSystem) -> (DescriptorSystem, PencilScaling) {
     let n = g.order();
     let (m, p) = (g.ninputs(), g.noutputs());

@@ -55,6 +55,8 @@ mod series {
 /// interleaved (`[[a, −b], [b, a]]` on the block diagonal, `I₂` above it):
 /// `A` is quasi-upper-triangular, so its eigenvalues are exactly the
 /// targets. `D = D_Q`. Cost O(k² m) per target.
+/// (Long, about 160 lines: the series arithmetic and the Jordan-form
+/// realization are one computation over the same coefficients.)
 pub fn realize_with_poles(
     v: &[f64],
     mus: &[f64],
