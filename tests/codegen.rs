@@ -185,7 +185,7 @@ fn c_harness(bank: &FilterBank, prefix: &str) -> String {
     let fields = field_names(&names, Lang::C, prefix);
     let p = prefix.to_ascii_uppercase();
     let mut s = format!(
-        "#include <stdio.h>\n#include <stdlib.h>\n#include \"{prefix}.h\"\nint main(void) {{\n    {prefix}_state_t st;\n    {prefix}_input_t in;\n    {prefix}_output_t out;\n    char tok[64];\n    unsigned i;\n    {prefix}_init(&st);\n    for (;;) {{\n"
+        "#include <stdio.h>\n#include <stdlib.h>\n#include \"{prefix}.h\"\nint main(int argc, char **argv) {{\n    {prefix}_state_t st;\n    {prefix}_input_t in;\n    {prefix}_output_t out;\n    char tok[64];\n    unsigned i;\n    int settle = argc > 1;\n    (void)argv;\n    {prefix}_init(&st);\n    for (;;) {{\n"
     );
     for f in &fields {
         s.push_str(&format!(
@@ -193,7 +193,7 @@ fn c_harness(bank: &FilterBank, prefix: &str) -> String {
         ));
     }
     s.push_str(&format!(
-        "        {prefix}_step(&st, &in, &out);\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%.17g \", (double)out.r[i]); }}\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%.17g \", (double)out.theta[i]); }}\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%d \", out.fired[i]); }}\n        printf(\"%d %d\\n\", out.fault, out.status);\n    }}\n}}\n"
+        "        if (settle) {{ {prefix}_settle(&st, &in); settle = 0; }}\n        {prefix}_step(&st, &in, &out);\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%.17g \", (double)out.r[i]); }}\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%.17g \", (double)out.theta[i]); }}\n        for (i = 0u; i < {p}_N_RESIDUALS; ++i) {{ printf(\"%d \", out.fired[i]); }}\n        printf(\"%d %d\\n\", out.fault, out.status);\n    }}\n}}\n"
     ));
     s
 }
@@ -202,14 +202,14 @@ fn rust_harness(bank: &FilterBank, module: &str) -> String {
     let names: Vec<String> = bank.inputs().iter().map(|i| i.name.clone()).collect();
     let fields = field_names(&names, Lang::Rust, module);
     let mut s = format!(
-        "mod {module};\nuse std::io::Read;\nfn main() {{\n    let mut text = String::new();\n    std::io::stdin().read_to_string(&mut text).unwrap();\n    let v: Vec<f64> = text.split_whitespace().map(|t| t.parse::<f64>().unwrap()).collect();\n    let mut st = {module}::init();\n    for w in v.chunks({}) {{\n        let input = {module}::Input {{\n",
+        "mod {module};\nuse std::io::Read;\nfn main() {{\n    let mut text = String::new();\n    std::io::stdin().read_to_string(&mut text).unwrap();\n    let v: Vec<f64> = text.split_whitespace().map(|t| t.parse::<f64>().unwrap()).collect();\n    let mut st = {module}::init();\n    let mut settle = std::env::args().count() > 1;\n    for w in v.chunks({}) {{\n        let input = {module}::Input {{\n",
         fields.len()
     );
     for (k, f) in fields.iter().enumerate() {
         s.push_str(&format!("            {f}: w[{k}] as {module}::Real,\n"));
     }
     s.push_str(&format!(
-        "        }};\n        let o = {module}::step(&mut st, &input);\n        let mut line = String::new();\n        for x in o.r.iter() {{ line.push_str(&format!(\"{{:e}} \", *x as f64)); }}\n        for x in o.theta.iter() {{ line.push_str(&format!(\"{{:e}} \", *x as f64)); }}\n        for x in o.fired.iter() {{ line.push_str(if *x {{ \"1 \" }} else {{ \"0 \" }}); }}\n        println!(\"{{}}{{}} {{}}\", line, o.fault, o.status);\n    }}\n}}\n"
+        "        }};\n        if settle {{ {module}::settle(&mut st, &input); settle = false; }}\n        let o = {module}::step(&mut st, &input);\n        let mut line = String::new();\n        for x in o.r.iter() {{ line.push_str(&format!(\"{{:e}} \", *x as f64)); }}\n        for x in o.theta.iter() {{ line.push_str(&format!(\"{{:e}} \", *x as f64)); }}\n        for x in o.fired.iter() {{ line.push_str(if *x {{ \"1 \" }} else {{ \"0 \" }}); }}\n        println!(\"{{}}{{}} {{}}\", line, o.fault, o.status);\n    }}\n}}\n"
     ));
     s
 }
@@ -398,6 +398,117 @@ fn check_bank(name: &str, bank: &FilterBank) {
         &want,
         FLOAT_AGREEMENT,
         false,
+    );
+}
+
+/// The harness run with the argument `settle`: the bank started settled on
+/// the first sample (`<prefix>_settle`, `settle`).
+fn run_settled(exe: &Path, input: &str) -> String {
+    let mut child = Command::new(exe)
+        .arg("settle")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// One start everywhere: on a steady log away from the operating point,
+/// the generated C and Rust started with `settle` on the first sample give
+/// the residuals and decisions of the runtime started settled (as
+/// `simulate`, `replay` and `validate` start a bank), to rounding; started
+/// at rest (`init`), the C bank shows the start-up transient the runtime
+/// never sees.
+#[test]
+fn settled_start_matches_the_runtime() {
+    let src = std::fs::read_to_string(root().join("models/ema.ema")).unwrap();
+    let bank = bank_of(&src, "PaperDiscrete");
+    let steady: Vec<f64> = bank
+        .inputs()
+        .iter()
+        .enumerate()
+        .map(|(j, i)| {
+            i.offset + 0.05 * (1.0 + i.offset.abs()) * if j % 2 == 0 { 1.0 } else { -0.7 }
+        })
+        .collect();
+    let tr: Vec<Vec<f64>> = vec![steady.clone(); 60];
+    let mut mon = Monitor::new(&bank).unwrap();
+    assert!(mon.settle(&steady), "the EMA bank has a steady state");
+    let want: Vec<StepOutput> = tr.iter().map(|w| mon.step(w)).collect();
+    let nres = bank.residuals().len();
+    let dir = scratch("settle");
+    let exe = build_c(&dir, &bank, "gcc", "settle_c", &[]);
+    let at_rest = parse_output(&run_with_input(&exe, &trace_text(&tr), &[]), nres);
+    // The scale: the transient of a bank started at rest.
+    let scale = at_rest
+        .iter()
+        .flat_map(|p| p.r.iter().map(|x| x.abs()))
+        .chain(
+            want.iter()
+                .flat_map(|o| o.residuals.iter().map(|x| x.abs())),
+        )
+        .fold(0.0, f64::max);
+    assert!(scale > 0.0);
+    let agree = |what: &str, got: &[Printed]| {
+        assert_eq!(got.len(), want.len());
+        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+            for i in 0..nres {
+                let e = (g.r[i] - w.residuals[i]).abs();
+                assert!(
+                    e <= 1e-9 * scale,
+                    "{what}: residual {i} at step {k}: {} vs the runtime's {} (scale {scale:e})",
+                    g.r[i],
+                    w.residuals[i]
+                );
+            }
+            assert_eq!(g.fired, w.fired, "{what}: fired at step {k}");
+            assert_eq!(g.fault, w.decision.code(), "{what}: decision at step {k}");
+        }
+    };
+    agree(
+        "C settled",
+        &parse_output(&run_settled(&exe, &trace_text(&tr)), nres),
+    );
+    // Started at rest, the first sample differs by C·K·v.
+    let first = (0..nres)
+        .map(|i| (at_rest[0].r[i] - want[0].residuals[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        first > 1e-3 * scale,
+        "a bank started at rest has a start-up transient ({first:e} of {scale:e})"
+    );
+    // The Rust module.
+    let module = write_files(&dir, &bank, Target::Rust, false);
+    std::fs::write(dir.join("main.rs"), rust_harness(&bank, &module)).unwrap();
+    let rexe = dir.join("settle_rs");
+    let out = Command::new("rustc")
+        .args(["--edition", "2021", "-O", "-D", "warnings", "-o"])
+        .arg(&rexe)
+        .arg(dir.join("main.rs"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    agree(
+        "Rust settled",
+        &parse_output(&run_settled(&rexe, &trace_text(&tr)), nres),
     );
 }
 

@@ -236,6 +236,10 @@ struct Ctx {
     c_rows: Vec<String>,
     d_rows: Vec<String>,
     step_lines: Vec<String>,
+    /// The settled start ([`settle_lines`]) and its gains `K_i = (I − A_i)⁻¹ B_i`,
+    /// laid out as `B`.
+    settle_lines: Vec<String>,
+    k_rows: Vec<String>,
     /// Why the bank has no single-precision build (C: an `#error` in it).
     float_range: Option<String>,
     /// Which coefficient tables the step reads (C: an unread static table is a warning).
@@ -248,6 +252,7 @@ struct Uses {
     b: bool,
     c: bool,
     d: bool,
+    k: bool,
 }
 
 /// One table row per matrix row: literals joined by `, `, a trailing comma
@@ -367,6 +372,97 @@ fn step_lines(bank: &FilterBank, target: Target, upper: &str) -> Vec<String> {
     lines
 }
 
+/// The steady state of each filter for a constant input:
+/// `x = A x + B v` has the solution `x = K v`, `K = (I − A)⁻¹ B` (by
+/// Gaussian elimination with complete pivoting, once, here); `None` for a
+/// filter with a pole at 1 (no unique fixed point: it starts at rest, as
+/// the runtime's `Monitor::settle` leaves it).
+fn settle_gains(bank: &FilterBank) -> Vec<Option<Vec<Vec<f64>>>> {
+    let m = bank.inputs().len();
+    bank.residuals()
+        .iter()
+        .map(|r| {
+            let f = &r.filter;
+            let n = f.order();
+            let ima: Vec<Vec<f64>> = (0..n)
+                .map(|l| {
+                    (0..n)
+                        .map(|j| f64::from(u8::from(l == j)) - f.a[l][j])
+                        .collect()
+                })
+                .collect();
+            let mut k = vec![vec![0.0; m]; n];
+            for c in 0..m {
+                let col: Vec<f64> = (0..n).map(|l| f.b[l][c]).collect();
+                let x = crate::numerics::linalg::solve_small(ima.clone(), col)?;
+                if x.iter().any(|v| !v.is_finite()) {
+                    return None;
+                }
+                for l in 0..n {
+                    k[l][c] = x[l];
+                }
+            }
+            Some(k)
+        })
+        .collect()
+}
+
+/// The settled start of every residual: `x ← K v` over the nonzero gains,
+/// each read from the `K` table by a constant index; a filter with a pole
+/// at 1 stays at rest and clears `settled`.
+fn settle_lines(
+    bank: &FilterBank,
+    gains: &[Option<Vec<Vec<f64>>>],
+    target: Target,
+    upper: &str,
+) -> Vec<String> {
+    let m = bank.inputs().len();
+    let (tk, zero, clear) = match target {
+        Target::C => (
+            format!("{upper}_K"),
+            format!("{upper}_C(0.0)"),
+            "settled = 0;",
+        ),
+        Target::Rust => ("K".into(), "0.0".into(), "settled = false;"),
+    };
+    let real = format!("{}_real_t", upper.to_ascii_lowercase());
+    let mut lines = Vec::new();
+    let (mut xo, mut ko) = (0, 0);
+    for (r, g) in bank.residuals().iter().zip(gains) {
+        let n = r.filter.order();
+        if n > 0 {
+            let name = names::comment(&r.name);
+            match g {
+                None => {
+                    lines.push(match target {
+                        Target::C => format!("/* {name}: a pole at 1, no steady state: at rest */"),
+                        Target::Rust => format!("// {name}: a pole at 1, no steady state: at rest"),
+                    });
+                    lines.push(clear.to_string());
+                }
+                Some(k) => {
+                    lines.push("{".into());
+                    lines.push(match target {
+                        Target::C => format!("    {real} *x = &s->x[{xo}];"),
+                        Target::Rust => format!("    let x = &mut s.x[{xo}..{}];", xo + n),
+                    });
+                    for (l, row) in k.iter().enumerate() {
+                        let t: Vec<String> = (0..m)
+                            .filter(|&c| row[c] != 0.0)
+                            .map(|c| format!("{tk}[{}] * v[{c}]", ko + l * m + c))
+                            .collect();
+                        lines.extend(sum_statement(&format!("x[{l}]"), &t, &zero, "    "));
+                    }
+                    lines.push("}".into());
+                }
+            }
+        }
+        xo += n;
+        ko += n * m;
+    }
+    lines
+}
+
 /// The template context of a bank: one literal of every field the C and
 /// Rust templates read. (Long, about 170 lines: the literal is the
 /// contract with the templates, kept in one place.)
@@ -454,6 +550,17 @@ fn context(
     }
     let total = x_off;
     let lines = step_lines(bank, target, &upper);
+    let gains = settle_gains(bank);
+    let k_rows: Vec<Vec<f64>> = bank
+        .residuals()
+        .iter()
+        .zip(&gains)
+        .flat_map(|(r, g)| match g {
+            Some(k) => k.clone(),
+            None => vec![vec![0.0; m]; r.filter.order()],
+        })
+        .collect();
+    let settle = settle_lines(bank, &gains, target, &upper);
     let sig_line_fix = |mut v: Vec<ResidualCtx>| {
         // Rust: every element already carries its comma.
         for r in &mut v {
@@ -515,6 +622,7 @@ fn context(
         b_rows: table(b_rows, &lit),
         c_rows: table(c_rows, &lit),
         d_rows: table(d_rows, &lit),
+        k_rows: table(k_rows, &lit),
         uses: {
             let (a, b, c, d) = match target {
                 Target::C => (
@@ -526,13 +634,19 @@ fn context(
                 Target::Rust => (" A[".into(), " B[".into(), " C[".into(), " D[".into()),
             };
             let used = |t: &str| lines.iter().any(|l| l.contains(t));
+            let k = match target {
+                Target::C => format!(" {upper}_K["),
+                Target::Rust => " K[".into(),
+            };
             Uses {
                 a: used(&a),
                 b: used(&b),
                 c: used(&c),
                 d: used(&d),
+                k: settle.iter().any(|l| l.contains(&k)),
             }
         },
+        settle_lines: settle,
         step_lines: lines.clone(),
         float_range: float_range_problem(bank).map(|m| names::comment(&m).replace('"', "'")),
     })
