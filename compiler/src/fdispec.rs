@@ -1504,6 +1504,15 @@ fn weight(
 /// A statement the specification does not know, with a did-you-mean.
 fn unknown_statement(w: &Ident) -> Diagnostic {
     let words = fdic_grammar::parser::FDI_STATEMENT_KEYWORDS;
+    if let Some(form) = statement_form(&w.name) {
+        return Diagnostic::error(
+            Code::Syntax,
+            w.span,
+            format!("this `{}` statement does not parse", w.name),
+        )
+        .label("the statement starting here")
+        .hint(format!("its form: {form}"));
+    }
     Diagnostic::error(
         Code::UnknownKeyword,
         w.span,
@@ -1514,6 +1523,41 @@ fn unknown_statement(w: &Ident) -> Diagnostic {
         words.iter().copied(),
         Some(format!("statements: {}", words.join(", "))),
     )
+}
+
+/// The written form of an FDI statement, for a statement with a known
+/// keyword that does not parse (`signature check;`): the keyword is right,
+/// its form is not.
+fn statement_form(keyword: &str) -> Option<&'static str> {
+    Some(match keyword {
+        "at" => "`at POINT;`",
+        "measured" | "known" | "disturbances" | "faults" | "noise" => {
+            "a list of signal names: `measured y1, y2;`, `known u1;`, `disturbances d1, d2;`, `faults f1, f2;`, `noise w1;`"
+        }
+        "signature" => {
+            "`signature identity;`, `signature achievable;` or `signature [1, 0; 0, 1];` (one column per fault); `signature check achievable;` decides feasibility only"
+        }
+        "detection" => "`detection weak;` or `detection strong at 0, 1 [Hz];`",
+        "poles" => "`poles -1, -2+3i, -2-3i;`",
+        "stability_degree" => "`stability_degree -2;`",
+        "stability_margin" => "`stability_margin -0.5;`",
+        "reduce" => "`reduce balanced order 3;` or `reduce balanced tol 1e-6;`",
+        "tolerance" => "`tolerance rtol = 1e-10, fd_tol = 1e-5;` (names: rtol, atol, atol_e, fd_tol, fd_gain_tol, rank)",
+        "sample_time" => "`sample_time 1 [ms];`",
+        "discretize" => "`discretize zoh;` or `discretize tustin prewarp 10 [Hz];`",
+        "design" => "`design discrete;`",
+        "threshold" => "`threshold 0.5;` or one per residual, `threshold 0.5, 1, 2;`",
+        "persistence" => "`persistence 3;`",
+        "latch" => "`latch;`",
+        "hysteresis" => "`hysteresis 0.8;`",
+        "evaluation" => "`evaluation alpha = 1, beta = 0, gamma = 0.9;`",
+        "tune" => "`tune over SET, frequencies = 100, from = 0.1 [rad/s], to = 1 [kHz], extra_order = 1;`",
+        "weight" => "`weight INPUT = 40 [V];`",
+        "approximate" => "`approximate;` or `approximate optimal, nonstandard = regularize;`",
+        "match" => "`match [1, 0; 0, 1];` or `match BLOCK;`",
+        "combine" => "`combine [1, 0, -1];` (one row per residual)",
+        _ => return None,
+    })
 }
 
 /// The synthesis model for the problem from the linearized model: outputs
@@ -1662,4 +1706,52 @@ pub fn synthesis_model(
     };
     let sel = crate::fdi::select_inputs(lin, &all, groups);
     Ok(crate::fdi::select_outputs(&sel, &outs))
+}
+
+#[cfg(test)]
+mod statement_form_tests {
+    use super::*;
+
+    /// Every FDI statement keyword has a written form, and every example
+    /// of it (between backticks) parses as that statement, not as an
+    /// unknown one.
+    #[test]
+    fn every_statement_form_parses() {
+        for &k in fdic_grammar::parser::FDI_STATEMENT_KEYWORDS {
+            let form = statement_form(k).unwrap_or_else(|| panic!("no form for `{k}`"));
+            let examples: Vec<&str> = form.split('`').skip(1).step_by(2).collect();
+            assert!(!examples.is_empty(), "{k}");
+            for ex in examples {
+                let src = format!("fdi S for M {{\n    {ex}\n}}\n");
+                let file = fdic_grammar::parse(&src)
+                    .unwrap_or_else(|d| panic!("`{ex}` does not parse: {}", d.message));
+                let spec = file.spec("S").expect("the spec");
+                assert!(
+                    !spec
+                        .items
+                        .iter()
+                        .any(|i| matches!(i.kind, FdiItemKind::Unknown(_))),
+                    "`{ex}` parses as an unknown statement"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_malformed_known_statement_says_its_form() {
+        let src = "model M {\n    state x;\n    der(x) = -x;\n}\nfdi S for M {\n    signature check;\n}\n";
+        let file = fdic_grammar::parse(src).unwrap();
+        let ds = lower_spec(&file, "S").unwrap_err();
+        let d = ds.iter().find(|d| d.code == Code::Syntax).expect("E0001");
+        assert!(
+            d.message.contains("`signature` statement does not parse"),
+            "{}",
+            d.message
+        );
+        assert!(d
+            .hint
+            .as_deref()
+            .unwrap_or("")
+            .contains("signature check achievable;"));
+    }
 }
