@@ -394,3 +394,38 @@ fdi S for P {
         assert!(err.contains(needle), "{bad}: {err}");
     }
 }
+
+/// A statement whose keyword is right but whose form is not is a syntax
+/// error of that statement (E0001, with its form for an FDI statement), not
+/// "not a statement of …" (E0002).
+#[test]
+fn malformed_known_statements_say_so() {
+    let dir = std::env::temp_dir().join(format!("fdic-malformed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = "model M {\n    parameter k = 1;\n    input u : control;\n    input f : fault;\n    state x;\n    output y = x;\n    der(x) = -k*x + u + f;\n}\n";
+    for (extra, code, says) in [
+        (
+            "fdi S for M {\n    signature check;\n}\n",
+            "E0001",
+            "`signature check achievable;`",
+        ),
+        (
+            "modelset E for M {\n    samples;\n}\n",
+            "E0001",
+            "this `samples` statement does not parse",
+        ),
+        (
+            "fdi S for M {\n    thresold = 3;\n}\n",
+            "E0002",
+            "not a statement of an FDI specification",
+        ),
+    ] {
+        let path = dir.join("m.ema");
+        std::fs::write(&path, format!("{model}{extra}")).unwrap();
+        let (code_out, _, err) = common::run(&["check", path.to_str().unwrap()]);
+        assert_ne!(code_out, 0, "{extra}");
+        assert!(err.contains(code), "{extra}: {err}");
+        assert!(err.contains(says), "{extra}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -481,6 +481,20 @@ pub fn unknown_statement(
     listed: &str,
     words: &[&str],
 ) -> Diagnostic {
+    // A statement whose keyword is right but whose form is not
+    // (`duration;`): a syntax error of that statement, not an unknown one.
+    if words.contains(&w.name.as_str()) {
+        return Diagnostic::error(
+            Code::Syntax,
+            w.span,
+            format!("this `{}` statement does not parse", w.name),
+        )
+        .label("the statement starting here")
+        .hint(format!(
+            "`{}` is one of the {listed}; its form is in docs/language.md (Scenarios, Model sets and robust tuning)",
+            w.name
+        ));
+    }
     Diagnostic::error(
         Code::UnknownKeyword,
         w.span,
