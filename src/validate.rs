@@ -270,18 +270,23 @@ fn monitored_scenarios(
     for n in &names {
         match prepare(session, id, n, err) {
             Ok(mut p) if p.plan.monitor.as_deref() == Some(spec) => {
+                let written = p.plan.duration;
                 if let Some(d) = duration {
                     if let Err(e) = p.set_duration(d) {
                         let _ = writeln!(err, "error: `--duration {d}`: {e}");
                         return Err(USAGE);
                     }
                 }
-                prepared.push(p)
+                prepared.push((p, written))
             }
             Ok(_) => {}
             Err(c) => return Err(c),
         }
     }
+    for w in coverage_warnings(&prepared) {
+        let _ = writeln!(err, "warning: {w}");
+    }
+    let prepared: Vec<crate::prepared::Prepared> = prepared.into_iter().map(|(p, _)| p).collect();
     if !prepared.iter().any(|p| p.plan.faults.is_empty()) {
         let _ = writeln!(
             err,
@@ -290,6 +295,65 @@ fn monitored_scenarios(
         return Err(MODEL_ERROR);
     }
     Ok(prepared)
+}
+
+/// Where the thresholds (learned on the fault-free runs) do not cover a
+/// scenario they judge: a fault scenario whose known inputs no fault-free
+/// scenario runs (the thresholds never saw its manoeuvre), or that lasts
+/// longer than every fault-free run of its inputs; and a fault-free
+/// scenario `--duration` shortens (the thresholds cover only its first
+/// part). `prepared`: each scenario with its written duration.
+fn coverage_warnings(prepared: &[(crate::prepared::Prepared, f64)]) -> Vec<String> {
+    use fdic_compiler::pipeline::fmt_num;
+    let profile = |p: &crate::prepared::Prepared| {
+        let mut v: Vec<(String, String)> = p
+            .plan
+            .inputs
+            .iter()
+            .map(|(n, _, f)| (n.clone(), format!("{f:?}")))
+            .collect();
+        v.sort();
+        v
+    };
+    let free: Vec<&(crate::prepared::Prepared, f64)> = prepared
+        .iter()
+        .filter(|(p, _)| p.plan.faults.is_empty())
+        .collect();
+    let mut out = Vec::new();
+    for (q, written) in &free {
+        if q.plan.duration < *written {
+            out.push(format!(
+                "`--duration {}` runs the first {} s of the fault-free scenario `{}` ({} s written): the thresholds cover only that part of its manoeuvre",
+                fmt_num(q.plan.duration),
+                fmt_num(q.plan.duration),
+                q.plan.name,
+                fmt_num(*written)
+            ));
+        }
+    }
+    for (p, _) in prepared.iter().filter(|(p, _)| !p.plan.faults.is_empty()) {
+        let mine = profile(p);
+        let longest = free
+            .iter()
+            .filter(|(q, _)| profile(q) == mine)
+            .map(|(q, _)| q.plan.duration)
+            .fold(None, |a: Option<f64>, d| Some(a.map_or(d, |a| a.max(d))));
+        match longest {
+            None => out.push(format!(
+                "no fault-free scenario runs the known inputs of `{}`: the thresholds were learned on other manoeuvres (a false alarm or a miss in it may be theirs); a fault-free scenario with its inputs covers it",
+                p.plan.name
+            )),
+            Some(d) if d < p.plan.duration => out.push(format!(
+                "`{}` lasts {} s, the fault-free runs of its inputs {} s: the thresholds do not cover its last {} s",
+                p.plan.name,
+                fmt_num(p.plan.duration),
+                fmt_num(d),
+                fmt_num(p.plan.duration - d)
+            )),
+            Some(_) => {}
+        }
+    }
+    out
 }
 
 /// The campaign's size within [`MAX_RUNS`] per scenario and its traces

@@ -474,3 +474,40 @@ fn limits_and_codes_are_named_in_messages() {
     assert_ne!(code, 0);
     assert!(err.contains("bank file"), "{err}");
 }
+
+/// Thresholds judged where they were not learned are said to be so: a
+/// fault scenario longer than every fault-free run of its inputs, one with
+/// inputs no fault-free scenario runs, and a fault-free scenario that
+/// `--duration` shortens each get a warning naming the scenario and the
+/// figures.
+#[test]
+fn thresholds_that_do_not_cover_a_scenario_are_warned_about() {
+    let dir = scratch("coverage");
+    let file = dir.join("tank.ema");
+    let extra = "scenario Longer for Tank \"the bias, longer than the fault-free run\" {\n    extends Quiet;\n    duration 3 [s];\n    fault f_h = bias(50 [mm]) at 1 [s];\n}\nscenario Other for Tank \"another flow\" {\n    extends Quiet;\n    input q = 0.15 [m/s];\n    fault f_h = bias(50 [mm]) at 1 [s];\n}\n";
+    std::fs::write(&file, format!("{TANK}{extra}")).unwrap();
+    let (_, _, err) = run(&["validate", s(&file), "--spec", "Bank", "--runs", "2"]);
+    assert!(
+        err.contains("warning: `Longer` lasts 3 s, the fault-free runs of its inputs 2 s: the thresholds do not cover its last 1 s"),
+        "{err}"
+    );
+    assert!(
+        err.contains("warning: no fault-free scenario runs the known inputs of `Other`"),
+        "{err}"
+    );
+    assert!(!err.contains("`Level`"), "Level is covered by Quiet: {err}");
+    let (_, _, err) = run(&[
+        "validate",
+        s(&file),
+        "--spec",
+        "Bank",
+        "--runs",
+        "2",
+        "--duration",
+        "1.5",
+    ]);
+    assert!(
+        err.contains("`--duration 1.5` runs the first 1.5 s of the fault-free scenario `Quiet` (2 s written)"),
+        "{err}"
+    );
+}
