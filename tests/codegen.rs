@@ -231,6 +231,12 @@ fn write_files(dir: &Path, bank: &FilterBank, target: Target, float: bool) -> St
 }
 
 fn run_with_input(exe: &Path, input: &str, wrapper: &[&str]) -> String {
+    run_with_args(exe, input, wrapper, &[])
+}
+
+/// [`run_with_input`] with arguments for the harness (`settle`: start the
+/// bank settled on the first sample).
+fn run_with_args(exe: &Path, input: &str, wrapper: &[&str], args: &[&str]) -> String {
     let mut cmd = if wrapper.is_empty() {
         Command::new(exe)
     } else {
@@ -239,6 +245,7 @@ fn run_with_input(exe: &Path, input: &str, wrapper: &[&str]) -> String {
         c
     };
     let mut child = cmd
+        .args(args)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -401,32 +408,6 @@ fn check_bank(name: &str, bank: &FilterBank) {
     );
 }
 
-/// The harness run with the argument `settle`: the bank started settled on
-/// the first sample (`<prefix>_settle`, `settle`).
-fn run_settled(exe: &Path, input: &str) -> String {
-    let mut child = Command::new(exe)
-        .arg("settle")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    use std::io::Write;
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
 /// One start everywhere: on a steady log away from the operating point,
 /// the generated C and Rust started with `settle` on the first sample give
 /// the residuals and decisions of the runtime started settled (as
@@ -481,7 +462,10 @@ fn settled_start_matches_the_runtime() {
     };
     agree(
         "C settled",
-        &parse_output(&run_settled(&exe, &trace_text(&tr)), nres),
+        &parse_output(
+            &run_with_args(&exe, &trace_text(&tr), &[], &["settle"]),
+            nres,
+        ),
     );
     // Started at rest, the first sample differs by C·K·v.
     let first = (0..nres)
@@ -508,7 +492,10 @@ fn settled_start_matches_the_runtime() {
     );
     agree(
         "Rust settled",
-        &parse_output(&run_settled(&rexe, &trace_text(&tr)), nres),
+        &parse_output(
+            &run_with_args(&rexe, &trace_text(&tr), &[], &["settle"]),
+            nres,
+        ),
     );
 }
 

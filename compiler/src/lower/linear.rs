@@ -842,18 +842,7 @@ impl<'a> Lowerer<'a> {
                     )
                 }),
                 _ => {
-                    let mut dg = Diagnostic::error(
-                        Code::UnknownFaultKind,
-                        kind.span,
-                        format!("unknown fault kind `{}`", kind.name),
-                    )
-                    .label("not a fault kind");
-                    dg = dg.suggest(
-                        &kind.name,
-                        ["sensor", "actuator"],
-                        Some("fault kinds are `sensor(output)` and `actuator(input)`".into()),
-                    );
-                    self.err(dg);
+                    self.err(unknown_fault_kind(kind));
                     continue;
                 }
             };

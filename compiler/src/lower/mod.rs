@@ -412,6 +412,21 @@ pub fn lower_with_parameters(
 
 /// The unit as the user writes it (`rad/s`, `N*m/rad`, `kg*m^2`), not
 /// normalized to negative exponents.
+/// A fault kind that is neither `sensor` nor `actuator`.
+fn unknown_fault_kind(kind: &Ident) -> Diagnostic {
+    Diagnostic::error(
+        Code::UnknownFaultKind,
+        kind.span,
+        format!("unknown fault kind `{}`", kind.name),
+    )
+    .label("not a fault kind")
+    .suggest(
+        &kind.name,
+        ["sensor", "actuator"],
+        Some("fault kinds are `sensor(output)` and `actuator(input)`".into()),
+    )
+}
+
 fn unit_text(u: &UnitExpr) -> String {
     u.text()
 }
@@ -1358,20 +1373,7 @@ impl<'a> Lowerer<'a> {
                         ),
                 );
             }
-            _ => {
-                let mut d = Diagnostic::error(
-                    Code::UnknownFaultKind,
-                    kind.span,
-                    format!("unknown fault kind `{}`", kind.name),
-                )
-                .label("not a fault kind");
-                d = d.suggest(
-                    &kind.name,
-                    ["sensor", "actuator"],
-                    Some("fault kinds are `sensor(output)` and `actuator(input)`".into()),
-                );
-                self.err(d);
-            }
+            _ => self.err(unknown_fault_kind(kind)),
         }
     }
 
