@@ -84,18 +84,21 @@ impl Front {
         answer(&o).cloned().map_err(|e| self.render(&e, err))
     }
 
-    /// A model of the file lowered (the session's; its warnings are the
-    /// caller's to report). `Err` carries the exit code (diagnostics written).
+    /// A model of the session's parsed file lowered, owned by the caller
+    /// (who linearizes it, which grows its arena): computed here rather
+    /// than cloned from the session's memo, which would hold a second copy
+    /// (on a 200-state `linear` block, 16 MiB and 10% of `fdic inspect`).
+    /// Its warnings are the caller's to report; `Err` carries the exit code
+    /// (diagnostics written).
     pub(crate) fn lowered(
         &self,
         model: &str,
         err: &mut dyn Write,
     ) -> Result<fdic_compiler::model::FlatModel, i32> {
-        let m = self
-            .session
-            .lowered(self.id, model)
-            .map_err(|e| self.render(&e, err))?;
-        answer(&m).cloned().map_err(|e| self.render(&e, err))
+        fdic_compiler::lower(self.file(), model).map_err(|ds| {
+            report(&self.path, &self.src, &ds, err);
+            MODEL_ERROR
+        })
     }
 
     /// A specification's verified bank (the session's, computed once per
