@@ -121,7 +121,7 @@ pub(crate) fn bank_in(
     err: &mut dyn Write,
 ) -> Result<FilterBank, i32> {
     let path = s.name(id).unwrap_or_default();
-    let src = s.text(id).map(|t| t.to_string()).unwrap_or_default();
+    let src: std::sync::Arc<str> = s.text(id).unwrap_or_else(|_| "".into());
     let parsed = s.file(id).map_err(|e| render(&path, &src, &e, err))?;
     let file = answer(&parsed).map_err(|e| render(&path, &src, &e, err))?;
     require_spec(file, name, &path, err)?;

@@ -33,7 +33,7 @@ pub fn prepare(
     err: &mut dyn Write,
 ) -> Result<Prepared, i32> {
     let path = s.name(id).unwrap_or_default();
-    let src = s.text(id).map(|t| t.to_string()).unwrap_or_default();
+    let src: std::sync::Arc<str> = s.text(id).unwrap_or_else(|_| "".into());
     let planned = s
         .scenario(id, scenario)
         .map_err(|e| crate::front::render(&path, &src, &e, err))?;
