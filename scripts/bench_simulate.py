@@ -2,7 +2,7 @@
 """Side-by-side timing of the nonlinear EMA benchmark with the bank in the loop.
 
 Three runs of the same model (`EmaBenchmark`, scenario `Manoeuvre` of
-models/ema.ema), the same fixed step (RK4, 20 us) and the same bank
+models/ema.ema, its integrator set to RK4 at 20 us), the same fixed step and the same bank
 (`PaperFast`, 10 kHz):
 
   fdic         `fdic simulate models/ema.ema --scenario Manoeuvre`
@@ -19,7 +19,14 @@ and equations, summed in another order: the stick-slip at rest amplifies
 rounding), and it warns when scipy's (another integrator) differ by more
 than 1e-3.
 
-Usage: python3 scripts/bench_simulate.py [--duration S] [--runs N] [--scipy-duration S]
+With --adaptive it compares the error-controlled integrators instead:
+fdic's default (Radau IIA 5, events located) at rtol 1e-6 and 1e-9
+against scipy's LSODA and Radau at the same tolerances, each one's error
+measured on the actuator position and the motor current at the bank's
+samples against a tight reference (fdic's Radau at rtol 1e-11, max step
+0.1 ms, which agrees with RK4 at a stable 1 us step to 1e-8 relative).
+
+Usage: python3 scripts/bench_simulate.py [--duration S] [--runs N] [--scipy-duration S] [--adaptive]
 Needs scipy (pip install scipy) for the scipy column; prints medians.
 """
 import argparse
@@ -183,20 +190,97 @@ def scipy_run(duration, bank):
     return time.perf_counter() - t0, peaks
 
 
+def fdic_variant(tmp, line):
+    """models/ema.ema with the Manoeuvre's integrator replaced by `line`."""
+    with open(os.path.join(ROOT, "models", "ema.ema")) as f:
+        src = f.read()
+    head = "scenario Manoeuvre for EmaBenchmark"
+    k = src.index(head)
+    j = src.index("    integrator ", k)
+    e = src.index("\n", j)
+    path = os.path.join(tmp, f"ema_{abs(hash(line))}.ema")
+    with open(path, "w") as f:
+        f.write(src[:j] + "    " + line + src[e:])
+    return path
+
+
+def fdic_samples(fdic, path, d, tmp):
+    """(time of the run, {t: (x_a, i_m)}) of one `fdic simulate` with its CSV."""
+    csv_path = os.path.join(tmp, "run.csv")
+    wall, _ = run([fdic, "simulate", path, "--scenario", "Manoeuvre", "--duration", d, "--csv", csv_path])
+    with open(csv_path) as f:
+        head = f.readline().strip().split(",")
+        ix = head.index(next(h for h in head if h.startswith("clean.y_x")))
+        ii = head.index(next(h for h in head if h.startswith("clean.y_I")))
+        rows = [line.split(",") for line in f]
+    return wall, [(float(r[0]), float(r[ix]), float(r[ii])) for r in rows]
+
+
+def error_against(ref, got):
+    """The largest error in position and current, relative to their peaks."""
+    px = max(abs(r[1]) for r in ref)
+    pi = max(abs(r[2]) for r in ref)
+    ex = max(abs(a[1] - b[1]) for a, b in zip(ref, got)) / px
+    ei = max(abs(a[2] - b[2]) for a, b in zip(ref, got)) / pi
+    return max(ex, ei)
+
+
+def adaptive(args):
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    run(["cargo", "build", "--release", "--quiet", "--bin", "fdic"])
+    fdic = os.path.join(ROOT, "target", "release", "fdic")
+    d = str(args.duration)
+    print(f"EMA benchmark, {d} s simulated, bank PaperFast at 10 kHz in the loop; errors against fdic radau rtol 1e-11")
+    with tempfile.TemporaryDirectory() as tmp:
+        ref_path = fdic_variant(tmp, "integrator radau, rtol = 1e-11, atol = 1e-14, max_step = 0.1 [ms];")
+        _, ref = fdic_samples(fdic, ref_path, d, tmp)
+        ts = ref[1][0] - ref[0][0]
+        for rtol, atol in [(1e-6, 1e-9), (1e-9, 1e-12)]:
+            path = fdic_variant(tmp, f"integrator radau, rtol = {rtol}, atol = {atol};")
+            walls = []
+            for _ in range(args.runs):
+                w, got = fdic_samples(fdic, path, d, tmp)
+                walls.append(w)
+            mf = statistics.median(walls)
+            ef = error_against(ref, got)
+            print(f"  rtol {rtol:g}: fdic radau     {mf:8.3f} s (median of {args.runs}, whole process)  error {ef:.2e}")
+            sd = args.scipy_duration or args.duration
+            t_eval = np.arange(0, round(sd / ts) + 1) * ts
+            for method in ["LSODA", "Radau"]:
+                t0 = time.perf_counter()
+                sol = solve_ivp(rhs, (0, sd), [0.0] * 15, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+                wall = (time.perf_counter() - t0) * args.duration / sd
+                if not sol.success:
+                    print(f"    scipy {method}: {sol.message}")
+                    continue
+                got = [(t, sol.y[7, k] / N3, sol.y[2, k]) for k, t in enumerate(sol.t)]
+                es = error_against(ref[: len(got)], got)
+                scaled = "" if sd == args.duration else f" ({sd} s run scaled)"
+                print(f"  rtol {rtol:g}: scipy {method:<8} {wall:8.3f} s{scaled}  error {es:.2e}  ({method} / fdic = {wall / mf:.1f})")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     ap.add_argument("--runs", type=int, default=3, help="runs of fdic and of the hand-written Rust (median)")
     ap.add_argument("--scipy-duration", type=float, default=None,
                     help="simulated seconds for scipy (default: --duration); its time is scaled to --duration")
+    ap.add_argument("--adaptive", action="store_true", help="compare the error-controlled integrators with scipy's LSODA and Radau")
     args = ap.parse_args()
+    if args.adaptive:
+        adaptive(args)
+        return
     run(["cargo", "build", "--release", "--quiet", "--bin", "fdic", "--example", "ema_handwritten"])
     fdic = os.path.join(ROOT, "target", "release", "fdic")
     hand = os.path.join(ROOT, "target", "release", "examples", "ema_handwritten")
     d = str(args.duration)
     tf, th = [], []
+    keep = tempfile.TemporaryDirectory()
+    model = fdic_variant(keep.name, "integrator rk4, step = 20 [us];")
     for _ in range(args.runs):
-        w, out_f = run([fdic, "simulate", "models/ema.ema", "--scenario", "Manoeuvre", "--duration", d, "--no-events"])
+        w, out_f = run([fdic, "simulate", model, "--scenario", "Manoeuvre", "--duration", d, "--no-events"])
         tf.append(w)
         w, out_h = run([hand, d])
         th.append(w)
@@ -204,7 +288,7 @@ def main():
     # outside the timing), against the hand-written peaks.
     with tempfile.TemporaryDirectory() as tmp:
         csv_path = os.path.join(tmp, "run.csv")
-        run([fdic, "simulate", "models/ema.ema", "--scenario", "Manoeuvre", "--duration", d, "--no-events",
+        run([fdic, "simulate", model, "--scenario", "Manoeuvre", "--duration", d, "--no-events",
              "--csv", csv_path])
         with open(csv_path) as f:
             head = f.readline().strip().split(",")

@@ -163,15 +163,13 @@ pub fn figure(run: &Run, title: &str) -> Figure {
 
 /// The text summary of a run.
 pub fn summary(run: &Run, wall: f64) -> String {
+    let st = &run.stats;
     let mut s = format!(
-        "scenario `{}`: {} s simulated in {wall:.2} s ({}; {} steps, {} right-hand sides, {} Jacobians, {} events located)\n",
+        "scenario `{}`: {} s simulated in {wall:.2} s ({}; {})\n",
         run.scenario,
         run.columns[0].values.last().copied().unwrap_or(0.0),
         run.method,
-        run.stats.steps,
-        run.stats.rhs,
-        run.stats.jacobians,
-        run.stats.events
+        st.counts()
     );
     for w in run.stats.warnings() {
         s.push_str(&format!("  warning: {w}\n"));

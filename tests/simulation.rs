@@ -146,13 +146,14 @@ model Switch {
 }
 scenario Rk for Switch { duration 1 [s]; integrator rk4, step = 0.01 [s]; output_step 0.01 [s]; }
 scenario Ros for Switch { duration 1 [s]; integrator rosenbrock, rtol = 1e-9, atol = 1e-12, max_step = 0.05 [s]; output_step 0.01 [s]; }
+scenario Rad for Switch { duration 1 [s]; integrator radau, rtol = 1e-9, atol = 1e-12, max_step = 0.05 [s]; output_step 0.01 [s]; }
 "#;
 
 /// `ẋ = 1` until x = 0.5, then `ẋ = 2`: the switch at t = 0.5 s is
-/// located to 1e-9 s by both integrators and x(1) = 1.5.
+/// located to 1e-9 s by every integrator and x(1) = 1.5.
 #[test]
 fn events_are_located_at_the_switching_time() {
-    for s in ["Rk", "Ros"] {
+    for s in ["Rk", "Ros", "Rad"] {
         let p = prepared_from(SWITCH, s);
         let run = p.run(1).unwrap();
         assert_eq!(run.events.len(), 1, "{s}: {:?}", run.events);
@@ -192,7 +193,7 @@ fn rk4_has_order_four_through_the_simulator() {
 #[test]
 fn rk4_and_rosenbrock_agree_on_the_manoeuvre() {
     let src = std::fs::read_to_string("models/ema.ema").unwrap();
-    let from = "    integrator rk4, step = 20 [us];\n    start trimmed;\n    input x_ref";
+    let from = "    integrator radau;  // Radau IIA 5 at rtol 1e-6 (RK4 at 20 us is unstable on the stick-slip friction)\n    start trimmed;\n    input x_ref";
     let rk4 = src.replace(
         from,
         "    integrator rk4, step = 5 [us];\n    start trimmed;\n    input x_ref",
@@ -221,6 +222,55 @@ fn rk4_and_rosenbrock_agree_on_the_manoeuvre() {
         .zip(xb)
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     assert!(diff <= 2e-6, "position: {diff:e} m");
+}
+
+/// The default integrator (Radau IIA 5 at rtol 1e-6) against RK4 at a
+/// step inside its stability region (2 µs; h·ρ stays below 2.785 where the
+/// stick-slip friction is stiffest) on the first second of the manoeuvre
+/// (trim, the load ramp, turbulence, stick-slip): two independent methods
+/// agree on the residuals to 1e-5 of the fault amplitudes and on the
+/// position to 10 nm, with a tenth of the steps; the fixed-step run reports
+/// no stiffness, RK4 at the scenario's 20 µs does.
+#[test]
+fn radau_agrees_with_a_converged_fixed_step_on_the_manoeuvre() {
+    let src = std::fs::read_to_string("models/ema.ema").unwrap();
+    let from = "    integrator radau;  // Radau IIA 5 at rtol 1e-6 (RK4 at 20 us is unstable on the stick-slip friction)\n    start trimmed;\n    input x_ref";
+    let with = |line: &str| {
+        let s = src.replace(
+            from,
+            &format!("    {line}\n    start trimmed;\n    input x_ref"),
+        );
+        assert!(s != src || line == "integrator radau;");
+        let mut p = prepared_from(&s, "Manoeuvre");
+        p.set_duration(1.0).unwrap();
+        p.run(1).unwrap()
+    };
+    let rk = with("integrator rk4, step = 2 [us];");
+    let rad = with("integrator radau;");
+    let coarse = with("integrator rk4, step = 20 [us];");
+    assert_eq!(rk.stats.stiffness, 0.0, "{:?}", rk.stats);
+    assert!(coarse.stats.stiffness > 2.785, "{:?}", coarse.stats);
+    assert!(coarse.stats.warnings().iter().any(|w| w.contains("stiff")));
+    assert!(
+        rad.stats.warnings().is_empty(),
+        "{:?}",
+        rad.stats.warnings()
+    );
+    assert!(10 * rad.stats.steps < rk.stats.steps, "{:?}", rad.stats);
+    let (ta, tb) = (rk.monitor.as_ref().unwrap(), rad.monitor.as_ref().unwrap());
+    for (i, amplitude) in [25.0, 6.0, 2e-3].into_iter().enumerate() {
+        let diff = ta.r[i]
+            .iter()
+            .zip(&tb.r[i])
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(diff <= 1e-5 * amplitude, "residual {i}: {diff:e}");
+    }
+    let (xa, xb) = (column(&rk, "y_x"), column(&rad, "y_x"));
+    let diff = xa
+        .iter()
+        .zip(xb)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(diff <= 1e-8, "position: {diff:e} m");
 }
 
 const SMALL: &str = r#"

@@ -131,6 +131,27 @@ pub fn table_value(ts: &[f64], vs: &[f64], t: f64) -> f64 {
 pub enum IntegratorSpec {
     Rk4 { step: f64 },
     Rosenbrock { rtol: f64, atol: f64, max_step: f64 },
+    Radau { rtol: f64, atol: f64, max_step: f64 },
+}
+
+impl IntegratorSpec {
+    /// The fixed step, or the largest step of an adaptive method (s).
+    pub fn max_step(&self) -> f64 {
+        match *self {
+            IntegratorSpec::Rk4 { step } => step,
+            IntegratorSpec::Rosenbrock { max_step, .. }
+            | IntegratorSpec::Radau { max_step, .. } => max_step,
+        }
+    }
+
+    /// The method's keyword in `integrator …;`.
+    pub fn keyword(&self) -> &'static str {
+        match self {
+            IntegratorSpec::Rk4 { .. } => "rk4",
+            IntegratorSpec::Rosenbrock { .. } => "rosenbrock",
+            IntegratorSpec::Radau { .. } => "radau",
+        }
+    }
 }
 
 /// The fault signal an injection produces, from its onset on.
@@ -352,6 +373,21 @@ pub struct ScenarioPlan {
 
 /// The default fixed step (20 µs: RK4 resolves modes up to a few kHz).
 pub const DEFAULT_RK4_STEP: f64 = 20e-6;
+/// The adaptive methods' default relative tolerance (per step).
+pub const DEFAULT_RTOL: f64 = 1e-6;
+/// The adaptive methods' default absolute tolerance (state units, SI).
+pub const DEFAULT_ATOL: f64 = 1e-9;
+/// The adaptive methods' default largest step (s): switching functions
+/// are checked at the end of each step.
+pub const DEFAULT_MAX_STEP: f64 = 1e-3;
+
+/// The integrator of a scenario that names none: Radau IIA 5 at the
+/// default tolerances (error-controlled, stiff or not).
+pub const DEFAULT_INTEGRATOR: IntegratorSpec = IntegratorSpec::Radau {
+    rtol: DEFAULT_RTOL,
+    atol: DEFAULT_ATOL,
+    max_step: DEFAULT_MAX_STEP,
+};
 
 fn bad(span: Span, msg: impl Into<String>, hint: &str) -> Diagnostic {
     Diagnostic::error(Code::BadScenario, span, msg).hint(hint)
@@ -1089,9 +1125,7 @@ impl ScenarioPlan {
             model: sc.model.name.clone(),
             doc: sc.doc.clone(),
             duration: 0.0,
-            integrator: IntegratorSpec::Rk4 {
-                step: DEFAULT_RK4_STEP,
-            },
+            integrator: DEFAULT_INTEGRATOR,
             output_step: None,
             inputs: vec![],
             faults: vec![],
@@ -1142,9 +1176,9 @@ fn integrator_spec(
     let mut events = None;
     let allowed: &[&str] = match method.name.as_str() {
         "rk4" => &["step", "events"],
-        "rosenbrock" => &["rtol", "atol", "max_step", "events"],
+        "rosenbrock" | "radau" => &["rtol", "atol", "max_step", "events"],
         other => {
-            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive, stiff: `rtol`, `atol`, `max_step`)"));
+            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `radau` (adaptive Radau IIA 5, stiff or not: `rtol`, `atol`, `max_step`; the default), `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive order 2(3), stiff)"));
         }
     };
     if let Some((k, _)) = opts
@@ -1172,11 +1206,17 @@ fn integrator_spec(
         IntegratorSpec::Rk4 {
             step: get("step", DEFAULT_RK4_STEP, true)?,
         }
+    } else if method.name == "radau" {
+        IntegratorSpec::Radau {
+            rtol: get("rtol", DEFAULT_RTOL, false)?,
+            atol: get("atol", DEFAULT_ATOL, false)?,
+            max_step: get("max_step", DEFAULT_MAX_STEP, true)?,
+        }
     } else {
         IntegratorSpec::Rosenbrock {
-            rtol: get("rtol", 1e-6, false)?,
-            atol: get("atol", 1e-9, false)?,
-            max_step: get("max_step", 1e-3, true)?,
+            rtol: get("rtol", DEFAULT_RTOL, false)?,
+            atol: get("atol", DEFAULT_ATOL, false)?,
+            max_step: get("max_step", DEFAULT_MAX_STEP, true)?,
         }
     };
     Ok((spec, events))
@@ -1468,7 +1508,7 @@ fn check_step(plan: &ScenarioPlan, span: Span) -> Option<Diagnostic> {
     use crate::pipeline::fmt_num;
     let (step, what) = match plan.integrator {
         IntegratorSpec::Rk4 { step } => (step, "steps"),
-        IntegratorSpec::Rosenbrock { max_step, .. } => (max_step, "a largest step"),
+        other => (other.max_step(), "a largest step"),
     };
     if plan.duration / step > MAX_STEPS {
         return Some(bad(

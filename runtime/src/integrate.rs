@@ -1,8 +1,14 @@
 //! Time integration with event location.
 //!
-//! Two methods:
+//! Three methods:
+//! - adaptive Radau IIA of order 5 ([`crate::radau`]), L-stable, with
+//!   Jacobian reuse and a continuous output, the default: stiff and
+//!   non-stiff models alike, to a tolerance;
 //! - fixed-step classical Runge–Kutta (RK4), what embedded engineers check
-//!   against;
+//!   against, with a free embedded local error estimate (the order-3
+//!   formula with `f(t + h, x₁)` in place of the fourth stage) and a
+//!   stiffness estimate (`h·ρ` against RK4's stability limit on the real
+//!   axis, 2.785), both reported;
 //! - an adaptive, L-stable linearly implicit Rosenbrock method of order 2
 //!   with an embedded order-3 error estimate (Shampine and Reichelt, "The
 //!   MATLAB ODE suite", SIAM J. Sci. Comput. 18(1), 1997: `ode23s`), for
@@ -14,39 +20,14 @@
 //! functions to within [`EventTolerance`] by the Illinois variant of regula
 //! falsi over the step length, restarting the step there.
 
-/// A continuous-time system `ẋ = f(t, x)` with switching functions.
-pub trait Dynamics {
-    fn dim(&self) -> usize;
-    fn nswitch(&self) -> usize {
-        0
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String>;
-    /// `∂f/∂x` row-major; the default is forward differences.
-    fn jacobian(&mut self, t: f64, x: &[f64], fx: &[f64], jac: &mut [f64]) -> Result<(), String> {
-        let n = self.dim();
-        let mut xp = x.to_vec();
-        let mut fp = vec![0.0; n];
-        for j in 0..n {
-            let h = f64::EPSILON.sqrt() * x[j].abs().max(1e-6);
-            xp[j] = x[j] + h;
-            self.rhs(t, &xp, &mut fp)?;
-            xp[j] = x[j];
-            for i in 0..n {
-                jac[i * n + j] = (fp[i] - fx[i]) / h;
-            }
-        }
-        Ok(())
-    }
-    fn switches(&mut self, _t: f64, _x: &[f64], _s: &mut [f64]) -> Result<(), String> {
-        Ok(())
-    }
-}
+pub use crate::ode::{Dynamics, Stats, RK4_CHECK_ATOL, RK4_CHECK_RTOL, RK4_STABILITY, STIFF_RUN};
 
 /// The integration method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Method {
     Rk4 { step: f64 },
     Rosenbrock { rtol: f64, atol: f64, max_step: f64 },
+    Radau { rtol: f64, atol: f64, max_step: f64 },
 }
 
 impl Method {
@@ -64,6 +45,16 @@ impl Method {
                 fmt_num(atol),
                 fmt_num(max_step)
             ),
+            Method::Radau {
+                rtol,
+                atol,
+                max_step,
+            } => format!(
+                "adaptive Radau IIA 5 (L-stable), rtol {}, atol {}, max step {} s",
+                fmt_num(rtol),
+                fmt_num(atol),
+                fmt_num(max_step)
+            ),
         }
     }
 }
@@ -72,47 +63,6 @@ impl Method {
 pub type EventTolerance = f64;
 /// The default event-time tolerance.
 pub const DEFAULT_EVENT_TOLERANCE: EventTolerance = 1e-10;
-
-/// Counters of one integration.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Stats {
-    pub steps: usize,
-    pub rejected: usize,
-    pub rhs: usize,
-    pub jacobians: usize,
-    pub events: usize,
-    /// Sign changes of a switching function stepped over without being
-    /// located (they came within the chatter window of its last event),
-    /// from well off zero to well off zero on the other side (a crossing,
-    /// not the hovering of a sliding surface).
-    pub chattering: usize,
-}
-
-impl Stats {
-    /// What the counters say about the accuracy of the run, for a reader:
-    /// switching stepped over (chattering), or a step size that kept
-    /// collapsing (the right-hand side is discontinuous or far stiffer
-    /// somewhere no switching function sees).
-    pub fn warnings(&self) -> Vec<String> {
-        let mut w = Vec::new();
-        // A few stepped-over crossings are the chatter window doing its job
-        // (stick-slip friction at a reversal); many mean the switching is
-        // not resolved at all.
-        if self.chattering >= 100 && 10 * self.chattering >= self.events {
-            w.push(format!(
-                "{} sign change(s) of switching functions came within the chatter window of the last event and were stepped over, not located: where the model switches that fast, the trajectory is not resolved (a smaller step or `max_step`, or smooth the switching term)",
-                self.chattering
-            ));
-        }
-        if self.rejected > 100 && 2 * self.rejected > self.steps {
-            w.push(format!(
-                "the adaptive step was rejected {} times for {} accepted steps: the right-hand side is likely discontinuous (or switches very fast) where no switching function sees it, and the result there is uncertain (check with a fixed small step)",
-                self.rejected, self.steps
-            ));
-        }
-        w
-    }
-}
 
 /// An integrator at a time and state.
 pub struct Integrator {
@@ -140,6 +90,14 @@ pub struct Integrator {
     s_old: Vec<f64>,
     s_new: Vec<f64>,
     buf: Buffers,
+    radau: Option<Box<crate::radau::Radau>>,
+    /// The state at the last output time ([`Integrator::advance_output`]).
+    pub out: Vec<f64>,
+    /// RK4: the end time and length of the last step (its fourth stage is
+    /// in `buf.k4`), for the error estimate at the next step's start.
+    rk4_prev: Option<(f64, f64)>,
+    /// RK4: consecutive steps beyond the stability limit.
+    stiff_run: usize,
 }
 
 #[derive(Default)]
@@ -165,19 +123,33 @@ impl Integrator {
         let v = || vec![0.0; n];
         let h = match method {
             Method::Rk4 { step } => step,
-            Method::Rosenbrock { max_step, .. } => max_step.min(1e-6),
+            Method::Rosenbrock { max_step, .. } | Method::Radau { max_step, .. } => {
+                max_step.min(1e-6)
+            }
+        };
+        let radau = match method {
+            Method::Radau { rtol, atol, .. } => {
+                Some(Box::new(crate::radau::Radau::new(n, rtol, atol)))
+            }
+            _ => None,
         };
         Integrator {
             method,
             t0,
             t: t0,
             x: x0.to_vec(),
-            stats: Stats::default(),
+            stats: Stats {
+                rk4_step: match method {
+                    Method::Rk4 { step } => step,
+                    _ => 0.0,
+                },
+                ..Stats::default()
+            },
             event_tolerance: DEFAULT_EVENT_TOLERANCE,
             event_times: Vec::new(),
             chatter_window: match method {
                 Method::Rk4 { step } => 10.0 * step,
-                Method::Rosenbrock { .. } => 1e-5,
+                Method::Rosenbrock { .. } | Method::Radau { .. } => 1e-5,
             },
             last_event: vec![f64::NEG_INFINITY; nswitch],
             step_budget: usize::MAX,
@@ -200,15 +172,76 @@ impl Integrator {
                 xn: v(),
                 err: v(),
             },
+            radau,
+            out: v(),
+            rk4_prev: None,
+            stiff_run: 0,
+        }
+    }
+
+    /// Whether the method has a continuous output (the state between the
+    /// points it stops at, [`Integrator::advance_output`]).
+    pub fn has_dense_output(&self) -> bool {
+        self.radau.is_some()
+    }
+
+    /// The trajectory may be discontinuous at the current time (an input
+    /// or a fault switched): nothing from before is carried over (the
+    /// Jacobian, the Newton predictor, the fixed step's error estimate).
+    pub fn restart(&mut self) {
+        self.rk4_prev = None;
+        if let Some(r) = self.radau.as_mut() {
+            r.restart();
+        }
+    }
+
+    /// Integrate until the state at `t_out` is known, never past `t_stop`
+    /// (a stop point: `t_out ≤ t_stop`); the state at `t_out` into
+    /// [`Integrator::out`]. With a continuous output the last step may end
+    /// beyond `t_out` (it is interpolated); otherwise this stops at `t_out`.
+    pub fn advance_output<D: Dynamics>(
+        &mut self,
+        sys: &mut D,
+        t_out: f64,
+        t_stop: f64,
+    ) -> Result<(), String> {
+        if self.radau.is_none() {
+            self.advance(sys, t_out)?;
+            self.out.clone_from(&self.x);
+            return Ok(());
+        }
+        self.integrate(sys, t_stop.max(t_out), t_out)?;
+        if self.t == t_out {
+            self.out.clone_from(&self.x);
+            return Ok(());
+        }
+        let r = self.radau.as_ref().expect("a continuous output");
+        if r.dense(t_out, &mut self.out) {
+            Ok(())
+        } else {
+            Err(format!(
+                "internal: no step of the integrator covers the output time {t_out} s (at {} s)",
+                self.t
+            ))
         }
     }
 
     /// Integrate to exactly `t_end`, locating events on the way.
     pub fn advance<D: Dynamics>(&mut self, sys: &mut D, t_end: f64) -> Result<(), String> {
+        self.integrate(sys, t_end, t_end)
+    }
+
+    /// Step until `t ≥ t_until`, never past `t_end` (reached exactly).
+    fn integrate<D: Dynamics>(
+        &mut self,
+        sys: &mut D,
+        t_end: f64,
+        t_until: f64,
+    ) -> Result<(), String> {
         if sys.nswitch() > 0 {
             sys.switches(self.t, &self.x, &mut self.s_old)?;
         }
-        while self.t < t_end {
+        while self.t < t_until {
             let spent = self.stats.steps + self.stats.rejected;
             if spent >= self.step_budget {
                 return Err(format!(
@@ -224,7 +257,9 @@ impl Integrator {
                     let k = ((self.t - self.t0) / step + 1e-9).floor() + 1.0;
                     (self.t0 + k * step - self.t).min(remaining)
                 }
-                Method::Rosenbrock { max_step, .. } => self.h.min(max_step).min(remaining),
+                Method::Rosenbrock { max_step, .. } | Method::Radau { max_step, .. } => {
+                    self.h.min(max_step).min(remaining)
+                }
             };
             let h = if remaining - h < 1e-12 * t_end.abs().max(1.0) {
                 remaining
@@ -299,7 +334,13 @@ impl Integrator {
             if !(mid > lo && mid < hi) {
                 mid = 0.5 * (lo + hi);
             }
-            self.fixed_step(sys, mid)?;
+            if !self.fixed_step(sys, mid)? {
+                // An implicit step that does not converge there straddles
+                // the switch: the crossing is before it.
+                hi = mid;
+                side = 0;
+                continue;
+            }
             sys.switches(self.t + mid, &self.buf.xn, &mut s)?;
             let any =
                 (0..s.len()).any(|k| sign_changed(self.s_old[k], s[k]) && t - last[k] > window);
@@ -323,13 +364,22 @@ impl Integrator {
         // the old piece), then across it in a step of at most the
         // tolerance: the stages of a step ending on the far side would mix
         // the two pieces, an error of the step times the jump.
+        let stuck = |t: f64, h: f64| {
+            format!(
+                "the Newton iteration of a step of {h:.1e} s up to a switching event at t = {t} s did not converge (the model may be discontinuous there)"
+            )
+        };
         if lo > 0.0 {
-            self.fixed_step(sys, lo)?;
+            if !self.fixed_step(sys, lo)? {
+                return Err(stuck(self.t, lo));
+            }
             self.t += lo;
             std::mem::swap(&mut self.x, &mut self.buf.xn);
             self.stats.steps += 1;
         }
-        self.fixed_step(sys, hi - lo)?;
+        if !self.fixed_step(sys, hi - lo)? {
+            return Err(stuck(self.t, hi - lo));
+        }
         sys.switches(self.t + (hi - lo), &self.buf.xn, &mut self.s_old)?;
         self.t += hi - lo;
         std::mem::swap(&mut self.x, &mut self.buf.xn);
@@ -337,10 +387,11 @@ impl Integrator {
         self.stats.events += 1;
         self.event_times.push(self.t);
         self.last_event[i] = self.t;
-        if let Method::Rosenbrock { max_step, .. } = self.method {
+        if let Method::Rosenbrock { max_step, .. } | Method::Radau { max_step, .. } = self.method {
             // Restart cautiously after the switch.
             self.h = (self.h * 0.5).min(max_step).max(1e-9);
         }
+        self.restart();
         Ok(())
     }
 
@@ -351,6 +402,33 @@ impl Integrator {
             Method::Rk4 { .. } => {
                 self.rk4(sys, h)?;
                 Ok(h)
+            }
+            Method::Radau { .. } => {
+                let mut h = h;
+                let r = self.radau.as_mut().expect("Radau's state");
+                loop {
+                    match r.attempt(sys, self.t, &self.x, h, true, &mut self.stats)? {
+                        crate::radau::Attempt::Accepted { h_next, err } => {
+                            self.h = h_next;
+                            self.buf.xn.copy_from_slice(&r.y1);
+                            if err > self.stats.error_estimate {
+                                self.stats.error_estimate = err;
+                                self.stats.error_time = self.t + h;
+                            }
+                            return Ok(h);
+                        }
+                        crate::radau::Attempt::Rejected { h_next, .. } => {
+                            self.stats.rejected += 1;
+                            h = h_next.min(h);
+                            if h < 1e-14 * self.t.abs().max(1.0) {
+                                return Err(format!(
+                                    "the step size fell below {h:.1e} s at t = {} s (the model may be discontinuous there)",
+                                    self.t
+                                ));
+                            }
+                        }
+                    }
+                }
             }
             Method::Rosenbrock { rtol, atol, .. } => {
                 let mut h = h;
@@ -378,11 +456,24 @@ impl Integrator {
         }
     }
 
-    /// A step of exactly `h` (no error control), for event location.
-    fn fixed_step<D: Dynamics>(&mut self, sys: &mut D, h: f64) -> Result<(), String> {
+    /// A step of exactly `h` (no error control), for event location. (Not
+    /// the continuous output of the step that crossed: its stages saw both
+    /// sides of the switch.)
+    /// `false` if an implicit method's iteration did not converge.
+    fn fixed_step<D: Dynamics>(&mut self, sys: &mut D, h: f64) -> Result<bool, String> {
         match self.method {
-            Method::Rk4 { .. } => self.rk4(sys, h),
-            Method::Rosenbrock { .. } => self.rosenbrock(sys, h, None).map(|_| ()),
+            Method::Rk4 { .. } => self.rk4(sys, h).map(|_| true),
+            Method::Rosenbrock { .. } => self.rosenbrock(sys, h, None).map(|_| true),
+            Method::Radau { .. } => {
+                let r = self.radau.as_mut().expect("Radau's state");
+                match r.attempt(sys, self.t, &self.x, h, false, &mut self.stats)? {
+                    crate::radau::Attempt::Accepted { .. } => {
+                        self.buf.xn.copy_from_slice(&r.y1);
+                        Ok(true)
+                    }
+                    crate::radau::Attempt::Rejected { .. } => Ok(false),
+                }
+            }
         }
     }
 
@@ -391,6 +482,21 @@ impl Integrator {
         let b = &mut self.buf;
         let (t, x) = (self.t, &self.x);
         sys.rhs(t, x, &mut b.k1)?;
+        // The last step's local error: its order-3 companion takes
+        // f(t, x₁) (this step's first stage) where RK4 takes the fourth.
+        if let Some((t_end, hp)) = self.rk4_prev {
+            if t_end == t {
+                let mut e = 0.0f64;
+                for i in 0..n {
+                    let scale = RK4_CHECK_ATOL + RK4_CHECK_RTOL * x[i].abs();
+                    e = e.max(hp / 6.0 * (b.k4[i] - b.k1[i]).abs() / scale);
+                }
+                if e > self.stats.error_estimate {
+                    self.stats.error_estimate = e;
+                    self.stats.error_time = t;
+                }
+            }
+        }
         for i in 0..n {
             b.tmp[i] = x[i] + 0.5 * h * b.k1[i];
         }
@@ -407,6 +513,26 @@ impl Integrator {
             b.xn[i] = x[i] + h / 6.0 * (b.k1[i] + 2.0 * b.k2[i] + 2.0 * b.k3[i] + b.k4[i]);
         }
         self.stats.rhs += 4;
+        // h·ρ ≈ ‖k₄ − k₃‖ / ‖k₃ − k₂/2‖: the third and fourth stages are f
+        // at points h(k₃ − k₂/2) apart (Hairer's estimate in DOPRI5).
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            num += (b.k4[i] - b.k3[i]).powi(2);
+            den += (b.k3[i] - 0.5 * b.k2[i]).powi(2);
+        }
+        if den > 0.0 && num.is_finite() {
+            let hrho = (num / den).sqrt();
+            if hrho > RK4_STABILITY {
+                self.stiff_run += 1;
+                if self.stiff_run >= STIFF_RUN && hrho > self.stats.stiffness {
+                    self.stats.stiffness = hrho;
+                    self.stats.stiffness_time = t;
+                }
+            } else {
+                self.stiff_run = 0;
+            }
+        }
+        self.rk4_prev = Some((t + h, h));
         check_finite(&b.xn, t + h)
     }
 
@@ -584,8 +710,133 @@ mod tests {
         assert!(it.stats.steps < 2000, "{} steps", it.stats.steps);
     }
 
-    /// A ball falling from 1 m (g = 10): `x = 0` at t = √0.2; both methods
-    /// locate the event to the tolerance.
+    /// A stiff, non-normal linear system with eigenvalues −1, −1e3 and
+    /// −1e6 (`A = V Λ V⁻¹`, `V` unit upper triangular, so `e^{At} = V
+    /// e^{Λt} V⁻¹` is exact): Radau meets its tolerance with a few hundred
+    /// steps, reuses its Jacobian (one per ten steps at most), and its error
+    /// falls with the tolerance.
+    #[test]
+    fn radau_on_a_stiff_linear_system() {
+        let lam = [-1.0, -1e3, -1e6];
+        let v = [[1.0, 2.0, -1.0], [0.0, 1.0, 3.0], [0.0, 0.0, 1.0]];
+        let vinv = [[1.0, -2.0, 7.0], [0.0, 1.0, -3.0], [0.0, 0.0, 1.0]];
+        let mut a = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] = (0..3).map(|k| v[i][k] * lam[k] * vinv[k][j]).sum();
+            }
+        }
+        struct Lin([[f64; 3]; 3]);
+        impl Dynamics for Lin {
+            fn dim(&self) -> usize {
+                3
+            }
+            fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+                for i in 0..3 {
+                    dx[i] = (0..3).map(|j| self.0[i][j] * x[j]).sum();
+                }
+                Ok(())
+            }
+        }
+        let x0 = [1.0, 1.0, 1.0];
+        let exact = |t: f64| -> Vec<f64> {
+            let w: Vec<f64> = (0..3)
+                .map(|k| (0..3).map(|j| vinv[k][j] * x0[j]).sum::<f64>() * (lam[k] * t).exp())
+                .collect();
+            (0..3)
+                .map(|i| (0..3).map(|k| v[i][k] * w[k]).sum())
+                .collect()
+        };
+        let mut errs = vec![];
+        for rtol in [1e-5, 1e-8] {
+            let m = Method::Radau {
+                rtol,
+                atol: rtol * 1e-3,
+                max_step: 1.0,
+            };
+            let mut it = Integrator::new(m, 0.0, &x0, 0);
+            it.advance(&mut Lin(a), 2.0).unwrap();
+            let want = exact(2.0);
+            let err = (0..3).fold(0.0f64, |e, i| e.max((it.x[i] - want[i]).abs()));
+            assert!(err < 100.0 * rtol, "rtol {rtol}: {err:e}");
+            assert!(
+                it.stats.steps < 400,
+                "rtol {rtol}: {} steps",
+                it.stats.steps
+            );
+            assert!(
+                10 * it.stats.jacobians <= it.stats.steps,
+                "{} Jacobians, {} steps",
+                it.stats.jacobians,
+                it.stats.steps
+            );
+            errs.push(err);
+        }
+        assert!(errs[1] < 1e-2 * errs[0], "{errs:?}");
+    }
+
+    /// Between its steps Radau's continuous output is as accurate as its
+    /// steps: outputs every 0.01 s from steps of up to 0.5 s.
+    #[test]
+    fn radau_continuous_output() {
+        let m = Method::Radau {
+            rtol: 1e-9,
+            atol: 1e-12,
+            max_step: 0.5,
+        };
+        let mut it = Integrator::new(m, 0.0, &[1.0], 0);
+        let mut worst = 0.0f64;
+        for k in 1..=300 {
+            let t = k as f64 * 0.01;
+            it.advance_output(&mut Smooth, t, 3.0).unwrap();
+            worst = worst.max((it.out[0] - exact(t)).abs());
+        }
+        assert!(it.stats.steps < 100, "{} steps", it.stats.steps);
+        assert!(worst < 1e-7, "{worst:e}");
+        assert_eq!(it.t, 3.0);
+    }
+
+    /// RK4's reports: a step beyond its stability limit on `ẋ = −λ(x −
+    /// cos t)` is called stiff with `h·λ` (3.2) to 1%, a stable one is
+    /// not; the local error estimate falls as h⁴ (16 times for half the
+    /// step: it is the order-3 companion's error).
+    #[test]
+    fn rk4_estimates_its_error_and_stiffness() {
+        struct Stiff(f64);
+        impl Dynamics for Stiff {
+            fn dim(&self) -> usize {
+                1
+            }
+            fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+                dx[0] = -self.0 * (x[0] - t.cos());
+                Ok(())
+            }
+        }
+        for (h, stiff) in [(3.2e-5, true), (1e-5, false)] {
+            let mut it = Integrator::new(Method::Rk4 { step: h }, 0.0, &[1.0], 0);
+            it.advance(&mut Stiff(1e5), 100.0 * h).unwrap();
+            if stiff {
+                assert!(
+                    (it.stats.stiffness - 3.2).abs() < 0.032,
+                    "{}",
+                    it.stats.stiffness
+                );
+                assert!(it.stats.warnings()[0].contains("stiff"));
+            } else {
+                assert_eq!(it.stats.stiffness, 0.0);
+            }
+        }
+        let est = |h: f64| {
+            let mut it = Integrator::new(Method::Rk4 { step: h }, 0.0, &[1.0], 0);
+            it.advance(&mut Growth, 2.0).unwrap();
+            it.stats.error_estimate
+        };
+        let order = (est(0.02) / est(0.01)).log2();
+        assert!((order - 4.0).abs() < 0.2, "order {order}");
+    }
+
+    /// A ball falling from 1 m (g = 10): `x = 0` at t = √0.2; every method
+    /// locates the event to the tolerance.
     #[test]
     fn events_are_located() {
         struct Fall;
@@ -609,6 +860,11 @@ mod tests {
         for m in [
             Method::Rk4 { step: 0.01 },
             Method::Rosenbrock {
+                rtol: 1e-9,
+                atol: 1e-12,
+                max_step: 0.05,
+            },
+            Method::Radau {
                 rtol: 1e-9,
                 atol: 1e-12,
                 max_step: 0.05,

@@ -11,6 +11,8 @@
 pub mod compiled;
 pub mod integrate;
 pub mod monitor;
+pub mod ode;
+pub mod radau;
 pub mod simulate;
 pub mod validate;
 

@@ -158,6 +158,10 @@ pub struct Run {
     pub events: Vec<f64>,
 }
 
+/// How many input evaluations the plant keeps (Radau's three stage times
+/// and the step's start).
+const INPUT_CACHE: usize = 4;
+
 /// The simulated plant: the compiled model with the scenario's inputs.
 struct Plant<'a> {
     model: &'a CompiledModel,
@@ -171,7 +175,10 @@ struct Plant<'a> {
     held: Vec<f64>,
     failure: Option<SolveFailure>,
     u_healthy: Vec<f64>,
-    input_time: Option<f64>,
+    /// The healthy inputs at the last few distinct times (an implicit
+    /// method's Newton iterations revisit its stage times): `(t, u)`,
+    /// the most recent first.
+    input_cache: Vec<(f64, Vec<f64>)>,
     input_fns: Vec<TimeProgram>,
     eval_stack: Vec<f64>,
     /// The (t, x) of the last full solve with the faults applied: the
@@ -208,7 +215,11 @@ impl Plant<'_> {
         } else {
             t
         };
-        if self.input_time != Some(t) {
+        if let Some(k) = self.input_cache.iter().position(|(tc, _)| *tc == t) {
+            if k > 0 {
+                self.input_cache[..=k].rotate_right(1);
+            }
+        } else {
             self.u_healthy.copy_from_slice(&self.u0);
             for (k, (_, i, _)) in self.plan.inputs.iter().enumerate() {
                 self.u_healthy[*i] = self.input_fns[k].eval(t, &mut self.eval_stack);
@@ -216,15 +227,23 @@ impl Plant<'_> {
             for f in &self.plan.faults {
                 self.u_healthy[f.input] = 0.0;
             }
-            self.input_time = Some(t);
+            if self.input_cache.len() < INPUT_CACHE {
+                self.input_cache.push((t, self.u_healthy.clone()));
+            } else {
+                let last = self.input_cache.last_mut().expect("a full cache");
+                last.0 = t;
+                last.1.copy_from_slice(&self.u_healthy);
+            }
+            self.input_cache.rotate_right(1);
         }
+        self.u_healthy.copy_from_slice(&self.input_cache[0].1);
         self.u.copy_from_slice(&self.u_healthy);
     }
 
     /// The integration towards the stop point `end` begins.
     fn begin_stretch(&mut self, end: f64) {
         self.segment_end = end;
-        self.input_time = None;
+        self.input_cache.clear();
         self.solved_at = None;
     }
 
@@ -446,10 +465,7 @@ impl Budget {
             8.0 + 8.0 * ni + 17.0 * nr + 16.0 + 3.0 * 24.0
         });
         let bytes = recorded * 8.0 * columns as f64 + samples * per_trace;
-        let min_steps = match plan.integrator {
-            IntegratorSpec::Rk4 { step } => plan.duration / step,
-            IntegratorSpec::Rosenbrock { max_step, .. } => plan.duration / max_step,
-        };
+        let min_steps = plan.duration / plan.integrator.max_step();
         let dur = fmt_num(plan.duration);
         if samples > MAX_SAMPLES || samples.is_nan() {
             return Err(format!(
@@ -464,8 +480,7 @@ impl Budget {
                 fmt_num(min_steps),
                 match plan.integrator {
                     IntegratorSpec::Rk4 { step } => format!("rk4 at {} s", fmt_num(step)),
-                    IntegratorSpec::Rosenbrock { max_step, .. } =>
-                        format!("rosenbrock with max_step {} s", fmt_num(max_step)),
+                    other => format!("{} with max_step {} s", other.keyword(), fmt_num(other.max_step())),
                 }
             ));
         }
@@ -564,6 +579,15 @@ pub fn run(
             atol,
             max_step,
         },
+        IntegratorSpec::Radau {
+            rtol,
+            atol,
+            max_step,
+        } => Method::Radau {
+            rtol,
+            atol,
+            max_step,
+        },
     };
     let mut plant = Plant {
         model,
@@ -576,7 +600,7 @@ pub fn run(
         held: vec![0.0; plan.faults.len()],
         failure: None,
         u_healthy: start.u.clone(),
-        input_time: None,
+        input_cache: Vec::with_capacity(INPUT_CACHE),
         input_fns: plan
             .inputs
             .iter()
@@ -632,6 +656,16 @@ pub fn run(
     let mut z = vec![0.0; model.nz()];
     let mut y = vec![0.0; model.ny()];
     let mut sw = vec![0.0; model.nswitch()];
+    // With a continuous output the integrator steps over the samples (they
+    // are read from its polynomial) and stops only at the breakpoints;
+    // a noise injection, drawn each sample and held, makes every sample a
+    // breakpoint.
+    let per_sample_inputs = plan
+        .faults
+        .iter()
+        .any(|f| matches!(f.kind, FaultKind::Noise { .. }));
+    let dense = integ.has_dense_output() && !per_sample_inputs;
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * ts;
     for k in 0..=n_samples {
         let t = k as f64 * ts;
         if k > 0 {
@@ -640,29 +674,48 @@ pub fn run(
                     plant.begin_stretch(b);
                     integ.advance(&mut plant, b)?;
                     hold_faults(&mut plant, plan, b, &integ.x, &mut rng, true)?;
+                    integ.restart();
                     breaks.next();
                 } else {
                     break;
                 }
             }
-            plant.begin_stretch(t);
-            integ.advance(&mut plant, t)?;
+            if dense {
+                let stop = breaks
+                    .peek()
+                    .map_or(plan.duration, |&b| if near(b, t) { t } else { b })
+                    .max(t);
+                if plant.segment_end != stop {
+                    plant.begin_stretch(stop);
+                }
+                integ.advance_output(&mut plant, t, stop)?;
+            } else {
+                plant.begin_stretch(t);
+                integ.advance(&mut plant, t)?;
+                integ.out.clone_from(&integ.x);
+            }
             // An onset at the sample itself takes effect from here.
-            if breaks.peek().is_some_and(|&b| (b - t).abs() <= 1e-12 * ts) {
+            if breaks.peek().is_some_and(|&b| near(b, t)) {
                 hold_faults(&mut plant, plan, t, &integ.x, &mut rng, true)?;
+                integ.restart();
                 breaks.next();
             }
+        } else {
+            integ.out.clone_from(&integ.x);
         }
-        hold_faults(&mut plant, plan, t, &integ.x, &mut rng, false)?;
+        if !dense || k == 0 {
+            hold_faults(&mut plant, plan, t, &integ.x, &mut rng, dense)?;
+        }
+        let x_t = std::mem::take(&mut integ.out);
         // The signals at the sample.
         // The point the integrator stopped at was just solved (the
         // switching functions after its last step): reused.
-        plant.at(t, &integ.x)?;
+        plant.at(t, &x_t)?;
         model.algebraics(&plant.ws, &mut z);
         model.observe(&mut plant.ws, &mut y, &mut sw);
         let value = |s: Source| match s {
             Source::Output(i) => y[i],
-            Source::State(i) => integ.x[i],
+            Source::State(i) => x_t[i],
             Source::Algebraic(i) => z[i],
             Source::Input(i) => plant.u[i],
         };
@@ -689,6 +742,7 @@ pub fn run(
                 columns[c + 1].values.push(value(src) / scale);
             }
         }
+        integ.out = x_t;
     }
     Ok(Run {
         scenario: plan.name.clone(),
@@ -721,7 +775,7 @@ fn hold_faults(
     // from here on, the inputs at their right limit.
     plant.segment_start = t;
     plant.segment_end = f64::INFINITY;
-    plant.input_time = None;
+    plant.input_cache.clear();
     for (k, f) in plan.faults.iter().enumerate() {
         match f.kind {
             FaultKind::Stuck if (t - f.onset).abs() <= 1e-12 * t.max(1.0) => {
