@@ -241,24 +241,28 @@ def adaptive(args):
             path = fdic_variant(tmp, f"integrator radau, rtol = {rtol}, atol = {atol};")
             walls = []
             for _ in range(args.runs):
-                w, got = fdic_samples(fdic, path, d, tmp)
+                w, _ = run([fdic, "simulate", path, "--scenario", "Manoeuvre", "--duration", d])
                 walls.append(w)
+            _, got = fdic_samples(fdic, path, d, tmp)
             mf = statistics.median(walls)
             ef = error_against(ref, got)
             print(f"  rtol {rtol:g}: fdic radau     {mf:8.3f} s (median of {args.runs}, whole process)  error {ef:.2e}")
-            sd = args.scipy_duration or args.duration
-            t_eval = np.arange(0, round(sd / ts) + 1) * ts
             for method in ["LSODA", "Radau"]:
+                # scipy's Radau is slow: a shorter run, its time scaled.
+                sd = args.duration if method == "LSODA" else (args.scipy_duration or args.duration)
+                t_eval = np.arange(0, round(sd / ts) + 1) * ts
                 t0 = time.perf_counter()
                 sol = solve_ivp(rhs, (0, sd), [0.0] * 15, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
                 wall = (time.perf_counter() - t0) * args.duration / sd
                 if not sol.success:
                     print(f"    scipy {method}: {sol.message}")
                     continue
-                got = [(t, sol.y[7, k] / N3, sol.y[2, k]) for k, t in enumerate(sol.t)]
-                es = error_against(ref[: len(got)], got)
-                scaled = "" if sd == args.duration else f" ({sd} s run scaled)"
-                print(f"  rtol {rtol:g}: scipy {method:<8} {wall:8.3f} s{scaled}  error {es:.2e}  ({method} / fdic = {wall / mf:.1f})")
+                got_s = [(t, sol.y[7, k] / N3, sol.y[2, k]) for k, t in enumerate(sol.t)]
+                es = error_against(ref[: len(got_s)], got_s)
+                window = ""
+                if sd != args.duration:
+                    window = f" (a {sd:g} s run, time scaled; fdic's error over it {error_against(ref[: len(got_s)], got[: len(got_s)]):.2e})"
+                print(f"  rtol {rtol:g}: scipy {method:<8} {wall:8.3f} s  error {es:.2e}  ({method} / fdic = {wall / mf:.1f}){window}")
 
 
 def main():

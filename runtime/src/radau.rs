@@ -560,7 +560,9 @@ impl Radau {
                 h_next = 0.1 * h;
             }
             self.last_rejected = true;
-            self.jac_valid = self.jac_current;
+            // Too large an error is not the Jacobian's fault while the
+            // Newton iteration contracted fast with it: keep it.
+            self.jac_valid = self.jac_current || self.theta <= KEEP_JACOBIAN;
             Ok(Attempt::Rejected {
                 h_next,
                 newton: false,
