@@ -146,6 +146,7 @@ model Switch {
 }
 scenario Rk for Switch { duration 1 [s]; integrator rk4, step = 0.01 [s]; output_step 0.01 [s]; }
 scenario Ros for Switch { duration 1 [s]; integrator rosenbrock, rtol = 1e-9, atol = 1e-12, max_step = 0.05 [s]; output_step 0.01 [s]; }
+scenario Dp for Switch { duration 1 [s]; integrator dopri5, rtol = 1e-9, atol = 1e-12, max_step = 0.05 [s]; output_step 0.01 [s]; }
 scenario Rad for Switch { duration 1 [s]; integrator radau, rtol = 1e-9, atol = 1e-12, max_step = 0.05 [s]; output_step 0.01 [s]; }
 "#;
 
@@ -153,7 +154,7 @@ scenario Rad for Switch { duration 1 [s]; integrator radau, rtol = 1e-9, atol = 
 /// located to 1e-9 s by every integrator and x(1) = 1.5.
 #[test]
 fn events_are_located_at_the_switching_time() {
-    for s in ["Rk", "Ros", "Rad"] {
+    for s in ["Rk", "Ros", "Rad", "Dp"] {
         let p = prepared_from(SWITCH, s);
         let run = p.run(1).unwrap();
         assert_eq!(run.events.len(), 1, "{s}: {:?}", run.events);

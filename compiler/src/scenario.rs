@@ -132,6 +132,7 @@ pub enum IntegratorSpec {
     Rk4 { step: f64 },
     Rosenbrock { rtol: f64, atol: f64, max_step: f64 },
     Radau { rtol: f64, atol: f64, max_step: f64 },
+    Dopri5 { rtol: f64, atol: f64, max_step: f64 },
 }
 
 impl IntegratorSpec {
@@ -140,7 +141,8 @@ impl IntegratorSpec {
         match *self {
             IntegratorSpec::Rk4 { step } => step,
             IntegratorSpec::Rosenbrock { max_step, .. }
-            | IntegratorSpec::Radau { max_step, .. } => max_step,
+            | IntegratorSpec::Radau { max_step, .. }
+            | IntegratorSpec::Dopri5 { max_step, .. } => max_step,
         }
     }
 
@@ -150,6 +152,7 @@ impl IntegratorSpec {
             IntegratorSpec::Rk4 { .. } => "rk4",
             IntegratorSpec::Rosenbrock { .. } => "rosenbrock",
             IntegratorSpec::Radau { .. } => "radau",
+            IntegratorSpec::Dopri5 { .. } => "dopri5",
         }
     }
 }
@@ -1176,9 +1179,9 @@ fn integrator_spec(
     let mut events = None;
     let allowed: &[&str] = match method.name.as_str() {
         "rk4" => &["step", "events"],
-        "rosenbrock" | "radau" => &["rtol", "atol", "max_step", "events"],
+        "rosenbrock" | "radau" | "dopri5" => &["rtol", "atol", "max_step", "events"],
         other => {
-            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `radau` (adaptive Radau IIA 5, stiff or not: `rtol`, `atol`, `max_step`; the default), `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive order 2(3), stiff)"));
+            return Err(bad(method.span, format!("unknown integrator `{other}`"), "integrators are `radau` (adaptive Radau IIA 5, stiff or not: `rtol`, `atol`, `max_step`; the default), `dopri5` (adaptive Dormand–Prince 5(4), explicit, for non-stiff models), `rk4` (fixed step, `step = 20 [us]`) and `rosenbrock` (adaptive order 2(3), stiff)"));
         }
     };
     if let Some((k, _)) = opts
@@ -1205,6 +1208,12 @@ fn integrator_spec(
     let spec = if method.name == "rk4" {
         IntegratorSpec::Rk4 {
             step: get("step", DEFAULT_RK4_STEP, true)?,
+        }
+    } else if method.name == "dopri5" {
+        IntegratorSpec::Dopri5 {
+            rtol: get("rtol", DEFAULT_RTOL, false)?,
+            atol: get("atol", DEFAULT_ATOL, false)?,
+            max_step: get("max_step", DEFAULT_MAX_STEP, true)?,
         }
     } else if method.name == "radau" {
         IntegratorSpec::Radau {

@@ -28,6 +28,7 @@ pub enum Method {
     Rk4 { step: f64 },
     Rosenbrock { rtol: f64, atol: f64, max_step: f64 },
     Radau { rtol: f64, atol: f64, max_step: f64 },
+    Dopri { rtol: f64, atol: f64, max_step: f64 },
 }
 
 impl Method {
@@ -51,6 +52,16 @@ impl Method {
                 max_step,
             } => format!(
                 "adaptive Radau IIA 5 (L-stable), rtol {}, atol {}, max step {} s",
+                fmt_num(rtol),
+                fmt_num(atol),
+                fmt_num(max_step)
+            ),
+            Method::Dopri {
+                rtol,
+                atol,
+                max_step,
+            } => format!(
+                "adaptive Dormand–Prince 5(4) (explicit), rtol {}, atol {}, max step {} s",
                 fmt_num(rtol),
                 fmt_num(atol),
                 fmt_num(max_step)
@@ -91,6 +102,7 @@ pub struct Integrator {
     s_new: Vec<f64>,
     buf: Buffers,
     radau: Option<Box<crate::radau::Radau>>,
+    dopri: Option<Box<crate::dopri::Dopri>>,
     /// The state at the last output time ([`Integrator::advance_output`]).
     pub out: Vec<f64>,
     /// RK4: the end time and length of the last step (its fourth stage is
@@ -123,9 +135,15 @@ impl Integrator {
         let v = || vec![0.0; n];
         let h = match method {
             Method::Rk4 { step } => step,
-            Method::Rosenbrock { max_step, .. } | Method::Radau { max_step, .. } => {
-                max_step.min(1e-6)
+            Method::Rosenbrock { max_step, .. }
+            | Method::Radau { max_step, .. }
+            | Method::Dopri { max_step, .. } => max_step.min(1e-6),
+        };
+        let dopri = match method {
+            Method::Dopri { rtol, atol, .. } => {
+                Some(Box::new(crate::dopri::Dopri::new(n, rtol, atol)))
             }
+            _ => None,
         };
         let radau = match method {
             Method::Radau { rtol, atol, .. } => {
@@ -149,7 +167,7 @@ impl Integrator {
             event_times: Vec::new(),
             chatter_window: match method {
                 Method::Rk4 { step } => 10.0 * step,
-                Method::Rosenbrock { .. } | Method::Radau { .. } => 1e-5,
+                Method::Rosenbrock { .. } | Method::Radau { .. } | Method::Dopri { .. } => 1e-5,
             },
             last_event: vec![f64::NEG_INFINITY; nswitch],
             step_budget: usize::MAX,
@@ -173,6 +191,7 @@ impl Integrator {
                 err: v(),
             },
             radau,
+            dopri,
             out: v(),
             rk4_prev: None,
             stiff_run: 0,
@@ -182,7 +201,7 @@ impl Integrator {
     /// Whether the method has a continuous output (the state between the
     /// points it stops at, [`Integrator::advance_output`]).
     pub fn has_dense_output(&self) -> bool {
-        self.radau.is_some()
+        self.radau.is_some() || self.dopri.is_some()
     }
 
     /// The trajectory may be discontinuous at the current time (an input
@@ -192,6 +211,9 @@ impl Integrator {
         self.rk4_prev = None;
         if let Some(r) = self.radau.as_mut() {
             r.restart();
+        }
+        if let Some(d) = self.dopri.as_mut() {
+            d.restart();
         }
     }
 
@@ -205,7 +227,7 @@ impl Integrator {
         t_out: f64,
         t_stop: f64,
     ) -> Result<(), String> {
-        if self.radau.is_none() {
+        if !self.has_dense_output() {
             self.advance(sys, t_out)?;
             self.out.clone_from(&self.x);
             return Ok(());
@@ -215,8 +237,12 @@ impl Integrator {
             self.out.clone_from(&self.x);
             return Ok(());
         }
-        let r = self.radau.as_ref().expect("a continuous output");
-        if r.dense(t_out, &mut self.out) {
+        let covered = match (&self.radau, &self.dopri) {
+            (Some(r), _) => r.dense(t_out, &mut self.out),
+            (_, Some(d)) => d.dense(t_out, &mut self.out),
+            _ => false,
+        };
+        if covered {
             Ok(())
         } else {
             Err(format!(
@@ -257,9 +283,9 @@ impl Integrator {
                     let k = ((self.t - self.t0) / step + 1e-9).floor() + 1.0;
                     (self.t0 + k * step - self.t).min(remaining)
                 }
-                Method::Rosenbrock { max_step, .. } | Method::Radau { max_step, .. } => {
-                    self.h.min(max_step).min(remaining)
-                }
+                Method::Rosenbrock { max_step, .. }
+                | Method::Radau { max_step, .. }
+                | Method::Dopri { max_step, .. } => self.h.min(max_step).min(remaining),
             };
             let h = if remaining - h < 1e-12 * t_end.abs().max(1.0) {
                 remaining
@@ -408,7 +434,7 @@ impl Integrator {
                 let r = self.radau.as_mut().expect("Radau's state");
                 loop {
                     match r.attempt(sys, self.t, &self.x, h, true, &mut self.stats)? {
-                        crate::radau::Attempt::Accepted { h_next, err } => {
+                        crate::ode::Attempt::Accepted { h_next, err } => {
                             self.h = h_next;
                             self.buf.xn.copy_from_slice(&r.y1);
                             if err > self.stats.error_estimate {
@@ -417,7 +443,34 @@ impl Integrator {
                             }
                             return Ok(h);
                         }
-                        crate::radau::Attempt::Rejected { h_next, .. } => {
+                        crate::ode::Attempt::Rejected { h_next, .. } => {
+                            self.stats.rejected += 1;
+                            h = h_next.min(h);
+                            if h < 1e-14 * self.t.abs().max(1.0) {
+                                return Err(format!(
+                                    "the step size fell below {h:.1e} s at t = {} s (the model may be discontinuous there)",
+                                    self.t
+                                ));
+                            }
+                        }
+                    }
+                }
+            }
+            Method::Dopri { .. } => {
+                let mut h = h;
+                let d = self.dopri.as_mut().expect("Dormand–Prince's state");
+                loop {
+                    match d.attempt(sys, self.t, &self.x, h, true, &mut self.stats)? {
+                        crate::ode::Attempt::Accepted { h_next, err } => {
+                            self.h = h_next;
+                            self.buf.xn.copy_from_slice(&d.y1);
+                            if err > self.stats.error_estimate {
+                                self.stats.error_estimate = err;
+                                self.stats.error_time = self.t + h;
+                            }
+                            return Ok(h);
+                        }
+                        crate::ode::Attempt::Rejected { h_next, .. } => {
                             self.stats.rejected += 1;
                             h = h_next.min(h);
                             if h < 1e-14 * self.t.abs().max(1.0) {
@@ -464,14 +517,20 @@ impl Integrator {
         match self.method {
             Method::Rk4 { .. } => self.rk4(sys, h).map(|_| true),
             Method::Rosenbrock { .. } => self.rosenbrock(sys, h, None).map(|_| true),
+            Method::Dopri { .. } => {
+                let d = self.dopri.as_mut().expect("Dormand–Prince's state");
+                d.attempt(sys, self.t, &self.x, h, false, &mut self.stats)?;
+                self.buf.xn.copy_from_slice(&d.y1);
+                Ok(true)
+            }
             Method::Radau { .. } => {
                 let r = self.radau.as_mut().expect("Radau's state");
                 match r.attempt(sys, self.t, &self.x, h, false, &mut self.stats)? {
-                    crate::radau::Attempt::Accepted { .. } => {
+                    crate::ode::Attempt::Accepted { .. } => {
                         self.buf.xn.copy_from_slice(&r.y1);
                         Ok(true)
                     }
-                    crate::radau::Attempt::Rejected { .. } => Ok(false),
+                    crate::ode::Attempt::Rejected { .. } => Ok(false),
                 }
             }
         }
@@ -835,6 +894,47 @@ mod tests {
         assert!((order - 4.0).abs() < 0.2, "order {order}");
     }
 
+    /// Dormand–Prince meets its tolerance on the smooth problem, through its
+    /// continuous output too, and calls `ẋ = −1e5 (x − cos t)` stiff (its
+    /// steps held at the stability boundary) but not the smooth problem.
+    #[test]
+    fn dopri_accuracy_and_stiffness_test() {
+        let m = Method::Dopri {
+            rtol: 1e-9,
+            atol: 1e-12,
+            max_step: 0.5,
+        };
+        let mut it = Integrator::new(m, 0.0, &[1.0], 0);
+        let mut worst = 0.0f64;
+        for k in 1..=200 {
+            let t = k as f64 * 0.01;
+            it.advance_output(&mut Smooth, t, 2.0).unwrap();
+            worst = worst.max((it.out[0] - exact(t)).abs());
+        }
+        assert!(worst < 1e-8, "{worst:e}");
+        assert_eq!(it.stats.stiffness, 0.0);
+        struct Stiff;
+        impl Dynamics for Stiff {
+            fn dim(&self) -> usize {
+                1
+            }
+            fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+                dx[0] = -1e5 * (x[0] - t.cos());
+                Ok(())
+            }
+        }
+        let m = Method::Dopri {
+            rtol: 1e-4,
+            atol: 1e-7,
+            max_step: 0.1,
+        };
+        let mut it = Integrator::new(m, 0.0, &[1.0], 0);
+        it.advance(&mut Stiff, 0.05).unwrap();
+        assert!((it.x[0] - 0.05f64.cos()).abs() < 1e-4, "{}", it.x[0]);
+        assert!(it.stats.stiffness > 3.25, "{:?}", it.stats);
+        assert!(it.stats.warnings().iter().any(|w| w.contains("stiff")));
+    }
+
     /// A ball falling from 1 m (g = 10): `x = 0` at t = √0.2; every method
     /// locates the event to the tolerance.
     #[test]
@@ -865,6 +965,11 @@ mod tests {
                 max_step: 0.05,
             },
             Method::Radau {
+                rtol: 1e-9,
+                atol: 1e-12,
+                max_step: 0.05,
+            },
+            Method::Dopri {
                 rtol: 1e-9,
                 atol: 1e-12,
                 max_step: 0.05,

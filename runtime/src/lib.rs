@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod compiled;
+pub mod dopri;
 pub mod integrate;
 pub mod monitor;
 pub mod ode;

@@ -48,8 +48,10 @@ pub struct Stats {
     pub error_estimate: f64,
     /// The time of that estimate.
     pub error_time: f64,
-    /// RK4 only: the largest `h·ρ` (ρ an estimate of the spectral radius
-    /// of `∂f/∂x` along the trajectory) and where.
+    /// Explicit methods (RK4, Dormand–Prince): the largest `h·ρ` (ρ an
+    /// estimate of the spectral radius of `∂f/∂x` along the trajectory)
+    /// after [`STIFF_RUN`] steps in a row beyond the method's stability
+    /// boundary, and where (0: never).
     pub stiffness: f64,
     pub stiffness_time: f64,
     pub events: usize,
@@ -114,7 +116,14 @@ impl Stats {
     /// somewhere no switching function sees).
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
-        if self.stiffness > RK4_STABILITY {
+        if self.stiffness > 0.0 && self.rk4_step == 0.0 {
+            w.push(format!(
+                "the model is stiff: h·ρ stayed beyond the explicit method's stability boundary ({:.3} at t = {} s), so the step size is set by stability, not accuracy (`integrator radau` is made for this)",
+                self.stiffness,
+                fmt_time(self.stiffness_time)
+            ));
+        }
+        if self.stiffness > RK4_STABILITY && self.rk4_step > 0.0 {
             w.push(format!(
                 "the model is stiff for this step: h·ρ reached {:.3} at t = {} s, beyond RK4's stability limit {RK4_STABILITY} (ρ ≈ {:.3e} /s there); the fixed-step result is not converged where that mode is active (`integrator radau` controls the error, or a step below {:.2e} s)",
                 self.stiffness,
@@ -147,4 +156,13 @@ impl Stats {
         }
         w
     }
+}
+
+/// What one attempted step did.
+pub enum Attempt {
+    /// Accepted (the new state is in the method's `y1`); the next step size.
+    Accepted { h_next: f64, err: f64 },
+    /// The error estimate was too large, or (an implicit method) the
+    /// Newton iteration did not converge: try again from the same point with `h_next`.
+    Rejected { h_next: f64, newton: bool },
 }

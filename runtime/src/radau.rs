@@ -20,7 +20,7 @@
 //! (filtered once more through `f` on a first or rejected step).
 
 use crate::compiled::{lu_apply, lu_factor};
-use crate::ode::{Dynamics, Stats};
+use crate::ode::{Attempt, Dynamics, Stats};
 
 /// The most simplified Newton iterations per step.
 const MAX_NEWTON: usize = 7;
@@ -191,15 +191,6 @@ impl Segment {
     fn covers(&self, t: f64) -> bool {
         self.h > 0.0 && t >= self.t0 && t <= self.t_end
     }
-}
-
-/// What one attempted step did.
-pub enum Attempt {
-    /// Accepted (the new state is in `Radau::y1`); the next step size.
-    Accepted { h_next: f64, err: f64 },
-    /// The error estimate was too large, or the Newton iteration did not
-    /// converge: try again from the same point with `h_next`.
-    Rejected { h_next: f64, newton: bool },
 }
 
 /// The integrator's state between steps.

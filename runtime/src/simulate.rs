@@ -588,6 +588,15 @@ pub fn run(
             atol,
             max_step,
         },
+        IntegratorSpec::Dopri5 {
+            rtol,
+            atol,
+            max_step,
+        } => Method::Dopri {
+            rtol,
+            atol,
+            max_step,
+        },
     };
     let mut plant = Plant {
         model,
