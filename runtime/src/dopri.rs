@@ -106,6 +106,8 @@ pub struct Dopri {
     t_fsal: Option<f64>,
     pub current: Segment,
     pub previous: Segment,
+    /// The step up to an event (kept through the steps across it).
+    pub held: Segment,
     /// Steps with `h·ρ` beyond the stability boundary, and steps in a row
     /// inside it.
     stiff_run: usize,
@@ -125,6 +127,7 @@ impl Dopri {
             t_fsal: None,
             current: Segment::default(),
             previous: Segment::default(),
+            held: Segment::default(),
             stiff_run: 0,
             nonstiff_run: 0,
         }
@@ -143,9 +146,18 @@ impl Dopri {
         } else if self.previous.covers(t) {
             self.previous.eval(t, out);
             true
+        } else if self.held.covers(t) {
+            self.held.eval(t, out);
+            true
         } else {
             false
         }
+    }
+
+    /// Keep the last step's polynomial (the old side of an event) through
+    /// the steps that follow.
+    pub fn hold(&mut self) {
+        self.held.clone_from(&self.current);
     }
 
     /// One step of `h` from `(t, y)`; `control` false accepts it whatever

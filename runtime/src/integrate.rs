@@ -346,6 +346,7 @@ impl Integrator {
             best.1
         };
         let i = pick(&self.s_old, &self.s_new);
+        let before = self.s_old[i];
         let (mut g_lo, mut g_hi) = (self.s_old[i], self.s_new[i]);
         let mut side = 0i32;
         let mut s = vec![0.0; self.s_old.len()];
@@ -402,14 +403,32 @@ impl Integrator {
             self.t += lo;
             std::mem::swap(&mut self.x, &mut self.buf.xn);
             self.stats.steps += 1;
+            if let Some(r) = self.radau.as_mut() {
+                r.hold();
+            }
+            if let Some(d) = self.dopri.as_mut() {
+                d.hold();
+            }
         }
-        if !self.fixed_step(sys, hi - lo)? {
-            return Err(stuck(self.t, hi - lo));
+        // Across: the step from `lo` to `hi` may end a rounding short of
+        // the switch its one-step trial crossed; then steps of twice the
+        // length until it is crossed (within the event tolerance).
+        let mut across = hi - lo;
+        for _ in 0..8 {
+            if !self.fixed_step(sys, across)? {
+                return Err(stuck(self.t, across));
+            }
+            sys.switches(self.t + across, &self.buf.xn, &mut self.s_old)?;
+            self.t += across;
+            std::mem::swap(&mut self.x, &mut self.buf.xn);
+            self.stats.steps += 1;
+            if sign_changed(before, self.s_old[i]) {
+                break;
+            }
+            across = (2.0 * across)
+                .min(self.event_tolerance)
+                .max(f64::EPSILON * self.t.abs());
         }
-        sys.switches(self.t + (hi - lo), &self.buf.xn, &mut self.s_old)?;
-        self.t += hi - lo;
-        std::mem::swap(&mut self.x, &mut self.buf.xn);
-        self.stats.steps += 1;
         self.stats.events += 1;
         self.event_times.push(self.t);
         self.last_event[i] = self.t;
@@ -443,9 +462,29 @@ impl Integrator {
                             }
                             return Ok(h);
                         }
-                        crate::ode::Attempt::Rejected { h_next, .. } => {
+                        crate::ode::Attempt::Rejected { h_next, newton } => {
                             self.stats.rejected += 1;
-                            h = h_next.min(h);
+                            let mut next = h_next.min(h);
+                            // A step rejected for its error whose end lies
+                            // past a switch: the switch, not the solution,
+                            // made the error. The next try ends just
+                            // before it (by the switching functions'
+                            // interpolation), so it is smooth, and the
+                            // step after it locates the switch.
+                            if !newton && !self.s_old.is_empty() {
+                                sys.switches(self.t + h, &r.y1, &mut self.s_new)?;
+                                let theta = (0..self.s_old.len())
+                                    .filter(|&i| {
+                                        sign_changed(self.s_old[i], self.s_new[i])
+                                            && self.t - self.last_event[i] > self.chatter_window
+                                    })
+                                    .map(|i| self.s_old[i] / (self.s_old[i] - self.s_new[i]))
+                                    .fold(f64::INFINITY, f64::min);
+                                if theta.is_finite() {
+                                    next = next.min((0.98 * theta).max(1e-6) * h);
+                                }
+                            }
+                            h = next;
                             if h < 1e-14 * self.t.abs().max(1.0) {
                                 return Err(format!(
                                     "the step size fell below {h:.1e} s at t = {} s (the model may be discontinuous there)",

@@ -234,6 +234,8 @@ pub struct Radau {
     /// The polynomial of the last accepted step and of the one before.
     pub current: Segment,
     pub previous: Segment,
+    /// The step up to an event (kept through the steps across it).
+    pub held: Segment,
     /// Whether the current polynomial may seed the next Newton iteration.
     predictor: bool,
     /// The largest error estimate of an accepted step (in units of the
@@ -278,6 +280,7 @@ impl Radau {
             last_rejected: false,
             current: Segment::default(),
             previous: Segment::default(),
+            held: Segment::default(),
             predictor: false,
             max_error: 0.0,
         }
@@ -300,9 +303,18 @@ impl Radau {
         } else if self.previous.covers(t) {
             self.previous.eval(&self.tab, t, out);
             true
+        } else if self.held.covers(t) {
+            self.held.eval(&self.tab, t, out);
+            true
         } else {
             false
         }
+    }
+
+    /// Keep the last step's polynomial (the old side of an event) through
+    /// the steps that follow.
+    pub fn hold(&mut self) {
+        self.held.clone_from(&self.current);
     }
 
     fn factor(&mut self, h: f64) -> bool {
