@@ -1018,12 +1018,15 @@ pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
             }
         }
         let d = a[k * n + k];
-        for i in k + 1..n {
-            let f = a[i * n + k] / d;
-            a[i * n + k] = f;
+        // Row slices (no index checks in the inner loop: it vectorizes).
+        let (top, below) = a.split_at_mut((k + 1) * n);
+        let pivot_row = &top[k * n + k + 1..(k + 1) * n];
+        for row in below.chunks_exact_mut(n) {
+            let f = row[k] / d;
+            row[k] = f;
             if f != 0.0 {
-                for j in k + 1..n {
-                    a[i * n + j] -= f * a[k * n + j];
+                for (x, &p) in row[k + 1..].iter_mut().zip(pivot_row) {
+                    *x -= f * p;
                 }
             }
         }
@@ -1037,18 +1040,14 @@ pub fn lu_apply(a: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
         b.swap(k, piv[k]);
     }
     for i in 0..n {
-        let mut s = b[i];
-        for j in 0..i {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s;
+        let row = &a[i * n..i * n + i];
+        let s: f64 = row.iter().zip(&b[..i]).map(|(x, y)| x * y).sum();
+        b[i] -= s;
     }
     for i in (0..n).rev() {
-        let mut s = b[i];
-        for j in i + 1..n {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s / a[i * n + i];
+        let row = &a[i * n + i + 1..(i + 1) * n];
+        let s: f64 = row.iter().zip(&b[i + 1..n]).map(|(x, y)| x * y).sum();
+        b[i] = (b[i] - s) / a[i * n + i];
     }
 }
 
