@@ -177,9 +177,9 @@ def scipy_run(duration, bank):
         f = res["filter"]
         n = len(f["A"])
         a = np.array(f["A"], dtype=float).reshape(n, n)
-        b = np.array(f["b"], dtype=float).reshape(n, m)
-        c = np.array(f["c"], dtype=float).reshape(1, n)
-        d = np.array(f["d"], dtype=float).reshape(1, m)
+        b = np.array(f.get("B", f.get("b")), dtype=float).reshape(n, m)
+        c = np.array(f.get("C", f.get("c")), dtype=float).reshape(1, n)
+        d = np.array(f.get("D", f.get("d")), dtype=float).reshape(1, m)
         xs = np.linalg.solve(np.eye(n) - a, b @ v[0]) if n else np.zeros(0)
         peak = 0.0
         for k in range(v.shape[0]):
