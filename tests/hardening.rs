@@ -17,6 +17,18 @@ scenario Fine for Tank "a tiny step" {
     start rest;
     input q = 0.1 [m/s];
 }
+scenario Exacting for Tank "a tolerance below rounding" {
+    duration 2 [s];
+    integrator radau, rtol = 1e-300;
+    start rest;
+    input q = 0.1 [m/s];
+}
+scenario Explicit for Tank "the explicit pair, a tolerance of 2" {
+    duration 2 [s];
+    integrator dopri5, rtol = 2;
+    start rest;
+    input q = 0.1 [m/s];
+}
 scenario Dense for Tank "samples far too fine" {
     duration 1000 [s];
     integrator rk4, step = 1 [ms];
@@ -337,6 +349,10 @@ fn every_run_has_a_budget_known_before_it_starts() {
     assert_ne!(code, 0);
     assert!(
         err.contains("E0701") && err.contains("steps") && err.contains("samples"),
+        "{err}"
+    );
+    assert!(
+        err.contains("`rtol` is 1e-300") && err.contains("`rtol` is 2e0"),
         "{err}"
     );
     // A quick look at a fault scenario says the fault is not injected.

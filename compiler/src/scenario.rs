@@ -378,6 +378,8 @@ pub struct ScenarioPlan {
 pub const DEFAULT_RK4_STEP: f64 = 20e-6;
 /// The adaptive methods' default relative tolerance (per step).
 pub const DEFAULT_RTOL: f64 = 1e-6;
+/// The relative tolerances an adaptive method accepts: `[lo, hi)`.
+pub const RTOL_RANGE: (f64, f64) = (1e-14, 1.0);
 /// The adaptive methods' default absolute tolerance (state units, SI).
 pub const DEFAULT_ATOL: f64 = 1e-9;
 /// The adaptive methods' default largest step (s): switching functions
@@ -1228,6 +1230,19 @@ fn integrator_spec(
             max_step: get("max_step", DEFAULT_MAX_STEP, true)?,
         }
     };
+    if let Some((k, e)) = opts.iter().find(|(k, _)| k.name == "rtol") {
+        let r = constant(e, "rtol")?.0;
+        if !(RTOL_RANGE.0..RTOL_RANGE.1).contains(&r) {
+            return Err(bad(
+                e.span,
+                format!(
+                    "`{}` is {r:e}: a relative tolerance is at least {:e} (rounding, about 50 times the machine epsilon, sets the floor) and below {}",
+                    k.name, RTOL_RANGE.0, RTOL_RANGE.1
+                ),
+                "e.g. `rtol = 1e-6` (the default) or `rtol = 1e-9`",
+            ));
+        }
+    }
     Ok((spec, events))
 }
 
