@@ -208,7 +208,9 @@ pub struct Radau {
     jac_current: bool,
     e1: Vec<f64>,
     piv1: Vec<usize>,
-    e2: Vec<f64>,
+    /// `(α + iβ)/h − J`, factored: real and imaginary parts.
+    e2_re: Vec<f64>,
+    e2_im: Vec<f64>,
     piv2: Vec<usize>,
     /// The step size the factorizations are for (NaN: stale).
     lu_h: f64,
@@ -261,8 +263,9 @@ impl Radau {
             jac_current: false,
             e1: vec![0.0; n * n],
             piv1: vec![0; n],
-            e2: vec![0.0; 4 * n * n],
-            piv2: vec![0; 2 * n],
+            e2_re: vec![0.0; n * n],
+            e2_im: vec![0.0; n * n],
+            piv2: vec![0; n],
             lu_h: f64::NAN,
             z: v3(),
             w: v3(),
@@ -320,24 +323,20 @@ impl Radau {
     fn factor(&mut self, h: f64) -> bool {
         let n = self.n;
         let (g, a, b) = (self.tab.gamma / h, self.tab.alpha / h, self.tab.beta / h);
-        let m = 2 * n;
         for i in 0..n {
             for j in 0..n {
                 let jij = self.jac[i * n + j];
                 self.e1[i * n + j] = -jij;
-                self.e2[i * m + j] = -jij;
-                self.e2[(n + i) * m + n + j] = -jij;
-                self.e2[i * m + n + j] = 0.0;
-                self.e2[(n + i) * m + j] = 0.0;
+                self.e2_re[i * n + j] = -jij;
+                self.e2_im[i * n + j] = 0.0;
             }
             self.e1[i * n + i] += g;
-            self.e2[i * m + i] += a;
-            self.e2[(n + i) * m + n + i] += a;
-            self.e2[i * m + n + i] = -b;
-            self.e2[(n + i) * m + i] = b;
+            self.e2_re[i * n + i] += a;
+            self.e2_im[i * n + i] = b;
         }
         self.lu_h = h;
-        lu_factor(&mut self.e1, n, &mut self.piv1) && lu_factor(&mut self.e2, m, &mut self.piv2)
+        lu_factor(&mut self.e1, n, &mut self.piv1)
+            && complex_lu_factor(&mut self.e2_re, &mut self.e2_im, n, &mut self.piv2)
     }
 
     fn norm(&self, v: &[f64]) -> f64 {
@@ -438,7 +437,8 @@ impl Radau {
                 self.rhs2[n + i] = gk[2] - (b * w2 + a * w3);
             }
             lu_apply(&self.e1, n, &self.piv1, &mut self.cont);
-            lu_apply(&self.e2, 2 * n, &self.piv2, &mut self.rhs2);
+            let (re, im) = self.rhs2.split_at_mut(n);
+            complex_lu_apply(&self.e2_re, &self.e2_im, n, &self.piv2, re, im);
             let mut sq = 0.0;
             for i in 0..n {
                 let (d1, d2, d3) = (self.cont[i], self.rhs2[i], self.rhs2[n + i]);
@@ -574,6 +574,98 @@ impl Radau {
     }
 }
 
+/// LU with partial pivoting (by modulus) of the complex `n × n` matrix
+/// `re + i·im`, row-major, in place; `false` if singular.
+fn complex_lu_factor(re: &mut [f64], im: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
+    for k in 0..n {
+        let mut p = k;
+        let mut best = re[k * n + k].hypot(im[k * n + k]);
+        for i in k + 1..n {
+            let v = re[i * n + k].hypot(im[i * n + k]);
+            if v > best {
+                best = v;
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if best == 0.0 || !best.is_finite() {
+            return false;
+        }
+        if p != k {
+            for j in 0..n {
+                re.swap(k * n + j, p * n + j);
+                im.swap(k * n + j, p * n + j);
+            }
+        }
+        let (dr, di) = (re[k * n + k], im[k * n + k]);
+        let dd = dr * dr + di * di;
+        let (top_re, below_re) = re.split_at_mut((k + 1) * n);
+        let (top_im, below_im) = im.split_at_mut((k + 1) * n);
+        let (pr, pi) = (
+            &top_re[k * n + k + 1..(k + 1) * n],
+            &top_im[k * n + k + 1..(k + 1) * n],
+        );
+        for (row_re, row_im) in below_re
+            .chunks_exact_mut(n)
+            .zip(below_im.chunks_exact_mut(n))
+        {
+            // f = row[k] / d
+            let (xr, xi) = (row_re[k], row_im[k]);
+            let (fr, fi) = ((xr * dr + xi * di) / dd, (xi * dr - xr * di) / dd);
+            row_re[k] = fr;
+            row_im[k] = fi;
+            if fr != 0.0 || fi != 0.0 {
+                for (j, (yr, yi)) in row_re[k + 1..]
+                    .iter_mut()
+                    .zip(&mut row_im[k + 1..])
+                    .enumerate()
+                {
+                    *yr -= fr * pr[j] - fi * pi[j];
+                    *yi -= fr * pi[j] + fi * pr[j];
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Solve with [`complex_lu_factor`]'s factors: `b = br + i·bi` in place.
+fn complex_lu_apply(
+    re: &[f64],
+    im: &[f64],
+    n: usize,
+    piv: &[usize],
+    br: &mut [f64],
+    bi: &mut [f64],
+) {
+    for k in 0..n {
+        br.swap(k, piv[k]);
+        bi.swap(k, piv[k]);
+    }
+    for i in 0..n {
+        let (mut sr, mut si) = (br[i], bi[i]);
+        for j in 0..i {
+            let (ar, ai) = (re[i * n + j], im[i * n + j]);
+            sr -= ar * br[j] - ai * bi[j];
+            si -= ar * bi[j] + ai * br[j];
+        }
+        br[i] = sr;
+        bi[i] = si;
+    }
+    for i in (0..n).rev() {
+        let (mut sr, mut si) = (br[i], bi[i]);
+        for j in i + 1..n {
+            let (ar, ai) = (re[i * n + j], im[i * n + j]);
+            sr -= ar * br[j] - ai * bi[j];
+            si -= ar * bi[j] + ai * br[j];
+        }
+        let (dr, di) = (re[i * n + i], im[i * n + i]);
+        let dd = dr * dr + di * di;
+        br[i] = (sr * dr + si * di) / dd;
+        bi[i] = (si * dr - sr * di) / dd;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -626,6 +718,30 @@ mod tests {
             dense_order > 3.5,
             "dense order {dense_order} ({d1:e}, {d2:e})"
         );
+    }
+
+    /// The complex LU solves `(M + iN) x = b` for a seeded random complex
+    /// system: the residual is at rounding (checked in real arithmetic).
+    #[test]
+    fn complex_lu_solves() {
+        let n = 7;
+        let mut rng = fdic_compiler::rng::Rng::new(5);
+        let m: Vec<f64> = (0..n * n).map(|_| rng.gaussian()).collect();
+        let q: Vec<f64> = (0..n * n).map(|_| rng.gaussian()).collect();
+        let (br, bi): (Vec<f64>, Vec<f64>) =
+            (0..n).map(|_| (rng.gaussian(), rng.gaussian())).unzip();
+        let (mut fr, mut fi, mut piv) = (m.clone(), q.clone(), vec![0; n]);
+        assert!(complex_lu_factor(&mut fr, &mut fi, n, &mut piv));
+        let (mut xr, mut xi) = (br.clone(), bi.clone());
+        complex_lu_apply(&fr, &fi, n, &piv, &mut xr, &mut xi);
+        for i in 0..n {
+            let (mut sr, mut si) = (0.0, 0.0);
+            for j in 0..n {
+                sr += m[i * n + j] * xr[j] - q[i * n + j] * xi[j];
+                si += m[i * n + j] * xi[j] + q[i * n + j] * xr[j];
+            }
+            assert!((sr - br[i]).abs() < 1e-12 && (si - bi[i]).abs() < 1e-12);
+        }
     }
 
     /// `T⁻¹A⁻¹T = diag(γ, [α −β; β α])`, `T⁻¹T = I`, and the eigenvalues
