@@ -1,6 +1,6 @@
 //! Time integration with event location.
 //!
-//! Three methods:
+//! Four methods:
 //! - adaptive Radau IIA of order 5 ([`crate::radau`]), L-stable, with
 //!   Jacobian reuse and a continuous output, the default: stiff and
 //!   non-stiff models alike, to a tolerance;
@@ -9,16 +9,20 @@
 //!   formula with `f(t + h, x₁)` in place of the fourth stage) and a
 //!   stiffness estimate (`h·ρ` against RK4's stability limit on the real
 //!   axis, 2.785), both reported;
+//! - adaptive Dormand–Prince 5(4) ([`crate::dopri`]), explicit, with a
+//!   continuous output and a stiffness test, for non-stiff models;
 //! - an adaptive, L-stable linearly implicit Rosenbrock method of order 2
 //!   with an embedded order-3 error estimate (Shampine and Reichelt, "The
 //!   MATLAB ODE suite", SIAM J. Sci. Comput. 18(1), 1997: `ode23s`), for
 //!   stiff models such as the drivetrain with modes up to tens of kHz. It
 //!   uses the system's state Jacobian and a difference quotient in time.
 //!
-//! Both stop exactly at the stop points the caller gives (samples, input
-//! discontinuities) and locate the zero crossings of the system's switching
-//! functions to within [`EventTolerance`] by the Illinois variant of regula
-//! falsi over the step length, restarting the step there.
+//! Each stops exactly at the stop points the caller gives (input
+//! discontinuities; the samples too for the methods without a continuous
+//! output, [`Integrator::advance_output`]), and locates the zero crossings
+//! of the system's switching functions to within [`EventTolerance`] by the
+//! Illinois variant of regula falsi over the step length (by steps of the
+//! method from the step's start), restarting the step there.
 
 pub use crate::ode::{Dynamics, Stats, RK4_CHECK_ATOL, RK4_CHECK_RTOL, RK4_STABILITY, STIFF_RUN};
 
