@@ -13,6 +13,7 @@ pub mod prepared;
 pub mod render;
 pub mod simulate;
 pub mod validate;
+pub mod validate_page;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 pub use fdic_compiler::check::{scenario_plan, BlockSummary, InputsByRole, ModelSummary};
@@ -175,6 +176,10 @@ pub enum Command {
         /// Write the thresholds into the specification's `threshold` statement in FILE.
         #[arg(long)]
         write_thresholds: bool,
+        /// Also write the report as one self-contained HTML page (tables and
+        /// the nominal runs' plots inline).
+        #[arg(long)]
+        html: Option<String>,
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
@@ -323,6 +328,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             margin,
             duration,
             write_thresholds,
+            html,
             format,
         } => validate::validate_cmd(
             &file,
@@ -331,6 +337,7 @@ pub fn run(args: &[String], out: &mut dyn Write, err: &mut dyn Write) -> i32 {
             margin,
             duration,
             write_thresholds,
+            html.as_deref(),
             format,
             out,
             err,

@@ -89,6 +89,7 @@ pub fn validate_cmd(
     margin: f64,
     duration: Option<f64>,
     write_thresholds: bool,
+    html: Option<&str>,
     format: Format,
     out: &mut dyn Write,
     err: &mut dyn Write,
@@ -188,6 +189,18 @@ pub fn validate_cmd(
         wall_seconds: wall,
         runs_per_second: jobs.len() as f64 / wall.max(1e-9),
     };
+    if let Some(page_path) = html {
+        let json = serde_json::to_value(&rep).expect("report serializes");
+        let figures = nominal_figures(&prepared, jobs, &runs_out, &new_thresholds);
+        let page = crate::validate_page::page(&json, &figures);
+        let target = std::path::Path::new(page_path);
+        if let Err(e) =
+            crate::output::write_all_or_none(&[(target, page)], &[std::path::Path::new(path)])
+        {
+            let _ = writeln!(err, "error: {e}");
+            return crate::IO_ERROR;
+        }
+    }
     if write_thresholds {
         if let Err(c) = write_back(path, spec, &new_thresholds, err) {
             return c;
@@ -535,6 +548,56 @@ fn thresholds(
         .map(|i| fault_free_peaks.iter().map(|p| p[i]).fold(0.0, f64::max))
         .collect();
     Ok((new_thresholds, peak_theta))
+}
+
+/// Each scenario's nominal run (run 0) for the HTML page: the evaluation θ
+/// of every residual against its new threshold, with the fault onsets.
+fn nominal_figures(
+    prepared: &[crate::prepared::Prepared],
+    jobs: &[Job],
+    runs_out: &[DoneRun],
+    thresholds: &[f64],
+) -> Vec<(String, crate::plot::Figure)> {
+    use crate::plot::{Figure, Level, Panel, Series};
+    runs_out
+        .iter()
+        .filter(|(k, _)| jobs[*k].run == 0)
+        .map(|(k, (run, _))| {
+            let name = &prepared[jobs[*k].scenario].plan.name;
+            let tr = run.monitor.as_ref().expect("monitored");
+            let panels = tr
+                .residuals
+                .iter()
+                .enumerate()
+                .map(|(i, r)| Panel {
+                    title: format!("evaluation θ of {r} against its threshold"),
+                    unit: String::new(),
+                    series: vec![Series {
+                        name: format!("θ {r}"),
+                        y: tr.theta[i].clone(),
+                    }],
+                    levels: vec![Level {
+                        name: format!(
+                            "threshold {}",
+                            fdic_compiler::pipeline::fmt_num(thresholds[i])
+                        ),
+                        value: thresholds[i],
+                    }],
+                })
+                .collect();
+            let fig = Figure {
+                title: format!("scenario {name}, nominal run"),
+                time: tr.time.clone(),
+                panels,
+                markers: run
+                    .onsets
+                    .iter()
+                    .map(|(f, t)| (format!("{f} onset"), *t))
+                    .collect(),
+            };
+            (format!("scenario `{name}` (nominal run)"), fig)
+        })
+        .collect()
 }
 
 /// Per fault scenario: detections, isolations, misses, false alarms, wrong

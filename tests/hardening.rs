@@ -527,3 +527,74 @@ fn thresholds_that_do_not_cover_a_scenario_are_warned_about() {
         "{err}"
     );
 }
+
+/// `validate --html`: one self-contained page (no script, no external
+/// resource, balanced tables and plots, one plot per scenario's nominal
+/// run) whose thresholds and counts are those of the JSON report of the
+/// same campaign; never written over the model file.
+#[test]
+fn the_validation_page_is_self_contained_and_agrees_with_the_json() {
+    let d = scratch("page");
+    let file = d.join("tank.ema");
+    let page = d.join("report.html");
+    let (_, json, err) = run(&[
+        "validate",
+        s(&file),
+        "--spec",
+        "Bank",
+        "--runs",
+        "3",
+        "--format",
+        "json",
+        "--html",
+        s(&page),
+    ]);
+    let rep: serde_json::Value =
+        serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}: {err}"));
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    for bad in ["<script", "src=", "href=", "<link", "@import", "url("] {
+        assert!(!html.contains(bad), "{bad} in the page");
+    }
+    let scenarios =
+        rep["fault_cases"].as_array().unwrap().len() + rep["fault_free"].as_array().unwrap().len();
+    for (open, close, n) in [("<svg", "</svg>", scenarios), ("<table", "</table>", 2)] {
+        assert_eq!(html.matches(open).count(), n, "{open}");
+        assert_eq!(html.matches(close).count(), n, "{close}");
+    }
+    let table = &html[html.find("<table id=\"thresholds\"").unwrap()..];
+    let table = &table[..table.find("</table>").unwrap()];
+    for t in rep["thresholds"].as_array().unwrap() {
+        let t = fdic_compiler::pipeline::fmt_num(t.as_f64().unwrap());
+        assert!(
+            table.contains(&format!("<td>{t}</td>")),
+            "{t} not in {table}"
+        );
+    }
+    for f in rep["fault_cases"].as_array().unwrap() {
+        let row = format!(
+            "<td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td>",
+            f["scenario"].as_str().unwrap(),
+            f["faults"].as_array().unwrap()[0].as_str().unwrap(),
+            f["runs"],
+            f["detected"],
+            f["isolated"]
+        );
+        assert!(html.contains(&row), "{row}");
+    }
+    // Not over the model file, which stays as it was.
+    let before = std::fs::read_to_string(&file).unwrap();
+    let (code, _, err) = run(&[
+        "validate",
+        s(&file),
+        "--spec",
+        "Bank",
+        "--runs",
+        "2",
+        "--html",
+        s(&file),
+    ]);
+    assert_ne!(code, 0);
+    assert!(!err.is_empty());
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), before);
+}
