@@ -22,6 +22,14 @@ fn num(v: &Value) -> String {
     }
 }
 
+/// Seven significant digits, as the `threshold` statement writes them.
+pub fn precise(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) => format!("{x:.6e}"),
+        None => "-".into(),
+    }
+}
+
 fn text(v: &Value) -> String {
     match v {
         Value::String(s) => esc(s),
@@ -48,7 +56,7 @@ fn spread(v: &Value) -> String {
 }
 
 const STYLE: &str = "body{font-family:system-ui,sans-serif;margin:2em;max-width:1000px;color:#222}\
-table{border-collapse:collapse;margin:1em 0}th,td{border:1px solid #bbb;padding:.3em .6em;text-align:right}\
+table{border-collapse:collapse;margin:1em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.3em .6em;text-align:right}\
 th{background:#eee}td.l,th.l{text-align:left}.bad{color:#b00;font-weight:bold}.ok{color:#070}\
 figure{margin:1.5em 0}figcaption{font-weight:bold;margin-bottom:.5em}";
 
@@ -87,16 +95,17 @@ pub fn page(report: &Value, figures: &[(String, Figure)]) -> String {
     for (i, name) in residuals.iter().enumerate() {
         let row: String = list(&sig.get(i).cloned().unwrap_or(Value::Null))
             .iter()
-            .map(|b| if b.as_bool() == Some(true) { '1' } else { '0' })
-            .collect();
+            .map(|b| if b.as_bool() == Some(true) { "1" } else { "0" })
+            .collect::<Vec<_>>()
+            .join(" ");
         let _ = writeln!(
             s,
             "<tr><td class=\"l\">{}</td><td class=\"l\">[{}]</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             text(name),
             row,
-            num(&r["peak_theta"][i]),
-            num(&r["thresholds"][i]),
-            num(&r["previous_thresholds"][i]),
+            precise(&r["peak_theta"][i]),
+            precise(&r["thresholds"][i]),
+            precise(&r["previous_thresholds"][i]),
         );
     }
     s.push_str("</table>\n");

@@ -565,7 +565,7 @@ fn the_validation_page_is_self_contained_and_agrees_with_the_json() {
     let table = &html[html.find("<table id=\"thresholds\"").unwrap()..];
     let table = &table[..table.find("</table>").unwrap()];
     for t in rep["thresholds"].as_array().unwrap() {
-        let t = fdic_compiler::pipeline::fmt_num(t.as_f64().unwrap());
+        let t = fdic::validate_page::precise(t);
         assert!(
             table.contains(&format!("<td>{t}</td>")),
             "{t} not in {table}"
