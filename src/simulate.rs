@@ -99,6 +99,22 @@ fn decision_text(d: Decision, faults: &[String]) -> String {
     }
 }
 
+/// The panel of a residual's evaluation θ against its threshold.
+pub fn evaluation_panel(residual: &str, theta: &[f64], threshold: f64) -> Panel {
+    Panel {
+        title: format!("evaluation θ of {residual} against its threshold"),
+        unit: String::new(),
+        series: vec![Series {
+            name: format!("θ {residual}"),
+            y: theta.to_vec(),
+        }],
+        levels: vec![Level {
+            name: format!("threshold {}", fdic_compiler::pipeline::fmt_num(threshold)),
+            value: threshold,
+        }],
+    }
+}
+
 /// The plot of a run: inputs, outputs, residuals with thresholds and onsets.
 pub fn figure(run: &Run, title: &str) -> Figure {
     let time = run.columns[0].values.clone();
@@ -132,21 +148,7 @@ pub fn figure(run: &Run, title: &str) -> Figure {
                 }],
                 levels: vec![],
             });
-            panels.push(Panel {
-                title: format!("evaluation θ of {r} against its threshold"),
-                unit: String::new(),
-                series: vec![Series {
-                    name: format!("θ {r}"),
-                    y: m.theta[i].clone(),
-                }],
-                levels: vec![Level {
-                    name: format!(
-                        "threshold {}",
-                        fdic_compiler::pipeline::fmt_num(m.thresholds[i])
-                    ),
-                    value: m.thresholds[i],
-                }],
-            });
+            panels.push(evaluation_panel(r, &m.theta[i], m.thresholds[i]));
         }
     }
     Figure {

@@ -558,7 +558,7 @@ fn nominal_figures(
     runs_out: &[DoneRun],
     thresholds: &[f64],
 ) -> Vec<(String, crate::plot::Figure)> {
-    use crate::plot::{Figure, Level, Panel, Series};
+    use crate::plot::Figure;
     runs_out
         .iter()
         .filter(|(k, _)| jobs[*k].run == 0)
@@ -569,21 +569,7 @@ fn nominal_figures(
                 .residuals
                 .iter()
                 .enumerate()
-                .map(|(i, r)| Panel {
-                    title: format!("evaluation θ of {r} against its threshold"),
-                    unit: String::new(),
-                    series: vec![Series {
-                        name: format!("θ {r}"),
-                        y: tr.theta[i].clone(),
-                    }],
-                    levels: vec![Level {
-                        name: format!(
-                            "threshold {}",
-                            fdic_compiler::pipeline::fmt_num(thresholds[i])
-                        ),
-                        value: thresholds[i],
-                    }],
-                })
+                .map(|(i, r)| crate::simulate::evaluation_panel(r, &tr.theta[i], thresholds[i]))
                 .collect();
             let fig = Figure {
                 title: format!("scenario {name}, nominal run"),
