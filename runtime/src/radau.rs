@@ -350,6 +350,11 @@ impl Radau {
 
     /// One step of `h` from `(t, y)`; `control` false accepts any step
     /// whose Newton iteration converges (a step across an event).
+    /// (Long, about 220 lines: RADAU5's step in its order — the Jacobian and
+    /// factorizations when stale, the predictor, the simplified Newton
+    /// iteration with its convergence forecast, the error estimate, the
+    /// step-size controller and what is kept for the next step — over
+    /// shared buffers, as in the book.)
     pub fn attempt<D: Dynamics>(
         &mut self,
         sys: &mut D,
