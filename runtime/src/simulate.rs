@@ -507,8 +507,9 @@ impl Budget {
 /// (it must be discrete). `seed` selects the noise realization.
 /// (Long, about 250 lines: the run's setup — where each bank input is
 /// measured, the recorded columns — and its loop over the output samples
-/// (steps, breakpoints, the samples from the continuous output or at stops, the bank at its instants) share the buffers they
-/// fill; cut apart, each piece would take the whole state as arguments.)
+/// (steps, breakpoints, the samples from the continuous output or at
+/// stops, the bank at its instants) share the buffers they fill; cut
+/// apart, each piece would take the whole state as arguments.)
 pub fn run(
     m: &FlatModel,
     model: &CompiledModel,
