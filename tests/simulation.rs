@@ -167,6 +167,48 @@ fn events_are_located_at_the_switching_time() {
     }
 }
 
+/// The same switch at x = 0.5037, between the output samples and reached
+/// by Radau's steps from below: every method places it to 1e-9 s and
+/// x(1) = 2 − 0.5037 to 1e-9, also with steps of up to 1 s. (Radau once
+/// crossed to x = 0.5037 exactly, where `sign` is 0, and its first Newton
+/// iteration, judged converged with the rate from before the switch, kept
+/// ẋ = 1.5 for a step: x(1) was 1.3e-7 short. Found by an independent check.)
+#[test]
+fn a_switch_between_samples_is_crossed_cleanly() {
+    let src = r#"
+model Switch2 {
+    input u : control;
+    state x;
+    output y = x;
+    der(x) = 1.5 + 0.5*sign(x - 0.5037) + 0*u;
+}
+scenario Rad for Switch2 { duration 1 [s]; integrator radau, rtol = 1e-8, atol = 1e-10; output_step 0.01 [s]; }
+scenario RadLong for Switch2 { duration 1 [s]; integrator radau, rtol = 1e-8, atol = 1e-10, max_step = 1 [s]; output_step 0.01 [s]; }
+scenario Dp for Switch2 { duration 1 [s]; integrator dopri5, rtol = 1e-8, atol = 1e-10, max_step = 1 [s]; output_step 0.01 [s]; }
+scenario Rk for Switch2 { duration 1 [s]; integrator rk4, step = 1 [ms]; output_step 0.01 [s]; }
+"#;
+    for s in ["Rad", "RadLong", "Dp", "Rk"] {
+        let run = prepared_from(src, s).run(1).unwrap();
+        assert_eq!(run.events.len(), 1, "{s}: {:?}", run.events);
+        assert!(
+            (run.events[0] - 0.5037).abs() < 1e-9,
+            "{s}: {}",
+            run.events[0]
+        );
+        let want = 2.0 - 0.5037;
+        assert!(
+            (run.final_state[0] - want).abs() < 1e-9,
+            "{s}: {:e}",
+            run.final_state[0] - want
+        );
+        let (t, y) = (column(&run, "t"), column(&run, "y"));
+        for (t, y) in t.iter().zip(y) {
+            let exact = if *t < 0.5037 { *t } else { 2.0 * t - 0.5037 };
+            assert!((y - exact).abs() < 1e-9, "{s} at {t}: {:e}", y - exact);
+        }
+    }
+}
+
 /// RK4 through the simulator: `ẋ = u·x`, `u = cos t`, `x(0) = 1`, so
 /// `x = exp(sin t)`; halving the step divides the error by 16 (order 4).
 #[test]

@@ -426,7 +426,9 @@ impl Integrator {
             self.t += across;
             std::mem::swap(&mut self.x, &mut self.buf.xn);
             self.stats.steps += 1;
-            if sign_changed(before, self.s_old[i]) {
+            // Strictly across: at zero itself the switched term may take
+            // neither side's value (`sign(0) = 0`).
+            if before * self.s_old[i] < 0.0 {
                 break;
             }
             across = (2.0 * across)

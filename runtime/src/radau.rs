@@ -292,6 +292,10 @@ impl Radau {
     /// The trajectory is discontinuous here (an input switched, an event):
     /// evaluate `J` anew, start the Newton iteration from zero.
     pub fn restart(&mut self) {
+        // Nothing is known of the iteration's contraction across a
+        // discontinuity: at least two Newton iterations (a first-iteration
+        // test with the old rate would keep the stages' old derivatives).
+        self.faccon = 1.0;
         self.accepted = None;
         self.jac_valid = false;
         self.predictor = false;
