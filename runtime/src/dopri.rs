@@ -274,17 +274,7 @@ impl Dopri {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    struct Growth;
-    impl Dynamics for Growth {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
-            dx[0] = t.cos() * x[0];
-            Ok(())
-        }
-    }
+    use crate::ode::test_systems::Growth;
 
     /// The tableau's order conditions up to order 5 for the fifth-order
     /// weights and up to 4 for the fourth-order ones (Σb = 1, Σbc = 1/2,

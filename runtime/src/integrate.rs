@@ -729,33 +729,7 @@ fn sign_changed(a: f64, b: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// ẋ = −x + sin t with x(0) = 1: x = 1.5 e^{−t} + (sin t − cos t)/2.
-    struct Smooth;
-    impl Dynamics for Smooth {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
-            dx[0] = -x[0] + t.sin();
-            Ok(())
-        }
-    }
-    fn exact(t: f64) -> f64 {
-        1.5 * (-t).exp() + 0.5 * (t.sin() - t.cos())
-    }
-
-    /// ẋ = cos(t)·x, x(0) = 1: x = exp(sin t).
-    struct Growth;
-    impl Dynamics for Growth {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
-            dx[0] = t.cos() * x[0];
-            Ok(())
-        }
-    }
+    use crate::ode::test_systems::{exact, Growth, Smooth};
 
     /// RK4's global error falls as h⁴: the order measured between h = 0.05
     /// and 0.025 is 4 within 0.1 (16.1 times smaller).

@@ -166,3 +166,38 @@ pub enum Attempt {
     /// Newton iteration did not converge: try again from the same point with `h_next`.
     Rejected { h_next: f64, newton: bool },
 }
+
+/// Scalar test problems with known solutions, shared by the methods' tests.
+#[cfg(test)]
+pub(crate) mod test_systems {
+    use super::Dynamics;
+
+    /// `ẋ = cos(t)·x`, `x(0) = 1`: `x = exp(sin t)`.
+    pub struct Growth;
+    impl Dynamics for Growth {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+            dx[0] = t.cos() * x[0];
+            Ok(())
+        }
+    }
+
+    /// `ẋ = −x + sin t`, `x(0) = 1`: [`exact`].
+    pub struct Smooth;
+    impl Dynamics for Smooth {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+            dx[0] = -x[0] + t.sin();
+            Ok(())
+        }
+    }
+
+    /// `x = 1.5 e^{−t} + (sin t − cos t)/2`.
+    pub fn exact(t: f64) -> f64 {
+        1.5 * (-t).exp() + 0.5 * (t.sin() - t.cos())
+    }
+}

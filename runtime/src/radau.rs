@@ -678,18 +678,7 @@ fn complex_lu_apply(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// `ẋ = cos(t)·x`, `x(0) = 1`: `x = exp(sin t)`.
-    struct Growth;
-    impl Dynamics for Growth {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
-            dx[0] = t.cos() * x[0];
-            Ok(())
-        }
-    }
+    use crate::ode::test_systems::Growth;
 
     /// At a fixed step the error at the end falls as h⁵ (Radau IIA's
     /// order 2s − 1 = 5): 32 times smaller for half the step; the
