@@ -28,7 +28,7 @@ const MAX_NEWTON: usize = 7;
 const KEEP_JACOBIAN: f64 = 0.1;
 
 /// The method's constants.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Tableau {
     pub c: [f64; 3],
     pub a: [[f64; 3]; 3],
@@ -218,6 +218,10 @@ pub struct Radau {
     w: [Vec<f64>; 3],
     f: [Vec<f64>; 3],
     f0: Vec<f64>,
+    /// The time `f0` was evaluated at (from the integrator's state there;
+    /// cleared by [`Radau::restart`], as a breakpoint changes the inputs
+    /// at the same time).
+    f0_at: Option<f64>,
     tmp: Vec<f64>,
     rhs2: Vec<f64>,
     scal: Vec<f64>,
@@ -271,6 +275,7 @@ impl Radau {
             w: v3(),
             f: v3(),
             f0: v(),
+            f0_at: None,
             tmp: v(),
             rhs2: vec![0.0; 2 * n],
             scal: v(),
@@ -296,6 +301,7 @@ impl Radau {
         // discontinuity: at least two Newton iterations (a first-iteration
         // test with the old rate would keep the stages' old derivatives).
         self.faccon = 1.0;
+        self.f0_at = None;
         self.accepted = None;
         self.jac_valid = false;
         self.predictor = false;
@@ -369,12 +375,17 @@ impl Radau {
         stats: &mut Stats,
     ) -> Result<Attempt, String> {
         let n = self.n;
-        let tab = self.tab.clone();
+        let tab = self.tab;
         for i in 0..n {
             self.scal[i] = self.atol + self.rtol * y[i].abs();
         }
-        sys.rhs(t, y, &mut self.f0)?;
-        stats.rhs += 1;
+        // f(t, y): once per point (a retry after a rejection, and the
+        // trial steps of event location, start from the same one).
+        if self.f0_at != Some(t) {
+            sys.rhs(t, y, &mut self.f0)?;
+            stats.rhs += 1;
+            self.f0_at = Some(t);
+        }
         if !self.jac_valid {
             sys.jacobian(t, y, &self.f0, &mut self.jac)?;
             stats.jacobians += 1;
