@@ -454,14 +454,12 @@ impl Integrator {
                 self.rk4(sys, h)?;
                 Ok(h)
             }
-            Method::Radau { .. } => {
+            Method::Radau { .. } | Method::Dopri { .. } => {
                 let mut h = h;
-                let r = self.radau.as_mut().expect("Radau's state");
                 loop {
-                    match r.attempt(sys, self.t, &self.x, h, true, &mut self.stats)? {
+                    match self.attempt(sys, h, true)? {
                         crate::ode::Attempt::Accepted { h_next, err } => {
                             self.h = h_next;
-                            self.buf.xn.copy_from_slice(&r.y1);
                             if err > self.stats.error_estimate {
                                 self.stats.error_estimate = err;
                                 self.stats.error_time = self.t + h;
@@ -478,7 +476,7 @@ impl Integrator {
                             // interpolation), so it is smooth, and the
                             // step after it locates the switch.
                             if !newton && !self.s_old.is_empty() {
-                                sys.switches(self.t + h, &r.y1, &mut self.s_new)?;
+                                sys.switches(self.t + h, &self.buf.xn, &mut self.s_new)?;
                                 let theta = (0..self.s_old.len())
                                     .filter(|&i| {
                                         sign_changed(self.s_old[i], self.s_new[i])
@@ -491,33 +489,6 @@ impl Integrator {
                                 }
                             }
                             h = next;
-                            if h < 1e-14 * self.t.abs().max(1.0) {
-                                return Err(format!(
-                                    "the step size fell below {h:.1e} s at t = {} s (the model may be discontinuous there)",
-                                    self.t
-                                ));
-                            }
-                        }
-                    }
-                }
-            }
-            Method::Dopri { .. } => {
-                let mut h = h;
-                let d = self.dopri.as_mut().expect("Dormand–Prince's state");
-                loop {
-                    match d.attempt(sys, self.t, &self.x, h, true, &mut self.stats)? {
-                        crate::ode::Attempt::Accepted { h_next, err } => {
-                            self.h = h_next;
-                            self.buf.xn.copy_from_slice(&d.y1);
-                            if err > self.stats.error_estimate {
-                                self.stats.error_estimate = err;
-                                self.stats.error_time = self.t + h;
-                            }
-                            return Ok(h);
-                        }
-                        crate::ode::Attempt::Rejected { h_next, .. } => {
-                            self.stats.rejected += 1;
-                            h = h_next.min(h);
                             if h < 1e-14 * self.t.abs().max(1.0) {
                                 return Err(format!(
                                     "the step size fell below {h:.1e} s at t = {} s (the model may be discontinuous there)",
@@ -562,23 +533,30 @@ impl Integrator {
         match self.method {
             Method::Rk4 { .. } => self.rk4(sys, h).map(|_| true),
             Method::Rosenbrock { .. } => self.rosenbrock(sys, h, None).map(|_| true),
-            Method::Dopri { .. } => {
-                let d = self.dopri.as_mut().expect("Dormand–Prince's state");
-                d.attempt(sys, self.t, &self.x, h, false, &mut self.stats)?;
-                self.buf.xn.copy_from_slice(&d.y1);
-                Ok(true)
-            }
-            Method::Radau { .. } => {
-                let r = self.radau.as_mut().expect("Radau's state");
-                match r.attempt(sys, self.t, &self.x, h, false, &mut self.stats)? {
-                    crate::ode::Attempt::Accepted { .. } => {
-                        self.buf.xn.copy_from_slice(&r.y1);
-                        Ok(true)
-                    }
-                    crate::ode::Attempt::Rejected { .. } => Ok(false),
-                }
-            }
+            Method::Radau { .. } | Method::Dopri { .. } => Ok(matches!(
+                self.attempt(sys, h, false)?,
+                crate::ode::Attempt::Accepted { .. }
+            )),
         }
+    }
+
+    /// One attempted step of `h` of a method with a continuous output
+    /// (Radau, Dormand–Prince) from `(t, x)`; its result, accepted or not,
+    /// into `buf.xn`.
+    fn attempt<D: Dynamics>(
+        &mut self,
+        sys: &mut D,
+        h: f64,
+        control: bool,
+    ) -> Result<crate::ode::Attempt, String> {
+        let (t, x, stats) = (self.t, &self.x, &mut self.stats);
+        let (a, y1) = match (&mut self.radau, &mut self.dopri) {
+            (Some(r), _) => (r.attempt(sys, t, x, h, control, stats)?, &r.y1),
+            (_, Some(d)) => (d.attempt(sys, t, x, h, control, stats)?, &d.y1),
+            _ => unreachable!("only Radau and Dormand–Prince attempt steps"),
+        };
+        self.buf.xn.copy_from_slice(y1);
+        Ok(a)
     }
 
     fn rk4<D: Dynamics>(&mut self, sys: &mut D, h: f64) -> Result<(), String> {
